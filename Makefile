@@ -1,0 +1,51 @@
+# naivphys: the two commands of the README are `make demo` and `make test`.
+SHELL := /bin/bash
+CARGO ?= cargo
+PYTHON ?= python3
+REF_W := 160
+REF_H := 120
+REF_SPP := 1024
+REF_BG := 0.3,0.4,0.5
+REF_SCENES := kitchen_tabletop tabletop_opaque lab_bench glass_sphere
+
+.PHONY: demo test bench references scenes vulkan python-deps lint
+
+# A Vulkan adapter is needed; without a GPU that is Mesa's lavapipe.
+vulkan:
+	@if ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 || ls /etc/vulkan/icd.d/*.json >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "no Vulkan driver found: installing Mesa's lavapipe (mesa-vulkan-drivers)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mesa-vulkan-drivers >/dev/null; \
+	else \
+		echo "no Vulkan driver found. Install Mesa's CPU driver lavapipe with:"; \
+		echo "    sudo apt-get install -y mesa-vulkan-drivers"; exit 1; \
+	fi
+
+python-deps:
+	@$(PYTHON) -c "import mitsuba, numpy; assert mitsuba.__version__ == '3.9.1'" 2>/dev/null || \
+		$(PYTHON) -m pip install -q -r reference/requirements.txt
+
+demo: vulkan
+	$(CARGO) run --release -- demo --out out/demo
+	@echo "renders written under out/demo/"
+
+scenes:
+	$(CARGO) run --release -- scenes generate --out scenes
+
+test: vulkan python-deps
+	$(CARGO) test --release
+	$(PYTHON) reference/check_reference.py
+
+bench: vulkan python-deps
+	$(CARGO) bench --bench render
+
+# Regenerates every Mitsuba reference image (minutes on two cores).
+references: python-deps
+	for s in $(REF_SCENES); do \
+		$(PYTHON) reference/mitsuba_reference.py scenes/$$s.gltf reference/$$s.exr \
+			--width $(REF_W) --height $(REF_H) --spp $(REF_SPP) --background $(REF_BG) || exit 1; \
+	done
+
+lint:
+	$(CARGO) fmt --check
+	$(CARGO) clippy --all-targets -- -D warnings

@@ -1,0 +1,41 @@
+// Ray-primitive intersection. Directions need not be unit length: t is in units of
+// the direction, which keeps t meaningful after affine instance transforms.
+
+struct Ray {
+    origin: vec3f,
+    dir: vec3f,
+}
+
+// Entry distance (>= 0) of the ray into the box within [0, t_max], or -1 when it misses.
+fn intersect_aabb(origin: vec3f, inv_dir: vec3f, lo: vec3f, hi: vec3f, t_max: f32) -> f32 {
+    let t0 = (lo - origin) * inv_dir;
+    let t1 = (hi - origin) * inv_dir;
+    let near = max(max(min(t0.x, t1.x), min(t0.y, t1.y)), max(min(t0.z, t1.z), 0.0));
+    let far = min(min(max(t0.x, t1.x), max(t0.y, t1.y)), min(max(t0.z, t1.z), t_max));
+    return select(-1.0, near, near <= far);
+}
+
+// Moller-Trumbore; returns (t, u, v) with t < 0 for a miss. Both faces are hit.
+fn intersect_triangle(ray: Ray, v0: vec3f, e1: vec3f, e2: vec3f, t_max: f32) -> vec3f {
+    let p = cross(ray.dir, e2);
+    let det = dot(e1, p);
+    if det == 0.0 {
+        return vec3f(-1.0);
+    }
+    let inv = 1.0 / det;
+    let s = ray.origin - v0;
+    let u = dot(s, p) * inv;
+    if u < 0.0 || u > 1.0 {
+        return vec3f(-1.0);
+    }
+    let q = cross(s, e1);
+    let v = dot(ray.dir, q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return vec3f(-1.0);
+    }
+    let t = dot(e2, q) * inv;
+    if t <= 0.0 || t >= t_max {
+        return vec3f(-1.0);
+    }
+    return vec3f(t, u, v);
+}

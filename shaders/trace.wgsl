@@ -1,0 +1,424 @@
+// The batch ray tracer: one invocation per pixel of every particle scene of a chunk.
+// Concatenated after geometry.wgsl and optics.wgsl by the host.
+//
+// Frames: world is glTF's (+Y up, metres); cameras are OpenCV (x right, y down, z
+// forward); a primary ray's direction has camera z = 1, so its hit t is camera depth.
+// Two-level walk: the scene's instances (world AABB cull), then the mesh BVH (obvhs
+// BVH2, 32-byte nodes) in object space. Glass is a deterministic tree of specular
+// branches (reflection and refraction both followed, weighted by exact Fresnel), which
+// is the expectation of Mitsuba's stochastic choice, without its noise.
+
+struct Frame {
+    width: u32,
+    height: u32,
+    spp_side: u32,
+    max_bounces: u32,
+    shading: u32,          // 0 unlit, 1 lambert
+    scene_count: u32,      // scenes in this chunk
+    pixels_per_scene: u32,
+    groups_x: u32,         // workgroups along x of the 2-D dispatch
+    sample_index: u32,     // which stratum this pass traces, 0 .. spp_side^2 - 1
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+    background: vec4f,
+    light_dir: vec4f,      // world direction towards the light, w = irradiance
+    ambient: vec4f,
+}
+
+struct BvhNode {
+    lo: vec3f,
+    prim_count: u32,
+    hi: vec3f,
+    first_index: u32,
+}
+
+// Triangle in object space; texture coordinates packed as two f16 in the w slots.
+struct Triangle {
+    v0: vec3f,
+    uv0: u32,
+    e1: vec3f,
+    uv1: u32,
+    e2: vec3f,
+    uv2: u32,
+}
+
+struct MeshRecord {
+    node_offset: u32,
+    tri_offset: u32,
+    node_count: u32,
+    tri_count: u32,
+}
+
+struct Material {
+    base_color: vec4f,
+    absorption: vec4f,     // xyz: sigma_a per metre, w: ior
+    kind: u32,             // 0 opaque, 1 dielectric volume, 2 thin dielectric
+    texture: u32,          // 0xffffffff: none
+    pad0: u32,
+    pad1: u32,
+}
+
+struct Instance {
+    object_from_world_0: vec4f,
+    object_from_world_1: vec4f,
+    object_from_world_2: vec4f,
+    world_lo: vec3f,
+    mesh: u32,
+    world_hi: vec3f,
+    material: u32,
+    output_id: u32,        // glTF node + 1
+    visible: u32,
+    pad0: u32,
+    pad1: u32,
+}
+
+struct View {
+    world_from_camera_0: vec4f,
+    world_from_camera_1: vec4f,
+    world_from_camera_2: vec4f,
+    intrinsics: vec4f,     // fx, fy, cx, cy
+    instance_offset: u32,
+    instance_count: u32,
+    pad0: u32,
+    pad1: u32,
+}
+
+struct PixelOut {
+    rgb_depth: vec4f,      // linear radiance, camera z in metres (0: miss)
+    normal_id: vec4f,      // world normal of the first hit, bitcast instance id in w
+}
+
+@group(0) @binding(0) var<uniform> frame: Frame;
+@group(0) @binding(1) var<storage, read> nodes: array<BvhNode>;
+@group(0) @binding(2) var<storage, read> triangles: array<Triangle>;
+@group(0) @binding(3) var<storage, read> meshes: array<MeshRecord>;
+// Texture t's header is texels[4t .. 4t+3] = (first texel, width, height, 0).
+@group(0) @binding(4) var<storage, read> texels: array<u32>;
+@group(0) @binding(5) var<storage, read> materials: array<Material>;
+@group(0) @binding(6) var<storage, read> instances: array<Instance>;
+@group(0) @binding(7) var<storage, read> views: array<View>;
+@group(0) @binding(8) var<storage, read_write> pixels: array<PixelOut>;
+// [0] primary rays, [1] secondary rays (specular branches and shadow rays).
+@group(0) @binding(9) var<storage, read_write> ray_counts: array<atomic<u32>, 2>;
+
+const WORKGROUP: u32 = 64u;
+const NO_HIT: u32 = 0xffffffffu;
+const BRANCH_STACK: u32 = 8u;
+const SEGMENT_BUDGET: u32 = 48u;
+const MIN_THROUGHPUT: f32 = 1e-3;
+
+var<private> secondary_rays: u32;
+
+struct Hit {
+    t: f32,
+    u: f32,
+    v: f32,
+    instance: u32,
+    triangle: u32,
+}
+
+fn object_point(inst: Instance, p: vec3f) -> vec3f {
+    let q = vec4f(p, 1.0);
+    return vec3f(dot(inst.object_from_world_0, q), dot(inst.object_from_world_1, q), dot(inst.object_from_world_2, q));
+}
+
+fn object_vector(inst: Instance, d: vec3f) -> vec3f {
+    return vec3f(dot(inst.object_from_world_0.xyz, d), dot(inst.object_from_world_1.xyz, d), dot(inst.object_from_world_2.xyz, d));
+}
+
+// Normals map by the transpose of object_from_world's linear part.
+fn world_normal(inst: Instance, n: vec3f) -> vec3f {
+    return normalize(inst.object_from_world_0.xyz * n.x + inst.object_from_world_1.xyz * n.y + inst.object_from_world_2.xyz * n.z);
+}
+
+fn safe_inverse(d: vec3f) -> vec3f {
+    let tiny = vec3f(1e-30);
+    return 1.0 / select(d, select(tiny, -tiny, d < vec3f(0.0)), abs(d) < tiny);
+}
+
+// Closest hit inside one mesh BVH, object-space ray; updates best when closer.
+fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, Hit>) {
+    let inv_dir = safe_inverse(ray.dir);
+    var stack: array<u32, 32>;
+    var sp: u32;
+    var node_index: u32;
+    sp = 0u;
+    node_index = 0u;
+    loop {
+        let node = nodes[mesh.node_offset + node_index];
+        var descend = false;
+        if node.prim_count > 0u {
+            for (var k = 0u; k < node.prim_count; k++) {
+                let tri_index = mesh.tri_offset + node.first_index + k;
+                let tri = triangles[tri_index];
+                let h = intersect_triangle(ray, tri.v0, tri.e1, tri.e2, (*best).t);
+                if h.x > 0.0 {
+                    *best = Hit(h.x, h.y, h.z, instance, tri_index);
+                }
+            }
+        } else {
+            let a = node.first_index;
+            let na = nodes[mesh.node_offset + a];
+            let nb = nodes[mesh.node_offset + a + 1u];
+            let ta = intersect_aabb(ray.origin, inv_dir, na.lo, na.hi, (*best).t);
+            let tb = intersect_aabb(ray.origin, inv_dir, nb.lo, nb.hi, (*best).t);
+            let hit_a = ta >= 0.0;
+            let hit_b = tb >= 0.0;
+            if hit_a && hit_b {
+                let near_first = ta <= tb;
+                if sp < 32u {
+                    stack[sp] = select(a, a + 1u, near_first);
+                    sp++;
+                }
+                node_index = select(a + 1u, a, near_first);
+                descend = true;
+            } else if hit_a || hit_b {
+                node_index = select(a + 1u, a, hit_a);
+                descend = true;
+            }
+        }
+        if !descend {
+            if sp == 0u {
+                break;
+            }
+            sp--;
+            node_index = stack[sp];
+        }
+    }
+}
+
+// Closest hit among the view's visible instances; skip_dielectrics serves shadow rays.
+fn intersect_scene(view: View, ray: Ray, t_max: f32, skip_dielectrics: bool) -> Hit {
+    var best = Hit(t_max, 0.0, 0.0, NO_HIT, 0u);
+    let inv_dir = safe_inverse(ray.dir);
+    for (var i = view.instance_offset; i < view.instance_offset + view.instance_count; i++) {
+        let inst = instances[i];
+        let skipped = inst.visible == 0u || (skip_dielectrics && materials[inst.material].kind != 0u);
+        if !skipped && intersect_aabb(ray.origin, inv_dir, inst.world_lo, inst.world_hi, best.t) >= 0.0 {
+            let local = Ray(object_point(inst, ray.origin), object_vector(inst, ray.dir));
+            traverse_mesh(local, meshes[inst.mesh], i, &best);
+        }
+    }
+    return best;
+}
+
+fn unpack_uv(h: Hit) -> vec2f {
+    let tri = triangles[h.triangle];
+    let w = 1.0 - h.u - h.v;
+    return unpack2x16float(tri.uv0) * w + unpack2x16float(tri.uv1) * h.u + unpack2x16float(tri.uv2) * h.v;
+}
+
+// Nearest texel, repeat wrapping, sRGB decoded.
+fn sample_texture(texture: u32, uv: vec2f) -> vec3f {
+    let first = texels[4u * texture];
+    let w = texels[4u * texture + 1u];
+    let h = texels[4u * texture + 2u];
+    let x = min(u32(fract(uv.x) * f32(w)), w - 1u);
+    let y = min(u32(fract(uv.y) * f32(h)), h - 1u);
+    let c = unpack4x8unorm(texels[first + y * w + x]);
+    return srgb_to_linear(c.rgb);
+}
+
+fn geometric_normal(h: Hit) -> vec3f {
+    let tri = triangles[h.triangle];
+    return world_normal(instances[h.instance], cross(tri.e1, tri.e2));
+}
+
+fn base_color(mat: Material, h: Hit) -> vec3f {
+    if mat.texture == NO_HIT {
+        return mat.base_color.rgb;
+    }
+    return mat.base_color.rgb * sample_texture(mat.texture, unpack_uv(h));
+}
+
+// Offset that keeps a spawned ray off the surface it leaves (metres, scale-relative).
+fn spawn_offset(p: vec3f) -> f32 {
+    return 2e-5 * max(1.0, max(abs(p.x), max(abs(p.y), abs(p.z))));
+}
+
+fn opaque_radiance(view: View, mat: Material, h: Hit, p: vec3f, d: vec3f) -> vec3f {
+    let albedo = base_color(mat, h);
+    if frame.shading == 0u {
+        return albedo;
+    }
+    var n = geometric_normal(h);
+    if dot(n, d) > 0.0 {
+        n = -n;
+    }
+    let l = normalize(frame.light_dir.xyz);
+    var direct: f32;
+    direct = 0.0;
+    let cos_l = dot(n, l);
+    if cos_l > 0.0 {
+        secondary_rays++;
+        let shadow = intersect_scene(view, Ray(p + n * spawn_offset(p), l), 3.4e38, true);
+        if shadow.instance == NO_HIT {
+            direct = cos_l * frame.light_dir.w;
+        }
+    }
+    return albedo * (frame.ambient.rgb + vec3f(direct));
+}
+
+struct Branch {
+    origin: vec3f,
+    depth: u32,
+    dir: vec3f,
+    pad: u32,
+    throughput: vec3f,
+}
+
+// Radiance along a camera ray whose first hit is already known. One call per
+// invocation: samples are separate passes (see render_batch).
+fn radiance(view: View, ray: Ray, first: Hit) -> vec3f {
+    var stack: array<Branch, BRANCH_STACK>;
+    var sp: u32;
+    var l: vec3f;
+    sp = 0u;
+    l = vec3f(0.0);
+    var cur = Branch(ray.origin, 0u, ray.dir, 0u, vec3f(1.0));
+    var h = first;
+    var segments: u32;
+    segments = 0u;
+    loop {
+        segments++;
+        var followed = false;
+        if h.instance == NO_HIT {
+            l += cur.throughput * frame.background.rgb;
+        } else {
+            let inst = instances[h.instance];
+            let mat = materials[inst.material];
+            let p = cur.origin + cur.dir * h.t;
+            let d = normalize(cur.dir);
+            if mat.kind == 0u {
+                l += cur.throughput * opaque_radiance(view, mat, h, p, d);
+            } else if cur.depth < frame.max_bounces {
+                var n = geometric_normal(h);
+                var cos_i = -dot(d, n);
+                var tp = cur.throughput;
+                let entering = cos_i > 0.0;
+                if !entering {
+                    n = -n;
+                    cos_i = -cos_i;
+                    tp *= beer_lambert(mat.absorption.xyz, h.t * length(cur.dir));
+                }
+                let ior = mat.absorption.w;
+                let eta = select(1.0 / ior, ior, entering);
+                let off = spawn_offset(p);
+                var reflect_w = 0.0;
+                var through_w = 0.0;
+                var through_dir = d;
+                if mat.kind == 2u {
+                    reflect_w = thin_slab_reflectance(cos_i, ior);
+                    through_w = 1.0 - reflect_w;
+                } else {
+                    reflect_w = fresnel_dielectric(cos_i, eta);
+                    if reflect_w < 1.0 {
+                        through_dir = refract_dir(d, n, cos_i, eta);
+                        // Radiance scales by (n_i / n_t)^2 across the interface (Mitsuba's convention).
+                        through_w = (1.0 - reflect_w) / (eta * eta);
+                    }
+                }
+                let refl = Branch(p + n * off, cur.depth + 1u, reflect(d, n), 0u, tp * reflect_w);
+                let through = Branch(p - n * off, cur.depth + 1u, through_dir, 0u, tp * through_w);
+                let keep_refl = max(refl.throughput.x, max(refl.throughput.y, refl.throughput.z)) > MIN_THROUGHPUT;
+                let keep_through = max(through.throughput.x, max(through.throughput.y, through.throughput.z)) > MIN_THROUGHPUT;
+                // Follow the stronger branch now; defer the weaker one.
+                if keep_refl && keep_through {
+                    var strong = refl;
+                    var weak = through;
+                    if through_w >= reflect_w {
+                        strong = through;
+                        weak = refl;
+                    }
+                    if sp < BRANCH_STACK {
+                        stack[sp] = weak;
+                        sp++;
+                    }
+                    cur = strong;
+                } else if keep_refl {
+                    cur = refl;
+                } else if keep_through {
+                    cur = through;
+                } else {
+                    cur.throughput = vec3f(0.0);
+                }
+                followed = keep_refl || keep_through;
+            }
+        }
+        if segments >= SEGMENT_BUDGET || (!followed && sp == 0u) {
+            break;
+        }
+        if !followed {
+            sp--;
+            cur = stack[sp];
+        }
+        secondary_rays++;
+        h = intersect_scene(view, Ray(cur.origin, cur.dir), 3.4e38, false);
+    }
+    return l;
+}
+
+fn camera_ray(view: View, px: vec2f) -> Ray {
+    let k = view.intrinsics;
+    let d_cam = vec3f((px.x - k.z) / k.x, (px.y - k.w) / k.y, 1.0);
+    let r0 = view.world_from_camera_0;
+    let r1 = view.world_from_camera_1;
+    let r2 = view.world_from_camera_2;
+    let dir = vec3f(dot(r0.xyz, d_cam), dot(r1.xyz, d_cam), dot(r2.xyz, d_cam));
+    return Ray(vec3f(r0.w, r1.w, r2.w), dir);
+}
+
+// One pass traces one stratum of every pixel of every scene and accumulates in place.
+// Samples are passes rather than a loop inside the invocation: on lavapipe (Mesa 22.3)
+// an invocation that called radiance() many times returned wrong values in later calls
+// (measured: 8x8 spp vs the same rays at 8x resolution), one call per invocation is exact.
+@compute @workgroup_size(64)
+fn render_batch(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_index) lid: u32) {
+    let index = (wid.y * frame.groups_x + wid.x) * WORKGROUP + lid;
+    if index < frame.scene_count * frame.pixels_per_scene {
+        secondary_rays = 0u;
+        let scene = index / frame.pixels_per_scene;
+        let pixel = index % frame.pixels_per_scene;
+        let x = pixel % frame.width;
+        let y = pixel / frame.width;
+        let view = views[scene];
+        let n = frame.spp_side;
+        let s = frame.sample_index;
+        var primaries = 1u;
+        var l: vec3f;
+        var depth: f32;
+        if s == 0u {
+            // The first pass also writes the pixel-centre AOVs (depth, normal, id).
+            let centre = camera_ray(view, vec2f(f32(x) + 0.5, f32(y) + 0.5));
+            let aov = intersect_scene(view, centre, 3.4e38, false);
+            depth = 0.0;
+            pixels[index].normal_id = vec4f(0.0, 0.0, 0.0, bitcast<f32>(0u));
+            if aov.instance != NO_HIT {
+                depth = aov.t;
+                pixels[index].normal_id = vec4f(geometric_normal(aov), bitcast<f32>(instances[aov.instance].output_id));
+            }
+            if n == 1u {
+                l = radiance(view, centre, aov);
+            }
+        } else {
+            depth = pixels[index].rgb_depth.w;
+        }
+        if n > 1u {
+            let offset = (vec2f(f32(s % n), f32(s / n)) + 0.5) / f32(n);
+            let ray = camera_ray(view, vec2f(f32(x), f32(y)) + offset);
+            l = radiance(view, ray, intersect_scene(view, ray, 3.4e38, false));
+            primaries = select(1u, 2u, s == 0u);
+        }
+        var sum = l;
+        if s > 0u {
+            sum += pixels[index].rgb_depth.xyz;
+        }
+        if s + 1u == n * n {
+            sum /= f32(n * n);
+        }
+        pixels[index].rgb_depth = vec4f(sum, depth);
+        atomicAdd(&ray_counts[0], primaries);
+        atomicAdd(&ray_counts[1], secondary_rays);
+    }
+}

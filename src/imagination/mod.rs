@@ -1,0 +1,5 @@
+//! X and U, imagination: from scene graphs to physical scenes. For now the shape
+//! library and the embedded demo scenes built from it.
+
+pub mod demo_scenes;
+pub mod shapes;

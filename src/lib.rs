@@ -1,0 +1,10 @@
+//! naivphys: robot perception by cognitive emulation (NaivPhys4RP) in Rust.
+//!
+//! One module per variable of the model; see ARCHITECTURE.md for the map and the
+//! conventions (frames, units, `a_from_b` transforms) written once.
+#![warn(missing_docs)]
+
+pub mod imagination;
+pub mod io;
+pub mod render;
+pub mod scene;

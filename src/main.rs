@@ -1,0 +1,196 @@
+//! The `naivphys` command line.
+
+use clap::{Parser, Subcommand};
+use glam::Vec3;
+use naivphys::imagination::demo_scenes;
+use naivphys::render::{
+    GpuContext, ParticleScene, RenderSettings, SceneRenderer, Shading, image_files,
+};
+use naivphys::scene::gltf_load::load_gltf;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "naivphys",
+    version,
+    about = "Robot perception by cognitive emulation (NaivPhys4RP)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Ray trace a glTF scene and write rgb.exr, rgb.png, depth.exr, depth.png, instance.png, normal.exr.
+    Render(RenderArgs),
+    /// Manage the embedded scenes.
+    Scenes {
+        #[command(subcommand)]
+        command: ScenesCommand,
+    },
+    /// Render every embedded scene (what `make demo` runs).
+    Demo {
+        /// Output folder; one sub-folder per scene.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Shading of opaque surfaces.
+        #[arg(long, value_enum, default_value = "lambert")]
+        shading: Shading,
+        /// Samples per pixel (a square).
+        #[arg(long, default_value_t = 4)]
+        spp: u32,
+        /// Folder of the embedded scenes; missing files are generated there first.
+        #[arg(long, default_value = "scenes")]
+        scenes: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum ScenesCommand {
+    /// Write the embedded scenes as glTF files, generated from the shape library.
+    Generate {
+        /// Output folder.
+        #[arg(long, default_value = "scenes")]
+        out: PathBuf,
+    },
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// The glTF 2.0 file (.gltf or .glb).
+    scene: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Camera name; default: the scene's first camera.
+    #[arg(long)]
+    camera: Option<String>,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Samples per pixel: n x n stratum centres (1 = pixel centre).
+    #[arg(long, default_value_t = 1)]
+    spp: u32,
+    /// Shading of opaque surfaces.
+    #[arg(long, value_enum, default_value = "unlit")]
+    shading: Shading,
+    /// Background radiance as R,G,B (linear).
+    #[arg(long, default_value = "0,0,0", value_parser = parse_rgb)]
+    background: Vec3,
+    /// Longest chain of specular bounces.
+    #[arg(long, default_value_t = 8)]
+    max_bounces: u32,
+}
+
+fn parse_rgb(s: &str) -> Result<Vec3, String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    if parts.len() != 3 {
+        return Err(format!(
+            "expected three numbers R,G,B such as 0.1,0.2,0.3, got '{s}'"
+        ));
+    }
+    let mut v = [0.0f32; 3];
+    for (i, p) in parts.iter().enumerate() {
+        v[i] = p
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{p}' is not a number (in '{s}')"))?;
+    }
+    Ok(Vec3::from(v))
+}
+
+fn render_file(
+    gpu: &GpuContext,
+    path: &Path,
+    out: &Path,
+    camera: Option<&str>,
+    settings: &RenderSettings,
+) -> Result<(), String> {
+    let scene = load_gltf(path).map_err(|e| e.to_string())?;
+    let cam = scene
+        .camera(camera)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let renderer = SceneRenderer::new(gpu, &scene);
+    let particle = ParticleScene::from_scene(&scene, cam);
+    let output = renderer.render_batch(gpu, std::slice::from_ref(&particle), settings)?;
+    let images = output.read_all(gpu)?;
+    image_files::write_scene_images(out, &images[0])
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Render(a) => {
+            let settings = RenderSettings {
+                width: a.width,
+                height: a.height,
+                spp: a.spp,
+                max_bounces: a.max_bounces,
+                shading: a.shading,
+                background: a.background,
+                ..Default::default()
+            };
+            settings.spp_side()?;
+            let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+            render_file(&gpu, &a.scene, &a.out, a.camera.as_deref(), &settings)?;
+            println!("wrote {} (adapter: {})", a.out.display(), gpu.describe());
+            Ok(())
+        }
+        Command::Scenes {
+            command: ScenesCommand::Generate { out },
+        } => {
+            for p in demo_scenes::generate(&out)? {
+                println!("wrote {}", p.display());
+            }
+            Ok(())
+        }
+        Command::Demo {
+            out,
+            shading,
+            spp,
+            scenes: dir,
+        } => {
+            let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+            let settings = RenderSettings {
+                spp,
+                shading,
+                background: Vec3::new(0.55, 0.65, 0.8),
+                ..Default::default()
+            };
+            settings.spp_side()?;
+            let scenes = demo_scenes::demo_scenes();
+            let bar = indicatif::ProgressBar::new(scenes.len() as u64);
+            for (name, scene) in scenes {
+                bar.set_message(name);
+                let path = dir.join(name);
+                if !path.exists() {
+                    naivphys::scene::gltf_write::write_gltf(&scene, &path)?;
+                }
+                let stem = name.trim_end_matches(".gltf");
+                render_file(&gpu, &path, &out.join(stem), None, &settings)?;
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            println!(
+                "wrote the embedded scenes' renders to {} (adapter: {})",
+                out.display(),
+                gpu.describe()
+            );
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,82 @@
+//! Device set-up in one place: adapter choice, device limits, and the clear error when
+//! no adapter exists. Work functions take `&GpuContext` so tests can share one device.
+
+/// No usable GPU adapter, or the device could not be created.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No adapter matched.
+    #[error(
+        "no GPU adapter found{0}. On Debian/Ubuntu install Mesa's CPU Vulkan driver lavapipe: \
+         `sudo apt-get install -y mesa-vulkan-drivers` (or set WGPU_ADAPTER_NAME / WGPU_BACKEND to pick another adapter)"
+    )]
+    NoAdapter(String),
+    /// The adapter refused the device.
+    #[error("the adapter '{0}' could not create a device: {1}")]
+    Device(String, String),
+}
+
+/// The adapter, device, queue and limits every GPU kernel runs on.
+pub struct GpuContext {
+    /// The chosen adapter.
+    pub adapter: wgpu::Adapter,
+    /// The logical device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// The limits the device was created with (the adapter's own).
+    pub limits: wgpu::Limits,
+    /// Adapter name, driver and type.
+    pub info: wgpu::AdapterInfo,
+}
+
+impl GpuContext {
+    /// Picks an adapter (honouring `WGPU_ADAPTER_NAME` and `WGPU_BACKEND`) and creates a
+    /// device with the adapter's full limits.
+    pub fn new() -> Result<GpuContext, GpuError> {
+        pollster::block_on(Self::new_async())
+    }
+
+    async fn new_async() -> Result<GpuContext, GpuError> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = wgpu::util::initialize_adapter_from_env_or_default(&instance, None)
+            .await
+            .map_err(|e| {
+                let hint = std::env::var("WGPU_ADAPTER_NAME")
+                    .map(|n| format!(" matching WGPU_ADAPTER_NAME='{n}'"))
+                    .unwrap_or_default();
+                GpuError::NoAdapter(format!("{hint} ({e})"))
+            })?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("naivphys"),
+                required_features: wgpu::Features::empty(),
+                required_limits: limits.clone(),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| GpuError::Device(info.name.clone(), e.to_string()))?;
+        Ok(GpuContext {
+            adapter,
+            device,
+            queue,
+            limits,
+            info,
+        })
+    }
+
+    /// The largest buffer a single storage binding may cover, in bytes.
+    pub fn max_storage_binding(&self) -> u64 {
+        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+    }
+
+    /// One line describing the adapter, for logs and benchmark tables.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} ({:?}, {:?}, {})",
+            self.info.name, self.info.device_type, self.info.backend, self.info.driver_info
+        )
+    }
+}

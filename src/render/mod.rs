@@ -1,0 +1,50 @@
+//! Z, rendering: batched GPU ray tracing of particle scenes (see ARCHITECTURE.md for the
+//! kernel table). [`SceneRenderer`] is the convenience path from one glTF scene to images.
+
+pub mod batch;
+pub mod gpu;
+pub mod image_files;
+pub mod layout;
+pub mod mesh_library;
+pub mod tracer;
+
+pub use batch::{ParticleScene, RenderSettings, Shading};
+pub use gpu::GpuContext;
+pub use tracer::{RenderOutput, SceneImages, Tracer};
+
+use crate::scene::Scene;
+use mesh_library::{GpuMeshLibrary, MeshLibrary};
+
+/// A scene's mesh library uploaded once, with the tracer, ready to render batches of it.
+pub struct SceneRenderer {
+    /// The tracer pipeline.
+    pub tracer: Tracer,
+    /// The uploaded library.
+    pub library: GpuMeshLibrary,
+    /// Object-space bounds of each mesh.
+    pub mesh_bounds: Vec<(glam::Vec3, glam::Vec3)>,
+}
+
+impl SceneRenderer {
+    /// Builds BVHs for `scene`'s meshes and uploads them.
+    pub fn new(gpu: &GpuContext, scene: &Scene) -> SceneRenderer {
+        let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+        let mesh_bounds = scene.meshes.iter().map(|m| m.bounds()).collect();
+        SceneRenderer {
+            tracer: Tracer::new(gpu),
+            library,
+            mesh_bounds,
+        }
+    }
+
+    /// Renders a batch of particle scenes over this library in one dispatch per chunk.
+    pub fn render_batch(
+        &self,
+        gpu: &GpuContext,
+        scenes: &[ParticleScene],
+        settings: &RenderSettings,
+    ) -> Result<RenderOutput, String> {
+        self.tracer
+            .render(gpu, &self.library, &self.mesh_bounds, scenes, settings)
+    }
+}

@@ -1,0 +1,366 @@
+//! The batch tracer: pipeline built once, then per chunk of particle scenes one
+//! dispatch per sample pass (stratum), all in one submission. Chunks follow the device's limits: the pixel
+//! buffer of a chunk fits one storage binding, workgroups form a 2-D grid.
+
+use super::batch::{ParticleScene, RenderSettings, Shading, pack_scenes};
+use super::gpu::GpuContext;
+use super::layout::{GpuFrame, GpuPixel};
+use super::mesh_library::GpuMeshLibrary;
+use wgpu::util::DeviceExt;
+
+/// WGSL source of the tracer: the shared math files, then the kernel.
+pub fn tracer_source() -> String {
+    [
+        include_str!("../../shaders/geometry.wgsl"),
+        include_str!("../../shaders/optics.wgsl"),
+        include_str!("../../shaders/trace.wgsl"),
+    ]
+    .join("\n")
+}
+
+const WORKGROUP: u32 = 64;
+
+/// One chunk's results, left on the GPU for later kernels.
+pub struct RenderChunk {
+    /// First scene of the batch in this chunk.
+    pub first_scene: usize,
+    /// Number of scenes.
+    pub scene_count: usize,
+    /// `scene_count * width * height` [`GpuPixel`]s, scene-major then row-major.
+    pub pixels: wgpu::Buffer,
+}
+
+/// The rendered batch.
+pub struct RenderOutput {
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Chunks in scene order.
+    pub chunks: Vec<RenderChunk>,
+    /// Primary camera rays traced (pixel-centre rays included).
+    pub primary_rays: u64,
+    /// Secondary rays traced (specular branches and shadow rays).
+    pub secondary_rays: u64,
+}
+
+/// Pipeline and layout of the batch tracer, built once per device.
+pub struct Tracer {
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+}
+
+fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+impl Tracer {
+    /// Compiles the tracer for `gpu`.
+    pub fn new(gpu: &GpuContext) -> Tracer {
+        let device = &gpu.device;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("trace.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(tracer_source().into()),
+        });
+        let mut entries = vec![wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: true,
+                min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<GpuFrame>() as u64),
+            },
+            count: None,
+        }];
+        entries.extend((1..=7).map(|b| storage_entry(b, true)));
+        entries.push(storage_entry(8, false));
+        entries.push(storage_entry(9, false));
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("tracer bindings"),
+            entries: &entries,
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("tracer"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("render_batch"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("render_batch"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        Tracer { pipeline, layout }
+    }
+
+    /// The most scenes one chunk may hold at `width` x `height` on this device.
+    pub fn scenes_per_chunk(gpu: &GpuContext, width: u32, height: u32) -> usize {
+        let per_scene = width as u64 * height as u64 * std::mem::size_of::<GpuPixel>() as u64;
+        let by_binding = (gpu.max_storage_binding() / per_scene).max(1);
+        let max_groups = gpu.limits.max_compute_workgroups_per_dimension as u64;
+        let by_groups =
+            (max_groups * max_groups * WORKGROUP as u64) / (width as u64 * height as u64);
+        by_binding.min(by_groups).max(1) as usize
+    }
+
+    /// Renders every particle scene of `scenes` over `library`; results stay on the GPU.
+    pub fn render(
+        &self,
+        gpu: &GpuContext,
+        library: &GpuMeshLibrary,
+        mesh_bounds: &[(glam::Vec3, glam::Vec3)],
+        scenes: &[ParticleScene],
+        settings: &RenderSettings,
+    ) -> Result<RenderOutput, String> {
+        let device = &gpu.device;
+        let spp_side = settings.spp_side()?;
+        if settings.width == 0 || settings.height == 0 {
+            return Err("the image size must be at least 1 x 1".into());
+        }
+        let pixels_per_scene = settings.width * settings.height;
+        let per_chunk = Self::scenes_per_chunk(gpu, settings.width, settings.height);
+        let counts = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("ray counts"),
+            size: 8,
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("render batch"),
+        });
+        let mut chunks = Vec::new();
+        for (c, chunk) in scenes.chunks(per_chunk).enumerate() {
+            let packed = pack_scenes(chunk, mesh_bounds, settings.width, settings.height)?;
+            let groups =
+                (chunk.len() as u64 * pixels_per_scene as u64).div_ceil(WORKGROUP as u64) as u32;
+            let max_dim = gpu.limits.max_compute_workgroups_per_dimension;
+            let groups_x = groups.min(max_dim);
+            let groups_y = groups.div_ceil(groups_x);
+            let mut frame = GpuFrame {
+                width: settings.width,
+                height: settings.height,
+                spp_side,
+                max_bounces: settings.max_bounces,
+                shading: match settings.shading {
+                    Shading::Unlit => 0,
+                    Shading::Lambert => 1,
+                },
+                scene_count: chunk.len() as u32,
+                pixels_per_scene,
+                groups_x,
+                sample_index: 0,
+                pad: [0; 3],
+                background: settings.background.extend(0.0).into(),
+                light_dir: settings
+                    .light_dir
+                    .normalize_or_zero()
+                    .extend(settings.light_irradiance)
+                    .into(),
+                ambient: settings.ambient.extend(0.0).into(),
+            };
+            let init = |label: &str, bytes: &[u8], usage| {
+                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents: bytes,
+                    usage,
+                })
+            };
+            let storage = wgpu::BufferUsages::STORAGE;
+            // One Frame per sample pass, at the device's uniform offset alignment.
+            let stride = (std::mem::size_of::<GpuFrame>() as u64)
+                .next_multiple_of(gpu.limits.min_uniform_buffer_offset_alignment as u64);
+            let passes = spp_side * spp_side;
+            let mut frames = vec![0u8; (stride * passes as u64) as usize];
+            for p in 0..passes {
+                frame.sample_index = p;
+                let at = (p as u64 * stride) as usize;
+                frames[at..at + std::mem::size_of::<GpuFrame>()]
+                    .copy_from_slice(bytemuck::bytes_of(&frame));
+            }
+            let frame_buf = init("frames", &frames, wgpu::BufferUsages::UNIFORM);
+            let materials = init(
+                "materials",
+                bytemuck::cast_slice(&nonempty(packed.materials)),
+                storage,
+            );
+            let instances = init(
+                "instances",
+                bytemuck::cast_slice(&nonempty(packed.instances)),
+                storage,
+            );
+            let views = init("views", bytemuck::cast_slice(&packed.views), storage);
+            let pixels = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("pixels"),
+                size: chunk.len() as u64
+                    * pixels_per_scene as u64
+                    * std::mem::size_of::<GpuPixel>() as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let buffers = [
+                &frame_buf,
+                &library.nodes,
+                &library.triangles,
+                &library.meshes,
+                &library.texels,
+                &materials,
+                &instances,
+                &views,
+                &pixels,
+                &counts,
+            ];
+            let entries: Vec<_> = buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: if i == 0 {
+                        wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                            buffer: b,
+                            offset: 0,
+                            size: wgpu::BufferSize::new(std::mem::size_of::<GpuFrame>() as u64),
+                        })
+                    } else {
+                        b.as_entire_binding()
+                    },
+                })
+                .collect();
+            let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("tracer"),
+                layout: &self.layout,
+                entries: &entries,
+            });
+            {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("render_batch"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                for p in 0..passes {
+                    pass.set_bind_group(0, &bind, &[(p as u64 * stride) as u32]);
+                    pass.dispatch_workgroups(groups_x, groups_y, 1);
+                }
+            }
+            chunks.push(RenderChunk {
+                first_scene: c * per_chunk,
+                scene_count: chunk.len(),
+                pixels,
+            });
+        }
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("ray counts readback"),
+            size: 8,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        encoder.copy_buffer_to_buffer(&counts, 0, &staging, 0, 8);
+        gpu.queue.submit([encoder.finish()]);
+        let rays = read_buffer::<u32>(gpu, &staging)?;
+        Ok(RenderOutput {
+            width: settings.width,
+            height: settings.height,
+            chunks,
+            primary_rays: rays[0] as u64,
+            secondary_rays: rays[1] as u64,
+        })
+    }
+}
+
+fn nonempty<T: Default>(mut v: Vec<T>) -> Vec<T> {
+    if v.is_empty() {
+        v.push(T::default());
+    }
+    v
+}
+
+/// Maps a MAP_READ buffer and copies it out.
+pub fn read_buffer<T: bytemuck::Pod>(
+    gpu: &GpuContext,
+    buffer: &wgpu::Buffer,
+) -> Result<Vec<T>, String> {
+    let slice = buffer.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    gpu.device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| format!("GPU poll failed: {e}"))?;
+    rx.recv()
+        .map_err(|e| e.to_string())?
+        .map_err(|e| format!("cannot map GPU buffer: {e}"))?;
+    let data = slice
+        .get_mapped_range()
+        .map_err(|e| format!("cannot read GPU buffer: {e:?}"))?;
+    let out = bytemuck::cast_slice(&data).to_vec();
+    drop(data);
+    buffer.unmap();
+    Ok(out)
+}
+
+/// One scene's images read back from the GPU.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneImages {
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// Linear RGB, row-major from the top-left pixel.
+    pub rgb: Vec<[f32; 3]>,
+    /// Camera z in metres, 0 where nothing was hit.
+    pub depth: Vec<f32>,
+    /// glTF node + 1 of the first hit, 0 for background.
+    pub instance: Vec<u32>,
+    /// World normal of the first hit.
+    pub normal: Vec<[f32; 3]>,
+}
+
+impl RenderOutput {
+    /// Reads every scene back (only for what goes to files or tests).
+    pub fn read_all(&self, gpu: &GpuContext) -> Result<Vec<SceneImages>, String> {
+        let pps = (self.width * self.height) as usize;
+        let mut out = Vec::new();
+        for chunk in &self.chunks {
+            let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("pixels readback"),
+                size: chunk.pixels.size(),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let mut enc = gpu.device.create_command_encoder(&Default::default());
+            enc.copy_buffer_to_buffer(&chunk.pixels, 0, &staging, 0, chunk.pixels.size());
+            gpu.queue.submit([enc.finish()]);
+            let px: Vec<GpuPixel> = read_buffer(gpu, &staging)?;
+            for s in px.chunks_exact(pps) {
+                out.push(SceneImages {
+                    width: self.width,
+                    height: self.height,
+                    rgb: s
+                        .iter()
+                        .map(|p| [p.rgb_depth[0], p.rgb_depth[1], p.rgb_depth[2]])
+                        .collect(),
+                    depth: s.iter().map(|p| p.rgb_depth[3]).collect(),
+                    instance: s.iter().map(|p| p.normal_id[3].to_bits()).collect(),
+                    normal: s
+                        .iter()
+                        .map(|p| [p.normal_id[0], p.normal_id[1], p.normal_id[2]])
+                        .collect(),
+                });
+            }
+        }
+        Ok(out)
+    }
+}

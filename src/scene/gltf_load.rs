@@ -1,0 +1,244 @@
+//! Loads glTF 2.0 files (`.gltf` or `.glb`) into a [`Scene`].
+//!
+//! Supported: indexed or non-indexed triangle primitives, the node hierarchy with
+//! matrix or TRS transforms, perspective cameras (plus OpenCV intrinsics in the camera's
+//! `extras.opencv = {fx, fy, cx, cy, width, height}`), `baseColorFactor`, base colour
+//! textures, and KHR_materials_transmission / _volume / _ior. Anything else that would
+//! change the picture (points, lines, orthographic cameras) is an error naming the node.
+
+use super::{Camera, Instance, Intrinsics, Material, Mesh, Projection, Scene, Texture};
+use glam::{Affine3A, Mat4, Vec2, Vec3};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// A glTF file that could not be turned into a scene.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {what}", file.display())]
+pub struct GltfError {
+    /// The file being loaded.
+    pub file: PathBuf,
+    /// What went wrong, naming the node, mesh or material.
+    pub what: String,
+}
+
+fn node_label(node: &gltf::Node) -> String {
+    match node.name() {
+        Some(n) => format!("node {} '{n}'", node.index()),
+        None => format!("node {}", node.index()),
+    }
+}
+
+fn srgb8_rgba(data: &gltf::image::Data) -> Result<Vec<u8>, String> {
+    use gltf::image::Format;
+    let px = &data.pixels;
+    Ok(match data.format {
+        Format::R8G8B8A8 => px.clone(),
+        Format::R8G8B8 => px
+            .chunks_exact(3)
+            .flat_map(|c| [c[0], c[1], c[2], 255])
+            .collect(),
+        Format::R8 => px.iter().flat_map(|&c| [c, c, c, 255]).collect(),
+        Format::R8G8 => px
+            .chunks_exact(2)
+            .flat_map(|c| [c[0], c[0], c[0], c[1]])
+            .collect(),
+        other => {
+            return Err(format!(
+                "base colour texture format {other:?} is not supported (use 8-bit PNG or JPEG)"
+            ));
+        }
+    })
+}
+
+fn opencv_extras(cam: &gltf::Camera) -> Result<Option<(Intrinsics, u32, u32)>, String> {
+    let Some(raw) = cam.extras() else {
+        return Ok(None);
+    };
+    let v: serde_json::Value = serde_json::from_str(raw.get()).map_err(|e| e.to_string())?;
+    let Some(cv) = v.get("opencv") else {
+        return Ok(None);
+    };
+    let num = |k: &str| {
+        cv.get(k)
+            .and_then(|x| x.as_f64())
+            .ok_or_else(|| format!("extras.opencv.{k} is missing or not a number"))
+    };
+    let k = Intrinsics {
+        fx: num("fx")? as f32,
+        fy: num("fy")? as f32,
+        cx: num("cx")? as f32,
+        cy: num("cy")? as f32,
+    };
+    Ok(Some((k, num("width")? as u32, num("height")? as u32)))
+}
+
+fn material(m: &gltf::Material, tex_map: &HashMap<usize, usize>) -> Material {
+    if let Some(t) = m.transmission().filter(|t| t.transmission_factor() > 0.0) {
+        let _ = t;
+        let ior = m.ior().unwrap_or(1.5);
+        return match m.volume().filter(|v| v.thickness_factor() > 0.0) {
+            Some(v) => Material::Dielectric {
+                ior,
+                attenuation_color: Vec3::from(v.attenuation_color()),
+                attenuation_distance: v.attenuation_distance(),
+            },
+            None => Material::ThinDielectric { ior },
+        };
+    }
+    let pbr = m.pbr_metallic_roughness();
+    let c = pbr.base_color_factor();
+    let texture = pbr
+        .base_color_texture()
+        .and_then(|info| tex_map.get(&info.texture().source().index()).copied());
+    Material::Opaque {
+        base_color: Vec3::new(c[0], c[1], c[2]),
+        texture,
+    }
+}
+
+/// Loads the default scene (or the first) of a glTF file.
+pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
+    let err = |what: String| GltfError {
+        file: path.to_path_buf(),
+        what,
+    };
+    let (doc, buffers, images) =
+        gltf::import(path).map_err(|e| err(format!("cannot read glTF: {e}")))?;
+    let mut scene = Scene::default();
+    let mut tex_map = HashMap::new();
+    let mut material_map = HashMap::new();
+    let mut mesh_map = HashMap::new();
+    let root = doc
+        .default_scene()
+        .or_else(|| doc.scenes().next())
+        .ok_or_else(|| err("the file has no scene".into()))?;
+    let mut stack: Vec<(gltf::Node, Mat4)> = root.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    stack.reverse();
+    while let Some((node, parent)) = stack.pop() {
+        let world_from_node = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        let label = node_label(&node);
+        let affine = Affine3A::from_mat4(world_from_node);
+        if let Some(cam) = node.camera() {
+            let name = cam
+                .name()
+                .or(node.name())
+                .map(str::to_string)
+                .unwrap_or(format!("camera_{}", cam.index()));
+            let projection = match (
+                opencv_extras(&cam).map_err(|e| err(format!("{label}: camera: {e}")))?,
+                cam.projection(),
+            ) {
+                (Some((k, w, h)), _) => Projection::OpenCv {
+                    intrinsics: k,
+                    width: w,
+                    height: h,
+                },
+                (None, gltf::camera::Projection::Perspective(p)) => Projection::Perspective {
+                    yfov: p.yfov(),
+                    aspect: p.aspect_ratio(),
+                },
+                (None, gltf::camera::Projection::Orthographic(_)) => {
+                    return Err(err(format!(
+                        "{label}: orthographic cameras are not supported; use a perspective camera"
+                    )));
+                }
+            };
+            let world_from_camera = affine * super::gltf_camera_from_opencv_camera();
+            scene.cameras.push(Camera {
+                name,
+                world_from_camera,
+                projection,
+            });
+        }
+        if let Some(mesh) = node.mesh() {
+            for prim in mesh.primitives() {
+                if prim.mode() != gltf::mesh::Mode::Triangles {
+                    return Err(err(format!(
+                        "{label}: mesh {} has a primitive of mode {:?}; only TRIANGLES is supported",
+                        mesh.index(),
+                        prim.mode()
+                    )));
+                }
+                let mat = prim.material();
+                if let Some(tex) = mat.pbr_metallic_roughness().base_color_texture() {
+                    let src = tex.texture().source().index();
+                    if let std::collections::hash_map::Entry::Vacant(e) = tex_map.entry(src) {
+                        let data = images
+                            .get(src)
+                            .ok_or_else(|| err(format!("{label}: image {src} is missing")))?;
+                        let rgba8 = srgb8_rgba(data)
+                            .map_err(|e| err(format!("{label}: image {src}: {e}")))?;
+                        scene.textures.push(Texture {
+                            width: data.width,
+                            height: data.height,
+                            rgba8,
+                        });
+                        e.insert(scene.textures.len() - 1);
+                    }
+                }
+                let mat_key = mat.index();
+                let material_index = *material_map.entry(mat_key).or_insert_with(|| {
+                    scene.materials.push(material(&mat, &tex_map));
+                    scene.materials.len() - 1
+                });
+                let key = (mesh.index(), prim.index());
+                let mesh_index = match mesh_map.get(&key) {
+                    Some(&m) => m,
+                    None => {
+                        let m = read_primitive(&prim, &buffers)
+                            .map_err(|e| err(format!("{label}: mesh {}: {e}", mesh.index())))?;
+                        scene.meshes.push(m);
+                        mesh_map.insert(key, scene.meshes.len() - 1);
+                        scene.meshes.len() - 1
+                    }
+                };
+                scene.instances.push(Instance {
+                    name: node
+                        .name()
+                        .map(str::to_string)
+                        .unwrap_or(format!("node_{}", node.index())),
+                    node: node.index() as u32,
+                    mesh: mesh_index,
+                    material: material_index,
+                    world_from_object: affine,
+                });
+            }
+        }
+        let mut children: Vec<_> = node.children().map(|c| (c, world_from_node)).collect();
+        children.reverse();
+        stack.extend(children);
+    }
+    Ok(scene)
+}
+
+fn read_primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data]) -> Result<Mesh, String> {
+    let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+    let positions: Vec<Vec3> = reader
+        .read_positions()
+        .ok_or("the primitive has no POSITION attribute")?
+        .map(Vec3::from)
+        .collect();
+    let uvs: Vec<Vec2> = match reader.read_tex_coords(0) {
+        Some(t) => t.into_f32().map(Vec2::from).collect(),
+        None => Vec::new(),
+    };
+    let flat: Vec<u32> = match reader.read_indices() {
+        Some(i) => i.into_u32().collect(),
+        None => (0..positions.len() as u32).collect(),
+    };
+    if flat.len() % 3 != 0 {
+        return Err(format!("{} indices is not a multiple of 3", flat.len()));
+    }
+    if let Some(bad) = flat.iter().find(|&&i| i as usize >= positions.len()) {
+        return Err(format!(
+            "index {bad} is out of range for {} vertices",
+            positions.len()
+        ));
+    }
+    let triangles = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    Ok(Mesh {
+        positions,
+        uvs,
+        triangles,
+    })
+}

@@ -1,0 +1,300 @@
+//! The physical scene X: meshes, materials, instances and cameras.
+//!
+//! Conventions (written once, see ARCHITECTURE.md): the world frame is glTF's,
+//! right-handed, +Y up, metres. Transforms are named `a_from_b`: `world_from_object`
+//! maps object-space points into the world. Cameras store `world_from_camera` in the
+//! OpenCV camera frame (x right, y down, z forward), whatever the source format.
+//! Triangle meshes are closed and wound counter-clockwise seen from outside, so that
+//! geometric normals point out of the solid; dielectrics rely on this.
+
+pub mod gltf_load;
+pub mod gltf_write;
+
+use glam::{Affine3A, Mat3, Vec2, Vec3};
+
+/// An indexed triangle mesh in object space.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    /// Vertex positions in metres.
+    pub positions: Vec<Vec3>,
+    /// Texture coordinates, one per vertex, or empty.
+    pub uvs: Vec<Vec2>,
+    /// Triangles as vertex indices, counter-clockwise seen from outside.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    /// Appends `other` to this mesh (a union of components, not a boolean union).
+    pub fn append(&mut self, other: &Mesh) {
+        let base = self.positions.len() as u32;
+        let need_uvs = !self.uvs.is_empty() || !other.uvs.is_empty();
+        if need_uvs {
+            self.uvs.resize(self.positions.len(), Vec2::ZERO);
+        }
+        self.positions.extend_from_slice(&other.positions);
+        if need_uvs {
+            if other.uvs.is_empty() {
+                self.uvs.resize(self.positions.len(), Vec2::ZERO);
+            } else {
+                self.uvs.extend_from_slice(&other.uvs);
+            }
+        }
+        self.triangles.extend(
+            other
+                .triangles
+                .iter()
+                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
+        );
+    }
+
+    /// Returns the mesh with every vertex mapped by `object_from_part`.
+    pub fn transformed(mut self, object_from_part: Affine3A) -> Mesh {
+        for p in &mut self.positions {
+            *p = object_from_part.transform_point3(*p);
+        }
+        if object_from_part.matrix3.determinant() < 0.0 {
+            for t in &mut self.triangles {
+                t.swap(1, 2);
+            }
+        }
+        self
+    }
+
+    /// Signed volume (positive for a closed mesh with outward normals).
+    pub fn signed_volume(&self) -> f32 {
+        self.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| self.positions[i as usize]);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum()
+    }
+
+    /// Axis-aligned bounds `(min, max)`; `(0, 0)` for an empty mesh.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        if self.positions.is_empty() {
+            return (Vec3::ZERO, Vec3::ZERO);
+        }
+        self.positions.iter().fold(
+            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        )
+    }
+
+    /// Number of edges used by other than exactly two triangles (0 for a closed 2-manifold).
+    pub fn open_edge_count(&self) -> usize {
+        let mut edges = std::collections::HashMap::<(u32, u32), i32>::new();
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                // +1 for a->b, -1 for b->a: a consistently oriented closed mesh sums to 0.
+                let key = (a.min(b), a.max(b));
+                *edges.entry(key).or_default() += if a < b { 1 } else { -1 };
+            }
+        }
+        edges.values().filter(|v| **v != 0).count()
+    }
+}
+
+/// Index into [`Scene::textures`].
+pub type TextureId = usize;
+
+/// An sRGB-encoded RGBA8 texture, sampled with nearest filtering and repeat wrapping.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Texture {
+    /// Width in texels.
+    pub width: u32,
+    /// Height in texels.
+    pub height: u32,
+    /// Row-major RGBA8 texels, first row at v = 0 (glTF's convention).
+    pub rgba8: Vec<u8>,
+}
+
+/// A surface material. The family is closed: the renderer matches on it once.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Material {
+    /// An opaque surface with a linear-RGB base colour, optionally times a texture.
+    Opaque {
+        /// Linear RGB base colour (glTF `baseColorFactor`).
+        base_color: Vec3,
+        /// Base colour texture, multiplied with `base_color`.
+        texture: Option<TextureId>,
+    },
+    /// A closed refracting dielectric (glTF transmission + volume): glass, clear plastic, water.
+    Dielectric {
+        /// Index of refraction inside; the outside is air (1.0).
+        ior: f32,
+        /// Linear RGB colour that white light has after `attenuation_distance` inside.
+        attenuation_color: Vec3,
+        /// Distance in metres; infinite means no absorption.
+        attenuation_distance: f32,
+    },
+    /// A thin-walled dielectric (glTF transmission without volume): light passes
+    /// without bending, reflected with the slab's total Fresnel reflectance.
+    ThinDielectric {
+        /// Index of refraction of the sheet.
+        ior: f32,
+    },
+}
+
+impl Material {
+    /// An opaque, untextured material.
+    pub fn opaque(base_color: Vec3) -> Material {
+        Material::Opaque {
+            base_color,
+            texture: None,
+        }
+    }
+
+    /// Clear glass of the given IOR.
+    pub fn glass(ior: f32) -> Material {
+        Material::Dielectric {
+            ior,
+            attenuation_color: Vec3::ONE,
+            attenuation_distance: f32::INFINITY,
+        }
+    }
+
+    /// Beer-Lambert absorption coefficient per metre, per channel.
+    pub fn absorption_per_metre(&self) -> Vec3 {
+        match self {
+            Material::Dielectric {
+                attenuation_color,
+                attenuation_distance,
+                ..
+            } if attenuation_distance.is_finite() && *attenuation_distance > 0.0 => {
+                -attenuation_color.max(Vec3::splat(1e-6)).ln() / *attenuation_distance
+            }
+            _ => Vec3::ZERO,
+        }
+    }
+}
+
+/// One drawable part of the scene: a mesh with a material placed in the world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Instance {
+    /// Name of the glTF node (or entity id) the part belongs to.
+    pub name: String,
+    /// The glTF node index; renders write `node + 1` into instance images.
+    pub node: u32,
+    /// Index into [`Scene::meshes`].
+    pub mesh: usize,
+    /// Index into [`Scene::materials`].
+    pub material: usize,
+    /// Object to world transform.
+    pub world_from_object: Affine3A,
+}
+
+/// A pinhole camera with OpenCV intrinsics for a given image size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intrinsics {
+    /// Focal length in pixels along x.
+    pub fx: f32,
+    /// Focal length in pixels along y.
+    pub fy: f32,
+    /// Principal point x in pixels (pixel centres at half-integers).
+    pub cx: f32,
+    /// Principal point y in pixels.
+    pub cy: f32,
+}
+
+/// How a camera's intrinsics are defined, so that they can follow the render size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// glTF perspective: vertical field of view in radians and optional aspect ratio.
+    Perspective {
+        /// Vertical field of view, radians.
+        yfov: f32,
+        /// Width over height; `None` means that of the image.
+        aspect: Option<f32>,
+    },
+    /// Explicit OpenCV intrinsics for an image of `width` x `height` (BOP's `cam_K`).
+    OpenCv {
+        /// The intrinsics at the native size.
+        intrinsics: Intrinsics,
+        /// Native width in pixels.
+        width: u32,
+        /// Native height in pixels.
+        height: u32,
+    },
+}
+
+impl Projection {
+    /// The intrinsics for an image of `width` x `height`; explicit intrinsics scale with the size.
+    pub fn intrinsics(&self, width: u32, height: u32) -> Intrinsics {
+        let (w, h) = (width as f32, height as f32);
+        match *self {
+            Projection::Perspective { yfov, aspect } => {
+                let t = (0.5 * yfov).tan();
+                let aspect = aspect.unwrap_or(w / h);
+                Intrinsics {
+                    fx: w / (2.0 * aspect * t),
+                    fy: h / (2.0 * t),
+                    cx: 0.5 * w,
+                    cy: 0.5 * h,
+                }
+            }
+            Projection::OpenCv {
+                intrinsics: k,
+                width: nw,
+                height: nh,
+            } => {
+                let (sx, sy) = (w / nw as f32, h / nh as f32);
+                Intrinsics {
+                    fx: k.fx * sx,
+                    fy: k.fy * sy,
+                    cx: k.cx * sx,
+                    cy: k.cy * sy,
+                }
+            }
+        }
+    }
+}
+
+/// A named camera placed in the world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    /// Camera name (glTF camera or node name).
+    pub name: String,
+    /// Camera (OpenCV frame) to world.
+    pub world_from_camera: Affine3A,
+    /// Projection model.
+    pub projection: Projection,
+}
+
+/// glTF's camera frame looks along -Z with +Y up; OpenCV's along +Z with +Y down.
+pub fn gltf_camera_from_opencv_camera() -> Affine3A {
+    Affine3A::from_mat3(Mat3::from_diagonal(Vec3::new(1.0, -1.0, -1.0)))
+}
+
+/// A whole scene: the mesh library, materials, textures, instances and cameras.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Scene {
+    /// Meshes, referenced by instances.
+    pub meshes: Vec<Mesh>,
+    /// Materials, referenced by instances.
+    pub materials: Vec<Material>,
+    /// Textures, referenced by materials.
+    pub textures: Vec<Texture>,
+    /// Placed parts.
+    pub instances: Vec<Instance>,
+    /// Cameras, in file order.
+    pub cameras: Vec<Camera>,
+}
+
+impl Scene {
+    /// The camera named `name`, or the first camera when `name` is `None`.
+    pub fn camera(&self, name: Option<&str>) -> Result<&Camera, String> {
+        match name {
+            None => self
+                .cameras
+                .first()
+                .ok_or_else(|| "the scene has no camera".to_string()),
+            Some(n) => self.cameras.iter().find(|c| c.name == n).ok_or_else(|| {
+                let names: Vec<_> = self.cameras.iter().map(|c| c.name.as_str()).collect();
+                format!("no camera named '{n}'; the scene has: {}", names.join(", "))
+            }),
+        }
+    }
+}
