@@ -1,7 +1,11 @@
 # naivphys: the two commands of the README are `make demo` and `make test`.
 SHELL := /bin/bash
 CARGO ?= cargo
-PYTHON ?= python3
+# Reference checks run in their own virtual environment (Debian 12's python3 refuses
+# system-wide pip installs).
+VENV := out/pyenv
+PYTHON := $(VENV)/bin/python
+export NAIVPHYS_PYTHON := $(abspath $(PYTHON))
 REF_W := 160
 REF_H := 120
 REF_SPP := 1024
@@ -21,9 +25,15 @@ vulkan:
 		echo "    sudo apt-get install -y mesa-vulkan-drivers"; exit 1; \
 	fi
 
-python-deps:
-	@$(PYTHON) -c "import mitsuba, numpy; assert mitsuba.__version__ == '3.9.1'" 2>/dev/null || \
-		$(PYTHON) -m pip install -q -r reference/requirements.txt
+python-deps: $(VENV)/.installed
+
+$(VENV)/.installed: reference/requirements.txt
+	@python3 -m venv $(VENV) 2>/dev/null || { \
+		if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv >/dev/null && python3 -m venv $(VENV); \
+		else echo "python3 -m venv failed; install it with: sudo apt-get install -y python3-venv"; exit 1; fi; }
+	$(PYTHON) -m pip install -q --disable-pip-version-check -r reference/requirements.txt
+	@touch $@
 
 demo: vulkan
 	$(CARGO) run --release -- demo --out out/demo

@@ -106,7 +106,9 @@ const WORKGROUP: u32 = 64u;
 const NO_HIT: u32 = 0xffffffffu;
 const BRANCH_STACK: u32 = 8u;
 const SEGMENT_BUDGET: u32 = 48u;
-const MIN_THROUGHPUT: f32 = 1e-3;
+// Low enough to keep second-order inter-reflections inside glass, whose throughput
+// carries the 1/eta^2 radiance factor until the path leaves the glass again.
+const MIN_THROUGHPUT: f32 = 2e-4;
 
 var<private> secondary_rays: u32;
 

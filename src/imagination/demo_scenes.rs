@@ -128,7 +128,7 @@ fn tabletop(with_glass: bool) -> Scene {
         fx: 572.4114,
         fy: 573.5704,
         cx: 325.2611,
-        cy: 242.0490,
+        cy: 242.049,
     };
     b.camera(
         "bop_camera",

@@ -69,7 +69,9 @@ impl GpuContext {
 
     /// The largest buffer a single storage binding may cover, in bytes.
     pub fn max_storage_binding(&self) -> u64 {
-        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+        self.limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size)
     }
 
     /// One line describing the adapter, for logs and benchmark tables.

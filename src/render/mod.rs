@@ -6,10 +6,12 @@ pub mod gpu;
 pub mod image_files;
 pub mod layout;
 pub mod mesh_library;
+pub mod optics_test;
 pub mod tracer;
 
 pub use batch::{ParticleScene, RenderSettings, Shading};
 pub use gpu::GpuContext;
+pub use optics_test::{evaluate_optics, optics_test_source};
 pub use tracer::{RenderOutput, SceneImages, Tracer};
 
 use crate::scene::Scene;

@@ -222,6 +222,14 @@ pub enum Projection {
 
 impl Projection {
     /// The intrinsics for an image of `width` x `height`; explicit intrinsics scale with the size.
+    ///
+    /// ```
+    /// use naivphys::scene::Projection;
+    /// let p = Projection::Perspective { yfov: std::f32::consts::FRAC_PI_2, aspect: None };
+    /// let k = p.intrinsics(640, 480);
+    /// assert!((k.fy - 240.0).abs() < 1e-3 && (k.fx - 240.0).abs() < 1e-3);
+    /// assert_eq!((k.cx, k.cy), (320.0, 240.0));
+    /// ```
     pub fn intrinsics(&self, width: u32, height: u32) -> Intrinsics {
         let (w, h) = (width as f32, height as f32);
         match *self {

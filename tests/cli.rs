@@ -1,0 +1,223 @@
+//! The `naivphys` command as a user runs it: help, render outputs and their formats, a
+//! glTF file written by another tool (trimesh), and clear errors.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn naivphys() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_naivphys"))
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("naivphys-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn every_command_has_help() {
+    for args in [
+        vec!["--help"],
+        vec!["render", "--help"],
+        vec!["scenes", "generate", "--help"],
+        vec!["demo", "--help"],
+    ] {
+        let out = naivphys().args(&args).output().unwrap();
+        assert!(out.status.success(), "{args:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("Usage"),
+            "{args:?}"
+        );
+    }
+}
+
+fn png16(path: &std::path::Path) -> (u32, u32, Vec<u16>) {
+    let img = image::open(path).unwrap();
+    assert_eq!(
+        img.color(),
+        image::ColorType::L16,
+        "{} must be 16-bit grey",
+        path.display()
+    );
+    let g = img.into_luma16();
+    (g.width(), g.height(), g.into_raw())
+}
+
+#[test]
+fn render_writes_the_six_images_in_their_formats() {
+    let out = temp("render");
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/kitchen_tabletop.gltf");
+    let status = naivphys()
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--width",
+            "96",
+            "--height",
+            "72",
+            "--shading",
+            "lambert",
+            "--spp",
+            "4",
+        ])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    for f in [
+        "rgb.exr",
+        "rgb.png",
+        "depth.exr",
+        "depth.png",
+        "instance.png",
+        "normal.exr",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let (w, h, depth_mm) = png16(&out.join("depth.png"));
+    assert_eq!((w, h), (96, 72));
+    let (_, _, depth_m) =
+        naivphys::render::image_files::read_exr_channel(&out.join("depth.exr"), "Z").unwrap();
+    for (mm, m) in depth_mm.iter().zip(&depth_m) {
+        assert_eq!(
+            *mm,
+            (m * 1000.0).round() as u16,
+            "depth.png is depth.exr in millimetres"
+        );
+    }
+    let (_, _, ids) = png16(&out.join("instance.png"));
+    let scene_ids: Vec<u16> = (1..=5).collect();
+    assert!(ids.iter().all(|i| *i == 0 || scene_ids.contains(i)));
+    assert!(
+        scene_ids.iter().filter(|i| ids.contains(i)).count() >= 4,
+        "most nodes are visible"
+    );
+    let rgb = image::open(out.join("rgb.png")).unwrap();
+    assert_eq!(rgb.color(), image::ColorType::Rgb8);
+}
+
+#[test]
+fn renders_a_gltf_written_by_trimesh() {
+    let dir = temp("trimesh");
+    let glb = dir.join("scene.glb");
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/trimesh_scene.py");
+    // `make test` points NAIVPHYS_PYTHON at its virtual environment, which has trimesh.
+    let python = std::env::var("NAIVPHYS_PYTHON").unwrap_or_else(|_| "python3".into());
+    let py = Command::new(&python)
+        .arg(&script)
+        .arg(&glb)
+        .output()
+        .expect("python3 is needed (make test installs trimesh)");
+    assert!(
+        py.status.success(),
+        "trimesh failed: {}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    let expect: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    let out = dir.join("out");
+    let r = naivphys()
+        .args([
+            "render",
+            glb.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (w, _, ids) = png16(&out.join("instance.png"));
+    let (_, _, depth) =
+        naivphys::render::image_files::read_exr_channel(&out.join("depth.exr"), "Z").unwrap();
+    let (_, _, red) =
+        naivphys::render::image_files::read_exr_channel(&out.join("rgb.exr"), "R").unwrap();
+    for (node, name) in [(1u16, "red_box"), (2u16, "sphere")] {
+        let e = &expect[name];
+        let (u, v) = (e["u"].as_f64().unwrap(), e["v"].as_f64().unwrap());
+        let px = (v.floor() as usize) * w as usize + u.floor() as usize;
+        assert_eq!(
+            ids[px], node,
+            "{name}: the pixel trimesh projects its centre to"
+        );
+        // The visible surface lies in front of the centre by at most the object's radius.
+        let dc = e["depth_centre"].as_f64().unwrap() as f32;
+        assert!(
+            depth[px] < dc && depth[px] > dc - 0.18,
+            "{name}: depth {} vs centre {dc}",
+            depth[px]
+        );
+    }
+    let box_px: Vec<f32> = red
+        .iter()
+        .zip(&ids)
+        .filter(|(_, i)| **i == 1)
+        .map(|(r, _)| *r)
+        .collect();
+    assert!(
+        box_px.iter().all(|r| (r - 200.0 / 255.0).abs() < 1e-3),
+        "unlit box shows its base colour"
+    );
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let out = temp("errors");
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/glass_sphere.gltf");
+    let r = naivphys()
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--spp",
+            "5",
+        ])
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        e.contains("--spp 5 is not a square") && e.contains("try 4 or 9"),
+        "{e}"
+    );
+    let r = naivphys()
+        .args([
+            "render",
+            "/nonexistent/scene.gltf",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("/nonexistent/scene.gltf"));
+    let r = naivphys()
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--camera",
+            "nope",
+        ])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        !r.status.success() && e.contains("no camera named 'nope'") && e.contains("camera"),
+        "{e}"
+    );
+    let r = naivphys()
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--background",
+            "1,2",
+        ])
+        .output()
+        .unwrap();
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("R,G,B"));
+    assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("three numbers"));
+}

@@ -1,0 +1,174 @@
+//! glTF round trips (writer then loader) and clear errors on unsupported input.
+
+use naivphys::imagination::demo_scenes::demo_scenes;
+use naivphys::scene::gltf_load::load_gltf;
+use naivphys::scene::gltf_write::write_gltf;
+use naivphys::scene::{Material, Projection};
+use std::path::PathBuf;
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("naivphys-gltf-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn embedded_scenes_round_trip_through_gltf() {
+    let dir = temp("roundtrip");
+    for (name, scene) in demo_scenes() {
+        let path = dir.join(name);
+        write_gltf(&scene, &path).unwrap();
+        let back = load_gltf(&path).unwrap();
+        assert_eq!(back.instances.len(), scene.instances.len(), "{name}");
+        for (a, b) in scene.instances.iter().zip(&back.instances) {
+            assert_eq!(a.name, b.name);
+            assert_eq!(a.node, b.node, "{name}: node index");
+            assert!(a.world_from_object.abs_diff_eq(b.world_from_object, 1e-6));
+            assert_eq!(
+                scene.meshes[a.mesh], back.meshes[b.mesh],
+                "{name}: mesh of {}",
+                a.name
+            );
+            assert_eq!(
+                scene.materials[a.material], back.materials[b.material],
+                "{name}: material of {}",
+                a.name
+            );
+        }
+        assert_eq!(back.cameras.len(), scene.cameras.len());
+        for (a, b) in scene.cameras.iter().zip(&back.cameras) {
+            assert_eq!(a.name, b.name);
+            assert!(
+                a.world_from_camera.abs_diff_eq(b.world_from_camera, 1e-5),
+                "{name}: camera {}",
+                a.name
+            );
+            assert_eq!(
+                a.projection.intrinsics(640, 480),
+                b.projection.intrinsics(640, 480)
+            );
+        }
+        assert_eq!(back.textures, scene.textures);
+    }
+}
+
+#[test]
+fn committed_scenes_are_what_the_generator_writes() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    for (name, scene) in demo_scenes() {
+        let committed = std::fs::read_to_string(root.join(name))
+            .unwrap_or_else(|_| panic!("scenes/{name} is missing: run `naivphys scenes generate`"));
+        let fresh = naivphys::scene::gltf_write::gltf_json(&scene).unwrap();
+        assert!(
+            committed == fresh,
+            "scenes/{name} is stale: run `naivphys scenes generate`"
+        );
+    }
+}
+
+#[test]
+fn transmission_with_and_without_volume() {
+    let dir = temp("materials");
+    let json = |ext: &str| {
+        format!(
+            r#"{{"asset":{{"version":"2.0"}},"extensionsUsed":["KHR_materials_transmission","KHR_materials_volume","KHR_materials_ior"],
+            "scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+            "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"material":0}}]}}],
+            "materials":[{{"extensions":{{{ext}}}}}],
+            "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}}],
+            "bufferViews":[{{"buffer":0,"byteLength":36}}],
+            "buffers":[{{"byteLength":36,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA"}}]}}"#
+        )
+    };
+    let thick = dir.join("thick.gltf");
+    std::fs::write(&thick, json(r#""KHR_materials_transmission":{"transmissionFactor":1},"KHR_materials_volume":{"thicknessFactor":0.01,"attenuationDistance":0.05,"attenuationColor":[0.9,0.5,0.2]},"KHR_materials_ior":{"ior":1.33}"#)).unwrap();
+    let m = &load_gltf(&thick).unwrap().materials[0];
+    assert_eq!(
+        m,
+        &Material::Dielectric {
+            ior: 1.33,
+            attenuation_color: glam::Vec3::new(0.9, 0.5, 0.2),
+            attenuation_distance: 0.05
+        }
+    );
+    let thin = dir.join("thin.gltf");
+    std::fs::write(
+        &thin,
+        json(r#""KHR_materials_transmission":{"transmissionFactor":1}"#),
+    )
+    .unwrap();
+    assert_eq!(
+        load_gltf(&thin).unwrap().materials[0],
+        Material::ThinDielectric { ior: 1.5 }
+    );
+}
+
+#[test]
+fn unsupported_input_is_a_clear_error_naming_file_and_node() {
+    let dir = temp("errors");
+    let points = dir.join("points.gltf");
+    std::fs::write(
+        &points,
+        r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"name":"cloud","mesh":0}],
+        "meshes":[{"primitives":[{"attributes":{"POSITION":0},"mode":0}]}],
+        "accessors":[{"bufferView":0,"componentType":5126,"count":1,"type":"VEC3","min":[0,0,0],"max":[0,0,0]}],
+        "bufferViews":[{"buffer":0,"byteLength":12}],
+        "buffers":[{"byteLength":12,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAA"}]}"#,
+    )
+    .unwrap();
+    let e = load_gltf(&points).unwrap_err().to_string();
+    assert!(
+        e.contains("points.gltf")
+            && e.contains("node 0 'cloud'")
+            && e.contains("Points")
+            && e.contains("TRIANGLES"),
+        "{e}"
+    );
+
+    let missing = dir.join("missing.gltf");
+    std::fs::write(
+        &missing,
+        r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+        "meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],
+        "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}],
+        "bufferViews":[{"buffer":0,"byteLength":36}],
+        "buffers":[{"byteLength":36,"uri":"nowhere.bin"}]}"#,
+    )
+    .unwrap();
+    let e = load_gltf(&missing).unwrap_err().to_string();
+    assert!(
+        e.contains("missing.gltf") && e.contains("cannot read glTF"),
+        "{e}"
+    );
+
+    let ortho = dir.join("ortho.gltf");
+    std::fs::write(
+        &ortho,
+        r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"name":"top","camera":0}],
+        "cameras":[{"type":"orthographic","orthographic":{"xmag":1,"ymag":1,"znear":0.1,"zfar":10}}]}"#,
+    )
+    .unwrap();
+    let e = load_gltf(&ortho).unwrap_err().to_string();
+    assert!(
+        e.contains("ortho.gltf") && e.contains("node 0 'top'") && e.contains("orthographic"),
+        "{e}"
+    );
+
+    let garbage = dir.join("garbage.gltf");
+    std::fs::write(&garbage, "{ not json").unwrap();
+    let e = load_gltf(&garbage).unwrap_err().to_string();
+    assert!(e.contains("garbage.gltf"), "{e}");
+}
+
+#[test]
+fn perspective_intrinsics_follow_yfov_and_aspect() {
+    let p = Projection::Perspective {
+        yfov: 60f32.to_radians(),
+        aspect: Some(2.0),
+    };
+    let k = p.intrinsics(400, 300);
+    // fy = (h / 2) / tan(yfov / 2); the aspect sets the horizontal field of view.
+    assert!((k.fy - 150.0 / 30f32.to_radians().tan()).abs() < 1e-3);
+    assert!((k.fx - 200.0 / (2.0 * 30f32.to_radians().tan())).abs() < 1e-3);
+    assert_eq!((k.cx, k.cy), (200.0, 150.0));
+}
