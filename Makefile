@@ -49,10 +49,13 @@ test: vulkan python-deps
 bench: vulkan python-deps
 	$(CARGO) bench --bench render
 
-# Regenerates every Mitsuba reference image (minutes on two cores).
+# Regenerates every Mitsuba reference image, each with two sampler seeds so that tests
+# can measure Mitsuba's own noise (about a minute on two cores).
 references: python-deps
 	for s in $(REF_SCENES); do \
 		$(PYTHON) reference/mitsuba_reference.py scenes/$$s.gltf reference/$$s.exr \
+			--width $(REF_W) --height $(REF_H) --spp $(REF_SPP) --background $(REF_BG) || exit 1; \
+		$(PYTHON) reference/mitsuba_reference.py scenes/$$s.gltf reference/$${s}_seed1.exr --seed 1 \
 			--width $(REF_W) --height $(REF_H) --spp $(REF_SPP) --background $(REF_BG) || exit 1; \
 	done
 

@@ -12,7 +12,7 @@ depth of the pixel-centre ray, metres, 0 on a miss) and I (glTF node index + 1 o
 first hit, 0 on a miss), both from a 1-spp AOV pass.
 
 Usage: mitsuba_reference.py SCENE.gltf OUT.exr [--width W --height H --spp N
-       --background R,G,B --camera NAME]
+       --background R,G,B --camera NAME --seed S]
 """
 import argparse
 import base64
@@ -97,7 +97,7 @@ def write_ply(path, positions, faces, uvs):
         f.write(rec.tobytes())
 
 
-def convert(gltf_path, width, height, spp, background, camera_name, workdir):
+def convert(gltf_path, width, height, spp, background, camera_name, workdir, seed=0):
     """Returns (Mitsuba scene dict without integrator, world camera eye, forward)."""
     import mitsuba as mi
     base_dir = os.path.dirname(os.path.abspath(gltf_path))
@@ -167,7 +167,7 @@ def convert(gltf_path, width, height, spp, background, camera_name, workdir):
         "to_world": mi.ScalarTransform4f(to_world.tolist()),
         "film": {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "box"},
                  "pixel_format": "rgb", "component_format": "float32"},
-        "sampler": {"type": "stratified", "sample_count": spp, "jitter": False},
+        "sampler": {"type": "stratified", "sample_count": spp, "jitter": False, "seed": seed},
     }
     if any(c > 0 for c in background):
         scene["background"] = {"type": "constant", "radiance": {"type": "rgb", "value": list(background)}}
@@ -176,12 +176,12 @@ def convert(gltf_path, width, height, spp, background, camera_name, workdir):
     return scene, eye, forward
 
 
-def render_reference(gltf_path, out_path, width, height, spp, background, camera_name=None):
+def render_reference(gltf_path, out_path, width, height, spp, background, camera_name=None, seed=0):
     import mitsuba as mi
     mi.set_variant("scalar_rgb")
     assert mi.__version__ == MITSUBA_VERSION, f"references are pinned to mitsuba {MITSUBA_VERSION}, found {mi.__version__}"
     with tempfile.TemporaryDirectory() as work:
-        desc, eye, forward = convert(gltf_path, width, height, spp, background, camera_name, work)
+        desc, eye, forward = convert(gltf_path, width, height, spp, background, camera_name, work, seed)
         desc["integrator"] = {"type": "path", "max_depth": 64}
         rgb = np.array(mi.render(mi.load_dict(desc, optimize=False)))[:, :, :3]
         desc, eye, forward = convert(gltf_path, width, height, 1, background, camera_name, work)
@@ -221,9 +221,10 @@ def main():
     ap.add_argument("--spp", type=int, default=1024)
     ap.add_argument("--background", default="0,0,0")
     ap.add_argument("--camera", default=None)
+    ap.add_argument("--seed", type=int, default=0, help="sampler seed (the committed references use 0)")
     a = ap.parse_args()
     bg = [float(x) for x in a.background.split(",")]
-    render_reference(a.scene, a.out, a.width, a.height, a.spp, bg, a.camera)
+    render_reference(a.scene, a.out, a.width, a.height, a.spp, bg, a.camera, a.seed)
 
 
 if __name__ == "__main__":

@@ -104,8 +104,8 @@ struct PixelOut {
 
 const WORKGROUP: u32 = 64u;
 const NO_HIT: u32 = 0xffffffffu;
-const BRANCH_STACK: u32 = 8u;
-const SEGMENT_BUDGET: u32 = 48u;
+const BRANCH_STACK: u32 = 16u;
+const SEGMENT_BUDGET: u32 = 256u;
 // Low enough to keep second-order inter-reflections inside glass, whose throughput
 // carries the 1/eta^2 radiance factor until the path leaves the glass again.
 const MIN_THROUGHPUT: f32 = 2e-4;

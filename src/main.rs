@@ -83,7 +83,7 @@ struct RenderArgs {
     #[arg(long, default_value = "0,0,0", value_parser = parse_rgb)]
     background: Vec3,
     /// Longest chain of specular bounces.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 32)]
     max_bounces: u32,
 }
 

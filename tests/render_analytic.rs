@@ -189,3 +189,62 @@ fn thin_walled_box_is_two_unbent_sheets_with_slab_reflectance() {
         "{got} vs {expected}"
     );
 }
+
+#[test]
+fn looking_down_into_a_glass_beaker_its_floor_is_a_slab() {
+    // Straight down through the open mouth onto the beaker's 2 mm floor, lifted 1 mm over a
+    // white emitting table, under a uniform background sky.
+    let mut s = Scene::default();
+    add(
+        &mut s,
+        "table",
+        Vec3::new(2.0, 0.1, 2.0),
+        Material::opaque(Vec3::ONE),
+        Vec3::new(0.0, -0.1, 0.0),
+    );
+    s.meshes
+        .push(naivphys::imagination::shapes::beaker(0.04, 0.1, 0.002));
+    s.materials.push(Material::glass(1.5));
+    s.instances.push(Instance {
+        name: "beaker".into(),
+        node: 1,
+        mesh: 1,
+        material: 1,
+        world_from_object: Affine3A::from_translation(Vec3::new(0.0, 0.001, 0.0)),
+    });
+    let eye = Vec3::new(0.0, 0.6, 0.0);
+    s.cameras.push(Camera {
+        name: "top".into(),
+        world_from_camera: Affine3A::from_mat3_translation(
+            glam::Mat3::from_cols(Vec3::X, Vec3::Z, Vec3::NEG_Y),
+            eye,
+        ),
+        projection: Projection::Perspective {
+            yfov: 1f32.to_radians(),
+            aspect: None,
+        },
+    });
+    let sky = Vec3::new(0.2, 0.4, 0.8);
+    let settings = RenderSettings {
+        width: 8,
+        height: 8,
+        shading: Shading::Unlit,
+        background: sky,
+        max_bounces: 16,
+        ..Default::default()
+    };
+    let img = common::render_one(&s, &settings);
+    assert_eq!(
+        img.instance[4 * 8 + 4],
+        2,
+        "the centre ray hits the beaker floor"
+    );
+    let got = Vec3::from(img.rgb[4 * 8 + 4]);
+    let r = 0.04f32;
+    let rs = 2.0 * r / (1.0 + r);
+    let expected = sky * rs + Vec3::ONE * (1.0 - rs);
+    assert!(
+        (got - expected).abs().max_element() < 1e-3,
+        "{got} vs {expected}"
+    );
+}

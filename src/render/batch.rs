@@ -59,7 +59,7 @@ impl Default for RenderSettings {
             width: 320,
             height: 240,
             spp: 1,
-            max_bounces: 8,
+            max_bounces: 32,
             shading: Shading::Unlit,
             background: Vec3::ZERO,
             light_dir: Vec3::new(0.3, 1.0, 0.5).normalize(),
