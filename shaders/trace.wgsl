@@ -106,9 +106,10 @@ const WORKGROUP: u32 = 64u;
 const NO_HIT: u32 = 0xffffffffu;
 const BRANCH_STACK: u32 = 16u;
 const SEGMENT_BUDGET: u32 = 256u;
-// Low enough to keep second-order inter-reflections inside glass, whose throughput
-// carries the 1/eta^2 radiance factor until the path leaves the glass again.
-const MIN_THROUGHPUT: f32 = 2e-4;
+// Branches are dropped below this throughput, measured as it will be once the path is
+// back in air (the 1/eta^2 radiance factor of being inside glass undone): this keeps the
+// second-order inter-reflections of a glass slab.
+const MIN_THROUGHPUT: f32 = 1e-3;
 
 var<private> secondary_rays: u32;
 
@@ -266,7 +267,7 @@ struct Branch {
     origin: vec3f,
     depth: u32,
     dir: vec3f,
-    pad: u32,
+    regain: f32,           // factor the radiance regains on leaving the current medium
     throughput: vec3f,
 }
 
@@ -278,7 +279,7 @@ fn radiance(view: View, ray: Ray, first: Hit) -> vec3f {
     var l: vec3f;
     sp = 0u;
     l = vec3f(0.0);
-    var cur = Branch(ray.origin, 0u, ray.dir, 0u, vec3f(1.0));
+    var cur = Branch(ray.origin, 0u, ray.dir, 1.0, vec3f(1.0));
     var h = first;
     var segments: u32;
     segments = 0u;
@@ -321,10 +322,11 @@ fn radiance(view: View, ray: Ray, first: Hit) -> vec3f {
                         through_w = (1.0 - reflect_w) / (eta * eta);
                     }
                 }
-                let refl = Branch(p + n * off, cur.depth + 1u, reflect(d, n), 0u, tp * reflect_w);
-                let through = Branch(p - n * off, cur.depth + 1u, through_dir, 0u, tp * through_w);
-                let keep_refl = max(refl.throughput.x, max(refl.throughput.y, refl.throughput.z)) > MIN_THROUGHPUT;
-                let keep_through = max(through.throughput.x, max(through.throughput.y, through.throughput.z)) > MIN_THROUGHPUT;
+                let through_regain = select(cur.regain * eta * eta, cur.regain, mat.kind == 2u);
+                let refl = Branch(p + n * off, cur.depth + 1u, reflect(d, n), cur.regain, tp * reflect_w);
+                let through = Branch(p - n * off, cur.depth + 1u, through_dir, through_regain, tp * through_w);
+                let keep_refl = max(refl.throughput.x, max(refl.throughput.y, refl.throughput.z)) * refl.regain > MIN_THROUGHPUT;
+                let keep_through = max(through.throughput.x, max(through.throughput.y, through.throughput.z)) * through.regain > MIN_THROUGHPUT;
                 // Follow the stronger branch now; defer the weaker one.
                 if keep_refl && keep_through {
                     var strong = refl;

@@ -137,7 +137,9 @@ fn unsupported_input_is_a_clear_error_naming_file_and_node() {
     .unwrap();
     let e = load_gltf(&missing).unwrap_err().to_string();
     assert!(
-        e.contains("missing.gltf") && e.contains("cannot read glTF"),
+        e.contains("missing.gltf")
+            && e.contains("'nowhere.bin' is missing")
+            && e.contains("node 0"),
         "{e}"
     );
 
@@ -171,4 +173,29 @@ fn perspective_intrinsics_follow_yfov_and_aspect() {
     assert!((k.fy - 150.0 / 30f32.to_radians().tan()).abs() < 1e-3);
     assert!((k.fx - 200.0 / (2.0 * 30f32.to_radians().tan())).abs() < 1e-3);
     assert_eq!((k.cx, k.cy), (200.0, 150.0));
+}
+
+#[test]
+fn node_hierarchy_composes_transforms() {
+    // Parent: translation (1, 2, 3); child: 90 degrees about +Y, scale 2, offset (1, 0, 0).
+    let dir = temp("hierarchy");
+    let path = dir.join("tree.gltf");
+    std::fs::write(
+        &path,
+        r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],
+        "nodes":[{"name":"parent","translation":[1,2,3],"children":[1]},
+                 {"name":"child","mesh":0,"translation":[1,0,0],"rotation":[0,0.70710678,0,0.70710678],"scale":[2,2,2]}],
+        "meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],
+        "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}],
+        "bufferViews":[{"buffer":0,"byteLength":36}],
+        "buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA"}]}"#,
+    )
+    .unwrap();
+    let scene = load_gltf(&path).unwrap();
+    assert_eq!(scene.instances.len(), 1);
+    let inst = &scene.instances[0];
+    assert_eq!((inst.node, inst.name.as_str()), (1, "child"));
+    // Object point (1, 0, 0): scaled to (2, 0, 0), rotated to (0, 0, -2), moved by (1, 0, 0) then (1, 2, 3).
+    let p = inst.world_from_object.transform_point3(glam::Vec3::X);
+    assert!((p - glam::Vec3::new(2.0, 2.0, 1.0)).length() < 1e-5, "{p}");
 }

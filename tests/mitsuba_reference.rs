@@ -161,7 +161,8 @@ fn opaque_tabletop_matches_mitsuba() {
 
 #[test]
 fn kitchen_tabletop_with_glass_bottle_matches_mitsuba() {
-    // Measured: glass error 2.0 x noise; without Fresnel reflection 4.1 x.
+    // Measured: glass error 1.8 x noise; without Fresnel reflection 4.1 x (IOR 1.33: 2.5 x,
+    // thin walls hardly bend light, so IOR is checked by the other two scenes).
     check(
         "kitchen_tabletop",
         Bounds {
@@ -175,8 +176,8 @@ fn kitchen_tabletop_with_glass_bottle_matches_mitsuba() {
 
 #[test]
 fn lab_bench_glassware_matches_mitsuba() {
-    // Measured: glass error 2.4 x noise; IOR 1.33 gives 3.3 x, no Fresnel reflection 5.9 x.
-    // Part of the 2.4 is Mitsuba's: it loses light under bottle floors 1 mm over the bench.
+    // Measured: glass error 2.3 x noise; IOR 1.33 gives 3.3 x, no Fresnel reflection 5.9 x.
+    // Part of the 2.3 is Mitsuba's: it loses light under bottle floors 1 mm over the bench.
     check(
         "lab_bench",
         Bounds {
@@ -191,7 +192,7 @@ fn lab_bench_glassware_matches_mitsuba() {
 #[test]
 fn glass_sphere_over_checkerboard_matches_mitsuba() {
     // Same sample positions as the reference: the difference is Mitsuba's noise alone
-    // (measured 1.2 x); IOR 1.33 or no Fresnel reflection are far beyond.
+    // (measured 1.2 x); IOR 1.33 gives 75 x, no Fresnel reflection 19 x.
     check(
         "glass_sphere",
         Bounds {

@@ -248,3 +248,86 @@ fn looking_down_into_a_glass_beaker_its_floor_is_a_slab() {
         "{got} vs {expected}"
     );
 }
+
+#[test]
+fn lambert_mode_is_cosine_lit_with_hard_shadows() {
+    // A grey floor (top at y = 0) under a small raised box, seen from straight above.
+    let mut s = Scene::default();
+    add(
+        &mut s,
+        "floor",
+        Vec3::new(4.0, 0.1, 4.0),
+        Material::opaque(Vec3::splat(0.5)),
+        Vec3::new(0.0, -0.1, 0.0),
+    );
+    let box_centre = Vec3::new(0.0, 0.3, 0.0);
+    add(
+        &mut s,
+        "occluder",
+        Vec3::splat(0.1),
+        Material::opaque(Vec3::new(0.2, 0.6, 0.9)),
+        box_centre - Vec3::new(0.0, 0.05, 0.0),
+    );
+    let eye = Vec3::new(0.0, 2.0, 0.0);
+    s.cameras.push(Camera {
+        name: "top".into(),
+        world_from_camera: Affine3A::from_mat3_translation(
+            glam::Mat3::from_cols(Vec3::X, Vec3::Z, Vec3::NEG_Y),
+            eye,
+        ),
+        projection: Projection::Perspective {
+            yfov: 40f32.to_radians(),
+            aspect: None,
+        },
+    });
+    let settings = RenderSettings {
+        width: 200,
+        height: 200,
+        shading: Shading::Lambert,
+        ..Default::default()
+    };
+    let (l, e, ambient) = (
+        settings.light_dir.normalize(),
+        settings.light_irradiance,
+        settings.ambient,
+    );
+    let img = common::render_one(&s, &settings);
+    let k = s.cameras[0].projection.intrinsics(200, 200);
+    let pixel_of = |p: Vec3| {
+        let c = s.cameras[0].world_from_camera.inverse().transform_point3(p);
+        let (u, v) = (k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy);
+        (v as usize) * 200 + u as usize
+    };
+    let lit = |albedo: Vec3, cos: f32| albedo * (ambient + Vec3::splat(e * cos));
+    // The box's shadow: its centre projected along the light onto the floor.
+    let shadow = pixel_of(box_centre - l * (box_centre.y / l.y));
+    assert_eq!(img.instance[shadow], 1, "the shadow falls on the floor");
+    assert!(
+        (Vec3::from(img.rgb[shadow]) - Vec3::splat(0.5) * ambient)
+            .abs()
+            .max_element()
+            < 1e-5,
+        "shadowed floor is ambient only: {:?}",
+        img.rgb[shadow]
+    );
+    // A floor point away from the shadow, and the box's top face: ambient plus E cos(theta).
+    let open = pixel_of(Vec3::new(-0.3, 0.0, -0.3));
+    assert!(
+        (Vec3::from(img.rgb[open]) - lit(Vec3::splat(0.5), l.y))
+            .abs()
+            .max_element()
+            < 1e-5,
+        "{:?}",
+        img.rgb[open]
+    );
+    let top = pixel_of(box_centre + Vec3::new(0.0, 0.05, 0.0));
+    assert_eq!(img.instance[top], 2);
+    assert!(
+        (Vec3::from(img.rgb[top]) - lit(Vec3::new(0.2, 0.6, 0.9), l.y))
+            .abs()
+            .max_element()
+            < 1e-5,
+        "{:?}",
+        img.rgb[top]
+    );
+}

@@ -103,7 +103,7 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
         what,
     };
     let (doc, buffers, images) =
-        gltf::import(path).map_err(|e| err(format!("cannot read glTF: {e}")))?;
+        gltf::import(path).map_err(|e| err(explain_import_error(path, e)))?;
     let mut scene = Scene::default();
     let mut tex_map = HashMap::new();
     let mut material_map = HashMap::new();
@@ -209,6 +209,52 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
         stack.extend(children);
     }
     Ok(scene)
+}
+
+/// Says which external buffer is missing and which nodes need it.
+fn explain_import_error(path: &Path, e: gltf::Error) -> String {
+    let Ok(doc) = gltf::Gltf::open(path) else {
+        return format!("cannot read glTF: {e}");
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let uses = |p: &gltf::Primitive, buffer: usize| {
+        p.attributes()
+            .any(|(_, a)| a.view().is_some_and(|v| v.buffer().index() == buffer))
+            || p.indices()
+                .and_then(|a| a.view())
+                .is_some_and(|v| v.buffer().index() == buffer)
+    };
+    let mut missing = Vec::new();
+    for buffer in doc.buffers() {
+        if let gltf::buffer::Source::Uri(uri) = buffer.source()
+            && !uri.starts_with("data:")
+            && !dir.join(uri).exists()
+        {
+            let users: Vec<String> = doc
+                .nodes()
+                .filter(|n| {
+                    n.mesh()
+                        .is_some_and(|m| m.primitives().any(|p| uses(&p, buffer.index())))
+                })
+                .map(|n| node_label(&n))
+                .collect();
+            let users = if users.is_empty() {
+                "no node".to_string()
+            } else {
+                users.join(", ")
+            };
+            missing.push(format!(
+                "buffer {} '{uri}' is missing (looked for {}); it holds the geometry of {users}",
+                buffer.index(),
+                dir.join(uri).display()
+            ));
+        }
+    }
+    if missing.is_empty() {
+        format!("cannot read glTF: {e}")
+    } else {
+        missing.join("; ")
+    }
 }
 
 fn read_primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data]) -> Result<Mesh, String> {
