@@ -22,6 +22,22 @@ fn add(scene: &mut Scene, name: &str, size: Vec3, material: Material, bottom_cen
     });
 }
 
+/// A camera at height `height` over the origin looking straight down (image x = world x).
+fn top_down_camera(height: f32, yfov_degrees: f32) -> Camera {
+    let eye = Vec3::new(0.0, height, 0.0);
+    Camera {
+        name: "top".into(),
+        world_from_camera: Affine3A::from_mat3_translation(
+            glam::Mat3::from_cols(Vec3::X, Vec3::Z, Vec3::NEG_Y),
+            eye,
+        ),
+        projection: Projection::Perspective {
+            yfov: yfov_degrees.to_radians(),
+            aspect: None,
+        },
+    }
+}
+
 const K: Intrinsics = Intrinsics {
     fx: 500.0,
     fy: 520.0,
@@ -212,18 +228,7 @@ fn looking_down_into_a_glass_beaker_its_floor_is_a_slab() {
         material: 1,
         world_from_object: Affine3A::from_translation(Vec3::new(0.0, 0.001, 0.0)),
     });
-    let eye = Vec3::new(0.0, 0.6, 0.0);
-    s.cameras.push(Camera {
-        name: "top".into(),
-        world_from_camera: Affine3A::from_mat3_translation(
-            glam::Mat3::from_cols(Vec3::X, Vec3::Z, Vec3::NEG_Y),
-            eye,
-        ),
-        projection: Projection::Perspective {
-            yfov: 1f32.to_radians(),
-            aspect: None,
-        },
-    });
+    s.cameras.push(top_down_camera(0.6, 1.0));
     let sky = Vec3::new(0.2, 0.4, 0.8);
     let settings = RenderSettings {
         width: 8,
@@ -268,18 +273,7 @@ fn lambert_mode_is_cosine_lit_with_hard_shadows() {
         Material::opaque(Vec3::new(0.2, 0.6, 0.9)),
         box_centre - Vec3::new(0.0, 0.05, 0.0),
     );
-    let eye = Vec3::new(0.0, 2.0, 0.0);
-    s.cameras.push(Camera {
-        name: "top".into(),
-        world_from_camera: Affine3A::from_mat3_translation(
-            glam::Mat3::from_cols(Vec3::X, Vec3::Z, Vec3::NEG_Y),
-            eye,
-        ),
-        projection: Projection::Perspective {
-            yfov: 40f32.to_radians(),
-            aspect: None,
-        },
-    });
+    s.cameras.push(top_down_camera(2.0, 40.0));
     let settings = RenderSettings {
         width: 200,
         height: 200,
