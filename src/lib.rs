@@ -6,5 +6,6 @@
 
 pub mod imagination;
 pub mod io;
+pub mod ontology;
 pub mod render;
 pub mod scene;

@@ -1,0 +1,279 @@
+//! K, the world ontology: OWL 2 read with horned-owl, indexed for the questions context
+//! understanding asks (is-a closure, restrictions inherited through the taxonomy,
+//! disjointness, labels and numeric annotations).
+//!
+//! First step of issue 3: reading and the taxonomy queries; the project's own
+//! ontology files, run-time changes and saving come next.
+
+pub mod load;
+
+use horned_owl::model::{
+    AnnotationSubject, AnnotationValue, Build, ClassExpression, Component,
+    ObjectPropertyExpression, RcStr,
+};
+use load::{OntologyDocument, OntologyError, read_import_closure};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// `rdfs:label`.
+pub const RDFS_LABEL: &str = "http://www.w3.org/2000/01/rdf-schema#label";
+/// `skos:altLabel`.
+pub const SKOS_ALT_LABEL: &str = "http://www.w3.org/2004/02/skos/core#altLabel";
+
+/// What a class restriction says about its property.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RestrictionKind {
+    /// `ObjectSomeValuesFrom`: at least one filler.
+    Some,
+    /// `ObjectAllValuesFrom`: only fillers.
+    All,
+    /// `ObjectMinCardinality`.
+    Min(u32),
+    /// `ObjectMaxCardinality`.
+    Max(u32),
+    /// `ObjectExactCardinality`.
+    Exact(u32),
+    /// `ObjectHasValue`: the filler is an individual.
+    HasValue,
+}
+
+/// A restriction `class ⊑ kind property . fillers` (fillers: a union of named classes).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Restriction {
+    /// The restricted class.
+    pub class: String,
+    /// The object property (`inverse(...)` for inverse properties).
+    pub property: String,
+    /// Quantifier or cardinality.
+    pub kind: RestrictionKind,
+    /// Named classes (or the individual for `HasValue`) the restriction ranges over.
+    pub fillers: Vec<String>,
+}
+
+/// The world ontology K as context understanding queries it.
+#[derive(Clone, Debug, Default)]
+pub struct WorldOntology {
+    /// The documents it was read from: (path, ontology IRI).
+    pub documents: Vec<(PathBuf, Option<String>)>,
+    classes: BTreeSet<String>,
+    direct_supers: BTreeMap<String, BTreeSet<String>>,
+    restrictions: Vec<Restriction>,
+    disjoint: Vec<BTreeSet<String>>,
+    annotations: BTreeMap<String, Vec<(String, String)>>,
+}
+
+fn property_name(ope: &ObjectPropertyExpression<RcStr>) -> String {
+    match ope {
+        ObjectPropertyExpression::ObjectProperty(p) => p.0.to_string(),
+        ObjectPropertyExpression::InverseObjectProperty(p) => format!("inverse({})", &*p.0),
+    }
+}
+
+/// Named classes of a filler: a class, or a union of classes.
+fn fillers(ce: &ClassExpression<RcStr>) -> Vec<String> {
+    match ce {
+        ClassExpression::Class(c) => vec![c.0.to_string()],
+        ClassExpression::ObjectUnionOf(v) => v.iter().flat_map(fillers).collect(),
+        _ => Vec::new(),
+    }
+}
+
+impl WorldOntology {
+    /// Reads `path` and its import closure (catalog beside each file, then `search_path`).
+    pub fn load(path: &Path, search_path: &[PathBuf]) -> Result<WorldOntology, OntologyError> {
+        let build = Build::new();
+        Ok(Self::from_documents(&read_import_closure(
+            path,
+            search_path,
+            &build,
+        )?))
+    }
+
+    /// Indexes already-read documents.
+    pub fn from_documents(docs: &[OntologyDocument]) -> WorldOntology {
+        let mut k = WorldOntology::default();
+        for doc in docs {
+            k.documents.push((doc.path.clone(), doc.iri.clone()));
+            for ac in doc.ontology.iter() {
+                k.add_component(&ac.component);
+            }
+        }
+        k
+    }
+
+    fn add_component(&mut self, c: &Component<RcStr>) {
+        match c {
+            Component::DeclareClass(d) => {
+                self.classes.insert(d.0.0.to_string());
+            }
+            Component::SubClassOf(s) => {
+                if let ClassExpression::Class(sub) = &s.sub {
+                    self.add_definition(&sub.0, &s.sup);
+                }
+            }
+            Component::EquivalentClasses(e) => {
+                let named: Vec<&str> =
+                    e.0.iter()
+                        .filter_map(|c| {
+                            if let ClassExpression::Class(c) = c {
+                                Some(&*c.0)
+                            } else {
+                                None
+                            }
+                        })
+                        .collect();
+                for a in &named {
+                    for ce in &e.0 {
+                        self.add_definition(a, ce);
+                    }
+                }
+            }
+            Component::DisjointClasses(d) => {
+                let named: BTreeSet<String> = d.0.iter().flat_map(fillers).collect();
+                if named.len() > 1 {
+                    self.disjoint.push(named);
+                }
+            }
+            Component::AnnotationAssertion(a) => {
+                if let AnnotationSubject::IRI(subject) = &a.subject {
+                    let value = match &a.ann.av {
+                        AnnotationValue::Literal(l) => l.literal().clone(),
+                        AnnotationValue::IRI(i) => i.to_string(),
+                        AnnotationValue::AnonymousIndividual(i) => i.to_string(),
+                    };
+                    self.annotations
+                        .entry(subject.to_string())
+                        .or_default()
+                        .push((a.ann.ap.0.to_string(), value));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Records `class ⊑ ce`, splitting intersections into named supers and restrictions.
+    fn add_definition(&mut self, class: &str, ce: &ClassExpression<RcStr>) {
+        let mut restrict =
+            |kind: RestrictionKind, ope: &ObjectPropertyExpression<RcStr>, fill: Vec<String>| {
+                self.restrictions.push(Restriction {
+                    class: class.to_string(),
+                    property: property_name(ope),
+                    kind,
+                    fillers: fill,
+                });
+            };
+        match ce {
+            ClassExpression::Class(c) if &*c.0 != class => {
+                self.direct_supers
+                    .entry(class.to_string())
+                    .or_default()
+                    .insert(c.0.to_string());
+            }
+            ClassExpression::ObjectIntersectionOf(parts) => {
+                for p in parts {
+                    self.add_definition(class, p);
+                }
+            }
+            ClassExpression::ObjectSomeValuesFrom { ope, bce } => {
+                restrict(RestrictionKind::Some, ope, fillers(bce))
+            }
+            ClassExpression::ObjectAllValuesFrom { ope, bce } => {
+                restrict(RestrictionKind::All, ope, fillers(bce))
+            }
+            ClassExpression::ObjectMinCardinality { n, ope, bce } => {
+                restrict(RestrictionKind::Min(*n), ope, fillers(bce))
+            }
+            ClassExpression::ObjectMaxCardinality { n, ope, bce } => {
+                restrict(RestrictionKind::Max(*n), ope, fillers(bce))
+            }
+            ClassExpression::ObjectExactCardinality { n, ope, bce } => {
+                restrict(RestrictionKind::Exact(*n), ope, fillers(bce))
+            }
+            ClassExpression::ObjectHasValue { ope, i } => {
+                restrict(RestrictionKind::HasValue, ope, vec![i.to_string()])
+            }
+            _ => {}
+        }
+    }
+
+    /// Number of declared classes.
+    pub fn class_count(&self) -> usize {
+        self.classes.len()
+    }
+
+    /// Every declared class IRI.
+    pub fn classes(&self) -> impl Iterator<Item = &str> {
+        self.classes.iter().map(String::as_str)
+    }
+
+    /// The IRI of the class whose IRI ends in `#name` or `/name`.
+    pub fn class_named(&self, name: &str) -> Option<&str> {
+        self.classes()
+            .find(|c| c.rsplit(['#', '/']).next() == Some(name))
+    }
+
+    /// All named superclasses of `class`, transitively (equivalences included), not itself.
+    pub fn superclasses(&self, class: &str) -> BTreeSet<String> {
+        let mut out = BTreeSet::new();
+        let mut stack = vec![class.to_string()];
+        while let Some(c) = stack.pop() {
+            for s in self.direct_supers.get(&c).into_iter().flatten() {
+                if s != class && out.insert(s.clone()) {
+                    stack.push(s.clone());
+                }
+            }
+        }
+        out
+    }
+
+    /// Whether `sub ⊑ sup` follows from the named-class hierarchy.
+    pub fn is_subclass_of(&self, sub: &str, sup: &str) -> bool {
+        sub == sup || self.superclasses(sub).contains(sup)
+    }
+
+    /// Restrictions on `class` and, inherited, on its superclasses.
+    pub fn restrictions_of(&self, class: &str) -> Vec<&Restriction> {
+        let mut own = self.superclasses(class);
+        own.insert(class.to_string());
+        self.restrictions
+            .iter()
+            .filter(|r| own.contains(&r.class))
+            .collect()
+    }
+
+    /// Whether the taxonomy makes `a` and `b` disjoint (directly or through superclasses).
+    pub fn are_disjoint(&self, a: &str, b: &str) -> bool {
+        let mut sa = self.superclasses(a);
+        sa.insert(a.to_string());
+        let mut sb = self.superclasses(b);
+        sb.insert(b.to_string());
+        self.disjoint.iter().any(|set| {
+            let ia: Vec<_> = set.iter().filter(|c| sa.contains(*c)).collect();
+            let ib: Vec<_> = set.iter().filter(|c| sb.contains(*c)).collect();
+            ia.iter().any(|x| ib.iter().any(|y| x != y))
+        })
+    }
+
+    /// Values of annotation `property` on `subject`.
+    pub fn annotation_values(&self, subject: &str, property: &str) -> Vec<&str> {
+        self.annotations
+            .get(subject)
+            .into_iter()
+            .flatten()
+            .filter(|(p, _)| p == property)
+            .map(|(_, v)| v.as_str())
+            .collect()
+    }
+
+    /// `rdfs:label` and `skos:altLabel` values of `subject`.
+    pub fn labels(&self, subject: &str) -> Vec<&str> {
+        let mut l = self.annotation_values(subject, RDFS_LABEL);
+        l.extend(self.annotation_values(subject, SKOS_ALT_LABEL));
+        l
+    }
+
+    /// Every restriction, in reading order.
+    pub fn restrictions(&self) -> &[Restriction] {
+        &self.restrictions
+    }
+}
