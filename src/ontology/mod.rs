@@ -46,8 +46,11 @@ pub struct Restriction {
     pub property: String,
     /// Quantifier or cardinality.
     pub kind: RestrictionKind,
-    /// Named classes (or the individual for `HasValue`) the restriction ranges over.
+    /// Named classes (or the individual for `HasValue`) the restriction ranges over;
+    /// `not(C)` for a complement.
     pub fillers: Vec<String>,
+    /// Annotations on the axiom: (property IRI, value), such as a probability.
+    pub annotations: Vec<(String, String)>,
 }
 
 /// The world ontology K as context understanding queries it.
@@ -62,6 +65,14 @@ pub struct WorldOntology {
     annotations: BTreeMap<String, Vec<(String, String)>>,
 }
 
+fn annotation_text(v: &AnnotationValue<RcStr>) -> String {
+    match v {
+        AnnotationValue::Literal(l) => l.literal().clone(),
+        AnnotationValue::IRI(i) => i.to_string(),
+        AnnotationValue::AnonymousIndividual(i) => i.to_string(),
+    }
+}
+
 fn property_name(ope: &ObjectPropertyExpression<RcStr>) -> String {
     match ope {
         ObjectPropertyExpression::ObjectProperty(p) => p.0.to_string(),
@@ -74,6 +85,10 @@ fn fillers(ce: &ClassExpression<RcStr>) -> Vec<String> {
     match ce {
         ClassExpression::Class(c) => vec![c.0.to_string()],
         ClassExpression::ObjectUnionOf(v) => v.iter().flat_map(fillers).collect(),
+        ClassExpression::ObjectComplementOf(c) => fillers(c)
+            .into_iter()
+            .map(|f| format!("not({f})"))
+            .collect(),
         _ => Vec::new(),
     }
 }
@@ -95,20 +110,25 @@ impl WorldOntology {
         for doc in docs {
             k.documents.push((doc.path.clone(), doc.iri.clone()));
             for ac in doc.ontology.iter() {
-                k.add_component(&ac.component);
+                let notes: Vec<(String, String)> = ac
+                    .ann
+                    .iter()
+                    .map(|a| (a.ap.0.to_string(), annotation_text(&a.av)))
+                    .collect();
+                k.add_component(&ac.component, &notes);
             }
         }
         k
     }
 
-    fn add_component(&mut self, c: &Component<RcStr>) {
+    fn add_component(&mut self, c: &Component<RcStr>, notes: &[(String, String)]) {
         match c {
             Component::DeclareClass(d) => {
                 self.classes.insert(d.0.0.to_string());
             }
             Component::SubClassOf(s) => {
                 if let ClassExpression::Class(sub) = &s.sub {
-                    self.add_definition(&sub.0, &s.sup);
+                    self.add_definition(&sub.0, &s.sup, notes);
                 }
             }
             Component::EquivalentClasses(e) => {
@@ -124,7 +144,7 @@ impl WorldOntology {
                         .collect();
                 for a in &named {
                     for ce in &e.0 {
-                        self.add_definition(a, ce);
+                        self.add_definition(a, ce, notes);
                     }
                 }
             }
@@ -136,11 +156,7 @@ impl WorldOntology {
             }
             Component::AnnotationAssertion(a) => {
                 if let AnnotationSubject::IRI(subject) = &a.subject {
-                    let value = match &a.ann.av {
-                        AnnotationValue::Literal(l) => l.literal().clone(),
-                        AnnotationValue::IRI(i) => i.to_string(),
-                        AnnotationValue::AnonymousIndividual(i) => i.to_string(),
-                    };
+                    let value = annotation_text(&a.ann.av);
                     self.annotations
                         .entry(subject.to_string())
                         .or_default()
@@ -152,7 +168,12 @@ impl WorldOntology {
     }
 
     /// Records `class ⊑ ce`, splitting intersections into named supers and restrictions.
-    fn add_definition(&mut self, class: &str, ce: &ClassExpression<RcStr>) {
+    fn add_definition(
+        &mut self,
+        class: &str,
+        ce: &ClassExpression<RcStr>,
+        notes: &[(String, String)],
+    ) {
         let mut restrict =
             |kind: RestrictionKind, ope: &ObjectPropertyExpression<RcStr>, fill: Vec<String>| {
                 self.restrictions.push(Restriction {
@@ -160,6 +181,7 @@ impl WorldOntology {
                     property: property_name(ope),
                     kind,
                     fillers: fill,
+                    annotations: notes.to_vec(),
                 });
             };
         match ce {
@@ -171,7 +193,7 @@ impl WorldOntology {
             }
             ClassExpression::ObjectIntersectionOf(parts) => {
                 for p in parts {
-                    self.add_definition(class, p);
+                    self.add_definition(class, p, notes);
                 }
             }
             ClassExpression::ObjectSomeValuesFrom { ope, bce } => {
@@ -270,6 +292,19 @@ impl WorldOntology {
         let mut l = self.annotation_values(subject, RDFS_LABEL);
         l.extend(self.annotation_values(subject, SKOS_ALT_LABEL));
         l
+    }
+
+    /// The number an annotation on a restriction carries, such as `np:probability`.
+    pub fn restriction_number(r: &Restriction, property: &str) -> Option<f64> {
+        r.annotations
+            .iter()
+            .find(|(p, _)| p == property)
+            .and_then(|(_, v)| v.trim().parse().ok())
+    }
+
+    /// Number of annotation assertions (labels, imagination data, fuzzy bounds, ...).
+    pub fn annotation_count(&self) -> usize {
+        self.annotations.values().map(Vec::len).sum()
     }
 
     /// Every restriction, in reading order.

@@ -1,0 +1,234 @@
+//! The project's own ontology (`ontology/*.ofn`): it loads through its catalog, and holds
+//! the taxonomy, synonyms, containment with cardinalities, probabilities, action plans and
+//! imagination data that context understanding and imagination will ask for.
+
+use naivphys::ontology::{RestrictionKind, WorldOntology};
+use std::path::PathBuf;
+
+const NP: &str = "http://www.naivphys.org/ont/naivphys.owl#";
+const SOMA: &str = "http://www.ease-crc.org/ont/SOMA.owl#";
+
+fn np(n: &str) -> String {
+    format!("{NP}{n}")
+}
+fn soma(n: &str) -> String {
+    format!("{SOMA}{n}")
+}
+
+fn load(file: &str) -> WorldOntology {
+    WorldOntology::load(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("ontology")
+            .join(file),
+        &[],
+    )
+    .unwrap()
+}
+
+#[test]
+fn kitchen_taxonomy_synonyms_and_containment() {
+    let k = load("naivphys-kitchen.ofn");
+    assert_eq!(
+        k.documents.len(),
+        2,
+        "kitchen imports the core through the catalog"
+    );
+    assert!(
+        k.is_subclass_of(&np("Mug"), &soma("Cup"))
+            && k.is_subclass_of(&np("Mug"), &soma("DesignedContainer"))
+    );
+    assert!(k.labels(&np("Robot")).contains(&"machine"));
+    let fridge = k.labels(&soma("Refrigerator"));
+    assert!(
+        fridge.contains(&"fridge") && fridge.contains(&"refrigerator"),
+        "{fridge:?}"
+    );
+    // A fridge can contain bottles and milk but nothing that is an agent, and a robot is one.
+    let only = k.restrictions_of(&soma("Refrigerator"));
+    assert!(only.iter().any(|r| r.property == np("canContain")
+        && r.kind == RestrictionKind::All
+        && r.fillers == [format!("not({})", np("Agent"))]));
+    assert!(k.is_subclass_of(&np("Robot"), &np("Agent")));
+    let bowl = k.restrictions_of(&soma("Bowl"));
+    let can = bowl
+        .iter()
+        .find(|r| r.property == np("canContain") && r.kind == RestrictionKind::All)
+        .unwrap();
+    for f in [soma("Spoon"), np("Milk"), np("Cereal")] {
+        assert!(can.fillers.contains(&f), "a bowl can contain {f}");
+    }
+    assert!(
+        bowl.iter()
+            .any(|r| r.kind == RestrictionKind::Max(3) && r.fillers == [soma("Spoon")])
+    );
+    // Inherited through the taxonomy: a bowl is a designed container, which has the Containment disposition.
+    assert!(
+        bowl.iter()
+            .any(|r| r.property == soma("hasDisposition") && r.fillers == [soma("Containment")])
+    );
+}
+
+#[test]
+fn probabilities_plans_and_roles_are_in_the_ontology() {
+    let k = load("naivphys-kitchen.ofn");
+    let milk_in: Vec<(String, f64)> = k
+        .restrictions_of(&np("Milk"))
+        .into_iter()
+        .filter(|r| r.property == np("isIn") && r.class == np("Milk"))
+        .map(|r| {
+            (
+                r.fillers[0].clone(),
+                WorldOntology::restriction_number(r, &np("probability")).unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(milk_in.len(), 3, "{milk_in:?}");
+    assert!((milk_in.iter().map(|m| m.1).sum::<f64>() - 1.0).abs() < 1e-9);
+    assert!(milk_in.contains(&(soma("Bottle"), 0.6)) && milk_in.contains(&(np("MilkCarton"), 0.3)));
+    let steps: Vec<(u32, String)> = k
+        .restrictions_of(&np("MakingBreakfast"))
+        .into_iter()
+        .filter(|r| r.property == np("hasStep"))
+        .map(|r| {
+            (
+                WorldOntology::restriction_number(r, &np("stepOrder")).unwrap() as u32,
+                r.fillers[0].clone(),
+            )
+        })
+        .collect();
+    assert!(
+        steps.contains(&(1, np("FetchingMilk"))) && steps.contains(&(2, np("PouringMilk"))),
+        "{steps:?}"
+    );
+    let observe = k.restrictions_of(&np("Observing"));
+    assert!(
+        observe
+            .iter()
+            .any(|r| r.property == np("hasAgent") && r.kind == RestrictionKind::Exact(1))
+    );
+    assert!(
+        observe
+            .iter()
+            .any(|r| r.property == np("hasPerceivedObject") && r.kind == RestrictionKind::Exact(1))
+    );
+    assert_eq!(
+        k.annotation_values(&np("isNear"), &np("distanceMaxMetres")),
+        ["0.3"]
+    );
+}
+
+#[test]
+fn materials_and_colours_are_disjoint_and_imagination_data_is_complete() {
+    let k = load("naivphys-kitchen.ofn");
+    assert!(k.are_disjoint(&np("Glass"), &np("Steel")));
+    assert!(k.are_disjoint(&np("Red"), &np("Blue")));
+    assert!(!k.are_disjoint(&np("Glass"), &np("Glass")));
+    assert_eq!(
+        k.annotation_values(&np("Glass"), &np("indexOfRefraction")),
+        ["1.5"]
+    );
+    let families = [
+        "bowl",
+        "cup",
+        "mug",
+        "drinking_glass",
+        "bottle",
+        "beaker",
+        "flask",
+        "vial",
+        "table",
+        "tray",
+        "drawer",
+        "box",
+        "cylinder",
+        "plate",
+        "spoon",
+        "fork",
+        "knife",
+    ];
+    let mut with_shape = 0;
+    for c in k.classes() {
+        for f in k.annotation_values(c, &np("shapeFamily")) {
+            assert!(families.contains(&f), "{c}: unknown shape family {f}");
+            with_shape += 1;
+        }
+        if let Some(min) = k.annotation_values(c, &np("sizeMinMetres")).first() {
+            let max = k.annotation_values(c, &np("sizeMaxMetres"));
+            let parse = |s: &str| {
+                s.split_whitespace()
+                    .map(|x| x.parse::<f32>().unwrap())
+                    .collect::<Vec<_>>()
+            };
+            let (lo, hi) = (
+                parse(min),
+                parse(
+                    max.first()
+                        .unwrap_or_else(|| panic!("{c}: size without a maximum")),
+                ),
+            );
+            assert!(
+                lo.len() == 3 && hi.len() == 3 && lo.iter().zip(&hi).all(|(a, b)| a <= b),
+                "{c}: {lo:?} .. {hi:?}"
+            );
+        }
+    }
+    assert!(with_shape >= 12, "{with_shape} classes have a shape family");
+    println!(
+        "kitchen + core: {} classes, {} restrictions, {} annotations",
+        k.class_count(),
+        k.restrictions().len(),
+        k.annotation_count()
+    );
+}
+
+#[test]
+fn lab_vocabulary() {
+    let k = load("naivphys-lab.ofn");
+    assert!(k.is_subclass_of(&np("LargeRinseFluidBottle"), &soma("Bottle")));
+    assert!(k.is_subclass_of(&np("SterilityTestTable"), &soma("Table")));
+    assert_eq!(
+        k.labels(&np("LargeRinseFluidBottle")),
+        ["large rinse fluid bottle"]
+    );
+    assert!(
+        k.restrictions_of(&np("DrainTray"))
+            .iter()
+            .any(|r| r.kind == RestrictionKind::Max(1) && r.fillers == [np("Canister")])
+    );
+    println!(
+        "lab + core: {} classes, {} restrictions, {} annotations",
+        k.class_count(),
+        k.restrictions().len(),
+        k.annotation_count()
+    );
+}
+
+#[test]
+fn project_ontology_joins_soma_through_shared_iris() {
+    let shared =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/ontology/soma/SOMA-HOME.owl");
+    if !shared.exists() {
+        eprintln!("skipped: {} is not here (it is in CI)", shared.display());
+        return;
+    }
+    let build = horned_owl::model::Build::new();
+    let mut docs = naivphys::ontology::load::read_import_closure(&shared, &[], &build).unwrap();
+    let ours = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("ontology/naivphys-kitchen.ofn");
+    docs.extend(naivphys::ontology::load::read_import_closure(&ours, &[], &build).unwrap());
+    let k = WorldOntology::from_documents(&docs);
+    // SOMA's own axioms and ours meet: our Mug is a SOMA Cup, and only SOMA says that
+    // crockery is tableware.
+    assert!(k.is_subclass_of(&np("Mug"), &soma("Tableware")));
+    assert!(
+        !load("naivphys-kitchen.ofn").is_subclass_of(&np("Mug"), &soma("Tableware")),
+        "not from ours alone"
+    );
+    assert!(
+        k.is_subclass_of(&soma("Refrigerator"), &soma("Appliance")),
+        "from SOMA-HOME"
+    );
+    assert!(
+        k.labels(&soma("Refrigerator")).contains(&"fridge"),
+        "from ours"
+    );
+}
