@@ -232,3 +232,63 @@ fn project_ontology_joins_soma_through_shared_iris() {
         "from ours"
     );
 }
+
+#[test]
+fn classes_added_at_run_time_are_answered_and_retractable() {
+    let mut k = load("naivphys-kitchen.ofn");
+    let pitcher = np("Pitcher");
+    assert!(!k.is_subclass_of(&pitcher, &soma("DesignedContainer")));
+    let def = WorldOntology::class_definition(&pitcher, Some("pitcher"), Some(&soma("Crockery")));
+    for c in &def {
+        assert!(k.add(c.clone()));
+    }
+    assert!(!k.add(def[0].clone()), "adding twice changes nothing");
+    assert!(
+        k.is_subclass_of(&pitcher, &soma("DesignedContainer")),
+        "inherits through the taxonomy"
+    );
+    assert_eq!(k.labels(&pitcher), ["pitcher"]);
+    assert_eq!(k.class_named("Pitcher"), Some(pitcher.as_str()));
+    // It also inherits the restrictions: crockery is a designed container with Containment.
+    assert!(
+        k.restrictions_of(&pitcher)
+            .iter()
+            .any(|r| r.fillers == [soma("Containment")])
+    );
+    assert!(k.retract(&def[1]));
+    assert!(
+        !k.is_subclass_of(&pitcher, &soma("DesignedContainer")),
+        "the answer follows the retraction"
+    );
+    assert!(!k.retract(&def[1]));
+}
+
+#[test]
+fn saved_ontology_reads_back_unchanged() {
+    let mut k = load("naivphys-kitchen.ofn");
+    for c in
+        WorldOntology::class_definition(&np("Pitcher"), Some("pitcher"), Some(&soma("Crockery")))
+    {
+        k.add(c);
+    }
+    let dir = std::env::temp_dir().join(format!("naivphys-onto-{}", std::process::id()));
+    let path = dir.join("saved.ofn");
+    k.save(&path, "http://www.naivphys.org/ont/saved.owl")
+        .unwrap();
+    let back = WorldOntology::load(&path, &[]).unwrap();
+    assert_eq!(back.axioms(), k.axioms(), "the same axioms and annotations");
+    assert_eq!(back.class_count(), k.class_count());
+    assert!(back.is_subclass_of(&np("Pitcher"), &soma("DesignedContainer")));
+    let milk: Vec<_> = back
+        .restrictions_of(&np("Milk"))
+        .into_iter()
+        .filter_map(|r| WorldOntology::restriction_number(r, &np("probability")))
+        .collect();
+    assert_eq!(milk.len(), 3, "axiom annotations survive");
+    // And once more: the saved text is a fixed point.
+    assert_eq!(
+        back.to_functional_syntax("http://www.naivphys.org/ont/saved.owl")
+            .unwrap(),
+        std::fs::read_to_string(&path).unwrap()
+    );
+}

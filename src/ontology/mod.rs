@@ -2,14 +2,15 @@
 //! understanding asks (is-a closure, restrictions inherited through the taxonomy,
 //! disjointness, labels and numeric annotations).
 //!
-//! First step of issue 3: reading and the taxonomy queries; the project's own
-//! ontology files, run-time changes and saving come next.
+//! K is dynamic: components can be added and retracted at run time (the indexes follow)
+//! and the whole can be saved as one OWL functional-syntax document and read again.
 
 pub mod load;
 
 use horned_owl::model::{
-    AnnotationSubject, AnnotationValue, Build, ClassExpression, Component,
-    ObjectPropertyExpression, RcStr,
+    AnnotatedComponent, Annotation, AnnotationAssertion, AnnotationProperty, AnnotationSubject,
+    AnnotationValue, Build, Class, ClassExpression, Component, DeclareClass, Literal,
+    ObjectPropertyExpression, OntologyID, RcStr, SubClassOf,
 };
 use load::{OntologyDocument, OntologyError, read_import_closure};
 use std::collections::{BTreeMap, BTreeSet};
@@ -58,6 +59,8 @@ pub struct Restriction {
 pub struct WorldOntology {
     /// The documents it was read from: (path, ontology IRI).
     pub documents: Vec<(PathBuf, Option<String>)>,
+    /// Every component of every document, plus run-time changes: the source of the indexes.
+    components: Vec<AnnotatedComponent<RcStr>>,
     classes: BTreeSet<String>,
     direct_supers: BTreeMap<String, BTreeSet<String>>,
     restrictions: Vec<Restriction>,
@@ -109,16 +112,137 @@ impl WorldOntology {
         let mut k = WorldOntology::default();
         for doc in docs {
             k.documents.push((doc.path.clone(), doc.iri.clone()));
-            for ac in doc.ontology.iter() {
-                let notes: Vec<(String, String)> = ac
-                    .ann
-                    .iter()
-                    .map(|a| (a.ap.0.to_string(), annotation_text(&a.av)))
-                    .collect();
-                k.add_component(&ac.component, &notes);
-            }
+            k.components.extend(doc.ontology.iter().cloned());
         }
+        k.reindex();
         k
+    }
+
+    fn reindex(&mut self) {
+        let components = std::mem::take(&mut self.components);
+        let documents = std::mem::take(&mut self.documents);
+        *self = WorldOntology {
+            documents,
+            ..Default::default()
+        };
+        for ac in &components {
+            let notes: Vec<(String, String)> = ac
+                .ann
+                .iter()
+                .map(|a| (a.ap.0.to_string(), annotation_text(&a.av)))
+                .collect();
+            self.add_component(&ac.component, &notes);
+        }
+        self.components = components;
+    }
+
+    /// Adds a component (axiom, declaration, annotation) at run time; answers follow.
+    /// Returns false when it was already there.
+    pub fn add(&mut self, component: AnnotatedComponent<RcStr>) -> bool {
+        if self.components.contains(&component) {
+            return false;
+        }
+        self.components.push(component);
+        self.reindex();
+        true
+    }
+
+    /// Retracts a component; returns whether it was there.
+    pub fn retract(&mut self, component: &AnnotatedComponent<RcStr>) -> bool {
+        let before = self.components.len();
+        self.components.retain(|c| c != component);
+        let removed = self.components.len() != before;
+        if removed {
+            self.reindex();
+        }
+        removed
+    }
+
+    /// The components that declare `class` with an `rdfs:label` and a named superclass.
+    pub fn class_definition(
+        class: &str,
+        label: Option<&str>,
+        superclass: Option<&str>,
+    ) -> Vec<AnnotatedComponent<RcStr>> {
+        let b = Build::<RcStr>::new();
+        let c = || Class(b.iri(class));
+        let mut out = vec![AnnotatedComponent::from(Component::DeclareClass(
+            DeclareClass(c()),
+        ))];
+        if let Some(sup) = superclass {
+            let sc = SubClassOf {
+                sub: ClassExpression::Class(c()),
+                sup: ClassExpression::Class(Class(b.iri(sup))),
+            };
+            out.push(Component::SubClassOf(sc).into());
+        }
+        if let Some(l) = label {
+            let ann = Annotation {
+                ap: AnnotationProperty(b.iri(RDFS_LABEL)),
+                av: Literal::Simple {
+                    literal: l.to_string(),
+                }
+                .into(),
+                ann: Default::default(),
+            };
+            out.push(
+                Component::AnnotationAssertion(AnnotationAssertion {
+                    subject: AnnotationSubject::IRI(b.iri(class)),
+                    ann,
+                })
+                .into(),
+            );
+        }
+        out
+    }
+
+    /// All components as one OWL functional-syntax document named `ontology_iri`
+    /// (the documents' own ids and imports are left out: their content is inside).
+    pub fn to_functional_syntax(&self, ontology_iri: &str) -> Result<String, String> {
+        use horned_owl::ontology::component_mapped::ComponentMappedOntology;
+        let b = Build::<RcStr>::new();
+        let id = OntologyID {
+            iri: Some(b.iri(ontology_iri)),
+            viri: None,
+        };
+        let ont: ComponentMappedOntology<RcStr, AnnotatedComponent<RcStr>> =
+            std::iter::once(AnnotatedComponent::from(Component::OntologyID(id)))
+                .chain(self.axioms().into_iter().cloned())
+                .collect();
+        let mut prefixes = horned_owl::curie::PrefixMapping::default();
+        for (p, iri) in [
+            ("np", "http://www.naivphys.org/ont/naivphys.owl#"),
+            ("SOMA", "http://www.ease-crc.org/ont/SOMA.owl#"),
+            ("rdfs", "http://www.w3.org/2000/01/rdf-schema#"),
+            ("skos", "http://www.w3.org/2004/02/skos/core#"),
+            ("xsd", "http://www.w3.org/2001/XMLSchema#"),
+            ("owl", "http://www.w3.org/2002/07/owl#"),
+        ] {
+            prefixes.add_prefix(p, iri).map_err(|e| format!("{e:?}"))?;
+        }
+        let bytes = horned_owl::io::ofn::writer::write(Vec::new(), &ont, Some(&prefixes))
+            .map_err(|e| e.to_string())?;
+        String::from_utf8(bytes).map_err(|e| e.to_string())
+    }
+
+    /// Writes [`Self::to_functional_syntax`] to `path` atomically.
+    pub fn save(&self, path: &Path, ontology_iri: &str) -> Result<(), String> {
+        let text = self.to_functional_syntax(ontology_iri)?;
+        crate::io::write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    }
+
+    /// The axioms and annotations (ids, imports and document IRIs left out), for comparisons.
+    pub fn axioms(&self) -> std::collections::BTreeSet<&AnnotatedComponent<RcStr>> {
+        self.components
+            .iter()
+            .filter(|c| {
+                !matches!(
+                    c.component,
+                    Component::OntologyID(_) | Component::Import(_) | Component::DocIRI(_)
+                )
+            })
+            .collect()
     }
 
     fn add_component(&mut self, c: &Component<RcStr>, notes: &[(String, String)]) {
