@@ -6,6 +6,7 @@
 
 pub mod imagination;
 pub mod io;
+pub mod narrative;
 pub mod ontology;
 pub mod render;
 pub mod scene;

@@ -62,6 +62,7 @@ pub struct WorldOntology {
     /// Every component of every document, plus run-time changes: the source of the indexes.
     components: Vec<AnnotatedComponent<RcStr>>,
     classes: BTreeSet<String>,
+    object_properties: BTreeSet<String>,
     direct_supers: BTreeMap<String, BTreeSet<String>>,
     restrictions: Vec<Restriction>,
     disjoint: Vec<BTreeSet<String>>,
@@ -250,6 +251,9 @@ impl WorldOntology {
             Component::DeclareClass(d) => {
                 self.classes.insert(d.0.0.to_string());
             }
+            Component::DeclareObjectProperty(d) => {
+                self.object_properties.insert(d.0.0.to_string());
+            }
             Component::SubClassOf(s) => {
                 if let ClassExpression::Class(sub) = &s.sub {
                     self.add_definition(&sub.0, &s.sup, notes);
@@ -350,6 +354,11 @@ impl WorldOntology {
     /// Every declared class IRI.
     pub fn classes(&self) -> impl Iterator<Item = &str> {
         self.classes.iter().map(String::as_str)
+    }
+
+    /// Every declared object property IRI.
+    pub fn object_properties(&self) -> impl Iterator<Item = &str> {
+        self.object_properties.iter().map(String::as_str)
     }
 
     /// The IRI of the class whose IRI ends in `#name` or `/name`.
