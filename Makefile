@@ -47,6 +47,7 @@ test: vulkan python-deps
 	$(PYTHON) reference/check_reference.py
 
 bench: vulkan python-deps
+	$(CARGO) bench --bench narrative
 	$(CARGO) bench --bench render
 
 # Regenerates every Mitsuba reference image, each with two sampler seeds so that tests

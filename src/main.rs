@@ -30,6 +30,8 @@ enum Command {
         #[command(subcommand)]
         command: ScenesCommand,
     },
+    /// Parse an ACDL narrative into statement triples (or located errors).
+    Parse(ParseArgs),
     /// Render every embedded scene (what `make demo` runs).
     Demo {
         /// Output folder; one sub-folder per scene.
@@ -55,6 +57,21 @@ enum ScenesCommand {
         #[arg(long, default_value = "scenes")]
         out: PathBuf,
     },
+}
+
+#[derive(clap::Args)]
+struct ParseArgs {
+    /// A narrative file; `-` reads standard input.
+    file: Option<PathBuf>,
+    /// The narrative as text instead of a file.
+    #[arg(long, conflicts_with = "file")]
+    text: Option<String>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// The ontology whose labels are the vocabulary.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
+    ontology: PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -122,8 +139,65 @@ fn render_file(
     image_files::write_scene_images(out, &images[0])
 }
 
+fn parse_command(a: ParseArgs) -> Result<(), String> {
+    use naivphys::narrative::{Vocabulary, parse_narrative};
+    let (name, text) = match (&a.text, &a.file) {
+        (Some(t), _) => ("--text".to_string(), t.clone()),
+        (None, Some(f)) if f.as_os_str() == "-" => {
+            let mut t = String::new();
+            std::io::Read::read_to_string(&mut std::io::stdin(), &mut t)
+                .map_err(|e| format!("cannot read standard input: {e}"))?;
+            ("<stdin>".to_string(), t)
+        }
+        (None, Some(f)) => (
+            f.display().to_string(),
+            std::fs::read_to_string(f).map_err(|e| format!("cannot read {}: {e}", f.display()))?,
+        ),
+        (None, None) => {
+            return Err("give a narrative file, `-` for standard input, or --text \"...\"".into());
+        }
+    };
+    let k = naivphys::ontology::WorldOntology::load(&a.ontology, &[]).map_err(|e| e.to_string())?;
+    let (statements, diagnostics) = parse_narrative(&text, &Vocabulary::from_ontology(&k));
+    if a.json {
+        let st: Vec<_> = statements
+            .iter()
+            .map(|s| {
+                serde_json::json!({"text": s.text, "span": [s.span.start, s.span.end],
+                    "subject": {"noun": s.subject.noun, "class": s.subject.class_iri},
+                    "triples": s.triples().iter().map(|(a, b, c)| [a, b, c]).collect::<Vec<_>>()})
+            })
+            .collect();
+        let errors: Vec<_> = diagnostics
+            .iter()
+            .map(|d| serde_json::json!({"line": d.line, "column": d.column, "message": d.message, "expected": d.expected, "suggestions": d.suggestions, "context": d.context}))
+            .collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({"statements": st, "errors": errors}))
+                .map_err(|e| e.to_string())?
+        );
+    } else {
+        for s in &statements {
+            println!("{}", s.text);
+            for (a, b, c) in s.triples() {
+                println!("  ({a}, {b}, {c})");
+            }
+        }
+        for d in &diagnostics {
+            eprintln!("{name}: {d}");
+        }
+    }
+    if diagnostics.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("{} error(s) in the narrative", diagnostics.len()))
+    }
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
+        Command::Parse(a) => parse_command(a),
         Command::Render(a) => {
             let settings = RenderSettings {
                 width: a.width,

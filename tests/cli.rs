@@ -221,3 +221,51 @@ fn bad_input_gives_clear_errors() {
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("R,G,B"));
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("three numbers"));
 }
+
+#[test]
+fn parse_prints_triples_and_locates_errors() {
+    let out = naivphys()
+        .args([
+            "parse",
+            "--text",
+            "The spoon is in the red plastic bowl. The machine looks at the bowl.",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("(spoon, in, bowl)") && text.contains("(machine, looks_at, bowl)"),
+        "{text}"
+    );
+    let out = naivphys()
+        .args([
+            "parse",
+            "--json",
+            "--text",
+            "The spoon is in the bowl.\nThe spon is on the table.",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "errors give a failing exit status");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        v["statements"][0]["triples"][0],
+        serde_json::json!(["spoon", "in", "bowl"])
+    );
+    assert_eq!(
+        (
+            v["errors"][0]["line"].as_u64(),
+            v["errors"][0]["column"].as_u64()
+        ),
+        (Some(2), Some(5))
+    );
+    assert!(
+        naivphys()
+            .args(["parse", "--help"])
+            .output()
+            .unwrap()
+            .status
+            .success()
+    );
+}
