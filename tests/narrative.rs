@@ -279,3 +279,52 @@ fn no_input_makes_it_panic() {
         }
     }
 }
+
+#[test]
+fn definitional_statements_change_the_ontology() {
+    let mut k = ontology();
+    let np = |n: &str| format!("http://www.naivphys.org/ont/naivphys.owl#{n}");
+    // A new word: the statement declares the class, its label and what it is.
+    let (s, d) = parse_narrative(
+        "A pitcher is a glassy container.",
+        &Vocabulary::from_ontology(&k),
+    );
+    assert!(d.is_empty(), "{d:?}");
+    for c in naivphys::narrative::definition_components(&s[0]).unwrap() {
+        k.add(c);
+    }
+    let pitcher = np("Pitcher");
+    assert!(k.is_subclass_of(
+        &pitcher,
+        "http://www.ease-crc.org/ont/SOMA.owl#DesignedContainer"
+    ));
+    assert!(
+        k.restrictions_of(&pitcher)
+            .iter()
+            .any(|r| r.property == np("hasMaterial") && r.fillers == [np("Glass")])
+    );
+    let (s, d) = parse_narrative(
+        "The pitcher is on the table.",
+        &Vocabulary::from_ontology(&k),
+    );
+    assert!(
+        d.is_empty() && s[0].subject.class_iri == pitcher,
+        "the new word parses: {d:?}"
+    );
+    // A known word: "A beaker is a glassy container." adds the material to the beaker.
+    let (s, _) = parse_narrative(
+        "A beaker is a glassy container.",
+        &Vocabulary::from_ontology(&k),
+    );
+    for c in naivphys::narrative::definition_components(&s[0]).unwrap() {
+        k.add(c);
+    }
+    assert!(
+        k.restrictions_of(&np("Beaker"))
+            .iter()
+            .any(|r| r.fillers == [np("Glass")])
+    );
+    // An unknown word outside a definition is still an error.
+    let (_, d) = parse_narrative("The jug is on the table.", &Vocabulary::from_ontology(&k));
+    assert!(d[0].message.contains("unknown word 'jug'"), "{}", d[0]);
+}

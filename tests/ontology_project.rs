@@ -292,3 +292,38 @@ fn saved_ontology_reads_back_unchanged() {
         std::fs::read_to_string(&path).unwrap()
     );
 }
+
+#[test]
+fn an_individual_in_two_disjoint_classes_is_reported() {
+    use horned_owl::model::{
+        Build, Class, ClassAssertion, ClassExpression, Component, Individual, NamedIndividual,
+        RcStr,
+    };
+    let mut k = load("naivphys-kitchen.ofn");
+    assert!(
+        k.inconsistencies().is_empty(),
+        "the project ontology is consistent"
+    );
+    let b = Build::<RcStr>::new();
+    let assert_type = |class: &str| {
+        Component::ClassAssertion(ClassAssertion {
+            ce: ClassExpression::Class(Class(b.iri(class))),
+            i: Individual::Named(NamedIndividual(b.iri(np("bottle_material_1").as_str()))),
+        })
+        .into()
+    };
+    k.add(assert_type(&np("Glass")));
+    assert!(k.inconsistencies().is_empty());
+    k.add(assert_type(&np("Steel")));
+    let found = k.inconsistencies();
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert!(found[0].3.contains("disjoint"), "{}", found[0].3);
+}
+
+#[test]
+fn domains_and_ranges() {
+    let k = load("naivphys-kitchen.ofn");
+    assert_eq!(k.domain_of(&np("isIn")), [np("PhysicalObject")]);
+    assert_eq!(k.range_of(&np("isOn")), [np("PhysicalObject")]);
+    assert!(k.domain_of(&np("isNear")).is_empty());
+}

@@ -66,3 +66,81 @@ impl NarrativeParser {
         (statements, diagnostics)
     }
 }
+
+use crate::ontology::WorldOntology;
+use horned_owl::model::{
+    AnnotatedComponent, Build, Class, ClassExpression, Component, ObjectProperty,
+    ObjectPropertyExpression, RcStr, SubClassOf,
+};
+
+const NP: &str = "http://www.naivphys.org/ont/naivphys.owl#";
+
+/// The IRI a new class named by `noun` gets: `np:` + the noun in UpperCamelCase.
+pub fn new_class_iri(noun: &str) -> String {
+    let camel: String = noun
+        .split(|c: char| !c.is_alphanumeric())
+        .filter(|w| !w.is_empty())
+        .map(|w| {
+            let mut c = w.chars();
+            c.next()
+                .map(|f| f.to_uppercase().chain(c).collect::<String>())
+                .unwrap_or_default()
+        })
+        .collect();
+    format!("{NP}{camel}")
+}
+
+/// The ontology components a definitional statement ("A beaker is a glassy container.")
+/// asserts: the subject class (declared and labelled when new) is a subclass of the
+/// object's class and has the object's materials and colours.
+pub fn definition_components(
+    statement: &Statement,
+) -> Result<Vec<AnnotatedComponent<RcStr>>, String> {
+    let Predicate::Definition(object) = &statement.predicate else {
+        return Err(format!(
+            "'{}' is not a definition (\"A ... is a ...\")",
+            statement.text
+        ));
+    };
+    let b = Build::<RcStr>::new();
+    let (class, mut out) = if statement.subject.class_iri.is_empty() {
+        let iri = new_class_iri(&statement.subject.noun);
+        let def = WorldOntology::class_definition(
+            &iri,
+            Some(&statement.subject.noun),
+            Some(&object.class_iri),
+        );
+        (iri, def)
+    } else {
+        let sc = SubClassOf {
+            sub: ClassExpression::Class(Class(b.iri(statement.subject.class_iri.as_str()))),
+            sup: ClassExpression::Class(Class(b.iri(object.class_iri.as_str()))),
+        };
+        (
+            statement.subject.class_iri.clone(),
+            vec![Component::SubClassOf(sc).into()],
+        )
+    };
+    for a in &object.attributes {
+        let property = match a.class {
+            WordClass::Material => "hasMaterial",
+            WordClass::Color => "hasColor",
+            _ => continue,
+        };
+        let Some(iri) = &a.iri else { continue };
+        let restriction = ClassExpression::ObjectSomeValuesFrom {
+            ope: ObjectPropertyExpression::ObjectProperty(ObjectProperty(
+                b.iri(format!("{NP}{property}")),
+            )),
+            bce: Box::new(ClassExpression::Class(Class(b.iri(iri.as_str())))),
+        };
+        out.push(
+            Component::SubClassOf(SubClassOf {
+                sub: ClassExpression::Class(Class(b.iri(class.as_str()))),
+                sup: restriction,
+            })
+            .into(),
+        );
+    }
+    Ok(out)
+}

@@ -140,6 +140,25 @@ impl<'a> Cursor<'a> {
         probe.lexeme(WordClass::Noun).is_some() || probe.adjective().is_some()
     }
 
+    /// "A pitcher is ...": an unknown word after "a"/"an" and before "is" names a new class.
+    fn new_noun_here(&self, determiner: &Option<String>) -> Option<String> {
+        let indefinite = matches!(determiner.as_deref(), Some("a") | Some("an"));
+        let next = Cursor {
+            pos: self.pos + 1,
+            ..*self
+        };
+        match self.tokens.get(self.pos).map(|t| &t.kind) {
+            Some(TokenKind::Word(w))
+                if indefinite
+                    && !self.vocabulary.knows(w)
+                    && next.lexeme(WordClass::Copula).is_some() =>
+            {
+                Some(w.clone())
+            }
+            _ => None,
+        }
+    }
+
     fn noun_phrase(&mut self) -> Parse<NounPhrase> {
         let start = self.pos;
         let determiner = self.lexeme(WordClass::Determiner).map(|(w, _, n, _)| {
@@ -197,6 +216,18 @@ impl<'a> Cursor<'a> {
                         text: w,
                         iri,
                         mass_kg: None,
+                        span,
+                    });
+                }
+                (None, None) if self.new_noun_here(&determiner).is_some() => {
+                    let noun = self.new_noun_here(&determiner).unwrap_or_default();
+                    self.pos += 1;
+                    let span = self.span_of(start, self.pos);
+                    return Ok(NounPhrase {
+                        determiner,
+                        attributes,
+                        noun,
+                        class_iri: String::new(),
                         span,
                     });
                 }
@@ -292,6 +323,14 @@ impl<'a> Cursor<'a> {
                 &["'is'", "an event verb such as 'observes'"],
             ));
         };
+        if subject.class_iri.is_empty() && !matches!(predicate, Predicate::Definition(_)) {
+            let at = Cursor {
+                pos: start + usize::from(subject.determiner.is_some()),
+                ..*self
+            };
+            let n = &subject.noun;
+            return Err(at.error(format!("The unknown word '{n}' can only be introduced by a definition (\"A {n} is a ...\")."), &["a known noun"]));
+        }
         let span = self.span_of(start, self.pos);
         Ok(Statement {
             subject,

@@ -63,6 +63,9 @@ pub struct WorldOntology {
     components: Vec<AnnotatedComponent<RcStr>>,
     classes: BTreeSet<String>,
     object_properties: BTreeSet<String>,
+    domains: BTreeMap<String, BTreeSet<String>>,
+    ranges: BTreeMap<String, BTreeSet<String>>,
+    individual_types: BTreeMap<String, BTreeSet<String>>,
     direct_supers: BTreeMap<String, BTreeSet<String>>,
     restrictions: Vec<Restriction>,
     disjoint: Vec<BTreeSet<String>>,
@@ -254,6 +257,24 @@ impl WorldOntology {
             Component::DeclareObjectProperty(d) => {
                 self.object_properties.insert(d.0.0.to_string());
             }
+            Component::ObjectPropertyDomain(d) => {
+                self.domains
+                    .entry(property_name(&d.ope))
+                    .or_default()
+                    .extend(fillers(&d.ce));
+            }
+            Component::ObjectPropertyRange(r) => {
+                self.ranges
+                    .entry(property_name(&r.ope))
+                    .or_default()
+                    .extend(fillers(&r.ce));
+            }
+            Component::ClassAssertion(a) => {
+                self.individual_types
+                    .entry(a.i.to_string())
+                    .or_default()
+                    .extend(fillers(&a.ce));
+            }
             Component::SubClassOf(s) => {
                 if let ClassExpression::Class(sub) = &s.sub {
                     self.add_definition(&sub.0, &s.sup, notes);
@@ -433,6 +454,46 @@ impl WorldOntology {
             .iter()
             .find(|(p, _)| p == property)
             .and_then(|(_, v)| v.trim().parse().ok())
+    }
+
+    /// Named classes of the domain of `property`.
+    pub fn domain_of(&self, property: &str) -> Vec<&str> {
+        self.domains
+            .get(property)
+            .into_iter()
+            .flatten()
+            .map(String::as_str)
+            .collect()
+    }
+
+    /// Named classes of the range of `property`.
+    pub fn range_of(&self, property: &str) -> Vec<&str> {
+        self.ranges
+            .get(property)
+            .into_iter()
+            .flatten()
+            .map(String::as_str)
+            .collect()
+    }
+
+    /// The consistency check: every individual asserted to be in two disjoint classes, as
+    /// (individual, class, class, the reason in words).
+    pub fn inconsistencies(&self) -> Vec<(String, String, String, String)> {
+        let mut out = Vec::new();
+        for (ind, types) in &self.individual_types {
+            let types: Vec<&String> = types.iter().collect();
+            for (i, a) in types.iter().enumerate() {
+                for b in &types[i + 1..] {
+                    if self.are_disjoint(a, b) {
+                        let why = format!(
+                            "{ind} is asserted to be both {a} and {b}, which the ontology declares disjoint"
+                        );
+                        out.push((ind.clone(), a.to_string(), b.to_string(), why));
+                    }
+                }
+            }
+        }
+        out
     }
 
     /// Number of annotation assertions (labels, imagination data, fuzzy bounds, ...).
