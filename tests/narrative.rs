@@ -220,6 +220,11 @@ fn incremental_feeding_keeps_state() {
     let (s, d) = p.feed(" at the bowl.\nThe robot is in the fidge.");
     assert_eq!(s.len(), 1);
     assert_eq!(
+        &p.text()[s[0].subject.span.clone()],
+        "The machine",
+        "inner spans index the whole narrative"
+    );
+    assert_eq!(
         (d[0].line, d[0].column),
         (2, 21),
         "positions count from the start of the narrative"

@@ -57,7 +57,7 @@ impl NarrativeParser {
         self.parsed_to = end;
         let shift = |s: &mut std::ops::Range<usize>| *s = s.start + base..s.end + base;
         for st in &mut statements {
-            shift(&mut st.span);
+            st.shift_spans(base);
         }
         for d in &mut diagnostics {
             shift(&mut d.span);

@@ -74,7 +74,32 @@ pub struct Statement {
     pub text: String,
 }
 
+fn shift(span: &mut Span, by: usize) {
+    *span = span.start + by..span.end + by;
+}
+
+impl NounPhrase {
+    fn shift_spans(&mut self, by: usize) {
+        shift(&mut self.span, by);
+        for a in &mut self.attributes {
+            shift(&mut a.span, by);
+        }
+    }
+}
+
 impl Statement {
+    /// Moves every span by `by` bytes (for text parsed out of a longer narrative).
+    pub fn shift_spans(&mut self, by: usize) {
+        shift(&mut self.span, by);
+        self.subject.shift_spans(by);
+        match &mut self.predicate {
+            Predicate::Relation { object, .. }
+            | Predicate::Event { object, .. }
+            | Predicate::Definition(object) => object.shift_spans(by),
+            Predicate::Attributes(list) => list.iter_mut().for_each(|a| shift(&mut a.span, by)),
+        }
+    }
+
     /// The statement as (subject, predicate, object) triples, words as written.
     pub fn triples(&self) -> Vec<(String, String, String)> {
         let s = &self.subject.noun;
