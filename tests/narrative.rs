@@ -333,3 +333,38 @@ fn definitional_statements_change_the_ontology() {
     let (_, d) = parse_narrative("The jug is on the table.", &Vocabulary::from_ontology(&k));
     assert!(d[0].message.contains("unknown word 'jug'"), "{}", d[0]);
 }
+
+#[test]
+fn original_project_narratives_give_the_expected_triples() {
+    assert_eq!(
+        triples("The robot makes breakfast. The machine looks at the red bowl."),
+        [
+            t("robot", "makes", "breakfast"),
+            t("machine", "looks_at", "bowl"),
+            t("bowl", "has_color", "red")
+        ]
+    );
+    assert_eq!(
+        triples("The muesli is right to the bowl and the muesli is in the green box."),
+        [
+            t("muesli", "right_to", "bowl"),
+            t("muesli", "in", "box"),
+            t("box", "has_color", "green")
+        ]
+    );
+    assert_eq!(
+        triples(
+            "The milk is in the bottle and the spoon is right to the milk. The robot observes the fridge and the robot is in the kitchen"
+        ),
+        [
+            t("milk", "in", "bottle"),
+            t("spoon", "right_to", "milk"),
+            t("robot", "observes", "fridge"),
+            t("robot", "in", "kitchen")
+        ]
+    );
+    assert_eq!(
+        triples("The white milk is in the fridge."),
+        [t("milk", "has_color", "white"), t("milk", "in", "fridge")]
+    );
+}

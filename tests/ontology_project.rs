@@ -327,3 +327,16 @@ fn domains_and_ranges() {
     assert_eq!(k.range_of(&np("isOn")), [np("PhysicalObject")]);
     assert!(k.domain_of(&np("isNear")).is_empty());
 }
+
+#[test]
+fn the_default_ontology_holds_both_domains() {
+    let k = load("naivphys.ofn");
+    assert_eq!(k.documents.len(), 4, "naivphys, kitchen, lab, core");
+    assert!(k.class_named("Milk").is_some() && k.class_named("Canister").is_some());
+    println!(
+        "naivphys.ofn: {} classes, {} restrictions, {} annotations",
+        k.class_count(),
+        k.restrictions().len(),
+        k.annotation_count()
+    );
+}

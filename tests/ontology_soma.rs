@@ -80,6 +80,7 @@ fn original_naivphys4rp_ontology_lists_its_containment_relations() {
         return;
     };
     let k = WorldOntology::load(&path, &[]).unwrap();
+    println!("naivphys4rp.owl: {} classes", k.class_count());
     assert!(
         k.class_count() >= 100,
         "{} classes (106 expected)",
