@@ -340,3 +340,40 @@ fn the_default_ontology_holds_both_domains() {
         k.annotation_count()
     );
 }
+
+#[test]
+fn every_shape_family_class_has_what_imagination_needs() {
+    let k = load("naivphys.ofn");
+    let needs = [
+        "sizeMinMetres",
+        "sizeMaxMetres",
+        "massMinKg",
+        "massMaxKg",
+        "defaultMaterial",
+    ];
+    let mut checked = 0;
+    for c in k.classes() {
+        if k.annotation_values(c, &np("shapeFamily")).is_empty() {
+            continue;
+        }
+        checked += 1;
+        for n in needs {
+            // Imagination may take a value from a superclass.
+            let mut own = vec![c.to_string()];
+            own.extend(k.superclasses(c));
+            assert!(
+                own.iter()
+                    .any(|x| !k.annotation_values(x, &np(n)).is_empty()),
+                "{c} has no {n}, not even inherited"
+            );
+        }
+        let material = k.annotation_values(c, &np("defaultMaterial"));
+        for m in material {
+            assert!(
+                k.is_subclass_of(&np(m), &np("Material")),
+                "{c}: default material {m} is not a material class"
+            );
+        }
+    }
+    assert!(checked >= 18, "{checked}");
+}
