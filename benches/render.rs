@@ -9,7 +9,9 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput};
 use naivphys::imagination::demo_scenes::kitchen_tabletop;
-use naivphys::render::{GpuContext, ParticleScene, RenderSettings, SceneRenderer, Shading};
+use naivphys::render::{
+    GpuContext, ParticleScene, RenderOutput, RenderSettings, SceneRenderer, Shading,
+};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -29,6 +31,18 @@ fn settings(spp: u32) -> RenderSettings {
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Renders and waits for the GPU (reading the ray counters is the wait).
+fn render_and_wait(
+    renderer: &SceneRenderer,
+    gpu: &GpuContext,
+    scenes: &[ParticleScene],
+    s: &RenderSettings,
+) -> RenderOutput {
+    let out = renderer.render_batch(gpu, scenes, s).unwrap();
+    out.ray_counts(gpu).unwrap();
+    out
 }
 
 /// Median seconds of `runs` calls of `f`.
@@ -60,9 +74,7 @@ fn main() {
     let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
     let batch = |k: usize| vec![particle.clone(); k];
     // Warm-up: the first dispatch of a pipeline compiles the shader on lavapipe.
-    renderer
-        .render_batch(&gpu, &batch(1), &settings(1))
-        .unwrap();
+    render_and_wait(&renderer, &gpu, &batch(1), &settings(1));
 
     let mut c = Criterion::default()
         .configure_from_args()
@@ -75,7 +87,7 @@ fn main() {
             let scenes = batch(k);
             group.throughput(Throughput::Elements(k as u64));
             group.bench_with_input(BenchmarkId::from_parameter(k), &scenes, |b, s| {
-                b.iter(|| renderer.render_batch(&gpu, s, &settings(1)).unwrap())
+                b.iter(|| render_and_wait(&renderer, &gpu, s, &settings(1)))
             });
         }
         group.finish();
@@ -94,15 +106,15 @@ fn main() {
         let scenes = batch(k);
         let mut out = None;
         let t = median_seconds(3, || {
-            out = Some(renderer.render_batch(&gpu, &scenes, &settings(1)).unwrap())
+            out = Some(render_and_wait(&renderer, &gpu, &scenes, &settings(1)))
         });
-        let out = out.unwrap();
+        let (primary, secondary) = out.unwrap().ray_counts(&gpu).unwrap();
         report += &format!(
             "| {k} | {:.3} s | {:.1} | {:.2} M | {:.2} M |\n",
             t,
             k as f64 / t,
-            out.primary_rays as f64 / t / 1e6,
-            out.secondary_rays as f64 / t / 1e6
+            primary as f64 / t / 1e6,
+            secondary as f64 / t / 1e6
         );
     }
 
@@ -134,11 +146,7 @@ fn main() {
     for spp in [1u32, 4, 16, 64] {
         let mut img = None;
         let t = median_seconds(3, || {
-            img = Some(
-                renderer
-                    .render_batch(&gpu, &batch(1), &settings(spp))
-                    .unwrap(),
-            )
+            img = Some(render_and_wait(&renderer, &gpu, &batch(1), &settings(spp)))
         });
         let images = img.unwrap().read_all(&gpu).unwrap();
         let e = mae(&images[0].rgb, &gt_rgb);

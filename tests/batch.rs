@@ -43,7 +43,7 @@ fn check_batch(k_count: usize, width: u32, height: u32, probes: &[usize]) {
             .all(|c| c.pixels.size() <= gpu.max_storage_binding())
     );
     assert_eq!(
-        out.primary_rays,
+        out.ray_counts(gpu).unwrap().0,
         (k_count as u64) * (width * height) as u64,
         "one primary ray per pixel at 1 spp"
     );

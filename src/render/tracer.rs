@@ -38,10 +38,8 @@ pub struct RenderOutput {
     pub height: u32,
     /// Chunks in scene order.
     pub chunks: Vec<RenderChunk>,
-    /// Primary camera rays traced (pixel-centre rays included).
-    pub primary_rays: u64,
-    /// Secondary rays traced (specular branches and shadow rays).
-    pub secondary_rays: u64,
+    /// (primary, secondary) ray counters, copied out in the same submission.
+    ray_counts: wgpu::Buffer,
 }
 
 /// Pipeline and layout of the batch tracer, built once per device.
@@ -268,13 +266,12 @@ impl Tracer {
         });
         encoder.copy_buffer_to_buffer(&counts, 0, &staging, 0, 8);
         gpu.queue.submit([encoder.finish()]);
-        let rays = read_buffer::<u32>(gpu, &staging)?;
+        // No wait here: later kernels can read the pixels in place on the same queue.
         Ok(RenderOutput {
             width: settings.width,
             height: settings.height,
             chunks,
-            primary_rays: rays[0] as u64,
-            secondary_rays: rays[1] as u64,
+            ray_counts: staging,
         })
     }
 }
@@ -329,6 +326,13 @@ pub struct SceneImages {
 }
 
 impl RenderOutput {
+    /// (primary, secondary) rays traced: primary counts the pixel-centre rays, secondary the
+    /// specular branches and shadow rays. Waits for the batch to finish.
+    pub fn ray_counts(&self, gpu: &GpuContext) -> Result<(u64, u64), String> {
+        let c: Vec<u32> = read_buffer(gpu, &self.ray_counts)?;
+        Ok((c[0] as u64, c[1] as u64))
+    }
+
     /// Reads every scene back (only for what goes to files or tests).
     pub fn read_all(&self, gpu: &GpuContext) -> Result<Vec<SceneImages>, String> {
         let pps = (self.width * self.height) as usize;
