@@ -8,18 +8,15 @@ use glam::{Affine3A, Vec3};
 use naivphys::imagination::demo_scenes::look_at;
 use naivphys::imagination::shapes::cuboid;
 use naivphys::render::{RenderSettings, Shading};
-use naivphys::scene::{Camera, Instance, Intrinsics, Material, Projection, Scene};
+use naivphys::scene::{Camera, Intrinsics, Material, Projection, Scene};
 
 fn add(scene: &mut Scene, name: &str, size: Vec3, material: Material, bottom_centre: Vec3) {
-    scene.meshes.push(cuboid(size));
-    scene.materials.push(material);
-    scene.instances.push(Instance {
-        name: name.into(),
-        node: scene.instances.len() as u32,
-        mesh: scene.meshes.len() - 1,
-        material: scene.materials.len() - 1,
-        world_from_object: Affine3A::from_translation(bottom_centre),
-    });
+    scene.add_part(
+        name,
+        cuboid(size),
+        material,
+        Affine3A::from_translation(bottom_centre),
+    );
 }
 
 /// A camera at height `height` over the origin looking straight down (image x = world x).
@@ -218,16 +215,13 @@ fn looking_down_into_a_glass_beaker_its_floor_is_a_slab() {
         Material::opaque(Vec3::ONE),
         Vec3::new(0.0, -0.1, 0.0),
     );
-    s.meshes
-        .push(naivphys::imagination::shapes::beaker(0.04, 0.1, 0.002));
-    s.materials.push(Material::glass(1.5));
-    s.instances.push(Instance {
-        name: "beaker".into(),
-        node: 1,
-        mesh: 1,
-        material: 1,
-        world_from_object: Affine3A::from_translation(Vec3::new(0.0, 0.001, 0.0)),
-    });
+    let beaker = naivphys::imagination::shapes::beaker(0.04, 0.1, 0.002);
+    s.add_part(
+        "beaker",
+        beaker,
+        Material::glass(1.5),
+        Affine3A::from_translation(Vec3::new(0.0, 0.001, 0.0)),
+    );
     s.cameras.push(top_down_camera(0.6, 1.0));
     let sky = Vec3::new(0.2, 0.4, 0.8);
     let settings = RenderSettings {

@@ -8,7 +8,7 @@
 //! through bottle floors (dark ellipses) where this renderer did not.
 
 use super::shapes;
-use crate::scene::{Camera, Instance, Intrinsics, Material, Mesh, Projection, Scene, Texture};
+use crate::scene::{Camera, Intrinsics, Material, Mesh, Projection, Scene, Texture};
 use glam::{Affine3A, Mat3, Quat, Vec3};
 
 /// Lift of glass above its support, metres.
@@ -35,16 +35,7 @@ impl SceneBuilder {
     }
 
     fn add(&mut self, name: &str, mesh: Mesh, material: Material, world_from_object: Affine3A) {
-        let s = &mut self.scene;
-        s.meshes.push(mesh);
-        s.materials.push(material);
-        s.instances.push(Instance {
-            name: name.to_string(),
-            node: s.instances.len() as u32,
-            mesh: s.meshes.len() - 1,
-            material: s.materials.len() - 1,
-            world_from_object,
-        });
+        self.scene.add_part(name, mesh, material, world_from_object);
     }
 
     fn camera(&mut self, name: &str, eye: Vec3, target: Vec3, projection: Projection) {

@@ -8,7 +8,7 @@ use exr::prelude::*;
 use std::io::Cursor;
 use std::path::Path;
 
-/// Writes named float channels of one image as an uncompressed-free (ZIP) EXR.
+/// Writes named 32-bit float channels of one image as a losslessly compressed EXR.
 pub fn write_exr_channels(
     path: &Path,
     width: u32,

@@ -140,18 +140,14 @@ impl MeshLibrary {
             gpu.device
                 .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                     label: Some(label),
-                    contents: bytes,
+                    // A binding may not be empty: a scene without meshes gets one zero record.
+                    contents: if bytes.is_empty() { &[0u8; 48] } else { bytes },
                     usage: wgpu::BufferUsages::STORAGE,
                 })
         };
-        let nonempty_tris = if self.triangles.is_empty() {
-            vec![GpuTriangle::default()]
-        } else {
-            self.triangles.clone()
-        };
         GpuMeshLibrary {
             nodes: make("bvh nodes", bytemuck::cast_slice(&self.nodes)),
-            triangles: make("triangles", bytemuck::cast_slice(&nonempty_tris)),
+            triangles: make("triangles", bytemuck::cast_slice(&self.triangles)),
             meshes: make("mesh records", bytemuck::cast_slice(&self.meshes)),
             texels: make("texels", bytemuck::cast_slice(&self.texels)),
             mesh_count: self.meshes.len(),

@@ -73,8 +73,9 @@ fn opencv_extras(cam: &gltf::Camera) -> Result<Option<(Intrinsics, u32, u32)>, S
 }
 
 fn material(m: &gltf::Material, tex_map: &HashMap<usize, usize>) -> Material {
-    if let Some(t) = m.transmission().filter(|t| t.transmission_factor() > 0.0) {
-        let _ = t;
+    if m.transmission()
+        .is_some_and(|t| t.transmission_factor() > 0.0)
+    {
         let ior = m.ior().unwrap_or(1.5);
         return match m.volume().filter(|v| v.thickness_factor() > 0.0) {
             Some(v) => Material::Dielectric {

@@ -292,6 +292,27 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Adds a part with its own mesh and material and returns its instance index, which is
+    /// also its node index (as the glTF writer numbers nodes).
+    pub fn add_part(
+        &mut self,
+        name: &str,
+        mesh: Mesh,
+        material: Material,
+        world_from_object: Affine3A,
+    ) -> usize {
+        self.meshes.push(mesh);
+        self.materials.push(material);
+        self.instances.push(Instance {
+            name: name.to_string(),
+            node: self.instances.len() as u32,
+            mesh: self.meshes.len() - 1,
+            material: self.materials.len() - 1,
+            world_from_object,
+        });
+        self.instances.len() - 1
+    }
+
     /// The camera named `name`, or the first camera when `name` is `None`.
     pub fn camera(&self, name: Option<&str>) -> Result<&Camera, String> {
         match name {
