@@ -32,6 +32,8 @@ enum Command {
     },
     /// Parse an ACDL narrative into statement triples (or located errors).
     Parse(ParseArgs),
+    /// Understand a narrative: weighted scene graphs with explanations (Algorithm 1).
+    Understand(UnderstandArgs),
     /// Render every embedded scene (what `make demo` runs).
     Demo {
         /// Output folder; one sub-folder per scene.
@@ -70,6 +72,36 @@ struct ParseArgs {
     #[arg(long)]
     json: bool,
     /// The ontology whose labels are the vocabulary.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
+    ontology: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct UnderstandArgs {
+    /// A narrative file (time steps separated by lines `---`); `-` reads standard input.
+    file: Option<PathBuf>,
+    /// The narrative as text instead of a file.
+    #[arg(long, conflicts_with = "file")]
+    text: Option<String>,
+    /// M, scene graphs sampled per step.
+    #[arg(long, default_value_t = 4)]
+    samples: usize,
+    /// p, samples per uncertain continuous element (sizes, masses, degrees).
+    #[arg(long, default_value_t = 2)]
+    p: usize,
+    /// MaxIter, bound on the repetitions of the passes.
+    #[arg(long, default_value_t = 20)]
+    max_iter: usize,
+    /// Seed of every random draw: the same seed gives the same output.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Drop implausible, absurd and contradictory statements and say so.
+    #[arg(long)]
+    autocorrect: bool,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// The world ontology K.
     #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
     ontology: PathBuf,
 }
@@ -139,9 +171,11 @@ fn render_file(
     image_files::write_scene_images(out, &images[0])
 }
 
-fn parse_command(a: ParseArgs) -> Result<(), String> {
-    use naivphys::narrative::{Vocabulary, parse_narrative};
-    let (name, text) = match (&a.text, &a.file) {
+fn read_narrative(
+    text: &Option<String>,
+    file: &Option<PathBuf>,
+) -> Result<(String, String), String> {
+    Ok(match (text, file) {
         (Some(t), _) => ("--text".to_string(), t.clone()),
         (None, Some(f)) if f.as_os_str() == "-" => {
             let mut t = String::new();
@@ -156,7 +190,52 @@ fn parse_command(a: ParseArgs) -> Result<(), String> {
         (None, None) => {
             return Err("give a narrative file, `-` for standard input, or --text \"...\"".into());
         }
+    })
+}
+
+fn understand_command(a: UnderstandArgs) -> Result<(), String> {
+    use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
+    let (name, text) = read_narrative(&a.text, &a.file)?;
+    if a.samples == 0 || a.p == 0 || a.max_iter == 0 {
+        return Err("--samples, --p and --max-iter must be at least 1".into());
+    }
+    let k = naivphys::ontology::WorldOntology::load(&a.ontology, &[]).map_err(|e| e.to_string())?;
+    let params = UnderstandingParams {
+        samples: a.samples,
+        p: a.p,
+        max_iter: a.max_iter,
+        seed: a.seed,
+        autocorrect: a.autocorrect,
+        ..Default::default()
     };
+    let cu = match understand_context(&text, &k, params) {
+        Ok(cu) => cu,
+        Err(diagnostics) => {
+            for d in &diagnostics {
+                eprintln!("{name}: {d}");
+            }
+            return Err(format!("{} error(s) in the narrative", diagnostics.len()));
+        }
+    };
+    let kb = Knowledge::new(cu.ontology());
+    if a.json {
+        let steps: Vec<_> = cu.steps.iter().map(|s| s.to_json(&kb)).collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({"steps": steps}))
+                .map_err(|e| e.to_string())?
+        );
+    } else {
+        for s in &cu.steps {
+            print!("{}", s.to_text(&kb));
+        }
+    }
+    Ok(())
+}
+
+fn parse_command(a: ParseArgs) -> Result<(), String> {
+    use naivphys::narrative::{Vocabulary, parse_narrative};
+    let (name, text) = read_narrative(&a.text, &a.file)?;
     let k = naivphys::ontology::WorldOntology::load(&a.ontology, &[]).map_err(|e| e.to_string())?;
     let (statements, diagnostics) = parse_narrative(&text, &Vocabulary::from_ontology(&k));
     if a.json {
@@ -198,6 +277,7 @@ fn parse_command(a: ParseArgs) -> Result<(), String> {
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Parse(a) => parse_command(a),
+        Command::Understand(a) => understand_command(a),
         Command::Render(a) => {
             let settings = RenderSettings {
                 width: a.width,

@@ -21,6 +21,8 @@ fn every_command_has_help() {
         vec!["render", "--help"],
         vec!["scenes", "generate", "--help"],
         vec!["demo", "--help"],
+        vec!["parse", "--help"],
+        vec!["understand", "--help"],
     ] {
         let out = naivphys().args(&args).output().unwrap();
         assert!(out.status.success(), "{args:?}");
@@ -268,4 +270,95 @@ fn parse_prints_triples_and_locates_errors() {
             .status
             .success()
     );
+}
+
+#[test]
+fn understand_prints_the_specified_json_and_locates_errors() {
+    let dir = temp("understand");
+    let file = dir.join("story.acdl");
+    std::fs::write(
+        &file,
+        "The spoon is in the red plastic bowl. The machine looks at the bowl.\n---\nThe spoon is on the table.\n",
+    )
+    .unwrap();
+    let run = |seed: &str| {
+        let out = naivphys()
+            .args(["understand", "--json", "--samples", "3", "--seed", seed])
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out.stdout
+    };
+    let a = run("4");
+    assert_eq!(a, run("4"), "same seed, same JSON");
+    let v: serde_json::Value = serde_json::from_slice(&a).unwrap();
+    let steps = v["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 2);
+    let g = &steps[0]["graphs"][0];
+    assert_eq!(steps[0]["graphs"].as_array().unwrap().len(), 3);
+    assert!(g["weight"].as_f64().unwrap() > 0.0);
+    let bowl = g["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == "bowl_1")
+        .unwrap();
+    assert_eq!(bowl["class"], "Bowl");
+    assert_eq!(bowl["inferred"], false);
+    assert_eq!(bowl["properties"]["color"], "Red");
+    assert_eq!(bowl["properties"]["material"], "Plastic");
+    assert_eq!(bowl["properties"]["size_m"].as_array().unwrap().len(), 3);
+    assert!(bowl["properties"]["mass_kg"].as_f64().is_some());
+    let rel = |step: &serde_json::Value, s: &str, p: &str, o: &str| {
+        step["graphs"][0]["relations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|r| r["subject"] == s && r["predicate"] == p && r["object"] == o)
+    };
+    assert!(rel(&steps[0], "spoon_1", "in", "bowl_1"));
+    assert!(rel(&steps[1], "spoon_1", "on", "table_1"));
+    assert!(!rel(&steps[1], "spoon_1", "in", "bowl_1"));
+    assert_eq!(g["events"][0]["participants"]["agent"], "robot_1");
+    assert_eq!(steps[0]["plausibility"]["verdict"], "plausible");
+    // Text output with the explanation; located errors for a bad narrative.
+    let out = naivphys()
+        .args([
+            "understand",
+            "--samples",
+            "1",
+            "--text",
+            "The robot is in the fridge.",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("plausibility: implausible") && text.contains("explanation:"),
+        "{text}"
+    );
+    let out = naivphys()
+        .args([
+            "understand",
+            "--text",
+            "The spoon is in the bowl.\nThe spon is on the table.",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("line 2, column 5") && err.contains("spoon"),
+        "{err}"
+    );
+    let out = naivphys()
+        .args(["understand", "--samples", "0", "--text", "The bowl is red."])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
 }

@@ -140,6 +140,8 @@ fn materials_and_colours_are_disjoint_and_imagination_data_is_complete() {
         "tray",
         "drawer",
         "box",
+        "closed_box",
+        "cuboid",
         "cylinder",
         "plate",
         "spoon",

@@ -118,6 +118,10 @@ impl WorldOntology {
             k.documents.push((doc.path.clone(), doc.iri.clone()));
             k.components.extend(doc.ontology.iter().cloned());
         }
+        // horned-owl's sets iterate in hash order; every answer (and every explanation
+        // quoting K) must not depend on it.
+        k.components.sort();
+        k.components.dedup();
         k.reindex();
         k
     }
@@ -400,6 +404,15 @@ impl WorldOntology {
             }
         }
         out
+    }
+
+    /// The named classes `class` is asserted (or declared equivalent) to be a subclass of.
+    pub fn direct_superclasses(&self, class: &str) -> impl Iterator<Item = &str> {
+        self.direct_supers
+            .get(class)
+            .into_iter()
+            .flatten()
+            .map(String::as_str)
     }
 
     /// Whether `sub ⊑ sup` follows from the named-class hierarchy.

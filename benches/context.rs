@@ -1,0 +1,88 @@
+//! Context understanding throughput: scene graphs per second for M = 1, 16, 256 on the
+//! paper's breakfast narrative and on the longest narrative of the original project,
+//! against parsing the same text alone (the baseline, measured in the same process).
+//! Writes the table to target/bench-context.md.
+
+use criterion::{Criterion, Throughput};
+use naivphys::context::{UnderstandingParams, understand_context};
+use naivphys::narrative::{Vocabulary, parse_narrative};
+use naivphys::ontology::WorldOntology;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+const NARRATIVES: [(&str, &str); 2] = [
+    (
+        "breakfast",
+        "The robot prepares the breakfast. The spoon is in the red plastic bowl and the machine looks at the bowl.",
+    ),
+    (
+        "kitchen-9",
+        "The red bowl is on the table. The spoon is in the bowl. The red plastic mug is right to the bowl. The milk is in the bottle and the bottle is behind the bowl. The muesli is right to the bowl and the muesli is in the green box. The robot looks at the red bowl and the table is in the kitchen.",
+    ),
+];
+
+fn mean_time(mut f: impl FnMut(), budget: Duration) -> f64 {
+    f();
+    let start = Instant::now();
+    let mut n = 0u32;
+    while start.elapsed() < budget || n < 3 {
+        f();
+        n += 1;
+    }
+    start.elapsed().as_secs_f64() / n as f64
+}
+
+fn main() {
+    let k = WorldOntology::load(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("ontology/naivphys.ofn"),
+        &[],
+    )
+    .unwrap();
+    let v = Vocabulary::from_ontology(&k);
+    let mut c = Criterion::default().configure_from_args();
+    let mut table = String::from(
+        "| narrative | M | leaves | understand (ms) | graphs/s | parse alone (ms) | understand / parse |\n|---|---|---|---|---|---|---|\n",
+    );
+    for (name, text) in NARRATIVES {
+        let parse = mean_time(
+            || {
+                std::hint::black_box(parse_narrative(text, &v));
+            },
+            Duration::from_millis(500),
+        );
+        let mut g = c.benchmark_group(format!("understand_{name}"));
+        for m in [1usize, 16, 256] {
+            let params = UnderstandingParams {
+                samples: m,
+                ..Default::default()
+            };
+            let leaves = understand_context(text, &k, params.clone())
+                .unwrap()
+                .leaves()
+                .len();
+            g.throughput(Throughput::Elements(m as u64));
+            g.bench_function(format!("M{m}"), |b| {
+                b.iter(|| understand_context(text, &k, params.clone()).unwrap())
+            });
+            let t = mean_time(
+                || {
+                    std::hint::black_box(understand_context(text, &k, params.clone()).unwrap());
+                },
+                Duration::from_secs(1),
+            );
+            table.push_str(&format!(
+                "| {name} | {m} | {leaves} | {:.2} | {:.0} | {:.3} | {:.0} |\n",
+                t * 1e3,
+                m as f64 / t,
+                parse * 1e3,
+                t / parse
+            ));
+        }
+        g.finish();
+    }
+    c.final_summary();
+    println!("\n{table}");
+    let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-context.md");
+    naivphys::io::write_atomic(&out, table.as_bytes()).unwrap();
+    println!("written {}", out.display());
+}

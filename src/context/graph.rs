@@ -1,0 +1,553 @@
+//! C(t): a weighted socio-physical scene graph with its explanation, as the passes of
+//! Algorithm 1 build it. Plain data; every element says why it is there.
+
+use super::knowledge::{Knowledge, short};
+use crate::narrative::WordClass;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+
+/// Where a statement is: time step and index within the step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct StatementRef {
+    /// Time step t.
+    pub step: usize,
+    /// Index of the statement in the step.
+    pub index: usize,
+}
+
+/// A stated attribute waiting for the object-properties pass.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StatedAttribute {
+    /// Colour, material, size, shape, tightness or mass.
+    pub class: WordClass,
+    /// The ontology class it names.
+    pub iri: Option<String>,
+    /// A mass in kg.
+    pub mass_kg: Option<f64>,
+    /// The words.
+    pub text: String,
+    /// Where it was said.
+    pub statement: StatementRef,
+    /// "The bowl is red." (true) rather than "the red bowl" (false).
+    pub predicative: bool,
+}
+
+/// A noun phrase not yet resolved to an entity.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mention {
+    /// "the", "a", "this", ...
+    pub determiner: Option<String>,
+    /// The noun as written.
+    pub noun: String,
+    /// Where it was said.
+    pub statement: StatementRef,
+}
+
+/// A property value with the reason it has that value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Valued<T> {
+    /// The value.
+    pub value: T,
+    /// The statement that said it; `None` when inferred.
+    pub stated: Option<StatementRef>,
+    /// Why.
+    pub why: String,
+}
+
+/// What imagination needs of an entity.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Properties {
+    /// Colour class IRI.
+    pub color: Option<Valued<String>>,
+    /// Material class IRI (one per entity: parts have their own entity).
+    pub material: Option<Valued<String>>,
+    /// Size word class IRI (Small, Medium, Large), when said.
+    pub size_class: Option<Valued<String>>,
+    /// Shape class IRI, when said.
+    pub shape: Option<Valued<String>>,
+    /// Tightness class IRI, when said.
+    pub tightness: Option<Valued<String>>,
+    /// Bounding size x y z in metres.
+    pub size_m: Option<Valued<[f64; 3]>>,
+    /// Mass in kilograms.
+    pub mass_kg: Option<Valued<f64>>,
+    /// Shape family of the shape library.
+    pub shape_family: Option<Valued<String>>,
+    /// Fraction of its container a fluid fills.
+    pub fill_fraction: Option<Valued<f64>>,
+}
+
+/// An entity of the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Entity {
+    /// `bowl_1`; a mention not yet resolved has a temporary `?m3`.
+    pub id: String,
+    /// Its class IRI.
+    pub class_iri: String,
+    /// Inferred by a pass rather than named by the narrative.
+    pub inferred: bool,
+    /// Why it exists.
+    pub why: String,
+    /// The whole it is a part of (a mug's handle).
+    pub part_of: Option<String>,
+    /// The entity it was inferred for (the milk a vessel holds).
+    pub inferred_for: Option<String>,
+    /// Set while the entity is an unresolved mention.
+    pub mention: Option<Mention>,
+    /// Attributes said of it, not yet resolved into properties.
+    pub stated: Vec<StatedAttribute>,
+    /// Resolved properties.
+    pub properties: Properties,
+}
+
+/// Names of the relations of a graph.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Predicate {
+    /// Inside the object's cavity.
+    In,
+    /// Resting on the object.
+    On,
+    /// Left of, as the observer sees it.
+    LeftOf,
+    /// Right of, as the observer sees it.
+    RightOf,
+    /// Between the observer and the object.
+    InFrontOf,
+    /// Farther from the observer than the object.
+    Behind,
+    /// Near, with a degree.
+    Near,
+    /// Far, with a degree.
+    Far,
+    /// The object is a part of the subject.
+    HasPart,
+    /// The object is an ingredient of the subject.
+    HasIngredient,
+}
+
+impl Predicate {
+    /// The name in the JSON output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Predicate::In => "in",
+            Predicate::On => "on",
+            Predicate::LeftOf => "left_of",
+            Predicate::RightOf => "right_of",
+            Predicate::InFrontOf => "in_front_of",
+            Predicate::Behind => "behind",
+            Predicate::Near => "near",
+            Predicate::Far => "far",
+            Predicate::HasPart => "has_part",
+            Predicate::HasIngredient => "has_ingredient",
+        }
+    }
+
+    /// The predicate of an ontology object property (`np:isIn` → `In`).
+    pub fn from_property(iri: &str) -> Option<Predicate> {
+        Some(match short(iri).as_str() {
+            "isIn" => Predicate::In,
+            "isOn" => Predicate::On,
+            "isLeftOf" => Predicate::LeftOf,
+            "isRightOf" => Predicate::RightOf,
+            "isInFrontOf" => Predicate::InFrontOf,
+            "isBehind" => Predicate::Behind,
+            "isNear" => Predicate::Near,
+            "isFarFrom" => Predicate::Far,
+            "hasPart" => Predicate::HasPart,
+            "hasIngredient" => Predicate::HasIngredient,
+            _ => return None,
+        })
+    }
+
+    /// `in` and `on`: the placement of the subject.
+    pub fn is_placement(self) -> bool {
+        matches!(self, Predicate::In | Predicate::On)
+    }
+
+    /// Left/right/front/behind.
+    pub fn is_direction(self) -> bool {
+        matches!(
+            self,
+            Predicate::LeftOf | Predicate::RightOf | Predicate::InFrontOf | Predicate::Behind
+        )
+    }
+}
+
+/// A relation between two entities.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Relation {
+    /// Subject entity id.
+    pub subject: String,
+    /// What it says.
+    pub predicate: Predicate,
+    /// Object entity id.
+    pub object: String,
+    /// Membership degree in [0, 1] (1 for crisp relations).
+    pub degree: f64,
+    /// Inferred rather than stated.
+    pub inferred: bool,
+    /// The observer whose view directions refer to.
+    pub frame: Option<String>,
+    /// The statement that said it, if stated.
+    pub statement: Option<StatementRef>,
+    /// Why.
+    pub why: String,
+}
+
+/// A participant role of an event, from the event class's restrictions.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Role {
+    /// Name in the output ("agent").
+    pub name: String,
+    /// The object property.
+    pub property: String,
+    /// Class a player must belong to.
+    pub filler: String,
+    /// Players required.
+    pub min: u32,
+    /// Players allowed.
+    pub max: Option<u32>,
+    /// Entities that could play it.
+    pub candidates: Vec<String>,
+    /// The axiom it comes from.
+    pub axiom: String,
+}
+
+/// An event (action) of the context.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Event {
+    /// `observe_1`.
+    pub id: String,
+    /// Event class IRI.
+    pub class_iri: String,
+    /// Stated subject, verb and object: (subject id, object id).
+    pub stated_players: Option<(String, String)>,
+    /// Roles from the ontology.
+    pub roles: Vec<Role>,
+    /// Role name → entity id.
+    pub participants: BTreeMap<String, String>,
+    /// Step classes in plan order.
+    pub steps: Vec<String>,
+    /// Inferred rather than stated.
+    pub inferred: bool,
+    /// The statement that said it.
+    pub statement: Option<StatementRef>,
+    /// Why it is there and why its players play.
+    pub why: Vec<String>,
+}
+
+/// A relation said by a statement, waiting for the spatial passes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Claim {
+    /// Subject entity or mention id.
+    pub subject: String,
+    /// The object property.
+    pub property: String,
+    /// Object entity or mention id.
+    pub object: String,
+    /// Where it was said.
+    pub statement: StatementRef,
+}
+
+/// How bad a narrative is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Verdict {
+    /// Nothing wrong.
+    Plausible,
+    /// Against the ontology (a fridge cannot contain a robot).
+    Implausible,
+    /// Two statements that cannot both hold.
+    Contradictory,
+    /// Meaningless (an entity in a spatial relation with itself).
+    Absurd,
+}
+
+impl Verdict {
+    /// Its name in the output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Plausible => "plausible",
+            Verdict::Implausible => "implausible",
+            Verdict::Contradictory => "contradictory",
+            Verdict::Absurd => "absurd",
+        }
+    }
+}
+
+/// A plausibility problem, with the statement to blame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Issue {
+    /// How bad.
+    pub verdict: Verdict,
+    /// Why, citing the ontology.
+    pub reason: String,
+    /// The offending statement.
+    pub statement: Option<StatementRef>,
+}
+
+/// One weighted scene graph with its explanation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneGraph {
+    /// Product of the branch probabilities that led to it (normalised at the end).
+    pub weight: f64,
+    /// Entities.
+    pub entities: Vec<Entity>,
+    /// Relations.
+    pub relations: Vec<Relation>,
+    /// Events.
+    pub events: Vec<Event>,
+    /// Statements not yet turned into relations and events.
+    pub claims: Vec<Claim>,
+    /// What each pass did, in order.
+    pub explanation: Vec<String>,
+    /// Plausibility problems found.
+    pub issues: Vec<Issue>,
+    /// Transition factors and warnings of the last step.
+    pub transition: Vec<(f64, String)>,
+    /// Counter for temporary mention ids.
+    pub next_mention: usize,
+    /// Index of the previous step's graph this one refines.
+    pub origin: usize,
+}
+
+impl Default for SceneGraph {
+    fn default() -> SceneGraph {
+        SceneGraph {
+            weight: 1.0,
+            entities: Vec::new(),
+            relations: Vec::new(),
+            events: Vec::new(),
+            claims: Vec::new(),
+            explanation: Vec::new(),
+            issues: Vec::new(),
+            transition: Vec::new(),
+            next_mention: 0,
+            origin: 0,
+        }
+    }
+}
+
+/// `bowl` for `SOMA:Bowl`: entity id stem from the class's local name in snake case.
+pub fn id_stem(class_iri: &str) -> String {
+    let mut out = String::new();
+    for (i, c) in short(class_iri).chars().enumerate() {
+        if c.is_uppercase() && i > 0 {
+            out.push('_');
+        }
+        out.extend(c.to_lowercase());
+    }
+    out
+}
+
+impl SceneGraph {
+    /// The entity with `id`.
+    pub fn entity(&self, id: &str) -> Option<&Entity> {
+        self.entities.iter().find(|e| e.id == id)
+    }
+
+    /// The entity with `id`, mutable.
+    pub fn entity_mut(&mut self, id: &str) -> Option<&mut Entity> {
+        self.entities.iter_mut().find(|e| e.id == id)
+    }
+
+    /// The class of entity `id` ("" when none).
+    pub fn class_of(&self, id: &str) -> &str {
+        self.entity(id).map(|e| e.class_iri.as_str()).unwrap_or("")
+    }
+
+    /// A fresh id `stem_n` (n one more than the largest in use).
+    pub fn new_id(&self, stem: &str) -> String {
+        let n = self
+            .entities
+            .iter()
+            .map(|e| e.id.as_str())
+            .chain(self.events.iter().map(|e| e.id.as_str()))
+            .filter_map(|id| {
+                id.strip_prefix(stem)?
+                    .strip_prefix('_')?
+                    .parse::<usize>()
+                    .ok()
+            })
+            .max()
+            .unwrap_or(0);
+        format!("{stem}_{}", n + 1)
+    }
+
+    /// Adds an inferred entity of `class_iri`; returns its id.
+    pub fn add_inferred(&mut self, class_iri: &str, why: String) -> String {
+        let id = self.new_id(&id_stem(class_iri));
+        self.entities.push(Entity {
+            id: id.clone(),
+            class_iri: class_iri.to_string(),
+            inferred: true,
+            why,
+            part_of: None,
+            inferred_for: None,
+            mention: None,
+            stated: Vec::new(),
+            properties: Properties::default(),
+        });
+        id
+    }
+
+    /// The `in`/`on` relation placing `id`, if any.
+    pub fn placement(&self, id: &str) -> Option<&Relation> {
+        self.relations
+            .iter()
+            .find(|r| r.subject == id && r.predicate.is_placement())
+    }
+
+    /// The chain of containers and supports above `id` (nearest first).
+    pub fn ancestors(&self, id: &str) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut cur = id.to_string();
+        while let Some(r) = self.placement(&cur) {
+            if out.contains(&r.object) || r.object == id {
+                break;
+            }
+            out.push(r.object.clone());
+            cur = r.object.clone();
+        }
+        out
+    }
+
+    /// Whether the graph holds `subject predicate object`.
+    pub fn holds(&self, subject: &str, predicate: Predicate, object: &str) -> bool {
+        self.relations
+            .iter()
+            .any(|r| r.subject == subject && r.predicate == predicate && r.object == object)
+    }
+
+    /// Appends an explanation line.
+    pub fn explain(&mut self, line: String) {
+        self.explanation.push(line);
+    }
+
+    /// Records a plausibility problem once.
+    pub fn flag(&mut self, verdict: Verdict, reason: String, statement: Option<StatementRef>) {
+        let issue = Issue {
+            verdict,
+            reason,
+            statement,
+        };
+        if !self.issues.contains(&issue) {
+            self.issues.push(issue);
+        }
+    }
+
+    /// Everything but the explanation, for the stability test and for merging equal graphs.
+    pub fn content_key(&self) -> String {
+        format!(
+            "{:?}|{:?}|{:?}|{:?}",
+            self.entities, self.relations, self.events, self.claims
+        )
+    }
+
+    /// The graph as the JSON of `naivphys understand --json`.
+    pub fn to_json(&self, kb: &Knowledge) -> Value {
+        let entities: Vec<Value> = self.entities.iter().map(|e| entity_json(e, kb)).collect();
+        let relations: Vec<Value> = self
+            .relations
+            .iter()
+            .map(|r| {
+                let mut v = json!({"subject": r.subject, "predicate": r.predicate.name(),
+                    "object": r.object, "degree": round(r.degree), "inferred": r.inferred,
+                    "why": r.why});
+                if let Some(f) = &r.frame {
+                    v["frame"] = json!(f);
+                }
+                v
+            })
+            .collect();
+        let events: Vec<Value> = self
+            .events
+            .iter()
+            .map(|e| {
+                json!({"id": e.id, "class": short(&e.class_iri), "iri": e.class_iri,
+                    "inferred": e.inferred, "participants": e.participants,
+                    "steps": e.steps.iter().map(|s| short(s)).collect::<Vec<_>>(),
+                    "roles": e.roles.iter().map(|r| json!({"role": r.name,
+                        "filler": short(&r.filler), "min": r.min, "max": r.max,
+                        "candidates": r.candidates, "axiom": r.axiom})).collect::<Vec<_>>(),
+                    "why": e.why})
+            })
+            .collect();
+        json!({"weight": round(self.weight), "entities": entities, "relations": relations,
+            "events": events, "explanation": self.explanation})
+    }
+}
+
+fn round(x: f64) -> f64 {
+    (x * 1e9).round() / 1e9
+}
+
+/// How imagination is to realise an entity.
+pub fn imagined_as(e: &Entity, kb: &Knowledge) -> &'static str {
+    use super::knowledge::np;
+    if e.part_of.is_some() {
+        "part"
+    } else if kb.is_a(&e.class_iri, &np("Room")) {
+        "room"
+    } else if kb.is_a(&e.class_iri, &np("Agent")) {
+        "agent"
+    } else if kb.is_a(&e.class_iri, &np("Fluid")) {
+        "fluid"
+    } else if kb.is_aggregate(&e.class_iri) {
+        "aggregate"
+    } else if e.properties.shape_family.is_some() {
+        "mesh"
+    } else {
+        "bulk"
+    }
+}
+
+fn entity_json(e: &Entity, kb: &Knowledge) -> Value {
+    let p = &e.properties;
+    let mut props = serde_json::Map::new();
+    let mut why = serde_json::Map::new();
+    let mut put = |name: &str, v: Value, w: &str| {
+        props.insert(name.into(), v);
+        why.insert(name.into(), json!(w));
+    };
+    if let Some(c) = &p.color {
+        put("color", json!(short(&c.value)), &c.why);
+    }
+    if let Some(m) = &p.material {
+        put("material", json!(short(&m.value)), &m.why);
+    }
+    if let Some(s) = &p.size_class {
+        put("size", json!(short(&s.value)), &s.why);
+    }
+    if let Some(s) = &p.shape {
+        put("shape", json!(short(&s.value)), &s.why);
+    }
+    if let Some(s) = &p.tightness {
+        put("tightness", json!(short(&s.value)), &s.why);
+    }
+    if let Some(s) = &p.size_m {
+        put(
+            "size_m",
+            json!(s.value.iter().map(|x| round(*x)).collect::<Vec<_>>()),
+            &s.why,
+        );
+    }
+    if let Some(m) = &p.mass_kg {
+        put("mass_kg", json!(round(m.value)), &m.why);
+    }
+    if let Some(s) = &p.shape_family {
+        put("shape_family", json!(s.value), &s.why);
+    }
+    if let Some(f) = &p.fill_fraction {
+        put("fill_fraction", json!(round(f.value)), &f.why);
+    }
+    if let Some(rgb) = p.color.as_ref().and_then(|c| kb.triple(&c.value, "rgb")) {
+        props.insert("color_rgb".into(), json!(rgb.0));
+    }
+    let mut v = json!({"id": e.id, "class": short(&e.class_iri), "iri": e.class_iri,
+        "label": kb.label(&e.class_iri), "inferred": e.inferred, "why": e.why,
+        "imagined_as": imagined_as(e, kb), "properties": props, "properties_why": why});
+    if let Some(w) = &e.part_of {
+        v["part_of"] = json!(w);
+    }
+    v
+}

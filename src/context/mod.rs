@@ -1,0 +1,584 @@
+//! C, the context: Algorithm 1 of the paper, C(t) ~ P(C(t) | N(t), K(t), C(t-1)).
+//!
+//! A narrative step is parsed and grounded, added to each previous graph, then the
+//! passes repeat until the graphs are semantically stable (or MaxIter): roles of
+//! events, potential role players, concept refinement, coreference, event participants,
+//! spatial containment, direction, proximity, object properties. Where K allows several
+//! answers a pass branches (the tree of samples); leaf weights are the products of their
+//! branch probabilities, normalised, and M graphs are drawn by weight.
+
+pub mod graph;
+pub mod knowledge;
+pub mod passes;
+pub mod properties;
+pub mod spatial;
+
+pub use graph::{Predicate, SceneGraph, Verdict};
+pub use knowledge::Knowledge;
+
+use crate::narrative::{self, Diagnostic, Vocabulary, parse_narrative};
+use crate::ontology::WorldOntology;
+use graph::StatementRef;
+use knowledge::{np, short};
+use passes::PassContext;
+use rand_core::SeedableRng;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+
+/// Probability of an entity changing room between steps with no statement that it moved.
+pub const UNEXPLAINED_JUMP: f64 = 0.05;
+
+/// The parameters of Algorithm 1.
+#[derive(Clone, Debug)]
+pub struct UnderstandingParams {
+    /// M, graphs returned per step.
+    pub samples: usize,
+    /// p, samples per uncertain continuous element (sizes, masses, degrees).
+    pub p: usize,
+    /// MaxIter, bound on the passes' repetitions.
+    pub max_iter: usize,
+    /// The seed of every draw.
+    pub seed: u64,
+    /// Leaves of the sampling tree beyond which passes draw instead of expanding.
+    pub max_graphs: usize,
+    /// Drop offending statements (and say so) instead of only reporting them.
+    pub autocorrect: bool,
+}
+
+impl Default for UnderstandingParams {
+    fn default() -> UnderstandingParams {
+        UnderstandingParams {
+            samples: 16,
+            p: 2,
+            max_iter: 20,
+            seed: 0,
+            max_graphs: 4096,
+            autocorrect: false,
+        }
+    }
+}
+
+/// The plausibility of a step's narrative.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plausibility {
+    /// The worst problem found.
+    pub verdict: Verdict,
+    /// Every problem, with its reason.
+    pub reasons: Vec<String>,
+}
+
+/// What understanding one step produced.
+#[derive(Clone, Debug)]
+pub struct StepUnderstanding {
+    /// t.
+    pub t: usize,
+    /// The step's narrative.
+    pub narrative: String,
+    /// The M sampled graphs, weights normalised over the tree's leaves.
+    pub graphs: Vec<SceneGraph>,
+    /// Distinct leaves of the sampling tree.
+    pub leaves: usize,
+    /// Repetitions of the passes until stable.
+    pub iterations: usize,
+    /// Whether the graphs were stable before MaxIter.
+    pub stable: bool,
+    /// Problems of the narrative (before any autocorrection).
+    pub plausibility: Plausibility,
+    /// P(C(t) | C(t-1)) averaged over the leaves (1 at t = 0).
+    pub transition_probability: f64,
+    /// Unexplained changes from the previous step.
+    pub warnings: Vec<String>,
+    /// Statements autocorrection dropped, with the reason.
+    pub dropped: Vec<String>,
+}
+
+/// Context understanding over time: holds K (which definitions in the narrative
+/// change), the random source and the graphs of the last step.
+pub struct ContextUnderstanding {
+    k: WorldOntology,
+    params: UnderstandingParams,
+    rng: rand_chacha::ChaCha8Rng,
+    texts: Vec<Vec<String>>,
+    previous: Vec<SceneGraph>,
+    /// The steps understood so far.
+    pub steps: Vec<StepUnderstanding>,
+}
+
+/// Splits a narrative file into time steps at lines that hold only `---`; each with the
+/// 0-based line where it starts.
+pub fn split_steps(text: &str) -> Vec<(usize, String)> {
+    let mut out = vec![(0, String::new())];
+    for (i, line) in text.lines().enumerate() {
+        if line.trim() == "---" {
+            out.push((i + 1, String::new()));
+        } else {
+            let cur = &mut out.last_mut().expect("one step").1;
+            cur.push_str(line);
+            cur.push('\n');
+        }
+    }
+    out
+}
+
+impl ContextUnderstanding {
+    /// Starts with K and no previous context (C0 = ∅, w0 = 1).
+    pub fn new(k: &WorldOntology, params: UnderstandingParams) -> ContextUnderstanding {
+        ContextUnderstanding {
+            k: k.clone(),
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(params.seed),
+            params,
+            texts: Vec::new(),
+            previous: Vec::new(),
+            steps: Vec::new(),
+        }
+    }
+
+    /// Every distinct leaf of the last step's sampling tree, weights normalised: the
+    /// distribution the M graphs are drawn from.
+    pub fn leaves(&self) -> &[SceneGraph] {
+        &self.previous
+    }
+
+    /// K as the narrative's definitions left it.
+    pub fn ontology(&self) -> &WorldOntology {
+        &self.k
+    }
+
+    /// Parses with definitions ("A pitcher is a glassy container.") added to K first.
+    fn parse(&mut self, text: &str) -> Result<Vec<narrative::Statement>, Vec<Diagnostic>> {
+        let mut applied = 0;
+        loop {
+            let (statements, diagnostics) =
+                parse_narrative(text, &Vocabulary::from_ontology(&self.k));
+            let defs: Vec<&narrative::Statement> = statements
+                .iter()
+                .filter(|s| matches!(s.predicate, narrative::Predicate::Definition(_)))
+                .collect();
+            if defs.len() > applied {
+                for d in &defs[applied..] {
+                    for c in narrative::definition_components(d).unwrap_or_default() {
+                        self.k.add(c);
+                    }
+                }
+                applied = defs.len();
+                continue;
+            }
+            if diagnostics.is_empty() {
+                return Ok(statements);
+            }
+            return Err(diagnostics);
+        }
+    }
+
+    /// C(t) for the next step's narrative: the passes over every previous graph.
+    pub fn understand_step(&mut self, text: &str) -> Result<&StepUnderstanding, Vec<Diagnostic>> {
+        let statements = self.parse(text)?;
+        let t = self.steps.len();
+        let mut kept: Vec<usize> = (0..statements.len()).collect();
+        let mut dropped: Vec<String> = Vec::new();
+        let mut first_plausibility = None;
+        let texts: Vec<String> = statements.iter().map(|s| s.text.clone()).collect();
+        self.texts.truncate(t);
+        self.texts.push(texts);
+        loop {
+            let chosen: Vec<(StatementRef, narrative::Statement)> = kept
+                .iter()
+                .map(|i| (StatementRef { step: t, index: *i }, statements[*i].clone()))
+                .collect();
+            let (leaves, iterations, stable) = self.run_passes(t, &chosen);
+            let plausibility = plausibility_of(&leaves);
+            if first_plausibility.is_none() {
+                first_plausibility = Some(plausibility.clone());
+            }
+            let offending: Vec<(usize, String)> = leaves
+                .iter()
+                .flat_map(|g| g.issues.iter())
+                .filter_map(|i| i.statement.map(|s| (s.index, i.reason.clone())))
+                .collect();
+            if self.params.autocorrect && !offending.is_empty() {
+                for (i, reason) in offending {
+                    if let Some(pos) = kept.iter().position(|k| *k == i) {
+                        kept.remove(pos);
+                        dropped.push(format!("dropped '{}': {reason}", statements[i].text));
+                    }
+                }
+                continue;
+            }
+            let result = self.finish_step(t, text, leaves, iterations, stable);
+            let mut result = result;
+            result.plausibility = first_plausibility.expect("set");
+            result.dropped = dropped;
+            self.steps.push(result);
+            return Ok(self.steps.last().expect("pushed"));
+        }
+    }
+
+    fn run_passes(
+        &mut self,
+        t: usize,
+        statements: &[(StatementRef, narrative::Statement)],
+    ) -> (Vec<SceneGraph>, usize, bool) {
+        let kb = Knowledge::new(&self.k);
+        let mut cx = PassContext {
+            kb,
+            rng: self.rng.clone(),
+            p: self.params.p,
+            max_graphs: self.params.max_graphs,
+            step: t,
+            texts: self.texts.clone(),
+            guess: false,
+        };
+        let start: Vec<SceneGraph> = if self.previous.is_empty() {
+            vec![SceneGraph::default()]
+        } else {
+            self.previous
+                .iter()
+                .cloned()
+                .map(|mut g| {
+                    g.issues.clear();
+                    g.transition.clear();
+                    g.explain(format!(
+                        "--- t = {t}: C(t-1) with weight {:.4} refined by the new statements",
+                        g.weight
+                    ));
+                    g
+                })
+                .collect()
+        };
+        let rooms_before: Vec<BTreeMap<String, (String, String)>> =
+            start.iter().map(|g| placements(&cx.kb, g)).collect();
+        let parsed: Vec<narrative::Statement> = statements.iter().map(|s| s.1.clone()).collect();
+        let mut graphs: Vec<SceneGraph> = start
+            .into_iter()
+            .enumerate()
+            .map(|(i, mut g)| {
+                g.explanation.extend(passes::syntactic_parsing(&parsed));
+                g.next_mention = g.next_mention.max(i);
+                g
+            })
+            .collect();
+        for (i, g) in graphs.iter_mut().enumerate() {
+            g.origin = i;
+        }
+        graphs = passes::symbol_grounding(graphs, statements, &mut cx);
+        let mut iterations = 0;
+        let mut stable = false;
+        while iterations < self.params.max_iter {
+            iterations += 1;
+            let before: Vec<String> = graphs.iter().map(SceneGraph::content_key).collect();
+            graphs = passes::infer_role_in_event(graphs, &mut cx);
+            graphs = passes::infer_potential_role_player(graphs, &mut cx);
+            graphs = passes::refine_concept_definition(graphs, &mut cx);
+            graphs = passes::resolve_coreference(graphs, &mut cx);
+            graphs = passes::resolve_event_participant(graphs, &mut cx);
+            graphs = spatial::resolve_spatial_containment(graphs, &mut cx);
+            graphs = spatial::resolve_spatial_direction(graphs, &mut cx);
+            graphs = spatial::resolve_spatial_proximity(graphs, &mut cx);
+            graphs = properties::resolve_object_properties(graphs, &mut cx);
+            let after: Vec<String> = graphs.iter().map(SceneGraph::content_key).collect();
+            if before == after {
+                if cx.guess {
+                    stable = true;
+                    break;
+                }
+                // What was said is stable: now fill the gaps.
+                cx.guess = true;
+            }
+        }
+        for g in &mut graphs {
+            if t > 0 {
+                transition_check(&cx.kb, g, &rooms_before[g.origin], t);
+            }
+            let f: f64 = g.transition.iter().map(|x| x.0).product();
+            g.weight *= f;
+        }
+        self.rng = cx.rng;
+        (graphs, iterations, stable)
+    }
+
+    fn finish_step(
+        &mut self,
+        t: usize,
+        text: &str,
+        leaves: Vec<SceneGraph>,
+        iterations: usize,
+        stable: bool,
+    ) -> StepUnderstanding {
+        // Transition probability: the weight kept after the factors, over the weight before.
+        let (mut kept, mut total) = (0.0, 0.0);
+        let mut warnings: Vec<String> = Vec::new();
+        for g in &leaves {
+            let f: f64 = g.transition.iter().map(|x| x.0).product();
+            if f > 0.0 {
+                total += g.weight / f;
+                kept += g.weight;
+            }
+            for (_, w) in &g.transition {
+                if !warnings.contains(w) {
+                    warnings.push(w.clone());
+                }
+            }
+        }
+        let transition_probability = if total > 0.0 { kept / total } else { 1.0 };
+        let merged = normalize_graph_weight(leaves);
+        let n = merged.len();
+        let sampled = weighted_graph_sampling(&merged, self.params.samples, &mut self.rng);
+        self.previous = merged;
+        StepUnderstanding {
+            t,
+            narrative: text.trim().to_string(),
+            graphs: sampled,
+            leaves: n,
+            iterations,
+            stable,
+            plausibility: Plausibility {
+                verdict: Verdict::Plausible,
+                reasons: Vec::new(),
+            },
+            transition_probability,
+            warnings,
+            dropped: Vec::new(),
+        }
+    }
+}
+
+/// Entity → (placement relation, room) before a step.
+fn placements(kb: &Knowledge, g: &SceneGraph) -> BTreeMap<String, (String, String)> {
+    g.entities
+        .iter()
+        .filter_map(|e| {
+            let p = g.placement(&e.id)?;
+            let room = spatial::room_of(kb, g, &e.id)?;
+            Some((
+                e.id.clone(),
+                (format!("{} {}", p.predicate.name(), p.object), room),
+            ))
+        })
+        .collect()
+}
+
+/// An entity whose own placement changed and whose room changed, with no navigation of
+/// its own to explain it, jumped: a low transition probability and a warning.
+fn transition_check(
+    kb: &Knowledge,
+    g: &mut SceneGraph,
+    before: &BTreeMap<String, (String, String)>,
+    t: usize,
+) {
+    let now = placements(kb, g);
+    for (id, (place, room)) in before {
+        let Some((place2, room2)) = now.get(id) else {
+            continue;
+        };
+        if place2 == place || room2 == room {
+            continue;
+        }
+        let moved = g.events.iter().any(|e| {
+            kb.is_a(&e.class_iri, &np("Navigating"))
+                && e.participants.get("agent") == Some(id)
+                && e.statement.is_some_and(|s| s.step == t)
+        });
+        if !moved {
+            g.transition.push((
+                UNEXPLAINED_JUMP,
+                format!(
+                    "{id} was in {room} at t={} and is in {room2} at t={t}, with no statement that it moved",
+                    t - 1
+                ),
+            ));
+        }
+    }
+}
+
+/// NormalizeGraphWeight (line 23): equal leaves merged (weights added), weights summing to 1.
+pub fn normalize_graph_weight(leaves: Vec<SceneGraph>) -> Vec<SceneGraph> {
+    let mut merged: Vec<SceneGraph> = Vec::new();
+    let mut index: BTreeMap<String, usize> = BTreeMap::new();
+    for g in leaves {
+        let key = g.content_key();
+        match index.get(&key) {
+            Some(&i) => merged[i].weight += g.weight,
+            None => {
+                index.insert(key, merged.len());
+                merged.push(g);
+            }
+        }
+    }
+    let total: f64 = merged.iter().map(|g| g.weight).sum();
+    if total > 0.0 {
+        for g in &mut merged {
+            g.weight /= total;
+        }
+    }
+    merged
+}
+
+/// WeightedGraphSampling (lines 25-27): M graphs drawn with replacement by weight.
+pub fn weighted_graph_sampling(
+    graphs: &[SceneGraph],
+    m: usize,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Vec<SceneGraph> {
+    use rand_core::RngCore;
+    if graphs.is_empty() {
+        return Vec::new();
+    }
+    let mut cdf = Vec::with_capacity(graphs.len());
+    let mut acc = 0.0;
+    for g in graphs {
+        acc += g.weight;
+        cdf.push(acc);
+    }
+    (0..m)
+        .map(|_| {
+            let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * acc;
+            let i = cdf.partition_point(|c| *c <= u).min(graphs.len() - 1);
+            graphs[i].clone()
+        })
+        .collect()
+}
+
+fn plausibility_of(leaves: &[SceneGraph]) -> Plausibility {
+    let mut verdict = Verdict::Plausible;
+    let mut reasons: Vec<String> = Vec::new();
+    for g in leaves {
+        for i in &g.issues {
+            verdict = verdict.max(i.verdict);
+            let r = format!("{}: {}", i.verdict.name(), i.reason);
+            if !reasons.contains(&r) {
+                reasons.push(r);
+            }
+        }
+    }
+    Plausibility { verdict, reasons }
+}
+
+/// Understands every step of a narrative (steps separated by lines `---`): C(0), C(1), ...
+/// Errors are the parse diagnostics of the first step that has some, lines counted in
+/// the whole text.
+pub fn understand_context(
+    text: &str,
+    k: &WorldOntology,
+    params: UnderstandingParams,
+) -> Result<ContextUnderstanding, Vec<Diagnostic>> {
+    let mut cu = ContextUnderstanding::new(k, params);
+    for (line0, step) in split_steps(text) {
+        if let Err(mut d) = cu.understand_step(&step) {
+            for x in &mut d {
+                x.line += line0;
+            }
+            return Err(d);
+        }
+    }
+    Ok(cu)
+}
+
+impl StepUnderstanding {
+    /// The step as JSON (`naivphys understand --json`).
+    pub fn to_json(&self, kb: &Knowledge) -> Value {
+        json!({"t": self.t, "narrative": self.narrative,
+            "graphs": self.graphs.iter().map(|g| g.to_json(kb)).collect::<Vec<_>>(),
+            "plausibility": {"verdict": self.plausibility.verdict.name(), "reasons": self.plausibility.reasons},
+            "transition": {"probability": self.transition_probability, "warnings": self.warnings},
+            "autocorrected": self.dropped,
+            "tree": {"leaves": self.leaves, "iterations": self.iterations, "stable": self.stable}})
+    }
+
+    /// The step as readable text.
+    pub fn to_text(&self, kb: &Knowledge) -> String {
+        let mut s = format!("t = {}: {}\n", self.t, self.narrative.replace('\n', " "));
+        s.push_str(&format!(
+            "  plausibility: {}\n",
+            self.plausibility.verdict.name()
+        ));
+        for r in &self.plausibility.reasons {
+            s.push_str(&format!("    - {r}\n"));
+        }
+        for d in &self.dropped {
+            s.push_str(&format!("  autocorrect: {d}\n"));
+        }
+        if self.t > 0 {
+            s.push_str(&format!(
+                "  transition probability: {:.3}\n",
+                self.transition_probability
+            ));
+        }
+        for w in &self.warnings {
+            s.push_str(&format!("  warning: {w}\n"));
+        }
+        s.push_str(&format!(
+            "  tree: {} leaves after {} iterations{}\n",
+            self.leaves,
+            self.iterations,
+            if self.stable {
+                ""
+            } else {
+                " (MaxIter reached)"
+            }
+        ));
+        for (i, g) in self.graphs.iter().enumerate() {
+            s.push_str(&format!("  graph {} (weight {:.4})\n", i + 1, g.weight));
+            for e in &g.entities {
+                let p = &e.properties;
+                let mut props = Vec::new();
+                if let Some(c) = &p.color {
+                    props.push(short(&c.value));
+                }
+                if let Some(m) = &p.material {
+                    props.push(short(&m.value));
+                }
+                if let Some(z) = &p.size_m {
+                    props.push(format!(
+                        "{:.3}x{:.3}x{:.3} m",
+                        z.value[0], z.value[1], z.value[2]
+                    ));
+                }
+                if let Some(m) = &p.mass_kg {
+                    props.push(format!("{:.3} kg", m.value));
+                }
+                s.push_str(&format!(
+                    "    {} : {} ({}){} [{}] — {}\n",
+                    e.id,
+                    short(&e.class_iri),
+                    graph::imagined_as(e, kb),
+                    if e.inferred { " (inferred)" } else { "" },
+                    props.join(", "),
+                    e.why
+                ));
+            }
+            for r in &g.relations {
+                s.push_str(&format!(
+                    "    {} {} {}{}{} — {}\n",
+                    r.subject,
+                    r.predicate.name(),
+                    r.object,
+                    if r.degree < 1.0 {
+                        format!(" ({:.2})", r.degree)
+                    } else {
+                        String::new()
+                    },
+                    if r.inferred { " (inferred)" } else { "" },
+                    r.why
+                ));
+            }
+            for e in &g.events {
+                let parts: Vec<String> = e
+                    .participants
+                    .iter()
+                    .map(|(k, v)| format!("{k}={v}"))
+                    .collect();
+                s.push_str(&format!(
+                    "    {} : {} ({})\n",
+                    e.id,
+                    short(&e.class_iri),
+                    parts.join(", ")
+                ));
+            }
+            s.push_str("    explanation:\n");
+            for l in &g.explanation {
+                s.push_str(&format!("      {l}\n"));
+            }
+        }
+        s
+    }
+}

@@ -1,0 +1,786 @@
+//! The passes of Algorithm 1. Each is a function of (graphs, K) that returns new graphs
+//! and writes its part of the explanation; where K allows several answers a pass
+//! branches, multiplying the branch's probability into the graph weight.
+
+use super::graph::*;
+use super::knowledge::{Knowledge, axiom_text, np, short};
+use crate::narrative::{self, WordClass};
+use crate::ontology::RestrictionKind;
+use rand_chacha::ChaCha8Rng;
+use rand_core::RngCore;
+
+/// The state the passes share: K, the random source, the limits of the sampling tree.
+pub struct PassContext<'a> {
+    /// K.
+    pub kb: Knowledge<'a>,
+    /// The seeded random source (every draw of a run comes from it, in a fixed order).
+    pub rng: ChaCha8Rng,
+    /// Samples drawn per uncertain continuous element (sizes, masses, degrees).
+    pub p: usize,
+    /// Leaves beyond which a branching pass draws one branch instead of expanding all.
+    pub max_graphs: usize,
+    /// The time step being understood.
+    pub step: usize,
+    /// The statements of every step so far, as text.
+    pub texts: Vec<Vec<String>>,
+    /// Whether passes may fill gaps with K's defaults and uniform guesses; off until
+    /// what the narrative and K's definitions say is stable, so that a guess never
+    /// preempts evidence (a room guessed before the event that names the kitchen).
+    pub guess: bool,
+}
+
+impl PassContext<'_> {
+    /// A uniform number in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// A uniform number in [lo, hi].
+    pub fn between(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.uniform()
+    }
+
+    /// Index drawn with probabilities `w` (not necessarily normalised).
+    pub fn draw(&mut self, w: &[f64]) -> usize {
+        let total: f64 = w.iter().sum();
+        let mut u = self.uniform() * total;
+        for (i, x) in w.iter().enumerate() {
+            if u < *x {
+                return i;
+            }
+            u -= x;
+        }
+        w.len() - 1
+    }
+
+    /// "'The spoon is in the bowl.' (t=0, #1)".
+    pub fn quote(&self, s: StatementRef) -> String {
+        let text = self
+            .texts
+            .get(s.step)
+            .and_then(|t| t.get(s.index))
+            .map(String::as_str)
+            .unwrap_or("?");
+        format!("'{text}' (t={}, #{})", s.step, s.index + 1)
+    }
+}
+
+/// What one application of a pass to one graph did.
+pub enum Step {
+    /// Nothing left to do in this graph.
+    Done,
+    /// Changed the graph; apply the pass again.
+    Again,
+    /// Uncertain: children with their probabilities; each is processed further.
+    Fork(Vec<(f64, SceneGraph)>),
+}
+
+/// Applies `step` to every graph until it is done, expanding forks (or, beyond
+/// `max_graphs` leaves, drawing one branch by probability: ancestral sampling keeps the
+/// distribution of the leaves the final weighted sampling sees).
+pub fn drive(
+    graphs: Vec<SceneGraph>,
+    cx: &mut PassContext,
+    mut step: impl FnMut(&mut SceneGraph, &mut PassContext) -> Step,
+) -> Vec<SceneGraph> {
+    let mut done = Vec::new();
+    let mut work: Vec<SceneGraph> = graphs.into_iter().rev().collect();
+    while let Some(mut g) = work.pop() {
+        match step(&mut g, cx) {
+            Step::Done => done.push(g),
+            Step::Again => work.push(g),
+            Step::Fork(children) => {
+                if done.len() + work.len() + children.len() > cx.max_graphs {
+                    let w: Vec<f64> = children.iter().map(|c| c.0).collect();
+                    let i = cx.draw(&w);
+                    let mut child = children.into_iter().nth(i).expect("drawn child");
+                    child.1.weight = g.weight;
+                    work.push(child.1);
+                } else {
+                    for (p, mut child) in children.into_iter().rev() {
+                        child.weight = g.weight * p;
+                        work.push(child);
+                    }
+                }
+            }
+        }
+    }
+    done
+}
+
+fn is_temp(id: &str) -> bool {
+    id.starts_with('?')
+}
+
+/// Syntactic parsing (line 2): the statements and their triples, as explanation E1.
+pub fn syntactic_parsing(statements: &[narrative::Statement]) -> Vec<String> {
+    statements
+        .iter()
+        .map(|s| {
+            let t: Vec<String> = s
+                .triples()
+                .iter()
+                .map(|(a, b, c)| format!("({a}, {b}, {c})"))
+                .collect();
+            format!("SyntacticParsing: '{}' → {}", s.text, t.join(" "))
+        })
+        .collect()
+}
+
+/// Symbol grounding (line 3): every noun phrase becomes a mention of its ontology class,
+/// every relation a claim, every event verb an event; added to each graph (C(t-1) ∪ R2).
+pub fn symbol_grounding(
+    graphs: Vec<SceneGraph>,
+    statements: &[(StatementRef, narrative::Statement)],
+    cx: &mut PassContext,
+) -> Vec<SceneGraph> {
+    let mut table: Vec<String> = Vec::new();
+    for (_, s) in statements {
+        let mut nps = vec![&s.subject];
+        if let narrative::Predicate::Relation { object, .. }
+        | narrative::Predicate::Event { object, .. } = &s.predicate
+        {
+            nps.push(object);
+        }
+        for np in nps {
+            let line = format!("'{}' → {}", np.noun, short(&np.class_iri));
+            if !table.contains(&line) {
+                table.push(line);
+            }
+        }
+    }
+    graphs
+        .into_iter()
+        .map(|mut g| {
+            for (at, s) in statements {
+                ground_statement(&mut g, *at, s, cx);
+            }
+            g.explain(format!("SymbolGrounding: {}", table.join(", ")));
+            g
+        })
+        .collect()
+}
+
+fn mention(g: &mut SceneGraph, np: &narrative::NounPhrase, at: StatementRef) -> String {
+    g.next_mention += 1;
+    let id = format!("?m{}", g.next_mention);
+    g.entities.push(Entity {
+        id: id.clone(),
+        class_iri: np.class_iri.clone(),
+        inferred: false,
+        why: String::new(),
+        part_of: None,
+        inferred_for: None,
+        mention: Some(Mention {
+            determiner: np.determiner.clone(),
+            noun: np.noun.clone(),
+            statement: at,
+        }),
+        stated: np
+            .attributes
+            .iter()
+            .map(|a| StatedAttribute {
+                class: a.class,
+                iri: a.iri.clone(),
+                mass_kg: a.mass_kg,
+                text: a.text.clone(),
+                statement: at,
+                predicative: false,
+            })
+            .collect(),
+        properties: Properties::default(),
+    });
+    id
+}
+
+fn ground_statement(
+    g: &mut SceneGraph,
+    at: StatementRef,
+    s: &narrative::Statement,
+    _cx: &PassContext,
+) {
+    if matches!(s.predicate, narrative::Predicate::Definition(_)) {
+        return;
+    }
+    let subject = mention(g, &s.subject, at);
+    match &s.predicate {
+        narrative::Predicate::Relation {
+            property_iri,
+            object,
+            ..
+        } => {
+            let object = mention(g, object, at);
+            g.claims.push(Claim {
+                subject,
+                property: property_iri.clone(),
+                object,
+                statement: at,
+            });
+        }
+        narrative::Predicate::Event {
+            event_iri, object, ..
+        } => {
+            let object = mention(g, object, at);
+            let id = g.new_id(&id_stem(event_iri));
+            g.events.push(Event {
+                id,
+                class_iri: event_iri.clone(),
+                stated_players: Some((subject, object)),
+                roles: Vec::new(),
+                participants: Default::default(),
+                steps: Vec::new(),
+                inferred: false,
+                statement: Some(at),
+                why: vec![format!(
+                    "stated by statement t={} #{}",
+                    at.step,
+                    at.index + 1
+                )],
+            });
+        }
+        narrative::Predicate::Attributes(list) => {
+            let e = g.entity_mut(&subject).expect("just added");
+            e.stated.extend(list.iter().map(|a| StatedAttribute {
+                class: a.class,
+                iri: a.iri.clone(),
+                mass_kg: a.mass_kg,
+                text: a.text.clone(),
+                statement: at,
+                predicative: true,
+            }));
+        }
+        narrative::Predicate::Definition(_) => {}
+    }
+}
+
+/// Roles of an event class from K: restrictions on properties that carry `np:roleName`,
+/// merged per property when one filler refines another.
+pub fn roles_of(kb: &Knowledge, class: &str) -> (Vec<Role>, Vec<String>) {
+    let mut roles: Vec<Role> = Vec::new();
+    let mut steps: Vec<(f64, String)> = Vec::new();
+    for r in kb.k.restrictions_of(class) {
+        let Some(name) = kb.role_name(&r.property) else {
+            continue;
+        };
+        let Some(filler) = r.fillers.first().cloned() else {
+            continue;
+        };
+        if name == "step" {
+            let order = crate::ontology::WorldOntology::restriction_number(r, &np("stepOrder"))
+                .unwrap_or(f64::MAX);
+            if !steps.iter().any(|s| s.1 == filler) {
+                steps.push((order, filler));
+            }
+            continue;
+        }
+        let (min, max) = match r.kind {
+            RestrictionKind::Some => (1, None),
+            RestrictionKind::Exact(n) => (n, Some(n)),
+            RestrictionKind::Min(n) => (n, None),
+            RestrictionKind::Max(n) => (0, Some(n)),
+            _ => continue,
+        };
+        if let Some(existing) = roles.iter_mut().find(|x| {
+            x.property == r.property && (kb.is_a(&x.filler, &filler) || kb.is_a(&filler, &x.filler))
+        }) {
+            if kb.is_a(&filler, &existing.filler) {
+                existing.filler = filler;
+            }
+            existing.min = existing.min.max(min);
+            existing.max = match (existing.max, max) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
+            };
+            existing.axiom = format!("{}; {}", existing.axiom, axiom_text(r));
+            continue;
+        }
+        roles.push(Role {
+            name,
+            property: r.property.clone(),
+            filler,
+            min,
+            max,
+            candidates: Vec::new(),
+            axiom: axiom_text(r),
+        });
+    }
+    // Several roles on one property are told apart by their fillers ("tool_bowl").
+    let names: Vec<String> = roles.iter().map(|r| r.property.clone()).collect();
+    for r in &mut roles {
+        if names.iter().filter(|p| **p == r.property).count() > 1 {
+            r.name = format!("{}_{}", r.name, id_stem(&r.filler));
+        }
+    }
+    // The agent first: stated subjects are matched against roles in this order.
+    roles.sort_by_key(|r| r.name != "agent");
+    steps.sort_by(|a, b| a.0.total_cmp(&b.0));
+    (roles, steps.into_iter().map(|s| s.1).collect())
+}
+
+/// InferRoleInEvent (line 12): the participant roles and multiplicities of each event.
+pub fn infer_role_in_event(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        let mut lines = Vec::new();
+        for e in &mut g.events {
+            let (mut roles, steps) = roles_of(&cx.kb, &e.class_iri);
+            for r in &mut roles {
+                if let Some(old) = e.roles.iter().find(|o| o.name == r.name) {
+                    r.candidates = old.candidates.clone();
+                }
+            }
+            if roles != e.roles || steps != e.steps {
+                lines.push(format!(
+                    "{}: roles {} from {}{}",
+                    e.id,
+                    roles
+                        .iter()
+                        .map(|r| format!(
+                            "{} ({}, {}..{})",
+                            r.name,
+                            short(&r.filler),
+                            r.min,
+                            r.max.map(|m| m.to_string()).unwrap_or("n".into())
+                        ))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    short(&e.class_iri),
+                    if steps.is_empty() {
+                        String::new()
+                    } else {
+                        format!(
+                            "; plan steps {}",
+                            steps
+                                .iter()
+                                .map(|s| short(s))
+                                .collect::<Vec<_>>()
+                                .join(" → ")
+                        )
+                    }
+                ));
+                e.roles = roles;
+                e.steps = steps;
+            }
+        }
+        for l in lines {
+            g.explain(format!("InferRoleInEvent: {l}"));
+        }
+        Step::Done
+    })
+}
+
+/// InferPotentialRolePlayer (line 13): the entities that could play each role.
+pub fn infer_potential_role_player(
+    graphs: Vec<SceneGraph>,
+    cx: &mut PassContext,
+) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        let mut lines = Vec::new();
+        let resolved: Vec<(String, String)> = g
+            .entities
+            .iter()
+            .filter(|e| !is_temp(&e.id) && e.part_of.is_none())
+            .map(|e| (e.id.clone(), e.class_iri.clone()))
+            .collect();
+        for e in &mut g.events {
+            for r in &mut e.roles {
+                let c: Vec<String> = resolved
+                    .iter()
+                    .filter(|(_, class)| cx.kb.is_a(class, &r.filler))
+                    .map(|(id, _)| id.clone())
+                    .collect();
+                if c != r.candidates {
+                    lines.push(format!(
+                        "{}.{}: {}",
+                        e.id,
+                        r.name,
+                        if c.is_empty() {
+                            "no candidate yet".to_string()
+                        } else {
+                            c.join(", ")
+                        }
+                    ));
+                    r.candidates = c;
+                }
+            }
+        }
+        for l in lines {
+            g.explain(format!("InferPotentialRolePlayer: {l}"));
+        }
+        Step::Done
+    })
+}
+
+/// RefineConceptDefinition (line 14): an event becomes its most specific subclass whose
+/// restrictions its players satisfy (making with a breakfast as product is making
+/// breakfast); entities get the parts and ingredients their class requires.
+pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        // Event classification.
+        for i in 0..g.events.len() {
+            let class = g.events[i].class_iri.clone();
+            let mut best: Option<(String, String)> = None;
+            for sub in cx.kb.subclasses(&class) {
+                let mut satisfied = None;
+                let mut violated = false;
+                for r in cx.kb.k.restrictions().iter().filter(|r| r.class == sub) {
+                    if r.kind != RestrictionKind::Some || cx.kb.role_name(&r.property).is_none() {
+                        continue;
+                    }
+                    let Some(f) = r.fillers.first() else { continue };
+                    let player = g.events[i]
+                        .roles
+                        .iter()
+                        .filter(|ro| ro.property == r.property)
+                        .filter_map(|ro| g.events[i].participants.get(&ro.name))
+                        .next()
+                        .cloned();
+                    if let Some(p) = player {
+                        if cx.kb.is_a(g.class_of(&p), f) {
+                            satisfied = Some(axiom_text(r));
+                        } else {
+                            violated = true;
+                        }
+                    }
+                }
+                if let (Some(ax), false) = (satisfied, violated) {
+                    let deeper = best.as_ref().is_none_or(|(b, _)| cx.kb.is_a(&sub, b));
+                    if deeper {
+                        best = Some((sub, ax));
+                    }
+                }
+            }
+            if let Some((sub, ax)) = best {
+                let e = &mut g.events[i];
+                let line = format!(
+                    "{} is {} rather than {}: its players satisfy {ax}",
+                    e.id,
+                    short(&sub),
+                    short(&e.class_iri)
+                );
+                e.why.push(line.clone());
+                e.class_iri = sub;
+                g.explain(format!("RefineConceptDefinition: {line}"));
+                return Step::Again;
+            }
+        }
+        // Decomposition: parts and ingredients.
+        let ids: Vec<(String, String)> = g
+            .entities
+            .iter()
+            .filter(|e| !is_temp(&e.id))
+            .map(|e| (e.id.clone(), e.class_iri.clone()))
+            .collect();
+        for (id, class) in ids {
+            for (prop, pred) in [
+                (np("hasPart"), Predicate::HasPart),
+                (np("hasIngredient"), Predicate::HasIngredient),
+            ] {
+                for r in cx.kb.restrictions(&class, &prop) {
+                    let n = match r.kind {
+                        RestrictionKind::Some => 1,
+                        RestrictionKind::Exact(n) | RestrictionKind::Min(n) => n,
+                        _ => continue,
+                    };
+                    let Some(filler) = r.fillers.first() else {
+                        continue;
+                    };
+                    let have = g
+                        .relations
+                        .iter()
+                        .filter(|x| x.subject == id && x.predicate == pred)
+                        .filter(|x| cx.kb.is_a(g.class_of(&x.object), filler))
+                        .count() as u32;
+                    if have >= n {
+                        continue;
+                    }
+                    let ax = axiom_text(r);
+                    let reuse = (pred == Predicate::HasIngredient)
+                        .then(|| {
+                            g.entities
+                                .iter()
+                                .filter(|e| !is_temp(&e.id) && e.part_of.is_none())
+                                .filter(|e| cx.kb.is_a(&e.class_iri, filler))
+                                .find(|e| {
+                                    !g.relations.iter().any(|x| {
+                                        x.predicate == Predicate::HasIngredient && x.object == e.id
+                                    })
+                                })
+                                .map(|e| e.id.clone())
+                        })
+                        .flatten();
+                    let (part, how) = match reuse {
+                        Some(p) => (p, "the narrative's"),
+                        None => {
+                            let p = g.add_inferred(
+                                filler,
+                                format!("{} {} of {id}: {ax}", pred.name(), short(filler)),
+                            );
+                            if pred == Predicate::HasPart {
+                                g.entity_mut(&p).expect("added").part_of = Some(id.clone());
+                            }
+                            (p, "inferred")
+                        }
+                    };
+                    g.relations.push(Relation {
+                        subject: id.clone(),
+                        predicate: pred,
+                        object: part.clone(),
+                        degree: 1.0,
+                        inferred: true,
+                        frame: None,
+                        statement: None,
+                        why: ax.clone(),
+                    });
+                    g.explain(format!(
+                        "RefineConceptDefinition: {id} {} {how} {part} ({ax})",
+                        pred.name()
+                    ));
+                    return Step::Again;
+                }
+            }
+        }
+        Step::Done
+    })
+}
+
+const DEFINITE: [&str; 5] = ["the", "this", "that", "these", "those"];
+
+fn attribute_slot(p: &Properties, class: WordClass) -> Option<&Valued<String>> {
+    match class {
+        WordClass::Color => p.color.as_ref(),
+        WordClass::Material => p.material.as_ref(),
+        WordClass::Size => p.size_class.as_ref(),
+        WordClass::Shape => p.shape.as_ref(),
+        WordClass::Tightness => p.tightness.as_ref(),
+        _ => None,
+    }
+}
+
+/// Whether mention attributes fit what is known of entity `e`.
+fn attributes_fit(kb: &Knowledge, e: &Entity, attrs: &[StatedAttribute]) -> bool {
+    // Only attributive adjectives pick an entity ("the blue bowl"); a predicative one
+    // ("the bowl is blue") says something new of it.
+    attrs.iter().filter(|a| !a.predicative).all(|a| {
+        let Some(iri) = &a.iri else { return true };
+        let known: Vec<&str> = e
+            .stated
+            .iter()
+            .filter(|s| s.class == a.class)
+            .filter_map(|s| s.iri.as_deref())
+            .chain(attribute_slot(&e.properties, a.class).map(|v| v.value.as_str()))
+            .collect();
+        known
+            .iter()
+            .all(|k| *k == iri || !kb.k.are_disjoint(k, iri))
+    })
+}
+
+/// ResolveCoreference (line 15): a definite noun phrase ("the bowl", "this robot",
+/// "the machine") is the latest entity of its class (or a subclass) whose known
+/// attributes fit; an indefinite one ("a robot") is a new entity.
+pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        let Some(i) = g.entities.iter().position(|e| e.mention.is_some()) else {
+            return Step::Done;
+        };
+        let m = g.entities[i].clone();
+        let mention = m.mention.clone().expect("mention");
+        let definite = mention
+            .determiner
+            .as_deref()
+            .is_none_or(|d| DEFINITE.contains(&d));
+        let target = definite
+            .then(|| {
+                g.entities[..i]
+                    .iter()
+                    .rev()
+                    .filter(|e| e.mention.is_none() && e.part_of.is_none())
+                    .find(|e| {
+                        cx.kb.is_a(&e.class_iri, &m.class_iri)
+                            && attributes_fit(&cx.kb, e, &m.stated)
+                    })
+                    .map(|e| e.id.clone())
+            })
+            .flatten();
+        let quote = cx.quote(mention.statement);
+        let final_id = match target {
+            Some(t) => {
+                g.entities.remove(i);
+                let e = g.entity_mut(&t).expect("target");
+                e.stated.extend(m.stated.clone());
+                g.explain(format!(
+                    "ResolveCoreference: '{}' in {quote} is {t} ({} noun phrase of a {} already known)",
+                    mention.noun,
+                    mention.determiner.as_deref().unwrap_or("bare"),
+                    cx.kb.label(&m.class_iri)
+                ));
+                t
+            }
+            None => {
+                let id = g.new_id(&id_stem(&m.class_iri));
+                let e = &mut g.entities[i];
+                e.id = id.clone();
+                e.mention = None;
+                e.why = format!("stated: '{}' in {quote}", mention.noun);
+                g.explain(format!(
+                    "ResolveCoreference: '{}' in {quote} is a new entity {id}{}",
+                    mention.noun,
+                    if definite {
+                        ""
+                    } else {
+                        " (indefinite article)"
+                    }
+                ));
+                id
+            }
+        };
+        for c in &mut g.claims {
+            for x in [&mut c.subject, &mut c.object] {
+                if *x == m.id {
+                    *x = final_id.clone();
+                }
+            }
+        }
+        for ev in &mut g.events {
+            if let Some((s, o)) = &mut ev.stated_players {
+                for x in [s, o] {
+                    if *x == m.id {
+                        *x = final_id.clone();
+                    }
+                }
+            }
+        }
+        Step::Again
+    })
+}
+
+/// Whether `class` is something a role can be given as a new inferred entity.
+fn concrete(kb: &Knowledge, class: &str) -> bool {
+    kb.is_a(class, &np("Room"))
+        || kb.inherited(class, "shapeFamily").is_some()
+        || kb.is_a(class, &np("Fluid"))
+        || !kb
+            .k
+            .restrictions()
+            .iter()
+            .all(|r| r.class != class || r.property != np("hasIngredient"))
+}
+
+/// ResolveEventParticipant (line 16): the stated subject and object take the roles
+/// whose fillers they belong to; required roles still empty take a candidate or a new
+/// inferred entity of the filler class (an agent: the robot).
+pub fn resolve_event_participant(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        for i in 0..g.events.len() {
+            if g.events[i].roles.is_empty() {
+                continue;
+            }
+            if let Some((s, o)) = g.events[i].stated_players.clone() {
+                if is_temp(&s) || is_temp(&o) {
+                    continue;
+                }
+                let ev = &g.events[i];
+                if ev.participants.values().any(|p| *p == s || *p == o) {
+                    // Already assigned.
+                } else {
+                    let at = ev.statement;
+                    let mut placed = Vec::new();
+                    for (who, first) in [(&s, true), (&o, false)] {
+                        let class = g.class_of(who).to_string();
+                        let ev = &g.events[i];
+                        let role = ev
+                            .roles
+                            .iter()
+                            .filter(|r| (r.name == "agent") == first)
+                            .filter(|r| !ev.participants.contains_key(&r.name))
+                            .find(|r| cx.kb.admits(std::slice::from_ref(&r.filler), &class));
+                        match role {
+                            Some(r) => placed.push((r.name.clone(), who.clone(), r.axiom.clone())),
+                            None => {
+                                let wanted = ev
+                                    .roles
+                                    .iter()
+                                    .filter(|r| (r.name == "agent") == first)
+                                    .map(|r| format!("{} ({})", r.name, r.axiom))
+                                    .collect::<Vec<_>>()
+                                    .join(", ");
+                                let reason = format!(
+                                    "{}: a {} cannot take part in {} as its {}: it is not what {wanted} requires",
+                                    at.map(|a| cx.quote(a)).unwrap_or_default(),
+                                    cx.kb.label(&class),
+                                    short(&ev.class_iri),
+                                    if first { "agent" } else { "object" }
+                                );
+                                g.flag(Verdict::Implausible, reason, at);
+                            }
+                        }
+                    }
+                    let ev = &mut g.events[i];
+                    let id = ev.id.clone();
+                    let mut lines = Vec::new();
+                    for (role, who, ax) in placed {
+                        ev.why.push(format!("{who} is the {role}: stated ({ax})"));
+                        lines.push(format!("{id}.{role} = {who} (stated; {ax})"));
+                        ev.participants.insert(role, who);
+                    }
+                    if ev.participants.is_empty() {
+                        // Nothing fits: the event cannot be represented.
+                        ev.stated_players = None;
+                    }
+                    for l in lines {
+                        g.explain(format!("ResolveEventParticipant: {l}"));
+                    }
+                    return Step::Again;
+                }
+            }
+            // Required roles left empty.
+            let ev = g.events[i].clone();
+            for r in &ev.roles {
+                if r.min == 0 || ev.participants.contains_key(&r.name) {
+                    continue;
+                }
+                if ev
+                    .stated_players
+                    .as_ref()
+                    .is_some_and(|(s, o)| is_temp(s) || is_temp(o))
+                {
+                    break;
+                }
+                let taken: Vec<&String> = ev.participants.values().collect();
+                let candidate = r
+                    .candidates
+                    .iter()
+                    .rev()
+                    .find(|c| !taken.contains(c) && g.entity(c).is_some())
+                    .cloned();
+                let (who, how) = match candidate {
+                    Some(c) => (c, "the only fitting entity known".to_string()),
+                    None => {
+                        let class = if concrete(&cx.kb, &r.filler) {
+                            r.filler.clone()
+                        } else if cx.kb.is_a(&np("Robot"), &r.filler) {
+                            np("Robot")
+                        } else {
+                            continue;
+                        };
+                        let id = g.add_inferred(
+                            &class,
+                            format!("the {} of {} ({})", r.name, ev.id, r.axiom),
+                        );
+                        (id, "inferred: no fitting entity known".to_string())
+                    }
+                };
+                let e = &mut g.events[i];
+                e.why
+                    .push(format!("{who} is the {}: {how} ({})", r.name, r.axiom));
+                e.participants.insert(r.name.clone(), who.clone());
+                g.explain(format!(
+                    "ResolveEventParticipant: {}.{} = {who} ({how}; {})",
+                    ev.id, r.name, r.axiom
+                ));
+                return Step::Again;
+            }
+        }
+        Step::Done
+    })
+}

@@ -1,0 +1,410 @@
+//! ResolveObjectProperties (line 20 of Algorithm 1): colour, material, size, shape, mass
+//! of every entity, stated where the narrative says them, else from K's defaults and
+//! ranges, drawn where K leaves a choice.
+
+use super::graph::*;
+use super::knowledge::{Knowledge, np, short};
+use super::passes::{PassContext, Step, drive};
+use crate::narrative::WordClass;
+
+/// Probability of a stated property changing between steps with nothing to explain it.
+pub const UNEXPLAINED_PROPERTY_CHANGE: f64 = 0.05;
+
+fn is_temp(id: &str) -> bool {
+    id.starts_with('?')
+}
+
+fn aggregate(kb: &Knowledge, g: &SceneGraph, id: &str) -> bool {
+    kb.is_aggregate(g.class_of(id))
+}
+
+fn slot(p: &mut Properties, class: WordClass) -> Option<&mut Option<Valued<String>>> {
+    Some(match class {
+        WordClass::Color => &mut p.color,
+        WordClass::Material => &mut p.material,
+        WordClass::Size => &mut p.size_class,
+        WordClass::Shape => &mut p.shape,
+        WordClass::Tightness => &mut p.tightness,
+        _ => return None,
+    })
+}
+
+/// The solid materials K knows (what a thing without a default may be made of).
+fn solid_materials(kb: &Knowledge) -> Vec<String> {
+    kb.subclasses(&np("Material"))
+        .into_iter()
+        .filter(|m| !["Liquid", "Granular", "Fabric"].contains(&short(m).as_str()))
+        .collect()
+}
+
+fn apply_stated(g: &mut SceneGraph, i: usize, cx: &mut PassContext) {
+    let stated = std::mem::take(&mut g.entities[i].stated);
+    let id = g.entities[i].id.clone();
+    let class = g.entities[i].class_iri.clone();
+    for a in stated {
+        let quote = cx.quote(a.statement);
+        if a.class == WordClass::MassUnit {
+            let Some(m) = a.mass_kg else { continue };
+            let lo = cx.kb.number(&class, "massMinKg");
+            let hi = cx.kb.number(&class, "massMaxKg");
+            if let (Some((lo, from)), Some((hi, _))) = (lo, hi)
+                && (m < lo || m > hi)
+            {
+                g.flag(
+                        Verdict::Implausible,
+                        format!(
+                            "{quote}: a {} of {m} kg is outside K's range {lo}..{hi} kg (np:massMinKg/np:massMaxKg on {})",
+                            cx.kb.label(&class),
+                            short(&from)
+                        ),
+                        Some(a.statement),
+                    );
+                continue;
+            }
+            g.entities[i].properties.mass_kg = Some(Valued {
+                value: m,
+                stated: Some(a.statement),
+                why: format!("stated: {quote}"),
+            });
+            continue;
+        }
+        let Some(iri) = a.iri.clone() else { continue };
+        let step = cx.step;
+        let e = &mut g.entities[i];
+        let Some(s) = slot(&mut e.properties, a.class) else {
+            continue;
+        };
+        let mut warning = None;
+        let mut contradiction = None;
+        match s {
+            Some(old) if old.value == iri => {
+                if old.stated.is_none() {
+                    old.stated = Some(a.statement);
+                    old.why = format!("stated: {quote}");
+                }
+                continue;
+            }
+            Some(old) if old.stated.is_some_and(|o| o.step == step) => {
+                contradiction = Some(format!(
+                    "{quote}: {id} cannot be {} and {}: K makes them disjoint",
+                    short(&old.value),
+                    short(&iri)
+                ));
+            }
+            Some(old) if old.stated.is_some() => {
+                warning = Some(format!(
+                    "{id} changed from {} to {} without an action that explains it ({quote})",
+                    short(&old.value),
+                    short(&iri)
+                ));
+            }
+            _ => {}
+        }
+        if let Some(c) = contradiction {
+            g.flag(Verdict::Contradictory, c, Some(a.statement));
+            continue;
+        }
+        *s = Some(Valued {
+            value: iri.clone(),
+            stated: Some(a.statement),
+            why: format!("stated: {quote}"),
+        });
+        if a.class == WordClass::Size {
+            e.properties.size_m = None;
+        }
+        if a.class == WordClass::Material {
+            e.properties.color = e.properties.color.take().filter(|c| c.stated.is_some());
+        }
+        if let Some(w) = warning {
+            g.transition.push((UNEXPLAINED_PROPERTY_CHANGE, w));
+        }
+        g.explain(format!(
+            "ResolveObjectProperties: {id} {} {} (stated)",
+            a.class.name(),
+            short(&iri)
+        ));
+    }
+}
+
+/// Uniform branches over `values` for property `what` of entity `i`.
+fn fork_uniform(g: &SceneGraph, i: usize, values: Vec<String>, what: WordClass, why: &str) -> Step {
+    let p = 1.0 / values.len() as f64;
+    Step::Fork(
+        values
+            .into_iter()
+            .map(|v| {
+                let mut child = g.clone();
+                let id = child.entities[i].id.clone();
+                let s = slot(&mut child.entities[i].properties, what).expect("slot");
+                *s = Some(Valued {
+                    value: v.clone(),
+                    stated: None,
+                    why: format!("{why}; drawn uniformly (p = {p:.3})"),
+                });
+                child.explain(format!(
+                    "ResolveObjectProperties: {id} {} {} ({why}; branch p = {p:.3})",
+                    what.name(),
+                    short(&v)
+                ));
+                (p, child)
+            })
+            .collect(),
+    )
+}
+
+fn discrete_defaults(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let kb = &cx.kb;
+    for i in 0..g.entities.len() {
+        let e = &g.entities[i];
+        if is_temp(&e.id) || aggregate(kb, g, &e.id) {
+            continue;
+        }
+        let (id, class) = (e.id.clone(), e.class_iri.clone());
+        if let Some(whole) = e.part_of.clone() {
+            let w = g.entity(&whole)?.properties.clone();
+            let e = &mut g.entities[i];
+            let mut changed = false;
+            for (mine, theirs) in [
+                (&mut e.properties.material, &w.material),
+                (&mut e.properties.color, &w.color),
+            ] {
+                if mine.is_none()
+                    && let Some(t) = theirs
+                {
+                    *mine = Some(Valued {
+                        value: t.value.clone(),
+                        stated: None,
+                        why: format!(
+                            "a part is made like its whole {whole}: one material per part"
+                        ),
+                    });
+                    changed = true;
+                }
+            }
+            if changed {
+                return Some(Step::Again);
+            }
+            continue;
+        }
+        if e.properties.shape_family.is_none()
+            && let Some((f, from)) = kb.inherited(&class, "shapeFamily")
+        {
+            g.entities[i].properties.shape_family = Some(Valued {
+                value: f,
+                stated: None,
+                why: format!("np:shapeFamily of {}", short(&from)),
+            });
+            return Some(Step::Again);
+        }
+        if g.entities[i].properties.material.is_none() {
+            // A definition ("a glassy container") is a restriction ∃hasMaterial.Glass.
+            let defined = kb
+                .restrictions(&class, &np("hasMaterial"))
+                .into_iter()
+                .find(|r| {
+                    r.kind == crate::ontology::RestrictionKind::Some && !r.fillers.is_empty()
+                });
+            if let Some(r) = defined {
+                g.entities[i].properties.material = Some(Valued {
+                    value: r.fillers[0].clone(),
+                    stated: None,
+                    why: super::knowledge::axiom_text(r),
+                });
+                return Some(Step::Again);
+            }
+            if let Some((m, from)) = kb.inherited(&class, "defaultMaterial")
+                && let Some(iri) = kb.class_named(&m)
+            {
+                g.entities[i].properties.material = Some(Valued {
+                    value: iri,
+                    stated: None,
+                    why: format!("np:defaultMaterial of {}", short(&from)),
+                });
+                g.explain(format!(
+                    "ResolveObjectProperties: {id} material {m} (np:defaultMaterial of {})",
+                    short(&from)
+                ));
+                return Some(Step::Again);
+            }
+            let values = solid_materials(kb);
+            if !values.is_empty() {
+                return Some(fork_uniform(
+                    g,
+                    i,
+                    values,
+                    WordClass::Material,
+                    "K gives no default material",
+                ));
+            }
+        }
+        if g.entities[i].properties.color.is_none() {
+            let defined = kb
+                .restrictions(&class, &np("hasColor"))
+                .into_iter()
+                .find(|r| {
+                    r.kind == crate::ontology::RestrictionKind::Some && !r.fillers.is_empty()
+                });
+            if let Some(r) = defined {
+                g.entities[i].properties.color = Some(Valued {
+                    value: r.fillers[0].clone(),
+                    stated: None,
+                    why: super::knowledge::axiom_text(r),
+                });
+                return Some(Step::Again);
+            }
+            let material = g.entities[i]
+                .properties
+                .material
+                .as_ref()
+                .map(|m| m.value.clone());
+            let found = kb
+                .inherited(&class, "defaultColor")
+                .or_else(|| material.and_then(|m| kb.inherited(&m, "defaultColor")));
+            if let Some((c, from)) = found
+                && let Some(iri) = kb.class_named(&c)
+            {
+                g.entities[i].properties.color = Some(Valued {
+                    value: iri,
+                    stated: None,
+                    why: format!("np:defaultColor of {}", short(&from)),
+                });
+                return Some(Step::Again);
+            }
+            let values = kb.subclasses(&np("Color"));
+            if !values.is_empty() {
+                return Some(fork_uniform(
+                    g,
+                    i,
+                    values,
+                    WordClass::Color,
+                    "K gives no default colour for the class or its material",
+                ));
+            }
+        }
+    }
+    None
+}
+
+/// The size range of a class narrowed by a size word (small: lower third, ...).
+fn size_range(
+    kb: &Knowledge,
+    class: &str,
+    size_word: Option<&str>,
+) -> Option<([f64; 3], [f64; 3], String)> {
+    let (lo, from) = kb.triple(class, "sizeMinMetres")?;
+    let (hi, _) = kb.triple(class, "sizeMaxMetres")?;
+    let (a, b) = match size_word.map(short).as_deref() {
+        Some("Small") => (0.0, 1.0 / 3.0),
+        Some("Medium") => (1.0 / 3.0, 2.0 / 3.0),
+        Some("Large") => (2.0 / 3.0, 1.0),
+        _ => (0.0, 1.0),
+    };
+    let l = [0, 1, 2].map(|k| lo[k] + a * (hi[k] - lo[k]));
+    let h = [0, 1, 2].map(|k| lo[k] + b * (hi[k] - lo[k]));
+    Some((l, h, short(&from)))
+}
+
+fn needs_draw(kb: &Knowledge, g: &SceneGraph, e: &Entity) -> bool {
+    if is_temp(&e.id) || e.part_of.is_some() || aggregate(kb, g, &e.id) {
+        return false;
+    }
+    let p = &e.properties;
+    (p.size_m.is_none() && kb.triple(&e.class_iri, "sizeMinMetres").is_some())
+        || (p.mass_kg.is_none() && kb.number(&e.class_iri, "massMinKg").is_some())
+        || (p.fill_fraction.is_none() && kb.is_a(&e.class_iri, &np("Fluid")))
+}
+
+fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
+    for i in 0..g.entities.len() {
+        if !needs_draw(&cx.kb, g, &g.entities[i]) {
+            continue;
+        }
+        let class = g.entities[i].class_iri.clone();
+        let word = g.entities[i]
+            .properties
+            .size_class
+            .as_ref()
+            .map(|v| v.value.clone());
+        let mut t = None;
+        if g.entities[i].properties.size_m.is_none()
+            && let Some((lo, hi, from)) = size_range(&cx.kb, &class, word.as_deref())
+        {
+            let u = cx.uniform();
+            t = Some(u);
+            let v = [0, 1, 2].map(|k| lo[k] + u * (hi[k] - lo[k]));
+            let narrowed = word
+                .as_ref()
+                .map(|w| format!(", {}", short(w)))
+                .unwrap_or_default();
+            g.entities[i].properties.size_m = Some(Valued {
+                value: v,
+                stated: None,
+                why: format!("drawn in np:sizeMin/MaxMetres of {from}{narrowed}: {lo:?}..{hi:?}"),
+            });
+        }
+        if g.entities[i].properties.mass_kg.is_none()
+            && let (Some((lo, from)), Some((hi, _))) = (
+                cx.kb.number(&class, "massMinKg"),
+                cx.kb.number(&class, "massMaxKg"),
+            )
+        {
+            // Heavier with size: the size fraction, jittered.
+            let base = t.unwrap_or_else(|| cx.uniform());
+            let f = (base + cx.between(-0.15, 0.15)).clamp(0.0, 1.0);
+            g.entities[i].properties.mass_kg = Some(Valued {
+                value: lo + f * (hi - lo),
+                stated: None,
+                why: format!(
+                    "drawn in np:massMin/MaxKg of {}: {lo}..{hi} kg, growing with size",
+                    short(&from)
+                ),
+            });
+        }
+        if g.entities[i].properties.fill_fraction.is_none() && cx.kb.is_a(&class, &np("Fluid")) {
+            let f = cx.between(0.3, 0.9);
+            g.entities[i].properties.fill_fraction = Some(Valued {
+                value: f,
+                stated: None,
+                why: "drawn in [0.3, 0.9]: a fluid fills part of its vessel".into(),
+            });
+        }
+    }
+}
+
+/// ResolveObjectProperties: stated attributes first (a disjoint second value is a
+/// contradiction), then K's defaults, then uniform choices, then p joint draws of the
+/// continuous properties.
+pub fn resolve_object_properties(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        if let Some(i) = g
+            .entities
+            .iter()
+            .position(|e| !is_temp(&e.id) && !e.stated.is_empty())
+        {
+            apply_stated(g, i, cx);
+            return Step::Again;
+        }
+        if !cx.guess {
+            return Step::Done;
+        }
+        if let Some(s) = discrete_defaults(g, cx) {
+            return s;
+        }
+        if g.entities.iter().any(|e| needs_draw(&cx.kb, g, e)) {
+            let p = cx.p.max(1);
+            let children = (0..p)
+                .map(|_| {
+                    let mut child = g.clone();
+                    draw_continuous(&mut child, cx);
+                    child.explain(format!(
+                        "ResolveObjectProperties: sizes and masses drawn in K's ranges ({p} samples, p = {:.3} each)",
+                        1.0 / p as f64
+                    ));
+                    (1.0 / p as f64, child)
+                })
+                .collect();
+            return Step::Fork(children);
+        }
+        Step::Done
+    })
+}

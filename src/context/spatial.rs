@@ -1,0 +1,1102 @@
+//! The spatial passes of Algorithm 1: containment (in / on), direction (left / right /
+//! in front / behind, relative to the observer) and proximity (near / far, with degree).
+
+use super::graph::*;
+use super::knowledge::{Alternative, Knowledge, axiom_text, np, short};
+use super::passes::{PassContext, Step, drive};
+use crate::ontology::RestrictionKind;
+
+fn is_temp(id: &str) -> bool {
+    id.starts_with('?')
+}
+
+/// Why `subject predicate object` goes against K, if it does.
+pub fn placement_violation(
+    kb: &Knowledge,
+    g: &SceneGraph,
+    subject: &str,
+    predicate: Predicate,
+    object: &str,
+) -> Option<String> {
+    let (cs, co) = (g.class_of(subject), g.class_of(object));
+    let (ls, lo) = (kb.label(cs), kb.label(co));
+    let property = match predicate {
+        Predicate::In => np("isIn"),
+        _ => np("isOn"),
+    };
+    for r in kb.restrictions(cs, &property) {
+        match r.kind {
+            RestrictionKind::All if !kb.admits(&r.fillers, co) => {
+                return Some(format!(
+                    "a {ls} cannot be {} a {lo}: {}",
+                    predicate.name(),
+                    axiom_text(r)
+                ));
+            }
+            RestrictionKind::Max(0) if kb.admits(&r.fillers, co) => {
+                return Some(format!(
+                    "a {ls} cannot be {} anything: {}",
+                    predicate.name(),
+                    axiom_text(r)
+                ));
+            }
+            _ => {}
+        }
+    }
+    match predicate {
+        Predicate::In => {
+            if !kb.has_disposition(co, "Containment") {
+                return Some(format!(
+                    "a {lo} is not a container: K gives {} no disposition SOMA:Containment, so nothing can be in it",
+                    short(co)
+                ));
+            }
+            let contain = np("canContain");
+            for r in kb.restrictions(co, &contain) {
+                match r.kind {
+                    RestrictionKind::All if !kb.admits(&r.fillers, cs) => {
+                        return Some(format!("a {lo} cannot contain a {ls}: {}", axiom_text(r)));
+                    }
+                    RestrictionKind::Max(n) if kb.admits(&r.fillers, cs) => {
+                        let inside = g
+                            .relations
+                            .iter()
+                            .filter(|x| x.object == object && x.predicate == Predicate::In)
+                            .filter(|x| x.subject != subject)
+                            .filter(|x| kb.admits(&r.fillers, g.class_of(&x.subject)))
+                            .count() as u32;
+                        if inside + 1 > n {
+                            return Some(format!(
+                                "a {lo} can contain at most {n} of {}: {}",
+                                short(r.fillers.first().map(String::as_str).unwrap_or("")),
+                                axiom_text(r)
+                            ));
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        _ => {
+            if kb.has_disposition(co, "Pourable") {
+                return Some(format!(
+                    "a {lo} cannot support anything: it is pourable ({} ⊑ ∃hasDisposition.Pourable)",
+                    short(co)
+                ));
+            }
+        }
+    }
+    None
+}
+
+fn is_fluid(kb: &Knowledge, class: &str) -> bool {
+    kb.is_a(class, &np("Fluid"))
+}
+
+/// A vessel: a designed container that holds what is poured into it (not furniture
+/// such as a fridge, not a room).
+fn is_vessel(kb: &Knowledge, class: &str) -> bool {
+    kb.has_disposition(class, "Containment")
+        && !kb.is_a(class, &np("Furniture"))
+        && !kb.is_a(class, &np("Room"))
+        && !is_fluid(kb, class)
+}
+
+fn stands_on_floor(kb: &Knowledge, class: &str) -> bool {
+    kb.flag(class, "standsOnFloor")
+}
+
+/// The vessels a fluid can be in: K's annotated alternatives, else (uniformly) every
+/// imaginable container whose restrictions admit it.
+pub fn vessel_alternatives(kb: &Knowledge, fluid: &str) -> Vec<Alternative> {
+    let alts = kb.probable_fillers(fluid, &np("isIn"));
+    if !alts.is_empty() {
+        return alts;
+    }
+    let all: Vec<String> = kb
+        .imaginable_subclasses(&super::knowledge::soma("DesignedContainer"))
+        .into_iter()
+        .filter(|c| is_vessel(kb, c))
+        .filter(|c| {
+            kb.restrictions(c, &np("canContain"))
+                .iter()
+                .all(|r| r.kind != RestrictionKind::All || kb.admits(&r.fillers, fluid))
+        })
+        .collect();
+    let n = all.len().max(1) as f64;
+    all.into_iter()
+        .map(|c| Alternative {
+            class: c,
+            probability: 1.0 / n,
+            axiom: format!(
+                "{} ⊑ ∃isIn.DesignedContainer, uniform over the imaginable vessels",
+                short(fluid)
+            ),
+        })
+        .collect()
+}
+
+fn relation(
+    subject: &str,
+    predicate: Predicate,
+    object: &str,
+    statement: Option<StatementRef>,
+    why: String,
+) -> Relation {
+    Relation {
+        subject: subject.into(),
+        predicate,
+        object: object.into(),
+        degree: 1.0,
+        inferred: statement.is_none(),
+        frame: None,
+        statement,
+        why,
+    }
+}
+
+/// The room entity an entity is in, through its containers and supports.
+pub fn room_of(kb: &Knowledge, g: &SceneGraph, id: &str) -> Option<String> {
+    if kb.is_a(g.class_of(id), &np("Room")) {
+        return Some(id.to_string());
+    }
+    g.ancestors(id)
+        .into_iter()
+        .find(|a| kb.is_a(g.class_of(a), &np("Room")))
+}
+
+fn remove_placement(g: &mut SceneGraph, id: &str) -> Option<Relation> {
+    let i = g
+        .relations
+        .iter()
+        .position(|r| r.subject == id && r.predicate.is_placement())?;
+    Some(g.relations.remove(i))
+}
+
+/// ResolveSpatialContainment (line 17): stated `in` / `on` checked against K and
+/// applied (a later step's placement replaces an earlier one: implicit negation); a
+/// fluid gets a vessel; an aggregate's ingredients are where it is; everything that does
+/// not stand on the floor gets a support; everything gets a room.
+pub fn resolve_spatial_containment(
+    graphs: Vec<SceneGraph>,
+    cx: &mut PassContext,
+) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        if let Some(s) = apply_placement_claim(g, cx) {
+            return s;
+        }
+        if let Some(s) = place_by_events(g, cx) {
+            return s;
+        }
+        if let Some(s) = place_ingredients(g, cx) {
+            return s;
+        }
+        if !cx.guess {
+            return Step::Done;
+        }
+        if let Some(s) = give_fluids_vessels(g, cx) {
+            return s;
+        }
+        if let Some(s) = give_rooms(g, cx) {
+            return s;
+        }
+        if let Some(s) = give_supports(g, cx) {
+            return s;
+        }
+        drop_empty_vessels(g);
+        Step::Done
+    })
+}
+
+fn claim_order(kb: &Knowledge, g: &SceneGraph, c: &Claim) -> u8 {
+    // Fluids into vessels first: "on the table" then moves the vessel, not the fluid.
+    let p = Predicate::from_property(&c.property);
+    match p {
+        Some(Predicate::In) if is_vessel(kb, g.class_of(&c.object)) => 0,
+        Some(Predicate::In) | Some(Predicate::On) => 1,
+        _ => 2,
+    }
+}
+
+fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let kb = &cx.kb;
+    let i = g
+        .claims
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| !is_temp(&c.subject) && !is_temp(&c.object))
+        .filter(|(_, c)| Predicate::from_property(&c.property).is_some_and(|p| p.is_placement()))
+        .min_by_key(|(i, c)| (claim_order(kb, g, c), *i))
+        .map(|(i, _)| i)?;
+    let c = g.claims.remove(i);
+    let pred = Predicate::from_property(&c.property).expect("placement");
+    let at = Some(c.statement);
+    let quote = cx.quote(c.statement);
+    if c.subject == c.object {
+        g.flag(
+            Verdict::Absurd,
+            format!("{quote}: {} cannot be {} itself", c.subject, pred.name()),
+            at,
+        );
+        g.explain(format!("ResolveSpatialContainment: not applied {quote}: an entity in a spatial relation with itself"));
+        return Some(Step::Again);
+    }
+    // A fluid is where its vessel is: the claim moves the vessel.
+    let mut subject = c.subject.clone();
+    let mut via = String::new();
+    if is_fluid(kb, g.class_of(&subject))
+        && !(pred == Predicate::In && is_vessel(kb, g.class_of(&c.object)))
+    {
+        match g.placement(&subject) {
+            Some(r) if r.predicate == Predicate::In && is_vessel(kb, g.class_of(&r.object)) => {
+                via = format!(
+                    " (through {}, the vessel of {subject}: a fluid is where its vessel is)",
+                    r.object
+                );
+                subject = r.object.clone();
+            }
+            _ => {
+                // Needs a vessel first: fork over K's vessels, placed where the claim says.
+                let alts = vessel_alternatives(kb, g.class_of(&subject));
+                if alts.is_empty() {
+                    g.flag(
+                        Verdict::Implausible,
+                        format!(
+                            "{quote}: K knows no vessel for a {}",
+                            kb.label(g.class_of(&subject))
+                        ),
+                        at,
+                    );
+                    return Some(Step::Again);
+                }
+                g.claims.insert(i, c.clone());
+                return Some(fork_vessel(g, cx, &c.subject, &alts));
+            }
+        }
+    }
+    if let Some(reason) = placement_violation(kb, g, &subject, pred, &c.object) {
+        g.flag(Verdict::Implausible, format!("{quote}: {reason}"), at);
+        g.explain(format!(
+            "ResolveSpatialContainment: not applied {quote}: {reason}"
+        ));
+        return Some(Step::Again);
+    }
+    if g.holds(&subject, pred, &c.object) {
+        if let Some(r) = g
+            .relations
+            .iter_mut()
+            .find(|r| r.subject == subject && r.predicate == pred && r.object == c.object)
+            && r.statement.is_none()
+        {
+            r.statement = at;
+            r.inferred = false;
+            r.why = format!("stated: {quote}{via}");
+        }
+        return Some(Step::Again);
+    }
+    let step = cx.step;
+    let existing = g.placement(&subject).cloned();
+    if let Some(old) = existing {
+        match old.statement {
+            Some(s) if s.step == step => {
+                // Same step: consistent only through the chain (in the bowl that is on the table).
+                let ancestors = g.ancestors(&subject);
+                if ancestors.contains(&c.object) {
+                    g.explain(format!(
+                        "ResolveSpatialContainment: {quote} holds through {}: {subject} {} {}",
+                        old.object,
+                        old.predicate.name(),
+                        old.object
+                    ));
+                    return Some(Step::Again);
+                }
+                let parent = old.object.clone();
+                let parent_free = g.placement(&parent).is_none_or(|r| r.inferred);
+                if parent_free
+                    && !kb.is_a(g.class_of(&parent), &np("Room"))
+                    && placement_violation(kb, g, &parent, pred, &c.object).is_none()
+                {
+                    remove_placement(g, &parent);
+                    g.relations.push(relation(
+                        &parent,
+                        pred,
+                        &c.object,
+                        None,
+                        format!(
+                            "{subject} is {} {parent} and, by {quote}, {} {}: so {parent} is {} {}",
+                            old.predicate.name(),
+                            pred.name(),
+                            c.object,
+                            pred.name(),
+                            c.object
+                        ),
+                    ));
+                    g.explain(format!("ResolveSpatialContainment: {parent} {} {} (inferred: {quote} and {subject} {} {parent}){via}", pred.name(), c.object, old.predicate.name()));
+                    return Some(Step::Again);
+                }
+                let reason = format!(
+                    "{quote} contradicts {}: {} cannot be {} {} and {} {} at once",
+                    old.statement.map(|s| cx.quote(s)).unwrap_or_default(),
+                    if via.is_empty() {
+                        subject.clone()
+                    } else {
+                        format!("{} (in its vessel)", c.subject)
+                    },
+                    old.predicate.name(),
+                    old.object,
+                    pred.name(),
+                    c.object
+                );
+                g.flag(Verdict::Contradictory, reason.clone(), at);
+                g.explain(format!("ResolveSpatialContainment: not applied: {reason}"));
+                return Some(Step::Again);
+            }
+            Some(s) => {
+                remove_placement(g, &subject);
+                g.explain(format!(
+                    "ResolveSpatialContainment: implicit negation: {quote} replaces {subject} {} {} stated at t={}",
+                    old.predicate.name(), old.object, s.step
+                ));
+            }
+            None => {
+                remove_placement(g, &subject);
+                g.explain(format!(
+                    "ResolveSpatialContainment: {quote} replaces the inferred {subject} {} {}",
+                    old.predicate.name(),
+                    old.object
+                ));
+            }
+        }
+    }
+    g.relations.push(relation(
+        &subject,
+        pred,
+        &c.object,
+        at,
+        format!("stated: {quote}{via}"),
+    ));
+    g.explain(format!(
+        "ResolveSpatialContainment: {subject} {} {} (stated{via})",
+        pred.name(),
+        c.object
+    ));
+    Some(Step::Again)
+}
+
+fn fork_vessel(g: &SceneGraph, cx: &mut PassContext, fluid: &str, alts: &[Alternative]) -> Step {
+    let kb = &cx.kb;
+    let children = alts
+        .iter()
+        .map(|a| {
+            let mut child = g.clone();
+            // Prefer a vessel of that class the narrative already has and that holds nothing.
+            let existing = child
+                .entities
+                .iter()
+                .filter(|e| !is_temp(&e.id) && kb.is_a(&e.class_iri, &a.class))
+                .find(|e| {
+                    !child
+                        .relations
+                        .iter()
+                        .any(|r| r.object == e.id && r.predicate == Predicate::In)
+                })
+                .map(|e| e.id.clone());
+            let (vessel, how) = match existing {
+                Some(v) => (v, "the narrative's"),
+                None => {
+                    let v = child.add_inferred(
+                        &a.class,
+                        format!(
+                            "the vessel of {fluid}: a fluid needs one ({}); {}",
+                            "Fluid ⊑ ∃isIn.DesignedContainer", a.axiom
+                        ),
+                    );
+                    child.entity_mut(&v).expect("added").inferred_for = Some(fluid.to_string());
+                    (v, "inferred")
+                }
+            };
+            remove_placement(&mut child, fluid);
+            child.relations.push(relation(
+                fluid,
+                Predicate::In,
+                &vessel,
+                None,
+                format!("a fluid needs a vessel; {}", a.axiom),
+            ));
+            child.explain(format!(
+                "ResolveSpatialContainment: {fluid} in {how} {vessel} ({}; branch p = {})",
+                a.axiom, a.probability
+            ));
+            (a.probability, child)
+        })
+        .collect();
+    Step::Fork(children)
+}
+
+fn place_by_events(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let kb = &cx.kb;
+    for ev in g.events.clone() {
+        let Some(agent) = ev.participants.get("agent") else {
+            continue;
+        };
+        let target = if kb.is_a(&ev.class_iri, &np("Navigating")) {
+            ev.participants.get("destination")
+        } else {
+            ev.participants.get("location")
+        };
+        let Some(room) = target else { continue };
+        if !kb.is_a(g.class_of(room), &np("Room")) || room_of(kb, g, agent).as_deref() == Some(room)
+        {
+            continue;
+        }
+        let navigating = kb.is_a(&ev.class_iri, &np("Navigating"));
+        let old = g.placement(agent).cloned();
+        if let Some(o) = &old {
+            // A stated placement of this step wins over what an event implies.
+            if !navigating && o.statement.is_some() {
+                continue;
+            }
+        }
+        remove_placement(g, agent);
+        let why = if navigating {
+            format!("{} takes {agent} to {room}", ev.id)
+        } else {
+            format!("{agent} is where {} happens ({room})", ev.id)
+        };
+        g.relations
+            .push(relation(agent, Predicate::In, room, None, why.clone()));
+        g.explain(format!(
+            "ResolveSpatialContainment: {agent} in {room}: {why}"
+        ));
+        return Some(Step::Again);
+    }
+    None
+}
+
+fn give_fluids_vessels(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let kb = &cx.kb;
+    let fluid = g
+        .entities
+        .iter()
+        .filter(|e| !is_temp(&e.id) && is_fluid(kb, &e.class_iri))
+        .find(|e| {
+            !g.relations.iter().any(|r| {
+                r.subject == e.id
+                    && r.predicate == Predicate::In
+                    && is_vessel(kb, g.class_of(&r.object))
+            }) && !g
+                .relations
+                .iter()
+                .any(|r| r.predicate == Predicate::HasIngredient && r.object == e.id)
+        })
+        .map(|e| e.id.clone())?;
+    let alts = vessel_alternatives(kb, g.class_of(&fluid));
+    if alts.is_empty() {
+        return None;
+    }
+    // What placed the fluid (in the fridge) now places its vessel.
+    let old = g.placement(&fluid).cloned();
+    let Step::Fork(children) = fork_vessel(g, cx, &fluid, &alts) else {
+        unreachable!()
+    };
+    let children = children
+        .into_iter()
+        .map(|(p, mut child)| {
+            if let Some(o) = &old {
+                let vessel = child
+                    .placement(&fluid)
+                    .map(|r| r.object.clone())
+                    .expect("vessel");
+                if child.placement(&vessel).is_none() {
+                    let mut r = o.clone();
+                    r.subject = vessel.clone();
+                    r.why = format!("{}, through its vessel {vessel}", r.why);
+                    child.relations.push(r);
+                }
+            }
+            (p, child)
+        })
+        .collect();
+    Some(Step::Fork(children))
+}
+
+fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let kb = &cx.kb;
+    for r in g.relations.clone() {
+        if r.predicate != Predicate::HasIngredient {
+            continue;
+        }
+        let whole = &r.subject;
+        let container = match g.placement(whole) {
+            Some(p) if p.predicate == Predicate::In => p.object.clone(),
+            Some(_) => continue,
+            None => {
+                // An unplaced product is in the container its making uses.
+                let tool = g
+                    .events
+                    .iter()
+                    .filter(|e| e.participants.get("product") == Some(whole))
+                    .flat_map(|e| {
+                        e.participants
+                            .iter()
+                            .filter(|(k, _)| k.starts_with("tool"))
+                            .map(|(_, v)| v.clone())
+                            .collect::<Vec<_>>()
+                    })
+                    .find(|t| placement_violation(kb, g, whole, Predicate::In, t).is_none());
+                if let Some(t) = tool {
+                    g.relations.push(relation(whole, Predicate::In, &t, None, format!(
+                        "a product is in the container its making uses ({t} is a tool of the event producing {whole})")));
+                    g.explain(format!("ResolveSpatialContainment: {whole} in {t} (the tool container of its making)"));
+                    return Some(Step::Again);
+                }
+                if !cx.guess {
+                    continue;
+                }
+                // Else a container whose restrictions name the aggregate (a bowl for a breakfast).
+                let class = g.class_of(whole).to_string();
+                let holders: Vec<String> = kb
+                    .imaginable_subclasses(&super::knowledge::soma("DesignedContainer"))
+                    .into_iter()
+                    .filter(|c| {
+                        kb.restrictions(c, &np("canContain")).iter().any(|r| {
+                            r.kind == RestrictionKind::All
+                                && r.fillers
+                                    .iter()
+                                    .any(|f| !f.starts_with("not(") && kb.is_a(&class, f))
+                        })
+                    })
+                    .collect();
+                if holders.is_empty() {
+                    continue;
+                }
+                let p = 1.0 / holders.len() as f64;
+                let children = holders
+                    .into_iter()
+                    .map(|h| {
+                        let mut child = g.clone();
+                        let c = child.add_inferred(
+                            &h,
+                            format!(
+                                "the container of {whole}: K lets a {} contain it",
+                                kb.label(&h)
+                            ),
+                        );
+                        child.relations.push(relation(
+                            whole,
+                            Predicate::In,
+                            &c,
+                            None,
+                            format!("{whole} needs a container; branch p = {p:.3}"),
+                        ));
+                        child.explain(format!(
+                            "ResolveSpatialContainment: {whole} in inferred {c} (branch p = {p:.3})"
+                        ));
+                        (p, child)
+                    })
+                    .collect();
+                return Some(Step::Fork(children));
+            }
+        };
+        let ingredient = &r.object;
+        if g.placement(ingredient).is_none()
+            && placement_violation(kb, g, ingredient, Predicate::In, &container).is_none()
+        {
+            g.relations.push(relation(
+                ingredient,
+                Predicate::In,
+                &container,
+                None,
+                format!("{ingredient} is an ingredient of {whole}, which is in {container}"),
+            ));
+            g.explain(format!(
+                "ResolveSpatialContainment: {ingredient} in {container} (ingredient of {whole})"
+            ));
+            return Some(Step::Again);
+        }
+    }
+    None
+}
+
+/// Entities that need a place of their own: not parts, not aggregates and not their
+/// ingredients (which are where their aggregate is).
+fn placeable(kb: &Knowledge, g: &SceneGraph, e: &Entity) -> bool {
+    !is_temp(&e.id)
+        && e.part_of.is_none()
+        && !kb.is_aggregate(&e.class_iri)
+        && !g
+            .relations
+            .iter()
+            .any(|r| r.object == e.id && r.predicate == Predicate::HasIngredient)
+}
+
+fn give_rooms(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let kb = &cx.kb;
+    let room_class = np("Room");
+    // Roots that are not in a room.
+    let root = g
+        .entities
+        .iter()
+        .filter(|e| placeable(kb, g, e) && !kb.is_a(&e.class_iri, &room_class))
+        .find(|e| g.placement(&e.id).is_none())
+        .map(|e| e.id.clone())?;
+    let rooms: Vec<String> = g
+        .entities
+        .iter()
+        .filter(|e| !is_temp(&e.id) && kb.is_a(&e.class_iri, &room_class))
+        .map(|e| e.id.clone())
+        .collect();
+    if let Some(room) = rooms.last() {
+        let why = if rooms.len() == 1 {
+            format!("the narrative's only room is {room}")
+        } else {
+            format!("{room} is the room the narrative named last")
+        };
+        g.relations
+            .push(relation(&root, Predicate::In, room, None, why.clone()));
+        g.explain(format!(
+            "ResolveSpatialContainment: {root} in {room} ({why})"
+        ));
+        return Some(Step::Again);
+    }
+    // No room known: the room classes whose ∃canContain fillers cover the most entities,
+    // the most specific filler first.
+    let mut best: Vec<(String, usize, String)> = Vec::new();
+    for rc in kb.subclasses(&room_class) {
+        let mut score = 0;
+        let mut why = Vec::new();
+        for r in kb.restrictions(&rc, &np("canContain")) {
+            if r.kind != RestrictionKind::Some {
+                continue;
+            }
+            for e in &g.entities {
+                if kb.admits(&r.fillers, &e.class_iri) {
+                    score += 1;
+                    why.push(format!("{} ({})", e.id, axiom_text(r)));
+                }
+            }
+        }
+        if score > 0 {
+            best.push((rc, score, why.join(", ")));
+        }
+    }
+    let top = best.iter().map(|b| b.1).max().unwrap_or(0);
+    let mut cands: Vec<(String, String)> = best
+        .into_iter()
+        .filter(|b| b.1 == top)
+        .map(|b| (b.0, format!("it can contain {}", b.2)))
+        .collect();
+    if cands.is_empty() {
+        cands = kb
+            .subclasses(&room_class)
+            .into_iter()
+            .map(|c| {
+                (
+                    c,
+                    "no entity points to a room: uniform over K's rooms".to_string(),
+                )
+            })
+            .collect();
+    }
+    if cands.is_empty() {
+        return None;
+    }
+    let p = 1.0 / cands.len() as f64;
+    let children = cands
+        .into_iter()
+        .map(|(class, why)| {
+            let mut child = g.clone();
+            let room = child.add_inferred(&class, format!("the room of the scene: {why}"));
+            child.relations.push(relation(
+                &root,
+                Predicate::In,
+                &room,
+                None,
+                format!("inferred room: {why}"),
+            ));
+            child.explain(format!(
+                "ResolveSpatialContainment: {root} in inferred {room} ({why}; branch p = {p:.3})"
+            ));
+            (p, child)
+        })
+        .collect();
+    Some(Step::Fork(children))
+}
+
+fn give_supports(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let kb = &cx.kb;
+    let room_class = np("Room");
+    let needy = g
+        .entities
+        .iter()
+        .filter(|e| placeable(kb, g, e))
+        .find(|e| {
+            !stands_on_floor(kb, &e.class_iri)
+                && !is_fluid(kb, &e.class_iri)
+                && match g.placement(&e.id) {
+                    None => true,
+                    Some(r) => kb.is_a(g.class_of(&r.object), &room_class),
+                }
+        })?;
+    let id = needy.id.clone();
+    let room = room_of(kb, g, &id);
+    let supports = |class: &str| !kb.restrictions(class, &np("canSupport")).is_empty();
+    let existing = g
+        .entities
+        .iter()
+        .filter(|e| e.id != id && !is_temp(&e.id) && supports(&e.class_iri))
+        .filter(|e| room.is_none() || room_of(kb, g, &e.id) == room || g.placement(&e.id).is_none())
+        .filter(|e| placement_violation(kb, g, &id, Predicate::On, &e.id).is_none())
+        .map(|e| e.id.clone())
+        .next();
+    let (support, how) = match existing {
+        Some(s) => (s, "the narrative's"),
+        None => {
+            // The room's typical support (a kitchen's table), else K's first support class.
+            let from_room = room.as_ref().and_then(|r| {
+                kb.restrictions(g.class_of(r), &np("canContain"))
+                    .into_iter()
+                    .filter(|x| x.kind == RestrictionKind::Some)
+                    .flat_map(|x| x.fillers.clone())
+                    .find(|f| supports(f))
+            });
+            let class =
+                from_room.or_else(|| kb.k.classes().find(|c| supports(c)).map(str::to_string))?;
+            let s = g.add_inferred(&class, format!(
+                "a support for {id}: only furniture, agents and rooms stand on the floor (np:standsOnFloor), {} can support it",
+                short(&class)));
+            if let Some(r) = &room {
+                g.relations.push(relation(
+                    &s,
+                    Predicate::In,
+                    r,
+                    None,
+                    format!("the support stands in {r}, the room of {id}"),
+                ));
+            }
+            (s, "inferred")
+        }
+    };
+    let ax = kb
+        .restrictions(g.class_of(&support), &np("canSupport"))
+        .first()
+        .map(|r| axiom_text(r))
+        .unwrap_or_default();
+    remove_placement(g, &id);
+    g.relations.push(relation(
+        &id,
+        Predicate::On,
+        &support,
+        None,
+        format!(
+            "a {} does not stand on the floor and needs a support; {ax}",
+            kb.label(g.class_of(&id))
+        ),
+    ));
+    if g.placement(&support).is_none()
+        && let Some(r) = &room
+    {
+        g.relations.push(relation(
+            &support,
+            Predicate::In,
+            r,
+            None,
+            format!("{support} stands in {r}, the room of {id}"),
+        ));
+    }
+    g.explain(format!(
+        "ResolveSpatialContainment: {id} on {how} {support} (needs a support; {ax})"
+    ));
+    Some(Step::Again)
+}
+
+fn drop_empty_vessels(g: &mut SceneGraph) {
+    let empty: Vec<String> = g
+        .entities
+        .iter()
+        .filter(|e| e.inferred_for.is_some())
+        .filter(|e| {
+            !g.relations
+                .iter()
+                .any(|r| r.object == e.id && r.predicate == Predicate::In)
+        })
+        .map(|e| e.id.clone())
+        .collect();
+    for id in empty {
+        g.entities.retain(|e| e.id != id);
+        g.relations.retain(|r| r.subject != id && r.object != id);
+        g.explain(format!("ResolveSpatialContainment: dropped {id}: the vessel inferred for a fluid now holds nothing"));
+    }
+}
+
+/// (axis, sign) of a direction: x for left/right, depth for front/behind; sign +1 when
+/// the subject has the smaller coordinate.
+fn axis(p: Predicate) -> Option<(u8, bool)> {
+    match p {
+        Predicate::LeftOf => Some((0, true)),
+        Predicate::RightOf => Some((0, false)),
+        Predicate::InFrontOf => Some((1, true)),
+        Predicate::Behind => Some((1, false)),
+        _ => None,
+    }
+}
+
+/// Whether `a` comes before `b` on `ax` through the relations (transitively).
+fn ordered(g: &SceneGraph, ax: u8, a: &str, b: &str) -> bool {
+    let mut stack = vec![a.to_string()];
+    let mut seen = std::collections::BTreeSet::new();
+    while let Some(x) = stack.pop() {
+        if !seen.insert(x.clone()) {
+            continue;
+        }
+        for r in &g.relations {
+            let Some((rax, first)) = axis(r.predicate) else {
+                continue;
+            };
+            if rax != ax {
+                continue;
+            }
+            let (lo, hi) = if first {
+                (&r.subject, &r.object)
+            } else {
+                (&r.object, &r.subject)
+            };
+            if *lo == x {
+                if hi == b {
+                    return true;
+                }
+                stack.push(hi.clone());
+            }
+        }
+    }
+    false
+}
+
+/// The observer direction relations refer to: the agent of an observation, else the
+/// robot, else a new inferred robot.
+fn observer(g: &mut SceneGraph, cx: &PassContext) -> String {
+    let kb = &cx.kb;
+    if let Some(a) = g
+        .events
+        .iter()
+        .filter(|e| kb.is_a(&e.class_iri, &np("Observing")))
+        .find_map(|e| e.participants.get("agent").cloned())
+    {
+        return a;
+    }
+    if let Some(r) = g
+        .entities
+        .iter()
+        .find(|e| !is_temp(&e.id) && kb.is_a(&e.class_iri, &np("Robot")))
+    {
+        return r.id.clone();
+    }
+    let id = g.add_inferred(
+        &np("Robot"),
+        "the observer: directions are as the robot whose context the narrative describes sees them"
+            .into(),
+    );
+    g.explain(format!(
+        "ResolveSpatialDirection: {id} inferred as the observer of direction relations"
+    ));
+    id
+}
+
+/// ResolveSpatialDirection (line 18): left / right / in front / behind as the observer
+/// sees them; a cycle (a left of b left of a) is a contradiction.
+pub fn resolve_spatial_direction(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        let Some(i) = g.claims.iter().position(|c| {
+            !is_temp(&c.subject)
+                && !is_temp(&c.object)
+                && Predicate::from_property(&c.property).is_some_and(|p| p.is_direction())
+        }) else {
+            return Step::Done;
+        };
+        let c = g.claims.remove(i);
+        let pred = Predicate::from_property(&c.property).expect("direction");
+        let quote = cx.quote(c.statement);
+        let at = Some(c.statement);
+        if c.subject == c.object {
+            g.flag(
+                Verdict::Absurd,
+                format!("{quote}: {} cannot be {} itself", c.subject, pred.name()),
+                at,
+            );
+            g.explain(format!("ResolveSpatialDirection: not applied {quote}: an entity in a spatial relation with itself"));
+            return Step::Again;
+        }
+        let (ax, first) = axis(pred).expect("direction");
+        let (lo, hi) = if first {
+            (&c.subject, &c.object)
+        } else {
+            (&c.object, &c.subject)
+        };
+        // An earlier step's relation between the pair on this axis is replaced.
+        let step = cx.step;
+        let before = g.relations.len();
+        g.relations.retain(|r| {
+            !(axis(r.predicate).is_some_and(|(a, _)| a == ax)
+                && ((r.subject == c.subject && r.object == c.object)
+                    || (r.subject == c.object && r.object == c.subject))
+                && r.statement.is_some_and(|s| s.step < step))
+        });
+        if g.relations.len() < before {
+            g.explain(format!("ResolveSpatialDirection: implicit negation: {quote} replaces an earlier direction between {} and {}", c.subject, c.object));
+        }
+        if ordered(g, ax, hi, lo) {
+            let reason = format!(
+                "{quote} contradicts the directions already stated: {} would be on both sides of {}",
+                c.subject, c.object
+            );
+            g.flag(Verdict::Contradictory, reason.clone(), at);
+            g.explain(format!("ResolveSpatialDirection: not applied: {reason}"));
+            return Step::Again;
+        }
+        let obs = observer(g, cx);
+        let mut r = relation(
+            &c.subject,
+            pred,
+            &c.object,
+            at,
+            format!("stated: {quote}; as {obs} sees it"),
+        );
+        r.frame = Some(obs.clone());
+        g.relations.push(r);
+        g.explain(format!(
+            "ResolveSpatialDirection: {} {} {} (stated, relative to {obs})",
+            c.subject,
+            pred.name(),
+            c.object
+        ));
+        Step::Again
+    })
+}
+
+/// ResolveSpatialProximity (line 19): near / far with a membership degree drawn p times
+/// (a stated relation holds to at least 0.5); two entities in a direction relation are
+/// near unless said otherwise.
+pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        if let Some(i) = g.claims.iter().position(|c| {
+            !is_temp(&c.subject)
+                && !is_temp(&c.object)
+                && matches!(
+                    Predicate::from_property(&c.property),
+                    Some(Predicate::Near | Predicate::Far)
+                )
+        }) {
+            let c = g.claims.remove(i);
+            let pred = Predicate::from_property(&c.property).expect("proximity");
+            let quote = cx.quote(c.statement);
+            let at = Some(c.statement);
+            if c.subject == c.object {
+                g.flag(
+                    Verdict::Absurd,
+                    format!("{quote}: {} cannot be {} itself", c.subject, pred.name()),
+                    at,
+                );
+                return Step::Again;
+            }
+            let pair = |r: &Relation| {
+                (r.subject == c.subject && r.object == c.object)
+                    || (r.subject == c.object && r.object == c.subject)
+            };
+            let step = cx.step;
+            g.relations.retain(|r| {
+                !(matches!(r.predicate, Predicate::Near | Predicate::Far)
+                    && pair(r)
+                    && (r.statement.is_none_or(|s| s.step < step)))
+            });
+            if let Some(r) = g
+                .relations
+                .iter()
+                .find(|r| matches!(r.predicate, Predicate::Near | Predicate::Far) && pair(r))
+            {
+                if r.predicate != pred {
+                    let reason = format!(
+                        "{quote}: {} cannot be near and far from {} at once",
+                        c.subject, c.object
+                    );
+                    g.flag(Verdict::Contradictory, reason, at);
+                }
+                return Step::Again;
+            }
+            let mut r = relation(&c.subject, pred, &c.object, at, format!("stated: {quote}"));
+            r.degree = f64::NAN;
+            g.relations.push(r);
+            return Step::Again;
+        }
+        // Direction pairs without proximity are near.
+        let pairs: Vec<(String, String)> = g
+            .relations
+            .iter()
+            .filter(|r| r.predicate.is_direction())
+            .map(|r| (r.subject.clone(), r.object.clone()))
+            .collect();
+        for (a, b) in pairs {
+            let known = g.relations.iter().any(|r| {
+                matches!(r.predicate, Predicate::Near | Predicate::Far)
+                    && ((r.subject == a && r.object == b) || (r.subject == b && r.object == a))
+            });
+            if !known {
+                let mut r = relation(
+                    &a,
+                    Predicate::Near,
+                    &b,
+                    None,
+                    format!("{a} and {b} are in a direction relation: near unless said otherwise"),
+                );
+                r.degree = f64::NAN;
+                g.relations.push(r);
+                return Step::Again;
+            }
+        }
+        // Degrees not yet drawn: p joint draws.
+        if g.relations.iter().any(|r| r.degree.is_nan()) {
+            let p = cx.p.max(1);
+            let children = (0..p)
+                .map(|_| {
+                    let mut child = g.clone();
+                    for r in child.relations.iter_mut().filter(|r| r.degree.is_nan()) {
+                        let lo = if r.inferred { 0.2 } else { 0.5 };
+                        r.degree = cx.between(lo, 1.0);
+                        r.why = format!("{}; degree {:.2} drawn in [{lo}, 1]", r.why, r.degree);
+                    }
+                    child.explain(format!(
+                        "ResolveSpatialProximity: degrees drawn ({p} samples, p = {:.3} each)",
+                        1.0 / p as f64
+                    ));
+                    (1.0 / p as f64, child)
+                })
+                .collect();
+            return Step::Fork(children);
+        }
+        Step::Done
+    })
+}
+
+/// The distance in metres a near/far degree stands for, from K's fuzzy bounds
+/// (`np:distanceMinMetres`, `np:distanceMaxMetres`): near falls from 1 at the minimum
+/// to 0 at the maximum, far rises.
+pub fn distance_of_degree(kb: &Knowledge, predicate: Predicate, degree: f64) -> Option<f64> {
+    let iri = np(match predicate {
+        Predicate::Near => "isNear",
+        Predicate::Far => "isFarFrom",
+        _ => return None,
+    });
+    let lo: f64 =
+        kb.k.annotation_values(&iri, &np("distanceMinMetres"))
+            .first()?
+            .parse()
+            .ok()?;
+    let hi: f64 =
+        kb.k.annotation_values(&iri, &np("distanceMaxMetres"))
+            .first()?
+            .parse()
+            .ok()?;
+    Some(match predicate {
+        Predicate::Near => hi - degree * (hi - lo),
+        _ => lo + degree * (hi - lo),
+    })
+}

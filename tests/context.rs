@@ -1,0 +1,882 @@
+//! Context understanding (Algorithm 1): complete and consistent graphs for the paper's
+//! and the original project's narratives, plausibility, transitions, sampling statistics.
+//!
+//! The checks read K directly (annotations, restrictions) rather than through the
+//! context module, so that a pass that invents a fact or a value fails them.
+
+use naivphys::context::graph::{Predicate, SceneGraph};
+use naivphys::context::{
+    ContextUnderstanding, Knowledge, UnderstandingParams, Verdict, understand_context,
+};
+use naivphys::narrative::{Vocabulary, parse_narrative};
+use naivphys::ontology::{RestrictionKind, WorldOntology};
+use std::collections::BTreeSet;
+use std::path::Path;
+
+const NP: &str = "http://www.naivphys.org/ont/naivphys.owl#";
+const SOMA: &str = "http://www.ease-crc.org/ont/SOMA.owl#";
+
+fn np(n: &str) -> String {
+    format!("{NP}{n}")
+}
+
+fn k() -> WorldOntology {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("ontology/naivphys.ofn");
+    WorldOntology::load(&p, &[]).expect("ontology")
+}
+
+fn understand(k: &WorldOntology, text: &str, params: UnderstandingParams) -> ContextUnderstanding {
+    understand_context(text, k, params).unwrap_or_else(|d| panic!("{text}: {d:?}"))
+}
+
+fn params(samples: usize, seed: u64) -> UnderstandingParams {
+    UnderstandingParams {
+        samples,
+        seed,
+        ..Default::default()
+    }
+}
+
+/// Values of an annotation on `class` and every superclass.
+fn annotations_up(k: &WorldOntology, class: &str, prop: &str) -> Vec<String> {
+    let mut cs: Vec<String> = vec![class.to_string()];
+    cs.extend(k.superclasses(class));
+    cs.iter()
+        .flat_map(|c| k.annotation_values(c, &np(prop)))
+        .map(str::to_string)
+        .collect()
+}
+
+fn numbers(s: &str) -> Vec<f64> {
+    s.split_whitespace().map(|x| x.parse().unwrap()).collect()
+}
+
+fn is_a(k: &WorldOntology, c: &str, sup: &str) -> bool {
+    k.is_subclass_of(c, sup)
+}
+
+fn has_containment(k: &WorldOntology, class: &str) -> bool {
+    k.restrictions_of(class).iter().any(|r| {
+        r.property == format!("{SOMA}hasDisposition")
+            && r.kind == RestrictionKind::Some
+            && r.fillers.iter().any(|f| f == &format!("{SOMA}Containment"))
+    })
+}
+
+fn aggregate(k: &WorldOntology, class: &str) -> bool {
+    k.restrictions_of(class)
+        .iter()
+        .any(|r| r.property == np("hasIngredient"))
+}
+
+/// Complete, consistent, ready to render; panics with the reason.
+fn check_graph(k: &WorldOntology, g: &SceneGraph, label: &str) {
+    let ids: BTreeSet<&str> = g.entities.iter().map(|e| e.id.as_str()).collect();
+    assert_eq!(ids.len(), g.entities.len(), "{label}: duplicate ids");
+    let classes: BTreeSet<&str> = k.classes().collect();
+    for e in &g.entities {
+        let what = format!("{label}: {}", e.id);
+        assert!(!e.id.starts_with('?'), "{what}: unresolved mention");
+        assert!(
+            classes.contains(e.class_iri.as_str()),
+            "{what}: class {} not in K",
+            e.class_iri
+        );
+        assert!(!e.why.is_empty(), "{what}: no explanation");
+        if e.part_of.is_some() || aggregate(k, &e.class_iri) {
+            continue;
+        }
+        let p = &e.properties;
+        let m = p
+            .material
+            .as_ref()
+            .unwrap_or_else(|| panic!("{what}: no material"));
+        assert!(
+            is_a(k, &m.value, &np("Material")),
+            "{what}: material {}",
+            m.value
+        );
+        let c = p
+            .color
+            .as_ref()
+            .unwrap_or_else(|| panic!("{what}: no colour"));
+        assert!(
+            is_a(k, &c.value, &np("Color")),
+            "{what}: colour {}",
+            c.value
+        );
+        let mins = annotations_up(k, &e.class_iri, "sizeMinMetres");
+        let maxs = annotations_up(k, &e.class_iri, "sizeMaxMetres");
+        if !mins.is_empty() {
+            let s = p
+                .size_m
+                .as_ref()
+                .unwrap_or_else(|| panic!("{what}: no size"))
+                .value;
+            let ok = mins.iter().zip(&maxs).any(|(lo, hi)| {
+                let (lo, hi) = (numbers(lo), numbers(hi));
+                (0..3).all(|i| s[i] >= lo[i] - 1e-9 && s[i] <= hi[i] + 1e-9)
+            });
+            assert!(ok, "{what}: size {s:?} outside {mins:?}..{maxs:?}");
+        }
+        let mmin = annotations_up(k, &e.class_iri, "massMinKg");
+        let mmax = annotations_up(k, &e.class_iri, "massMaxKg");
+        if !mmin.is_empty() {
+            let m = p
+                .mass_kg
+                .as_ref()
+                .unwrap_or_else(|| panic!("{what}: no mass"))
+                .value;
+            let ok = mmin.iter().zip(&mmax).any(|(lo, hi)| {
+                m >= lo.parse::<f64>().unwrap() - 1e-9 && m <= hi.parse::<f64>().unwrap() + 1e-9
+            });
+            assert!(ok, "{what}: mass {m} outside {mmin:?}..{mmax:?}");
+        }
+        // Placement: one parent at most; a chain to a room; floor-standing things in a room.
+        let parents: Vec<_> = g
+            .relations
+            .iter()
+            .filter(|r| r.subject == e.id && r.predicate.is_placement())
+            .collect();
+        assert!(parents.len() <= 1, "{what}: placed twice: {parents:?}");
+        if is_a(k, &e.class_iri, &np("Room")) {
+            assert!(parents.is_empty(), "{what}: a room placed in something");
+            continue;
+        }
+        let chain = g.ancestors(&e.id);
+        let in_room = chain.iter().any(|a| is_a(k, g.class_of(a), &np("Room")));
+        let rooms = g
+            .entities
+            .iter()
+            .any(|x| is_a(k, &x.class_iri, &np("Room")));
+        assert!(!rooms || in_room, "{what}: not in a room ({chain:?})");
+        let floor = is_a(k, &e.class_iri, &np("Agent")) || is_a(k, &e.class_iri, &np("Furniture"));
+        if floor && in_room {
+            assert!(
+                is_a(k, g.class_of(&chain[0]), &np("Room")),
+                "{what}: floor-standing thing on {}",
+                chain[0]
+            );
+        }
+        if !floor && in_room {
+            assert!(
+                !is_a(k, g.class_of(&chain[0]), &np("Room")),
+                "{what}: lies on the floor of {}",
+                chain[0]
+            );
+        }
+        if is_a(k, &e.class_iri, &np("Fluid")) {
+            let v = g.class_of(&chain[0]);
+            assert!(
+                has_containment(k, v) && !is_a(k, v, &np("Furniture")),
+                "{what}: fluid not in a vessel but in {}",
+                chain[0]
+            );
+        }
+    }
+    for r in &g.relations {
+        let what = format!("{label}: {} {} {}", r.subject, r.predicate.name(), r.object);
+        assert!(
+            ids.contains(r.subject.as_str()) && ids.contains(r.object.as_str()),
+            "{what}: dangling"
+        );
+        assert_ne!(r.subject, r.object, "{what}: self relation");
+        assert!(!r.why.is_empty(), "{what}: no explanation");
+        assert!(
+            (0.0..=1.0).contains(&r.degree),
+            "{what}: degree {}",
+            r.degree
+        );
+        if r.predicate == Predicate::In {
+            assert!(
+                has_containment(k, g.class_of(&r.object)),
+                "{what}: object is no container"
+            );
+        }
+        if r.predicate.is_direction() {
+            let f = r.frame.as_ref().expect("direction frame");
+            assert!(
+                is_a(k, g.class_of(f), &np("Agent")),
+                "{what}: frame {f} is no agent"
+            );
+        }
+    }
+    for ev in &g.events {
+        for role in &ev.roles {
+            if let Some(p) = ev.participants.get(&role.name) {
+                assert!(
+                    ids.contains(p.as_str()),
+                    "{label}: {} {} = {p} missing",
+                    ev.id,
+                    role.name
+                );
+                assert!(
+                    is_a(k, g.class_of(p), &role.filler),
+                    "{label}: {p} cannot be {}",
+                    role.name
+                );
+            } else {
+                assert_eq!(role.min, 0, "{label}: {} has no {}", ev.id, role.name);
+            }
+        }
+    }
+}
+
+/// Entities of `class` (or a subclass).
+fn of_class<'a>(k: &WorldOntology, g: &'a SceneGraph, class: &str) -> Vec<&'a str> {
+    g.entities
+        .iter()
+        .filter(|e| is_a(k, &e.class_iri, class))
+        .map(|e| e.id.as_str())
+        .collect()
+}
+
+/// Every statement of `text` (except those listed in `skip`) holds in `g`.
+fn check_stated(k: &WorldOntology, g: &SceneGraph, text: &str, skip: &[usize], label: &str) {
+    let (statements, d) = parse_narrative(text, &Vocabulary::from_ontology(k));
+    assert!(d.is_empty());
+    for (i, s) in statements.iter().enumerate() {
+        if skip.contains(&i) {
+            continue;
+        }
+        let subjects = of_class(k, g, &s.subject.class_iri);
+        assert!(
+            !subjects.is_empty(),
+            "{label}: no {} for '{}'",
+            s.subject.noun,
+            s.text
+        );
+        match &s.predicate {
+            naivphys::narrative::Predicate::Relation {
+                property_iri,
+                object,
+                ..
+            } => {
+                let pred = Predicate::from_property(property_iri).expect("spatial");
+                let objects = of_class(k, g, &object.class_iri);
+                let holds = subjects.iter().any(|a| {
+                    objects.iter().any(|b| {
+                        if pred.is_placement() {
+                            // Directly, through a fluid's vessel, or through the chain.
+                            g.holds(a, pred, b) || g.ancestors(a).contains(&b.to_string())
+                        } else {
+                            g.holds(a, pred, b)
+                        }
+                    })
+                });
+                assert!(holds, "{label}: '{}' does not hold", s.text);
+            }
+            naivphys::narrative::Predicate::Event {
+                event_iri, object, ..
+            } => {
+                let objects = of_class(k, g, &object.class_iri);
+                let ok = g.events.iter().any(|e| {
+                    is_a(k, &e.class_iri, event_iri)
+                        && e.participants
+                            .values()
+                            .any(|p| subjects.contains(&p.as_str()))
+                        && e.participants
+                            .values()
+                            .any(|p| objects.contains(&p.as_str()))
+                });
+                assert!(ok, "{label}: event '{}' missing", s.text);
+            }
+            naivphys::narrative::Predicate::Attributes(list) => {
+                for a in list {
+                    let Some(iri) = &a.iri else { continue };
+                    let ok = subjects.iter().any(|id| {
+                        let p = &g.entity(id).unwrap().properties;
+                        [&p.color, &p.material, &p.size_class, &p.shape, &p.tightness]
+                            .iter()
+                            .any(|v| v.as_ref().is_some_and(|v| &v.value == iri))
+                    });
+                    assert!(ok, "{label}: '{}' attribute {iri} missing", s.text);
+                }
+            }
+            naivphys::narrative::Predicate::Definition(_) => {}
+        }
+    }
+}
+
+fn muster() -> Vec<String> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/ontology/naivphys4rp/muster_query_naivphysrp.txt");
+    let Ok(t) = std::fs::read_to_string(&p) else {
+        eprintln!(
+            "{} not found: using the copy of its narratives in this test",
+            p.display()
+        );
+        return MUSTER_FALLBACK.iter().map(|s| s.to_string()).collect();
+    };
+    t.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('\'') && !l.starts_with('['))
+        .map(str::to_string)
+        .collect()
+}
+
+const MUSTER_FALLBACK: [&str; 3] = [
+    "The milk is on the table.",
+    "The milk is in the table.",
+    "The milk is on the table. The milk is in the fridge.",
+];
+
+#[test]
+fn every_original_narrative_yields_complete_consistent_graphs() {
+    let k = k();
+    let narratives = muster();
+    assert!(narratives.len() >= 3);
+    for text in &narratives {
+        let cu = understand(&k, text, params(8, 1));
+        let step = &cu.steps[0];
+        let expected = match text.as_str() {
+            "The milk is in the table." => Verdict::Implausible,
+            "The milk is on the table. The milk is in the fridge." => Verdict::Contradictory,
+            _ => Verdict::Plausible,
+        };
+        assert_eq!(
+            step.plausibility.verdict, expected,
+            "{text}: {:?}",
+            step.plausibility.reasons
+        );
+        assert!(step.stable, "{text}: not stable after MaxIter");
+        let skip: Vec<usize> = match expected {
+            Verdict::Implausible => vec![0],
+            Verdict::Contradictory => vec![1],
+            _ => vec![],
+        };
+        for g in &step.graphs {
+            check_graph(&k, g, text);
+            check_stated(&k, g, text, &skip, text);
+        }
+        let w: f64 = cu.leaves().iter().map(|g| g.weight).sum();
+        assert!((w - 1.0).abs() < 1e-9, "{text}: leaf weights sum to {w}");
+    }
+}
+
+#[test]
+fn the_papers_breakfast_narrative() {
+    let k = k();
+    let text = "The robot prepares the breakfast. The spoon is in the red plastic bowl and the machine looks at the bowl. The robot is in the fridge. The bottle is left to the bottle.";
+    let cu = understand(&k, text, params(4, 7));
+    let s = &cu.steps[0];
+    assert_eq!(s.plausibility.verdict, Verdict::Absurd);
+    let reasons = s.plausibility.reasons.join("\n");
+    assert!(
+        reasons.contains("implausible") && reasons.contains("Refrigerator ⊑ ∀canContain.¬Agent"),
+        "{reasons}"
+    );
+    assert!(
+        reasons.contains("absurd") && reasons.contains("left_of itself"),
+        "{reasons}"
+    );
+    for g in &s.graphs {
+        check_graph(&k, g, text);
+        check_stated(&k, g, text, &[3, 4], text);
+        // "the machine" is the robot: one robot, the agent of both events.
+        let robots = of_class(&k, g, &np("Robot"));
+        assert_eq!(robots, ["robot_1"]);
+        let observe = g
+            .events
+            .iter()
+            .find(|e| e.class_iri == np("Observing"))
+            .unwrap();
+        assert_eq!(observe.participants["agent"], "robot_1");
+        assert_eq!(observe.participants["object"], "bowl_1");
+        let make = g.events.iter().find(|e| e.id == "making_1").unwrap();
+        assert_eq!(make.class_iri, np("MakingBreakfast"));
+        assert_eq!(make.participants["tool_bowl"], "bowl_1");
+        let bowl = g.entity("bowl_1").unwrap();
+        assert_eq!(bowl.properties.color.as_ref().unwrap().value, np("Red"));
+        assert_eq!(
+            bowl.properties.material.as_ref().unwrap().value,
+            np("Plastic")
+        );
+        // The breakfast's ingredients are in the bowl it is made in; the robot is in the kitchen, not the fridge.
+        for ing in ["milk_1", "cereal_1"] {
+            assert!(g.holds(ing, Predicate::In, "bowl_1"), "{ing}");
+            assert!(g.entity(ing).unwrap().inferred);
+        }
+        let kitchen = of_class(&k, g, &format!("{SOMA}Kitchen"));
+        assert_eq!(kitchen.len(), 1);
+        assert!(g.holds("robot_1", Predicate::In, kitchen[0]));
+        assert!(
+            g.entity("bottle_1").is_some(),
+            "the bottle is still mentioned"
+        );
+    }
+    // Autocorrect drops both offending statements (and the fridge they alone mention).
+    let p = UnderstandingParams {
+        autocorrect: true,
+        ..params(4, 7)
+    };
+    let cu = understand(&k, text, p);
+    let s = &cu.steps[0];
+    assert_eq!(s.dropped.len(), 2, "{:?}", s.dropped);
+    assert!(s.dropped[0].contains("The robot is in the fridge"));
+    for g in &s.graphs {
+        check_graph(&k, g, text);
+        assert!(g.issues.is_empty());
+        assert!(of_class(&k, g, &format!("{SOMA}Refrigerator")).is_empty());
+        assert!(of_class(&k, g, &format!("{SOMA}Bottle")).is_empty());
+    }
+}
+
+#[test]
+fn the_papers_lab_narrative() {
+    let k = k();
+    let text = "A yellow fluid is right to the large rinse fluid bottle. A robot is in the laboratory and this robot observes the table.";
+    let cu = understand(&k, text, params(8, 3));
+    let s = &cu.steps[0];
+    assert_eq!(
+        s.plausibility.verdict,
+        Verdict::Plausible,
+        "{:?}",
+        s.plausibility.reasons
+    );
+    for g in &s.graphs {
+        check_graph(&k, g, text);
+        check_stated(&k, g, text, &[], text);
+        assert_eq!(
+            of_class(&k, g, &np("Robot")),
+            ["robot_1"],
+            "'this robot' is 'a robot'"
+        );
+        assert_eq!(of_class(&k, g, &np("Room")), ["laboratory_1"]);
+        let right = g
+            .relations
+            .iter()
+            .find(|r| r.predicate == Predicate::RightOf)
+            .unwrap();
+        assert_eq!(right.frame.as_deref(), Some("robot_1"));
+        let fluid = g.entity("fluid_1").unwrap();
+        assert_eq!(fluid.properties.color.as_ref().unwrap().value, np("Yellow"));
+    }
+}
+
+fn verdict_of(k: &WorldOntology, text: &str) -> (Verdict, String) {
+    let cu = understand(k, text, params(2, 0));
+    for g in &cu.steps[0].graphs {
+        check_graph(k, g, text);
+    }
+    let s = &cu.steps[0];
+    (s.plausibility.verdict, s.plausibility.reasons.join("\n"))
+}
+
+#[test]
+fn implausible_absurd_and_contradictory_narratives_are_flagged_with_reasons() {
+    let k = k();
+    let cases: [(&str, Verdict, &str); 10] = [
+        (
+            "The robot is in the fridge.",
+            Verdict::Implausible,
+            "¬Agent",
+        ),
+        (
+            "The spoon is in the milk.",
+            Verdict::Implausible,
+            "Milk no disposition SOMA:Containment",
+        ),
+        (
+            "The milk is in the table.",
+            Verdict::Implausible,
+            "Table no disposition",
+        ),
+        (
+            "The table observes the bowl.",
+            Verdict::Implausible,
+            "hasAgent.Agent",
+        ),
+        (
+            "A spoon is in the bowl. A spoon is in the bowl. A spoon is in the bowl. A spoon is in the bowl.",
+            Verdict::Implausible,
+            "≤3 canContain.Spoon",
+        ),
+        (
+            "The 5 kg bowl is on the table.",
+            Verdict::Implausible,
+            "0.05..0.5 kg",
+        ),
+        (
+            "The bottle is left to the bottle.",
+            Verdict::Absurd,
+            "itself",
+        ),
+        (
+            "The bowl is red. The bowl is blue.",
+            Verdict::Contradictory,
+            "Red and Blue",
+        ),
+        (
+            "The bottle is left to the mug. The mug is left to the bottle.",
+            Verdict::Contradictory,
+            "both sides",
+        ),
+        (
+            "The bottle is near the mug. The bottle is far from the mug.",
+            Verdict::Contradictory,
+            "near and far",
+        ),
+    ];
+    for (text, verdict, needle) in cases {
+        let (v, reasons) = verdict_of(&k, text);
+        assert_eq!(v, verdict, "{text}: {reasons}");
+        assert!(
+            reasons.contains(needle),
+            "{text}: '{needle}' not in {reasons}"
+        );
+    }
+    for text in [
+        "The table is in the kitchen.",
+        "The red bowl is on the table. The blue bowl is on the table.",
+        "The spoon is in the bowl. The bowl is on the table.",
+    ] {
+        assert_eq!(verdict_of(&k, text).0, Verdict::Plausible, "{text}");
+    }
+}
+
+#[test]
+fn coreference_and_decomposition() {
+    let k = k();
+    let cu = understand(
+        &k,
+        "The red bowl is on the table. The blue bowl is on the table. A robot is in the kitchen. A robot is in the kitchen. The mug is on the table.",
+        params(1, 0),
+    );
+    let g = &cu.steps[0].graphs[0];
+    assert_eq!(
+        of_class(&k, g, &format!("{SOMA}Bowl")).len(),
+        2,
+        "red and blue bowls are two"
+    );
+    assert_eq!(
+        of_class(&k, g, &np("Robot")).len(),
+        2,
+        "two indefinite robots"
+    );
+    assert_eq!(of_class(&k, g, &format!("{SOMA}Table")).len(), 1);
+    // A mug has exactly one handle (Mug ⊑ =1 hasPart.Handle), made like the mug.
+    let handle = g
+        .entities
+        .iter()
+        .find(|e| e.class_iri == np("Handle"))
+        .unwrap();
+    assert_eq!(handle.part_of.as_deref(), Some("mug_1"));
+    assert!(g.holds("mug_1", Predicate::HasPart, &handle.id));
+    assert_eq!(
+        handle.properties.material,
+        g.entity("mug_1")
+            .unwrap()
+            .properties
+            .material
+            .clone()
+            .map(|mut m| {
+                m.why = handle.properties.material.as_ref().unwrap().why.clone();
+                m
+            })
+    );
+}
+
+#[test]
+fn definitions_change_k_at_run_time() {
+    let k = k();
+    let cu = understand(
+        &k,
+        "A pitcher is a glassy container. The pitcher is on the table.",
+        params(2, 0),
+    );
+    let g = &cu.steps[0].graphs[0];
+    let p = g
+        .entities
+        .iter()
+        .find(|e| e.class_iri == np("Pitcher"))
+        .expect("pitcher entity");
+    assert_eq!(p.properties.material.as_ref().unwrap().value, np("Glass"));
+    assert!(
+        cu.ontology()
+            .is_subclass_of(&np("Pitcher"), &format!("{SOMA}DesignedContainer"))
+    );
+}
+
+#[test]
+fn transitions_refine_replace_and_warn() {
+    let k = k();
+    // Implicit negation: the later placement replaces the earlier one.
+    let cu = understand(
+        &k,
+        "The spoon is in the bowl.\n---\nThe spoon is on the table.\n",
+        params(4, 0),
+    );
+    assert_eq!(cu.steps.len(), 2);
+    for g in &cu.steps[0].graphs {
+        assert!(g.holds("spoon_1", Predicate::In, "bowl_1"));
+    }
+    for g in &cu.steps[1].graphs {
+        check_graph(&k, g, "spoon t=1");
+        assert!(g.holds("spoon_1", Predicate::On, "table_1"));
+        assert!(!g.holds("spoon_1", Predicate::In, "bowl_1"));
+        assert!(g.entity("bowl_1").is_some(), "the bowl stays");
+    }
+    assert_eq!(cu.steps[1].transition_probability, 1.0);
+    assert!(cu.steps[1].warnings.is_empty());
+    // What t=0 resolved stays: the same spoon, the same size.
+    let one = UnderstandingParams {
+        p: 1,
+        ..params(1, 0)
+    };
+    let cu = understand(
+        &k,
+        "The spoon is in the bowl.\n---\nThe spoon is on the table.\n",
+        one,
+    );
+    let size = |t: usize| {
+        cu.steps[t].graphs[0]
+            .entity("spoon_1")
+            .unwrap()
+            .properties
+            .size_m
+            .clone()
+            .unwrap()
+            .value
+    };
+    assert_eq!(size(0), size(1));
+    // An unexplained jump: low transition probability and a warning.
+    let cu = understand(
+        &k,
+        "The robot is in the kitchen.\n---\nThe robot is in the toilet.\n",
+        params(4, 0),
+    );
+    let s = &cu.steps[1];
+    assert!((s.transition_probability - naivphys::context::UNEXPLAINED_JUMP).abs() < 1e-12);
+    assert!(
+        s.warnings
+            .iter()
+            .any(|w| w.contains("robot_1 was in kitchen_1")
+                && w.contains("no statement that it moved")),
+        "{:?}",
+        s.warnings
+    );
+    for g in &s.graphs {
+        assert!(g.holds("robot_1", Predicate::In, "toilet_1"));
+        assert!(!g.holds("robot_1", Predicate::In, "kitchen_1"));
+    }
+    // The same change explained by an action.
+    let cu = understand(
+        &k,
+        "The robot is in the kitchen.\n---\nThe robot goes to the toilet.\n",
+        params(4, 0),
+    );
+    let s = &cu.steps[1];
+    assert_eq!(s.transition_probability, 1.0);
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    assert!(
+        s.graphs
+            .iter()
+            .all(|g| g.holds("robot_1", Predicate::In, "toilet_1"))
+    );
+    // New entities at t+1 join the old graph; coreference reaches back in time.
+    let cu = understand(
+        &k,
+        "The bowl is on the table.\n---\nThe spoon is in the bowl. The bowl is red.\n",
+        params(2, 0),
+    );
+    for g in &cu.steps[1].graphs {
+        check_graph(&k, g, "t=1");
+        assert!(g.holds("spoon_1", Predicate::In, "bowl_1"));
+        assert!(g.holds("bowl_1", Predicate::On, "table_1"));
+        assert_eq!(of_class(&k, g, &format!("{SOMA}Bowl")).len(), 1);
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_json() {
+    let k = k();
+    let text =
+        "The milk is on the table. The bottle is left to the mug.\n---\nThe spoon is in the bowl.";
+    let json = |seed| {
+        let cu = understand(&k, text, params(6, seed));
+        let kb = Knowledge::new(cu.ontology());
+        serde_json::to_string(&cu.steps.iter().map(|s| s.to_json(&kb)).collect::<Vec<_>>()).unwrap()
+    };
+    assert_eq!(json(11), json(11));
+    assert_ne!(json(11), json(12));
+}
+
+/// Pearson's chi-square of observed counts against expected probabilities.
+fn chi_square(counts: &[f64], probabilities: &[f64]) -> f64 {
+    let n: f64 = counts.iter().sum();
+    counts
+        .iter()
+        .zip(probabilities)
+        .map(|(c, p)| (c - n * p).powi(2) / (n * p))
+        .sum()
+}
+
+fn vessel_counts(
+    k: &WorldOntology,
+    text: &str,
+    fluid: &str,
+    classes: &[String],
+    m: usize,
+    seed: u64,
+) -> (Vec<f64>, Vec<f64>) {
+    let p = UnderstandingParams {
+        samples: m,
+        p: 1,
+        seed,
+        ..Default::default()
+    };
+    let cu = understand(k, text, p);
+    let vessel = |g: &SceneGraph| {
+        let v = g.placement(fluid).expect("fluid placed").object.clone();
+        let c = g.class_of(&v).to_string();
+        classes
+            .iter()
+            .position(|x| *x == c)
+            .expect("known vessel class")
+    };
+    let mut counts = vec![0.0; classes.len()];
+    for g in &cu.steps[0].graphs {
+        counts[vessel(g)] += 1.0;
+    }
+    let mut leaf_mass = vec![0.0; classes.len()];
+    for g in cu.leaves() {
+        leaf_mass[vessel(g)] += g.weight;
+    }
+    (counts, leaf_mass)
+}
+
+#[test]
+fn sampling_frequencies_match_the_ontologys_probabilities() {
+    let k = k();
+    // Milk ⊑ ∃isIn.Bottle (0.6), MilkCarton (0.3), Cup (0.1).
+    let classes = [
+        format!("{SOMA}Bottle"),
+        np("MilkCarton"),
+        format!("{SOMA}Cup"),
+    ];
+    let probs = [0.6, 0.3, 0.1];
+    let (counts, leaves) = vessel_counts(
+        &k,
+        "The milk is on the table.",
+        "milk_1",
+        &classes,
+        20000,
+        5,
+    );
+    for (l, p) in leaves.iter().zip(probs) {
+        assert!((l - p).abs() < 1e-9, "leaf weights {leaves:?}");
+    }
+    let x2 = chi_square(&counts, &probs);
+    // 2 degrees of freedom: P(X² > 13.8) = 0.001.
+    assert!(x2 < 13.8, "counts {counts:?}, chi-square {x2}");
+    // RinseFluid ⊑ ∃isIn.RinseFluidBottle (0.8), Canister (0.2).
+    let classes = [np("RinseFluidBottle"), np("Canister")];
+    let (counts, _) = vessel_counts(
+        &k,
+        "The rinse fluid is on the table.",
+        "rinse_fluid_1",
+        &classes,
+        5000,
+        9,
+    );
+    let x2 = chi_square(&counts, &[0.8, 0.2]);
+    assert!(x2 < 10.8, "counts {counts:?}, chi-square {x2}");
+    // Over many runs with different seeds (M = 1 each) the frequencies match too.
+    let classes = [
+        format!("{SOMA}Bottle"),
+        np("MilkCarton"),
+        format!("{SOMA}Cup"),
+    ];
+    let mut counts = [0.0; 3];
+    for seed in 0..400 {
+        let (c, _) = vessel_counts(
+            &k,
+            "The milk is in the fridge.",
+            "milk_1",
+            &classes,
+            1,
+            seed,
+        );
+        for i in 0..3 {
+            counts[i] += c[i];
+        }
+    }
+    let x2 = chi_square(&counts, &probs);
+    assert!(x2 < 13.8, "over seeds: {counts:?}, chi-square {x2}");
+}
+
+#[test]
+fn explanations_say_why_for_every_element() {
+    let k = k();
+    let cu = understand(
+        &k,
+        "The spoon is in the red plastic bowl. The machine looks at the bowl.",
+        params(1, 0),
+    );
+    let kb = Knowledge::new(cu.ontology());
+    let j = cu.steps[0].graphs[0].to_json(&kb);
+    for e in j["entities"].as_array().unwrap() {
+        assert!(!e["why"].as_str().unwrap().is_empty());
+        let props = e["properties"].as_object().unwrap();
+        let why = e["properties_why"].as_object().unwrap();
+        for key in props.keys().filter(|k| *k != "color_rgb") {
+            assert!(
+                why.get(key)
+                    .and_then(|w| w.as_str())
+                    .is_some_and(|w| !w.is_empty()),
+                "{} {key}",
+                e["id"]
+            );
+        }
+    }
+    let bowl = j["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == "bowl_1")
+        .unwrap();
+    assert_eq!(bowl["properties"]["color"], "Red");
+    assert!(
+        bowl["properties_why"]["color"]
+            .as_str()
+            .unwrap()
+            .contains("stated")
+    );
+    let spoon = j["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == "spoon_1")
+        .unwrap();
+    assert!(
+        spoon["properties_why"]["material"]
+            .as_str()
+            .unwrap()
+            .contains("defaultMaterial")
+    );
+    let rel = j["relations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["subject"] == "spoon_1")
+        .unwrap();
+    assert_eq!(rel["predicate"], "in");
+    assert_eq!(rel["inferred"], false);
+    let ev = &j["events"][0];
+    assert_eq!(ev["participants"]["agent"], "robot_1");
+    assert_eq!(ev["participants"]["object"], "bowl_1");
+    let text = j["explanation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(
+        text.contains(
+            "'machine' in 'The machine looks at the bowl' (t=0, #2) is a new entity robot_1"
+        ),
+        "{text}"
+    );
+}
