@@ -49,6 +49,7 @@ test: vulkan python-deps
 bench: vulkan python-deps
 	$(CARGO) bench --bench narrative
 	$(CARGO) bench --bench context
+	$(CARGO) bench --bench physics
 	$(CARGO) bench --bench render
 
 # Regenerates every Mitsuba reference image, each with two sampler seeds so that tests

@@ -9,5 +9,6 @@ pub mod imagination;
 pub mod io;
 pub mod narrative;
 pub mod ontology;
+pub mod physics;
 pub mod render;
 pub mod scene;

@@ -34,6 +34,10 @@ enum Command {
     Parse(ParseArgs),
     /// Understand a narrative: weighted scene graphs with explanations (Algorithm 1).
     Understand(UnderstandArgs),
+    /// Imagine physical scenes for a narrative: settled particles (glTF), their camera views, the belief view.
+    Imagine(ImagineArgs),
+    /// Anticipate what happens: events with probabilities over particles and the predicted views.
+    Anticipate(AnticipateArgs),
     /// Render every embedded scene (what `make demo` runs).
     Demo {
         /// Output folder; one sub-folder per scene.
@@ -104,6 +108,58 @@ struct UnderstandArgs {
     /// The world ontology K.
     #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
     ontology: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct ParticleArgs {
+    /// A narrative file (time steps separated by lines `---`; the last step is imagined).
+    file: Option<PathBuf>,
+    /// The narrative as text instead of a file.
+    #[arg(long, conflicts_with = "file")]
+    text: Option<String>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// K, particles (one scene graph sampled per particle).
+    #[arg(long, default_value_t = 8)]
+    particles: usize,
+    /// Seed of every draw (graphs, poses, physical parameters).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Image width of the camera views.
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Image height of the camera views.
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Samples per pixel (a square).
+    #[arg(long, default_value_t = 1)]
+    spp: u32,
+    /// Skip rendering (no GPU or Vulkan driver needed).
+    #[arg(long)]
+    no_render: bool,
+    /// The world ontology K.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
+    ontology: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct ImagineArgs {
+    #[command(flatten)]
+    particles: ParticleArgs,
+}
+
+#[derive(clap::Args)]
+struct AnticipateArgs {
+    #[command(flatten)]
+    particles: ParticleArgs,
+    /// Seconds to simulate after the scene has settled.
+    #[arg(long, default_value_t = 2.0)]
+    horizon: f32,
+    /// The robot's program, e.g. "tilt bowl_1 70 for 1 s; wait 1"; default: what the
+    /// narrative's events imply (an observation is a look-at).
+    #[arg(long)]
+    action: Option<String>,
 }
 
 #[derive(clap::Args)]
@@ -233,6 +289,163 @@ fn understand_command(a: UnderstandArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn imagine_command(
+    a: &ParticleArgs,
+    anticipate: Option<(f32, Option<&str>)>,
+) -> Result<(), String> {
+    use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
+    use naivphys::imagination::{actions, particles};
+    use naivphys::physics::events;
+    let (name, text) = read_narrative(&a.text, &a.file)?;
+    if a.particles == 0 {
+        return Err("--particles must be at least 1".into());
+    }
+    let program = match anticipate.and_then(|x| x.1) {
+        Some(p) => Some(actions::parse_program(p)?),
+        None => None,
+    };
+    let k = naivphys::ontology::WorldOntology::load(&a.ontology, &[]).map_err(|e| e.to_string())?;
+    let params = UnderstandingParams {
+        samples: a.particles,
+        seed: a.seed,
+        ..Default::default()
+    };
+    let cu = understand_context(&text, &k, params).map_err(|d| {
+        d.iter()
+            .map(|x| format!("{name}: {x}"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    })?;
+    let kb = Knowledge::new(cu.ontology());
+    let step = cu.steps.last().ok_or("the narrative is empty")?;
+    if let Some(id) = program.as_ref().and_then(|p| {
+        p.steps.iter().find_map(|s| match &s.schema {
+            actions::Schema::LookAt(e)
+            | actions::Schema::Reach(e)
+            | actions::Schema::Grasp(e)
+            | actions::Schema::Tilt(e, _)
+            | actions::Schema::Place(e) => {
+                (!step.graphs.iter().any(|g| g.entity(e).is_some())).then(|| e.clone())
+            }
+            _ => None,
+        })
+    }) {
+        let ids: Vec<String> = step.graphs[0]
+            .entities
+            .iter()
+            .map(|e| e.id.clone())
+            .collect();
+        return Err(format!(
+            "--action names '{id}', which is no entity of the narrative; entities: {}",
+            ids.join(", ")
+        ));
+    }
+    let bar = indicatif::ProgressBar::new_spinner()
+        .with_message(format!("imagining and settling {} particles", a.particles));
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let mut ps = particles::imagine_particles(&step.graphs, &kb, a.seed, 3.0);
+    let mut anticipations = Vec::new();
+    let mut per_particle = Vec::new();
+    if let Some((horizon, _)) = anticipate {
+        bar.set_message(format!("simulating {horizon} s in {} particles", ps.len()));
+        let ev = particles::run_particles(&mut ps, &kb, program.as_ref(), horizon);
+        let weighted: Vec<(f64, Vec<events::PhysicalEvent>)> = ps
+            .iter()
+            .map(|p| p.weight)
+            .zip(ev.iter().cloned())
+            .collect();
+        anticipations = events::anticipate(&weighted);
+        per_particle = ev;
+    }
+    bar.finish_and_clear();
+    let dir = a.out.join("particles");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let scenes: Vec<naivphys::scene::Scene> = ps.iter().map(|p| p.world.scene.to_scene()).collect();
+    let mut summary = Vec::new();
+    for (i, (p, s)) in ps.iter().zip(&scenes).enumerate() {
+        let path = dir.join(format!("particle_{i:03}.gltf"));
+        naivphys::scene::gltf_write::write_gltf(s, &path)?;
+        let bodies: Vec<_> = p.world.scene.bodies.iter().map(|b| {
+            let (_, r, t) = b.world_from_object.to_scale_rotation_translation();
+            serde_json::json!({"id": b.id, "translation_m": [t.x, t.y, t.z], "rotation_xyzw": [r.x, r.y, r.z, r.w],
+                "parameters": p.world.parameters.get(&b.id).map(|x| serde_json::json!({"mass_kg": x.mass_kg, "friction": x.friction, "restitution": x.restitution}))})
+        }).collect();
+        let mut entry = serde_json::json!({"particle": i, "gltf": path.file_name().and_then(|n| n.to_str()), "weight": p.weight,
+            "settle_s": p.settle_seconds, "bodies": bodies});
+        if let Some(ev) = per_particle.get(i) {
+            entry["events"] = ev.iter().map(|e| serde_json::json!({"event": e.kind.name(), "subject": e.subject, "object": e.object, "time_s": e.time})).collect();
+        }
+        summary.push(entry);
+    }
+    let mut report = serde_json::json!({"narrative": step.narrative, "particles": summary,
+        "plausibility": {"verdict": step.plausibility.verdict.name(), "reasons": step.plausibility.reasons}});
+    if let Some((horizon, _)) = anticipate {
+        report["horizon_s"] = serde_json::json!(horizon);
+        report["program"] = serde_json::json!(program.as_ref().map(|p| format!("{:?}", p.steps)));
+        report["anticipations"] = anticipations.iter().map(|x| x.to_json()).collect();
+        for x in &anticipations {
+            println!("{}", x.sentence());
+        }
+    }
+    let name = if anticipate.is_some() {
+        "events.json"
+    } else {
+        "particles.json"
+    };
+    naivphys::io::write_atomic(
+        &a.out.join(name),
+        serde_json::to_string_pretty(&report)
+            .map_err(|e| e.to_string())?
+            .as_bytes(),
+    )
+    .map_err(|e| format!("cannot write {}: {e}", a.out.join(name).display()))?;
+    println!("{} particles: {}", ps.len(), dir.display());
+    if a.no_render {
+        return Ok(());
+    }
+    let settings = RenderSettings {
+        width: a.width,
+        height: a.height,
+        spp: a.spp,
+        shading: Shading::Lambert,
+        background: Vec3::new(0.3, 0.4, 0.5),
+        ..Default::default()
+    };
+    settings.spp_side()?;
+    let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+    let (library, batch) = naivphys::render::particles::merge_scenes(&scenes)?;
+    let renderer = SceneRenderer::new(&gpu, &library);
+    let images = renderer
+        .render_batch(&gpu, &batch, &settings)?
+        .read_all(&gpu)?;
+    for (i, img) in images.iter().enumerate() {
+        let d = a.out.join("views").join(format!("particle_{i:03}"));
+        std::fs::create_dir_all(&d).map_err(|e| format!("cannot create {}: {e}", d.display()))?;
+        image_files::write_scene_images(&d, img)?;
+    }
+    let counted: Vec<Vec<bool>> = ps
+        .iter()
+        .map(|p| {
+            let mut c: Vec<bool> = p
+                .world
+                .scene
+                .bodies
+                .iter()
+                .map(|b| !matches!(b.motion, naivphys::imagination::compiler::Motion::Fixed))
+                .collect();
+            if p.world.scene.robot.is_some() {
+                c.push(false);
+            }
+            c
+        })
+        .collect();
+    let weights: Vec<f64> = ps.iter().map(|p| p.weight).collect();
+    let (prob, rgb) = naivphys::render::particles::belief_view(&images, &weights, &counted)?;
+    image_files::write_belief(&a.out, a.width, a.height, &prob, &rgb)?;
+    println!("views and belief view: {}", a.out.display());
+    Ok(())
+}
+
 fn parse_command(a: ParseArgs) -> Result<(), String> {
     use naivphys::narrative::{Vocabulary, parse_narrative};
     let (name, text) = read_narrative(&a.text, &a.file)?;
@@ -278,6 +491,10 @@ fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Parse(a) => parse_command(a),
         Command::Understand(a) => understand_command(a),
+        Command::Imagine(a) => imagine_command(&a.particles, None),
+        Command::Anticipate(a) => {
+            imagine_command(&a.particles, Some((a.horizon, a.action.as_deref())))
+        }
         Command::Render(a) => {
             let settings = RenderSettings {
                 width: a.width,

@@ -362,3 +362,140 @@ fn understand_prints_the_specified_json_and_locates_errors() {
         .unwrap();
     assert!(!out.status.success());
 }
+
+#[test]
+fn imagine_and_anticipate_write_particles_events_and_views() {
+    let dir = temp("imagine");
+    let text = "The spoon is in the bowl. The bowl is on the table. The robot looks at the bowl.";
+    let out = naivphys()
+        .args([
+            "imagine",
+            "--text",
+            text,
+            "--particles",
+            "3",
+            "--width",
+            "48",
+            "--height",
+            "36",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for i in 0..3 {
+        let gltf = dir.join(format!("particles/particle_{i:03}.gltf"));
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&gltf).unwrap()).unwrap();
+        let names: Vec<&str> = v["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|n| n["name"].as_str())
+            .collect();
+        for id in ["bowl_1", "spoon_1", "table_1", "robot_1", "kitchen_1"] {
+            assert!(names.contains(&id), "{id} not in {names:?}");
+        }
+        assert!(dir.join(format!("views/particle_{i:03}/rgb.png")).exists());
+    }
+    for f in [
+        "belief.png",
+        "belief_rgb.png",
+        "belief.exr",
+        "particles.json",
+    ] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    // A particle file renders with `naivphys render` like any glTF scene.
+    let view = dir.join("rendered");
+    let out = naivphys()
+        .args(["render", "--width", "32", "--height", "24", "--out"])
+        .arg(&view)
+        .arg(dir.join("particles/particle_000.gltf"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(view.join("instance.png").exists());
+    // Anticipation: the tilt makes the spoon leave the bowl, with a probability.
+    let ev = temp("anticipate");
+    let out = naivphys()
+        .args([
+            "anticipate",
+            "--text",
+            text,
+            "--particles",
+            "4",
+            "--no-render",
+            "--horizon",
+            "2",
+            "--action",
+            "tilt bowl_1 120 for 1 s",
+            "--out",
+        ])
+        .arg(&ev)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(ev.join("events.json")).unwrap()).unwrap();
+    let a = v["anticipations"].as_array().unwrap();
+    let leave = a
+        .iter()
+        .find(|x| x["event"] == "leaves_container" && x["subject"] == "spoon_1")
+        .expect("spoon leaves the bowl");
+    let p = leave["probability"].as_f64().unwrap();
+    assert!(p > 0.5 && p <= 1.0, "{p}");
+    assert!(leave["text"].as_str().unwrap().contains("p = "));
+    // Bad actions are clear errors.
+    let out = naivphys()
+        .args([
+            "anticipate",
+            "--text",
+            text,
+            "--no-render",
+            "--action",
+            "tilt cup_9 30",
+            "--out",
+        ])
+        .arg(&ev)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cup_9"));
+    let out = naivphys()
+        .args([
+            "anticipate",
+            "--text",
+            text,
+            "--no-render",
+            "--action",
+            "jump bowl_1",
+            "--out",
+        ])
+        .arg(&ev)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown schema 'jump'"));
+    for sub in ["imagine", "anticipate"] {
+        assert!(
+            naivphys()
+                .args([sub, "--help"])
+                .output()
+                .unwrap()
+                .status
+                .success()
+        );
+    }
+}

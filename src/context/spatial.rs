@@ -1076,7 +1076,8 @@ pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
     })
 }
 
-/// The distance in metres a near/far degree stands for, from K's fuzzy bounds
+/// The distance in metres (the gap between the two objects' footprints) a near/far
+/// degree stands for, from K's fuzzy bounds
 /// (`np:distanceMinMetres`, `np:distanceMaxMetres`): near falls from 1 at the minimum
 /// to 0 at the maximum, far rises.
 pub fn distance_of_degree(kb: &Knowledge, predicate: Predicate, degree: f64) -> Option<f64> {

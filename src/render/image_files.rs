@@ -141,3 +141,47 @@ pub fn write_scene_images(dir: &Path, img: &SceneImages) -> std::result::Result<
     )?;
     Ok(())
 }
+
+/// Writes the belief view: `belief.png` (grey, 1 - P(object), darker where an object is
+/// more likely), `belief_rgb.png` (the weighted mean of the particle views, sRGB) and
+/// `belief.exr` (channels P, R, G, B, linear).
+pub fn write_belief(
+    dir: &Path,
+    w: u32,
+    h: u32,
+    probability: &[f32],
+    rgb: &[[f32; 3]],
+) -> std::result::Result<(), String> {
+    let save = |name: &str, bytes: Vec<u8>| {
+        write_atomic(&dir.join(name), &bytes)
+            .map_err(|e| format!("cannot write {}: {e}", dir.join(name).display()))
+    };
+    let grey: Vec<u8> = probability
+        .iter()
+        .map(|p| ((1.0 - p.clamp(0.0, 1.0)) * 255.0).round() as u8)
+        .collect();
+    save(
+        "belief.png",
+        png_bytes(image::GrayImage::from_raw(w, h, grey).ok_or("bad belief size")?)?,
+    )?;
+    let srgb: Vec<u8> = rgb
+        .iter()
+        .flat_map(|p| p.map(|c| (linear_to_srgb(c) * 255.0).round() as u8))
+        .collect();
+    save(
+        "belief_rgb.png",
+        png_bytes(image::RgbImage::from_raw(w, h, srgb).ok_or("bad belief size")?)?,
+    )?;
+    let plane = |k: usize| rgb.iter().map(|p| p[k]).collect::<Vec<f32>>();
+    write_exr_channels(
+        &dir.join("belief.exr"),
+        w,
+        h,
+        vec![
+            ("P", probability.to_vec()),
+            ("R", plane(0)),
+            ("G", plane(1)),
+            ("B", plane(2)),
+        ],
+    )
+}

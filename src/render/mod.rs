@@ -7,6 +7,7 @@ pub mod image_files;
 pub mod layout;
 pub mod mesh_library;
 pub mod optics_test;
+pub mod particles;
 pub mod tracer;
 
 pub use batch::{ParticleScene, RenderSettings, Shading};
