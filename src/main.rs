@@ -370,7 +370,7 @@ fn imagine_command(
             serde_json::json!({"id": b.id, "translation_m": [t.x, t.y, t.z], "rotation_xyzw": [r.x, r.y, r.z, r.w],
                 "parameters": p.world.parameters.get(&b.id).map(|x| serde_json::json!({"mass_kg": x.mass_kg, "friction": x.friction, "restitution": x.restitution}))})
         }).collect();
-        let mut entry = serde_json::json!({"particle": i, "gltf": path.file_name().and_then(|n| n.to_str()), "weight": p.weight,
+        let mut entry = serde_json::json!({"particle": i, "gltf": path.file_name().and_then(|n| n.to_str()), "weight": p.weight, "graph_weight": p.graph.weight,
             "settle_s": p.settle_seconds, "bodies": bodies});
         if let Some(ev) = per_particle.get(i) {
             entry["events"] = ev.iter().map(|e| serde_json::json!({"event": e.kind.name(), "subject": e.subject, "object": e.object, "time_s": e.time})).collect();

@@ -487,3 +487,26 @@ fn physical_parameters_are_drawn_within_the_ontologys_ranges_and_differ_between_
         "particles draw their own friction: {frictions:?}"
     );
 }
+
+#[test]
+fn milk_in_a_tilted_bowl_spills_and_stays_in_a_level_one() {
+    let k = k();
+    let text = "The milk is in the bowl. The bowl is on the table. The robot looks at the bowl.";
+    for (action, expect) in [("tilt bowl_1 80 for 1 s", true), ("wait 1.5", false)] {
+        let (cu, mut ps) = particles(&k, text, 8, 6);
+        let kb = Knowledge::new(cu.ontology());
+        let program = parse_program(action).unwrap();
+        let events = run_particles(&mut ps, &kb, Some(&program), 1.5);
+        let weighted: Vec<_> = ps.iter().map(|p| p.weight).zip(events).collect();
+        let spill = anticipate(&weighted)
+            .into_iter()
+            .find(|a| a.kind == EventKind::Spills && a.subject == "milk_1")
+            .map(|a| a.probability)
+            .unwrap_or(0.0);
+        if expect {
+            assert!(spill > 0.99, "{action}: milk spills with p = {spill}");
+        } else {
+            assert!(spill < 0.01, "{action}: milk spills with p = {spill}");
+        }
+    }
+}

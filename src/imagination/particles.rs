@@ -14,7 +14,8 @@ pub struct Particle {
     pub graph: SceneGraph,
     /// Its physical world.
     pub world: ParticleWorld,
-    /// Its weight (the graph's, normalised over the particles).
+    /// Its weight: 1/K, since the graphs were drawn by their weights already (weighting
+    /// them again would count each graph's probability twice).
     pub weight: f64,
     /// Seconds of simulation it took to come to rest.
     pub settle_seconds: f32,
@@ -29,7 +30,7 @@ pub fn imagine_particles(
     seed: u64,
     settle_seconds: f32,
 ) -> Vec<Particle> {
-    let total: f64 = graphs.iter().map(|g| g.weight).sum::<f64>().max(1e-300);
+    let share = 1.0 / graphs.len().max(1) as f64;
     let mut particles: Vec<Particle> = graphs
         .iter()
         .enumerate()
@@ -39,7 +40,7 @@ pub fn imagine_particles(
             Particle {
                 graph: g.clone(),
                 world: particle_world(scene, g, kb, s ^ 0x5DEE_CE66_D1CE_4E5D),
-                weight: g.weight / total,
+                weight: share,
                 settle_seconds: 0.0,
             }
         })

@@ -127,7 +127,13 @@ impl EventMonitor {
             let Some(base) = self.baseline.get(&b.id).cloned() else {
                 continue;
             };
-            if held.as_deref() == Some(b.id.as_str()) {
+            // What the robot holds or tilts moves by the program, not by an event.
+            let driven = p
+                .handles
+                .get(&b.id)
+                .and_then(|h| p.world.bodies.get(*h))
+                .is_some_and(|rb| !rb.is_dynamic());
+            if held.as_deref() == Some(b.id.as_str()) || driven {
                 continue;
             }
             let c = centre_of(b);
