@@ -395,7 +395,7 @@ fn a_later_narrative_is_merged_into_running_particles() {
         let added = naivphys::imagination::compiler::imagine_additions(&p.world.scene, g1, &kb, 77);
         assert_eq!(
             added.iter().map(|b| b.id.as_str()).collect::<Vec<_>>(),
-            ["mug_1"]
+            ["mug_1", "handle_1"]
         );
         p.world.merge(added, g1, &kb, 78);
         for (id, pose) in &before {

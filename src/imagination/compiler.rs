@@ -356,6 +356,48 @@ fn compile_once(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene 
     }
 }
 
+/// A part with a mesh of its own (a mug's handle) becomes its own body riding on the
+/// whole, whose mesh loses that part; parts without geometry stay in the whole.
+fn place_part(c: &mut Compiler, e: &Entity, whole: &str) {
+    let Some(i) = c.bodies.iter().position(|b| b.id == whole) else {
+        return;
+    };
+    let Some(we) = c.g.entity(whole) else { return };
+    let family = we
+        .properties
+        .shape_family
+        .as_ref()
+        .map(|f| f.value.as_str());
+    let Some(size) = size_of(we) else { return };
+    if family != Some("mug") || !c.kb.is_a(&e.class_iri, &np("Handle")) {
+        return;
+    }
+    let (r, h, w) = (
+        0.4 * size.x.min(size.z),
+        size.y,
+        wall_of(&material_name(we)),
+    );
+    c.bodies[i].mesh = shapes::cup(r, h, w);
+    let pose = c.bodies[i].world_from_object;
+    let shape = BodyShape {
+        mesh: shapes::mug_handle(r, h, w),
+        colliders: Vec::new(),
+        cavity: None,
+        top: 0.0,
+        footprint: 0.0,
+        hollow: false,
+    };
+    c.push(
+        e,
+        shape,
+        pose,
+        Motion::Attached {
+            to: whole.to_string(),
+            parent_from_object: Affine3A::IDENTITY,
+        },
+    );
+}
+
 /// Places every entity that has no body yet (not agents), parents before children.
 fn place_movables(c: &mut Compiler) {
     let (kb, graph) = (c.kb, c.g);
@@ -409,6 +451,10 @@ pub fn imagine_additions(
 /// content of its vessel.
 fn place_movable(c: &mut Compiler, e: &Entity, parent: Option<(Predicate, String)>) {
     let kb = c.kb;
+    if let Some(whole) = &e.part_of {
+        place_part(c, e, whole);
+        return;
+    }
     let fluid = kb.is_a(&e.class_iri, &np("Fluid"));
     let bulk = e.properties.shape_family.is_none()
         && e.part_of.is_none()

@@ -171,6 +171,12 @@ pub fn swept_tube(path: &[Vec3], tube: f32, sides: u32) -> Mesh {
 /// A mug: a straight cup with a C-shaped handle on +X whose ends sit inside the wall.
 pub fn mug(radius: f32, height: f32, wall: f32) -> Mesh {
     let mut mesh = cup(radius, height, wall);
+    mesh.append(&mug_handle(radius, height, wall));
+    mesh
+}
+
+/// The handle of [`mug`] alone (a mug's part with its own node).
+pub fn mug_handle(radius: f32, height: f32, wall: f32) -> Mesh {
     let reach = 0.3 * height;
     let centre = Vec3::new(radius - 0.5 * wall, 0.5 * height, 0.0);
     let path: Vec<Vec3> = (0..=16)
@@ -179,8 +185,7 @@ pub fn mug(radius: f32, height: f32, wall: f32) -> Mesh {
             centre + Vec3::new(reach * phi.cos(), reach * phi.sin(), 0.0)
         })
         .collect();
-    mesh.append(&swept_tube(&path, 0.35 * wall.max(0.012), 12));
-    mesh
+    swept_tube(&path, 0.35 * wall.max(0.012), 12)
 }
 
 /// A bottle: cylindrical body, rounded shoulder and a neck with an open mouth.
