@@ -35,9 +35,14 @@ $(VENV)/.installed: reference/requirements.txt
 	$(PYTHON) -m pip install -q --disable-pip-version-check -r reference/requirements.txt
 	@touch $@
 
+BREAKFAST := The robot prepares the breakfast. The spoon is in the red plastic bowl and the machine looks at the bowl. The mug is left to the bowl. A glass bottle is right to the bowl.
+
 demo: vulkan
 	$(CARGO) run --release -- demo --out out/demo
-	@echo "renders written under out/demo/"
+	$(CARGO) run --release -- understand --samples 1 --text "$(BREAKFAST)"
+	$(CARGO) run --release -- imagine --text "$(BREAKFAST)" --out out/demo/breakfast --particles 16 --spp 4 --seed 1
+	$(CARGO) run --release -- anticipate --text "$(BREAKFAST)" --out out/demo/breakfast_tilted --particles 16 --seed 1 --action "tilt bowl_1 55 for 1 s; wait 1"
+	@echo "renders written under out/demo/; the breakfast's belief view is out/demo/breakfast/belief.png"
 
 scenes:
 	$(CARGO) run --release -- scenes generate --out scenes
