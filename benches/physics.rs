@@ -4,13 +4,40 @@
 //! (compile, settle, one 160x120 view in one batch). Writes target/bench-physics.md.
 
 use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
+use naivphys::imagination::actions::{Program, parse_program};
 use naivphys::imagination::particles::imagine_particles;
-use naivphys::physics::step_particles;
+use naivphys::physics::{ParticleWorld, step_particles};
 use naivphys::render::{GpuContext, RenderSettings, SceneRenderer, Shading};
 use std::path::PathBuf;
 use std::time::Instant;
 
 const SCENE: &str = "The spoon is in the bowl. The bowl is on the table. The mug is left to the bowl. The plate is near the bowl. A glass bottle is right to the bowl. The robot looks at the bowl.";
+
+/// `kk` settled particle worlds of SCENE, each running `program`.
+fn settled_worlds(
+    k: &naivphys::ontology::WorldOntology,
+    kk: usize,
+    program: &Program,
+) -> Vec<ParticleWorld> {
+    let cu = understand_context(
+        SCENE,
+        k,
+        UnderstandingParams {
+            samples: kk,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let kb = Knowledge::new(cu.ontology());
+    imagine_particles(&cu.steps[0].graphs, &kb, 1, 3.0)
+        .into_iter()
+        .map(|p| {
+            let mut w = p.world;
+            w.program = program.clone();
+            w
+        })
+        .collect()
+}
 
 fn main() {
     let k = naivphys::ontology::WorldOntology::load(
@@ -22,74 +49,31 @@ fn main() {
     let mut table = format!(
         "Machine: {threads} threads. Five dynamic objects per world, dt = 1/240 s, after settling, while the robot tilts the bowl (the spoon slides out).\n\n| K worlds | steps | time (s) | world-steps/s | vs baseline |\n|---|---|---|---|---|\n"
     );
-    let mut base = 0.0;
-    for kk in [64usize, 1, 256] {
-        let cu = understand_context(
-            SCENE,
-            &k,
-            UnderstandingParams {
-                samples: kk,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        let kb = Knowledge::new(cu.ontology());
-        let mut ps = imagine_particles(&cu.steps[0].graphs, &kb, 1, 3.0);
-        // A tilting bowl keeps the spoon moving (settled bodies sleep and cost little).
-        let program =
-            naivphys::imagination::actions::parse_program("tilt bowl_1 120 for 1 s").unwrap();
-        let mut worlds: Vec<_> = ps
-            .drain(..)
-            .map(|p| {
-                let mut w = p.world;
-                w.program = program.clone();
-                w
-            })
-            .collect();
-        let steps = 240;
-        if kk == 64 {
-            // The baseline: the same worlds stepped one after another on one thread.
-            let cu2 = understand_context(
-                SCENE,
-                &k,
-                UnderstandingParams {
-                    samples: kk,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
-            let kb2 = Knowledge::new(cu2.ontology());
-            let mut again: Vec<_> = imagine_particles(&cu2.steps[0].graphs, &kb2, 1, 3.0)
-                .into_iter()
-                .map(|p| {
-                    let mut w = p.world;
-                    w.program = program.clone();
-                    w
-                })
-                .collect();
-            let t = Instant::now();
-            for w in &mut again {
-                for _ in 0..steps {
-                    w.step();
-                }
-            }
-            let dt = t.elapsed().as_secs_f64();
-            base = (kk * steps) as f64 / dt;
-            table.push_str(&format!(
-                "| {kk} one after another (baseline) | {steps} | {dt:.3} | {base:.0} | 1.00x |\n"
-            ));
+    // A tilting bowl keeps the spoon moving (settled bodies sleep and cost little).
+    let program = parse_program("tilt bowl_1 120 for 1 s").unwrap();
+    let steps = 240;
+    // The baseline: 64 worlds stepped one after another on one thread.
+    let mut serial = settled_worlds(&k, 64, &program);
+    let t = Instant::now();
+    for w in &mut serial {
+        for _ in 0..steps {
+            w.step();
         }
+    }
+    let dt = t.elapsed().as_secs_f64();
+    let base = (64 * steps) as f64 / dt;
+    table.push_str(&format!(
+        "| 64 one after another (baseline) | {steps} | {dt:.3} | {base:.0} | 1.00x |\n"
+    ));
+    for kk in [64usize, 1, 256] {
+        let mut worlds = settled_worlds(&k, kk, &program);
         let t = Instant::now();
         step_particles(&mut worlds, steps);
         let dt = t.elapsed().as_secs_f64();
         let rate = (kk * steps) as f64 / dt;
-        let ratio = if base > 0.0 {
-            format!("{:.2}x", rate / base)
-        } else {
-            "-".into()
-        };
         table.push_str(&format!(
-            "| {kk} in parallel | {steps} | {dt:.3} | {rate:.0} | {ratio} |\n"
+            "| {kk} in parallel | {steps} | {dt:.3} | {rate:.0} | {:.2}x |\n",
+            rate / base
         ));
     }
     // Imagine plus render per particle.
@@ -97,20 +81,10 @@ fn main() {
     table.push_str("\n| K particles | understand + imagine + settle (s) | render 160x120 (s) | per particle (ms) |\n|---|---|---|---|\n");
     for kk in [1usize, 16, 64] {
         let t = Instant::now();
-        let cu = understand_context(
-            SCENE,
-            &k,
-            UnderstandingParams {
-                samples: kk,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        let kb = Knowledge::new(cu.ontology());
-        let ps = imagine_particles(&cu.steps[0].graphs, &kb, 1, 3.0);
+        let worlds = settled_worlds(&k, kk, &Program::default());
         let imagine = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let scenes: Vec<_> = ps.iter().map(|p| p.world.scene.to_scene()).collect();
+        let scenes: Vec<_> = worlds.iter().map(|w| w.scene.to_scene()).collect();
         let (library, batch) = naivphys::render::particles::merge_scenes(&scenes).unwrap();
         let renderer = SceneRenderer::new(&gpu, &library);
         let settings = RenderSettings {

@@ -35,7 +35,7 @@ enum Command {
     /// Understand a narrative: weighted scene graphs with explanations (Algorithm 1).
     Understand(UnderstandArgs),
     /// Imagine physical scenes for a narrative: settled particles (glTF), their camera views, the belief view.
-    Imagine(ImagineArgs),
+    Imagine(ParticleArgs),
     /// Anticipate what happens: events with probabilities over particles and the predicted views.
     Anticipate(AnticipateArgs),
     /// Render every embedded scene (what `make demo` runs).
@@ -66,27 +66,41 @@ enum ScenesCommand {
 }
 
 #[derive(clap::Args)]
-struct ParseArgs {
-    /// A narrative file; `-` reads standard input.
-    file: Option<PathBuf>,
-    /// The narrative as text instead of a file.
-    #[arg(long, conflicts_with = "file")]
-    text: Option<String>,
-    /// Print JSON instead of text.
-    #[arg(long)]
-    json: bool,
-    /// The ontology whose labels are the vocabulary.
-    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
-    ontology: PathBuf,
-}
-
-#[derive(clap::Args)]
-struct UnderstandArgs {
+struct NarrativeInput {
     /// A narrative file (time steps separated by lines `---`); `-` reads standard input.
     file: Option<PathBuf>,
     /// The narrative as text instead of a file.
     #[arg(long, conflicts_with = "file")]
     text: Option<String>,
+    /// The world ontology K (its labels are the vocabulary).
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
+    ontology: PathBuf,
+}
+
+impl NarrativeInput {
+    /// (name for messages, text).
+    fn read(&self) -> Result<(String, String), String> {
+        read_narrative(&self.text, &self.file)
+    }
+
+    fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, String> {
+        naivphys::ontology::WorldOntology::load(&self.ontology, &[]).map_err(|e| e.to_string())
+    }
+}
+
+#[derive(clap::Args)]
+struct ParseArgs {
+    #[command(flatten)]
+    input: NarrativeInput,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct UnderstandArgs {
+    #[command(flatten)]
+    input: NarrativeInput,
     /// M, scene graphs sampled per step.
     #[arg(long, default_value_t = 4)]
     samples: usize,
@@ -105,18 +119,13 @@ struct UnderstandArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
-    /// The world ontology K.
-    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
-    ontology: PathBuf,
 }
 
 #[derive(clap::Args)]
 struct ParticleArgs {
-    /// A narrative file (time steps separated by lines `---`; the last step is imagined).
-    file: Option<PathBuf>,
-    /// The narrative as text instead of a file.
-    #[arg(long, conflicts_with = "file")]
-    text: Option<String>,
+    /// The narrative (its last time step is imagined) and K.
+    #[command(flatten)]
+    input: NarrativeInput,
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
@@ -138,15 +147,6 @@ struct ParticleArgs {
     /// Skip rendering (no GPU or Vulkan driver needed).
     #[arg(long)]
     no_render: bool,
-    /// The world ontology K.
-    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
-    ontology: PathBuf,
-}
-
-#[derive(clap::Args)]
-struct ImagineArgs {
-    #[command(flatten)]
-    particles: ParticleArgs,
 }
 
 #[derive(clap::Args)]
@@ -251,11 +251,11 @@ fn read_narrative(
 
 fn understand_command(a: UnderstandArgs) -> Result<(), String> {
     use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
-    let (name, text) = read_narrative(&a.text, &a.file)?;
+    let (name, text) = a.input.read()?;
     if a.samples == 0 || a.p == 0 || a.max_iter == 0 {
         return Err("--samples, --p and --max-iter must be at least 1".into());
     }
-    let k = naivphys::ontology::WorldOntology::load(&a.ontology, &[]).map_err(|e| e.to_string())?;
+    let k = a.input.ontology()?;
     let params = UnderstandingParams {
         samples: a.samples,
         p: a.p,
@@ -296,15 +296,24 @@ fn imagine_command(
     use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
     use naivphys::imagination::{actions, particles};
     use naivphys::physics::events;
-    let (name, text) = read_narrative(&a.text, &a.file)?;
+    let (name, text) = a.input.read()?;
     if a.particles == 0 {
         return Err("--particles must be at least 1".into());
     }
+    let settings = RenderSettings {
+        width: a.width,
+        height: a.height,
+        spp: a.spp,
+        shading: Shading::Lambert,
+        background: Vec3::new(0.3, 0.4, 0.5),
+        ..Default::default()
+    };
+    settings.spp_side()?;
     let program = match anticipate.and_then(|x| x.1) {
         Some(p) => Some(actions::parse_program(p)?),
         None => None,
     };
-    let k = naivphys::ontology::WorldOntology::load(&a.ontology, &[]).map_err(|e| e.to_string())?;
+    let k = a.input.ontology()?;
     let params = UnderstandingParams {
         samples: a.particles,
         seed: a.seed,
@@ -318,22 +327,15 @@ fn imagine_command(
     })?;
     let kb = Knowledge::new(cu.ontology());
     let step = cu.steps.last().ok_or("the narrative is empty")?;
-    if let Some(id) = program.as_ref().and_then(|p| {
-        p.steps.iter().find_map(|s| match &s.schema {
-            actions::Schema::LookAt(e)
-            | actions::Schema::Reach(e)
-            | actions::Schema::Grasp(e)
-            | actions::Schema::Tilt(e, _)
-            | actions::Schema::Place(e) => {
-                (!step.graphs.iter().any(|g| g.entity(e).is_some())).then(|| e.clone())
-            }
-            _ => None,
-        })
-    }) {
-        let ids: Vec<String> = step.graphs[0]
+    let unknown = program.iter().flat_map(|p| &p.steps).find_map(|s| {
+        let e = s.schema.entity()?;
+        (!step.graphs.iter().any(|g| g.entity(e).is_some())).then_some(e)
+    });
+    if let Some(id) = unknown {
+        let ids: Vec<&str> = step.graphs[0]
             .entities
             .iter()
-            .map(|e| e.id.clone())
+            .map(|e| e.id.as_str())
             .collect();
         return Err(format!(
             "--action names '{id}', which is no entity of the narrative; entities: {}",
@@ -344,49 +346,29 @@ fn imagine_command(
         .with_message(format!("imagining and settling {} particles", a.particles));
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     let mut ps = particles::imagine_particles(&step.graphs, &kb, a.seed, 3.0);
-    let mut anticipations = Vec::new();
+    let mut report = serde_json::json!({"narrative": step.narrative,
+        "plausibility": {"verdict": step.plausibility.verdict.name(), "reasons": step.plausibility.reasons}});
     let mut per_particle = Vec::new();
     if let Some((horizon, _)) = anticipate {
         bar.set_message(format!("simulating {horizon} s in {} particles", ps.len()));
-        let ev = particles::run_particles(&mut ps, &kb, program.as_ref(), horizon);
+        per_particle = particles::run_particles(&mut ps, &kb, program.as_ref(), horizon);
         let weighted: Vec<(f64, Vec<events::PhysicalEvent>)> = ps
             .iter()
             .map(|p| p.weight)
-            .zip(ev.iter().cloned())
+            .zip(per_particle.iter().cloned())
             .collect();
-        anticipations = events::anticipate(&weighted);
-        per_particle = ev;
-    }
-    bar.finish_and_clear();
-    let dir = a.out.join("particles");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let scenes: Vec<naivphys::scene::Scene> = ps.iter().map(|p| p.world.scene.to_scene()).collect();
-    let mut summary = Vec::new();
-    for (i, (p, s)) in ps.iter().zip(&scenes).enumerate() {
-        let path = dir.join(format!("particle_{i:03}.gltf"));
-        naivphys::scene::gltf_write::write_gltf(s, &path)?;
-        let bodies: Vec<_> = p.world.scene.bodies.iter().map(|b| {
-            let (_, r, t) = b.world_from_object.to_scale_rotation_translation();
-            serde_json::json!({"id": b.id, "translation_m": [t.x, t.y, t.z], "rotation_xyzw": [r.x, r.y, r.z, r.w],
-                "parameters": p.world.parameters.get(&b.id).map(|x| serde_json::json!({"mass_kg": x.mass_kg, "friction": x.friction, "restitution": x.restitution}))})
-        }).collect();
-        let mut entry = serde_json::json!({"particle": i, "gltf": path.file_name().and_then(|n| n.to_str()), "weight": p.weight, "graph_weight": p.graph.weight,
-            "settle_s": p.settle_seconds, "bodies": bodies});
-        if let Some(ev) = per_particle.get(i) {
-            entry["events"] = ev.iter().map(|e| serde_json::json!({"event": e.kind.name(), "subject": e.subject, "object": e.object, "time_s": e.time})).collect();
-        }
-        summary.push(entry);
-    }
-    let mut report = serde_json::json!({"narrative": step.narrative, "particles": summary,
-        "plausibility": {"verdict": step.plausibility.verdict.name(), "reasons": step.plausibility.reasons}});
-    if let Some((horizon, _)) = anticipate {
-        report["horizon_s"] = serde_json::json!(horizon);
-        report["program"] = serde_json::json!(program.as_ref().map(|p| format!("{:?}", p.steps)));
-        report["anticipations"] = anticipations.iter().map(|x| x.to_json()).collect();
+        let anticipations = events::anticipate(&weighted);
         for x in &anticipations {
             println!("{}", x.sentence());
         }
+        report["horizon_s"] = serde_json::json!(horizon);
+        report["program"] = serde_json::json!(program.as_ref().map(|p| format!("{:?}", p.steps)));
+        report["anticipations"] = anticipations.iter().map(|x| x.to_json()).collect();
     }
+    bar.finish_and_clear();
+    let scenes: Vec<naivphys::scene::Scene> = ps.iter().map(|p| p.world.scene.to_scene()).collect();
+    let dir = a.out.join("particles");
+    report["particles"] = write_particles(&dir, &ps, &scenes, &per_particle)?.into();
     let name = if anticipate.is_some() {
         "events.json"
     } else {
@@ -400,56 +382,69 @@ fn imagine_command(
     )
     .map_err(|e| format!("cannot write {}: {e}", a.out.join(name).display()))?;
     println!("{} particles: {}", ps.len(), dir.display());
-    if a.no_render {
-        return Ok(());
+    if !a.no_render {
+        render_particle_views(&a.out, &ps, &scenes, &settings)?;
+        println!("views and belief view: {}", a.out.display());
     }
-    let settings = RenderSettings {
-        width: a.width,
-        height: a.height,
-        spp: a.spp,
-        shading: Shading::Lambert,
-        background: Vec3::new(0.3, 0.4, 0.5),
-        ..Default::default()
-    };
-    settings.spp_side()?;
+    Ok(())
+}
+
+/// Writes every particle as glTF into `dir`; returns their entries for the report.
+fn write_particles(
+    dir: &Path,
+    ps: &[naivphys::imagination::particles::Particle],
+    scenes: &[naivphys::scene::Scene],
+    events: &[Vec<naivphys::physics::events::PhysicalEvent>],
+) -> Result<Vec<serde_json::Value>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let mut summary = Vec::new();
+    for (i, (p, s)) in ps.iter().zip(scenes).enumerate() {
+        let path = dir.join(format!("particle_{i:03}.gltf"));
+        naivphys::scene::gltf_write::write_gltf(s, &path)?;
+        let bodies: Vec<_> = p.world.scene.bodies.iter().map(|b| {
+            let (_, r, t) = b.world_from_object.to_scale_rotation_translation();
+            serde_json::json!({"id": b.id, "translation_m": [t.x, t.y, t.z], "rotation_xyzw": [r.x, r.y, r.z, r.w],
+                "parameters": p.world.parameters.get(&b.id).map(|x| serde_json::json!({"mass_kg": x.mass_kg, "friction": x.friction, "restitution": x.restitution}))})
+        }).collect();
+        let mut entry = serde_json::json!({"particle": i, "gltf": path.file_name().and_then(|n| n.to_str()), "weight": p.weight, "graph_weight": p.graph.weight,
+            "settle_s": p.settle_seconds, "bodies": bodies});
+        if let Some(ev) = events.get(i) {
+            entry["events"] = ev.iter().map(|e| serde_json::json!({"event": e.kind.name(), "subject": e.subject, "object": e.object, "time_s": e.time})).collect();
+        }
+        summary.push(entry);
+    }
+    Ok(summary)
+}
+
+/// Renders every particle's camera view in one batch into `out/views/` and writes the
+/// belief view into `out`.
+fn render_particle_views(
+    out: &Path,
+    ps: &[naivphys::imagination::particles::Particle],
+    scenes: &[naivphys::scene::Scene],
+    settings: &RenderSettings,
+) -> Result<(), String> {
     let gpu = GpuContext::new().map_err(|e| e.to_string())?;
-    let (library, batch) = naivphys::render::particles::merge_scenes(&scenes)?;
+    let (library, batch) = naivphys::render::particles::merge_scenes(scenes)?;
     let renderer = SceneRenderer::new(&gpu, &library);
     let images = renderer
-        .render_batch(&gpu, &batch, &settings)?
+        .render_batch(&gpu, &batch, settings)?
         .read_all(&gpu)?;
     for (i, img) in images.iter().enumerate() {
-        let d = a.out.join("views").join(format!("particle_{i:03}"));
+        let d = out.join("views").join(format!("particle_{i:03}"));
         std::fs::create_dir_all(&d).map_err(|e| format!("cannot create {}: {e}", d.display()))?;
         image_files::write_scene_images(&d, img)?;
     }
-    let counted: Vec<Vec<bool>> = ps
-        .iter()
-        .map(|p| {
-            let mut c: Vec<bool> = p
-                .world
-                .scene
-                .bodies
-                .iter()
-                .map(|b| !matches!(b.motion, naivphys::imagination::compiler::Motion::Fixed))
-                .collect();
-            if p.world.scene.robot.is_some() {
-                c.push(false);
-            }
-            c
-        })
-        .collect();
+    let counted: Vec<Vec<bool>> = ps.iter().map(|p| p.world.scene.movable_nodes()).collect();
     let weights: Vec<f64> = ps.iter().map(|p| p.weight).collect();
     let (prob, rgb) = naivphys::render::particles::belief_view(&images, &weights, &counted)?;
-    image_files::write_belief(&a.out, a.width, a.height, &prob, &rgb)?;
-    println!("views and belief view: {}", a.out.display());
-    Ok(())
+    image_files::write_belief(out, settings.width, settings.height, &prob, &rgb)
 }
 
 fn parse_command(a: ParseArgs) -> Result<(), String> {
     use naivphys::narrative::{Vocabulary, parse_narrative};
-    let (name, text) = read_narrative(&a.text, &a.file)?;
-    let k = naivphys::ontology::WorldOntology::load(&a.ontology, &[]).map_err(|e| e.to_string())?;
+    let (name, text) = a.input.read()?;
+    let k = a.input.ontology()?;
     let (statements, diagnostics) = parse_narrative(&text, &Vocabulary::from_ontology(&k));
     if a.json {
         let st: Vec<_> = statements
@@ -491,7 +486,7 @@ fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Parse(a) => parse_command(a),
         Command::Understand(a) => understand_command(a),
-        Command::Imagine(a) => imagine_command(&a.particles, None),
+        Command::Imagine(a) => imagine_command(&a, None),
         Command::Anticipate(a) => {
             imagine_command(&a.particles, Some((a.horizon, a.action.as_deref())))
         }

@@ -1,11 +1,25 @@
 //! The `naivphys` command as a user runs it: help, render outputs and their formats, a
 //! glTF file written by another tool (trimesh), and clear errors.
 
+mod common;
+
+use common::json_find;
 use std::path::PathBuf;
 use std::process::Command;
 
 fn naivphys() -> Command {
     Command::new(env!("CARGO_BIN_EXE_naivphys"))
+}
+
+/// Runs `cmd` and asserts that it succeeds, showing its standard error otherwise.
+fn succeed(cmd: &mut Command) -> std::process::Output {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 fn temp(name: &str) -> PathBuf {
@@ -282,15 +296,10 @@ fn understand_prints_the_specified_json_and_locates_errors() {
     )
     .unwrap();
     let run = |seed: &str| {
-        let out = naivphys()
-            .args(["understand", "--json", "--samples", "3", "--seed", seed])
-            .arg(&file)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let out = succeed(
+            naivphys()
+                .args(["understand", "--json", "--samples", "3", "--seed", seed])
+                .arg(&file),
         );
         out.stdout
     };
@@ -302,12 +311,7 @@ fn understand_prints_the_specified_json_and_locates_errors() {
     let g = &steps[0]["graphs"][0];
     assert_eq!(steps[0]["graphs"].as_array().unwrap().len(), 3);
     assert!(g["weight"].as_f64().unwrap() > 0.0);
-    let bowl = g["entities"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e["id"] == "bowl_1")
-        .unwrap();
+    let bowl = json_find(&g["entities"], "id", "bowl_1");
     assert_eq!(bowl["class"], "Bowl");
     assert_eq!(bowl["inferred"], false);
     assert_eq!(bowl["properties"]["color"], "Red");
@@ -367,26 +371,21 @@ fn understand_prints_the_specified_json_and_locates_errors() {
 fn imagine_and_anticipate_write_particles_events_and_views() {
     let dir = temp("imagine");
     let text = "The spoon is in the bowl. The bowl is on the table. The robot looks at the bowl.";
-    let out = naivphys()
-        .args([
-            "imagine",
-            "--text",
-            text,
-            "--particles",
-            "3",
-            "--width",
-            "48",
-            "--height",
-            "36",
-            "--out",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        naivphys()
+            .args([
+                "imagine",
+                "--text",
+                text,
+                "--particles",
+                "3",
+                "--width",
+                "48",
+                "--height",
+                "36",
+                "--out",
+            ])
+            .arg(&dir),
     );
     for i in 0..3 {
         let gltf = dir.join(format!("particles/particle_{i:03}.gltf"));
@@ -412,41 +411,31 @@ fn imagine_and_anticipate_write_particles_events_and_views() {
     }
     // A particle file renders with `naivphys render` like any glTF scene.
     let view = dir.join("rendered");
-    let out = naivphys()
-        .args(["render", "--width", "32", "--height", "24", "--out"])
-        .arg(&view)
-        .arg(dir.join("particles/particle_000.gltf"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        naivphys()
+            .args(["render", "--width", "32", "--height", "24", "--out"])
+            .arg(&view)
+            .arg(dir.join("particles/particle_000.gltf")),
     );
     assert!(view.join("instance.png").exists());
     // Anticipation: the tilt makes the spoon leave the bowl, with a probability.
     let ev = temp("anticipate");
-    let out = naivphys()
-        .args([
-            "anticipate",
-            "--text",
-            text,
-            "--particles",
-            "4",
-            "--no-render",
-            "--horizon",
-            "2",
-            "--action",
-            "tilt bowl_1 120 for 1 s",
-            "--out",
-        ])
-        .arg(&ev)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        naivphys()
+            .args([
+                "anticipate",
+                "--text",
+                text,
+                "--particles",
+                "4",
+                "--no-render",
+                "--horizon",
+                "2",
+                "--action",
+                "tilt bowl_1 120 for 1 s",
+                "--out",
+            ])
+            .arg(&ev),
     );
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(ev.join("events.json")).unwrap()).unwrap();

@@ -4,6 +4,9 @@
 //! The checks read K directly (annotations, restrictions) rather than through the
 //! context module, so that a pass that invents a fact or a value fails them.
 
+mod common;
+
+use common::json_find;
 use naivphys::context::graph::{Predicate, SceneGraph};
 use naivphys::context::{
     ContextUnderstanding, Knowledge, UnderstandingParams, Verdict, understand_context,
@@ -830,12 +833,7 @@ fn explanations_say_why_for_every_element() {
             );
         }
     }
-    let bowl = j["entities"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e["id"] == "bowl_1")
-        .unwrap();
+    let bowl = json_find(&j["entities"], "id", "bowl_1");
     assert_eq!(bowl["properties"]["color"], "Red");
     assert!(
         bowl["properties_why"]["color"]
@@ -843,24 +841,14 @@ fn explanations_say_why_for_every_element() {
             .unwrap()
             .contains("stated")
     );
-    let spoon = j["entities"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e["id"] == "spoon_1")
-        .unwrap();
+    let spoon = json_find(&j["entities"], "id", "spoon_1");
     assert!(
         spoon["properties_why"]["material"]
             .as_str()
             .unwrap()
             .contains("defaultMaterial")
     );
-    let rel = j["relations"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["subject"] == "spoon_1")
-        .unwrap();
+    let rel = json_find(&j["relations"], "subject", "spoon_1");
     assert_eq!(rel["predicate"], "in");
     assert_eq!(rel["inferred"], false);
     let ev = &j["events"][0];

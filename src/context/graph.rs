@@ -77,6 +77,38 @@ pub struct Properties {
     pub fill_fraction: Option<Valued<f64>>,
 }
 
+impl Properties {
+    /// The property an adjective of `class` sets (colour, material, size, shape,
+    /// tightness); `None` for other word classes.
+    pub fn slot(&self, class: WordClass) -> Option<&Option<Valued<String>>> {
+        Some(match class {
+            WordClass::Color => &self.color,
+            WordClass::Material => &self.material,
+            WordClass::Size => &self.size_class,
+            WordClass::Shape => &self.shape,
+            WordClass::Tightness => &self.tightness,
+            _ => return None,
+        })
+    }
+
+    /// [`Properties::slot`], to set.
+    pub fn slot_mut(&mut self, class: WordClass) -> Option<&mut Option<Valued<String>>> {
+        Some(match class {
+            WordClass::Color => &mut self.color,
+            WordClass::Material => &mut self.material,
+            WordClass::Size => &mut self.size_class,
+            WordClass::Shape => &mut self.shape,
+            WordClass::Tightness => &mut self.tightness,
+            _ => return None,
+        })
+    }
+}
+
+/// Whether `id` is a mention not yet resolved to an entity (`?m3`).
+pub fn is_mention(id: &str) -> bool {
+    id.starts_with('?')
+}
+
 /// An entity of the scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Entity {

@@ -180,7 +180,7 @@ impl<'a> Knowledge<'a> {
             .collect()
     }
 
-    /// Direct named subclasses (transitively all) of `sup`, without `sup`.
+    /// Every named subclass of `sup` (transitively), without `sup`.
     pub fn subclasses(&self, sup: &str) -> Vec<String> {
         self.k
             .classes()

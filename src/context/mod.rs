@@ -186,10 +186,8 @@ impl ContextUnderstanding {
                 .map(|i| (StatementRef { step: t, index: *i }, statements[*i].clone()))
                 .collect();
             let (leaves, iterations, stable) = self.run_passes(t, &chosen);
-            let plausibility = plausibility_of(&leaves);
-            if first_plausibility.is_none() {
-                first_plausibility = Some(plausibility.clone());
-            }
+            // What the narrative as told deserves, before any autocorrection.
+            first_plausibility.get_or_insert_with(|| plausibility_of(&leaves));
             let offending: Vec<(usize, String)> = leaves
                 .iter()
                 .flat_map(|g| g.issues.iter())
@@ -204,10 +202,9 @@ impl ContextUnderstanding {
                 }
                 continue;
             }
-            let result = self.finish_step(t, text, leaves, iterations, stable);
-            let mut result = result;
-            result.plausibility = first_plausibility.expect("set");
-            result.dropped = dropped;
+            let plausibility = first_plausibility.expect("set");
+            let result =
+                self.finish_step(t, text, leaves, (iterations, stable), plausibility, dropped);
             self.steps.push(result);
             return Ok(self.steps.last().expect("pushed"));
         }
@@ -248,19 +245,17 @@ impl ContextUnderstanding {
         let rooms_before: Vec<BTreeMap<String, (String, String)>> =
             start.iter().map(|g| placements(&cx.kb, g)).collect();
         let parsed: Vec<narrative::Statement> = statements.iter().map(|s| s.1.clone()).collect();
-        let mut graphs: Vec<SceneGraph> = start
+        let e1 = passes::syntactic_parsing(&parsed);
+        let graphs: Vec<SceneGraph> = start
             .into_iter()
             .enumerate()
             .map(|(i, mut g)| {
-                g.explanation.extend(passes::syntactic_parsing(&parsed));
-                g.next_mention = g.next_mention.max(i);
+                g.explanation.extend(e1.iter().cloned());
+                g.origin = i;
                 g
             })
             .collect();
-        for (i, g) in graphs.iter_mut().enumerate() {
-            g.origin = i;
-        }
-        graphs = passes::symbol_grounding(graphs, statements, &mut cx);
+        let mut graphs = passes::symbol_grounding(graphs, statements);
         let mut iterations = 0;
         let mut stable = false;
         while iterations < self.params.max_iter {
@@ -301,8 +296,9 @@ impl ContextUnderstanding {
         t: usize,
         text: &str,
         leaves: Vec<SceneGraph>,
-        iterations: usize,
-        stable: bool,
+        (iterations, stable): (usize, bool),
+        plausibility: Plausibility,
+        dropped: Vec<String>,
     ) -> StepUnderstanding {
         // Transition probability: the weight kept after the factors, over the weight before.
         let (mut kept, mut total) = (0.0, 0.0);
@@ -331,13 +327,10 @@ impl ContextUnderstanding {
             leaves: n,
             iterations,
             stable,
-            plausibility: Plausibility {
-                verdict: Verdict::Plausible,
-                reasons: Vec::new(),
-            },
+            plausibility,
             transition_probability,
             warnings,
-            dropped: Vec::new(),
+            dropped,
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use super::graph::*;
 use super::knowledge::{Knowledge, axiom_text, np, short};
-use crate::narrative::{self, WordClass};
+use crate::narrative;
 use crate::ontology::RestrictionKind;
 use rand_chacha::ChaCha8Rng;
 use rand_core::RngCore;
@@ -108,8 +108,26 @@ pub fn drive(
     done
 }
 
-fn is_temp(id: &str) -> bool {
-    id.starts_with('?')
+/// The p joint draws of a pass's continuous elements: p children of weight 1/p, each
+/// drawn by `draw` (in order, from the one random stream) and explained by `what`.
+pub fn fork_draws(
+    g: &SceneGraph,
+    cx: &mut PassContext,
+    what: &str,
+    mut draw: impl FnMut(&mut SceneGraph, &mut PassContext),
+) -> Step {
+    let p = cx.p.max(1);
+    let w = 1.0 / p as f64;
+    Step::Fork(
+        (0..p)
+            .map(|_| {
+                let mut child = g.clone();
+                draw(&mut child, cx);
+                child.explain(format!("{what} ({p} samples, p = {w:.3} each)"));
+                (w, child)
+            })
+            .collect(),
+    )
 }
 
 /// Syntactic parsing (line 2): the statements and their triples, as explanation E1.
@@ -132,7 +150,6 @@ pub fn syntactic_parsing(statements: &[narrative::Statement]) -> Vec<String> {
 pub fn symbol_grounding(
     graphs: Vec<SceneGraph>,
     statements: &[(StatementRef, narrative::Statement)],
-    cx: &mut PassContext,
 ) -> Vec<SceneGraph> {
     let mut table: Vec<String> = Vec::new();
     for (_, s) in statements {
@@ -153,7 +170,7 @@ pub fn symbol_grounding(
         .into_iter()
         .map(|mut g| {
             for (at, s) in statements {
-                ground_statement(&mut g, *at, s, cx);
+                ground_statement(&mut g, *at, s);
             }
             g.explain(format!("SymbolGrounding: {}", table.join(", ")));
             g
@@ -193,12 +210,7 @@ fn mention(g: &mut SceneGraph, np: &narrative::NounPhrase, at: StatementRef) -> 
     id
 }
 
-fn ground_statement(
-    g: &mut SceneGraph,
-    at: StatementRef,
-    s: &narrative::Statement,
-    _cx: &PassContext,
-) {
+fn ground_statement(g: &mut SceneGraph, at: StatementRef, s: &narrative::Statement) {
     if matches!(s.predicate, narrative::Predicate::Definition(_)) {
         return;
     }
@@ -378,7 +390,7 @@ pub fn infer_potential_role_player(
         let resolved: Vec<(String, String)> = g
             .entities
             .iter()
-            .filter(|e| !is_temp(&e.id) && e.part_of.is_none())
+            .filter(|e| !is_mention(&e.id) && e.part_of.is_none())
             .map(|e| (e.id.clone(), e.class_iri.clone()))
             .collect();
         for e in &mut g.events {
@@ -467,7 +479,7 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         let ids: Vec<(String, String)> = g
             .entities
             .iter()
-            .filter(|e| !is_temp(&e.id))
+            .filter(|e| !is_mention(&e.id))
             .map(|e| (e.id.clone(), e.class_iri.clone()))
             .collect();
         for (id, class) in ids {
@@ -498,7 +510,7 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                         .then(|| {
                             g.entities
                                 .iter()
-                                .filter(|e| !is_temp(&e.id) && e.part_of.is_none())
+                                .filter(|e| !is_mention(&e.id) && e.part_of.is_none())
                                 .filter(|e| cx.kb.is_a(&e.class_iri, filler))
                                 .find(|e| {
                                     !g.relations.iter().any(|x| {
@@ -545,17 +557,6 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
 
 const DEFINITE: [&str; 5] = ["the", "this", "that", "these", "those"];
 
-fn attribute_slot(p: &Properties, class: WordClass) -> Option<&Valued<String>> {
-    match class {
-        WordClass::Color => p.color.as_ref(),
-        WordClass::Material => p.material.as_ref(),
-        WordClass::Size => p.size_class.as_ref(),
-        WordClass::Shape => p.shape.as_ref(),
-        WordClass::Tightness => p.tightness.as_ref(),
-        _ => None,
-    }
-}
-
 /// Whether mention attributes fit what is known of entity `e`.
 fn attributes_fit(kb: &Knowledge, e: &Entity, attrs: &[StatedAttribute]) -> bool {
     // Only attributive adjectives pick an entity ("the blue bowl"); a predicative one
@@ -567,7 +568,12 @@ fn attributes_fit(kb: &Knowledge, e: &Entity, attrs: &[StatedAttribute]) -> bool
             .iter()
             .filter(|s| s.class == a.class)
             .filter_map(|s| s.iri.as_deref())
-            .chain(attribute_slot(&e.properties, a.class).map(|v| v.value.as_str()))
+            .chain(
+                e.properties
+                    .slot(a.class)
+                    .and_then(|v| v.as_ref())
+                    .map(|v| v.value.as_str()),
+            )
             .collect();
         known
             .iter()
@@ -659,11 +665,7 @@ fn concrete(kb: &Knowledge, class: &str) -> bool {
     kb.is_a(class, &np("Room"))
         || kb.inherited(class, "shapeFamily").is_some()
         || kb.is_a(class, &np("Fluid"))
-        || !kb
-            .k
-            .restrictions()
-            .iter()
-            .all(|r| r.class != class || r.property != np("hasIngredient"))
+        || kb.is_aggregate(class)
 }
 
 /// ResolveEventParticipant (line 16): the stated subject and object take the roles
@@ -676,7 +678,7 @@ pub fn resolve_event_participant(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                 continue;
             }
             if let Some((s, o)) = g.events[i].stated_players.clone() {
-                if is_temp(&s) || is_temp(&o) {
+                if is_mention(&s) || is_mention(&o) {
                     continue;
                 }
                 let ev = &g.events[i];
@@ -742,7 +744,7 @@ pub fn resolve_event_participant(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                 if ev
                     .stated_players
                     .as_ref()
-                    .is_some_and(|(s, o)| is_temp(s) || is_temp(o))
+                    .is_some_and(|(s, o)| is_mention(s) || is_mention(o))
                 {
                     break;
                 }

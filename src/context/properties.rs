@@ -4,30 +4,11 @@
 
 use super::graph::*;
 use super::knowledge::{Knowledge, np, short};
-use super::passes::{PassContext, Step, drive};
+use super::passes::{PassContext, Step, drive, fork_draws};
 use crate::narrative::WordClass;
 
 /// Probability of a stated property changing between steps with nothing to explain it.
 pub const UNEXPLAINED_PROPERTY_CHANGE: f64 = 0.05;
-
-fn is_temp(id: &str) -> bool {
-    id.starts_with('?')
-}
-
-fn aggregate(kb: &Knowledge, g: &SceneGraph, id: &str) -> bool {
-    kb.is_aggregate(g.class_of(id))
-}
-
-fn slot(p: &mut Properties, class: WordClass) -> Option<&mut Option<Valued<String>>> {
-    Some(match class {
-        WordClass::Color => &mut p.color,
-        WordClass::Material => &mut p.material,
-        WordClass::Size => &mut p.size_class,
-        WordClass::Shape => &mut p.shape,
-        WordClass::Tightness => &mut p.tightness,
-        _ => return None,
-    })
-}
 
 /// The solid materials K knows (what a thing without a default may be made of).
 fn solid_materials(kb: &Knowledge) -> Vec<String> {
@@ -71,7 +52,7 @@ fn apply_stated(g: &mut SceneGraph, i: usize, cx: &mut PassContext) {
         let Some(iri) = a.iri.clone() else { continue };
         let step = cx.step;
         let e = &mut g.entities[i];
-        let Some(s) = slot(&mut e.properties, a.class) else {
+        let Some(s) = e.properties.slot_mut(a.class) else {
             continue;
         };
         let mut warning = None;
@@ -135,7 +116,7 @@ fn fork_uniform(g: &SceneGraph, i: usize, values: Vec<String>, what: WordClass, 
             .map(|v| {
                 let mut child = g.clone();
                 let id = child.entities[i].id.clone();
-                let s = slot(&mut child.entities[i].properties, what).expect("slot");
+                let s = child.entities[i].properties.slot_mut(what).expect("slot");
                 *s = Some(Valued {
                     value: v.clone(),
                     stated: None,
@@ -156,7 +137,7 @@ fn discrete_defaults(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     let kb = &cx.kb;
     for i in 0..g.entities.len() {
         let e = &g.entities[i];
-        if is_temp(&e.id) || aggregate(kb, g, &e.id) {
+        if is_mention(&e.id) || kb.is_aggregate(&e.class_iri) {
             continue;
         }
         let (id, class) = (e.id.clone(), e.class_iri.clone());
@@ -304,8 +285,8 @@ fn size_range(
     Some((l, h, short(&from)))
 }
 
-fn needs_draw(kb: &Knowledge, g: &SceneGraph, e: &Entity) -> bool {
-    if is_temp(&e.id) || e.part_of.is_some() || aggregate(kb, g, &e.id) {
+fn needs_draw(kb: &Knowledge, e: &Entity) -> bool {
+    if is_mention(&e.id) || e.part_of.is_some() || kb.is_aggregate(&e.class_iri) {
         return false;
     }
     let p = &e.properties;
@@ -316,7 +297,7 @@ fn needs_draw(kb: &Knowledge, g: &SceneGraph, e: &Entity) -> bool {
 
 fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
     for i in 0..g.entities.len() {
-        if !needs_draw(&cx.kb, g, &g.entities[i]) {
+        if !needs_draw(&cx.kb, &g.entities[i]) {
             continue;
         }
         let class = g.entities[i].class_iri.clone();
@@ -379,7 +360,7 @@ pub fn resolve_object_properties(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         if let Some(i) = g
             .entities
             .iter()
-            .position(|e| !is_temp(&e.id) && !e.stated.is_empty())
+            .position(|e| !is_mention(&e.id) && !e.stated.is_empty())
         {
             apply_stated(g, i, cx);
             return Step::Again;
@@ -390,20 +371,13 @@ pub fn resolve_object_properties(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         if let Some(s) = discrete_defaults(g, cx) {
             return s;
         }
-        if g.entities.iter().any(|e| needs_draw(&cx.kb, g, e)) {
-            let p = cx.p.max(1);
-            let children = (0..p)
-                .map(|_| {
-                    let mut child = g.clone();
-                    draw_continuous(&mut child, cx);
-                    child.explain(format!(
-                        "ResolveObjectProperties: sizes and masses drawn in K's ranges ({p} samples, p = {:.3} each)",
-                        1.0 / p as f64
-                    ));
-                    (1.0 / p as f64, child)
-                })
-                .collect();
-            return Step::Fork(children);
+        if g.entities.iter().any(|e| needs_draw(&cx.kb, e)) {
+            return fork_draws(
+                g,
+                cx,
+                "ResolveObjectProperties: sizes and masses drawn in K's ranges",
+                draw_continuous,
+            );
         }
         Step::Done
     })

@@ -3,12 +3,8 @@
 
 use super::graph::*;
 use super::knowledge::{Alternative, Knowledge, axiom_text, np, short};
-use super::passes::{PassContext, Step, drive};
+use super::passes::{PassContext, Step, drive, fork_draws};
 use crate::ontology::RestrictionKind;
-
-fn is_temp(id: &str) -> bool {
-    id.starts_with('?')
-}
 
 /// Why `subject predicate object` goes against K, if it does.
 pub fn placement_violation(
@@ -218,29 +214,55 @@ fn claim_order(kb: &Knowledge, g: &SceneGraph, c: &Claim) -> u8 {
     }
 }
 
+/// Index of the first claim of a predicate `want` accepts whose ends are both entities.
+fn resolved_claim(g: &SceneGraph, want: impl Fn(Predicate) -> bool) -> Option<usize> {
+    g.claims.iter().position(|c| {
+        !is_mention(&c.subject)
+            && !is_mention(&c.object)
+            && Predicate::from_property(&c.property).is_some_and(&want)
+    })
+}
+
+/// Takes claim `i` out of the graph. An entity in a spatial relation with itself is
+/// absurd: flagged, explained by `pass`, and `None`.
+fn take_claim(
+    g: &mut SceneGraph,
+    cx: &PassContext,
+    i: usize,
+    pass: &str,
+) -> Option<(Claim, Predicate, String)> {
+    let c = g.claims.remove(i);
+    let pred = Predicate::from_property(&c.property).expect("a spatial claim");
+    let quote = cx.quote(c.statement);
+    if c.subject == c.object {
+        g.flag(
+            Verdict::Absurd,
+            format!("{quote}: {} cannot be {} itself", c.subject, pred.name()),
+            Some(c.statement),
+        );
+        g.explain(format!(
+            "{pass}: not applied {quote}: an entity in a spatial relation with itself"
+        ));
+        return None;
+    }
+    Some((c, pred, quote))
+}
+
 fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     let kb = &cx.kb;
     let i = g
         .claims
         .iter()
         .enumerate()
-        .filter(|(_, c)| !is_temp(&c.subject) && !is_temp(&c.object))
+        .filter(|(_, c)| !is_mention(&c.subject) && !is_mention(&c.object))
         .filter(|(_, c)| Predicate::from_property(&c.property).is_some_and(|p| p.is_placement()))
         .min_by_key(|(i, c)| (claim_order(kb, g, c), *i))
         .map(|(i, _)| i)?;
-    let c = g.claims.remove(i);
-    let pred = Predicate::from_property(&c.property).expect("placement");
-    let at = Some(c.statement);
-    let quote = cx.quote(c.statement);
-    if c.subject == c.object {
-        g.flag(
-            Verdict::Absurd,
-            format!("{quote}: {} cannot be {} itself", c.subject, pred.name()),
-            at,
-        );
-        g.explain(format!("ResolveSpatialContainment: not applied {quote}: an entity in a spatial relation with itself"));
+    let Some((c, pred, quote)) = take_claim(g, cx, i, "ResolveSpatialContainment") else {
         return Some(Step::Again);
-    }
+    };
+    let kb = &cx.kb;
+    let at = Some(c.statement);
     // A fluid is where its vessel is: the claim moves the vessel.
     let mut subject = c.subject.clone();
     let mut via = String::new();
@@ -393,7 +415,7 @@ fn fork_vessel(g: &SceneGraph, cx: &mut PassContext, fluid: &str, alts: &[Altern
             let existing = child
                 .entities
                 .iter()
-                .filter(|e| !is_temp(&e.id) && kb.is_a(&e.class_iri, &a.class))
+                .filter(|e| !is_mention(&e.id) && kb.is_a(&e.class_iri, &a.class))
                 .find(|e| {
                     !child
                         .relations
@@ -478,7 +500,7 @@ fn give_fluids_vessels(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step>
     let fluid = g
         .entities
         .iter()
-        .filter(|e| !is_temp(&e.id) && is_fluid(kb, &e.class_iri))
+        .filter(|e| !is_mention(&e.id) && is_fluid(kb, &e.class_iri))
         .find(|e| {
             !g.relations.iter().any(|r| {
                 r.subject == e.id
@@ -621,7 +643,7 @@ fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
 /// Entities that need a place of their own: not parts, not aggregates and not their
 /// ingredients (which are where their aggregate is).
 fn placeable(kb: &Knowledge, g: &SceneGraph, e: &Entity) -> bool {
-    !is_temp(&e.id)
+    !is_mention(&e.id)
         && e.part_of.is_none()
         && !kb.is_aggregate(&e.class_iri)
         && !g
@@ -643,7 +665,7 @@ fn give_rooms(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     let rooms: Vec<String> = g
         .entities
         .iter()
-        .filter(|e| !is_temp(&e.id) && kb.is_a(&e.class_iri, &room_class))
+        .filter(|e| !is_mention(&e.id) && kb.is_a(&e.class_iri, &room_class))
         .map(|e| e.id.clone())
         .collect();
     if let Some(room) = rooms.last() {
@@ -744,7 +766,7 @@ fn give_supports(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     let existing = g
         .entities
         .iter()
-        .filter(|e| e.id != id && !is_temp(&e.id) && supports(&e.class_iri))
+        .filter(|e| e.id != id && !is_mention(&e.id) && supports(&e.class_iri))
         .filter(|e| room.is_none() || room_of(kb, g, &e.id) == room || g.placement(&e.id).is_none())
         .filter(|e| placement_violation(kb, g, &id, Predicate::On, &e.id).is_none())
         .map(|e| e.id.clone())
@@ -887,7 +909,7 @@ fn observer(g: &mut SceneGraph, cx: &PassContext) -> String {
     if let Some(r) = g
         .entities
         .iter()
-        .find(|e| !is_temp(&e.id) && kb.is_a(&e.class_iri, &np("Robot")))
+        .find(|e| !is_mention(&e.id) && kb.is_a(&e.class_iri, &np("Robot")))
     {
         return r.id.clone();
     }
@@ -906,26 +928,13 @@ fn observer(g: &mut SceneGraph, cx: &PassContext) -> String {
 /// sees them; a cycle (a left of b left of a) is a contradiction.
 pub fn resolve_spatial_direction(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
-        let Some(i) = g.claims.iter().position(|c| {
-            !is_temp(&c.subject)
-                && !is_temp(&c.object)
-                && Predicate::from_property(&c.property).is_some_and(|p| p.is_direction())
-        }) else {
+        let Some(i) = resolved_claim(g, Predicate::is_direction) else {
             return Step::Done;
         };
-        let c = g.claims.remove(i);
-        let pred = Predicate::from_property(&c.property).expect("direction");
-        let quote = cx.quote(c.statement);
-        let at = Some(c.statement);
-        if c.subject == c.object {
-            g.flag(
-                Verdict::Absurd,
-                format!("{quote}: {} cannot be {} itself", c.subject, pred.name()),
-                at,
-            );
-            g.explain(format!("ResolveSpatialDirection: not applied {quote}: an entity in a spatial relation with itself"));
+        let Some((c, pred, quote)) = take_claim(g, cx, i, "ResolveSpatialDirection") else {
             return Step::Again;
-        }
+        };
+        let at = Some(c.statement);
         let (ax, first) = axis(pred).expect("direction");
         let (lo, hi) = if first {
             (&c.subject, &c.object)
@@ -978,26 +987,11 @@ pub fn resolve_spatial_direction(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
 /// near unless said otherwise.
 pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
-        if let Some(i) = g.claims.iter().position(|c| {
-            !is_temp(&c.subject)
-                && !is_temp(&c.object)
-                && matches!(
-                    Predicate::from_property(&c.property),
-                    Some(Predicate::Near | Predicate::Far)
-                )
-        }) {
-            let c = g.claims.remove(i);
-            let pred = Predicate::from_property(&c.property).expect("proximity");
-            let quote = cx.quote(c.statement);
-            let at = Some(c.statement);
-            if c.subject == c.object {
-                g.flag(
-                    Verdict::Absurd,
-                    format!("{quote}: {} cannot be {} itself", c.subject, pred.name()),
-                    at,
-                );
+        if let Some(i) = resolved_claim(g, |p| matches!(p, Predicate::Near | Predicate::Far)) {
+            let Some((c, pred, quote)) = take_claim(g, cx, i, "ResolveSpatialProximity") else {
                 return Step::Again;
-            }
+            };
+            let at = Some(c.statement);
             let pair = |r: &Relation| {
                 (r.subject == c.subject && r.object == c.object)
                     || (r.subject == c.object && r.object == c.subject)
@@ -1054,23 +1048,18 @@ pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         }
         // Degrees not yet drawn: p joint draws.
         if g.relations.iter().any(|r| r.degree.is_nan()) {
-            let p = cx.p.max(1);
-            let children = (0..p)
-                .map(|_| {
-                    let mut child = g.clone();
+            return fork_draws(
+                g,
+                cx,
+                "ResolveSpatialProximity: degrees drawn",
+                |child, cx| {
                     for r in child.relations.iter_mut().filter(|r| r.degree.is_nan()) {
                         let lo = if r.inferred { 0.2 } else { 0.5 };
                         r.degree = cx.between(lo, 1.0);
                         r.why = format!("{}; degree {:.2} drawn in [{lo}, 1]", r.why, r.degree);
                     }
-                    child.explain(format!(
-                        "ResolveSpatialProximity: degrees drawn ({p} samples, p = {:.3} each)",
-                        1.0 / p as f64
-                    ));
-                    (1.0 / p as f64, child)
-                })
-                .collect();
-            return Step::Fork(children);
+                },
+            );
         }
         Step::Done
     })

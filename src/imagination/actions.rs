@@ -28,6 +28,20 @@ pub enum Schema {
     Wait,
 }
 
+impl Schema {
+    /// The entity the schema acts on or towards, if it names one.
+    pub fn entity(&self) -> Option<&str> {
+        match self {
+            Schema::LookAt(e)
+            | Schema::Reach(e)
+            | Schema::Grasp(e)
+            | Schema::Tilt(e, _)
+            | Schema::Place(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
 /// A schema with its duration in seconds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Timed {

@@ -273,22 +273,17 @@ pub fn body_shape(family: &str, size: Vec3, wall: f32, hollow: bool) -> Option<B
             )
         }
         "plate" => {
-            let mesh = shapes::plate(r, h, w.max(0.004));
-            let c = hull(&mesh);
-            let mut s = round(
+            // A plate is a support (its hull has no cavity): things rest on its floor.
+            let floor = w.max(0.004);
+            let mesh = shapes::plate(r, h, floor);
+            BodyShape {
+                colliders: hull(&mesh),
                 mesh,
-                c,
-                Cavity {
-                    radius_bottom: 0.6 * r,
-                    radius_top: r,
-                    floor: w.max(0.004),
-                    rim: h,
-                    rounded: false,
-                },
-                w.max(0.004),
-            );
-            s.cavity = None;
-            s
+                cavity: None,
+                top: floor,
+                footprint: r,
+                hollow: false,
+            }
         }
         "cylinder" => {
             let mesh = shapes::cylinder(r, h);

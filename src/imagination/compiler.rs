@@ -214,17 +214,12 @@ fn stands_on_floor(kb: &Knowledge, class: &str) -> bool {
 
 /// Compiles `graph` into one particle's physical scene; `seed` draws the poses.
 pub fn imagine_scene(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene {
-    for attempt in 0..64u64 {
-        let scene = compile_once(
-            graph,
-            kb,
-            seed.wrapping_mul(0x9E37_79B9).wrapping_add(attempt),
-        );
-        if directions_hold(graph, &scene) || attempt == 63 {
-            return scene;
-        }
-    }
-    unreachable!()
+    const ATTEMPTS: u64 = 64;
+    let attempt = |a: u64| compile_once(graph, kb, seed.wrapping_mul(0x9E37_79B9).wrapping_add(a));
+    (0..ATTEMPTS - 1)
+        .map(attempt)
+        .find(|scene| directions_hold(graph, scene))
+        .unwrap_or_else(|| attempt(ATTEMPTS - 1))
 }
 
 fn compile_once(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene {
@@ -261,9 +256,8 @@ fn compile_once(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene 
             Motion::Fixed,
         );
     }
-    // Furniture along x: the first at the origin.
-    let mut next_x = 0.0f32;
-    let mut first = true;
+    // Furniture along x: the first (the main support) at the origin.
+    let mut right_edge: Option<f32> = None;
     for e in graph.entities.iter().filter(|e| {
         stands_on_floor(kb, &e.class_iri)
             && !kb.is_a(&e.class_iri, &room_class)
@@ -271,13 +265,11 @@ fn compile_once(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene 
     }) {
         let Some(shape) = c.shape_of(e) else { continue };
         let half = shape.footprint;
-        let x = if first { 0.0 } else { next_x + half };
-        let z = if first { 0.0 } else { -0.3 };
-        next_x = x + half + 0.4;
-        if first {
-            next_x = half + 0.4;
-        }
-        first = false;
+        let (x, z) = match right_edge {
+            None => (0.0, 0.0),
+            Some(edge) => (edge + half, -0.3),
+        };
+        right_edge = Some(x + half + 0.4);
         c.push(
             e,
             shape,
@@ -290,17 +282,18 @@ fn compile_once(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene 
     let main = c
         .bodies
         .iter()
-        .find(|b| matches!(b.motion, Motion::Fixed) && !kb.is_a(&b.class_iri, &room_class))
-        .map(|b| (b.world_from_object.translation.into(), b.footprint, b.top))
-        .unwrap_or((Vec3::ZERO, 0.4, 0.75));
-    let (centre, half, top): (Vec3, f32, f32) = main;
-    let depth = graph
-        .entities
-        .iter()
-        .find(|e| {
-            c.body(&e.id)
-                .is_some_and(|b| b.world_from_object.translation == centre.into())
+        .find(|b| matches!(b.motion, Motion::Fixed) && !kb.is_a(&b.class_iri, &room_class));
+    let (centre, half, top) = main
+        .map(|b| {
+            (
+                Vec3::from(b.world_from_object.translation),
+                b.footprint,
+                b.top,
+            )
         })
+        .unwrap_or((Vec3::ZERO, 0.4, 0.75));
+    let depth = main
+        .and_then(|b| graph.entity(&b.id))
         .and_then(size_of)
         .map(|s| 0.5 * s.z)
         .unwrap_or(half);
@@ -758,6 +751,20 @@ impl ImaginedScene {
         }
         s.cameras.push(camera_of(self));
         s
+    }
+
+    /// Per node of [`ImaginedScene::to_scene`]: whether it is a movable thing (not the
+    /// floor, furniture or the robot): what a belief view counts.
+    pub fn movable_nodes(&self) -> Vec<bool> {
+        let mut nodes: Vec<bool> = self
+            .bodies
+            .iter()
+            .map(|b| !matches!(b.motion, Motion::Fixed))
+            .collect();
+        if self.robot.is_some() {
+            nodes.push(false);
+        }
+        nodes
     }
 
     /// The body of entity `id`.

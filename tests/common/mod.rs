@@ -45,3 +45,17 @@ pub fn rgb_errors(ours: &[[f32; 3]], reference: &[[f32; 3]], tol: f32) -> (f32, 
         within as f32 / ours.len() as f32,
     )
 }
+
+/// The element of JSON array `array` whose `key` is `value`.
+pub fn json_find<'a>(
+    array: &'a serde_json::Value,
+    key: &str,
+    value: &str,
+) -> &'a serde_json::Value {
+    array
+        .as_array()
+        .expect("a JSON array")
+        .iter()
+        .find(|e| e[key] == value)
+        .unwrap_or_else(|| panic!("no element with {key} = {value}"))
+}
