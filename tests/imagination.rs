@@ -510,3 +510,48 @@ fn milk_in_a_tilted_bowl_spills_and_stays_in_a_level_one() {
         }
     }
 }
+
+#[test]
+fn things_rest_on_a_plate_and_in_a_cup() {
+    let k = k();
+    let (_, ps) = particles(
+        &k,
+        "The plate is on the table. The fork is on the plate. The cup is on the table. The spoon is in the cup.",
+        4,
+        12,
+    );
+    for (i, p) in ps.iter().enumerate() {
+        assert!(p.graph.issues.is_empty(), "{:?}", p.graph.issues);
+        // The fork stays on the plate (over it, above the table), not more than 3.5 mm
+        // into its floor: cutlery lying across the rim sinks up to about 3 mm (the
+        // compound of a hull floor and rim boxes; see the issue note).
+        let (plate, fork) = (body(p, "plate_1"), body(p, "fork_1"));
+        let table_top = support_top(body(p, "table_1"));
+        let local = plate
+            .world_from_object
+            .inverse()
+            .transform_point3(centre_of(fork));
+        assert!(
+            Vec3::new(local.x, 0.0, local.z).length() < plate.footprint,
+            "particle {i}: fork off the plate"
+        );
+        assert!(
+            lowest_point(fork).y > table_top + 0.001,
+            "particle {i}: fork on the table"
+        );
+        let (_, depth) = rest(fork, plate);
+        assert!(
+            depth <= 0.0035,
+            "particle {i}: fork {depth:.4} m into the plate"
+        );
+        let cup = body(p, "cup_1");
+        let local = cup
+            .world_from_object
+            .inverse()
+            .transform_point3(lowest_point(body(p, "spoon_1")));
+        assert!(
+            cup.cavity.unwrap().contains(local, 0.005),
+            "particle {i}: spoon not in the cup: {local:?}"
+        );
+    }
+}

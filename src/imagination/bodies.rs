@@ -224,10 +224,8 @@ pub fn body_shape(family: &str, size: Vec3, wall: f32, hollow: bool) -> Option<B
                 _ => (shapes::cup(r, h, w), r),
             };
             let rt = if family == "mug" { 0.8 * r } else { r };
-            let mut c = vec![cuboid_part(
-                Vec3::new(0.7 * rb, 0.5 * floor, 0.7 * rb),
-                Vec3::new(0.0, 0.5 * floor, 0.0),
-            )];
+            // A round floor up to the walls (a square one left gaps where things sank).
+            let mut c = vec![ColliderPart::Hull(shapes::cylinder(rb, floor).positions)];
             c.extend(wall_ring(16, rb - w, 0.0, rt - w, h, w));
             let cavity = Cavity {
                 radius_bottom: rb - w,
@@ -273,14 +271,16 @@ pub fn body_shape(family: &str, size: Vec3, wall: f32, hollow: bool) -> Option<B
             )
         }
         "plate" => {
-            // A plate is a support (its hull has no cavity): things rest on its floor.
-            let floor = w.max(0.004);
-            let mesh = shapes::plate(r, h, floor);
+            // A flat floor and a raised rim: what rests on the plate lies on its floor.
+            let t = w.max(0.004);
+            let mesh = shapes::plate(r, h, t);
+            let mut colliders = vec![ColliderPart::Hull(shapes::cylinder(0.6 * r, t).positions)];
+            colliders.extend(wall_ring(24, 0.6 * r - t, t, r - t, h, t));
             BodyShape {
-                colliders: hull(&mesh),
                 mesh,
+                colliders,
                 cavity: None,
-                top: floor,
+                top: t,
                 footprint: r,
                 hollow: false,
             }

@@ -506,36 +506,63 @@ fn place_movable(c: &mut Compiler, e: &Entity, parent: Option<(Predicate, String
                     .unwrap_or(half);
             let local = position_on(c, e, s, half, depth_half, shape.footprint);
             let yaw = c.between(-std::f32::consts::PI, std::f32::consts::PI);
+            // The spot is for the footprint's centre, which is not the origin of
+            // cutlery (it lies along +X from its scoop or tines).
+            let (lo, hi) = shape.mesh.bounds();
+            let centre = Vec3::new(0.5 * (lo.x + hi.x), 0.0, 0.5 * (lo.z + hi.z));
             sb.world_from_object
                 * Affine3A::from_rotation_translation(
                     Quat::from_rotation_y(yaw),
                     Vec3::new(local.x, sb.top + lift, local.y),
                 )
+                * Affine3A::from_translation(-centre)
         }
         Some((Predicate::In, p)) if c.body(p).and_then(|b| b.cavity).is_some() => {
             let pb = c.body(p).unwrap().clone();
             let cav = pb.cavity.unwrap();
             let azimuth = c.between(-std::f32::consts::PI, std::f32::consts::PI);
             if flat {
-                // Leaning: the scoop (at the object origin, half as long as the spoon is
-                // wide times 1.5) on the bottom, the handle resting on the rim.
-                let lean = ((cav.rim - cav.floor) / (1.2 * cav.radius_top.max(0.01)))
+                // Leaning: the scoop (the object origin) on the bottom towards one side,
+                // the handle across the axis against the far rim, so that the centre of
+                // mass stays over the cavity (a spoon in a narrow cup stands steep).
+                let side = if cav.rounded {
+                    0.3 * cav.radius_top
+                } else {
+                    0.5 * cav.radius_bottom
+                };
+                // Steep enough that the scoop's length fits across the floor.
+                let (lo, hi) = shape.mesh.bounds();
+                let scoop = 1.5 * (hi.z - lo.z);
+                let fit = if cav.rounded {
+                    0.0
+                } else {
+                    (1.8 * cav.radius_bottom / scoop).min(1.0).acos()
+                };
+                let lean = ((cav.rim - cav.floor) / (side + cav.radius_top).max(0.01))
                     .atan()
+                    .max(fit)
                     .clamp(0.2, 1.3)
                     + c.between(0.0, 0.1);
+                // The scoop's far end must stay off the wall it leans from.
+                let side = if cav.rounded {
+                    side
+                } else {
+                    (cav.radius_bottom - 0.5 * scoop * lean.cos() - 0.003).clamp(0.0, side)
+                };
                 let turn = Quat::from_rotation_y(azimuth) * Quat::from_rotation_z(lean);
+                let offset = Quat::from_rotation_y(azimuth) * Vec3::new(-side, 0.0, 0.0);
                 // As low as the inner surface allows under every vertex, plus 3 mm.
                 let y0 = shape
                     .mesh
                     .positions
                     .iter()
-                    .map(|v| turn * *v)
+                    .map(|v| turn * *v + offset)
                     .filter(|v| Vec2::new(v.x, v.z).length() < cav.radius_top)
                     .map(|v| cav.surface_at(Vec2::new(v.x, v.z).length()) - v.y)
                     .fold(cav.floor, f32::max)
                     + 0.003;
                 pb.world_from_object
-                    * Affine3A::from_rotation_translation(turn, Vec3::new(0.0, y0, 0.0))
+                    * Affine3A::from_rotation_translation(turn, offset + Vec3::new(0.0, y0, 0.0))
             } else {
                 let room = (cav.radius_at(cav.floor + 0.01) - shape.footprint).max(0.0);
                 let r = room * c.uniform().sqrt();
