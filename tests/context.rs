@@ -677,6 +677,16 @@ fn transitions_refine_replace_and_warn() {
             .iter()
             .all(|g| g.holds("robot_1", Predicate::In, "toilet_1"))
     );
+    // An event's location does not fight a later navigation (this used to loop forever).
+    let cu = understand(
+        &k,
+        "The robot makes breakfast.\n---\nThe robot goes to the toilet.\n",
+        params(2, 0),
+    );
+    for g in &cu.steps[1].graphs {
+        assert!(g.holds("robot_1", Predicate::In, "toilet_1"));
+        assert!(!g.explanation.iter().any(|l| l.contains("without settling")));
+    }
     // New entities at t+1 join the old graph; coreference reaches back in time.
     let cu = understand(
         &k,

@@ -83,9 +83,21 @@ pub fn drive(
     cx: &mut PassContext,
     mut step: impl FnMut(&mut SceneGraph, &mut PassContext) -> Step,
 ) -> Vec<SceneGraph> {
+    // A pass that keeps changing a graph (two rules undoing each other) must not hang the
+    // run: past this many applications the graph is taken as it is, and says so.
+    const MAX_APPLICATIONS: usize = 100_000;
     let mut done = Vec::new();
     let mut work: Vec<SceneGraph> = graphs.into_iter().rev().collect();
+    let mut applications = 0;
     while let Some(mut g) = work.pop() {
+        applications += 1;
+        if applications > MAX_APPLICATIONS {
+            g.explain(format!(
+                "a pass stopped after {MAX_APPLICATIONS} applications without settling"
+            ));
+            done.push(g);
+            continue;
+        }
         match step(&mut g, cx) {
             Step::Done => done.push(g),
             Step::Again => work.push(g),

@@ -471,13 +471,17 @@ fn place_by_events(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
         {
             continue;
         }
+        // A navigation of this step moves its agent; an event's location only places an
+        // agent that is nowhere yet. (Letting both move it made a making-breakfast in the
+        // kitchen and a later "goes to the toilet" move the robot back and forth forever.)
         let navigating = kb.is_a(&ev.class_iri, &np("Navigating"));
-        let old = g.placement(agent).cloned();
-        if let Some(o) = &old {
-            // A stated placement of this step wins over what an event implies.
-            if !navigating && o.statement.is_some() {
-                continue;
-            }
+        let moves = if navigating {
+            ev.statement.is_some_and(|s| s.step == cx.step)
+        } else {
+            g.placement(agent).is_none()
+        };
+        if !moves {
+            continue;
         }
         remove_placement(g, agent);
         let why = if navigating {
