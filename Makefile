@@ -12,7 +12,7 @@ REF_SPP := 1024
 REF_BG := 0.3,0.4,0.5
 REF_SCENES := kitchen_tabletop tabletop_opaque lab_bench glass_sphere
 
-.PHONY: demo test bench references scenes vulkan python-deps lint
+.PHONY: demo test bench references scenes vulkan python-deps bench-deps lint
 
 # A Vulkan adapter is needed; without a GPU that is Mesa's lavapipe.
 vulkan:
@@ -35,6 +35,17 @@ $(VENV)/.installed: reference/requirements.txt
 	$(PYTHON) -m pip install -q --disable-pip-version-check -r reference/requirements.txt
 	@touch $@
 
+# Open3D, the hypothesis benchmark's CPU baseline, needs libusb on Debian 12.
+bench-deps: python-deps $(VENV)/.bench-installed
+
+$(VENV)/.bench-installed: benches/requirements.txt
+	@if ! ldconfig -p | grep -q libusb-1.0.so.0; then \
+		if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 >/dev/null; \
+		else echo "Open3D needs libusb: sudo apt-get install -y libusb-1.0-0"; exit 1; fi; fi
+	$(PYTHON) -m pip install -q --disable-pip-version-check -r benches/requirements.txt
+	@touch $@
+
 BREAKFAST := The robot prepares the breakfast. The spoon is in the red plastic bowl and the machine looks at the bowl. The mug is left to the bowl. A glass bottle is right to the bowl.
 
 demo: vulkan
@@ -51,7 +62,8 @@ test: vulkan python-deps
 	$(CARGO) test --release
 	$(PYTHON) reference/check_reference.py
 
-bench: vulkan python-deps
+bench: vulkan python-deps bench-deps
+	$(CARGO) bench --bench hypotheses
 	$(CARGO) bench --bench narrative
 	$(CARGO) bench --bench context
 	$(CARGO) bench --bench physics

@@ -1,10 +1,6 @@
 // The batch ray tracer: one invocation per pixel of every particle scene of a chunk.
-// Concatenated after geometry.wgsl and optics.wgsl by the host.
-//
-// Frames: world is glTF's (+Y up, metres); cameras are OpenCV (x right, y down, z
-// forward); a primary ray's direction has camera z = 1, so its hit t is camera depth.
-// Two-level walk: the scene's instances (world AABB cull), then the mesh BVH (obvhs
-// BVH2, 32-byte nodes) in object space. Glass is a deterministic tree of specular
+// Concatenated after geometry.wgsl, scene.wgsl (frames, bindings 1..6, the two-level
+// BVH walk) and optics.wgsl by the host. Glass is a deterministic tree of specular
 // branches (reflection and refraction both followed, weighted by exact Fresnel), which
 // is the expectation of Mitsuba's stochastic choice, without its noise.
 
@@ -26,60 +22,11 @@ struct Frame {
     ambient: vec4f,
 }
 
-struct BvhNode {
-    lo: vec3f,
-    prim_count: u32,
-    hi: vec3f,
-    first_index: u32,
-}
-
-// Triangle in object space; texture coordinates packed as two f16 in the w slots.
-struct Triangle {
-    v0: vec3f,
-    uv0: u32,
-    e1: vec3f,
-    uv1: u32,
-    e2: vec3f,
-    uv2: u32,
-}
-
-struct MeshRecord {
-    node_offset: u32,
-    tri_offset: u32,
-    node_count: u32,
-    tri_count: u32,
-}
-
 struct Material {
     base_color: vec4f,
     absorption: vec4f,     // xyz: sigma_a per metre, w: ior
     kind: u32,             // 0 opaque, 1 dielectric volume, 2 thin dielectric
     texture: u32,          // 0xffffffff: none
-    pad0: u32,
-    pad1: u32,
-}
-
-struct Instance {
-    object_from_world_0: vec4f,
-    object_from_world_1: vec4f,
-    object_from_world_2: vec4f,
-    world_lo: vec3f,
-    mesh: u32,
-    world_hi: vec3f,
-    material: u32,
-    output_id: u32,        // glTF node + 1
-    visible: u32,
-    pad0: u32,
-    pad1: u32,
-}
-
-struct View {
-    world_from_camera_0: vec4f,
-    world_from_camera_1: vec4f,
-    world_from_camera_2: vec4f,
-    intrinsics: vec4f,     // fx, fy, cx, cy
-    instance_offset: u32,
-    instance_count: u32,
     pad0: u32,
     pad1: u32,
 }
@@ -90,20 +37,17 @@ struct PixelOut {
 }
 
 @group(0) @binding(0) var<uniform> frame: Frame;
-@group(0) @binding(1) var<storage, read> nodes: array<BvhNode>;
-@group(0) @binding(2) var<storage, read> triangles: array<Triangle>;
-@group(0) @binding(3) var<storage, read> meshes: array<MeshRecord>;
+// Bindings 1..6 (library, instances, top-level BVHs, views) are declared in scene.wgsl.
 // Texture t's header is texels[4t .. 4t+3] = (first texel, width, height, 0).
-@group(0) @binding(4) var<storage, read> texels: array<u32>;
-@group(0) @binding(5) var<storage, read> materials: array<Material>;
-@group(0) @binding(6) var<storage, read> instances: array<Instance>;
-@group(0) @binding(7) var<storage, read> views: array<View>;
-@group(0) @binding(8) var<storage, read_write> pixels: array<PixelOut>;
-// [0] primary rays, [1] secondary rays (specular branches and shadow rays).
-@group(0) @binding(9) var<storage, read_write> ray_counts: array<atomic<u32>, 2>;
+@group(0) @binding(7) var<storage, read> texels: array<u32>;
+@group(0) @binding(8) var<storage, read> materials: array<Material>;
+@group(0) @binding(9) var<storage, read_write> pixels: array<PixelOut>;
+// [0] primary rays, [1] secondary rays (specular branches and shadow rays); written only
+// when the pipeline overrides COUNT_RAYS, since two global atomics per pixel cost time.
+@group(0) @binding(10) var<storage, read_write> ray_counts: array<atomic<u32>, 2>;
+override COUNT_RAYS: bool = false;
 
 const WORKGROUP: u32 = 64u;
-const NO_HIT: u32 = 0xffffffffu;
 const BRANCH_STACK: u32 = 16u;
 const SEGMENT_BUDGET: u32 = 256u;
 // Branches are dropped below this throughput, measured as it will be once the path is
@@ -112,99 +56,6 @@ const SEGMENT_BUDGET: u32 = 256u;
 const MIN_THROUGHPUT: f32 = 1e-3;
 
 var<private> secondary_rays: u32;
-
-struct Hit {
-    t: f32,
-    u: f32,
-    v: f32,
-    instance: u32,
-    triangle: u32,
-}
-
-fn object_point(inst: Instance, p: vec3f) -> vec3f {
-    let q = vec4f(p, 1.0);
-    return vec3f(dot(inst.object_from_world_0, q), dot(inst.object_from_world_1, q), dot(inst.object_from_world_2, q));
-}
-
-fn object_vector(inst: Instance, d: vec3f) -> vec3f {
-    return vec3f(dot(inst.object_from_world_0.xyz, d), dot(inst.object_from_world_1.xyz, d), dot(inst.object_from_world_2.xyz, d));
-}
-
-// Normals map by the transpose of object_from_world's linear part.
-fn world_normal(inst: Instance, n: vec3f) -> vec3f {
-    return normalize(inst.object_from_world_0.xyz * n.x + inst.object_from_world_1.xyz * n.y + inst.object_from_world_2.xyz * n.z);
-}
-
-fn safe_inverse(d: vec3f) -> vec3f {
-    let tiny = vec3f(1e-30);
-    return 1.0 / select(d, select(tiny, -tiny, d < vec3f(0.0)), abs(d) < tiny);
-}
-
-// Closest hit inside one mesh BVH, object-space ray; updates best when closer.
-fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, Hit>) {
-    let inv_dir = safe_inverse(ray.dir);
-    var stack: array<u32, 32>;
-    var sp: u32;
-    var node_index: u32;
-    sp = 0u;
-    node_index = 0u;
-    loop {
-        let node = nodes[mesh.node_offset + node_index];
-        var descend = false;
-        if node.prim_count > 0u {
-            for (var k = 0u; k < node.prim_count; k++) {
-                let tri_index = mesh.tri_offset + node.first_index + k;
-                let tri = triangles[tri_index];
-                let h = intersect_triangle(ray, tri.v0, tri.e1, tri.e2, (*best).t);
-                if h.x > 0.0 {
-                    *best = Hit(h.x, h.y, h.z, instance, tri_index);
-                }
-            }
-        } else {
-            let a = node.first_index;
-            let na = nodes[mesh.node_offset + a];
-            let nb = nodes[mesh.node_offset + a + 1u];
-            let ta = intersect_aabb(ray.origin, inv_dir, na.lo, na.hi, (*best).t);
-            let tb = intersect_aabb(ray.origin, inv_dir, nb.lo, nb.hi, (*best).t);
-            let hit_a = ta >= 0.0;
-            let hit_b = tb >= 0.0;
-            if hit_a && hit_b {
-                let near_first = ta <= tb;
-                if sp < 32u {
-                    stack[sp] = select(a, a + 1u, near_first);
-                    sp++;
-                }
-                node_index = select(a + 1u, a, near_first);
-                descend = true;
-            } else if hit_a || hit_b {
-                node_index = select(a + 1u, a, hit_a);
-                descend = true;
-            }
-        }
-        if !descend {
-            if sp == 0u {
-                break;
-            }
-            sp--;
-            node_index = stack[sp];
-        }
-    }
-}
-
-// Closest hit among the view's visible instances; skip_dielectrics serves shadow rays.
-fn intersect_scene(view: View, ray: Ray, t_max: f32, skip_dielectrics: bool) -> Hit {
-    var best = Hit(t_max, 0.0, 0.0, NO_HIT, 0u);
-    let inv_dir = safe_inverse(ray.dir);
-    for (var i = view.instance_offset; i < view.instance_offset + view.instance_count; i++) {
-        let inst = instances[i];
-        let skipped = inst.visible == 0u || (skip_dielectrics && materials[inst.material].kind != 0u);
-        if !skipped && intersect_aabb(ray.origin, inv_dir, inst.world_lo, inst.world_hi, best.t) >= 0.0 {
-            let local = Ray(object_point(inst, ray.origin), object_vector(inst, ray.dir));
-            traverse_mesh(local, meshes[inst.mesh], i, &best);
-        }
-    }
-    return best;
-}
 
 fn unpack_uv(h: Hit) -> vec2f {
     let tri = triangles[h.triangle];
@@ -221,11 +72,6 @@ fn sample_texture(texture: u32, uv: vec2f) -> vec3f {
     let y = min(u32(fract(uv.y) * f32(h)), h - 1u);
     let c = unpack4x8unorm(texels[first + y * w + x]);
     return srgb_to_linear(c.rgb);
-}
-
-fn geometric_normal(h: Hit) -> vec3f {
-    let tri = triangles[h.triangle];
-    return world_normal(instances[h.instance], cross(tri.e1, tri.e2));
 }
 
 fn base_color(mat: Material, h: Hit) -> vec3f {
@@ -255,7 +101,7 @@ fn opaque_radiance(view: View, mat: Material, h: Hit, p: vec3f, d: vec3f) -> vec
     let cos_l = dot(n, l);
     if cos_l > 0.0 {
         secondary_rays++;
-        let shadow = intersect_scene(view, Ray(p + n * spawn_offset(p), l), 3.4e38, true);
+        let shadow = intersect_view(view, Ray(p + n * spawn_offset(p), l), 3.4e38, true);
         if shadow.instance == NO_HIT {
             direct = cos_l * frame.light_dir.w;
         }
@@ -358,19 +204,9 @@ fn radiance(view: View, ray: Ray, first: Hit) -> vec3f {
             cur = stack[sp];
         }
         secondary_rays++;
-        h = intersect_scene(view, Ray(cur.origin, cur.dir), 3.4e38, false);
+        h = intersect_view(view, Ray(cur.origin, cur.dir), 3.4e38, false);
     }
     return l;
-}
-
-fn camera_ray(view: View, px: vec2f) -> Ray {
-    let k = view.intrinsics;
-    let d_cam = vec3f((px.x - k.z) / k.x, (px.y - k.w) / k.y, 1.0);
-    let r0 = view.world_from_camera_0;
-    let r1 = view.world_from_camera_1;
-    let r2 = view.world_from_camera_2;
-    let dir = vec3f(dot(r0.xyz, d_cam), dot(r1.xyz, d_cam), dot(r2.xyz, d_cam));
-    return Ray(vec3f(r0.w, r1.w, r2.w), dir);
 }
 
 // One pass traces one stratum of every pixel of every scene and accumulates in place.
@@ -395,7 +231,7 @@ fn render_batch(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_ind
         if s == 0u {
             // The first pass also writes the pixel-centre AOVs (depth, normal, id).
             let centre = camera_ray(view, vec2f(f32(x) + 0.5, f32(y) + 0.5));
-            let aov = intersect_scene(view, centre, 3.4e38, false);
+            let aov = intersect_view(view, centre, 3.4e38, false);
             depth = 0.0;
             pixels[index].normal_id = vec4f(0.0, 0.0, 0.0, bitcast<f32>(0u));
             if aov.instance != NO_HIT {
@@ -411,7 +247,7 @@ fn render_batch(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_ind
         if n > 1u {
             let offset = (vec2f(f32(s % n), f32(s / n)) + 0.5) / f32(n);
             let ray = camera_ray(view, vec2f(f32(x), f32(y)) + offset);
-            l = radiance(view, ray, intersect_scene(view, ray, 3.4e38, false));
+            l = radiance(view, ray, intersect_view(view, ray, 3.4e38, false));
             primaries = select(1u, 2u, s == 0u);
         }
         var sum = l;
@@ -422,7 +258,9 @@ fn render_batch(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_ind
             sum /= f32(n * n);
         }
         pixels[index].rgb_depth = vec4f(sum, depth);
-        atomicAdd(&ray_counts[0], primaries);
-        atomicAdd(&ray_counts[1], secondary_rays);
+        if COUNT_RAYS {
+            atomicAdd(&ray_counts[0], primaries);
+            atomicAdd(&ray_counts[1], secondary_rays);
+        }
     }
 }

@@ -38,6 +38,11 @@ enum Command {
     Imagine(ParticleArgs),
     /// Anticipate what happens: events with probabilities over particles and the predicted views.
     Anticipate(AnticipateArgs),
+    /// Measure a stage of the system on your data.
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
     /// Render every embedded scene (what `make demo` runs).
     Demo {
         /// Output folder; one sub-folder per scene.
@@ -53,6 +58,91 @@ enum Command {
         #[arg(long, default_value = "scenes")]
         scenes: PathBuf,
     },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Render and score K pose hypotheses of one node against the geometry-only
+    /// observation of the scene through its first camera; hypothesis 0 is the true pose,
+    /// the others within --max-translation and --max-rotation of it.
+    Hypotheses(HypothesesArgs),
+}
+
+#[derive(clap::Args)]
+struct HypothesesArgs {
+    /// The glTF 2.0 file (.gltf or .glb); its first camera observes.
+    scene: PathBuf,
+    /// Name of the node whose pose the hypotheses perturb.
+    #[arg(long)]
+    node: String,
+    /// K, hypotheses rendered and scored in one submission.
+    #[arg(long, default_value_t = 256)]
+    k: usize,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 160)]
+    width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 120)]
+    height: u32,
+    /// Render only the region of interest: the projected bounds of the moved node in
+    /// every hypothesis, plus a margin.
+    #[arg(long)]
+    roi: bool,
+    /// Seed of the perturbations: the same seed gives the same hypotheses.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Largest translation of a hypothesis, metres.
+    #[arg(long, default_value_t = 0.02)]
+    max_translation: f32,
+    /// Largest rotation of a hypothesis, degrees.
+    #[arg(long, default_value_t = 10.0)]
+    max_rotation: f32,
+    /// Timed repetitions; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    repeats: usize,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), String> {
+    use naivphys::render::hypothesis_bench::{HypothesisBenchParams, run_hypothesis_bench};
+    let finite_positive = |v: f32, what: &str| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(format!("{what} must be a finite number >= 0, got {v}"))
+        }
+    };
+    finite_positive(a.max_translation, "--max-translation")?;
+    finite_positive(a.max_rotation, "--max-rotation")?;
+    if a.width == 0 || a.height == 0 {
+        return Err("--width and --height must be at least 1".into());
+    }
+    let scene = load_gltf(&a.scene).map_err(|e| e.to_string())?;
+    let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+    let report = run_hypothesis_bench(
+        &gpu,
+        &scene,
+        &HypothesisBenchParams {
+            node: a.node,
+            k: a.k,
+            width: a.width,
+            height: a.height,
+            roi: a.roi,
+            seed: a.seed,
+            max_translation: a.max_translation,
+            max_rotation_deg: a.max_rotation,
+            repeats: a.repeats,
+        },
+    )
+    .map_err(|e| format!("{}: {e}", a.scene.display()))?;
+    if a.json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", report.to_text());
+    }
+    Ok(())
 }
 
 #[derive(Subcommand)]
@@ -506,6 +596,9 @@ fn run(cli: Cli) -> Result<(), String> {
             println!("wrote {} (adapter: {})", a.out.display(), gpu.describe());
             Ok(())
         }
+        Command::Bench {
+            command: BenchCommand::Hypotheses(a),
+        } => bench_hypotheses_command(a),
         Command::Scenes {
             command: ScenesCommand::Generate { out },
         } => {

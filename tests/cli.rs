@@ -37,6 +37,8 @@ fn every_command_has_help() {
         vec!["demo", "--help"],
         vec!["parse", "--help"],
         vec!["understand", "--help"],
+        vec!["bench", "--help"],
+        vec!["bench", "hypotheses", "--help"],
     ] {
         let out = naivphys().args(&args).output().unwrap();
         assert!(out.status.success(), "{args:?}");
@@ -487,4 +489,91 @@ fn imagine_and_anticipate_write_particles_events_and_views() {
                 .success()
         );
     }
+}
+
+/// A GLB written by trimesh (not by naivphys), for the commands that read scenes.
+fn trimesh_glb(dir: &std::path::Path) -> PathBuf {
+    let glb = dir.join("scene.glb");
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/trimesh_scene.py");
+    let python = std::env::var("NAIVPHYS_PYTHON").unwrap_or_else(|_| "python3".into());
+    let py = Command::new(&python)
+        .arg(&script)
+        .arg(&glb)
+        .output()
+        .expect("python3 is needed (make test installs trimesh)");
+    assert!(
+        py.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    glb
+}
+
+#[test]
+fn bench_hypotheses_ranks_the_true_pose_first_on_a_trimesh_scene() {
+    let dir = temp("bench-hypotheses");
+    let glb = trimesh_glb(&dir);
+    for roi in [false, true] {
+        let mut cmd = naivphys();
+        cmd.args([
+            "bench",
+            "hypotheses",
+            glb.to_str().unwrap(),
+            "--node",
+            "sphere",
+            "--k",
+            "48",
+            "--width",
+            "96",
+            "--height",
+            "72",
+            "--seed",
+            "4",
+            "--repeats",
+            "1",
+            "--json",
+        ]);
+        if roi {
+            cmd.arg("--roi");
+        }
+        let out = succeed(&mut cmd);
+        let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        for key in ["hypotheses_per_second", "rays_per_second"] {
+            assert!(r[key].as_f64().unwrap() > 0.0, "{key}");
+        }
+        assert_eq!(
+            (r["k"].as_u64(), r["width"].as_u64(), r["height"].as_u64()),
+            (Some(48), Some(96), Some(72))
+        );
+        let best = r["best"].as_array().unwrap();
+        assert_eq!(best.len(), 5);
+        assert_eq!(best[0]["index"], 0, "the true pose scores best: {best:?}");
+        assert_eq!(best[0]["rotation_error_deg"].as_f64(), Some(0.0));
+        assert!(
+            best.windows(2)
+                .all(|w| w[0]["score"].as_f64() >= w[1]["score"].as_f64())
+        );
+        for b in best {
+            assert!(b["translation_error_m"].as_f64().unwrap() <= 0.02 + 1e-6);
+            assert!(b["rotation_error_deg"].as_f64().unwrap() <= 10.0 + 1e-3);
+        }
+        let region = r["roi"]["width"].as_u64().unwrap();
+        assert_eq!(region < 96, roi, "the ROI crops the frame: {}", r["roi"]);
+    }
+    let bad = naivphys()
+        .args([
+            "bench",
+            "hypotheses",
+            glb.to_str().unwrap(),
+            "--node",
+            "teapot",
+        ])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("no node named 'teapot'") && err.contains("sphere"),
+        "{err}"
+    );
 }

@@ -18,6 +18,9 @@ fn module(src: &str) -> naga::Module {
 fn every_shader_program_validates() {
     module(&naivphys::render::tracer::tracer_source());
     module(&naivphys::render::optics_test_source());
+    for kernel in ["render_geometry", "render_hypotheses", "score"] {
+        module(&naivphys::render::geometry::geometry_source(kernel));
+    }
 }
 
 /// (size, member offsets) of the WGSL struct `name`.
@@ -122,7 +125,7 @@ fn host_structs_match_wgsl_layouts() {
             ("world_hi", world_hi),
             ("material", material),
             ("output_id", output_id),
-            ("visible", visible)
+            ("flags", flags)
         ]
     );
     check_layout!(
@@ -133,7 +136,9 @@ fn host_structs_match_wgsl_layouts() {
             ("world_from_camera_0", world_from_camera),
             ("intrinsics", intrinsics),
             ("instance_offset", instance_offset),
-            ("instance_count", instance_count)
+            ("instance_count", instance_count),
+            ("tlas_offset", tlas_offset),
+            ("tlas_count", tlas_count)
         ]
     );
     check_layout!(
@@ -142,4 +147,49 @@ fn host_structs_match_wgsl_layouts() {
         GpuPixel,
         [("rgb_depth", rgb_depth), ("normal_id", normal_id)]
     );
+}
+
+#[test]
+fn geometry_stage_structs_match_wgsl_layouts() {
+    let m = module(&naivphys::render::geometry::geometry_source("score"));
+    check_layout!(
+        &m,
+        "TargetFrame",
+        GpuTargetFrame,
+        [
+            ("width", width),
+            ("height", height),
+            ("roi_x", roi_x),
+            ("roi_y", roi_y),
+            ("roi_width", roi_width),
+            ("roi_height", roi_height),
+            ("step", step),
+            ("image_count", image_count),
+            ("first_image", first_image),
+            ("moved_count", moved_count),
+            ("tolerance", tolerance),
+            ("tiles_x", tiles_x)
+        ]
+    );
+    check_layout!(
+        &m,
+        "HypothesisScore",
+        GpuHypothesisScore,
+        [
+            ("score", score),
+            ("agree", agree),
+            ("free_space", free_space),
+            ("iou", iou)
+        ]
+    );
+    let h = module(&naivphys::render::geometry::geometry_source(
+        "render_hypotheses",
+    ));
+    check_layout!(
+        &h,
+        "Instance",
+        GpuInstance,
+        [("world_lo", world_lo), ("flags", flags)]
+    );
+    assert_eq!(naivphys::render::geometry::TILE, 8);
 }

@@ -1,7 +1,11 @@
 //! A batch: K particle scenes that share one mesh library and differ in instance
 //! transforms, visibility, materials and camera. This is what one render call covers.
 
-use super::layout::{GpuInstance, GpuMaterial, GpuView, affine_rows};
+use super::layout::{
+    GpuBvhNode, GpuInstance, GpuMaterial, GpuView, INSTANCE_DIELECTRIC, INSTANCE_VISIBLE,
+    affine_rows,
+};
+use super::tlas::Tlas;
 use crate::scene::{Camera, Instance, Material, Scene};
 use glam::Vec3;
 
@@ -99,10 +103,12 @@ pub enum Shading {
 pub struct PackedScenes {
     /// Views, one per scene.
     pub views: Vec<GpuView>,
-    /// Instances of all scenes.
+    /// Visible instances of all scenes, each scene's in its top-level BVH's leaf order.
     pub instances: Vec<GpuInstance>,
     /// Materials of all scenes.
     pub materials: Vec<GpuMaterial>,
+    /// Top-level BVH nodes of all scenes (leaf indices relative to the view's instances).
+    pub tlas: Vec<GpuBvhNode>,
 }
 
 fn gpu_material(m: &Material) -> GpuMaterial {
@@ -137,7 +143,54 @@ fn gpu_material(m: &Material) -> GpuMaterial {
     }
 }
 
-/// Packs `scenes` for the GPU; `mesh_bounds[m]` is mesh m's object-space box.
+/// The GPU record of one instance over a library with `mesh_bounds`, its material at
+/// `material` in the batch's materials.
+pub fn gpu_instance(
+    inst: &Instance,
+    mesh_bounds: &[(Vec3, Vec3)],
+    material: u32,
+    dielectric: bool,
+) -> Result<GpuInstance, String> {
+    let &(lo, hi) = mesh_bounds.get(inst.mesh).ok_or_else(|| {
+        format!(
+            "instance '{}': mesh {} is not in the library",
+            inst.name, inst.mesh
+        )
+    })?;
+    let (wlo, whi) = world_bounds(inst.world_from_object, lo, hi);
+    Ok(GpuInstance {
+        object_from_world: affine_rows(inst.world_from_object.inverse()),
+        world_lo: wlo.into(),
+        mesh: inst.mesh as u32,
+        world_hi: whi.into(),
+        material,
+        output_id: inst.node + 1,
+        flags: INSTANCE_VISIBLE | if dielectric { INSTANCE_DIELECTRIC } else { 0 },
+        pad: [0; 2],
+    })
+}
+
+/// The GPU view of `camera` at `width` x `height` over the given instance range and TLAS.
+pub fn gpu_view(
+    camera: &Camera,
+    width: u32,
+    height: u32,
+    instances: (u32, u32),
+    tlas: (u32, u32),
+) -> GpuView {
+    let k = camera.projection.intrinsics(width, height);
+    GpuView {
+        world_from_camera: affine_rows(camera.world_from_camera),
+        intrinsics: [k.fx, k.fy, k.cx, k.cy],
+        instance_offset: instances.0,
+        instance_count: instances.1,
+        tlas_offset: tlas.0,
+        tlas_count: tlas.1,
+    }
+}
+
+/// Packs `scenes` for the GPU; `mesh_bounds[m]` is mesh m's object-space box. Hidden
+/// instances are left out; each scene gets a top-level BVH over its visible ones.
 pub fn pack_scenes(
     scenes: &[ParticleScene],
     mesh_bounds: &[(Vec3, Vec3)],
@@ -148,46 +201,53 @@ pub fn pack_scenes(
         views: Vec::new(),
         instances: Vec::new(),
         materials: Vec::new(),
+        tlas: Vec::new(),
     };
     for (k, s) in scenes.iter().enumerate() {
         let material_base = packed.materials.len() as u32;
         packed
             .materials
             .extend(s.materials.iter().map(gpu_material));
-        let instance_offset = packed.instances.len() as u32;
+        let mut records = Vec::new();
         for (i, inst) in s.instances.iter().enumerate() {
-            let &(lo, hi) = mesh_bounds.get(inst.mesh).ok_or_else(|| {
+            if !s.visible.get(i).copied().unwrap_or(true) {
+                continue;
+            }
+            let material = s.materials.get(inst.material).ok_or_else(|| {
                 format!(
-                    "scene {k}, instance '{}': mesh {} is not in the library",
-                    inst.name, inst.mesh
-                )
-            })?;
-            if inst.material >= s.materials.len() {
-                return Err(format!(
                     "scene {k}, instance '{}': material {} does not exist",
                     inst.name, inst.material
-                ));
-            }
-            let (wlo, whi) = world_bounds(inst.world_from_object, lo, hi);
-            packed.instances.push(GpuInstance {
-                object_from_world: affine_rows(inst.world_from_object.inverse()),
-                world_lo: wlo.into(),
-                mesh: inst.mesh as u32,
-                world_hi: whi.into(),
-                material: material_base + inst.material as u32,
-                output_id: inst.node + 1,
-                visible: s.visible.get(i).copied().unwrap_or(true) as u32,
-                pad: [0; 2],
-            });
+                )
+            })?;
+            let dielectric = !matches!(material, Material::Opaque { .. });
+            records.push(
+                gpu_instance(
+                    inst,
+                    mesh_bounds,
+                    material_base + inst.material as u32,
+                    dielectric,
+                )
+                .map_err(|e| format!("scene {k}, {e}"))?,
+            );
         }
-        let k_ = s.camera.projection.intrinsics(width, height);
-        packed.views.push(GpuView {
-            world_from_camera: affine_rows(s.camera.world_from_camera),
-            intrinsics: [k_.fx, k_.fy, k_.cx, k_.cy],
-            instance_offset,
-            instance_count: s.instances.len() as u32,
-            pad: [0; 2],
-        });
+        let boxes: Vec<(Vec3, Vec3)> = records
+            .iter()
+            .map(|r| (Vec3::from(r.world_lo), Vec3::from(r.world_hi)))
+            .collect();
+        let tlas = Tlas::build(&boxes);
+        let instance_offset = packed.instances.len() as u32;
+        let tlas_offset = packed.tlas.len() as u32;
+        packed
+            .instances
+            .extend(tlas.order.iter().map(|&i| records[i as usize]));
+        packed.tlas.extend_from_slice(&tlas.nodes);
+        packed.views.push(gpu_view(
+            &s.camera,
+            width,
+            height,
+            (instance_offset, records.len() as u32),
+            (tlas_offset, tlas.nodes.len() as u32),
+        ));
     }
     Ok(packed)
 }

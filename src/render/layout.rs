@@ -1,5 +1,6 @@
-//! `#[repr(C)]` twins of the WGSL structs in `shaders/trace.wgsl`; a test checks their
-//! sizes and offsets against naga's layout of the shader.
+//! `#[repr(C)]` twins of the WGSL structs in `shaders/scene.wgsl`, `trace.wgsl`,
+//! `targets.wgsl` and `score.wgsl`; a test checks their sizes and offsets against naga's
+//! layout of the shaders.
 
 use bytemuck::{Pod, Zeroable};
 
@@ -113,13 +114,18 @@ pub struct GpuInstance {
     pub material: u32,
     /// Written into instance images: glTF node + 1.
     pub output_id: u32,
-    /// 0 hidden, 1 visible.
-    pub visible: u32,
+    /// [`INSTANCE_VISIBLE`] | [`INSTANCE_DIELECTRIC`].
+    pub flags: u32,
     /// Padding.
     pub pad: [u32; 2],
 }
 
-/// WGSL `View`: one particle scene's camera and instance range.
+/// Instance flag: drawn.
+pub const INSTANCE_VISIBLE: u32 = 1;
+/// Instance flag: a dielectric (shadow rays pass through it).
+pub const INSTANCE_DIELECTRIC: u32 = 2;
+
+/// WGSL `View`: one particle scene's camera, instance range and top-level BVH.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuView {
@@ -131,8 +137,10 @@ pub struct GpuView {
     pub instance_offset: u32,
     /// Instance count.
     pub instance_count: u32,
-    /// Padding.
-    pub pad: [u32; 2],
+    /// First node of the view's top-level BVH in the batch's TLAS buffer.
+    pub tlas_offset: u32,
+    /// Its node count; 0 when nothing is visible.
+    pub tlas_count: u32,
 }
 
 /// WGSL `PixelOut`: what every later kernel reads in place.
@@ -143,6 +151,51 @@ pub struct GpuPixel {
     pub rgb_depth: [f32; 4],
     /// World normal of the first hit; w holds the instance id bits (glTF node + 1, 0: none).
     pub normal_id: [f32; 4],
+}
+
+/// WGSL `TargetFrame` (`shaders/targets.wgsl`): the region of interest and image range
+/// of one geometry, hypothesis or score dispatch.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuTargetFrame {
+    /// Full image width.
+    pub width: u32,
+    /// Full image height.
+    pub height: u32,
+    /// ROI origin, image pixels.
+    pub roi_x: u32,
+    /// ROI origin, image pixels.
+    pub roi_y: u32,
+    /// Target image width in target pixels.
+    pub roi_width: u32,
+    /// Target image height in target pixels.
+    pub roi_height: u32,
+    /// Image pixels per target pixel along each axis.
+    pub step: u32,
+    /// Target images in this dispatch.
+    pub image_count: u32,
+    /// Index of the dispatch's first image among all.
+    pub first_image: u32,
+    /// Instances each hypothesis moves.
+    pub moved_count: u32,
+    /// Depth agreement tolerance, metres.
+    pub tolerance: f32,
+    /// 8 x 8 tiles per ROI row.
+    pub tiles_x: u32,
+}
+
+/// WGSL `HypothesisScore` (`shaders/score.wgsl`): what is read back per hypothesis.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuHypothesisScore {
+    /// iou + agree - 2 free_space; higher is better.
+    pub score: f32,
+    /// Fraction of ROI pixels whose depths agree.
+    pub agree: f32,
+    /// Fraction of ROI pixels where the hypothesis stands in observed free space.
+    pub free_space: f32,
+    /// Intersection over union of the hypothesis and observed object masks.
+    pub iou: f32,
 }
 
 /// Rows of the 3x4 matrix of an affine map.

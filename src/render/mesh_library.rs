@@ -11,8 +11,11 @@ use std::time::Duration;
 use wgpu::util::DeviceExt;
 
 /// Host-side BVHs and packed triangles of all meshes.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Default)]
 pub struct MeshLibrary {
+    /// obvhs' own BVH of each mesh (the nodes below are these, packed), kept for the
+    /// CPU traversal that baselines and checks the GPU one.
+    pub bvhs: Vec<obvhs::bvh2::Bvh2>,
     /// All nodes, mesh after mesh; child indices are relative to the mesh's first node.
     pub nodes: Vec<GpuBvhNode>,
     /// All triangles in leaf order.
@@ -80,6 +83,7 @@ impl MeshLibrary {
                     node_count: 1,
                     tri_count: 0,
                 });
+                lib.bvhs.push(obvhs::bvh2::Bvh2::default());
                 continue;
             }
             let params = BvhBuildParams {
@@ -115,6 +119,7 @@ impl MeshLibrary {
                 node_count: bvh.nodes.len() as u32,
                 tri_count: bvh.primitive_indices.len() as u32,
             });
+            lib.bvhs.push(bvh);
         }
         let header = 4 * textures.len();
         lib.texels = vec![0; header];

@@ -2,16 +2,23 @@
 //! kernel table). [`SceneRenderer`] is the convenience path from one glTF scene to images.
 
 pub mod batch;
+pub mod cpu_trace;
+pub mod geometry;
 pub mod gpu;
+pub mod hypotheses;
+pub mod hypothesis_bench;
 pub mod image_files;
 pub mod layout;
 pub mod mesh_library;
 pub mod optics_test;
 pub mod particles;
+pub mod tlas;
 pub mod tracer;
 
 pub use batch::{ParticleScene, RenderSettings, Shading};
+pub use geometry::{GeometryBatch, GeometryImage, GeometryKernels, GeometryTargets, Roi};
 pub use gpu::GpuContext;
+pub use hypotheses::HypothesisStage;
 pub use optics_test::{evaluate_optics, optics_test_source};
 pub use tracer::{RenderOutput, SceneImages, Tracer};
 
@@ -31,10 +38,19 @@ pub struct SceneRenderer {
 impl SceneRenderer {
     /// Builds BVHs for `scene`'s meshes and uploads them.
     pub fn new(gpu: &GpuContext, scene: &Scene) -> SceneRenderer {
+        Self::with_tracer(gpu, scene, Tracer::new(gpu))
+    }
+
+    /// As [`SceneRenderer::new`], with the tracer's ray counters on.
+    pub fn with_ray_counters(gpu: &GpuContext, scene: &Scene) -> SceneRenderer {
+        Self::with_tracer(gpu, scene, Tracer::with_ray_counters(gpu))
+    }
+
+    fn with_tracer(gpu: &GpuContext, scene: &Scene, tracer: Tracer) -> SceneRenderer {
         let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
         let mesh_bounds = scene.meshes.iter().map(|m| m.bounds()).collect();
         SceneRenderer {
-            tracer: Tracer::new(gpu),
+            tracer,
             library,
             mesh_bounds,
         }

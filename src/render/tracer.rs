@@ -12,6 +12,7 @@ use wgpu::util::DeviceExt;
 pub fn tracer_source() -> String {
     [
         include_str!("../../shaders/geometry.wgsl"),
+        include_str!("../../shaders/scene.wgsl"),
         include_str!("../../shaders/optics.wgsl"),
         include_str!("../../shaders/trace.wgsl"),
     ]
@@ -40,15 +41,19 @@ pub struct RenderOutput {
     pub chunks: Vec<RenderChunk>,
     /// (primary, secondary) ray counters, copied out in the same submission.
     ray_counts: wgpu::Buffer,
+    /// Whether the tracer counted rays.
+    counted: bool,
 }
 
 /// Pipeline and layout of the batch tracer, built once per device.
 pub struct Tracer {
     pipeline: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
+    counts_rays: bool,
 }
 
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+/// A compute-stage storage binding of a bind group layout.
+pub fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
@@ -62,8 +67,18 @@ fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
 }
 
 impl Tracer {
-    /// Compiles the tracer for `gpu`.
+    /// Compiles the tracer for `gpu`, without ray counters.
     pub fn new(gpu: &GpuContext) -> Tracer {
+        Self::build(gpu, false)
+    }
+
+    /// Compiles the tracer with its ray counters on (two global atomics per pixel), for
+    /// benchmarks and tests that report rays.
+    pub fn with_ray_counters(gpu: &GpuContext) -> Tracer {
+        Self::build(gpu, true)
+    }
+
+    fn build(gpu: &GpuContext, counts_rays: bool) -> Tracer {
         let device = &gpu.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("trace.wgsl"),
@@ -79,9 +94,9 @@ impl Tracer {
             },
             count: None,
         }];
-        entries.extend((1..=7).map(|b| storage_entry(b, true)));
-        entries.push(storage_entry(8, false));
+        entries.extend((1..=8).map(|b| storage_entry(b, true)));
         entries.push(storage_entry(9, false));
+        entries.push(storage_entry(10, false));
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("tracer bindings"),
             entries: &entries,
@@ -96,10 +111,17 @@ impl Tracer {
             layout: Some(&pipeline_layout),
             module: &module,
             entry_point: Some("render_batch"),
-            compilation_options: Default::default(),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &[("COUNT_RAYS", if counts_rays { 1.0 } else { 0.0 })],
+                ..Default::default()
+            },
             cache: None,
         });
-        Tracer { pipeline, layout }
+        Tracer {
+            pipeline,
+            layout,
+            counts_rays,
+        }
     }
 
     /// The most scenes one chunk may hold at `width` x `height` on this device.
@@ -200,6 +222,11 @@ impl Tracer {
                 storage,
             );
             let views = init("views", bytemuck::cast_slice(&packed.views), storage);
+            let tlas = init(
+                "top-level BVHs",
+                bytemuck::cast_slice(&nonempty(packed.tlas)),
+                storage,
+            );
             let pixels = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("pixels"),
                 size: chunk.len() as u64
@@ -213,10 +240,11 @@ impl Tracer {
                 &library.nodes,
                 &library.triangles,
                 &library.meshes,
+                &instances,
+                &tlas,
+                &views,
                 &library.texels,
                 &materials,
-                &instances,
-                &views,
                 &pixels,
                 &counts,
             ];
@@ -272,6 +300,7 @@ impl Tracer {
             height: settings.height,
             chunks,
             ray_counts: staging,
+            counted: self.counts_rays,
         })
     }
 }
@@ -330,7 +359,17 @@ impl RenderOutput {
     /// specular branches and shadow rays. Waits for the batch to finish.
     pub fn ray_counts(&self, gpu: &GpuContext) -> Result<(u64, u64), String> {
         let c: Vec<u32> = read_buffer(gpu, &self.ray_counts)?;
+        if !self.counted {
+            return Err(
+                "this tracer does not count rays: build it with Tracer::with_ray_counters".into(),
+            );
+        }
         Ok((c[0] as u64, c[1] as u64))
+    }
+
+    /// Waits until the batch has been rendered.
+    pub fn wait(&self, gpu: &GpuContext) -> Result<(), String> {
+        read_buffer::<u32>(gpu, &self.ray_counts).map(|_| ())
     }
 
     /// Reads every scene back (only for what goes to files or tests).

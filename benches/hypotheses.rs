@@ -1,0 +1,278 @@
+//! The hypothesis stage's throughput, each figure next to its CPU baseline in the same
+//! run (writes `target/bench-hypotheses.md`):
+//! (a) geometry-only primary rays/s on the kitchen scene at 160x120 and 640x480 against
+//!     obvhs' own CPU traversal of the same BVHs on all cores (rayon);
+//! (b) hypotheses rendered and scored per second at 160x120, full frame and with the
+//!     region of interest, K = 64 .. 4096, against Open3D's RaycastingScene + numpy on
+//!     the same hypotheses (`benches/open3d_hypotheses.py`, in `make bench`'s Python
+//!     environment);
+//! (c) the cost per ray of 1, 8, 64 and 512 instances through the top-level BVH.
+//! `NAIVPHYS_BENCH_KS` (comma-separated) narrows the K of (b).
+
+use glam::{Affine3A, Vec3};
+use naivphys::imagination::demo_scenes::kitchen_tabletop;
+use naivphys::render::cpu_trace::CpuLibrary;
+use naivphys::render::hypotheses::perturbed_poses;
+use naivphys::render::hypothesis_bench::{HypothesisBenchParams, run_hypothesis_bench};
+use naivphys::render::mesh_library::MeshLibrary;
+use naivphys::render::{GeometryBatch, GeometryKernels, GpuContext, ParticleScene, Roi};
+use naivphys::scene::{Instance, Material, Mesh, Scene};
+use std::path::PathBuf;
+use std::time::Instant;
+
+fn median_seconds(runs: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..runs)
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[runs / 2]
+}
+
+fn bounds(scene: &Scene) -> Vec<(Vec3, Vec3)> {
+    scene.meshes.iter().map(|m| m.bounds()).collect()
+}
+
+/// (GPU rays/s, CPU rays/s) of geometry-only first hits of `views` copies of the scene.
+fn geometry_rays(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    scene: &Scene,
+    views: usize,
+    (w, h): (u32, u32),
+) -> (f64, f64) {
+    let particle = ParticleScene::from_scene(scene, &scene.cameras[0]);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures);
+    let gpu_library = library.upload(gpu);
+    let b = bounds(scene);
+    let batch = GeometryBatch::new(
+        gpu,
+        kernels,
+        &gpu_library,
+        &b,
+        &vec![particle.clone(); views],
+        (w, h),
+        Roi::full(w, h),
+    )
+    .unwrap();
+    let render = || {
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        batch.record(kernels, &mut enc);
+        gpu.queue.submit([enc.finish()]);
+        gpu.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .unwrap();
+    };
+    render();
+    let t_gpu = median_seconds(5, render);
+    let cpu = CpuLibrary::new(&library);
+    let view = cpu.view(&particle, &b, w, h);
+    let t_cpu = median_seconds(5, || {
+        for _ in 0..views {
+            std::hint::black_box(cpu.trace_geometry(&view, w, h));
+        }
+    });
+    let rays = (views as u64 * w as u64 * h as u64) as f64;
+    (rays / t_gpu, rays / t_cpu)
+}
+
+/// A ground plane and N boxes tiling the same screen area, seen from above.
+fn instance_grid(n: usize) -> Scene {
+    let mut scene = kitchen_tabletop();
+    let cube = naivphys::imagination::shapes::cuboid(Vec3::splat(1.0));
+    scene.meshes.push(cube);
+    let mesh = scene.meshes.len() - 1;
+    scene
+        .materials
+        .push(Material::opaque(Vec3::new(0.8, 0.3, 0.2)));
+    let material = scene.materials.len() - 1;
+    scene.instances.clear();
+    let side = (n as f64).sqrt().ceil() as usize;
+    let cell = 0.8 / side as f32;
+    for i in 0..n {
+        let (x, z) = ((i % side) as f32, (i / side) as f32);
+        scene.instances.push(Instance {
+            name: format!("box_{i}"),
+            node: i as u32,
+            mesh,
+            material,
+            world_from_object: Affine3A::from_scale_rotation_translation(
+                Vec3::new(cell * 0.8, 0.05, cell * 0.8),
+                glam::Quat::IDENTITY,
+                Vec3::new(-0.4 + (x + 0.5) * cell, 0.85, -0.4 + (z + 0.5) * cell),
+            ),
+        });
+    }
+    scene
+}
+
+/// The job for the Open3D script: world triangles of the fixed scene, the mug in its
+/// object frame, the camera, and each run's hypotheses and ROI.
+fn open3d_job(
+    scene: &Scene,
+    node: &str,
+    w: u32,
+    h: u32,
+    runs: &[(Vec<Affine3A>, Roi)],
+) -> serde_json::Value {
+    let (mut sv, mut st, mut mv, mut mt) = (vec![], vec![], vec![], vec![]);
+    for inst in &scene.instances {
+        let mesh: &Mesh = &scene.meshes[inst.mesh];
+        let moving = inst.name == node;
+        let (v, t) = if moving {
+            (&mut mv, &mut mt)
+        } else {
+            (&mut sv, &mut st)
+        };
+        let base = (v.len() / 3) as u32;
+        for p in &mesh.positions {
+            let q = if moving {
+                *p
+            } else {
+                inst.world_from_object.transform_point3(*p)
+            };
+            v.extend([q.x, q.y, q.z]);
+        }
+        for tri in &mesh.triangles {
+            t.extend(tri.map(|i| i + base));
+        }
+    }
+    let cam = &scene.cameras[0];
+    let k = cam.projection.intrinsics(w, h);
+    let m4 = |a: Affine3A| glam::Mat4::from(a).transpose().to_cols_array().to_vec();
+    serde_json::json!({
+        "width": w, "height": h,
+        "intrinsics": [k.fx, k.fy, k.cx, k.cy],
+        "world_from_camera": m4(cam.world_from_camera),
+        "static_vertices": sv, "static_triangles": st,
+        "moving_vertices": mv, "moving_triangles": mt,
+        "tolerance": 0.01,
+        "repeats": 3,
+        "runs": runs.iter().map(|(poses, roi)| serde_json::json!({
+            "world_from_object": poses.iter().flat_map(|p| m4(*p)).collect::<Vec<f32>>(),
+            "roi": [roi.x, roi.y, roi.width, roi.height],
+        })).collect::<Vec<_>>(),
+    })
+}
+
+fn main() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let gpu = GpuContext::new().unwrap_or_else(|e| panic!("{e}"));
+    let kernels = GeometryKernels::new(&gpu);
+    let scene = kitchen_tabletop();
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let mut report = format!(
+        "Machine: {cores} cores, adapter {}.\n\n(a) Geometry-only first hits, kitchen scene:\n\n| image | views | GPU rays/s | obvhs CPU rays/s ({cores} threads) | GPU / CPU |\n|---|---|---|---|---|\n",
+        gpu.describe()
+    );
+    for (size, views) in [((160, 120), 64), ((640, 480), 4)] {
+        let (g, c) = geometry_rays(&gpu, &kernels, &scene, views, size);
+        report += &format!(
+            "| {}x{} | {views} | {:.2} M | {:.2} M | {:.2} |\n",
+            size.0,
+            size.1,
+            g / 1e6,
+            c / 1e6,
+            g / c
+        );
+        println!("{report}");
+    }
+
+    let ks: Vec<usize> = std::env::var("NAIVPHYS_BENCH_KS")
+        .ok()
+        .map(|s| s.split(',').filter_map(|k| k.trim().parse().ok()).collect())
+        .unwrap_or(vec![64, 256, 1024, 4096]);
+    let (w, h) = (160, 120);
+    let mut ours = Vec::new();
+    let mut runs = Vec::new();
+    for &roi in &[false, true] {
+        for &k in &ks {
+            let r = run_hypothesis_bench(
+                &gpu,
+                &scene,
+                &HypothesisBenchParams {
+                    node: "mug".into(),
+                    k,
+                    width: w,
+                    height: h,
+                    roi,
+                    repeats: 3,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            assert_eq!(
+                r.ranked[0].score.score,
+                r.ranked.iter().find(|x| x.index == 0).unwrap().score.score
+            );
+            let inst = scene.instances.iter().find(|i| i.name == "mug").unwrap();
+            let (lo, hi) = scene.meshes[inst.mesh].bounds();
+            let (lo, hi) = naivphys::render::batch::world_bounds(inst.world_from_object, lo, hi);
+            let centre = 0.5 * (lo + hi);
+            let (poses, _) = perturbed_poses(
+                &[inst.world_from_object],
+                centre,
+                k,
+                0.02,
+                10f32.to_radians(),
+                0,
+            );
+            runs.push((poses, r.roi));
+            ours.push(r);
+        }
+    }
+    let job = open3d_job(&scene, "mug", w, h, &runs);
+    let job_path = root.join("target/bench-open3d-job.json");
+    naivphys::io::write_atomic(&job_path, job.to_string().as_bytes()).unwrap();
+    let python = std::env::var("NAIVPHYS_PYTHON").unwrap_or_else(|_| "python3".into());
+    let out = std::process::Command::new(&python)
+        .arg(root.join("benches/open3d_hypotheses.py"))
+        .arg(&job_path)
+        .output()
+        .expect("python with open3d (make bench installs it)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let o3d: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    report += &format!(
+        "\n(b) Hypotheses of the mug rendered and scored per second, 160x120, against Open3D {} RaycastingScene + numpy (same hypotheses, same ROI):\n\n| K | region | pixels | naivphys hyp/s | Open3D hyp/s | naivphys / Open3D | best is hypothesis 0 (ours, Open3D) |\n|---|---|---|---|---|---|---|\n",
+        o3d["open3d"].as_str().unwrap_or("?")
+    );
+    for (r, o) in ours.iter().zip(o3d["runs"].as_array().unwrap()) {
+        let o_hps = r.params.k as f64 / o["seconds"].as_f64().unwrap();
+        report += &format!(
+            "| {} | {} | {}x{} | {:.0} | {:.0} | {:.2} | {}, {} |\n",
+            r.params.k,
+            if r.params.roi { "ROI" } else { "full" },
+            r.roi.width,
+            r.roi.height,
+            r.hypotheses_per_second,
+            o_hps,
+            r.hypotheses_per_second / o_hps,
+            r.ranked[0].index == 0,
+            o["best"] == 0
+        );
+    }
+    println!("{report}");
+
+    report += "\n(c) Instance scaling through the top-level BVH (boxes tiling the same screen area, 160x120, 16 views):\n\n| instances | GPU rays/s | cost per ray / 1 instance |\n|---|---|---|\n";
+    let mut one = 0.0;
+    for n in [1usize, 8, 64, 512] {
+        let (g, _) = geometry_rays(&gpu, &kernels, &instance_grid(n), 16, (160, 120));
+        if n == 1 {
+            one = g;
+        }
+        report += &format!("| {n} | {:.2} M | {:.2} |\n", g / 1e6, one / g);
+    }
+    println!("\n{report}");
+    let path = root.join("target/bench-hypotheses.md");
+    naivphys::io::write_atomic(&path, report.as_bytes()).unwrap();
+    println!("written to {}", path.display());
+}

@@ -1,0 +1,30 @@
+// render_geometry: first hit only (depth, instance, normal) of every view's ROI, no
+// shading. Concatenated after geometry.wgsl, scene.wgsl and targets.wgsl. Image n of
+// a dispatch is views[first_image + n].
+
+@group(0) @binding(0) var<uniform> frame: TargetFrame;
+@group(0) @binding(7) var<storage, read_write> depth_out: array<f32>;
+@group(0) @binding(8) var<storage, read_write> instance_out: array<u32>;
+@group(0) @binding(9) var<storage, read_write> normal_out: array<u32>;
+
+@compute @workgroup_size(8, 8)
+fn render_geometry(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid: vec3u) {
+    let t = tile_pixel(frame, wid, lid);
+    if t.x >= frame.roi_width || t.y >= frame.roi_height || t.z >= frame.image_count {
+        return;
+    }
+    let view = views[frame.first_image + t.z];
+    let px = image_pixel(frame, t.x, t.y);
+    let ray = camera_ray(view, vec2f(px) + 0.5);
+    let h = intersect_view(view, ray, 3.4e38, false);
+    let out = target_index(frame, t.z, t.x, t.y);
+    if h.instance == NO_HIT {
+        depth_out[out] = 0.0;
+        instance_out[out] = 0u;
+        normal_out[out] = 0u;
+    } else {
+        depth_out[out] = h.t;
+        instance_out[out] = instances[h.instance].output_id;
+        normal_out[out] = pack_normal(geometric_normal(h));
+    }
+}

@@ -1,0 +1,519 @@
+//! The geometry-only stage: first hit (depth, instance, normal) of many views, no
+//! shading, into typed targets that stay on the GPU (`shaders/render_geometry.wgsl`,
+//! layout in `shaders/targets.wgsl`). [`GeometryKernels`] holds every pipeline of the
+//! geometry, hypothesis and score kernels, built once per device; [`GeometryBatch`]
+//! uploads a set of views once and records their render into the caller's encoder.
+
+use super::batch::{ParticleScene, pack_scenes};
+use super::gpu::GpuContext;
+use super::layout::GpuTargetFrame;
+use super::mesh_library::GpuMeshLibrary;
+use super::tracer::{read_buffer, storage_entry};
+use glam::Vec3;
+use wgpu::util::DeviceExt;
+
+/// Side of the square pixel tile one workgroup covers (WGSL `TILE`).
+pub const TILE: u32 = 8;
+
+/// WGSL sources: the shared includes, then each kernel file.
+pub fn geometry_source(kernel: &str) -> String {
+    let body = match kernel {
+        "render_geometry" => include_str!("../../shaders/render_geometry.wgsl"),
+        "render_hypotheses" => include_str!("../../shaders/hypotheses.wgsl"),
+        _ => include_str!("../../shaders/score.wgsl"),
+    };
+    [
+        include_str!("../../shaders/geometry.wgsl"),
+        include_str!("../../shaders/scene.wgsl"),
+        include_str!("../../shaders/targets.wgsl"),
+        body,
+    ]
+    .join("\n")
+}
+
+/// A region of interest: the image pixels a target covers, and how many image pixels
+/// along each axis one target pixel stands for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Roi {
+    /// Left column, image pixels.
+    pub x: u32,
+    /// Top row, image pixels.
+    pub y: u32,
+    /// Width, image pixels.
+    pub width: u32,
+    /// Height, image pixels.
+    pub height: u32,
+    /// Image pixels per target pixel (1: full resolution).
+    pub step: u32,
+}
+
+impl Roi {
+    /// The whole `width` x `height` image at full resolution.
+    pub fn full(width: u32, height: u32) -> Roi {
+        Roi {
+            x: 0,
+            y: 0,
+            width,
+            height,
+            step: 1,
+        }
+    }
+
+    /// Target image size in target pixels.
+    pub fn target_size(&self) -> (u32, u32) {
+        (
+            self.width.div_ceil(self.step),
+            self.height.div_ceil(self.step),
+        )
+    }
+
+    /// Target pixels per image.
+    pub fn target_pixels(&self) -> u64 {
+        let (w, h) = self.target_size();
+        w as u64 * h as u64
+    }
+
+    /// The smallest ROI holding the pixel box `lo..hi` (inclusive, may reach outside
+    /// the image) grown by `margin` pixels, clamped to the `width` x `height` image.
+    /// None when it lies wholly outside.
+    pub fn around(
+        lo: glam::Vec2,
+        hi: glam::Vec2,
+        margin: u32,
+        step: u32,
+        width: u32,
+        height: u32,
+    ) -> Option<Roi> {
+        let m = margin as f32;
+        let x0 = (lo.x - m).floor().max(0.0);
+        let y0 = (lo.y - m).floor().max(0.0);
+        let x1 = (hi.x + m).ceil().min(width as f32 - 1.0);
+        let y1 = (hi.y + m).ceil().min(height as f32 - 1.0);
+        if !(x0 <= x1 && y0 <= y1) {
+            return None;
+        }
+        Some(Roi {
+            x: x0 as u32,
+            y: y0 as u32,
+            width: (x1 - x0) as u32 + 1,
+            height: (y1 - y0) as u32 + 1,
+            step: step.max(1),
+        })
+    }
+
+    /// The image pixel target pixel `(i, j)` shows (WGSL `image_pixel`).
+    pub fn image_pixel(&self, i: u32, j: u32, width: u32, height: u32) -> (u32, u32) {
+        let half = self.step / 2;
+        (
+            (self.x + i * self.step + half).min(width - 1),
+            (self.y + j * self.step + half).min(height - 1),
+        )
+    }
+}
+
+/// The dispatch record of `count` images of `roi` starting at image `first`.
+pub fn target_frame(
+    width: u32,
+    height: u32,
+    roi: Roi,
+    first: u32,
+    count: u32,
+    moved_count: u32,
+    tolerance: f32,
+) -> GpuTargetFrame {
+    let (rw, rh) = roi.target_size();
+    GpuTargetFrame {
+        width,
+        height,
+        roi_x: roi.x,
+        roi_y: roi.y,
+        roi_width: rw,
+        roi_height: rh,
+        step: roi.step,
+        image_count: count,
+        first_image: first,
+        moved_count,
+        tolerance,
+        tiles_x: rw.div_ceil(TILE),
+    }
+}
+
+/// Workgroups of one tiled dispatch: (tiles per image, images).
+pub fn tile_groups(frame: &GpuTargetFrame) -> (u32, u32) {
+    let tiles = frame.roi_width.div_ceil(TILE) * frame.roi_height.div_ceil(TILE);
+    (tiles, frame.image_count)
+}
+
+/// Every pipeline of the geometry, hypothesis and score kernels, and their layouts.
+pub struct GeometryKernels {
+    pub(crate) geometry: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    pub(crate) hypotheses: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    pub(crate) score: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    pub(crate) finish: wgpu::ComputePipeline,
+}
+
+fn uniform_entry() -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<GpuTargetFrame>() as u64),
+        },
+        count: None,
+    }
+}
+
+fn kernel(
+    gpu: &GpuContext,
+    file: &str,
+    entries: &[(u32, bool)],
+    entry_points: &[&str],
+) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
+    let device = &gpu.device;
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(file),
+        source: wgpu::ShaderSource::Wgsl(geometry_source(file).into()),
+    });
+    let mut layout_entries = vec![uniform_entry()];
+    layout_entries.extend(entries.iter().map(|&(b, ro)| storage_entry(b, ro)));
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(file),
+        entries: &layout_entries,
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(file),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
+    let pipelines = entry_points
+        .iter()
+        .map(|e| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(e),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(e),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        })
+        .collect();
+    (pipelines, layout)
+}
+
+/// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
+const SCENE_BINDINGS: [(u32, bool); 6] = [
+    (1, true),
+    (2, true),
+    (3, true),
+    (4, true),
+    (5, true),
+    (6, true),
+];
+
+impl GeometryKernels {
+    /// Compiles the kernels for `gpu`.
+    pub fn new(gpu: &GpuContext) -> GeometryKernels {
+        let targets = [(7, false), (8, false), (9, false)];
+        let geometry = kernel(
+            gpu,
+            "render_geometry",
+            &[&SCENE_BINDINGS[..], &targets].concat(),
+            &["render_geometry"],
+        );
+        let hypotheses = kernel(
+            gpu,
+            "render_hypotheses",
+            &[
+                &SCENE_BINDINGS[..],
+                &targets,
+                &[(10, true), (11, true), (12, true), (13, true)],
+            ]
+            .concat(),
+            &["render_hypotheses"],
+        );
+        let mut score = kernel(
+            gpu,
+            "score",
+            &[(7, true), (10, true), (14, true), (15, false), (16, false)],
+            &["score_hypotheses", "finish_scores"],
+        );
+        let finish = score.0.pop().expect("two entry points");
+        let score_pipeline = score.0.pop().expect("two entry points");
+        GeometryKernels {
+            geometry: (geometry.0.into_iter().next().expect("one"), geometry.1),
+            hypotheses: (hypotheses.0.into_iter().next().expect("one"), hypotheses.1),
+            score: (score_pipeline, score.1),
+            finish,
+        }
+    }
+}
+
+/// A bind group of `layout` over `(binding, buffer)` pairs.
+pub(crate) fn bind(
+    gpu: &GpuContext,
+    layout: &wgpu::BindGroupLayout,
+    label: &str,
+    buffers: &[(u32, &wgpu::Buffer)],
+) -> wgpu::BindGroup {
+    let entries: Vec<_> = buffers
+        .iter()
+        .map(|&(binding, b)| wgpu::BindGroupEntry {
+            binding,
+            resource: b.as_entire_binding(),
+        })
+        .collect();
+    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout,
+        entries: &entries,
+    })
+}
+
+/// A storage buffer holding `bytes` (one zero word when empty: a binding may not be).
+pub(crate) fn storage_init(gpu: &GpuContext, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+    gpu.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: if bytes.is_empty() { &[0u8; 64] } else { bytes },
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        })
+}
+
+/// Typed targets of consecutive images of one ROI, on the GPU.
+pub struct GeometryTargets {
+    /// The dispatch record that wrote them (image range, ROI).
+    pub frame: GpuTargetFrame,
+    /// Camera z, metres, 0: nothing hit.
+    pub depth: wgpu::Buffer,
+    /// glTF node + 1, 0: background.
+    pub instance: wgpu::Buffer,
+    /// World normal, octahedral snorm16 pairs.
+    pub normal: wgpu::Buffer,
+}
+
+/// One target image read back.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GeometryImage {
+    /// Target width.
+    pub width: u32,
+    /// Target height.
+    pub height: u32,
+    /// Camera z, metres, 0: nothing hit.
+    pub depth: Vec<f32>,
+    /// glTF node + 1, 0: background.
+    pub instance: Vec<u32>,
+    /// World normal (zero where nothing was hit).
+    pub normal: Vec<Vec3>,
+}
+
+/// Inverse of WGSL `pack_normal` (octahedral encoding), for images read back.
+pub fn unpack_normal(bits: u32) -> Vec3 {
+    let snorm = |b: u32| ((b & 0xffff) as u16 as i16 as f32 / 32767.0).max(-1.0);
+    let (x, y) = (snorm(bits), snorm(bits >> 16));
+    let mut n = Vec3::new(x, y, 1.0 - x.abs() - y.abs());
+    let t = (-n.z).max(0.0);
+    n.x += if n.x >= 0.0 { -t } else { t };
+    n.y += if n.y >= 0.0 { -t } else { t };
+    n.normalize_or_zero()
+}
+
+impl GeometryTargets {
+    /// Zeroed targets for `count` images of `roi`.
+    pub fn new(gpu: &GpuContext, frame: GpuTargetFrame, label: &str) -> GeometryTargets {
+        let size =
+            (frame.roi_width as u64 * frame.roi_height as u64 * frame.image_count as u64 * 4)
+                .max(4);
+        let make = |what: &str| {
+            gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(&format!("{label} {what}")),
+                size,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        GeometryTargets {
+            frame,
+            depth: make("depth"),
+            instance: make("instance"),
+            normal: make("normal"),
+        }
+    }
+
+    /// Reads every image back (for files and tests).
+    pub fn read(&self, gpu: &GpuContext) -> Result<Vec<GeometryImage>, String> {
+        let copy = |b: &wgpu::Buffer| -> Result<Vec<u32>, String> {
+            let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("targets readback"),
+                size: b.size(),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let mut enc = gpu.device.create_command_encoder(&Default::default());
+            enc.copy_buffer_to_buffer(b, 0, &staging, 0, b.size());
+            gpu.queue.submit([enc.finish()]);
+            read_buffer(gpu, &staging)
+        };
+        let (depth, instance, normal) = (
+            copy(&self.depth)?,
+            copy(&self.instance)?,
+            copy(&self.normal)?,
+        );
+        let n = (self.frame.roi_width * self.frame.roi_height) as usize;
+        Ok((0..self.frame.image_count as usize)
+            .map(|k| GeometryImage {
+                width: self.frame.roi_width,
+                height: self.frame.roi_height,
+                depth: depth[k * n..(k + 1) * n]
+                    .iter()
+                    .map(|&b| f32::from_bits(b))
+                    .collect(),
+                instance: instance[k * n..(k + 1) * n].to_vec(),
+                normal: normal[k * n..(k + 1) * n]
+                    .iter()
+                    .zip(&instance[k * n..(k + 1) * n])
+                    .map(|(&b, &id)| {
+                        if id == 0 {
+                            Vec3::ZERO
+                        } else {
+                            unpack_normal(b)
+                        }
+                    })
+                    .collect(),
+            })
+            .collect())
+    }
+}
+
+/// The most images of `roi` one dispatch may cover on this device: each target buffer
+/// fits one storage binding and the images fit the workgroup grid's second dimension.
+pub fn images_per_dispatch(gpu: &GpuContext, roi: Roi) -> Result<u32, String> {
+    let per_image = roi.target_pixels() * 4;
+    let max_dim = gpu.limits.max_compute_workgroups_per_dimension as u64;
+    let (rw, rh) = roi.target_size();
+    let tiles = rw.div_ceil(TILE) as u64 * rh.div_ceil(TILE) as u64;
+    if tiles > max_dim || per_image > gpu.max_storage_binding() {
+        return Err(format!(
+            "a {} x {} region of interest needs {tiles} tiles of {TILE} x {TILE} pixels and {per_image} bytes per target; this device allows {max_dim} tiles and {} bytes per binding: use a smaller region or a larger step",
+            roi.width,
+            roi.height,
+            gpu.max_storage_binding()
+        ));
+    }
+    Ok((gpu.max_storage_binding() / per_image).min(max_dim).max(1) as u32)
+}
+
+/// A set of views of scenes over one library, uploaded once; each render records one
+/// `render_geometry` dispatch per chunk of views into the caller's encoder.
+pub struct GeometryBatch {
+    /// The ROI every view renders.
+    pub roi: Roi,
+    /// The targets, one per chunk of views, in view order.
+    pub targets: Vec<GeometryTargets>,
+    /// The packed views (binding 6).
+    pub(crate) views: wgpu::Buffer,
+    /// Their instances (binding 4), in each view's TLAS leaf order.
+    pub(crate) instances: wgpu::Buffer,
+    /// Their top-level BVHs (binding 5).
+    pub(crate) tlas: wgpu::Buffer,
+    binds: Vec<wgpu::BindGroup>,
+}
+
+impl GeometryBatch {
+    /// Packs and uploads `scenes` (each seen through its camera at `width` x `height`)
+    /// and allocates their targets over `roi`.
+    pub fn new(
+        gpu: &GpuContext,
+        kernels: &GeometryKernels,
+        library: &GpuMeshLibrary,
+        mesh_bounds: &[(Vec3, Vec3)],
+        scenes: &[ParticleScene],
+        (width, height): (u32, u32),
+        roi: Roi,
+    ) -> Result<GeometryBatch, String> {
+        if width == 0 || height == 0 || roi.width == 0 || roi.height == 0 {
+            return Err("the image and its region of interest must be at least 1 x 1".into());
+        }
+        let packed = pack_scenes(scenes, mesh_bounds, width, height)?;
+        let views = storage_init(gpu, "views", bytemuck::cast_slice(&packed.views));
+        let instances = storage_init(gpu, "instances", bytemuck::cast_slice(&packed.instances));
+        let tlas = storage_init(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas));
+        let per = images_per_dispatch(gpu, roi)?;
+        let mut targets = Vec::new();
+        let mut binds = Vec::new();
+        let mut first = 0u32;
+        while (first as usize) < scenes.len() {
+            let count = per.min(scenes.len() as u32 - first);
+            let frame = target_frame(width, height, roi, first, count, 0, 0.0);
+            let t = GeometryTargets::new(gpu, frame, "geometry");
+            let uniform = gpu
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("target frame"),
+                    contents: bytemuck::bytes_of(&frame),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+            binds.push(bind(
+                gpu,
+                &kernels.geometry.1,
+                "render_geometry",
+                &[
+                    (0, &uniform),
+                    (1, &library.nodes),
+                    (2, &library.triangles),
+                    (3, &library.meshes),
+                    (4, &instances),
+                    (5, &tlas),
+                    (6, &views),
+                    (7, &t.depth),
+                    (8, &t.instance),
+                    (9, &t.normal),
+                ],
+            ));
+            targets.push(t);
+            first += count;
+        }
+        Ok(GeometryBatch {
+            roi,
+            targets,
+            views,
+            instances,
+            tlas,
+            binds,
+        })
+    }
+
+    /// Records the render of every view into `encoder`.
+    pub fn record(&self, kernels: &GeometryKernels, encoder: &mut wgpu::CommandEncoder) {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("render_geometry"),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(&kernels.geometry.0);
+        for (t, b) in self.targets.iter().zip(&self.binds) {
+            let (x, y) = tile_groups(&t.frame);
+            pass.set_bind_group(0, b, &[]);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+    }
+
+    /// Renders, waits and reads every view back.
+    pub fn render_and_read(
+        &self,
+        gpu: &GpuContext,
+        kernels: &GeometryKernels,
+    ) -> Result<Vec<GeometryImage>, String> {
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.record(kernels, &mut enc);
+        gpu.queue.submit([enc.finish()]);
+        let mut out = Vec::new();
+        for t in &self.targets {
+            out.extend(t.read(gpu)?);
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,506 @@
+//! The hypothesis stage: K pose hypotheses of a few moved instances of one particle
+//! scene, rendered geometry-only and scored against an observed depth image, all in one
+//! submission, with only K scores read back.
+//!
+//! Everything that does not change between hypotheses is uploaded once: the mesh
+//! library, the view and, as the static layer, a full-frame render of the scene without
+//! the moved instances. A hypothesis is K x M instance records (`queue.write_buffer`,
+//! in place while K and the ROI stay), so a refinement step costs one small upload. Its
+//! pixels trace only the moved instances, no farther than the static layer, inside one
+//! region of interest shared by the batch: scores over the same pixels are comparable.
+
+use super::batch::{ParticleScene, gpu_instance};
+use super::geometry::{
+    GeometryBatch, GeometryKernels, GeometryTargets, Roi, bind, images_per_dispatch, target_frame,
+    tile_groups,
+};
+use super::gpu::GpuContext;
+use super::layout::{GpuHypothesisScore, GpuInstance, GpuTargetFrame};
+use super::mesh_library::GpuMeshLibrary;
+use super::tracer::read_buffer;
+use crate::scene::{Camera, Material};
+use glam::{Affine3A, Vec2, Vec3};
+use wgpu::util::DeviceExt;
+
+/// Counters per hypothesis in the score kernel (WGSL `COUNTS`).
+const COUNTS: u64 = 8;
+
+struct Chunk {
+    targets: GeometryTargets,
+    render: wgpu::BindGroup,
+    score: wgpu::BindGroup,
+}
+
+struct HypothesisBuffers {
+    count: u32,
+    roi: Roi,
+    moved: wgpu::Buffer,
+    chunks: Vec<Chunk>,
+    counts: wgpu::Buffer,
+    finish: wgpu::BindGroup,
+    finish_groups: u32,
+    scores: wgpu::Buffer,
+    staging: wgpu::Buffer,
+}
+
+/// Pose hypotheses of some instances of one particle scene against one observation.
+pub struct HypothesisStage {
+    width: u32,
+    height: u32,
+    camera: Camera,
+    tolerance: f32,
+    static_layer: GeometryBatch,
+    /// Per moved instance: its record in the base scene (pose replaced per hypothesis)
+    /// and its mesh's object-space bounds.
+    moved: Vec<(crate::scene::Instance, u32, bool)>,
+    mesh_bounds: Vec<(Vec3, Vec3)>,
+    observed: wgpu::Buffer,
+    /// The library's nodes, triangles and mesh records (wgpu buffers are shared handles).
+    library: [wgpu::Buffer; 3],
+    buffers: Option<HypothesisBuffers>,
+}
+
+impl HypothesisStage {
+    /// Uploads `particle` without its instances `moved` as the static layer (rendered
+    /// here, once) and prepares hypotheses of those instances, seen through the
+    /// particle's camera at `width` x `height`. Depths within `tolerance` metres agree.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        gpu: &GpuContext,
+        kernels: &GeometryKernels,
+        library: &GpuMeshLibrary,
+        mesh_bounds: &[(Vec3, Vec3)],
+        particle: &ParticleScene,
+        moved: &[usize],
+        (width, height): (u32, u32),
+        tolerance: f32,
+    ) -> Result<HypothesisStage, String> {
+        if moved.is_empty() {
+            return Err("a hypothesis stage needs at least one moved instance".into());
+        }
+        let mut fixed = particle.clone();
+        let mut moved_records = Vec::new();
+        for &i in moved {
+            let inst = particle
+                .instances
+                .get(i)
+                .ok_or_else(|| format!("moved instance {i} is not in the scene"))?;
+            fixed.visible[i] = false;
+            let material = particle.materials.get(inst.material).ok_or_else(|| {
+                format!(
+                    "instance '{}': material {} does not exist",
+                    inst.name, inst.material
+                )
+            })?;
+            moved_records.push((
+                inst.clone(),
+                inst.material as u32,
+                !matches!(material, Material::Opaque { .. }),
+            ));
+        }
+        let static_layer = GeometryBatch::new(
+            gpu,
+            kernels,
+            library,
+            mesh_bounds,
+            std::slice::from_ref(&fixed),
+            (width, height),
+            Roi::full(width, height),
+        )?;
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        static_layer.record(kernels, &mut enc);
+        gpu.queue.submit([enc.finish()]);
+        let observed = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("observed depth"),
+            size: width as u64 * height as u64 * 4,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Ok(HypothesisStage {
+            width,
+            height,
+            camera: particle.camera.clone(),
+            tolerance,
+            static_layer,
+            moved: moved_records,
+            mesh_bounds: mesh_bounds.to_vec(),
+            observed,
+            library: [
+                library.nodes.clone(),
+                library.triangles.clone(),
+                library.meshes.clone(),
+            ],
+            buffers: None,
+        })
+    }
+
+    /// Instances each hypothesis moves.
+    pub fn moved_count(&self) -> usize {
+        self.moved.len()
+    }
+
+    /// The static layer (the scene without the moved instances), full frame.
+    pub fn static_layer(&self) -> &GeometryTargets {
+        &self.static_layer.targets[0]
+    }
+
+    /// Uploads the observed depth image (camera z in metres, 0 for no return),
+    /// `width * height` values row-major from the top-left pixel.
+    pub fn set_observation(&self, gpu: &GpuContext, depth: &[f32]) -> Result<(), String> {
+        if depth.len() as u64 != self.width as u64 * self.height as u64 {
+            return Err(format!(
+                "the observed depth image has {} pixels; the stage renders {} x {} = {}",
+                depth.len(),
+                self.width,
+                self.height,
+                self.width as u64 * self.height as u64
+            ));
+        }
+        gpu.queue
+            .write_buffer(&self.observed, 0, bytemuck::cast_slice(depth));
+        Ok(())
+    }
+
+    /// The smallest ROI (grown by `margin` pixels) that holds the projected bounds of
+    /// every moved instance in every hypothesis; the full frame when one reaches behind
+    /// the camera. `world_from_object` holds K x M poses, hypothesis-major.
+    pub fn fitted_roi(&self, world_from_object: &[Affine3A], margin: u32, step: u32) -> Roi {
+        let k = self.camera.projection.intrinsics(self.width, self.height);
+        let camera_from_world = self.camera.world_from_camera.inverse();
+        let (mut lo, mut hi) = (Vec2::splat(f32::MAX), Vec2::splat(f32::MIN));
+        let m = self.moved.len();
+        for (n, pose) in world_from_object.iter().enumerate() {
+            let (blo, bhi) = self.mesh_bounds[self.moved[n % m].0.mesh];
+            for c in 0..8 {
+                let p = Vec3::new(
+                    if c & 1 == 0 { blo.x } else { bhi.x },
+                    if c & 2 == 0 { blo.y } else { bhi.y },
+                    if c & 4 == 0 { blo.z } else { bhi.z },
+                );
+                let q = camera_from_world.transform_point3(pose.transform_point3(p));
+                if q.z <= 1e-3 {
+                    return Roi {
+                        step: step.max(1),
+                        ..Roi::full(self.width, self.height)
+                    };
+                }
+                let px = Vec2::new(k.fx * q.x / q.z + k.cx, k.fy * q.y / q.z + k.cy);
+                lo = lo.min(px);
+                hi = hi.max(px);
+            }
+        }
+        Roi::around(lo, hi, margin, step, self.width, self.height).unwrap_or(Roi {
+            x: 0,
+            y: 0,
+            width: 1,
+            height: 1,
+            step: 1,
+        })
+    }
+
+    /// Sets K hypotheses: `world_from_object` holds K x M poses of the moved instances
+    /// (hypothesis-major), `meshes` optionally a mesh per pose (a class alternative),
+    /// rendered over `roi`. Buffers are reused, and only the poses uploaded, while K and
+    /// the ROI stay the same.
+    pub fn set_hypotheses(
+        &mut self,
+        gpu: &GpuContext,
+        kernels: &GeometryKernels,
+        world_from_object: &[Affine3A],
+        meshes: Option<&[usize]>,
+        roi: Roi,
+    ) -> Result<(), String> {
+        let m = self.moved.len();
+        if world_from_object.is_empty() || !world_from_object.len().is_multiple_of(m) {
+            return Err(format!(
+                "{} poses given; a hypothesis needs one for each of its {m} moved instances",
+                world_from_object.len()
+            ));
+        }
+        if meshes.is_some_and(|ms| ms.len() != world_from_object.len()) {
+            return Err("give one mesh per pose, or none".into());
+        }
+        let count = (world_from_object.len() / m) as u32;
+        let mut records = Vec::with_capacity(world_from_object.len());
+        for (n, pose) in world_from_object.iter().enumerate() {
+            let (base, material, dielectric) = &self.moved[n % m];
+            let mut inst = base.clone();
+            inst.world_from_object = *pose;
+            if let Some(ms) = meshes {
+                inst.mesh = ms[n];
+            }
+            records.push(gpu_instance(
+                &inst,
+                &self.mesh_bounds,
+                *material,
+                *dielectric,
+            )?);
+        }
+        let same = self
+            .buffers
+            .as_ref()
+            .is_some_and(|b| b.count == count && b.roi == roi);
+        if !same {
+            self.buffers = Some(self.allocate(gpu, kernels, count, roi)?);
+        }
+        let b = self.buffers.as_ref().expect("allocated above");
+        gpu.queue.write_buffer(
+            &b.moved,
+            0,
+            bytemuck::cast_slice::<GpuInstance, u8>(&records),
+        );
+        Ok(())
+    }
+
+    fn allocate(
+        &self,
+        gpu: &GpuContext,
+        kernels: &GeometryKernels,
+        count: u32,
+        roi: Roi,
+    ) -> Result<HypothesisBuffers, String> {
+        let m = self.moved.len() as u32;
+        let moved = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("moved instances"),
+            size: count as u64 * m as u64 * std::mem::size_of::<GpuInstance>() as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let counts = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("score counts"),
+            size: count as u64 * COUNTS * 4,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let score_bytes = count as u64 * std::mem::size_of::<GpuHypothesisScore>() as u64;
+        let scores = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("scores"),
+            size: score_bytes,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("scores readback"),
+            size: score_bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let per = images_per_dispatch(gpu, roi)?;
+        let fixed = self.static_layer();
+        let uniform = |frame: &GpuTargetFrame| {
+            gpu.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("hypothesis frame"),
+                    contents: bytemuck::bytes_of(frame),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                })
+        };
+        let mut chunks = Vec::new();
+        let mut first = 0;
+        while first < count {
+            let n = per.min(count - first);
+            let frame = target_frame(self.width, self.height, roi, first, n, m, self.tolerance);
+            let targets = GeometryTargets::new(gpu, frame, "hypothesis");
+            let u = uniform(&frame);
+            let render = bind(
+                gpu,
+                &kernels.hypotheses.1,
+                "render_hypotheses",
+                &[
+                    (0, &u),
+                    (1, &self.library[0]),
+                    (2, &self.library[1]),
+                    (3, &self.library[2]),
+                    (4, &self.static_layer.instances),
+                    (5, &self.static_layer.tlas),
+                    (6, &self.static_layer.views),
+                    (7, &targets.depth),
+                    (8, &targets.instance),
+                    (9, &targets.normal),
+                    (10, &fixed.depth),
+                    (11, &fixed.instance),
+                    (12, &fixed.normal),
+                    (13, &moved),
+                ],
+            );
+            let score = bind(
+                gpu,
+                &kernels.score.1,
+                "score_hypotheses",
+                &[
+                    (0, &u),
+                    (7, &targets.depth),
+                    (10, &fixed.depth),
+                    (14, &self.observed),
+                    (15, &counts),
+                    (16, &scores),
+                ],
+            );
+            chunks.push(Chunk {
+                targets,
+                render,
+                score,
+            });
+            first += n;
+        }
+        let all = target_frame(self.width, self.height, roi, 0, count, m, self.tolerance);
+        let u = uniform(&all);
+        let finish = bind(
+            gpu,
+            &kernels.score.1,
+            "finish_scores",
+            &[
+                (0, &u),
+                (7, &chunks[0].targets.depth),
+                (10, &fixed.depth),
+                (14, &self.observed),
+                (15, &counts),
+                (16, &scores),
+            ],
+        );
+        Ok(HypothesisBuffers {
+            count,
+            roi,
+            moved,
+            chunks,
+            counts,
+            finish,
+            finish_groups: count.div_ceil(64),
+            scores,
+            staging,
+        })
+    }
+
+    /// Records the render, score and reduction of every hypothesis, and the copy of
+    /// the K scores for [`HypothesisStage::read_scores`], into `encoder`.
+    pub fn record(
+        &self,
+        kernels: &GeometryKernels,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<(), String> {
+        self.record_render(kernels, encoder)?;
+        self.record_score(kernels, encoder)
+    }
+
+    /// Records only the render of every hypothesis into its targets.
+    pub fn record_render(
+        &self,
+        kernels: &GeometryKernels,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<(), String> {
+        let b = self.buffers.as_ref().ok_or("no hypotheses set")?;
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("render_hypotheses"),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(&kernels.hypotheses.0);
+        for c in &b.chunks {
+            let (x, y) = tile_groups(&c.targets.frame);
+            pass.set_bind_group(0, &c.render, &[]);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        Ok(())
+    }
+
+    /// Records the score and reduction of the rendered targets and the scores' copy.
+    pub fn record_score(
+        &self,
+        kernels: &GeometryKernels,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<(), String> {
+        let b = self.buffers.as_ref().ok_or("no hypotheses set")?;
+        encoder.clear_buffer(&b.counts, 0, None);
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("score_hypotheses"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&kernels.score.0);
+            for c in &b.chunks {
+                let (x, y) = tile_groups(&c.targets.frame);
+                pass.set_bind_group(0, &c.score, &[]);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            pass.set_pipeline(&kernels.finish);
+            pass.set_bind_group(0, &b.finish, &[]);
+            pass.dispatch_workgroups(b.finish_groups, 1, 1);
+        }
+        encoder.copy_buffer_to_buffer(&b.scores, 0, &b.staging, 0, b.scores.size());
+        Ok(())
+    }
+
+    /// Waits for the recorded work and reads the K scores, hypothesis order.
+    pub fn read_scores(&self, gpu: &GpuContext) -> Result<Vec<GpuHypothesisScore>, String> {
+        let b = self.buffers.as_ref().ok_or("no hypotheses set")?;
+        read_buffer(gpu, &b.staging)
+    }
+
+    /// The hypotheses' targets, one per chunk, in hypothesis order.
+    pub fn targets(&self) -> Vec<&GeometryTargets> {
+        self.buffers
+            .as_ref()
+            .map(|b| b.chunks.iter().map(|c| &c.targets).collect())
+            .unwrap_or_default()
+    }
+
+    /// The ROI of the hypotheses set last.
+    pub fn roi(&self) -> Option<Roi> {
+        self.buffers.as_ref().map(|b| b.roi)
+    }
+}
+
+/// K poses around `base` (M poses of rigidly moving instances): hypothesis 0 is `base`
+/// itself, every other one the same rigid motion of all M about `centre` (world), a
+/// rotation of at most `max_rotation` radians about a uniform random axis and a
+/// translation uniform in the ball of radius `max_translation` metres. Seeded: the same
+/// seed gives the same poses. Returns K x M poses, hypothesis-major, and the motions.
+pub fn perturbed_poses(
+    base: &[Affine3A],
+    centre: Vec3,
+    k: usize,
+    max_translation: f32,
+    max_rotation: f32,
+    seed: u64,
+) -> (Vec<Affine3A>, Vec<Affine3A>) {
+    use rand_chacha::ChaCha8Rng;
+    use rand_core::{RngCore, SeedableRng};
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut unit = move || (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32;
+    let in_ball = |unit: &mut dyn FnMut() -> f32| loop {
+        let v = Vec3::new(unit(), unit(), unit()) * 2.0 - 1.0;
+        if v.length_squared() <= 1.0 {
+            return v;
+        }
+    };
+    let mut poses = Vec::with_capacity(k * base.len());
+    let mut motions = Vec::with_capacity(k);
+    for h in 0..k {
+        let motion = if h == 0 {
+            Affine3A::IDENTITY
+        } else {
+            let axis = loop {
+                let v = in_ball(&mut unit);
+                if v.length_squared() > 1e-4 {
+                    break v.normalize();
+                }
+            };
+            let angle = unit() * max_rotation;
+            let t = in_ball(&mut unit) * max_translation;
+            Affine3A::from_translation(centre + t)
+                * Affine3A::from_axis_angle(axis, angle)
+                * Affine3A::from_translation(-centre)
+        };
+        poses.extend(base.iter().map(|b| motion * *b));
+        motions.push(motion);
+    }
+    (poses, motions)
+}
+
+/// (rotation error in degrees, translation error of `centre` in metres) of the rigid
+/// motion `motion` (a pose hypothesis relative to the true pose).
+pub fn motion_error(motion: Affine3A, centre: Vec3) -> (f32, f32) {
+    let q = glam::Quat::from_mat3a(&motion.matrix3);
+    let angle = 2.0 * q.w.abs().min(1.0).acos();
+    let moved = motion.transform_point3(centre);
+    (angle.to_degrees(), (moved - centre).length())
+}

@@ -1,0 +1,340 @@
+//! `naivphys bench hypotheses`: the hypothesis stage on a glTF scene. The observation
+//! is the geometry-only render of the scene as it is, through its first camera; the K
+//! hypotheses perturb one node's pose around its true pose (hypothesis 0 is the true
+//! pose) and are rendered and scored in one submission.
+
+use super::batch::ParticleScene;
+use super::geometry::{GeometryBatch, GeometryKernels, Roi};
+use super::gpu::GpuContext;
+use super::hypotheses::{HypothesisStage, motion_error, perturbed_poses};
+use super::layout::GpuHypothesisScore;
+use super::mesh_library::MeshLibrary;
+use crate::scene::Scene;
+use glam::{Affine3A, Vec3};
+use std::time::Instant;
+
+/// What to run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HypothesisBenchParams {
+    /// The node whose pose the hypotheses perturb (every instance of it moves).
+    pub node: String,
+    /// Hypotheses.
+    pub k: usize,
+    /// Image size.
+    pub width: u32,
+    /// Image size.
+    pub height: u32,
+    /// Render only the region of interest of the moved object.
+    pub roi: bool,
+    /// Seed of the perturbations.
+    pub seed: u64,
+    /// Largest translation, metres.
+    pub max_translation: f32,
+    /// Largest rotation, degrees.
+    pub max_rotation_deg: f32,
+    /// Timed repetitions (the median is reported).
+    pub repeats: usize,
+}
+
+impl Default for HypothesisBenchParams {
+    fn default() -> Self {
+        HypothesisBenchParams {
+            node: String::new(),
+            k: 256,
+            width: 160,
+            height: 120,
+            roi: false,
+            seed: 0,
+            max_translation: 0.02,
+            max_rotation_deg: 10.0,
+            repeats: 5,
+        }
+    }
+}
+
+/// One ranked hypothesis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RankedHypothesis {
+    /// Hypothesis index (0: the true pose).
+    pub index: usize,
+    /// Its score record.
+    pub score: GpuHypothesisScore,
+    /// Rotation error, degrees.
+    pub rotation_error_deg: f32,
+    /// Translation error of the object's centre, metres.
+    pub translation_error_m: f32,
+}
+
+/// What the bench measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HypothesisBenchReport {
+    /// The parameters.
+    pub params: HypothesisBenchParams,
+    /// The adapter.
+    pub adapter: String,
+    /// The region every hypothesis rendered.
+    pub roi: Roi,
+    /// Hypotheses rendered and scored per second (upload, one submission, readback).
+    pub hypotheses_per_second: f64,
+    /// Primary rays (target pixels) per second over the same time.
+    pub rays_per_second: f64,
+    /// Median seconds of one step: upload, then render, score and readback together.
+    pub seconds: f64,
+    /// Split of a step run as separate submissions: upload, render, score, readback.
+    pub split: [f64; 4],
+    /// Every hypothesis ranked by score, best first.
+    pub ranked: Vec<RankedHypothesis>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Runs the bench on `scene` (its first camera is the observer).
+pub fn run_hypothesis_bench(
+    gpu: &GpuContext,
+    scene: &Scene,
+    params: &HypothesisBenchParams,
+) -> Result<HypothesisBenchReport, String> {
+    let moved: Vec<usize> = scene
+        .instances
+        .iter()
+        .enumerate()
+        .filter(|(_, i)| i.name == params.node)
+        .map(|(n, _)| n)
+        .collect();
+    if moved.is_empty() {
+        let mut names: Vec<&str> = scene.instances.iter().map(|i| i.name.as_str()).collect();
+        names.dedup();
+        return Err(format!(
+            "the scene has no node named '{}'; its nodes with meshes are: {}",
+            params.node,
+            names.join(", ")
+        ));
+    }
+    if params.k == 0 {
+        return Err("--k must be at least 1".into());
+    }
+    let camera = scene
+        .cameras
+        .first()
+        .ok_or("the scene has no camera: the observation is rendered through its first one")?;
+    let (w, h) = (params.width, params.height);
+    let kernels = GeometryKernels::new(gpu);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures);
+    let gpu_library = library.upload(gpu);
+    let bounds: Vec<(Vec3, Vec3)> = scene.meshes.iter().map(|m| m.bounds()).collect();
+    let particle = ParticleScene::from_scene(scene, camera);
+
+    let observation = GeometryBatch::new(
+        gpu,
+        &kernels,
+        &gpu_library,
+        &bounds,
+        std::slice::from_ref(&particle),
+        (w, h),
+        Roi::full(w, h),
+    )?
+    .render_and_read(gpu, &kernels)?;
+    let mut stage = HypothesisStage::new(
+        gpu,
+        &kernels,
+        &gpu_library,
+        &bounds,
+        &particle,
+        &moved,
+        (w, h),
+        0.01,
+    )?;
+    stage.set_observation(gpu, &observation[0].depth)?;
+
+    let base: Vec<Affine3A> = moved
+        .iter()
+        .map(|&i| scene.instances[i].world_from_object)
+        .collect();
+    let (lo, hi) = moved.iter().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(lo, hi), &i| {
+            let inst = &scene.instances[i];
+            let (a, b) = super::batch::world_bounds(
+                inst.world_from_object,
+                bounds[inst.mesh].0,
+                bounds[inst.mesh].1,
+            );
+            (lo.min(a), hi.max(b))
+        },
+    );
+    let centre = 0.5 * (lo + hi);
+    let (poses, motions) = perturbed_poses(
+        &base,
+        centre,
+        params.k,
+        params.max_translation,
+        params.max_rotation_deg.to_radians(),
+        params.seed,
+    );
+    let roi = if params.roi {
+        stage.fitted_roi(&poses, 4, 1)
+    } else {
+        Roi::full(w, h)
+    };
+
+    // One step: upload the poses, record render + score + copy, submit, read K scores.
+    let step = |stage: &mut HypothesisStage| -> Result<(f64, Vec<GpuHypothesisScore>), String> {
+        let t = Instant::now();
+        stage.set_hypotheses(gpu, &kernels, &poses, None, roi)?;
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        stage.record(&kernels, &mut enc)?;
+        gpu.queue.submit([enc.finish()]);
+        let scores = stage.read_scores(gpu)?;
+        Ok((t.elapsed().as_secs_f64(), scores))
+    };
+    // Warm-up: allocation and the shaders' first dispatch (lavapipe compiles them then).
+    step(&mut stage)?;
+    let mut times = Vec::new();
+    let mut scores = Vec::new();
+    for _ in 0..params.repeats.max(1) {
+        let (t, s) = step(&mut stage)?;
+        times.push(t);
+        scores = s;
+    }
+    let seconds = median(times);
+
+    let wait = || {
+        gpu.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| format!("GPU poll failed: {e}"))
+    };
+    let mut split = [0.0; 4];
+    {
+        let t = Instant::now();
+        stage.set_hypotheses(gpu, &kernels, &poses, None, roi)?;
+        gpu.queue.submit([]);
+        wait()?;
+        split[0] = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        stage.record_render(&kernels, &mut enc)?;
+        gpu.queue.submit([enc.finish()]);
+        wait()?;
+        split[1] = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        stage.record_score(&kernels, &mut enc)?;
+        gpu.queue.submit([enc.finish()]);
+        wait()?;
+        split[2] = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        stage.read_scores(gpu)?;
+        split[3] = t.elapsed().as_secs_f64();
+    }
+
+    let mut ranked: Vec<RankedHypothesis> = scores
+        .iter()
+        .zip(&motions)
+        .enumerate()
+        .map(|(index, (s, m))| {
+            let (r, t) = motion_error(*m, centre);
+            RankedHypothesis {
+                index,
+                score: *s,
+                rotation_error_deg: r,
+                translation_error_m: t,
+            }
+        })
+        .collect();
+    // Best first; equal scores keep index order, so a tie with hypothesis 0 lists it first.
+    ranked.sort_by(|a, b| {
+        b.score
+            .score
+            .total_cmp(&a.score.score)
+            .then(a.index.cmp(&b.index))
+    });
+    let rays = params.k as f64 * roi.target_pixels() as f64;
+    Ok(HypothesisBenchReport {
+        params: params.clone(),
+        adapter: gpu.describe(),
+        roi,
+        hypotheses_per_second: params.k as f64 / seconds,
+        rays_per_second: rays / seconds,
+        seconds,
+        split,
+        ranked,
+    })
+}
+
+impl HypothesisBenchReport {
+    /// The report as one JSON object.
+    pub fn to_json(&self) -> serde_json::Value {
+        let best: Vec<serde_json::Value> = self
+            .ranked
+            .iter()
+            .take(5)
+            .map(|r| {
+                serde_json::json!({
+                    "index": r.index,
+                    "score": r.score.score,
+                    "agree": r.score.agree,
+                    "free_space": r.score.free_space,
+                    "iou": r.score.iou,
+                    "rotation_error_deg": r.rotation_error_deg,
+                    "translation_error_m": r.translation_error_m,
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "adapter": self.adapter,
+            "node": self.params.node,
+            "k": self.params.k,
+            "width": self.params.width,
+            "height": self.params.height,
+            "seed": self.params.seed,
+            "roi": {"x": self.roi.x, "y": self.roi.y, "width": self.roi.width, "height": self.roi.height, "step": self.roi.step},
+            "hypotheses_per_second": self.hypotheses_per_second,
+            "rays_per_second": self.rays_per_second,
+            "seconds_per_step": self.seconds,
+            "split_seconds": {"upload": self.split[0], "render": self.split[1], "score": self.split[2], "readback": self.split[3]},
+            "best": best,
+        })
+    }
+
+    /// The report as text.
+    pub fn to_text(&self) -> String {
+        let mut s = format!(
+            "adapter: {}\n{} hypotheses of '{}' at {} x {}, region {} x {} at ({}, {})\n\
+             {:.1} hypotheses/s, {:.2} M rays/s ({:.4} s per step: upload, render, score, readback in one submission)\n\
+             split (separate submissions): upload {:.4} s, render {:.4} s, score {:.4} s, readback {:.4} s\n\
+             best hypotheses (0 is the true pose):\n",
+            self.adapter,
+            self.params.k,
+            self.params.node,
+            self.params.width,
+            self.params.height,
+            self.roi.width,
+            self.roi.height,
+            self.roi.x,
+            self.roi.y,
+            self.hypotheses_per_second,
+            self.rays_per_second / 1e6,
+            self.seconds,
+            self.split[0],
+            self.split[1],
+            self.split[2],
+            self.split[3],
+        );
+        for r in self.ranked.iter().take(5) {
+            s += &format!(
+                "  #{:<5} score {:.4} (agree {:.3}, free space {:.3}, IoU {:.3}), rotation error {:.2} deg, translation error {:.4} m\n",
+                r.index,
+                r.score.score,
+                r.score.agree,
+                r.score.free_space,
+                r.score.iou,
+                r.rotation_error_deg,
+                r.translation_error_m
+            );
+        }
+        s
+    }
+}

@@ -1,0 +1,141 @@
+//! The top-level BVH of a view: a median-split binary tree over its instances' world
+//! boxes, built on the host whenever poses change (a few microseconds for tens of
+//! instances). Nodes use the mesh BVH's layout ([`GpuBvhNode`]): an inner node's children
+//! are `first_index` and `first_index + 1`, a leaf covers instances
+//! `order[first_index .. first_index + prim_count]`. Median splits keep the depth at
+//! ceil(log2 n), well inside the traversal stack of 32.
+
+use super::layout::GpuBvhNode;
+use glam::Vec3;
+
+/// Instances per leaf: two keeps the tree shallow without testing many boxes per leaf.
+const LEAF_SIZE: usize = 2;
+
+/// A view's top-level BVH: its nodes and the instance order its leaves index.
+#[derive(Clone, Debug, Default)]
+pub struct Tlas {
+    /// Nodes, root first; empty when there is no instance.
+    pub nodes: Vec<GpuBvhNode>,
+    /// Instance indices (into the boxes given to [`Tlas::build`]) in leaf order.
+    pub order: Vec<u32>,
+}
+
+impl Tlas {
+    /// Builds the tree over `boxes` (world `(lo, hi)` per instance). Deterministic:
+    /// ties are broken by instance index.
+    pub fn build(boxes: &[(Vec3, Vec3)]) -> Tlas {
+        let mut tlas = Tlas {
+            nodes: Vec::with_capacity(2 * boxes.len()),
+            order: (0..boxes.len() as u32).collect(),
+        };
+        if boxes.is_empty() {
+            return tlas;
+        }
+        tlas.nodes.push(GpuBvhNode::default());
+        // (node, first, count) still to split.
+        let mut todo = vec![(0usize, 0usize, boxes.len())];
+        while let Some((node, first, count)) = todo.pop() {
+            let range = &mut tlas.order[first..first + count];
+            let (lo, hi) = range.iter().fold(
+                (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+                |(lo, hi), &i| (lo.min(boxes[i as usize].0), hi.max(boxes[i as usize].1)),
+            );
+            if count <= LEAF_SIZE {
+                tlas.nodes[node] = GpuBvhNode {
+                    lo: lo.into(),
+                    prim_count: count as u32,
+                    hi: hi.into(),
+                    first_index: first as u32,
+                };
+                continue;
+            }
+            let centre = |i: u32| boxes[i as usize].0 + boxes[i as usize].1;
+            let (clo, chi) = range.iter().fold(
+                (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+                |(lo, hi), &i| (lo.min(centre(i)), hi.max(centre(i))),
+            );
+            let extent = chi - clo;
+            let axis = if extent.x >= extent.y && extent.x >= extent.z {
+                0
+            } else if extent.y >= extent.z {
+                1
+            } else {
+                2
+            };
+            range.sort_by(|&a, &b| centre(a)[axis].total_cmp(&centre(b)[axis]).then(a.cmp(&b)));
+            let half = count / 2;
+            let children = tlas.nodes.len();
+            tlas.nodes.push(GpuBvhNode::default());
+            tlas.nodes.push(GpuBvhNode::default());
+            tlas.nodes[node] = GpuBvhNode {
+                lo: lo.into(),
+                prim_count: 0,
+                hi: hi.into(),
+                first_index: children as u32,
+            };
+            todo.push((children, first, half));
+            todo.push((children + 1, first + half, count - half));
+        }
+        tlas
+    }
+
+    /// Depth of the tree (a lone leaf is 1).
+    pub fn depth(&self) -> usize {
+        fn walk(nodes: &[GpuBvhNode], i: usize) -> usize {
+            let n = nodes[i];
+            if n.prim_count > 0 {
+                1
+            } else {
+                1 + walk(nodes, n.first_index as usize).max(walk(nodes, n.first_index as usize + 1))
+            }
+        }
+        if self.nodes.is_empty() {
+            0
+        } else {
+            walk(&self.nodes, 0)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit_boxes(n: usize) -> Vec<(Vec3, Vec3)> {
+        (0..n)
+            .map(|i| {
+                let p = Vec3::new((i % 7) as f32, (i / 7) as f32 * 0.5, (i % 3) as f32);
+                (p, p + Vec3::splat(0.4))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_instance_is_in_exactly_one_leaf_inside_its_box() {
+        for n in [1usize, 2, 3, 8, 64, 512] {
+            let boxes = unit_boxes(n);
+            let t = Tlas::build(&boxes);
+            let mut seen = vec![0; n];
+            let mut stack = vec![0usize];
+            while let Some(i) = stack.pop() {
+                let node = t.nodes[i];
+                if node.prim_count > 0 {
+                    for k in node.first_index..node.first_index + node.prim_count {
+                        let b = t.order[k as usize] as usize;
+                        seen[b] += 1;
+                        assert!(Vec3::from(node.lo).cmple(boxes[b].0).all());
+                        assert!(Vec3::from(node.hi).cmpge(boxes[b].1).all());
+                    }
+                } else {
+                    stack.push(node.first_index as usize);
+                    stack.push(node.first_index as usize + 1);
+                }
+            }
+            assert!(seen.iter().all(|&s| s == 1), "n = {n}: {seen:?}");
+            assert!(
+                t.depth() <= (n as f64).log2().ceil() as usize + 1,
+                "n = {n}"
+            );
+        }
+    }
+}

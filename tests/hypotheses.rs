@@ -1,0 +1,350 @@
+//! The geometry-only kernel and the hypothesis stage against independent references:
+//! obvhs' own CPU traversal of the same BVHs, the full tracer's AOVs, the scene rendered
+//! with the hypothesis's pose applied, and a host recount of the GPU's reduction.
+
+mod common;
+
+use glam::{Affine3A, Vec3};
+use naivphys::imagination::demo_scenes::{kitchen_tabletop, lab_bench};
+use naivphys::render::cpu_trace::CpuLibrary;
+use naivphys::render::hypotheses::{motion_error, perturbed_poses};
+use naivphys::render::mesh_library::MeshLibrary;
+use naivphys::render::{
+    GeometryBatch, GeometryImage, GeometryKernels, HypothesisStage, ParticleScene, RenderSettings,
+    Roi,
+};
+use naivphys::scene::Scene;
+
+fn bounds(scene: &Scene) -> Vec<(Vec3, Vec3)> {
+    scene.meshes.iter().map(|m| m.bounds()).collect()
+}
+
+fn render_geometry(
+    kernels: &GeometryKernels,
+    scene: &Scene,
+    particles: &[ParticleScene],
+    size: (u32, u32),
+    roi: Roi,
+) -> Vec<GeometryImage> {
+    let gpu = common::gpu();
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+    GeometryBatch::new(gpu, kernels, &library, &bounds(scene), particles, size, roi)
+        .unwrap()
+        .render_and_read(gpu, kernels)
+        .unwrap()
+}
+
+#[test]
+fn geometry_kernel_agrees_with_obvhs_cpu_traversal_and_the_tracer() {
+    let gpu = common::gpu();
+    let kernels = GeometryKernels::new(gpu);
+    let (w, h) = (160, 120);
+    for scene in [kitchen_tabletop(), lab_bench()] {
+        let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
+        let ours = render_geometry(
+            &kernels,
+            &scene,
+            std::slice::from_ref(&particle),
+            (w, h),
+            Roi::full(w, h),
+        )
+        .remove(0);
+        let library = MeshLibrary::build(&scene.meshes, &scene.textures);
+        let cpu = CpuLibrary::new(&library);
+        let view = cpu.view(&particle, &bounds(&scene), w, h);
+        let (depth, instance) = cpu.trace_geometry(&view, w, h);
+        let n = (w * h) as usize;
+        let same_id = (0..n).filter(|&i| instance[i] == ours.instance[i]).count();
+        assert!(
+            same_id as f32 >= 0.995 * n as f32,
+            "instance ids agree on {same_id} of {n} pixels"
+        );
+        assert!(ours.instance.iter().filter(|&&i| i > 0).count() > n / 4);
+        for i in 0..n {
+            if instance[i] == ours.instance[i] && instance[i] > 0 {
+                assert!(
+                    (depth[i] - ours.depth[i]).abs() <= 1e-4 * depth[i],
+                    "pixel {i}: obvhs depth {} against {}",
+                    depth[i],
+                    ours.depth[i]
+                );
+            }
+        }
+        // The tracer's pixel-centre AOVs are the same first hits.
+        let traced = common::render_one(
+            &scene,
+            &RenderSettings {
+                width: w,
+                height: h,
+                ..Default::default()
+            },
+        );
+        assert_eq!(traced.instance, ours.instance);
+        for i in 0..n {
+            assert_eq!(traced.depth[i], ours.depth[i], "pixel {i}");
+            if ours.instance[i] > 0 {
+                let a = Vec3::from(traced.normal[i]);
+                assert!(
+                    a.dot(ours.normal[i]) > 0.9999,
+                    "pixel {i}: normal {a} against {}",
+                    ours.normal[i]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_region_of_interest_at_reduced_resolution_samples_the_full_frame() {
+    let gpu = common::gpu();
+    let kernels = GeometryKernels::new(gpu);
+    let scene = kitchen_tabletop();
+    let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
+    let (w, h) = (160, 120);
+    let full = render_geometry(
+        &kernels,
+        &scene,
+        std::slice::from_ref(&particle),
+        (w, h),
+        Roi::full(w, h),
+    )
+    .remove(0);
+    let roi = Roi {
+        x: 37,
+        y: 21,
+        width: 61,
+        height: 45,
+        step: 3,
+    };
+    let crop = render_geometry(&kernels, &scene, &[particle], (w, h), roi).remove(0);
+    assert_eq!((crop.width, crop.height), (21, 15));
+    for j in 0..crop.height {
+        for i in 0..crop.width {
+            let (x, y) = roi.image_pixel(i, j, w, h);
+            let a = (j * crop.width + i) as usize;
+            let b = (y * w + x) as usize;
+            assert_eq!(crop.depth[a], full.depth[b], "target ({i}, {j})");
+            assert_eq!(crop.instance[a], full.instance[b]);
+        }
+    }
+}
+
+/// The kitchen's mug as the moved object, its base pose and world centre.
+fn mug(scene: &Scene) -> (usize, Affine3A, Vec3) {
+    let i = scene
+        .instances
+        .iter()
+        .position(|i| i.name == "mug")
+        .unwrap();
+    let inst = &scene.instances[i];
+    let (lo, hi) = scene.meshes[inst.mesh].bounds();
+    let centre = inst.world_from_object.transform_point3(0.5 * (lo + hi));
+    (i, inst.world_from_object, centre)
+}
+
+#[test]
+fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
+    let gpu = common::gpu();
+    let kernels = GeometryKernels::new(gpu);
+    let scene = kitchen_tabletop();
+    let (w, h) = (160, 120);
+    let (m, base, centre) = mug(&scene);
+    let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+    let b = bounds(&scene);
+    let mut stage =
+        HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), 0.01).unwrap();
+    // Larger motions than a fit would use, so that the mug moves across other objects.
+    let (poses, _) = perturbed_poses(&[base], centre, 6, 0.08, 0.8, 7);
+    for roi in [Roi::full(w, h), stage.fitted_roi(&poses, 4, 2)] {
+        stage
+            .set_hypotheses(gpu, &kernels, &poses, None, roi)
+            .unwrap();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        stage.record_render(&kernels, &mut enc).unwrap();
+        gpu.queue.submit([enc.finish()]);
+        let images: Vec<GeometryImage> = stage
+            .targets()
+            .iter()
+            .flat_map(|t| t.read(gpu).unwrap())
+            .collect();
+        let moved: Vec<ParticleScene> = poses
+            .iter()
+            .map(|p| {
+                let mut q = particle.clone();
+                q.instances[m].world_from_object = *p;
+                q
+            })
+            .collect();
+        let expected = render_geometry(&kernels, &scene, &moved, (w, h), roi);
+        let mut mug_pixels = 0;
+        for (k, (a, e)) in images.iter().zip(&expected).enumerate() {
+            assert_eq!(a.instance, e.instance, "hypothesis {k}, roi {roi:?}");
+            assert_eq!(a.depth, e.depth, "hypothesis {k}");
+            mug_pixels += a
+                .instance
+                .iter()
+                .filter(|&&i| i == scene.instances[m].node + 1)
+                .count();
+        }
+        assert!(mug_pixels > 50, "the mug is seen ({mug_pixels} pixels)");
+    }
+}
+
+#[test]
+fn the_true_pose_scores_best_and_the_reduction_counts_what_the_host_counts() {
+    let gpu = common::gpu();
+    let kernels = GeometryKernels::new(gpu);
+    let scene = kitchen_tabletop();
+    let (w, h) = (160, 120);
+    let (m, base, centre) = mug(&scene);
+    let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+    let b = bounds(&scene);
+    let observation = render_geometry(
+        &kernels,
+        &scene,
+        std::slice::from_ref(&particle),
+        (w, h),
+        Roi::full(w, h),
+    )
+    .remove(0);
+    let tol = 0.01;
+    let mut stage =
+        HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), tol).unwrap();
+    stage.set_observation(gpu, &observation.depth).unwrap();
+    let (poses, motions) = perturbed_poses(&[base], centre, 64, 0.02, 10f32.to_radians(), 3);
+    let roi = stage.fitted_roi(&poses, 4, 1);
+    assert!(roi.width < w / 2 && roi.height < h / 2, "{roi:?}");
+    stage
+        .set_hypotheses(gpu, &kernels, &poses, None, roi)
+        .unwrap();
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    stage.record(&kernels, &mut enc).unwrap();
+    gpu.queue.submit([enc.finish()]);
+    let scores = stage.read_scores(gpu).unwrap();
+    assert_eq!(scores.len(), 64);
+    let best = scores.iter().map(|s| s.score).fold(f32::MIN, f32::max);
+    assert_eq!(scores[0].score, best, "hypothesis 0 is the true pose");
+    assert_eq!((scores[0].iou, scores[0].free_space), (1.0, 0.0));
+    // Larger errors score lower on average.
+    let mut by_error: Vec<(f32, f32)> = motions
+        .iter()
+        .zip(&scores)
+        .skip(1)
+        .map(|(mo, s)| {
+            let (r, t) = motion_error(*mo, centre);
+            (t / 0.02 + r / 10.0, s.score)
+        })
+        .collect();
+    by_error.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mean = |v: &[(f32, f32)]| v.iter().map(|x| x.1).sum::<f32>() / v.len() as f32;
+    assert!(
+        mean(&by_error[..21]) > mean(&by_error[42..]),
+        "{by_error:?}"
+    );
+
+    // The host's count over the read-back targets matches the GPU's reduction exactly.
+    let fixed = stage.static_layer().read(gpu).unwrap().remove(0);
+    let images: Vec<GeometryImage> = stage
+        .targets()
+        .iter()
+        .flat_map(|t| t.read(gpu).unwrap())
+        .collect();
+    for (k, img) in images.iter().enumerate() {
+        let (mut agree, mut free, mut hyp, mut obs, mut both) = (0u32, 0u32, 0u32, 0u32, 0u32);
+        for j in 0..img.height {
+            for i in 0..img.width {
+                let (x, y) = roi.image_pixel(i, j, w, h);
+                let s = (y * w + x) as usize;
+                let d = img.depth[(j * img.width + i) as usize];
+                let (o, f) = (observation.depth[s], fixed.depth[s]);
+                agree += (d > 0.0 && o > 0.0 && (d - o).abs() <= tol) as u32;
+                free += (d > 0.0 && o > 0.0 && d < o - tol) as u32;
+                let hm = d > 0.0 && (f == 0.0 || d < f - tol);
+                let om = o > 0.0 && (f == 0.0 || o < f - tol);
+                hyp += hm as u32;
+                obs += om as u32;
+                both += (hm && om) as u32;
+            }
+        }
+        let n = (img.width * img.height) as f32;
+        let iou = both as f32 / (hyp + obs - both) as f32;
+        let s = &scores[k];
+        assert_eq!(s.agree, agree as f32 / n, "hypothesis {k}");
+        assert_eq!(s.free_space, free as f32 / n, "hypothesis {k}");
+        assert_eq!(s.iou, iou, "hypothesis {k}");
+    }
+}
+
+#[test]
+fn hypotheses_beyond_one_binding_are_chunked_and_poses_update_in_place() {
+    let gpu = common::gpu();
+    let kernels = GeometryKernels::new(gpu);
+    let scene = kitchen_tabletop();
+    let (m, base, centre) = mug(&scene);
+    let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+    let b = bounds(&scene);
+    // Full frames of 640 x 480 so that few hypotheses fill a storage binding.
+    let (w, h) = (640, 480);
+    let per = naivphys::render::geometry::images_per_dispatch(gpu, Roi::full(w, h)).unwrap();
+    let k = per as usize + 3;
+    let mut stage =
+        HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), 0.01).unwrap();
+    let (poses, _) = perturbed_poses(&[base], centre, k, 0.02, 0.2, 11);
+    let roi = stage.fitted_roi(&poses, 2, 1);
+    stage
+        .set_observation(gpu, &vec![0.0; (w * h) as usize])
+        .unwrap();
+    let run = |stage: &mut HypothesisStage, poses: &[Affine3A]| {
+        stage
+            .set_hypotheses(gpu, &kernels, poses, None, Roi::full(w, h))
+            .unwrap();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        stage.record(&kernels, &mut enc).unwrap();
+        gpu.queue.submit([enc.finish()]);
+        stage.read_scores(gpu).unwrap()
+    };
+    let first = run(&mut stage, &poses);
+    assert_eq!(stage.targets().len(), 2, "two chunks");
+    assert!(
+        stage
+            .targets()
+            .iter()
+            .all(|t| t.depth.size() <= gpu.max_storage_binding())
+    );
+    // The last hypothesis (second chunk) sees the mug as the first does.
+    let last = stage.targets()[1].read(gpu).unwrap();
+    let mug_id = scene.instances[m].node + 1;
+    assert!(last.last().unwrap().instance.contains(&mug_id));
+    // Nothing observed: no agreement and no free space anywhere.
+    assert!(first.iter().all(|s| s.agree == 0.0 && s.free_space == 0.0));
+    // Reversed poses reuse the buffers and give the reversed masks.
+    let reversed: Vec<Affine3A> = poses.iter().rev().copied().collect();
+    run(&mut stage, &reversed);
+    let again = stage.targets()[0].read(gpu).unwrap();
+    assert_eq!(again[0].instance, last.last().unwrap().instance);
+    assert!(roi.width < w);
+}
+
+#[test]
+fn perturbations_are_seeded_and_bounded() {
+    let base = [Affine3A::from_translation(Vec3::new(0.1, 0.9, 0.0))];
+    let c = Vec3::new(0.1, 0.95, 0.0);
+    let (a, ma) = perturbed_poses(&base, c, 100, 0.02, 10f32.to_radians(), 5);
+    let (b, _) = perturbed_poses(&base, c, 100, 0.02, 10f32.to_radians(), 5);
+    let (d, _) = perturbed_poses(&base, c, 100, 0.02, 10f32.to_radians(), 6);
+    assert_eq!(a, b);
+    assert_ne!(a, d);
+    assert_eq!(a[0], base[0]);
+    for m in &ma[1..] {
+        let (r, t) = motion_error(*m, c);
+        assert!(r <= 10.0 + 1e-3 && t <= 0.02 + 1e-6, "{r} deg {t} m");
+    }
+    let known = Affine3A::from_translation(c + Vec3::new(0.0, 0.01, 0.0))
+        * Affine3A::from_rotation_x(0.1)
+        * Affine3A::from_translation(-c);
+    let (r, t) = motion_error(known, c);
+    assert!((r - 0.1f32.to_degrees()).abs() < 1e-3 && (t - 0.01).abs() < 1e-6);
+}
