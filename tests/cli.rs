@@ -118,21 +118,7 @@ fn render_writes_the_six_images_in_their_formats() {
 #[test]
 fn renders_a_gltf_written_by_trimesh() {
     let dir = temp("trimesh");
-    let glb = dir.join("scene.glb");
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/trimesh_scene.py");
-    // `make test` points NAIVPHYS_PYTHON at its virtual environment, which has trimesh.
-    let python = std::env::var("NAIVPHYS_PYTHON").unwrap_or_else(|_| "python3".into());
-    let py = Command::new(&python)
-        .arg(&script)
-        .arg(&glb)
-        .output()
-        .expect("python3 is needed (make test installs trimesh)");
-    assert!(
-        py.status.success(),
-        "trimesh failed: {}",
-        String::from_utf8_lossy(&py.stderr)
-    );
-    let expect: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    let (glb, expect) = trimesh_glb(&dir);
     let out = dir.join("out");
     let r = naivphys()
         .args([
@@ -491,8 +477,9 @@ fn imagine_and_anticipate_write_particles_events_and_views() {
     }
 }
 
-/// A GLB written by trimesh (not by naivphys), for the commands that read scenes.
-fn trimesh_glb(dir: &std::path::Path) -> PathBuf {
+/// A GLB written by trimesh (not by naivphys), for the commands that read scenes, and
+/// what trimesh's own camera model says its nodes project to.
+fn trimesh_glb(dir: &std::path::Path) -> (PathBuf, serde_json::Value) {
     let glb = dir.join("scene.glb");
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/trimesh_scene.py");
     let python = std::env::var("NAIVPHYS_PYTHON").unwrap_or_else(|_| "python3".into());
@@ -503,16 +490,16 @@ fn trimesh_glb(dir: &std::path::Path) -> PathBuf {
         .expect("python3 is needed (make test installs trimesh)");
     assert!(
         py.status.success(),
-        "{}",
+        "trimesh failed: {}",
         String::from_utf8_lossy(&py.stderr)
     );
-    glb
+    (glb, serde_json::from_slice(&py.stdout).unwrap())
 }
 
 #[test]
 fn bench_hypotheses_ranks_the_true_pose_first_on_a_trimesh_scene() {
     let dir = temp("bench-hypotheses");
-    let glb = trimesh_glb(&dir);
+    let (glb, _) = trimesh_glb(&dir);
     for roi in [false, true] {
         let mut cmd = naivphys();
         cmd.args([
