@@ -66,15 +66,25 @@ fn geometry_rays(
             .poll(wgpu::PollType::wait_indefinitely())
             .unwrap();
     };
-    render();
-    let t_gpu = median_seconds(5, render);
     let cpu = CpuLibrary::new(&library);
     let view = cpu.view(&particle, &b, w, h);
-    let t_cpu = median_seconds(5, || {
+    let trace_cpu = || {
         for _ in 0..views {
             std::hint::black_box(cpu.trace_geometry(&view, w, h));
         }
-    });
+    };
+    render();
+    // GPU and CPU runs alternate, so that both see the same phases of a noisy machine.
+    let (mut t_gpu, mut t_cpu) = (Vec::new(), Vec::new());
+    for _ in 0..7 {
+        t_gpu.push(median_seconds(1, render));
+        t_cpu.push(median_seconds(1, trace_cpu));
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (t_gpu, t_cpu) = (median(t_gpu), median(t_cpu));
     let rays = (views as u64 * w as u64 * h as u64) as f64;
     (rays / t_gpu, rays / t_cpu)
 }

@@ -36,7 +36,7 @@ def camera_rays(roi):
     d_cam = np.stack([(xs + 0.5 - cx) / fx, (ys + 0.5 - cy) / fy, np.ones_like(xs, dtype=np.float64)], -1).reshape(-1, 3)
     d = d_cam @ world_from_camera[:3, :3].T
     o = np.broadcast_to(world_from_camera[:3, 3], d.shape)
-    return o, d
+    return np.ascontiguousarray(o), d
 
 
 def depth_of(t):
@@ -45,13 +45,16 @@ def depth_of(t):
 
 
 def hypothesis_depths(o, d, object_from_world):
-    # Rays in each hypothesis's object frame, one call for the chunk.
-    r = object_from_world[:, :3, :3]
-    p = object_from_world[:, :3, 3]
-    lo = np.einsum("kij,nj->kni", r, o) + p[:, None, :]
-    ld = np.einsum("kij,nj->kni", r, d)
-    rays = np.concatenate([lo, ld], -1).reshape(-1, 6).astype(np.float32)
-    return depth_of(moving.cast_rays(o3d.core.Tensor(rays))["t_hit"]).reshape(len(object_from_world), -1)
+    # Rays in each hypothesis's object frame, one call for the chunk: every ray shares
+    # the camera's origin, so a hypothesis moves one point and rotates the directions
+    # (one float32 matrix product for the chunk).
+    k = len(object_from_world)
+    r = object_from_world[:, :3, :3].astype(np.float32)
+    origin = (object_from_world[:, :3, :3] @ o[0] + object_from_world[:, :3, 3]).astype(np.float32)
+    rays = np.empty((k, len(d), 6), dtype=np.float32)
+    rays[:, :, :3] = origin[:, None, :]
+    rays[:, :, 3:] = np.matmul(d.astype(np.float32)[None, :, :], r.transpose(0, 2, 1))
+    return depth_of(moving.cast_rays(o3d.core.Tensor(rays.reshape(-1, 6)))["t_hit"]).reshape(k, -1)
 
 
 def score(step_poses, roi, observed):
@@ -86,7 +89,7 @@ for run in job["runs"]:
     observed = np.where((m0 > 0) & ((fixed == 0) | (m0 < fixed)), m0, fixed)
     score(poses[:8], roi, observed)  # warm-up
     times = []
-    for _ in range(job["repeats"]):
+    for _ in range(job["repeats"] if len(poses) < 4096 else 1):
         t = time.perf_counter()
         s = score(poses, roi, observed)
         times.append(time.perf_counter() - t)

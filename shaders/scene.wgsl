@@ -6,9 +6,12 @@
 // Frames: world is glTF's (+Y up, metres); cameras are OpenCV (x right, y down, z
 // forward); a primary ray's direction has camera z = 1, so its hit t is camera depth.
 
+// A node of a threaded BVH (depth-first order). Leaf: prim_count > 0 primitives from
+// first_index. Inner: prim_count 0, its first child is the next node, first_index is the
+// node after its subtree.
 struct BvhNode {
     lo: vec3f,
-    prim_count: u32,       // 0: inner node, children at first_index and first_index + 1
+    prim_count: u32,
     hi: vec3f,
     first_index: u32,
 }
@@ -67,9 +70,6 @@ struct View {
 const NO_HIT: u32 = 0xffffffffu;
 const INSTANCE_VISIBLE: u32 = 1u;
 const INSTANCE_DIELECTRIC: u32 = 2u;
-// Both levels are built so that this suffices: obvhs BLAS (checked on the host) and a
-// median-split TLAS of depth log2(instances).
-const STACK_SIZE: u32 = 32u;
 
 struct Hit {
     t: f32,
@@ -108,19 +108,20 @@ fn camera_ray(view: View, px: vec2f) -> Ray {
     return Ray(vec3f(r0.w, r1.w, r2.w), dir);
 }
 
-// Closest hit inside one mesh BVH, object-space ray; updates best when closer. Children
-// are visited nearer first; a deferred child remembers its entry distance and is
-// dropped when popped behind a hit found since.
+// Closest hit inside one mesh BVH, object-space ray; updates best when closer. The BVH
+// is threaded (see `render/threaded.rs`): nodes in depth-first order, an inner node's
+// first child right after it and first_index its skip link past its subtree, so the walk
+// needs no stack: private arrays become per-lane gathers and scatters on SIMD drivers.
 fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, Hit>) {
     let inv_dir = safe_inverse(ray.dir);
-    var stack: array<u32, STACK_SIZE>;
-    var stack_t: array<f32, STACK_SIZE>;
-    var sp = 0u;
-    var node_index = 0u;
+    var i = 0u;
     loop {
-        let node = nodes[mesh.node_offset + node_index];
-        var descend = false;
-        if node.prim_count > 0u {
+        if i >= mesh.node_count {
+            break;
+        }
+        let node = nodes[mesh.node_offset + i];
+        let enter = intersect_aabb(ray.origin, inv_dir, node.lo, node.hi, (*best).t) >= 0.0;
+        if enter && node.prim_count > 0u {
             for (var k = 0u; k < node.prim_count; k++) {
                 let tri_index = mesh.tri_offset + node.first_index + k;
                 let tri = triangles[tri_index];
@@ -129,38 +130,10 @@ fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, 
                     *best = Hit(h.x, h.y, h.z, instance, tri_index);
                 }
             }
-        } else {
-            let a = node.first_index;
-            let na = nodes[mesh.node_offset + a];
-            let nb = nodes[mesh.node_offset + a + 1u];
-            let ta = intersect_aabb(ray.origin, inv_dir, na.lo, na.hi, (*best).t);
-            let tb = intersect_aabb(ray.origin, inv_dir, nb.lo, nb.hi, (*best).t);
-            let hit_a = ta >= 0.0;
-            let hit_b = tb >= 0.0;
-            if hit_a && hit_b {
-                let near_first = ta <= tb;
-                if sp < STACK_SIZE {
-                    stack[sp] = select(a, a + 1u, near_first);
-                    stack_t[sp] = max(ta, tb);
-                    sp++;
-                }
-                node_index = select(a + 1u, a, near_first);
-                descend = true;
-            } else if hit_a || hit_b {
-                node_index = select(a + 1u, a, hit_a);
-                descend = true;
-            }
         }
-        while !descend && sp > 0u {
-            sp--;
-            if stack_t[sp] < (*best).t {
-                node_index = stack[sp];
-                descend = true;
-            }
-        }
-        if !descend {
-            break;
-        }
+        // Entered or a leaf: the next node in depth-first order; a missed inner node
+        // skips its subtree.
+        i = select(i + 1u, node.first_index, !enter && node.prim_count == 0u);
     }
 }
 
@@ -174,61 +147,24 @@ fn intersect_instance(ray: Ray, inv_dir: vec3f, i: u32, skip_dielectrics: bool, 
     }
 }
 
-// Closest hit among the view's visible instances through its top-level BVH;
+// Closest hit among the view's visible instances through its threaded top-level BVH;
 // skip_dielectrics serves shadow rays.
 fn intersect_view(view: View, ray: Ray, t_max: f32, skip_dielectrics: bool) -> Hit {
     var best = Hit(t_max, 0.0, 0.0, NO_HIT, 0u);
-    if view.tlas_count == 0u {
-        return best;
-    }
     let inv_dir = safe_inverse(ray.dir);
-    var stack: array<u32, STACK_SIZE>;
-    var stack_t: array<f32, STACK_SIZE>;
-    var sp = 0u;
-    var node_index = 0u;
-    let root = tlas_nodes[view.tlas_offset];
-    if intersect_aabb(ray.origin, inv_dir, root.lo, root.hi, t_max) < 0.0 {
-        return best;
-    }
+    var i = 0u;
     loop {
-        let node = tlas_nodes[view.tlas_offset + node_index];
-        var descend = false;
-        if node.prim_count > 0u {
+        if i >= view.tlas_count {
+            break;
+        }
+        let node = tlas_nodes[view.tlas_offset + i];
+        let enter = intersect_aabb(ray.origin, inv_dir, node.lo, node.hi, best.t) >= 0.0;
+        if enter && node.prim_count > 0u {
             for (var k = 0u; k < node.prim_count; k++) {
                 intersect_instance(ray, inv_dir, view.instance_offset + node.first_index + k, skip_dielectrics, &best);
             }
-        } else {
-            let a = node.first_index;
-            let na = tlas_nodes[view.tlas_offset + a];
-            let nb = tlas_nodes[view.tlas_offset + a + 1u];
-            let ta = intersect_aabb(ray.origin, inv_dir, na.lo, na.hi, best.t);
-            let tb = intersect_aabb(ray.origin, inv_dir, nb.lo, nb.hi, best.t);
-            let hit_a = ta >= 0.0;
-            let hit_b = tb >= 0.0;
-            if hit_a && hit_b {
-                let near_first = ta <= tb;
-                if sp < STACK_SIZE {
-                    stack[sp] = select(a, a + 1u, near_first);
-                    stack_t[sp] = max(ta, tb);
-                    sp++;
-                }
-                node_index = select(a + 1u, a, near_first);
-                descend = true;
-            } else if hit_a || hit_b {
-                node_index = select(a + 1u, a, hit_a);
-                descend = true;
-            }
         }
-        while !descend && sp > 0u {
-            sp--;
-            if stack_t[sp] < best.t {
-                node_index = stack[sp];
-                descend = true;
-            }
-        }
-        if !descend {
-            break;
-        }
+        i = select(i + 1u, node.first_index, !enter && node.prim_count == 0u);
     }
     return best;
 }

@@ -240,7 +240,7 @@ pub fn pack_scenes(
         packed
             .instances
             .extend(tlas.order.iter().map(|&i| records[i as usize]));
-        packed.tlas.extend_from_slice(&tlas.nodes);
+        packed.tlas.extend(super::threaded::thread_bvh(&tlas.nodes));
         packed.views.push(gpu_view(
             &s.camera,
             width,

@@ -1,9 +1,10 @@
 //! The mesh library shared by every particle scene of a batch: one obvhs BVH2 per mesh,
-//! built once and uploaded once, triangles stored in BVH leaf order so that a leaf's
-//! `first_index` indexes the mesh's triangles directly.
+//! built once and uploaded once in threaded form (`threaded.rs`), triangles stored in
+//! BVH leaf order so that a leaf's `first_index` indexes the mesh's triangles directly.
 
 use super::gpu::GpuContext;
 use super::layout::{GpuBvhNode, GpuMesh, GpuTriangle};
+use super::threaded::thread_bvh;
 use crate::scene::{Mesh, Texture};
 use obvhs::BvhBuildParams;
 use obvhs::triangle::Triangle;
@@ -70,12 +71,12 @@ impl MeshLibrary {
             let node_offset = lib.nodes.len() as u32;
             let tri_offset = lib.triangles.len() as u32;
             if tris.is_empty() {
-                // An empty mesh: one leaf with no triangle and an inverted box.
+                // An empty mesh: one inner node with an inverted box, skipping to the end.
                 lib.nodes.push(GpuBvhNode {
                     lo: [1.0; 3],
                     prim_count: 0,
                     hi: [-1.0; 3],
-                    first_index: 0,
+                    first_index: 1,
                 });
                 lib.meshes.push(GpuMesh {
                     node_offset,
@@ -92,14 +93,17 @@ impl MeshLibrary {
             };
             let bvh =
                 obvhs::bvh2::builder::build_bvh2_from_tris(&tris, params, &mut Duration::default());
-            for n in &bvh.nodes {
-                lib.nodes.push(GpuBvhNode {
+            let binary: Vec<GpuBvhNode> = bvh
+                .nodes
+                .iter()
+                .map(|n| GpuBvhNode {
                     lo: n.min.into(),
                     prim_count: n.prim_count,
                     hi: n.max.into(),
                     first_index: n.first_index,
-                });
-            }
+                })
+                .collect();
+            lib.nodes.extend(thread_bvh(&binary));
             for &p in &bvh.primitive_indices {
                 let t = mesh.triangles[p as usize];
                 let [a, b, c] = t.map(|i| mesh.positions[i as usize]);

@@ -3,17 +3,46 @@
 
 use super::batch::ParticleScene;
 use super::tracer::SceneImages;
-use crate::scene::{Instance, Material, Scene};
+use crate::scene::{Instance, Material, Mesh, Scene};
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+
+/// A hash of a mesh's exact contents (equal meshes hash equal).
+fn mesh_hash(m: &Mesh) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for p in &m.positions {
+        p.to_array().map(f32::to_bits).hash(&mut h);
+    }
+    m.triangles.hash(&mut h);
+    for uv in &m.uvs {
+        uv.to_array().map(f32::to_bits).hash(&mut h);
+    }
+    h.finish()
+}
 
 /// Scenes with meshes of their own as one batch: one mesh library holding every
-/// scene's meshes, and one particle per scene seen through its first camera.
+/// distinct mesh of the scenes once (particles share their table, floor, robot and
+/// every body whose drawn size did not change, so its BVH is built once), and one
+/// particle per scene seen through its first camera.
 pub fn merge_scenes(scenes: &[Scene]) -> Result<(Scene, Vec<ParticleScene>), String> {
     let mut library = Scene::default();
     let mut particles = Vec::with_capacity(scenes.len());
+    let mut known: HashMap<u64, Vec<usize>> = HashMap::new();
     for (k, s) in scenes.iter().enumerate() {
-        let mesh_offset = library.meshes.len();
         let texture_offset = library.textures.len();
-        library.meshes.extend(s.meshes.iter().cloned());
+        let mesh_index: Vec<usize> = s
+            .meshes
+            .iter()
+            .map(|m| {
+                let same = known.entry(mesh_hash(m)).or_default();
+                if let Some(&i) = same.iter().find(|&&i| library.meshes[i] == *m) {
+                    return i;
+                }
+                library.meshes.push(m.clone());
+                same.push(library.meshes.len() - 1);
+                library.meshes.len() - 1
+            })
+            .collect();
         library.textures.extend(s.textures.iter().cloned());
         let materials: Vec<Material> = s
             .materials
@@ -33,7 +62,7 @@ pub fn merge_scenes(scenes: &[Scene]) -> Result<(Scene, Vec<ParticleScene>), Str
             .instances
             .iter()
             .map(|i| Instance {
-                mesh: i.mesh + mesh_offset,
+                mesh: mesh_index[i.mesh],
                 ..i.clone()
             })
             .collect();
@@ -84,4 +113,24 @@ pub fn belief_view(
         }
     }
     Ok((p, rgb))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identical_meshes_of_particles_are_stored_once() {
+        let a = crate::imagination::demo_scenes::kitchen_tabletop();
+        let mut b = a.clone();
+        // One body of the second particle differs: only its mesh is added.
+        b.meshes[1].positions[0].x += 0.01;
+        let (library, particles) = merge_scenes(&[a.clone(), b.clone()]).unwrap();
+        assert_eq!(library.meshes.len(), a.meshes.len() + 1);
+        for (p, s) in particles.iter().zip([&a, &b]) {
+            for (i, inst) in p.instances.iter().enumerate() {
+                assert_eq!(library.meshes[inst.mesh], s.meshes[s.instances[i].mesh]);
+            }
+        }
+    }
 }
