@@ -150,13 +150,19 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
     let (w, h) = (160, 120);
     let (m, base, centre) = mug(&scene);
     let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
-    let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+    let host_library = MeshLibrary::build(&scene.meshes, &scene.textures);
+    let library = host_library.upload(gpu);
     let b = bounds(&scene);
     let mut stage =
         HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), 0.01).unwrap();
     // Larger motions than a fit would use, so that the mug moves across other objects.
     let (poses, _) = perturbed_poses(&[base], centre, 6, 0.08, 0.8, 7);
-    for roi in [Roi::full(w, h), stage.fitted_roi(&poses, 4, 2)] {
+    let fitted = stage.fitted_roi(&poses, 4, 2);
+    // The walk ordered for the camera finds the same first hits.
+    for (roi, ordered) in [(Roi::full(w, h), false), (fitted, false), (fitted, true)] {
+        if ordered {
+            stage.order_for_camera(gpu, &host_library);
+        }
         stage
             .set_hypotheses(gpu, &kernels, &poses, None, roi)
             .unwrap();

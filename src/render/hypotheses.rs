@@ -15,8 +15,10 @@ use super::geometry::{
     tile_groups,
 };
 use super::gpu::GpuContext;
+use super::layout::GpuBvhNode;
 use super::layout::{GpuHypothesisScore, GpuInstance, GpuTargetFrame};
-use super::mesh_library::GpuMeshLibrary;
+use super::mesh_library::{GpuMeshLibrary, MeshLibrary};
+use super::threaded::thread_bvh_for_eye;
 use super::tracer::read_buffer;
 use crate::scene::{Camera, Material};
 use glam::{Affine3A, Vec2, Vec3};
@@ -132,6 +134,45 @@ impl HypothesisStage {
             ],
             buffers: None,
         })
+    }
+
+    /// Rewalks the moved instances' mesh BVHs near child first for the stage's camera
+    /// (its position in each mesh's frame at the base pose; hypotheses move little), in a
+    /// node buffer of the stage's own. `library` is the host side of the uploaded one.
+    pub fn order_for_camera(&mut self, gpu: &GpuContext, library: &MeshLibrary) {
+        let mut nodes = library.nodes.clone();
+        let eye_world = self.camera.world_from_camera.translation;
+        for (inst, _, _) in &self.moved {
+            let mesh = library.meshes[inst.mesh];
+            let eye = inst
+                .world_from_object
+                .inverse()
+                .transform_point3a(eye_world);
+            let binary: Vec<GpuBvhNode> = library.bvhs[inst.mesh]
+                .nodes
+                .iter()
+                .map(|n| GpuBvhNode {
+                    lo: n.min.into(),
+                    prim_count: n.prim_count,
+                    hi: n.max.into(),
+                    first_index: n.first_index,
+                })
+                .collect();
+            if binary.is_empty() {
+                continue;
+            }
+            let ordered = thread_bvh_for_eye(&binary, eye.into());
+            let at = mesh.node_offset as usize;
+            nodes[at..at + ordered.len()].copy_from_slice(&ordered);
+        }
+        self.library[0] = gpu
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("bvh nodes ordered for the stage's camera"),
+                contents: bytemuck::cast_slice(&nodes),
+                usage: wgpu::BufferUsages::STORAGE,
+            });
+        self.buffers = None;
     }
 
     /// Instances each hypothesis moves.

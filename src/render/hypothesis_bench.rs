@@ -148,6 +148,7 @@ pub fn run_hypothesis_bench(
         0.01,
     )?;
     stage.set_observation(gpu, &observation[0].depth)?;
+    stage.order_for_camera(gpu, &library);
 
     let base: Vec<Affine3A> = moved
         .iter()

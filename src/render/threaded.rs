@@ -13,8 +13,27 @@
 
 use super::layout::GpuBvhNode;
 
-/// `nodes` (binary layout, root 0) in threaded form; empty input gives empty output.
+/// `nodes` (binary layout, root 0) in threaded form, children in build order; empty
+/// input gives empty output.
 pub fn thread_bvh(nodes: &[GpuBvhNode]) -> Vec<GpuBvhNode> {
+    thread_bvh_ordered(nodes, |_, _| true)
+}
+
+/// Threaded form of `nodes` for rays from one point: the child whose box centre is
+/// nearer to `eye` comes first, so a first hit is found early and farther boxes are
+/// culled by it (used where the camera is fixed, as in the hypothesis stage).
+pub fn thread_bvh_for_eye(nodes: &[GpuBvhNode], eye: glam::Vec3) -> Vec<GpuBvhNode> {
+    let distance = |n: &GpuBvhNode| {
+        (0.5 * (glam::Vec3::from(n.lo) + glam::Vec3::from(n.hi)) - eye).length_squared()
+    };
+    thread_bvh_ordered(nodes, |a, b| distance(a) <= distance(b))
+}
+
+/// Threaded form of `nodes`; `a_first(a, b)` says whether child a is walked before b.
+pub fn thread_bvh_ordered(
+    nodes: &[GpuBvhNode],
+    a_first: impl Fn(&GpuBvhNode, &GpuBvhNode) -> bool,
+) -> Vec<GpuBvhNode> {
     let mut out = Vec::with_capacity(nodes.len());
     if nodes.is_empty() {
         return out;
@@ -31,9 +50,14 @@ pub fn thread_bvh(nodes: &[GpuBvhNode]) -> Vec<GpuBvhNode> {
         if n.prim_count == 0 {
             let slot = out.len() - 1;
             let a = n.first_index as usize;
+            let (first, second) = if a_first(&nodes[a], &nodes[a + 1]) {
+                (a, a + 1)
+            } else {
+                (a + 1, a)
+            };
             todo.push((i, Some(slot)));
-            todo.push((a + 1, None));
-            todo.push((a, None));
+            todo.push((second, None));
+            todo.push((first, None));
         }
     }
     out
@@ -69,6 +93,11 @@ mod tests {
         assert_eq!(t[1].first_index, 4, "a skips to b");
         assert_eq!((t[2].prim_count, t[2].first_index), (1, 0));
         assert_eq!((t[4].prim_count, t[4].first_index), (2, 10));
+        // Ordered for an eye near b: b's subtree comes first, a's skip ends the walk.
+        let near_b = thread_bvh_for_eye(&binary, glam::Vec3::splat(2.5));
+        let order: Vec<f32> = near_b.iter().map(|n| n.lo[0]).collect();
+        assert_eq!(order, [0.0, 2.0, 1.0, 3.0, 4.0]);
+        assert_eq!((near_b[0].first_index, near_b[2].first_index), (5, 5));
         let lone = thread_bvh(&binary[3..4]);
         assert_eq!(
             bytemuck::cast_slice::<_, u8>(&lone),
