@@ -100,6 +100,11 @@ struct HypothesesArgs {
     /// Timed repetitions; the median is reported.
     #[arg(long, default_value_t = 5)]
     repeats: usize,
+    /// Splat the node's triangles instead of walking its BVH per pixel (both give the
+    /// ray tracer's first hits; on lavapipe splatting is faster full frame, slower with
+    /// --roi).
+    #[arg(long)]
+    splat: bool,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -134,6 +139,7 @@ fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), String> {
             max_translation: a.max_translation,
             max_rotation_deg: a.max_rotation,
             repeats: a.repeats,
+            splat: a.splat,
         },
     )
     .map_err(|e| format!("{}: {e}", a.scene.display()))?;

@@ -521,7 +521,8 @@ fn bench_hypotheses_ranks_the_true_pose_first_on_a_trimesh_scene() {
             "--json",
         ]);
         if roi {
-            cmd.arg("--roi");
+            // The ROI run also splats, the full frame walks.
+            cmd.args(["--roi", "--splat"]);
         }
         let out = succeed(&mut cmd);
         let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();

@@ -158,8 +158,16 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
     // Larger motions than a fit would use, so that the mug moves across other objects.
     let (poses, _) = perturbed_poses(&[base], centre, 6, 0.08, 0.8, 7);
     let fitted = stage.fitted_roi(&poses, 4, 2);
-    // The walk ordered for the camera finds the same first hits.
-    for (roi, ordered) in [(Roi::full(w, h), false), (fitted, false), (fitted, true)] {
+    // Splatting and the BVH walk (the default), in build order and ordered for the
+    // camera, all find the ray tracer's first hits.
+    let full = Roi::full(w, h);
+    for (roi, splat, ordered) in [
+        (full, true, false),
+        (fitted, true, false),
+        (full, false, false),
+        (fitted, false, true),
+    ] {
+        stage.set_splat(splat);
         if ordered {
             stage.order_for_camera(gpu, &host_library);
         }
@@ -185,8 +193,17 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
         let expected = render_geometry(&kernels, &scene, &moved, (w, h), roi);
         let mut mug_pixels = 0;
         for (k, (a, e)) in images.iter().zip(&expected).enumerate() {
-            assert_eq!(a.instance, e.instance, "hypothesis {k}, roi {roi:?}");
-            assert_eq!(a.depth, e.depth, "hypothesis {k}");
+            assert_eq!(
+                a.instance, e.instance,
+                "hypothesis {k}, roi {roi:?}, splat {splat}"
+            );
+            assert_eq!(a.depth, e.depth, "hypothesis {k}, splat {splat}");
+            for (i, (na, ne)) in a.normal.iter().zip(&e.normal).enumerate() {
+                assert!(
+                    na.dot(*ne) > 0.9999 || (*na == *ne),
+                    "hypothesis {k}, pixel {i}"
+                );
+            }
             mug_pixels += a
                 .instance
                 .iter()

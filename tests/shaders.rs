@@ -18,7 +18,7 @@ fn module(src: &str) -> naga::Module {
 fn every_shader_program_validates() {
     module(&naivphys::render::tracer::tracer_source());
     module(&naivphys::render::optics_test_source());
-    for kernel in ["render_geometry", "render_hypotheses", "score"] {
+    for kernel in ["render_geometry", "render_hypotheses", "splat", "score"] {
         module(&naivphys::render::geometry::geometry_source(kernel));
     }
 }

@@ -20,6 +20,7 @@ pub fn geometry_source(kernel: &str) -> String {
     let body = match kernel {
         "render_geometry" => include_str!("../../shaders/render_geometry.wgsl"),
         "render_hypotheses" => include_str!("../../shaders/hypotheses.wgsl"),
+        "splat" => include_str!("../../shaders/splat.wgsl"),
         _ => include_str!("../../shaders/score.wgsl"),
     };
     [
@@ -148,6 +149,8 @@ pub fn tile_groups(frame: &GpuTargetFrame) -> (u32, u32) {
 pub struct GeometryKernels {
     pub(crate) geometry: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
     pub(crate) hypotheses: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    /// clear_splat, splat_depth, splat_id, compose_splat, over `hypotheses`' layout.
+    pub(crate) splat: Vec<wgpu::ComputePipeline>,
     pub(crate) score: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
     pub(crate) finish: wgpu::ComputePipeline,
 }
@@ -171,23 +174,36 @@ fn kernel(
     entries: &[(u32, bool)],
     entry_points: &[&str],
 ) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
+    let mut layout_entries = vec![uniform_entry()];
+    layout_entries.extend(entries.iter().map(|&(b, ro)| storage_entry(b, ro)));
+    let layout = gpu
+        .device
+        .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(file),
+            entries: &layout_entries,
+        });
+    (kernel_with_layout(gpu, file, &layout, entry_points), layout)
+}
+
+/// Pipelines of `file`'s entry points over an existing bind group layout, so that one
+/// bind group serves kernels of several files.
+fn kernel_with_layout(
+    gpu: &GpuContext,
+    file: &str,
+    layout: &wgpu::BindGroupLayout,
+    entry_points: &[&str],
+) -> Vec<wgpu::ComputePipeline> {
     let device = &gpu.device;
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(file),
         source: wgpu::ShaderSource::Wgsl(geometry_source(file).into()),
     });
-    let mut layout_entries = vec![uniform_entry()];
-    layout_entries.extend(entries.iter().map(|&(b, ro)| storage_entry(b, ro)));
-    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some(file),
-        entries: &layout_entries,
-    });
     let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
         label: Some(file),
-        bind_group_layouts: &[Some(&layout)],
+        bind_group_layouts: &[Some(layout)],
         immediate_size: 0,
     });
-    let pipelines = entry_points
+    entry_points
         .iter()
         .map(|e| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -199,8 +215,7 @@ fn kernel(
                 cache: None,
             })
         })
-        .collect();
-    (pipelines, layout)
+        .collect()
 }
 
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
@@ -223,16 +238,23 @@ impl GeometryKernels {
             &[&SCENE_BINDINGS[..], &targets].concat(),
             &["render_geometry"],
         );
+        let hypothesis_bindings = [
+            &SCENE_BINDINGS[..],
+            &targets,
+            &[(10, true), (11, true), (12, true), (13, true)],
+        ]
+        .concat();
         let hypotheses = kernel(
             gpu,
             "render_hypotheses",
-            &[
-                &SCENE_BINDINGS[..],
-                &targets,
-                &[(10, true), (11, true), (12, true), (13, true)],
-            ]
-            .concat(),
+            &hypothesis_bindings,
             &["render_hypotheses"],
+        );
+        let splat = kernel_with_layout(
+            gpu,
+            "splat",
+            &hypotheses.1,
+            &["clear_splat", "splat_depth", "splat_id", "compose_splat"],
         );
         let mut score = kernel(
             gpu,
@@ -245,6 +267,7 @@ impl GeometryKernels {
         GeometryKernels {
             geometry: (geometry.0.into_iter().next().expect("one"), geometry.1),
             hypotheses: (hypotheses.0.into_iter().next().expect("one"), hypotheses.1),
+            splat,
             score: (score_pipeline, score.1),
             finish,
         }

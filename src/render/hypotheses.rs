@@ -35,6 +35,8 @@ struct Chunk {
 
 struct HypothesisBuffers {
     count: u32,
+    /// Most triangles of a mesh any hypothesis moves.
+    max_triangles: u32,
     roi: Roi,
     moved: wgpu::Buffer,
     chunks: Vec<Chunk>,
@@ -59,6 +61,10 @@ pub struct HypothesisStage {
     observed: wgpu::Buffer,
     /// The library's nodes, triangles and mesh records (wgpu buffers are shared handles).
     library: [wgpu::Buffer; 3],
+    /// Triangles per mesh (the splat kernels' grid).
+    tri_counts: Vec<u32>,
+    /// Splat the moved triangles rather than walk their BVH per pixel (the default).
+    splat: bool,
     buffers: Option<HypothesisBuffers>,
 }
 
@@ -132,6 +138,8 @@ impl HypothesisStage {
                 library.triangles.clone(),
                 library.meshes.clone(),
             ],
+            tri_counts: library.records.iter().map(|m| m.tri_count).collect(),
+            splat: false,
             buffers: None,
         })
     }
@@ -173,6 +181,15 @@ impl HypothesisStage {
                 usage: wgpu::BufferUsages::STORAGE,
             });
         self.buffers = None;
+    }
+
+    /// Whether hypotheses are rendered by splatting the moved triangles
+    /// (`shaders/splat.wgsl`) or by walking their BVH per pixel (`hypotheses.wgsl`, the
+    /// default). Both give the ray tracer's first hits. Measured on lavapipe (kitchen mug,
+    /// K = 1024, 160x120): splatting 226-281 hypotheses/s full frame against 185-194 for
+    /// the walk, but 437-518 against 1309-1659 with the ROI.
+    pub fn set_splat(&mut self, splat: bool) {
+        self.splat = splat;
     }
 
     /// Instances each hypothesis moves.
@@ -284,7 +301,13 @@ impl HypothesisStage {
         if !same {
             self.buffers = Some(self.allocate(gpu, kernels, count, roi)?);
         }
-        let b = self.buffers.as_ref().expect("allocated above");
+        let max_triangles = records
+            .iter()
+            .map(|r| self.tri_counts.get(r.mesh as usize).copied().unwrap_or(0))
+            .max()
+            .unwrap_or(0);
+        let b = self.buffers.as_mut().expect("allocated above");
+        b.max_triangles = max_triangles;
         gpu.queue.write_buffer(
             &b.moved,
             0,
@@ -401,6 +424,7 @@ impl HypothesisStage {
         );
         Ok(HypothesisBuffers {
             count,
+            max_triangles: 0,
             roi,
             moved,
             chunks,
@@ -434,11 +458,26 @@ impl HypothesisStage {
             label: Some("render_hypotheses"),
             timestamp_writes: None,
         });
-        pass.set_pipeline(&kernels.hypotheses.0);
         for c in &b.chunks {
             let (x, y) = tile_groups(&c.targets.frame);
             pass.set_bind_group(0, &c.render, &[]);
-            pass.dispatch_workgroups(x, y, 1);
+            if self.splat {
+                let [clear, depth, id, compose] = &kernels.splat[..] else {
+                    return Err("the splat kernels are missing".into());
+                };
+                let tri_groups = b.max_triangles.div_ceil(64).max(1);
+                pass.set_pipeline(clear);
+                pass.dispatch_workgroups(x, y, 1);
+                pass.set_pipeline(depth);
+                pass.dispatch_workgroups(tri_groups, y, 1);
+                pass.set_pipeline(id);
+                pass.dispatch_workgroups(tri_groups, y, 1);
+                pass.set_pipeline(compose);
+                pass.dispatch_workgroups(x, y, 1);
+            } else {
+                pass.set_pipeline(&kernels.hypotheses.0);
+                pass.dispatch_workgroups(x, y, 1);
+            }
         }
         Ok(())
     }

@@ -34,6 +34,8 @@ pub struct HypothesisBenchParams {
     pub max_rotation_deg: f32,
     /// Timed repetitions (the median is reported).
     pub repeats: usize,
+    /// Splat the moved meshes' triangles instead of walking their BVHs per pixel.
+    pub splat: bool,
 }
 
 impl Default for HypothesisBenchParams {
@@ -48,6 +50,7 @@ impl Default for HypothesisBenchParams {
             max_translation: 0.02,
             max_rotation_deg: 10.0,
             repeats: 5,
+            splat: false,
         }
     }
 }
@@ -149,6 +152,7 @@ pub fn run_hypothesis_bench(
     )?;
     stage.set_observation(gpu, &observation[0].depth)?;
     stage.order_for_camera(gpu, &library);
+    stage.set_splat(params.splat);
 
     let base: Vec<Affine3A> = moved
         .iter()
@@ -291,6 +295,7 @@ impl HypothesisBenchReport {
             "width": self.params.width,
             "height": self.params.height,
             "seed": self.params.seed,
+            "method": if self.params.splat { "splat" } else { "bvh_walk" },
             "roi": {"x": self.roi.x, "y": self.roi.y, "width": self.roi.width, "height": self.roi.height, "step": self.roi.step},
             "hypotheses_per_second": self.hypotheses_per_second,
             "rays_per_second": self.rays_per_second,

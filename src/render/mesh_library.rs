@@ -160,6 +160,7 @@ impl MeshLibrary {
             meshes: make("mesh records", bytemuck::cast_slice(&self.meshes)),
             texels: make("texels", bytemuck::cast_slice(&self.texels)),
             mesh_count: self.meshes.len(),
+            records: self.meshes.clone(),
         }
     }
 }
@@ -176,6 +177,8 @@ pub struct GpuMeshLibrary {
     pub texels: wgpu::Buffer,
     /// Number of meshes.
     pub mesh_count: usize,
+    /// The mesh records as uploaded (node and triangle ranges).
+    pub records: Vec<GpuMesh>,
 }
 
 #[cfg(test)]
