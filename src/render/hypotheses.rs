@@ -15,9 +15,9 @@ use super::geometry::{
     tile_groups,
 };
 use super::gpu::GpuContext;
-use super::layout::GpuBvhNode;
+
 use super::layout::{GpuHypothesisScore, GpuInstance, GpuTargetFrame};
-use super::mesh_library::{GpuMeshLibrary, MeshLibrary};
+use super::mesh_library::{GpuMeshLibrary, MeshLibrary, binary_nodes};
 use super::threaded::thread_bvh_for_eye;
 use super::tracer::read_buffer;
 use crate::scene::{Camera, Material};
@@ -156,16 +156,7 @@ impl HypothesisStage {
                 .world_from_object
                 .inverse()
                 .transform_point3a(eye_world);
-            let binary: Vec<GpuBvhNode> = library.bvhs[inst.mesh]
-                .nodes
-                .iter()
-                .map(|n| GpuBvhNode {
-                    lo: n.min.into(),
-                    prim_count: n.prim_count,
-                    hi: n.max.into(),
-                    first_index: n.first_index,
-                })
-                .collect();
+            let binary = binary_nodes(&library.bvhs[inst.mesh]);
             if binary.is_empty() {
                 continue;
             }

@@ -206,34 +206,7 @@ pub fn run_hypothesis_bench(
     }
     let seconds = median(times);
 
-    let wait = || {
-        gpu.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| format!("GPU poll failed: {e}"))
-    };
-    let mut split = [0.0; 4];
-    {
-        let t = Instant::now();
-        stage.set_hypotheses(gpu, &kernels, &poses, None, roi)?;
-        gpu.queue.submit([]);
-        wait()?;
-        split[0] = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
-        stage.record_render(&kernels, &mut enc)?;
-        gpu.queue.submit([enc.finish()]);
-        wait()?;
-        split[1] = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
-        stage.record_score(&kernels, &mut enc)?;
-        gpu.queue.submit([enc.finish()]);
-        wait()?;
-        split[2] = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        stage.read_scores(gpu)?;
-        split[3] = t.elapsed().as_secs_f64();
-    }
+    let split = time_split(gpu, &kernels, &mut stage, &poses, roi)?;
 
     let mut ranked: Vec<RankedHypothesis> = scores
         .iter()
@@ -267,6 +240,46 @@ pub fn run_hypothesis_bench(
         split,
         ranked,
     })
+}
+
+/// A step run as separate submissions, each waited for: (upload, render, score, readback)
+/// seconds.
+fn time_split(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    stage: &mut HypothesisStage,
+    poses: &[Affine3A],
+    roi: Roi,
+) -> Result<[f64; 4], String> {
+    let wait = || {
+        gpu.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| format!("GPU poll failed: {e}"))
+    };
+    let mut split = [0.0; 4];
+    {
+        let t = Instant::now();
+        stage.set_hypotheses(gpu, kernels, poses, None, roi)?;
+        gpu.queue.submit([]);
+        wait()?;
+        split[0] = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        stage.record_render(kernels, &mut enc)?;
+        gpu.queue.submit([enc.finish()]);
+        wait()?;
+        split[1] = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        stage.record_score(kernels, &mut enc)?;
+        gpu.queue.submit([enc.finish()]);
+        wait()?;
+        split[2] = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        stage.read_scores(gpu)?;
+        split[3] = t.elapsed().as_secs_f64();
+    }
+    Ok(split)
 }
 
 impl HypothesisBenchReport {

@@ -51,6 +51,19 @@ fn half_bits(x: f32) -> u16 {
     h as u16
 }
 
+/// obvhs' nodes in the GPU record (binary layout, before threading).
+pub fn binary_nodes(bvh: &obvhs::bvh2::Bvh2) -> Vec<GpuBvhNode> {
+    bvh.nodes
+        .iter()
+        .map(|n| GpuBvhNode {
+            lo: n.min.into(),
+            prim_count: n.prim_count,
+            hi: n.max.into(),
+            first_index: n.first_index,
+        })
+        .collect()
+}
+
 impl MeshLibrary {
     /// Builds one BVH per mesh and packs textures.
     pub fn build(meshes: &[Mesh], textures: &[Texture]) -> MeshLibrary {
@@ -93,17 +106,7 @@ impl MeshLibrary {
             };
             let bvh =
                 obvhs::bvh2::builder::build_bvh2_from_tris(&tris, params, &mut Duration::default());
-            let binary: Vec<GpuBvhNode> = bvh
-                .nodes
-                .iter()
-                .map(|n| GpuBvhNode {
-                    lo: n.min.into(),
-                    prim_count: n.prim_count,
-                    hi: n.max.into(),
-                    first_index: n.first_index,
-                })
-                .collect();
-            lib.nodes.extend(thread_bvh(&binary));
+            lib.nodes.extend(thread_bvh(&binary_nodes(&bvh)));
             for &p in &bvh.primitive_indices {
                 let t = mesh.triangles[p as usize];
                 let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
