@@ -12,7 +12,7 @@ REF_SPP := 1024
 REF_BG := 0.3,0.4,0.5
 REF_SCENES := kitchen_tabletop tabletop_opaque lab_bench glass_sphere
 
-.PHONY: demo test bench references scenes vulkan python-deps bench-deps lint
+.PHONY: demo test bench references scenes vulkan python-deps bench-deps lint dataset
 
 # A Vulkan adapter is needed; without a GPU that is Mesa's lavapipe.
 vulkan:
@@ -82,3 +82,13 @@ references: python-deps
 lint:
 	$(CARGO) fmt --check
 	$(CARGO) clippy --all-targets -- -D warnings
+
+# Regenerates the perception test set (BOP format, path traced with Mitsuba 3) from the
+# project's models: 5 conditions x 3 scenes x 4 images at 320x240 (several minutes).
+DATASET := reference/bop_naivphys
+dataset: python-deps
+	$(CARGO) build --release
+	rm -rf out/models $(DATASET).tmp
+	./target/release/naivphys models export out/models
+	$(PYTHON) reference/make_bop_dataset.py out/models $(DATASET).tmp --naivphys target/release/naivphys --spp 32
+	rm -rf $(DATASET) && mv $(DATASET).tmp $(DATASET)

@@ -12,7 +12,7 @@
 use glam::{Affine3A, Vec3};
 use naivphys::imagination::demo_scenes::kitchen_tabletop;
 use naivphys::render::cpu_trace::CpuLibrary;
-use naivphys::render::hypotheses::perturbed_poses;
+use naivphys::render::hypotheses::{HypothesisRender, perturbed_poses};
 use naivphys::render::hypothesis_bench::{HypothesisBenchParams, run_hypothesis_bench};
 use naivphys::render::mesh_library::MeshLibrary;
 use naivphys::render::{GeometryBatch, GeometryKernels, GpuContext, ParticleScene, Roi};
@@ -233,7 +233,17 @@ fn main() {
                 0,
             );
             runs.push((poses, r.roi));
-            ours.push(r);
+            // The BVH walk over the same hypotheses, for the rasteriser's ratio.
+            let walk = run_hypothesis_bench(
+                &gpu,
+                &scene,
+                &HypothesisBenchParams {
+                    method: HypothesisRender::Walk,
+                    ..r.params.clone()
+                },
+            )
+            .unwrap();
+            ours.push((r, walk.hypotheses_per_second));
         }
     }
     let job = open3d_job(&scene, "mug", w, h, &runs);
@@ -252,20 +262,22 @@ fn main() {
     );
     let o3d: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     report += &format!(
-        "\n(b) Hypotheses of the mug rendered and scored per second, 160x120, against Open3D {} RaycastingScene + numpy (same hypotheses, same ROI):\n\n| K | region | pixels | naivphys hyp/s | Open3D hyp/s | naivphys / Open3D | best is hypothesis 0 (ours, Open3D) |\n|---|---|---|---|---|---|---|\n",
+        "\n(b) Hypotheses of the mug rendered and scored per second, 160x120, against Open3D {} RaycastingScene + numpy (same hypotheses, same ROI); naivphys rasterising (the default) and walking the BVH:\n\n| K | region | pixels | raster hyp/s | walk hyp/s | Open3D hyp/s | raster / Open3D | walk / Open3D | best is hypothesis 0 (ours, Open3D) |\n|---|---|---|---|---|---|---|---|---|\n",
         o3d["open3d"].as_str().unwrap_or("?")
     );
-    for (r, o) in ours.iter().zip(o3d["runs"].as_array().unwrap()) {
+    for ((r, walk), o) in ours.iter().zip(o3d["runs"].as_array().unwrap()) {
         let o_hps = r.params.k as f64 / o["seconds"].as_f64().unwrap();
         report += &format!(
-            "| {} | {} | {}x{} | {:.0} | {:.0} | {:.2} | {}, {} |\n",
+            "| {} | {} | {}x{} | {:.0} | {:.0} | {:.0} | {:.2} | {:.2} | {}, {} |\n",
             r.params.k,
             if r.params.roi { "ROI" } else { "full" },
             r.roi.width,
             r.roi.height,
             r.hypotheses_per_second,
+            walk,
             o_hps,
             r.hypotheses_per_second / o_hps,
+            walk / o_hps,
             r.ranked[0].index == 0,
             o["best"] == 0
         );

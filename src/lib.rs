@@ -9,6 +9,7 @@ pub mod imagination;
 pub mod io;
 pub mod narrative;
 pub mod ontology;
+pub mod perception;
 pub mod physics;
 pub mod render;
 pub mod scene;

@@ -30,6 +30,16 @@ enum Command {
         #[command(subcommand)]
         command: ScenesCommand,
     },
+    /// The RGB-D sensor model.
+    Sensor {
+        #[command(subcommand)]
+        command: SensorCommand,
+    },
+    /// The object models of K's classes in BOP form.
+    Models {
+        #[command(subcommand)]
+        command: ModelsCommand,
+    },
     /// Parse an ACDL narrative into statement triples (or located errors).
     Parse(ParseArgs),
     /// Understand a narrative: weighted scene graphs with explanations (Algorithm 1).
@@ -100,11 +110,11 @@ struct HypothesesArgs {
     /// Timed repetitions; the median is reported.
     #[arg(long, default_value_t = 5)]
     repeats: usize,
-    /// Splat the node's triangles instead of walking its BVH per pixel (both give the
-    /// ray tracer's first hits; on lavapipe splatting is faster full frame, slower with
-    /// --roi).
-    #[arg(long)]
-    splat: bool,
+    /// How hypotheses are rendered: raster (the device's rasteriser, into an atlas),
+    /// walk (each pixel walks the node's BVH) or splat (each triangle runs the rays of
+    /// the pixels it covers); all give the ray tracer's first hits.
+    #[arg(long, default_value = "raster", value_parser = ["raster", "walk", "splat"])]
+    method: String,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -139,7 +149,7 @@ fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), String> {
             max_translation: a.max_translation,
             max_rotation_deg: a.max_rotation,
             repeats: a.repeats,
-            splat: a.splat,
+            method: a.method.parse()?,
         },
     )
     .map_err(|e| format!("{}: {e}", a.scene.display()))?;
@@ -149,6 +159,45 @@ fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), String> {
         print!("{}", report.to_text());
     }
     Ok(())
+}
+
+#[derive(Subcommand)]
+enum SensorCommand {
+    /// What a Kinect-class depth camera reports for a rendered view: reads an EXR with
+    /// channels Z (camera depth of the first surface, m, 0 = nothing), B (depth of the
+    /// first opaque surface), T (1 where the first surface is transparent) and C (|cos|
+    /// of the incidence angle); writes a BOP depth PNG (16 bit, mm / depth scale, 0 = no
+    /// return) with range-dependent noise, holes at grazing angles and depth edges, and
+    /// glass either missing or showing what is behind it.
+    Depth {
+        /// The view's geometry (EXR).
+        #[arg(long)]
+        input: PathBuf,
+        /// The depth image to write (PNG).
+        #[arg(long)]
+        out: PathBuf,
+        /// Seed of the noise: the same seed gives the same image.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Millimetres per unit of the PNG (BOP's depth_scale).
+        #[arg(long, default_value_t = 1.0)]
+        depth_scale: f64,
+    },
+}
+
+#[derive(Subcommand)]
+enum ModelsCommand {
+    /// Write one model per movable class of K with a shape family and a size range (the
+    /// middle of the range): obj_NNNNNN.ply in millimetres (+Y up, resting on y = 0),
+    /// models_info.json (diameter, box, symmetries found on the mesh) and
+    /// models_classes.json (obj_id to class, IRI, material, colour).
+    Export {
+        /// Output folder (a BOP models folder).
+        dir: PathBuf,
+        /// The world ontology K.
+        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
+        ontology: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -605,6 +654,47 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Bench {
             command: BenchCommand::Hypotheses(a),
         } => bench_hypotheses_command(a),
+        Command::Sensor {
+            command:
+                SensorCommand::Depth {
+                    input,
+                    out,
+                    seed,
+                    depth_scale,
+                },
+        } => naivphys::perception::sensor::observe_exr(
+            &Default::default(),
+            &input,
+            &out,
+            seed,
+            depth_scale,
+        ),
+        Command::Models {
+            command: ModelsCommand::Export { dir, ontology },
+        } => {
+            let k = naivphys::ontology::WorldOntology::load(&ontology, &[])
+                .map_err(|e| e.to_string())?;
+            let models = naivphys::perception::models::project_models(
+                &naivphys::context::Knowledge::new(&k),
+            );
+            let written = naivphys::perception::models::export_models(&models, &dir)?;
+            for m in &models {
+                println!(
+                    "obj {:>2}: {} ({} vertices, diameter {:.1} mm{})",
+                    m.obj_id,
+                    m.label,
+                    m.mesh.positions.len(),
+                    m.info.diameter,
+                    if m.info.symmetries.continuous.is_empty() {
+                        ""
+                    } else {
+                        ", symmetric about its axis"
+                    }
+                );
+            }
+            println!("wrote {} files to {}", written.len(), dir.display());
+            Ok(())
+        }
         Command::Scenes {
             command: ScenesCommand::Generate { out },
         } => {

@@ -521,8 +521,8 @@ fn bench_hypotheses_ranks_the_true_pose_first_on_a_trimesh_scene() {
             "--json",
         ]);
         if roi {
-            // The ROI run also splats, the full frame walks.
-            cmd.args(["--roi", "--splat"]);
+            // The ROI run splats, the full frame rasterises (the default).
+            cmd.args(["--roi", "--method", "splat"]);
         }
         let out = succeed(&mut cmd);
         let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -564,4 +564,131 @@ fn bench_hypotheses_ranks_the_true_pose_first_on_a_trimesh_scene() {
         err.contains("no node named 'teapot'") && err.contains("sphere"),
         "{err}"
     );
+}
+
+#[test]
+fn models_export_writes_a_bop_models_folder_that_reads_back() {
+    use naivphys::perception::bop::{parse_models_info, read_json};
+    let dir = temp("models");
+    succeed(naivphys().args(["models", "export", dir.to_str().unwrap()]));
+    let info_path = dir.join("models_info.json");
+    let info = parse_models_info(&read_json(&info_path).unwrap(), &info_path).unwrap();
+    let classes = read_json(&dir.join("models_classes.json")).unwrap();
+    assert!(info.len() >= 10, "{} models", info.len());
+    let mut names = Vec::new();
+    for (id, m) in &info {
+        let mesh =
+            naivphys::scene::ply::read_ply(&dir.join(format!("obj_{id:06}.ply")), 1.0).unwrap();
+        // The diameter is the largest vertex distance, in mm, and the box holds the mesh.
+        let mut far = 0.0f64;
+        for a in &mesh.positions {
+            for b in &mesh.positions {
+                far = far.max(a.distance(*b) as f64);
+            }
+        }
+        assert!((far - m.diameter).abs() < 1e-3 * m.diameter, "obj {id}");
+        assert!(
+            m.size.min_element() > 1.0 && m.size.max_element() < 1000.0,
+            "obj {id} in mm"
+        );
+        names.push(
+            classes[id.to_string()]["class"]
+                .as_str()
+                .unwrap()
+                .to_string(),
+        );
+    }
+    let find = |name: &str| {
+        let id = names
+            .iter()
+            .position(|n| n == name)
+            .unwrap_or_else(|| panic!("{name} in {names:?}"))
+            + 1;
+        (&info[&(id as u32)], &classes[id.to_string()])
+    };
+    // Revolved glassware is symmetric about its axis; a mug (its handle) and a knife are not.
+    let (bottle, bottle_class) = find("large rinse fluid bottle");
+    assert_eq!(bottle.symmetries.continuous.len(), 1);
+    assert_eq!(bottle_class["material"], "glass");
+    assert!(find("mug").0.symmetries.continuous.is_empty());
+    assert!(find("knife").0.symmetries.continuous.is_empty());
+    // A large bottle is larger than a medium one.
+    assert!(bottle.size.y > find("medium rinse fluid bottle").0.size.y);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn sensor_depth_turns_geometry_into_a_bop_depth_image() {
+    use naivphys::render::image_files::write_exr_channels;
+    let dir = temp("sensor");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (w, h) = (64u32, 48u32);
+    let n = (w * h) as usize;
+    // Left half glass at 0.8 m in front of a wall at 1.2 m; right half the wall, one row
+    // of it seen at a grazing angle.
+    let glass = |i: usize| (i % w as usize) < 32;
+    let z: Vec<f32> = (0..n).map(|i| if glass(i) { 0.8 } else { 1.2 }).collect();
+    let t: Vec<f32> = (0..n).map(|i| glass(i) as u8 as f32).collect();
+    let c: Vec<f32> = (0..n)
+        .map(|i| if i / w as usize == 10 { 0.05 } else { 1.0 })
+        .collect();
+    let raw = dir.join("raw.exr");
+    write_exr_channels(
+        &raw,
+        w,
+        h,
+        vec![("Z", z), ("B", vec![1.2; n]), ("T", t), ("C", c)],
+    )
+    .unwrap();
+    let out = dir.join("depth.png");
+    let run = |seed: &str, out: &std::path::Path| {
+        succeed(naivphys().args([
+            "sensor",
+            "depth",
+            "--input",
+            raw.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--seed",
+            seed,
+            "--depth-scale",
+            "0.5",
+        ]));
+        image::open(out).unwrap().into_luma16().into_raw()
+    };
+    let d = run("3", &out);
+    assert_eq!(
+        d,
+        run("3", &dir.join("again.png")),
+        "the same seed, the same image"
+    );
+    // Depth in units of 0.5 mm; the glass returns nothing or the wall behind it.
+    let wall: Vec<f64> = (0..n)
+        .filter(|&i| !glass(i) && d[i] > 0)
+        .map(|i| d[i] as f64 * 0.5)
+        .collect();
+    let mean = wall.iter().sum::<f64>() / wall.len() as f64;
+    assert!((mean - 1200.0).abs() < 2.0, "{mean}");
+    let holes = (0..n).filter(|&i| glass(i) && d[i] == 0).count() as f64 / (n / 2) as f64;
+    assert!((0.6..0.8).contains(&holes), "{holes}");
+    assert!(
+        (0..n)
+            .filter(|&i| glass(i) && d[i] > 0)
+            .all(|i| (d[i] as f64 * 0.5 - 1200.0).abs() < 40.0)
+    );
+    assert!((32..64).all(|x| d[10 * w as usize + x] == 0), "grazing row");
+    let bad = naivphys()
+        .args([
+            "sensor",
+            "depth",
+            "--input",
+            dir.join("missing.exr").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("missing.exr"));
+    std::fs::remove_dir_all(&dir).ok();
 }

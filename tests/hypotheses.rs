@@ -7,7 +7,7 @@ mod common;
 use glam::{Affine3A, Vec3};
 use naivphys::imagination::demo_scenes::{kitchen_tabletop, lab_bench};
 use naivphys::render::cpu_trace::CpuLibrary;
-use naivphys::render::hypotheses::{motion_error, perturbed_poses};
+use naivphys::render::hypotheses::{HypothesisRender, motion_error, perturbed_poses};
 use naivphys::render::mesh_library::MeshLibrary;
 use naivphys::render::{
     GeometryBatch, GeometryImage, GeometryKernels, HypothesisStage, ParticleScene, RenderSettings,
@@ -158,16 +158,20 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
     // Larger motions than a fit would use, so that the mug moves across other objects.
     let (poses, _) = perturbed_poses(&[base], centre, 6, 0.08, 0.8, 7);
     let fitted = stage.fitted_roi(&poses, 4, 2);
-    // Splatting and the BVH walk (the default), in build order and ordered for the
-    // camera, all find the ray tracer's first hits.
+    // Splatting and the BVH walk, in build order and ordered for the camera, find the
+    // ray tracer's first hits exactly; the rasteriser (the default) the same up to
+    // triangle edges and depth rounding.
     let full = Roi::full(w, h);
-    for (roi, splat, ordered) in [
-        (full, true, false),
-        (fitted, true, false),
-        (full, false, false),
-        (fitted, false, true),
+    use HypothesisRender::{Raster, Splat, Walk};
+    for (roi, method, ordered) in [
+        (full, Splat, false),
+        (fitted, Splat, false),
+        (full, Walk, false),
+        (fitted, Walk, true),
+        (full, Raster, false),
+        (fitted, Raster, false),
     ] {
-        stage.set_splat(splat);
+        stage.set_render(method);
         if ordered {
             stage.order_for_camera(gpu, &host_library);
         }
@@ -193,16 +197,27 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
         let expected = render_geometry(&kernels, &scene, &moved, (w, h), roi);
         let mut mug_pixels = 0;
         for (k, (a, e)) in images.iter().zip(&expected).enumerate() {
-            assert_eq!(
-                a.instance, e.instance,
-                "hypothesis {k}, roi {roi:?}, splat {splat}"
-            );
-            assert_eq!(a.depth, e.depth, "hypothesis {k}, splat {splat}");
-            for (i, (na, ne)) in a.normal.iter().zip(&e.normal).enumerate() {
+            let what = format!("hypothesis {k}, roi {roi:?}, {method:?}");
+            if method == Raster {
+                // Pixels on a triangle edge may see the neighbouring triangle or instance.
+                let differ = (0..a.depth.len())
+                    .filter(|&i| {
+                        a.instance[i] != e.instance[i]
+                            || (a.depth[i] - e.depth[i]).abs() > 1e-4 * e.depth[i]
+                            || (e.depth[i] > 0.0 && a.normal[i].dot(e.normal[i]) < 0.999)
+                    })
+                    .count();
                 assert!(
-                    na.dot(*ne) > 0.9999 || (*na == *ne),
-                    "hypothesis {k}, pixel {i}"
+                    differ <= e.instance.len() / 100,
+                    "{what}: {differ} of {} pixels differ",
+                    e.instance.len()
                 );
+            } else {
+                assert_eq!(a.instance, e.instance, "{what}");
+                assert_eq!(a.depth, e.depth, "{what}");
+                for (i, (na, ne)) in a.normal.iter().zip(&e.normal).enumerate() {
+                    assert!(na.dot(*ne) > 0.9999 || (*na == *ne), "{what}, pixel {i}");
+                }
             }
             mug_pixels += a
                 .instance
@@ -329,6 +344,8 @@ fn hypotheses_beyond_one_binding_are_chunked_and_poses_update_in_place() {
         gpu.queue.submit([enc.finish()]);
         stage.read_scores(gpu).unwrap()
     };
+    // The walk chunks by storage binding (the rasteriser by its atlas, too).
+    stage.set_render(HypothesisRender::Walk);
     let first = run(&mut stage, &poses);
     assert_eq!(stage.targets().len(), 2, "two chunks");
     assert!(
@@ -349,6 +366,23 @@ fn hypotheses_beyond_one_binding_are_chunked_and_poses_update_in_place() {
     let again = stage.targets()[0].read(gpu).unwrap();
     assert_eq!(again[0].instance, last.last().unwrap().instance);
     assert!(roi.width < w);
+    // The rasteriser's chunks hold the same hypotheses in the same order.
+    stage.set_render(HypothesisRender::Raster);
+    run(&mut stage, &reversed);
+    let images: Vec<GeometryImage> = stage
+        .targets()
+        .iter()
+        .flat_map(|t| t.read(gpu).unwrap())
+        .collect();
+    assert_eq!(images.len(), k);
+    let walked = &last.last().unwrap().instance;
+    let differ = images[0]
+        .instance
+        .iter()
+        .zip(walked)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(differ <= walked.len() / 100, "{differ} pixels differ");
 }
 
 #[test]

@@ -18,7 +18,13 @@ fn module(src: &str) -> naga::Module {
 fn every_shader_program_validates() {
     module(&naivphys::render::tracer::tracer_source());
     module(&naivphys::render::optics_test_source());
-    for kernel in ["render_geometry", "render_hypotheses", "splat", "score"] {
+    for kernel in [
+        "render_geometry",
+        "render_hypotheses",
+        "splat",
+        "raster",
+        "score",
+    ] {
         module(&naivphys::render::geometry::geometry_source(kernel));
     }
 }
@@ -190,6 +196,18 @@ fn geometry_stage_structs_match_wgsl_layouts() {
         "Instance",
         GpuInstance,
         [("world_lo", world_lo), ("flags", flags)]
+    );
+    let r = module(&naivphys::render::geometry::geometry_source("raster"));
+    check_layout!(
+        &r,
+        "RasterPose",
+        GpuRasterPose,
+        [
+            ("clip_from_object", clip_from_object),
+            ("world_from_object_0", world_from_object),
+            ("tile", tile),
+            ("eye", eye)
+        ]
     );
     assert_eq!(naivphys::render::geometry::TILE, 8);
 }

@@ -21,6 +21,7 @@ pub fn geometry_source(kernel: &str) -> String {
         "render_geometry" => include_str!("../../shaders/render_geometry.wgsl"),
         "render_hypotheses" => include_str!("../../shaders/hypotheses.wgsl"),
         "splat" => include_str!("../../shaders/splat.wgsl"),
+        "raster" => include_str!("../../shaders/raster.wgsl"),
         _ => include_str!("../../shaders/score.wgsl"),
     };
     [
@@ -153,6 +154,8 @@ pub struct GeometryKernels {
     pub(crate) splat: Vec<wgpu::ComputePipeline>,
     pub(crate) score: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
     pub(crate) finish: wgpu::ComputePipeline,
+    /// The raster path's draw and compose pipelines.
+    pub(crate) raster: super::raster::RasterKernels,
 }
 
 fn uniform_entry() -> wgpu::BindGroupLayoutEntry {
@@ -270,6 +273,7 @@ impl GeometryKernels {
             splat,
             score: (score_pipeline, score.1),
             finish,
+            raster: super::raster::RasterKernels::new(gpu),
         }
     }
 }

@@ -16,8 +16,9 @@ use super::geometry::{
 };
 use super::gpu::GpuContext;
 
-use super::layout::{GpuHypothesisScore, GpuInstance, GpuTargetFrame};
-use super::mesh_library::{GpuMeshLibrary, MeshLibrary, binary_nodes};
+use super::layout::{GpuHypothesisScore, GpuInstance, GpuRasterPose, GpuTargetFrame};
+use super::mesh_library::{GpuMeshLibrary, MeshLibrary, RasterRange, binary_nodes};
+use super::raster::{AtlasLayout, RasterAtlas, bind_with_textures, raster_poses};
 use super::threaded::thread_bvh_for_eye;
 use super::tracer::read_buffer;
 use crate::scene::{Camera, Material};
@@ -27,10 +28,59 @@ use wgpu::util::DeviceExt;
 /// Counters per hypothesis in the score kernel (WGSL `COUNTS`).
 const COUNTS: u64 = 8;
 
+/// How the stage renders its hypotheses' moved instances; all three give the targets of
+/// the ray tracer's first hits (the raster path up to triangle edges and depth rounding).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum HypothesisRender {
+    /// Each target pixel walks the moved instances' BVHs (`shaders/hypotheses.wgsl`).
+    Walk,
+    /// Each (triangle, hypothesis) runs the rays of the pixels it covers (`splat.wgsl`).
+    Splat,
+    /// The device's rasteriser draws every hypothesis into an atlas tile (`raster.wgsl`).
+    #[default]
+    Raster,
+}
+
+impl std::str::FromStr for HypothesisRender {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "walk" => Ok(HypothesisRender::Walk),
+            "splat" => Ok(HypothesisRender::Splat),
+            "raster" => Ok(HypothesisRender::Raster),
+            _ => Err(format!(
+                "unknown hypothesis render '{s}': expected walk, splat or raster"
+            )),
+        }
+    }
+}
+
+impl HypothesisRender {
+    /// The name the CLI and the bench's JSON use.
+    pub fn name(self) -> &'static str {
+        match self {
+            HypothesisRender::Walk => "walk",
+            HypothesisRender::Splat => "splat",
+            HypothesisRender::Raster => "raster",
+        }
+    }
+}
+
 struct Chunk {
     targets: GeometryTargets,
     render: wgpu::BindGroup,
     score: wgpu::BindGroup,
+    /// The raster path's draw and compose bind groups.
+    raster: Option<(wgpu::BindGroup, wgpu::BindGroup)>,
+}
+
+struct RasterBuffers {
+    layout: AtlasLayout,
+    atlas: RasterAtlas,
+    poses: wgpu::Buffer,
+    /// Runs of hypotheses whose moved instance m has the same mesh:
+    /// (m, mesh, first hypothesis, end), set with the poses.
+    runs: Vec<(u32, usize, u32, u32)>,
 }
 
 struct HypothesisBuffers {
@@ -45,6 +95,7 @@ struct HypothesisBuffers {
     finish_groups: u32,
     scores: wgpu::Buffer,
     staging: wgpu::Buffer,
+    raster: Option<RasterBuffers>,
 }
 
 /// Pose hypotheses of some instances of one particle scene against one observation.
@@ -61,10 +112,12 @@ pub struct HypothesisStage {
     observed: wgpu::Buffer,
     /// The library's nodes, triangles and mesh records (wgpu buffers are shared handles).
     library: [wgpu::Buffer; 3],
+    /// The library's raster vertex and index buffers and each mesh's range in them.
+    raster_mesh: (wgpu::Buffer, wgpu::Buffer, Vec<RasterRange>),
     /// Triangles per mesh (the splat kernels' grid).
     tri_counts: Vec<u32>,
-    /// Splat the moved triangles rather than walk their BVH per pixel (the default).
-    splat: bool,
+    /// How the moved instances are rendered.
+    method: HypothesisRender,
     buffers: Option<HypothesisBuffers>,
 }
 
@@ -138,8 +191,13 @@ impl HypothesisStage {
                 library.triangles.clone(),
                 library.meshes.clone(),
             ],
+            raster_mesh: (
+                library.raster_vertices.clone(),
+                library.raster_indices.clone(),
+                library.raster_ranges.clone(),
+            ),
             tri_counts: library.records.iter().map(|m| m.tri_count).collect(),
-            splat: false,
+            method: HypothesisRender::default(),
             buffers: None,
         })
     }
@@ -174,13 +232,19 @@ impl HypothesisStage {
         self.buffers = None;
     }
 
-    /// Whether hypotheses are rendered by splatting the moved triangles
-    /// (`shaders/splat.wgsl`) or by walking their BVH per pixel (`hypotheses.wgsl`, the
-    /// default). Both give the ray tracer's first hits. Measured on lavapipe (kitchen mug,
-    /// K = 1024, 160x120): splatting 226-281 hypotheses/s full frame against 185-194 for
-    /// the walk, but 437-518 against 1309-1659 with the ROI.
-    pub fn set_splat(&mut self, splat: bool) {
-        self.splat = splat;
+    /// How hypotheses are rendered (default: rasterised). Measured on lavapipe (kitchen
+    /// mug, K = 1024, 160x120): splatting 226-281 hypotheses/s full frame against 185-194
+    /// for the walk, but 437-518 against 1309-1659 with the ROI.
+    pub fn set_render(&mut self, method: HypothesisRender) {
+        if method != self.method {
+            self.method = method;
+            self.buffers = None;
+        }
+    }
+
+    /// How hypotheses are rendered.
+    pub fn render_method(&self) -> HypothesisRender {
+        self.method
     }
 
     /// Instances each hypothesis moves.
@@ -304,6 +368,30 @@ impl HypothesisStage {
             0,
             bytemuck::cast_slice::<GpuInstance, u8>(&records),
         );
+        if let Some(r) = &mut b.raster {
+            r.runs.clear();
+            for slot in 0..m {
+                for h in 0..count {
+                    let mesh = records[h as usize * m + slot].mesh as usize;
+                    match r.runs.last_mut() {
+                        Some(run) if run.0 == slot as u32 && run.1 == mesh && run.3 == h => {
+                            run.3 = h + 1
+                        }
+                        _ => r.runs.push((slot as u32, mesh, h, h + 1)),
+                    }
+                }
+            }
+            let poses = raster_poses(
+                self.camera.world_from_camera,
+                self.camera.projection.intrinsics(self.width, self.height),
+                roi,
+                &r.layout,
+                world_from_object,
+                m,
+            );
+            gpu.queue
+                .write_buffer(&r.poses, 0, bytemuck::cast_slice(&poses));
+        }
         Ok(())
     }
 
@@ -340,7 +428,24 @@ impl HypothesisStage {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let per = images_per_dispatch(gpu, roi)?;
+        let mut per = images_per_dispatch(gpu, roi)?;
+        let raster = if self.method == HypothesisRender::Raster {
+            let layout = AtlasLayout::new(gpu, roi, count, per)?;
+            per = layout.per_chunk;
+            Some(RasterBuffers {
+                layout,
+                atlas: RasterAtlas::new(gpu, &layout),
+                poses: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("raster poses"),
+                    size: count as u64 * m as u64 * std::mem::size_of::<GpuRasterPose>() as u64,
+                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }),
+                runs: Vec::new(),
+            })
+        } else {
+            None
+        };
         let fixed = self.static_layer();
         let uniform = |frame: &GpuTargetFrame| {
             gpu.device
@@ -391,10 +496,42 @@ impl HypothesisStage {
                     (16, &scores),
                 ],
             );
+            let raster_groups = raster.as_ref().map(|r| {
+                let k = &kernels.raster;
+                let draw = bind(
+                    gpu,
+                    &k.draw.get_bind_group_layout(0),
+                    "raster_hypotheses",
+                    &[(0, &u), (13, &moved), (17, &r.poses)],
+                );
+                let compose = bind_with_textures(
+                    gpu,
+                    &k.compose.get_bind_group_layout(0),
+                    "compose_raster",
+                    &[
+                        (0, &u),
+                        (7, &targets.depth),
+                        (8, &targets.instance),
+                        (9, &targets.normal),
+                        (10, &fixed.depth),
+                        (11, &fixed.instance),
+                        (12, &fixed.normal),
+                        (13, &moved),
+                        (17, &r.poses),
+                    ],
+                    &[
+                        (18, &r.atlas.depth),
+                        (19, &r.atlas.moved),
+                        (20, &r.atlas.normal),
+                    ],
+                );
+                (draw, compose)
+            });
             chunks.push(Chunk {
                 targets,
                 render,
                 score,
+                raster: raster_groups,
             });
             first += n;
         }
@@ -424,6 +561,7 @@ impl HypothesisStage {
             finish_groups: count.div_ceil(64),
             scores,
             staging,
+            raster,
         })
     }
 
@@ -445,6 +583,39 @@ impl HypothesisStage {
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<(), String> {
         let b = self.buffers.as_ref().ok_or("no hypotheses set")?;
+        if let Some(r) = &b.raster {
+            for c in &b.chunks {
+                let (draw, compose) = c.raster.as_ref().ok_or("raster bind groups missing")?;
+                let frame = &c.targets.frame;
+                let (first, n) = (frame.first_image, frame.image_count);
+                let draws: Vec<(RasterRange, std::ops::Range<u32>)> = r
+                    .runs
+                    .iter()
+                    .filter_map(|&(m, mesh, h0, h1)| {
+                        let (a, z) = (h0.max(first), h1.min(first + n));
+                        let range = *self.raster_mesh.2.get(mesh)?;
+                        (a < z).then(|| (range, m * n + a - first..m * n + z - first))
+                    })
+                    .collect();
+                r.atlas.record_draws(
+                    &kernels.raster.draw,
+                    draw,
+                    (&self.raster_mesh.0, &self.raster_mesh.1),
+                    &draws,
+                    encoder,
+                );
+
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("compose_raster"),
+                    timestamp_writes: None,
+                });
+                let (x, y) = tile_groups(frame);
+                pass.set_pipeline(&kernels.raster.compose);
+                pass.set_bind_group(0, compose, &[]);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            return Ok(());
+        }
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("render_hypotheses"),
             timestamp_writes: None,
@@ -452,7 +623,7 @@ impl HypothesisStage {
         for c in &b.chunks {
             let (x, y) = tile_groups(&c.targets.frame);
             pass.set_bind_group(0, &c.render, &[]);
-            if self.splat {
+            if self.method == HypothesisRender::Splat {
                 let [clear, depth, id, compose] = &kernels.splat[..] else {
                     return Err("the splat kernels are missing".into());
                 };

@@ -6,7 +6,7 @@
 use super::batch::ParticleScene;
 use super::geometry::{GeometryBatch, GeometryKernels, Roi};
 use super::gpu::GpuContext;
-use super::hypotheses::{HypothesisStage, motion_error, perturbed_poses};
+use super::hypotheses::{HypothesisRender, HypothesisStage, motion_error, perturbed_poses};
 use super::layout::GpuHypothesisScore;
 use super::mesh_library::MeshLibrary;
 use crate::scene::Scene;
@@ -34,8 +34,8 @@ pub struct HypothesisBenchParams {
     pub max_rotation_deg: f32,
     /// Timed repetitions (the median is reported).
     pub repeats: usize,
-    /// Splat the moved meshes' triangles instead of walking their BVHs per pixel.
-    pub splat: bool,
+    /// How the moved instances are rendered.
+    pub method: HypothesisRender,
 }
 
 impl Default for HypothesisBenchParams {
@@ -50,7 +50,7 @@ impl Default for HypothesisBenchParams {
             max_translation: 0.02,
             max_rotation_deg: 10.0,
             repeats: 5,
-            splat: false,
+            method: HypothesisRender::default(),
         }
     }
 }
@@ -152,7 +152,7 @@ pub fn run_hypothesis_bench(
     )?;
     stage.set_observation(gpu, &observation[0].depth)?;
     stage.order_for_camera(gpu, &library);
-    stage.set_splat(params.splat);
+    stage.set_render(params.method);
 
     let base: Vec<Affine3A> = moved
         .iter()
@@ -308,7 +308,7 @@ impl HypothesisBenchReport {
             "width": self.params.width,
             "height": self.params.height,
             "seed": self.params.seed,
-            "method": if self.params.splat { "splat" } else { "bvh_walk" },
+            "method": self.params.method.name(),
             "roi": {"x": self.roi.x, "y": self.roi.y, "width": self.roi.width, "height": self.roi.height, "step": self.roi.step},
             "hypotheses_per_second": self.hypotheses_per_second,
             "rays_per_second": self.rays_per_second,

@@ -198,6 +198,22 @@ pub struct GpuHypothesisScore {
     pub iou: f32,
 }
 
+/// Per (hypothesis, moved instance) of the raster path (WGSL `RasterPose`): the
+/// projection from the object into the hypothesis's atlas tile, its pose, that tile
+/// and the eye.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuRasterPose {
+    /// Clip space of the atlas from the object frame (column-major).
+    pub clip_from_object: [[f32; 4]; 4],
+    /// Rows of the pose, world from object.
+    pub world_from_object: [[f32; 4]; 3],
+    /// The tile: x0, y0, x1, y1 in atlas pixels.
+    pub tile: [f32; 4],
+    /// The camera centre in the world (w unused).
+    pub eye: [f32; 4],
+}
+
 /// Rows of the 3x4 matrix of an affine map.
 pub fn affine_rows(a: glam::Affine3A) -> [[f32; 4]; 3] {
     let m = glam::Mat4::from(a).transpose().to_cols_array_2d();

@@ -25,6 +25,24 @@ pub struct MeshLibrary {
     pub meshes: Vec<GpuMesh>,
     /// Texture headers then texels (see `texels` in trace.wgsl).
     pub texels: Vec<u32>,
+    /// Vertex positions of every mesh, for the rasteriser.
+    pub raster_vertices: Vec<[f32; 3]>,
+    /// Triangle corners in BVH leaf order (so a drawn primitive is the library's
+    /// triangle of the same index), relative to the mesh's first vertex.
+    pub raster_indices: Vec<u32>,
+    /// Per mesh: its index range and first vertex in the raster buffers.
+    pub raster_ranges: Vec<RasterRange>,
+}
+
+/// Where one mesh lies in the library's raster vertex and index buffers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RasterRange {
+    /// First index.
+    pub first_index: u32,
+    /// Indices (three per triangle).
+    pub index_count: u32,
+    /// The mesh's first vertex.
+    pub base_vertex: i32,
 }
 
 fn pack_uv(uv: glam::Vec2) -> u32 {
@@ -83,6 +101,11 @@ impl MeshLibrary {
                 .collect();
             let node_offset = lib.nodes.len() as u32;
             let tri_offset = lib.triangles.len() as u32;
+            let mut range = RasterRange {
+                first_index: lib.raster_indices.len() as u32,
+                index_count: 0,
+                base_vertex: lib.raster_vertices.len() as i32,
+            };
             if tris.is_empty() {
                 // An empty mesh: one inner node with an inverted box, skipping to the end.
                 lib.nodes.push(GpuBvhNode {
@@ -98,6 +121,7 @@ impl MeshLibrary {
                     tri_count: 0,
                 });
                 lib.bvhs.push(obvhs::bvh2::Bvh2::default());
+                lib.raster_ranges.push(range);
                 continue;
             }
             let params = BvhBuildParams {
@@ -107,8 +131,11 @@ impl MeshLibrary {
             let bvh =
                 obvhs::bvh2::builder::build_bvh2_from_tris(&tris, params, &mut Duration::default());
             lib.nodes.extend(thread_bvh(&binary_nodes(&bvh)));
+            lib.raster_vertices
+                .extend(mesh.positions.iter().map(|p| p.to_array()));
             for &p in &bvh.primitive_indices {
                 let t = mesh.triangles[p as usize];
+                lib.raster_indices.extend(t);
                 let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
                 let uv = |i: u32| mesh.uvs.get(i as usize).copied().unwrap_or_default();
                 lib.triangles.push(GpuTriangle {
@@ -127,6 +154,8 @@ impl MeshLibrary {
                 tri_count: bvh.primitive_indices.len() as u32,
             });
             lib.bvhs.push(bvh);
+            range.index_count = lib.raster_indices.len() as u32 - range.first_index;
+            lib.raster_ranges.push(range);
         }
         let header = 4 * textures.len();
         lib.texels = vec![0; header];
@@ -157,6 +186,14 @@ impl MeshLibrary {
                     usage: wgpu::BufferUsages::STORAGE,
                 })
         };
+        let raster = |label: &str, bytes: &[u8], usage| {
+            gpu.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents: if bytes.is_empty() { &[0u8; 12] } else { bytes },
+                    usage,
+                })
+        };
         GpuMeshLibrary {
             nodes: make("bvh nodes", bytemuck::cast_slice(&self.nodes)),
             triangles: make("triangles", bytemuck::cast_slice(&self.triangles)),
@@ -164,6 +201,17 @@ impl MeshLibrary {
             texels: make("texels", bytemuck::cast_slice(&self.texels)),
             mesh_count: self.meshes.len(),
             records: self.meshes.clone(),
+            raster_vertices: raster(
+                "raster vertices",
+                bytemuck::cast_slice(&self.raster_vertices),
+                wgpu::BufferUsages::VERTEX,
+            ),
+            raster_indices: raster(
+                "raster indices",
+                bytemuck::cast_slice(&self.raster_indices),
+                wgpu::BufferUsages::INDEX,
+            ),
+            raster_ranges: self.raster_ranges.clone(),
         }
     }
 }
@@ -182,6 +230,12 @@ pub struct GpuMeshLibrary {
     pub mesh_count: usize,
     /// The mesh records as uploaded (node and triangle ranges).
     pub records: Vec<GpuMesh>,
+    /// Vertex positions (`[f32; 3]`) for the rasteriser.
+    pub raster_vertices: wgpu::Buffer,
+    /// Triangle corners (u32) in BVH leaf order.
+    pub raster_indices: wgpu::Buffer,
+    /// Per mesh: its range in the two raster buffers.
+    pub raster_ranges: Vec<RasterRange>,
 }
 
 #[cfg(test)]

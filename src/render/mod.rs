@@ -12,6 +12,7 @@ pub mod layout;
 pub mod mesh_library;
 pub mod optics_test;
 pub mod particles;
+pub mod raster;
 pub mod threaded;
 pub mod tlas;
 pub mod tracer;

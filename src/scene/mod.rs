@@ -9,6 +9,7 @@
 
 pub mod gltf_load;
 pub mod gltf_write;
+pub mod ply;
 
 use glam::{Affine3A, Mat3, Vec2, Vec3};
 

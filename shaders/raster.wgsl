@@ -1,0 +1,112 @@
+// Hypotheses by rasterisation: the same targets as render_hypotheses, with the moved
+// instances drawn by the device's rasteriser instead of traced. Per moved instance and
+// run of hypotheses sharing its mesh, one instanced, indexed draw from the library's
+// raster buffers; each hypothesis has its own tile of an atlas, and its pose record
+// carries the projection into that tile. A fragment's sample point is the centre of the
+// ray tracer's pixel, so coverage differs from the walk only on triangle edges. The
+// fragment writes camera depth, the moved instance and the face normal (from the
+// derivatives of the world position: exact for a flat triangle, and no triangle id
+// needed); compose_raster merges the atlas with the static layer into the targets.
+// Concatenated after geometry.wgsl, scene.wgsl and targets.wgsl.
+
+// Per (hypothesis, moved instance): camera projection into its atlas tile, its pose,
+// the tile and the eye.
+struct RasterPose {
+    clip_from_object: mat4x4f,
+    world_from_object_0: vec4f,
+    world_from_object_1: vec4f,
+    world_from_object_2: vec4f,
+    tile: vec4f,           // x0, y0, x1, y1 in atlas pixels
+    eye: vec4f,            // camera centre, world
+}
+
+@group(0) @binding(0) var<uniform> frame: TargetFrame;
+@group(0) @binding(7) var<storage, read_write> depth_out: array<f32>;
+@group(0) @binding(8) var<storage, read_write> instance_out: array<u32>;
+@group(0) @binding(9) var<storage, read_write> normal_out: array<u32>;
+@group(0) @binding(10) var<storage, read> static_depth: array<f32>;
+@group(0) @binding(11) var<storage, read> static_instance: array<u32>;
+@group(0) @binding(12) var<storage, read> static_normal: array<u32>;
+@group(0) @binding(13) var<storage, read> moved: array<Instance>;
+@group(0) @binding(17) var<storage, read> raster_poses: array<RasterPose>;
+@group(0) @binding(18) var atlas_depth: texture_2d<f32>;
+@group(0) @binding(19) var atlas_moved: texture_2d<u32>;
+@group(0) @binding(20) var atlas_normal: texture_2d<u32>;
+
+struct RasterVertex {
+    @builtin(position) clip: vec4f,
+    @location(0) depth: f32,
+    @location(1) world: vec3f,
+    @location(2) @interpolate(flat) moved_index: u32,
+    @location(3) @interpolate(flat) tile: vec4f,
+    @location(4) @interpolate(flat) eye: vec3f,
+}
+
+struct RasterTargets {
+    @location(0) depth: f32,
+    @location(1) moved_index: u32,
+    @location(2) normal: u32,
+}
+
+// Instance k of a draw over the chunk's image_count hypotheses is moved instance
+// k / image_count of hypothesis k % image_count.
+@vertex
+fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> RasterVertex {
+    let m = k / frame.image_count;
+    let g = (frame.first_image + k % frame.image_count) * frame.moved_count + m;
+    let pose = raster_poses[g];
+    var out: RasterVertex;
+    out.moved_index = m;
+    if (moved[g].flags & INSTANCE_VISIBLE) == 0u {
+        // Behind the camera: clipped.
+        out.clip = vec4f(0.0, 0.0, -1.0, 1.0);
+        return out;
+    }
+    let q = vec4f(p, 1.0);
+    out.clip = pose.clip_from_object * q;
+    // clip.w is the camera depth by construction; interpolated perspective-correctly.
+    out.depth = out.clip.w;
+    out.world = vec3f(dot(pose.world_from_object_0, q), dot(pose.world_from_object_1, q), dot(pose.world_from_object_2, q));
+    out.tile = pose.tile;
+    out.eye = pose.eye.xyz;
+    return out;
+}
+
+@fragment
+fn raster_fragment(in: RasterVertex, @builtin(front_facing) front: bool) -> RasterTargets {
+    // The walk's normal is the winding's (cross(e1, e2)): towards the eye on a front face.
+    var n = normalize(cross(dpdx(in.world), dpdy(in.world)));
+    n = select(-n, n, dot(n, in.eye - in.world) > 0.0);
+    n = select(-n, n, front);
+    // A triangle reaching past its tile would draw into a neighbour's.
+    if any(in.clip.xy < in.tile.xy) || any(in.clip.xy >= in.tile.zw) {
+        discard;
+    }
+    return RasterTargets(in.depth, in.moved_index, pack_normal(n));
+}
+
+// Turns the atlas into the targets: what was drawn where it is nearer than the fixed
+// scene, the static layer elsewhere.
+@compute @workgroup_size(8, 8)
+fn compose_raster(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid: vec3u) {
+    let t = tile_pixel(frame, wid, lid);
+    if t.x >= frame.roi_width || t.y >= frame.roi_height || t.z >= frame.image_count {
+        return;
+    }
+    let px = image_pixel(frame, t.x, t.y);
+    let s = px.y * frame.width + px.x;
+    let out = target_index(frame, t.z, t.x, t.y);
+    let first = (frame.first_image + t.z) * frame.moved_count;
+    let at = vec2u(raster_poses[first].tile.xy) + t.xy;
+    let d = textureLoad(atlas_depth, at, 0).x;
+    let fixed = static_depth[s];
+    if d > 0.0 && (fixed <= 0.0 || d < fixed) {
+        depth_out[out] = d;
+        instance_out[out] = moved[first + textureLoad(atlas_moved, at, 0).x].output_id;
+        normal_out[out] = textureLoad(atlas_normal, at, 0).x;
+    } else {
+        depth_out[out] = fixed;
+        instance_out[out] = static_instance[s];
+        normal_out[out] = static_normal[s];
+    }
+}

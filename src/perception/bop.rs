@@ -1,0 +1,533 @@
+//! The BOP dataset and results formats (<https://bop.felk.cvut.cz>): `scene_camera.json`,
+//! `scene_gt.json`, `scene_gt_info.json`, `models_info.json` and the results CSV
+//! (`scene_id,im_id,obj_id,score,R,t,time`). Millimetres, R row-major, x_camera =
+//! R x_model + t; OpenCV intrinsics with pixel centres at integers. Errors name the file
+//! and, for JSON syntax and CSV rows, the line and column.
+
+use super::metrics::{ModelSymmetries, PinholeK, RigidPose};
+use glam::{DMat3, DVec3};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A malformed BOP file.
+#[derive(Debug, thiserror::Error)]
+pub enum BopError {
+    /// A file could not be read.
+    #[error("{file}: {source}")]
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A JSON syntax error.
+    #[error("{file}:{line}:{column}: {message}")]
+    Syntax {
+        /// The file.
+        file: PathBuf,
+        /// Line (1-based).
+        line: usize,
+        /// Column (1-based).
+        column: usize,
+        /// What serde_json found.
+        message: String,
+    },
+    /// A value is missing or has the wrong shape.
+    #[error("{file}: {at}: expected {expected}")]
+    Field {
+        /// The file.
+        file: PathBuf,
+        /// Where (e.g. `"3"/cam_K`).
+        at: String,
+        /// What was expected there.
+        expected: String,
+    },
+}
+
+/// One image's camera (a `scene_camera.json` entry).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BopCamera {
+    /// Intrinsics.
+    pub k: PinholeK,
+    /// Depth in mm = 16-bit value x `depth_scale`.
+    pub depth_scale: f64,
+    /// The camera's pose in the world (from `cam_R_w2c`, `cam_t_w2c`, mm), if given.
+    pub camera_from_world: Option<RigidPose>,
+}
+
+/// One ground-truth instance (a `scene_gt.json` entry).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GtInstance {
+    /// Object id (the model).
+    pub obj_id: u32,
+    /// Model to camera, mm.
+    pub pose: RigidPose,
+}
+
+/// A model's `models_info.json` entry.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelInfo {
+    /// Diameter, mm.
+    pub diameter: f64,
+    /// Bounding box minimum corner, mm.
+    pub min: DVec3,
+    /// Bounding box size, mm.
+    pub size: DVec3,
+    /// Its symmetries.
+    pub symmetries: ModelSymmetries,
+}
+
+/// One pose estimate (a results CSV row).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimate {
+    /// Scene id.
+    pub scene_id: u32,
+    /// Image id.
+    pub im_id: u32,
+    /// Object id.
+    pub obj_id: u32,
+    /// Confidence, higher is better.
+    pub score: f64,
+    /// Model to camera, mm.
+    pub pose: RigidPose,
+    /// Seconds spent on the image (the same on every row of an image).
+    pub time: f64,
+}
+
+/// Reads and parses a JSON file.
+pub fn read_json(path: &Path) -> Result<Value, BopError> {
+    let text = std::fs::read_to_string(path).map_err(|source| BopError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    parse_json(&text, path)
+}
+
+/// Parses JSON text read from `path`.
+pub fn parse_json(text: &str, path: &Path) -> Result<Value, BopError> {
+    serde_json::from_str(text).map_err(|e| BopError::Syntax {
+        file: path.to_path_buf(),
+        line: e.line(),
+        column: e.column(),
+        message: e.to_string(),
+    })
+}
+
+fn field(path: &Path, at: &str, expected: &str) -> BopError {
+    BopError::Field {
+        file: path.to_path_buf(),
+        at: at.to_string(),
+        expected: expected.to_string(),
+    }
+}
+
+fn numbers(v: Option<&Value>, n: usize, path: &Path, at: &str) -> Result<Vec<f64>, BopError> {
+    let what = format!("an array of {n} finite numbers");
+    let a = v
+        .and_then(Value::as_array)
+        .filter(|a| a.len() == n)
+        .ok_or_else(|| field(path, at, &what))?;
+    a.iter()
+        .map(|x| x.as_f64().filter(|x| x.is_finite()))
+        .collect::<Option<Vec<f64>>>()
+        .ok_or_else(|| field(path, at, &what))
+}
+
+fn rotation(v: Option<&Value>, path: &Path, at: &str) -> Result<DMat3, BopError> {
+    let r = numbers(v, 9, path, at)?;
+    let m = DMat3::from_cols_array(&[r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]);
+    // A rotation: orthonormal with determinant +1, to the precision files are written in.
+    let err = (m.transpose() * m - DMat3::IDENTITY).to_cols_array();
+    if err.iter().any(|e| e.abs() > 1e-3) || (m.determinant() - 1.0).abs() > 1e-3 {
+        return Err(field(
+            path,
+            at,
+            "a rotation matrix (orthonormal, determinant 1)",
+        ));
+    }
+    Ok(m)
+}
+
+fn pose(v: &Value, r: &str, t: &str, path: &Path, at: &str) -> Result<RigidPose, BopError> {
+    let t = numbers(v.get(t), 3, path, &format!("{at}/{t}"))?;
+    Ok(RigidPose {
+        r: rotation(v.get(r), path, &format!("{at}/{r}"))?,
+        t: DVec3::new(t[0], t[1], t[2]),
+    })
+}
+
+fn entries<'a>(v: &'a Value, path: &Path) -> Result<Vec<(u32, &'a Value)>, BopError> {
+    let map = v
+        .as_object()
+        .ok_or_else(|| field(path, "the top level", "an object keyed by id"))?;
+    map.iter()
+        .map(|(k, v)| {
+            k.parse::<u32>()
+                .map(|id| (id, v))
+                .map_err(|_| field(path, k, "a non-negative integer id as key"))
+        })
+        .collect()
+}
+
+/// `scene_camera.json`: per image id, its camera.
+pub fn parse_scene_camera(v: &Value, path: &Path) -> Result<BTreeMap<u32, BopCamera>, BopError> {
+    let mut out = BTreeMap::new();
+    for (id, e) in entries(v, path)? {
+        let at = format!("\"{id}\"");
+        let k = numbers(e.get("cam_K"), 9, path, &format!("{at}/cam_K"))?;
+        if k[0] <= 0.0 || k[4] <= 0.0 {
+            return Err(field(
+                path,
+                &format!("{at}/cam_K"),
+                "positive focal lengths",
+            ));
+        }
+        let depth_scale = match e.get("depth_scale") {
+            None => 1.0,
+            Some(d) => d
+                .as_f64()
+                .filter(|d| d.is_finite() && *d > 0.0)
+                .ok_or_else(|| field(path, &format!("{at}/depth_scale"), "a positive number"))?,
+        };
+        let camera_from_world = if e.get("cam_R_w2c").is_some() {
+            Some(pose(e, "cam_R_w2c", "cam_t_w2c", path, &at)?)
+        } else {
+            None
+        };
+        out.insert(
+            id,
+            BopCamera {
+                k: PinholeK {
+                    fx: k[0],
+                    fy: k[4],
+                    cx: k[2],
+                    cy: k[5],
+                },
+                depth_scale,
+                camera_from_world,
+            },
+        );
+    }
+    Ok(out)
+}
+
+/// `scene_gt.json`: per image id, its ground-truth instances in file order.
+pub fn parse_scene_gt(v: &Value, path: &Path) -> Result<BTreeMap<u32, Vec<GtInstance>>, BopError> {
+    let mut out = BTreeMap::new();
+    for (id, e) in entries(v, path)? {
+        let list = e
+            .as_array()
+            .ok_or_else(|| field(path, &format!("\"{id}\""), "a list of instances"))?;
+        let mut gts = Vec::new();
+        for (i, g) in list.iter().enumerate() {
+            let at = format!("\"{id}\"[{i}]");
+            let obj_id = g
+                .get("obj_id")
+                .and_then(Value::as_u64)
+                .ok_or_else(|| field(path, &format!("{at}/obj_id"), "a non-negative integer"))?;
+            gts.push(GtInstance {
+                obj_id: obj_id as u32,
+                pose: pose(g, "cam_R_m2c", "cam_t_m2c", path, &at)?,
+            });
+        }
+        out.insert(id, gts);
+    }
+    Ok(out)
+}
+
+/// `scene_gt_info.json`: per image id, each instance's visible fraction.
+pub fn parse_visible_fractions(
+    v: &Value,
+    path: &Path,
+) -> Result<BTreeMap<u32, Vec<f64>>, BopError> {
+    let mut out = BTreeMap::new();
+    for (id, e) in entries(v, path)? {
+        let list = e
+            .as_array()
+            .ok_or_else(|| field(path, &format!("\"{id}\""), "a list of instances"))?;
+        let fractions = list
+            .iter()
+            .enumerate()
+            .map(|(i, g)| {
+                g.get("visib_fract")
+                    .and_then(Value::as_f64)
+                    .filter(|f| (0.0..=1.0).contains(f))
+                    .ok_or_else(|| {
+                        field(
+                            path,
+                            &format!("\"{id}\"[{i}]/visib_fract"),
+                            "a number in [0, 1]",
+                        )
+                    })
+            })
+            .collect::<Result<Vec<f64>, BopError>>()?;
+        out.insert(id, fractions);
+    }
+    Ok(out)
+}
+
+/// `models_info.json`: per object id, diameter, box and symmetries.
+pub fn parse_models_info(v: &Value, path: &Path) -> Result<BTreeMap<u32, ModelInfo>, BopError> {
+    let mut out = BTreeMap::new();
+    for (id, e) in entries(v, path)? {
+        let at = format!("\"{id}\"");
+        let num = |key: &str| {
+            e.get(key)
+                .and_then(Value::as_f64)
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| field(path, &format!("{at}/{key}"), "a finite number"))
+        };
+        let diameter = num("diameter")?;
+        if diameter <= 0.0 {
+            return Err(field(
+                path,
+                &format!("{at}/diameter"),
+                "a positive diameter",
+            ));
+        }
+        let mut symmetries = ModelSymmetries::default();
+        if let Some(list) = e.get("symmetries_discrete").and_then(Value::as_array) {
+            for (i, s) in list.iter().enumerate() {
+                let m = numbers(Some(s), 16, path, &format!("{at}/symmetries_discrete[{i}]"))?;
+                symmetries.discrete.push(RigidPose {
+                    r: DMat3::from_cols_array(&[
+                        m[0], m[4], m[8], m[1], m[5], m[9], m[2], m[6], m[10],
+                    ]),
+                    t: DVec3::new(m[3], m[7], m[11]),
+                });
+            }
+        }
+        if let Some(list) = e.get("symmetries_continuous").and_then(Value::as_array) {
+            for (i, s) in list.iter().enumerate() {
+                let a = numbers(
+                    s.get("axis"),
+                    3,
+                    path,
+                    &format!("{at}/symmetries_continuous[{i}]/axis"),
+                )?;
+                let o = numbers(
+                    s.get("offset"),
+                    3,
+                    path,
+                    &format!("{at}/symmetries_continuous[{i}]/offset"),
+                )?;
+                let axis = DVec3::new(a[0], a[1], a[2]);
+                if axis.length() < 1e-9 {
+                    return Err(field(
+                        path,
+                        &format!("{at}/symmetries_continuous[{i}]/axis"),
+                        "a non-zero axis",
+                    ));
+                }
+                symmetries
+                    .continuous
+                    .push((axis, DVec3::new(o[0], o[1], o[2])));
+            }
+        }
+        out.insert(
+            id,
+            ModelInfo {
+                diameter,
+                min: DVec3::new(num("min_x")?, num("min_y")?, num("min_z")?),
+                size: DVec3::new(num("size_x")?, num("size_y")?, num("size_z")?),
+                symmetries,
+            },
+        );
+    }
+    Ok(out)
+}
+
+fn row_major(r: &DMat3) -> [f64; 9] {
+    r.transpose().to_cols_array()
+}
+
+/// The results CSV, header first.
+pub fn results_csv(estimates: &[Estimate]) -> String {
+    let mut s = String::from("scene_id,im_id,obj_id,score,R,t,time\n");
+    for e in estimates {
+        let r: Vec<String> = row_major(&e.pose.r)
+            .iter()
+            .map(|x| format!("{x:.9}"))
+            .collect();
+        let t: Vec<String> = e
+            .pose
+            .t
+            .to_array()
+            .iter()
+            .map(|x| format!("{x:.6}"))
+            .collect();
+        s += &format!(
+            "{},{},{},{:.6},{},{},{:.6}\n",
+            e.scene_id,
+            e.im_id,
+            e.obj_id,
+            e.score,
+            r.join(" "),
+            t.join(" "),
+            e.time
+        );
+    }
+    s
+}
+
+/// Parses a results CSV read from `path` (header optional).
+pub fn parse_results_csv(text: &str, path: &Path) -> Result<Vec<Estimate>, BopError> {
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || (n == 0 && line.starts_with("scene_id")) {
+            continue;
+        }
+        let cells: Vec<&str> = line.split(',').collect();
+        let bad = |column: usize, expected: &str| BopError::Field {
+            file: path.to_path_buf(),
+            at: format!("line {}, column {column}", n + 1),
+            expected: expected.to_string(),
+        };
+        if cells.len() != 7 {
+            return Err(bad(
+                1,
+                "7 comma-separated fields: scene_id,im_id,obj_id,score,R,t,time",
+            ));
+        }
+        let column = |i: usize| 1 + cells[..i].iter().map(|c| c.len() + 1).sum::<usize>();
+        let int = |i: usize| {
+            cells[i]
+                .trim()
+                .parse::<u32>()
+                .map_err(|_| bad(column(i), "a non-negative integer"))
+        };
+        let num = |i: usize| {
+            cells[i]
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| bad(column(i), "a finite number"))
+        };
+        let vec = |i: usize, len: usize| {
+            let v: Option<Vec<f64>> = cells[i]
+                .split_whitespace()
+                .map(|x| x.parse::<f64>().ok().filter(|x| x.is_finite()))
+                .collect();
+            v.filter(|v| v.len() == len)
+                .ok_or_else(|| bad(column(i), &format!("{len} space-separated finite numbers")))
+        };
+        let r = vec(4, 9)?;
+        let t = vec(5, 3)?;
+        out.push(Estimate {
+            scene_id: int(0)?,
+            im_id: int(1)?,
+            obj_id: int(2)?,
+            score: num(3)?,
+            pose: RigidPose {
+                r: DMat3::from_cols_array(&[r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]),
+                t: DVec3::new(t[0], t[1], t[2]),
+            },
+            time: num(6)?,
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn results_round_trip_through_the_csv() {
+        let e = Estimate {
+            scene_id: 2,
+            im_id: 7,
+            obj_id: 3,
+            score: 0.75,
+            pose: RigidPose {
+                r: DMat3::from_rotation_z(0.3),
+                t: DVec3::new(10.0, -20.0, 800.0),
+            },
+            time: 1.5,
+        };
+        let text = results_csv(std::slice::from_ref(&e));
+        let back = parse_results_csv(&text, Path::new("r.csv")).unwrap();
+        assert_eq!(back.len(), 1);
+        assert!(
+            (back[0].pose.r - e.pose.r)
+                .to_cols_array()
+                .iter()
+                .all(|x| x.abs() < 1e-8)
+        );
+        assert_eq!((back[0].scene_id, back[0].im_id, back[0].obj_id), (2, 7, 3));
+        // R is row-major: the second value is R[0][1] = -sin.
+        let second: f64 = text
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .nth(4)
+            .unwrap()
+            .split(' ')
+            .nth(1)
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!((second + 0.3f64.sin()).abs() < 1e-8);
+        let err = parse_results_csv("1,2,3,0.5,1 0 0,0 0 0,1\n", Path::new("bad.csv")).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "bad.csv: line 1, column 11: expected 9 space-separated finite numbers"
+        );
+    }
+
+    #[test]
+    fn camera_and_ground_truth_files_parse_with_clear_errors() {
+        let p = Path::new("scene_camera.json");
+        let v = parse_json(
+            r#"{"0": {"cam_K": [500, 0, 159.5, 0, 500, 119.5, 0, 0, 1], "depth_scale": 0.1,
+            "cam_R_w2c": [1, 0, 0, 0, 1, 0, 0, 0, 1], "cam_t_w2c": [0, 0, 1000]}}"#,
+            p,
+        )
+        .unwrap();
+        let cams = parse_scene_camera(&v, p).unwrap();
+        assert_eq!(cams[&0].k.cx, 159.5);
+        assert_eq!(cams[&0].depth_scale, 0.1);
+        assert_eq!(cams[&0].camera_from_world.unwrap().t.z, 1000.0);
+        let bad = parse_json(r#"{"0": {"cam_K": [500, 0, 159.5]}}"#, p).unwrap();
+        assert_eq!(
+            parse_scene_camera(&bad, p).unwrap_err().to_string(),
+            "scene_camera.json: \"0\"/cam_K: expected an array of 9 finite numbers"
+        );
+        let err = parse_json("{\n  \"0\": [,]\n}", p).unwrap_err().to_string();
+        assert!(err.starts_with("scene_camera.json:2:"), "{err}");
+        let g = Path::new("scene_gt.json");
+        let v = parse_json(r#"{"3": [{"obj_id": 2, "cam_R_m2c": [1, 0, 0, 0, 0, -1, 0, 1, 0], "cam_t_m2c": [1, 2, 3]}]}"#, g).unwrap();
+        let gt = parse_scene_gt(&v, g).unwrap();
+        assert_eq!(gt[&3][0].obj_id, 2);
+        // Row-major: R[1][2] = -1 maps model z to camera -y.
+        assert_eq!(
+            gt[&3][0].pose.apply(DVec3::Z) - DVec3::new(1.0, 2.0, 3.0),
+            DVec3::new(0.0, -1.0, 0.0)
+        );
+        let skew = parse_json(r#"{"3": [{"obj_id": 2, "cam_R_m2c": [2, 0, 0, 0, 1, 0, 0, 0, 1], "cam_t_m2c": [1, 2, 3]}]}"#, g).unwrap();
+        assert!(
+            parse_scene_gt(&skew, g)
+                .unwrap_err()
+                .to_string()
+                .contains("rotation matrix")
+        );
+    }
+
+    #[test]
+    fn models_info_gives_symmetries_in_bop_layout() {
+        let p = Path::new("models_info.json");
+        let v = parse_json(r#"{"1": {"diameter": 120.5, "min_x": -10, "min_y": -20, "min_z": 0, "size_x": 20, "size_y": 40, "size_z": 100,
+            "symmetries_discrete": [[-1, 0, 0, 0, 0, -1, 0, 5, 0, 0, 1, 0, 0, 0, 0, 1]],
+            "symmetries_continuous": [{"axis": [0, 0, 1], "offset": [0, 0, 0]}]}}"#, p).unwrap();
+        let info = parse_models_info(&v, p).unwrap();
+        let s = &info[&1].symmetries;
+        assert_eq!(s.discrete[0].t, DVec3::new(0.0, 5.0, 0.0));
+        assert_eq!(s.discrete[0].apply(DVec3::X), DVec3::new(-1.0, 5.0, 0.0));
+        assert_eq!(s.continuous[0].0, DVec3::Z);
+        assert_eq!(info[&1].size.z, 100.0);
+    }
+}

@@ -1,0 +1,227 @@
+//! A BOP-format dataset on disk: `DATASET/test/<scene>/{rgb,depth}/NNNNNN.png`,
+//! `scene_camera.json`, `scene_gt.json`, `scene_gt_info.json`, `narrative.acdl` per
+//! scene (`depth/` may be missing: RGB only), `DATASET/models/` (PLY in mm,
+//! `models_info.json`, optionally `models_classes.json`) and optionally
+//! `DATASET/conditions.json` mapping scene ids to condition names.
+
+use super::bop::{
+    BopCamera, BopError, GtInstance, parse_models_info, parse_scene_camera, parse_scene_gt,
+    parse_visible_fractions, read_json,
+};
+use super::evaluate::{EvalImage, EvalModel};
+use super::metrics::symmetry_transformations;
+use glam::DVec3;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// BOP's discretisation of continuous symmetries (fraction of the diameter).
+pub const MAX_SYM_DISC_STEP: f64 = 0.01;
+
+/// One test image of a dataset.
+#[derive(Clone, Debug)]
+pub struct DatasetImage {
+    /// Scene id.
+    pub scene_id: u32,
+    /// Image id.
+    pub im_id: u32,
+    /// Its camera.
+    pub camera: BopCamera,
+    /// Ground truth.
+    pub gt: Vec<GtInstance>,
+    /// Visible fraction per ground-truth instance.
+    pub visible_fraction: Vec<f64>,
+    /// The RGB image.
+    pub rgb: PathBuf,
+    /// The depth image, if the scene has depth.
+    pub depth: Option<PathBuf>,
+}
+
+/// A dataset's test images, models, narratives and conditions.
+#[derive(Clone, Debug)]
+pub struct BopDataset {
+    /// The dataset folder.
+    pub root: PathBuf,
+    /// Every test image, scene then image order.
+    pub images: Vec<DatasetImage>,
+    /// Models by obj_id (mm).
+    pub models: BTreeMap<u32, EvalModel>,
+    /// models_classes.json, if present.
+    pub classes: Option<serde_json::Value>,
+    /// Per scene id, its narrative.
+    pub narratives: BTreeMap<u32, String>,
+    /// Per scene id, its condition (conditions.json), if given.
+    pub conditions: BTreeMap<u32, String>,
+}
+
+fn io(path: &Path, source: std::io::Error) -> BopError {
+    BopError::Io {
+        file: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Reads the models folder `dir` (PLY in mm and models_info.json).
+pub fn load_models(dir: &Path) -> Result<BTreeMap<u32, EvalModel>, String> {
+    let info_path = dir.join("models_info.json");
+    let info = parse_models_info(
+        &read_json(&info_path).map_err(|e| e.to_string())?,
+        &info_path,
+    )
+    .map_err(|e| e.to_string())?;
+    let mut out = BTreeMap::new();
+    for (id, i) in info {
+        let mesh = crate::scene::ply::read_ply(&dir.join(format!("obj_{id:06}.ply")), 1.0)?;
+        out.insert(
+            id,
+            EvalModel {
+                points: mesh
+                    .positions
+                    .iter()
+                    .map(|p| p.as_dvec3())
+                    .collect::<Vec<DVec3>>(),
+                triangles: mesh.triangles,
+                diameter: i.diameter,
+                symmetries: symmetry_transformations(&i.symmetries, MAX_SYM_DISC_STEP),
+            },
+        );
+    }
+    Ok(out)
+}
+
+/// Loads a dataset's test split, models, narratives and conditions.
+pub fn load_dataset(root: &Path) -> Result<BopDataset, String> {
+    let test = root.join("test");
+    let mut scenes: Vec<(u32, PathBuf)> = std::fs::read_dir(&test)
+        .map_err(|e| io(&test, e).to_string())?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .filter_map(|e| {
+            let id = e.file_name().to_str()?.parse::<u32>().ok()?;
+            Some((id, e.path()))
+        })
+        .collect();
+    scenes.sort();
+    if scenes.is_empty() {
+        return Err(format!(
+            "{}: no scene folders (expected test/000000/, test/000001/, ...)",
+            test.display()
+        ));
+    }
+    let mut images = Vec::new();
+    let mut narratives = BTreeMap::new();
+    for (scene_id, dir) in &scenes {
+        let read = |name: &str| {
+            let p = dir.join(name);
+            read_json(&p).map(|v| (v, p)).map_err(|e| e.to_string())
+        };
+        let (cams, p) = read("scene_camera.json")?;
+        let cams = parse_scene_camera(&cams, &p).map_err(|e| e.to_string())?;
+        let (gt, p) = read("scene_gt.json")?;
+        let gt = parse_scene_gt(&gt, &p).map_err(|e| e.to_string())?;
+        let info_path = dir.join("scene_gt_info.json");
+        let fractions = if info_path.exists() {
+            let (v, p) = read("scene_gt_info.json")?;
+            parse_visible_fractions(&v, &p).map_err(|e| e.to_string())?
+        } else {
+            BTreeMap::new()
+        };
+        if let Ok(n) = std::fs::read_to_string(dir.join("narrative.acdl")) {
+            narratives.insert(*scene_id, n);
+        }
+        for (im_id, camera) in cams {
+            let gt_im = gt.get(&im_id).cloned().unwrap_or_default();
+            let visible = fractions
+                .get(&im_id)
+                .cloned()
+                .unwrap_or_else(|| vec![1.0; gt_im.len()]);
+            let depth = dir.join("depth").join(format!("{im_id:06}.png"));
+            images.push(DatasetImage {
+                scene_id: *scene_id,
+                im_id,
+                camera,
+                gt: gt_im,
+                visible_fraction: visible,
+                rgb: dir.join("rgb").join(format!("{im_id:06}.png")),
+                depth: depth.exists().then_some(depth),
+            });
+        }
+    }
+    let models = load_models(&root.join("models"))?;
+    let classes = read_json(&root.join("models").join("models_classes.json")).ok();
+    let mut conditions = BTreeMap::new();
+    let cpath = root.join("conditions.json");
+    if cpath.exists() {
+        let v = read_json(&cpath).map_err(|e| e.to_string())?;
+        for (k, c) in v.as_object().into_iter().flatten() {
+            let (Ok(id), Some(c)) = (k.parse::<u32>(), c.as_str()) else {
+                return Err(format!(
+                    "{}: {k}: expected a scene id mapped to a condition name",
+                    cpath.display()
+                ));
+            };
+            conditions.insert(id, c.to_string());
+        }
+    }
+    Ok(BopDataset {
+        root: root.to_path_buf(),
+        images,
+        models,
+        classes,
+        narratives,
+        conditions,
+    })
+}
+
+/// A BOP depth image in millimetres (0 = no return), with its size.
+pub fn read_depth_mm(path: &Path, depth_scale: f64) -> Result<(usize, usize, Vec<f64>), String> {
+    let img = image::open(path)
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .into_luma16();
+    let (w, h) = img.dimensions();
+    Ok((
+        w as usize,
+        h as usize,
+        img.into_raw()
+            .iter()
+            .map(|&v| v as f64 * depth_scale)
+            .collect(),
+    ))
+}
+
+impl DatasetImage {
+    /// The image size, from its RGB file.
+    pub fn size(&self) -> Result<(usize, usize), String> {
+        let (w, h) = image::image_dimensions(&self.rgb)
+            .map_err(|e| format!("{}: {e}", self.rgb.display()))?;
+        Ok((w as usize, h as usize))
+    }
+
+    /// The image as the evaluation needs it (its test depth read when present).
+    pub fn to_eval(&self) -> Result<EvalImage, String> {
+        let size = self.size()?;
+        let depth = match &self.depth {
+            Some(p) => {
+                let (w, h, d) = read_depth_mm(p, self.camera.depth_scale)?;
+                if (w, h) != size {
+                    return Err(format!(
+                        "{}: {w} x {h}, the RGB image is {} x {}",
+                        p.display(),
+                        size.0,
+                        size.1
+                    ));
+                }
+                Some(d)
+            }
+            None => None,
+        };
+        Ok(EvalImage {
+            scene_id: self.scene_id,
+            im_id: self.im_id,
+            k: self.camera.k,
+            size,
+            depth,
+            gt: self.gt.clone(),
+            visible_fraction: self.visible_fraction.clone(),
+        })
+    }
+}

@@ -1,0 +1,274 @@
+//! PLY triangle meshes as BOP stores its models: vertices `x y z` (float or double) and
+//! faces `vertex_indices` (a list), ASCII or binary little-endian. Other vertex
+//! properties (normals, colours, texture coordinates) are skipped on reading.
+
+use super::Mesh;
+use glam::Vec3;
+use std::path::Path;
+
+/// The binary little-endian PLY of `mesh` with its positions multiplied by `scale`
+/// (1000 writes metres as millimetres).
+pub fn ply_bytes(mesh: &Mesh, scale: f32) -> Vec<u8> {
+    let mut out = format!(
+        "ply\nformat binary_little_endian 1.0\ncomment naivphys\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        mesh.positions.len(),
+        mesh.triangles.len()
+    )
+    .into_bytes();
+    for p in &mesh.positions {
+        for c in (*p * scale).to_array() {
+            out.extend(c.to_le_bytes());
+        }
+    }
+    for t in &mesh.triangles {
+        out.push(3);
+        for i in t {
+            out.extend((*i as i32).to_le_bytes());
+        }
+    }
+    out
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn parse(s: &str) -> Option<Scalar> {
+        Some(match s {
+            "char" | "int8" => Scalar::I8,
+            "uchar" | "uint8" => Scalar::U8,
+            "short" | "int16" => Scalar::I16,
+            "ushort" | "uint16" => Scalar::U16,
+            "int" | "int32" => Scalar::I32,
+            "uint" | "uint32" => Scalar::U32,
+            "float" | "float32" => Scalar::F32,
+            "double" | "float64" => Scalar::F64,
+            _ => return None,
+        })
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Scalar::I8 | Scalar::U8 => 1,
+            Scalar::I16 | Scalar::U16 => 2,
+            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
+            Scalar::F64 => 8,
+        }
+    }
+
+    fn read(self, b: &[u8]) -> f64 {
+        match self {
+            Scalar::I8 => b[0] as i8 as f64,
+            Scalar::U8 => b[0] as f64,
+            Scalar::I16 => i16::from_le_bytes([b[0], b[1]]) as f64,
+            Scalar::U16 => u16::from_le_bytes([b[0], b[1]]) as f64,
+            Scalar::I32 => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            Scalar::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            Scalar::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            Scalar::F64 => f64::from_le_bytes(b[..8].try_into().expect("8 bytes")),
+        }
+    }
+}
+
+enum Property {
+    Scalar(String, Scalar),
+    List(String, Scalar, Scalar),
+}
+
+struct Element {
+    name: String,
+    count: usize,
+    properties: Vec<Property>,
+}
+
+/// A mesh read from a PLY file, positions multiplied by `scale` (0.001 reads mm as m).
+pub fn read_ply(path: &Path, scale: f32) -> Result<Mesh, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    parse_ply(&bytes, scale).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Parses PLY bytes (see [`read_ply`]).
+pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, String> {
+    let end = find(bytes, b"end_header\n").ok_or("no end_header line: not a PLY file")?;
+    let header = std::str::from_utf8(&bytes[..end]).map_err(|_| "the header is not text")?;
+    let mut lines = header.lines();
+    if lines.next().map(str::trim) != Some("ply") {
+        return Err("line 1: expected 'ply'".into());
+    }
+    let mut binary = None;
+    let mut elements: Vec<Element> = Vec::new();
+    for (n, line) in lines.enumerate() {
+        let at = n + 2;
+        let w: Vec<&str> = line.split_whitespace().collect();
+        match w.as_slice() {
+            ["format", "ascii", _] => binary = Some(false),
+            ["format", "binary_little_endian", _] => binary = Some(true),
+            ["format", f, _] => {
+                return Err(format!(
+                    "line {at}: format {f} is not supported (ascii or binary_little_endian)"
+                ));
+            }
+            ["element", name, count] => elements.push(Element {
+                name: name.to_string(),
+                count: count
+                    .parse()
+                    .map_err(|_| format!("line {at}: bad element count '{count}'"))?,
+                properties: Vec::new(),
+            }),
+            ["property", "list", c, t, name] => {
+                let (c, t) = (Scalar::parse(c), Scalar::parse(t));
+                let e = elements
+                    .last_mut()
+                    .ok_or(format!("line {at}: property before any element"))?;
+                match (c, t) {
+                    (Some(c), Some(t)) => e.properties.push(Property::List(name.to_string(), c, t)),
+                    _ => return Err(format!("line {at}: unknown list types")),
+                }
+            }
+            ["property", t, name] => {
+                let t = Scalar::parse(t).ok_or(format!("line {at}: unknown type '{t}'"))?;
+                let e = elements
+                    .last_mut()
+                    .ok_or(format!("line {at}: property before any element"))?;
+                e.properties.push(Property::Scalar(name.to_string(), t));
+            }
+            ["comment", ..] | ["obj_info", ..] | [] => {}
+            _ => return Err(format!("line {at}: unexpected '{line}'")),
+        }
+    }
+    let binary = binary.ok_or("no format line")?;
+    let body = &bytes[end + "end_header\n".len()..];
+    let mut values = Values::new(body, binary);
+    let mut mesh = Mesh::default();
+    for e in &elements {
+        for _ in 0..e.count {
+            let mut xyz = [0.0f64; 3];
+            for p in &e.properties {
+                match p {
+                    Property::Scalar(name, t) => {
+                        let v = values.next(*t)?;
+                        if let Some(k) = ["x", "y", "z"].iter().position(|c| c == name) {
+                            xyz[k] = v;
+                        }
+                    }
+                    Property::List(name, c, t) => {
+                        let n = values.next(*c)? as usize;
+                        let mut idx = Vec::with_capacity(n);
+                        for _ in 0..n {
+                            idx.push(values.next(*t)?);
+                        }
+                        if e.name == "face" && (name == "vertex_indices" || name == "vertex_index")
+                        {
+                            for k in 1..n.saturating_sub(1) {
+                                mesh.triangles.push([
+                                    idx[0] as u32,
+                                    idx[k] as u32,
+                                    idx[k + 1] as u32,
+                                ]);
+                            }
+                        }
+                    }
+                }
+            }
+            if e.name == "vertex" {
+                if xyz.iter().any(|v| !v.is_finite()) {
+                    return Err(format!("vertex {} is not finite", mesh.positions.len()));
+                }
+                mesh.positions
+                    .push(Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32) * scale);
+            }
+        }
+    }
+    let n = mesh.positions.len() as u32;
+    if let Some(t) = mesh
+        .triangles
+        .iter()
+        .position(|t| t.iter().any(|&i| i >= n))
+    {
+        return Err(format!("face {t} indexes a vertex beyond the {n} vertices"));
+    }
+    Ok(mesh)
+}
+
+fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
+    hay.windows(needle.len()).position(|w| w == needle)
+}
+
+struct Values<'a> {
+    body: &'a [u8],
+    at: usize,
+    binary: bool,
+    words: Option<std::str::SplitAsciiWhitespace<'a>>,
+}
+
+impl<'a> Values<'a> {
+    fn new(body: &'a [u8], binary: bool) -> Values<'a> {
+        let words = (!binary)
+            .then(|| {
+                std::str::from_utf8(body)
+                    .ok()
+                    .map(|s| s.split_ascii_whitespace())
+            })
+            .flatten();
+        Values {
+            body,
+            at: 0,
+            binary,
+            words,
+        }
+    }
+
+    fn next(&mut self, t: Scalar) -> Result<f64, String> {
+        if self.binary {
+            let b = self
+                .body
+                .get(self.at..self.at + t.size())
+                .ok_or("the file ends before its elements do")?;
+            self.at += t.size();
+            return Ok(t.read(b));
+        }
+        let w = self
+            .words
+            .as_mut()
+            .and_then(|w| w.next())
+            .ok_or("the file ends before its elements do")?;
+        w.parse::<f64>()
+            .map_err(|_| format!("'{w}' is not a number"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_mesh_survives_binary_ply_in_millimetres_and_ascii_quads_split() {
+        let mesh = Mesh {
+            positions: vec![Vec3::ZERO, Vec3::X * 0.1, Vec3::Y * 0.2],
+            uvs: vec![],
+            triangles: vec![[0, 1, 2]],
+        };
+        let bytes = ply_bytes(&mesh, 1000.0);
+        let back = parse_ply(&bytes, 0.001).unwrap();
+        assert_eq!(back.triangles, mesh.triangles);
+        assert!((back.positions[2] - mesh.positions[2]).length() < 1e-6);
+        let ascii = b"ply\nformat ascii 1.0\nelement vertex 4\nproperty double x\nproperty double y\nproperty double z\nproperty uchar red\nelement face 1\nproperty list uchar uint vertex_indices\nend_header\n0 0 0 1\n1 0 0 2\n1 1 0 3\n0 1 0 4\n4 0 1 2 3\n";
+        let q = parse_ply(ascii, 1.0).unwrap();
+        assert_eq!(q.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(q.positions[2], Vec3::new(1.0, 1.0, 0.0));
+        let short = &bytes[..bytes.len() - 2];
+        assert_eq!(
+            parse_ply(short, 1.0).unwrap_err(),
+            "the file ends before its elements do"
+        );
+    }
+}

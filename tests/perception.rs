@@ -1,0 +1,152 @@
+//! The perception test set (`reference/bop_naivphys`, made by
+//! `reference/make_bop_dataset.py` with Mitsuba 3) read through the project's BOP code:
+//! its ground truth must explain Mitsuba's geometry, and the BOP metrics must score it.
+
+use naivphys::perception::bop::Estimate;
+use naivphys::perception::dataset::{BopDataset, load_dataset, read_depth_mm};
+use naivphys::perception::evaluate::average_recall;
+use naivphys::perception::metrics::render_depth;
+use naivphys::perception::sensor::DepthSensor;
+use std::path::PathBuf;
+
+fn dataset() -> BopDataset {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_naivphys");
+    load_dataset(&root).unwrap()
+}
+
+fn is_glass(d: &BopDataset, obj: u32) -> bool {
+    d.classes.as_ref().unwrap()[obj.to_string()]["material"] == "glass"
+}
+
+#[test]
+fn the_test_set_has_sixty_images_over_five_conditions_with_narratives() {
+    let d = dataset();
+    assert!(d.images.len() >= 60, "{} images", d.images.len());
+    let conditions: std::collections::BTreeSet<&str> =
+        d.conditions.values().map(String::as_str).collect();
+    assert_eq!(
+        conditions,
+        [
+            "in_gripper",
+            "occlusion",
+            "opaque_clutter",
+            "rgb_only",
+            "transparent"
+        ]
+        .into()
+    );
+    for im in &d.images {
+        let c = d.conditions[&im.scene_id].as_str();
+        assert_eq!(im.depth.is_none(), c == "rgb_only", "scene {}", im.scene_id);
+        assert!(!d.narratives[&im.scene_id].trim().is_empty());
+        if c == "occlusion" {
+            let f = im.visible_fraction[0];
+            assert!((0.3..=0.7).contains(&f), "occlusion target {f} visible");
+        }
+        if c == "transparent" {
+            assert!(im.gt.iter().filter(|g| is_glass(&d, g.obj_id)).count() >= 2);
+        }
+    }
+}
+
+#[test]
+fn ground_truth_poses_explain_mitsubas_depth() {
+    let d = dataset();
+    let sensor = DepthSensor::default();
+    let mut checked = (0, 0);
+    for im in d.images.iter().filter(|im| im.depth.is_some()) {
+        let (w, h, depth) =
+            read_depth_mm(im.depth.as_ref().unwrap(), im.camera.depth_scale).unwrap();
+        let held = d.conditions[&im.scene_id] == "in_gripper";
+        let camera_from_world = im.camera.camera_from_world.unwrap();
+        let mut table = Vec::new();
+        for (n, g) in im.gt.iter().enumerate() {
+            let model = &d.models[&g.obj_id];
+            let rendered = render_depth(
+                &model.points,
+                &model.triangles,
+                &g.pose,
+                &im.camera.k,
+                (w, h),
+            );
+            let seen: Vec<(f64, f64)> = rendered
+                .iter()
+                .zip(&depth)
+                .filter(|(r, o)| **r > 0.0 && **o > 0.0)
+                .map(|(r, o)| (*r, *o))
+                .collect();
+            let drawn = rendered.iter().filter(|r| **r > 0.0).count();
+            let fits = |r: f64, o: f64| (o - r).abs() < 3000.0 * sensor.sigma(r / 1000.0) + 3.0;
+            let fitting = seen.iter().filter(|(r, o)| fits(*r, *o)).count();
+            // Seeing far behind where the model should stand: the model is not there.
+            let through = seen.iter().filter(|(r, o)| *o > *r + 30.0).count();
+            let what = format!("scene {} image {} obj {}", im.scene_id, im.im_id, g.obj_id);
+            if is_glass(&d, g.obj_id) {
+                // Glass never returns its own surface.
+                assert!(
+                    fitting as f64 <= 0.1 * drawn as f64,
+                    "{what}: {fitting} of {drawn}"
+                );
+            } else if drawn > 100 {
+                // Opaque: nothing is seen behind where the model stands (a pose 1 cm off
+                // sees the table through 6-15 % of it, and 14-19 % of its returns miss).
+                assert!(
+                    through as f64 <= 0.02 * drawn as f64,
+                    "{what}: {through} of {drawn} see through it"
+                );
+                // Occluded pixels aside (their returns are nearer), the returns are the
+                // model's depths.
+                let all = seen.len() as f64;
+                let hidden = (1.0 - im.visible_fraction[n]) * drawn as f64;
+                assert!(
+                    fitting as f64 >= 0.97 * all - hidden,
+                    "{what}: {fitting} of {all} fit"
+                );
+                checked.0 += 1;
+            }
+            // World frame z up: the model's up (+Y) is the world's +Z; things on the
+            // table stand at one height between 0.7 and 0.9 m.
+            let camera_to_world = camera_from_world.r.transpose();
+            let r_world = camera_to_world * g.pose.r;
+            let origin = camera_to_world * (g.pose.t - camera_from_world.t);
+            if !(held && n == 0) {
+                assert!((r_world * glam::DVec3::Y).z > 0.999);
+                table.push(origin.z);
+                checked.1 += 1;
+            }
+        }
+        assert!(
+            table
+                .iter()
+                .all(|z| (700.0..=900.0).contains(z) && (z - table[0]).abs() < 1.0),
+            "{table:?}"
+        );
+    }
+    assert!(checked.0 >= 40 && checked.1 >= 80, "{checked:?}");
+}
+
+#[test]
+fn ground_truth_scores_ar_one_and_misplaced_poses_near_zero() {
+    let d = dataset();
+    let images: Vec<_> = d.images.iter().map(|im| im.to_eval().unwrap()).collect();
+    let estimates = |shift: usize| -> Vec<Estimate> {
+        (0..images.len())
+            .flat_map(|i| {
+                let (src, dst) = (&images[(i + shift) % images.len()], &images[i]);
+                src.gt.iter().map(move |g| Estimate {
+                    scene_id: dst.scene_id,
+                    im_id: dst.im_id,
+                    obj_id: g.obj_id,
+                    score: 1.0,
+                    pose: g.pose,
+                    time: 0.0,
+                })
+            })
+            .collect()
+    };
+    let truth = average_recall(&images, &estimates(0), &d.models);
+    assert_eq!((truth.ar, truth.recognition), (1.0, 1.0), "{truth:?}");
+    // Each image given the poses of another layout: the shuffled observation.
+    let shuffled = average_recall(&images, &estimates(7), &d.models);
+    assert!(shuffled.ar < 0.1, "{shuffled:?}");
+}
