@@ -2,6 +2,8 @@
 //! `reference/make_bop_dataset.py` with Mitsuba 3) read through the project's BOP code:
 //! its ground truth must explain Mitsuba's geometry, and the BOP metrics must score it.
 
+mod common;
+
 use naivphys::perception::bop::Estimate;
 use naivphys::perception::dataset::{BopDataset, load_dataset, read_depth_mm};
 use naivphys::perception::evaluate::average_recall;
@@ -149,4 +151,75 @@ fn ground_truth_scores_ar_one_and_misplaced_poses_near_zero() {
     // Each image given the poses of another layout: the shuffled observation.
     let shuffled = average_recall(&images, &estimates(7), &d.models);
     assert!(shuffled.ar < 0.1, "{shuffled:?}");
+}
+
+#[test]
+fn the_renderer_sees_the_ground_truth_where_mitsuba_did() {
+    use naivphys::perception::observation::{camera_of, mesh_from_model, world_from_model};
+    use naivphys::render::batch::ParticleScene;
+    use naivphys::render::geometry::{GeometryBatch, GeometryKernels, Roi};
+    use naivphys::render::mesh_library::MeshLibrary;
+    use naivphys::scene::{Material, Scene};
+    let d = dataset();
+    let gpu = common::gpu();
+    let kernels = GeometryKernels::new(gpu);
+    let sensor = DepthSensor::default();
+    let mut compared = 0;
+    for im in d
+        .images
+        .iter()
+        .filter(|im| im.depth.is_some() && im.im_id == 0)
+    {
+        let (w, h, observed) =
+            read_depth_mm(im.depth.as_ref().unwrap(), im.camera.depth_scale).unwrap();
+        let camera = camera_of(&im.camera, w as u32, h as u32).unwrap();
+        let mut scene = Scene::default();
+        for (n, g) in im.gt.iter().enumerate() {
+            let m = &d.models[&g.obj_id];
+            scene.add_part(
+                &format!("gt{n}"),
+                mesh_from_model(&m.points, &m.triangles),
+                Material::opaque(glam::Vec3::splat(0.5)),
+                world_from_model(&camera, &g.pose),
+            );
+        }
+        let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+        let bounds: Vec<_> = scene.meshes.iter().map(|m| m.bounds()).collect();
+        let particle = ParticleScene::from_scene(&scene, &camera);
+        let (w32, h32) = (w as u32, h as u32);
+        let ours = GeometryBatch::new(
+            gpu,
+            &kernels,
+            &library,
+            &bounds,
+            std::slice::from_ref(&particle),
+            (w32, h32),
+            Roi::full(w32, h32),
+        )
+        .unwrap()
+        .render_and_read(gpu, &kernels)
+        .unwrap()
+        .remove(0);
+        let (mut fit, mut all) = (0usize, 0usize);
+        for ((&id, &depth), &seen) in ours.instance.iter().zip(&ours.depth).zip(&observed) {
+            if id == 0 || seen == 0.0 || is_glass(&d, im.gt[id as usize - 1].obj_id) {
+                continue;
+            }
+            let z = depth as f64 * 1000.0;
+            let tolerance = 3000.0 * sensor.sigma(z / 1000.0) + 3.0;
+            // The gripper is not in the ground truth: what it hides is not compared.
+            if seen < z - tolerance {
+                continue;
+            }
+            all += 1;
+            fit += ((seen - z).abs() < tolerance) as usize;
+        }
+        assert!(
+            fit as f64 >= 0.97 * all as f64,
+            "scene {}: {fit} of {all}",
+            im.scene_id
+        );
+        compared += all;
+    }
+    assert!(compared > 20_000, "{compared} pixels compared");
 }

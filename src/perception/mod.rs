@@ -10,4 +10,5 @@ pub mod dataset;
 pub mod evaluate;
 pub mod metrics;
 pub mod models;
+pub mod observation;
 pub mod sensor;
