@@ -61,8 +61,8 @@ enum Command {
         /// Shading of opaque surfaces.
         #[arg(long, value_enum, default_value = "lambert")]
         shading: Shading,
-        /// Samples per pixel (a square).
-        #[arg(long, default_value_t = 4)]
+        /// Samples per pixel (a square, up to 1024).
+        #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=1024))]
         spp: u32,
         /// Folder of the embedded scenes; missing files are generated there first.
         #[arg(long, default_value = "scenes")]
@@ -88,11 +88,11 @@ struct HypothesesArgs {
     /// K, hypotheses rendered and scored in one submission.
     #[arg(long, default_value_t = 256)]
     k: usize,
-    /// Image width in pixels.
-    #[arg(long, default_value_t = 160)]
+    /// Image width in pixels (1 to 16384).
+    #[arg(long, default_value_t = 160, value_parser = clap::value_parser!(u32).range(1..=16384))]
     width: u32,
-    /// Image height in pixels.
-    #[arg(long, default_value_t = 120)]
+    /// Image height in pixels (1 to 16384).
+    #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..=16384))]
     height: u32,
     /// Render only the region of interest: the projected bounds of the moved node in
     /// every hypothesis, plus a margin.
@@ -246,14 +246,14 @@ struct ParseArgs {
 struct UnderstandArgs {
     #[command(flatten)]
     input: NarrativeInput,
-    /// M, scene graphs sampled per step.
-    #[arg(long, default_value_t = 4)]
+    /// M, scene graphs sampled per step (1 to 1000).
+    #[arg(long, default_value_t = 4, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1000))]
     samples: usize,
-    /// p, samples per uncertain continuous element (sizes, masses, degrees).
-    #[arg(long, default_value_t = 2)]
+    /// p, samples per uncertain continuous element (sizes, masses, degrees; 1 to 16).
+    #[arg(long, default_value_t = 2, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=16))]
     p: usize,
-    /// MaxIter, bound on the repetitions of the passes.
-    #[arg(long, default_value_t = 20)]
+    /// MaxIter, bound on the repetitions of the passes (1 to 10000).
+    #[arg(long, default_value_t = 20, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=10000))]
     max_iter: usize,
     /// Seed of every random draw: the same seed gives the same output.
     #[arg(long, default_value_t = 0)]
@@ -274,20 +274,20 @@ struct ParticleArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
-    /// K, particles (one scene graph sampled per particle).
-    #[arg(long, default_value_t = 8)]
+    /// K, particles (one scene graph sampled per particle; 1 to 4096).
+    #[arg(long, default_value_t = 8, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
     particles: usize,
     /// Seed of every draw (graphs, poses, physical parameters).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Image width of the camera views.
-    #[arg(long, default_value_t = 320)]
+    /// Image width of the camera views (1 to 16384).
+    #[arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(1..=16384))]
     width: u32,
-    /// Image height of the camera views.
-    #[arg(long, default_value_t = 240)]
+    /// Image height of the camera views (1 to 16384).
+    #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(1..=16384))]
     height: u32,
-    /// Samples per pixel (a square).
-    #[arg(long, default_value_t = 1)]
+    /// Samples per pixel (a square) (a square, up to 1024).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
     spp: u32,
     /// Skip rendering (no GPU or Vulkan driver needed).
     #[arg(long)]
@@ -298,8 +298,8 @@ struct ParticleArgs {
 struct AnticipateArgs {
     #[command(flatten)]
     particles: ParticleArgs,
-    /// Seconds to simulate after the scene has settled.
-    #[arg(long, default_value_t = 2.0)]
+    /// Seconds to simulate after the scene has settled (more than 0, at most 600).
+    #[arg(long, default_value_t = 2.0, value_parser = parse_horizon)]
     horizon: f32,
     /// The robot's program, e.g. "tilt bowl_1 70 for 1 s; wait 1"; default: what the
     /// narrative's events imply (an observation is a look-at).
@@ -317,14 +317,14 @@ struct RenderArgs {
     /// Camera name; default: the scene's first camera.
     #[arg(long)]
     camera: Option<String>,
-    /// Image width in pixels.
-    #[arg(long, default_value_t = 320)]
+    /// Image width in pixels (1 to 16384).
+    #[arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(1..=16384))]
     width: u32,
-    /// Image height in pixels.
-    #[arg(long, default_value_t = 240)]
+    /// Image height in pixels (1 to 16384).
+    #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(1..=16384))]
     height: u32,
-    /// Samples per pixel: n x n stratum centres (1 = pixel centre).
-    #[arg(long, default_value_t = 1)]
+    /// Samples per pixel: n x n stratum centres (1 = pixel centre) (a square, up to 1024).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
     spp: u32,
     /// Shading of opaque surfaces.
     #[arg(long, value_enum, default_value = "unlit")]
@@ -335,6 +335,17 @@ struct RenderArgs {
     /// Longest chain of specular bounces.
     #[arg(long, default_value_t = 32)]
     max_bounces: u32,
+}
+
+fn parse_horizon(s: &str) -> Result<f32, String> {
+    let h: f32 = s
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number of seconds"))?;
+    if h.is_finite() && h > 0.0 && h <= 600.0 {
+        Ok(h)
+    } else {
+        Err(format!("{s} s is not in (0, 600] seconds"))
+    }
 }
 
 fn parse_rgb(s: &str) -> Result<Vec3, String> {
@@ -740,7 +751,32 @@ fn run(cli: Cli) -> Result<(), String> {
     }
 }
 
+/// Mesa prints "XDG_RUNTIME_DIR is invalid or not set" on every GPU command of a machine
+/// without a login session, which a user reads as a failure: give it a private folder.
+fn ensure_runtime_dir() {
+    let valid = std::env::var_os("XDG_RUNTIME_DIR")
+        .map(std::path::PathBuf::from)
+        .is_some_and(|d| d.is_dir());
+    if valid {
+        return;
+    }
+    use std::os::unix::fs::MetadataExt;
+    let user = std::fs::metadata("/proc/self")
+        .map(|m| m.uid())
+        .unwrap_or(0);
+    let dir = std::env::temp_dir().join(format!("naivphys-runtime-{user}"));
+    let made = std::fs::create_dir_all(&dir).is_ok() && {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok()
+    };
+    if made {
+        // SAFETY: called first thing in main, before any other thread exists.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+    }
+}
+
 fn main() -> ExitCode {
+    ensure_runtime_dir();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -692,3 +692,100 @@ fn sensor_depth_turns_geometry_into_a_bop_depth_image() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("missing.exr"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn sizes_and_counts_out_of_range_are_refused_with_the_range_or_the_memory() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/glass_sphere.gltf");
+    let out = temp("ranges");
+    let text = "The spoon is in the red plastic bowl.";
+    let scene_s = scene.to_str().unwrap();
+    let out_s = out.to_str().unwrap();
+    let refused = |args: &[&str], code: i32, says: &str| {
+        let o = naivphys().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    };
+    // These panicked, exhausted memory or ran for minutes before.
+    refused(
+        &["understand", "--p", "18446744073709551615", "--text", text],
+        2,
+        "1..=16",
+    );
+    refused(
+        &["understand", "--samples", "1000000", "--text", text],
+        2,
+        "1..=1000",
+    );
+    refused(
+        &[
+            "imagine",
+            "--no-render",
+            "--particles",
+            "100000",
+            "--out",
+            out_s,
+            "--text",
+            text,
+        ],
+        2,
+        "1..=4096",
+    );
+    refused(
+        &[
+            "render",
+            scene_s,
+            "--out",
+            out_s,
+            "--width",
+            "4294967295",
+            "--height",
+            "1",
+        ],
+        2,
+        "1..=16384",
+    );
+    refused(
+        &["render", scene_s, "--out", out_s, "--spp", "1000000"],
+        2,
+        "1..=1024",
+    );
+    refused(
+        &[
+            "render", scene_s, "--out", out_s, "--width", "16384", "--height", "16384",
+        ],
+        1,
+        "MiB of pixel buffer",
+    );
+    for horizon in ["inf", "NaN", "-1", "1e9"] {
+        let h = format!("--horizon={horizon}");
+        refused(
+            &[
+                "anticipate",
+                "--no-render",
+                "--out",
+                out_s,
+                &h,
+                "--text",
+                text,
+            ],
+            2,
+            "(0, 600]",
+        );
+    }
+    // No Mesa complaint about a missing runtime folder on a machine without a session.
+    let o = naivphys()
+        .env_remove("XDG_RUNTIME_DIR")
+        .args([
+            "render", scene_s, "--out", out_s, "--width", "32", "--height", "24",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("XDG_RUNTIME_DIR"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    std::fs::remove_dir_all(&out).ok();
+}

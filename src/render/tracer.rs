@@ -148,6 +148,18 @@ impl Tracer {
         if settings.width == 0 || settings.height == 0 {
             return Err("the image size must be at least 1 x 1".into());
         }
+        let per_scene =
+            settings.width as u64 * settings.height as u64 * std::mem::size_of::<GpuPixel>() as u64;
+        if per_scene > gpu.max_storage_binding() {
+            return Err(format!(
+                "a {} x {} image needs {} MiB of pixel buffer; this device ({}) allows {} MiB per binding: render a smaller image",
+                settings.width,
+                settings.height,
+                per_scene.div_ceil(1 << 20),
+                gpu.info.name,
+                gpu.max_storage_binding() >> 20
+            ));
+        }
         let pixels_per_scene = settings.width * settings.height;
         let per_chunk = Self::scenes_per_chunk(gpu, settings.width, settings.height);
         let counts = device.create_buffer(&wgpu::BufferDescriptor {
