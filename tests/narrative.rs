@@ -368,3 +368,36 @@ fn original_project_narratives_give_the_expected_triples() {
         [t("milk", "has_color", "white"), t("milk", "in", "fridge")]
     );
 }
+
+#[test]
+fn everyday_words_for_kitchen_and_lab_objects_parse() {
+    // Words a user would use for the perception test set's objects and materials.
+    let (s, d) = parse_narrative(
+        "A steel can is on the table. A tin is left to the can. A transparent jar is right to the can. The robot sees the jar.",
+        &vocabulary(),
+    );
+    assert!(
+        d.is_empty(),
+        "{}",
+        d.iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    assert!(s[0].subject.class_iri.ends_with("#Can"));
+    assert!(s[1].subject.class_iri.ends_with("#Can"), "'tin' is a can");
+    assert!(s[2].subject.class_iri.ends_with("#Jar"));
+    let material = |i: usize| {
+        s[i].subject
+            .attributes
+            .iter()
+            .filter_map(|a| a.iri.clone())
+            .collect::<Vec<_>>()
+    };
+    assert!(material(0).iter().any(|m| m.ends_with("#Steel")));
+    assert!(
+        material(2).iter().any(|m| m.ends_with("#Glass")),
+        "'transparent' is glass: {:?}",
+        material(2)
+    );
+}
