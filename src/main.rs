@@ -638,6 +638,29 @@ fn parse_command(a: ParseArgs) -> Result<(), String> {
     }
 }
 
+fn models_export_command(dir: &std::path::Path, ontology: &std::path::Path) -> Result<(), String> {
+    let k = naivphys::ontology::WorldOntology::load(ontology, &[]).map_err(|e| e.to_string())?;
+    let models =
+        naivphys::perception::models::project_models(&naivphys::context::Knowledge::new(&k));
+    let written = naivphys::perception::models::export_models(&models, dir)?;
+    for m in &models {
+        println!(
+            "obj {:>2}: {} ({} vertices, diameter {:.1} mm{})",
+            m.obj_id,
+            m.label,
+            m.mesh.positions.len(),
+            m.info.diameter,
+            if m.info.symmetries.continuous.is_empty() {
+                ""
+            } else {
+                ", symmetric about its axis"
+            }
+        );
+    }
+    println!("wrote {} files to {}", written.len(), dir.display());
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Parse(a) => parse_command(a),
@@ -682,30 +705,7 @@ fn run(cli: Cli) -> Result<(), String> {
         ),
         Command::Models {
             command: ModelsCommand::Export { dir, ontology },
-        } => {
-            let k = naivphys::ontology::WorldOntology::load(&ontology, &[])
-                .map_err(|e| e.to_string())?;
-            let models = naivphys::perception::models::project_models(
-                &naivphys::context::Knowledge::new(&k),
-            );
-            let written = naivphys::perception::models::export_models(&models, &dir)?;
-            for m in &models {
-                println!(
-                    "obj {:>2}: {} ({} vertices, diameter {:.1} mm{})",
-                    m.obj_id,
-                    m.label,
-                    m.mesh.positions.len(),
-                    m.info.diameter,
-                    if m.info.symmetries.continuous.is_empty() {
-                        ""
-                    } else {
-                        ", symmetric about its axis"
-                    }
-                );
-            }
-            println!("wrote {} files to {}", written.len(), dir.display());
-            Ok(())
-        }
+        } => models_export_command(&dir, &ontology),
         Command::Scenes {
             command: ScenesCommand::Generate { out },
         } => {

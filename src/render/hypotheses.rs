@@ -23,6 +23,7 @@ use super::threaded::thread_bvh_for_eye;
 use super::tracer::read_buffer;
 use crate::scene::{Camera, Material};
 use glam::{Affine3A, Vec2, Vec3};
+use std::mem::size_of;
 use wgpu::util::DeviceExt;
 
 /// Counters per hypothesis in the score kernel (WGSL `COUNTS`).
@@ -96,6 +97,32 @@ struct HypothesisBuffers {
     scores: wgpu::Buffer,
     staging: wgpu::Buffer,
     raster: Option<RasterBuffers>,
+}
+
+/// The buffers every chunk of one allocation binds.
+struct ChunkInputs<'a> {
+    moved: &'a wgpu::Buffer,
+    counts: &'a wgpu::Buffer,
+    scores: &'a wgpu::Buffer,
+    raster: Option<&'a RasterBuffers>,
+}
+
+fn new_buffer(gpu: &GpuContext, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+    gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size,
+        usage,
+        mapped_at_creation: false,
+    })
+}
+
+fn uniform(gpu: &GpuContext, frame: &GpuTargetFrame) -> wgpu::Buffer {
+    gpu.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("hypothesis frame"),
+            contents: bytemuck::bytes_of(frame),
+            usage: wgpu::BufferUsages::UNIFORM,
+        })
 }
 
 /// Pose hypotheses of some instances of one particle scene against one observation.
@@ -402,32 +429,29 @@ impl HypothesisStage {
         count: u32,
         roi: Roi,
     ) -> Result<HypothesisBuffers, String> {
-        let m = self.moved.len() as u32;
-        let moved = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("moved instances"),
-            size: count as u64 * m as u64 * std::mem::size_of::<GpuInstance>() as u64,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let counts = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("score counts"),
-            size: count as u64 * COUNTS * 4,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let score_bytes = count as u64 * std::mem::size_of::<GpuHypothesisScore>() as u64;
-        let scores = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("scores"),
-            size: score_bytes,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("scores readback"),
-            size: score_bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        use wgpu::BufferUsages as U;
+        let m = self.moved.len() as u64;
+        let n = count as u64;
+        let moved = new_buffer(
+            gpu,
+            "moved instances",
+            n * m * size_of::<GpuInstance>() as u64,
+            U::STORAGE | U::COPY_DST,
+        );
+        let counts = new_buffer(
+            gpu,
+            "score counts",
+            n * COUNTS * 4,
+            U::STORAGE | U::COPY_DST,
+        );
+        let score_bytes = n * size_of::<GpuHypothesisScore>() as u64;
+        let scores = new_buffer(gpu, "scores", score_bytes, U::STORAGE | U::COPY_SRC);
+        let staging = new_buffer(
+            gpu,
+            "scores readback",
+            score_bytes,
+            U::MAP_READ | U::COPY_DST,
+        );
         let mut per = images_per_dispatch(gpu, roi)?;
         let raster = if self.method == HypothesisRender::Raster {
             let layout = AtlasLayout::new(gpu, roi, count, per)?;
@@ -435,120 +459,55 @@ impl HypothesisStage {
             Some(RasterBuffers {
                 layout,
                 atlas: RasterAtlas::new(gpu, &layout),
-                poses: gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("raster poses"),
-                    size: count as u64 * m as u64 * std::mem::size_of::<GpuRasterPose>() as u64,
-                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                }),
+                poses: new_buffer(
+                    gpu,
+                    "raster poses",
+                    n * m * size_of::<GpuRasterPose>() as u64,
+                    U::STORAGE | U::COPY_DST,
+                ),
                 runs: Vec::new(),
             })
         } else {
             None
         };
-        let fixed = self.static_layer();
-        let uniform = |frame: &GpuTargetFrame| {
-            gpu.device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("hypothesis frame"),
-                    contents: bytemuck::bytes_of(frame),
-                    usage: wgpu::BufferUsages::UNIFORM,
-                })
+        let shared = ChunkInputs {
+            moved: &moved,
+            counts: &counts,
+            scores: &scores,
+            raster: raster.as_ref(),
         };
         let mut chunks = Vec::new();
         let mut first = 0;
         while first < count {
-            let n = per.min(count - first);
-            let frame = target_frame(self.width, self.height, roi, first, n, m, self.tolerance);
-            let targets = GeometryTargets::new(gpu, frame, "hypothesis");
-            let u = uniform(&frame);
-            let render = bind(
-                gpu,
-                &kernels.hypotheses.1,
-                "render_hypotheses",
-                &[
-                    (0, &u),
-                    (1, &self.library[0]),
-                    (2, &self.library[1]),
-                    (3, &self.library[2]),
-                    (4, &self.static_layer.instances),
-                    (5, &self.static_layer.tlas),
-                    (6, &self.static_layer.views),
-                    (7, &targets.depth),
-                    (8, &targets.instance),
-                    (9, &targets.normal),
-                    (10, &fixed.depth),
-                    (11, &fixed.instance),
-                    (12, &fixed.normal),
-                    (13, &moved),
-                ],
+            let k = per.min(count - first);
+            let frame = target_frame(
+                self.width,
+                self.height,
+                roi,
+                first,
+                k,
+                m as u32,
+                self.tolerance,
             );
-            let score = bind(
-                gpu,
-                &kernels.score.1,
-                "score_hypotheses",
-                &[
-                    (0, &u),
-                    (7, &targets.depth),
-                    (10, &fixed.depth),
-                    (14, &self.observed),
-                    (15, &counts),
-                    (16, &scores),
-                ],
-            );
-            let raster_groups = raster.as_ref().map(|r| {
-                let k = &kernels.raster;
-                let draw = bind(
-                    gpu,
-                    &k.draw.get_bind_group_layout(0),
-                    "raster_hypotheses",
-                    &[(0, &u), (13, &moved), (17, &r.poses)],
-                );
-                let compose = bind_with_textures(
-                    gpu,
-                    &k.compose.get_bind_group_layout(0),
-                    "compose_raster",
-                    &[
-                        (0, &u),
-                        (7, &targets.depth),
-                        (8, &targets.instance),
-                        (9, &targets.normal),
-                        (10, &fixed.depth),
-                        (11, &fixed.instance),
-                        (12, &fixed.normal),
-                        (13, &moved),
-                        (17, &r.poses),
-                    ],
-                    &[
-                        (18, &r.atlas.depth),
-                        (19, &r.atlas.moved),
-                        (20, &r.atlas.normal),
-                    ],
-                );
-                (draw, compose)
-            });
-            chunks.push(Chunk {
-                targets,
-                render,
-                score,
-                raster: raster_groups,
-            });
-            first += n;
+            chunks.push(self.chunk(gpu, kernels, frame, &shared));
+            first += k;
         }
-        let all = target_frame(self.width, self.height, roi, 0, count, m, self.tolerance);
-        let u = uniform(&all);
-        let finish = bind(
+        let all = target_frame(
+            self.width,
+            self.height,
+            roi,
+            0,
+            count,
+            m as u32,
+            self.tolerance,
+        );
+        let finish = self.score_group(
             gpu,
-            &kernels.score.1,
+            kernels,
             "finish_scores",
-            &[
-                (0, &u),
-                (7, &chunks[0].targets.depth),
-                (10, &fixed.depth),
-                (14, &self.observed),
-                (15, &counts),
-                (16, &scores),
-            ],
+            &uniform(gpu, &all),
+            &chunks[0].targets.depth,
+            &shared,
         );
         Ok(HypothesisBuffers {
             count,
@@ -563,6 +522,104 @@ impl HypothesisStage {
             staging,
             raster,
         })
+    }
+
+    /// The targets and bind groups of the hypotheses `frame` covers.
+    fn chunk(
+        &self,
+        gpu: &GpuContext,
+        kernels: &GeometryKernels,
+        frame: GpuTargetFrame,
+        shared: &ChunkInputs,
+    ) -> Chunk {
+        let targets = GeometryTargets::new(gpu, frame, "hypothesis");
+        let u = uniform(gpu, &frame);
+        let fixed = self.static_layer();
+        let render = bind(
+            gpu,
+            &kernels.hypotheses.1,
+            "render_hypotheses",
+            &[
+                (0, &u),
+                (1, &self.library[0]),
+                (2, &self.library[1]),
+                (3, &self.library[2]),
+                (4, &self.static_layer.instances),
+                (5, &self.static_layer.tlas),
+                (6, &self.static_layer.views),
+                (7, &targets.depth),
+                (8, &targets.instance),
+                (9, &targets.normal),
+                (10, &fixed.depth),
+                (11, &fixed.instance),
+                (12, &fixed.normal),
+                (13, shared.moved),
+            ],
+        );
+        let score = self.score_group(gpu, kernels, "score_hypotheses", &u, &targets.depth, shared);
+        let raster = shared.raster.map(|r| {
+            let k = &kernels.raster;
+            let draw = bind(
+                gpu,
+                &k.draw.get_bind_group_layout(0),
+                "raster_hypotheses",
+                &[(0, &u), (13, shared.moved), (17, &r.poses)],
+            );
+            let compose = bind_with_textures(
+                gpu,
+                &k.compose.get_bind_group_layout(0),
+                "compose_raster",
+                &[
+                    (0, &u),
+                    (7, &targets.depth),
+                    (8, &targets.instance),
+                    (9, &targets.normal),
+                    (10, &fixed.depth),
+                    (11, &fixed.instance),
+                    (12, &fixed.normal),
+                    (13, shared.moved),
+                    (17, &r.poses),
+                ],
+                &[
+                    (18, &r.atlas.depth),
+                    (19, &r.atlas.moved),
+                    (20, &r.atlas.normal),
+                ],
+            );
+            (draw, compose)
+        });
+        Chunk {
+            targets,
+            render,
+            score,
+            raster,
+        }
+    }
+
+    /// A bind group of the score kernels (`score_hypotheses` and `finish_scores` share
+    /// one layout) over hypothesis depths `depth`.
+    fn score_group(
+        &self,
+        gpu: &GpuContext,
+        kernels: &GeometryKernels,
+        label: &str,
+        frame: &wgpu::Buffer,
+        depth: &wgpu::Buffer,
+        shared: &ChunkInputs,
+    ) -> wgpu::BindGroup {
+        bind(
+            gpu,
+            &kernels.score.1,
+            label,
+            &[
+                (0, frame),
+                (7, depth),
+                (10, &self.static_layer().depth),
+                (14, &self.observed),
+                (15, shared.counts),
+                (16, shared.scores),
+            ],
+        )
     }
 
     /// Records the render, score and reduction of every hypothesis, and the copy of

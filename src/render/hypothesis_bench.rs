@@ -94,28 +94,80 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Runs the bench on `scene` (its first camera is the observer).
-pub fn run_hypothesis_bench(
-    gpu: &GpuContext,
-    scene: &Scene,
-    params: &HypothesisBenchParams,
-) -> Result<HypothesisBenchReport, String> {
+/// The instances of node `node` (a node may hold several primitives).
+fn instances_of(scene: &Scene, node: &str) -> Result<Vec<usize>, String> {
     let moved: Vec<usize> = scene
         .instances
         .iter()
         .enumerate()
-        .filter(|(_, i)| i.name == params.node)
+        .filter(|(_, i)| i.name == node)
         .map(|(n, _)| n)
         .collect();
     if moved.is_empty() {
         let mut names: Vec<&str> = scene.instances.iter().map(|i| i.name.as_str()).collect();
         names.dedup();
         return Err(format!(
-            "the scene has no node named '{}'; its nodes with meshes are: {}",
-            params.node,
+            "the scene has no node named '{node}'; its nodes with meshes are: {}",
             names.join(", ")
         ));
     }
+    Ok(moved)
+}
+
+/// Centre of the world box of `instances`.
+fn world_centre(scene: &Scene, instances: &[usize], bounds: &[(Vec3, Vec3)]) -> Vec3 {
+    let (lo, hi) = instances.iter().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(lo, hi), &i| {
+            let inst = &scene.instances[i];
+            let (a, b) = super::batch::world_bounds(
+                inst.world_from_object,
+                bounds[inst.mesh].0,
+                bounds[inst.mesh].1,
+            );
+            (lo.min(a), hi.max(b))
+        },
+    );
+    0.5 * (lo + hi)
+}
+
+/// The hypotheses best first with their pose errors; equal scores keep index order, so
+/// a tie with hypothesis 0 lists it first.
+fn rank(
+    scores: &[GpuHypothesisScore],
+    motions: &[Affine3A],
+    centre: Vec3,
+) -> Vec<RankedHypothesis> {
+    let mut ranked: Vec<RankedHypothesis> = scores
+        .iter()
+        .zip(motions)
+        .enumerate()
+        .map(|(index, (s, m))| {
+            let (r, t) = motion_error(*m, centre);
+            RankedHypothesis {
+                index,
+                score: *s,
+                rotation_error_deg: r,
+                translation_error_m: t,
+            }
+        })
+        .collect();
+    ranked.sort_by(|a, b| {
+        b.score
+            .score
+            .total_cmp(&a.score.score)
+            .then(a.index.cmp(&b.index))
+    });
+    ranked
+}
+
+/// Runs the bench on `scene` (its first camera is the observer).
+pub fn run_hypothesis_bench(
+    gpu: &GpuContext,
+    scene: &Scene,
+    params: &HypothesisBenchParams,
+) -> Result<HypothesisBenchReport, String> {
+    let moved = instances_of(scene, &params.node)?;
     if params.k == 0 {
         return Err("--k must be at least 1".into());
     }
@@ -158,19 +210,7 @@ pub fn run_hypothesis_bench(
         .iter()
         .map(|&i| scene.instances[i].world_from_object)
         .collect();
-    let (lo, hi) = moved.iter().fold(
-        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-        |(lo, hi), &i| {
-            let inst = &scene.instances[i];
-            let (a, b) = super::batch::world_bounds(
-                inst.world_from_object,
-                bounds[inst.mesh].0,
-                bounds[inst.mesh].1,
-            );
-            (lo.min(a), hi.max(b))
-        },
-    );
-    let centre = 0.5 * (lo + hi);
+    let centre = world_centre(scene, &moved, &bounds);
     let (poses, motions) = perturbed_poses(
         &base,
         centre,
@@ -208,27 +248,7 @@ pub fn run_hypothesis_bench(
 
     let split = time_split(gpu, &kernels, &mut stage, &poses, roi)?;
 
-    let mut ranked: Vec<RankedHypothesis> = scores
-        .iter()
-        .zip(&motions)
-        .enumerate()
-        .map(|(index, (s, m))| {
-            let (r, t) = motion_error(*m, centre);
-            RankedHypothesis {
-                index,
-                score: *s,
-                rotation_error_deg: r,
-                translation_error_m: t,
-            }
-        })
-        .collect();
-    // Best first; equal scores keep index order, so a tie with hypothesis 0 lists it first.
-    ranked.sort_by(|a, b| {
-        b.score
-            .score
-            .total_cmp(&a.score.score)
-            .then(a.index.cmp(&b.index))
-    });
+    let ranked = rank(&scores, &motions, centre);
     let rays = params.k as f64 * roi.target_pixels() as f64;
     Ok(HypothesisBenchReport {
         params: params.clone(),

@@ -66,7 +66,144 @@ pub fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntr
     }
 }
 
+/// The frame record of a chunk of `scene_count` scenes (sample index 0).
+fn frame_of(settings: &RenderSettings, spp_side: u32, scene_count: u32, groups_x: u32) -> GpuFrame {
+    GpuFrame {
+        width: settings.width,
+        height: settings.height,
+        spp_side,
+        max_bounces: settings.max_bounces,
+        shading: match settings.shading {
+            Shading::Unlit => 0,
+            Shading::Lambert => 1,
+        },
+        scene_count,
+        pixels_per_scene: settings.width * settings.height,
+        groups_x,
+        sample_index: 0,
+        pad: [0; 3],
+        background: settings.background.extend(0.0).into(),
+        light_dir: settings
+            .light_dir
+            .normalize_or_zero()
+            .extend(settings.light_irradiance)
+            .into(),
+        ambient: settings.ambient.extend(0.0).into(),
+    }
+}
+
+/// One frame record per sample pass, at the device's uniform offset alignment: the
+/// bytes of the uniform buffer and its stride.
+fn sample_frames(gpu: &GpuContext, mut frame: GpuFrame, passes: u32) -> (Vec<u8>, u64) {
+    let stride = (std::mem::size_of::<GpuFrame>() as u64)
+        .next_multiple_of(gpu.limits.min_uniform_buffer_offset_alignment as u64);
+    let mut frames = vec![0u8; (stride * passes as u64) as usize];
+    for p in 0..passes {
+        frame.sample_index = p;
+        let at = (p as u64 * stride) as usize;
+        frames[at..at + std::mem::size_of::<GpuFrame>()]
+            .copy_from_slice(bytemuck::bytes_of(&frame));
+    }
+    (frames, stride)
+}
+
+/// Refuses an image whose pixel records would not fit one storage binding, saying how
+/// much it would need.
+fn check_pixel_buffer(gpu: &GpuContext, width: u32, height: u32) -> Result<(), String> {
+    let per_scene = width as u64 * height as u64 * std::mem::size_of::<GpuPixel>() as u64;
+    if per_scene > gpu.max_storage_binding() {
+        return Err(format!(
+            "a {width} x {height} image needs {} MiB of pixel buffer; this device ({}) allows {} MiB per binding: render a smaller image",
+            per_scene.div_ceil(1 << 20),
+            gpu.info.name,
+            gpu.max_storage_binding() >> 20
+        ));
+    }
+    Ok(())
+}
+
 impl Tracer {
+    /// Uploads one chunk's frames and packed scenes and binds them with the library, its
+    /// pixel buffer and the ray counters.
+    fn chunk_bind_group(
+        &self,
+        gpu: &GpuContext,
+        library: &GpuMeshLibrary,
+        packed: super::batch::PackedScenes,
+        frames: &[u8],
+        pixels: &wgpu::Buffer,
+        counts: &wgpu::Buffer,
+    ) -> wgpu::BindGroup {
+        let init = |label: &str, bytes: &[u8], usage| {
+            gpu.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents: bytes,
+                    usage,
+                })
+        };
+        let storage = wgpu::BufferUsages::STORAGE;
+        let frame_buf = init("frames", frames, wgpu::BufferUsages::UNIFORM);
+        let materials = init(
+            "materials",
+            bytemuck::cast_slice(&nonempty(packed.materials)),
+            storage,
+        );
+        let instances = init(
+            "instances",
+            bytemuck::cast_slice(&nonempty(packed.instances)),
+            storage,
+        );
+        let views = init("views", bytemuck::cast_slice(&packed.views), storage);
+        let tlas = init(
+            "top-level BVHs",
+            bytemuck::cast_slice(&nonempty(packed.tlas)),
+            storage,
+        );
+        self.bind_group(
+            gpu,
+            &[
+                &frame_buf,
+                &library.nodes,
+                &library.triangles,
+                &library.meshes,
+                &instances,
+                &tlas,
+                &views,
+                &library.texels,
+                &materials,
+                pixels,
+                counts,
+            ],
+        )
+    }
+
+    /// The tracer's bind group over `buffers` in binding order; binding 0 (the frames) is
+    /// bound one frame wide, at a dynamic offset per sample pass.
+    fn bind_group(&self, gpu: &GpuContext, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        let entries: Vec<_> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: if i == 0 {
+                    wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: b,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(std::mem::size_of::<GpuFrame>() as u64),
+                    })
+                } else {
+                    b.as_entire_binding()
+                },
+            })
+            .collect();
+        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("tracer"),
+            layout: &self.layout,
+            entries: &entries,
+        })
+    }
+
     /// Compiles the tracer for `gpu`, without ray counters.
     pub fn new(gpu: &GpuContext) -> Tracer {
         Self::build(gpu, false)
@@ -148,18 +285,7 @@ impl Tracer {
         if settings.width == 0 || settings.height == 0 {
             return Err("the image size must be at least 1 x 1".into());
         }
-        let per_scene =
-            settings.width as u64 * settings.height as u64 * std::mem::size_of::<GpuPixel>() as u64;
-        if per_scene > gpu.max_storage_binding() {
-            return Err(format!(
-                "a {} x {} image needs {} MiB of pixel buffer; this device ({}) allows {} MiB per binding: render a smaller image",
-                settings.width,
-                settings.height,
-                per_scene.div_ceil(1 << 20),
-                gpu.info.name,
-                gpu.max_storage_binding() >> 20
-            ));
-        }
+        check_pixel_buffer(gpu, settings.width, settings.height)?;
         let pixels_per_scene = settings.width * settings.height;
         let per_chunk = Self::scenes_per_chunk(gpu, settings.width, settings.height);
         let counts = device.create_buffer(&wgpu::BufferDescriptor {
@@ -181,65 +307,10 @@ impl Tracer {
             let max_dim = gpu.limits.max_compute_workgroups_per_dimension;
             let groups_x = groups.min(max_dim);
             let groups_y = groups.div_ceil(groups_x);
-            let mut frame = GpuFrame {
-                width: settings.width,
-                height: settings.height,
-                spp_side,
-                max_bounces: settings.max_bounces,
-                shading: match settings.shading {
-                    Shading::Unlit => 0,
-                    Shading::Lambert => 1,
-                },
-                scene_count: chunk.len() as u32,
-                pixels_per_scene,
-                groups_x,
-                sample_index: 0,
-                pad: [0; 3],
-                background: settings.background.extend(0.0).into(),
-                light_dir: settings
-                    .light_dir
-                    .normalize_or_zero()
-                    .extend(settings.light_irradiance)
-                    .into(),
-                ambient: settings.ambient.extend(0.0).into(),
-            };
-            let init = |label: &str, bytes: &[u8], usage| {
-                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some(label),
-                    contents: bytes,
-                    usage,
-                })
-            };
-            let storage = wgpu::BufferUsages::STORAGE;
-            // One Frame per sample pass, at the device's uniform offset alignment.
-            let stride = (std::mem::size_of::<GpuFrame>() as u64)
-                .next_multiple_of(gpu.limits.min_uniform_buffer_offset_alignment as u64);
+            let frame = frame_of(settings, spp_side, chunk.len() as u32, groups_x);
             let passes = spp_side * spp_side;
-            let mut frames = vec![0u8; (stride * passes as u64) as usize];
-            for p in 0..passes {
-                frame.sample_index = p;
-                let at = (p as u64 * stride) as usize;
-                frames[at..at + std::mem::size_of::<GpuFrame>()]
-                    .copy_from_slice(bytemuck::bytes_of(&frame));
-            }
-            let frame_buf = init("frames", &frames, wgpu::BufferUsages::UNIFORM);
-            let materials = init(
-                "materials",
-                bytemuck::cast_slice(&nonempty(packed.materials)),
-                storage,
-            );
-            let instances = init(
-                "instances",
-                bytemuck::cast_slice(&nonempty(packed.instances)),
-                storage,
-            );
-            let views = init("views", bytemuck::cast_slice(&packed.views), storage);
-            let tlas = init(
-                "top-level BVHs",
-                bytemuck::cast_slice(&nonempty(packed.tlas)),
-                storage,
-            );
-            let pixels = device.create_buffer(&wgpu::BufferDescriptor {
+            let (frames, stride) = sample_frames(gpu, frame, passes);
+            let pixels = gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("pixels"),
                 size: chunk.len() as u64
                     * pixels_per_scene as u64
@@ -247,40 +318,7 @@ impl Tracer {
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             });
-            let buffers = [
-                &frame_buf,
-                &library.nodes,
-                &library.triangles,
-                &library.meshes,
-                &instances,
-                &tlas,
-                &views,
-                &library.texels,
-                &materials,
-                &pixels,
-                &counts,
-            ];
-            let entries: Vec<_> = buffers
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource: if i == 0 {
-                        wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                            buffer: b,
-                            offset: 0,
-                            size: wgpu::BufferSize::new(std::mem::size_of::<GpuFrame>() as u64),
-                        })
-                    } else {
-                        b.as_entire_binding()
-                    },
-                })
-                .collect();
-            let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("tracer"),
-                layout: &self.layout,
-                entries: &entries,
-            });
+            let bind = self.chunk_bind_group(gpu, library, packed, &frames, &pixels, &counts);
             {
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("render_batch"),
