@@ -68,6 +68,8 @@ bench: vulkan python-deps bench-deps
 	$(CARGO) bench --bench context
 	$(CARGO) bench --bench physics
 	$(CARGO) bench --bench render
+	$(CARGO) bench --bench perception
+	./target/release/naivphys eval reference/bop_naivphys --out target/eval
 
 # Regenerates every Mitsuba reference image, each with two sampler seeds so that tests
 # can measure Mitsuba's own noise (about a minute on two cores).

@@ -48,6 +48,13 @@ enum Command {
     Imagine(ParticleArgs),
     /// Anticipate what happens: events with probabilities over particles and the predicted views.
     Anticipate(AnticipateArgs),
+    /// Perceive one RGB(-D) image: fit the narrative's entities into it (estimates.csv in
+    /// the BOP results format, explanation.json, explanation.md, overlay.png).
+    Perceive(PerceiveArgs),
+    /// Perceive every image of a BOP-format dataset and score the estimates (results.csv,
+    /// metrics.json with AR, AR_VSD, AR_MSSD, AR_MSPD and recognition accuracy overall and
+    /// per condition, report.html with the overlays).
+    Eval(EvalArgs),
     /// Measure a stage of the system on your data.
     Bench {
         #[command(subcommand)]
@@ -68,6 +75,90 @@ enum Command {
         #[arg(long, default_value = "scenes")]
         scenes: PathBuf,
     },
+}
+
+#[derive(clap::Args)]
+struct FitArgs {
+    /// Seed of the fit's random moves (and of understanding the narrative).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Hypotheses per refinement step (8 to 4096).
+    #[arg(long, default_value_t = 32, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(8..=4096))]
+    refine_hypotheses: usize,
+    /// Refinement steps, each halving the move radius (0 to 12).
+    #[arg(long, default_value_t = 3, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=12))]
+    refine_steps: usize,
+    /// The score: full (the sensor's depth mixture and colour figure-ground) or
+    /// depth-only (depth agreement alone, the ablation).
+    #[arg(long, default_value = "full", value_parser = ["full", "depth-only"])]
+    scoring: String,
+    /// The world ontology K.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
+    ontology: PathBuf,
+}
+
+impl FitArgs {
+    fn params(&self) -> naivphys::perception::fit::FitParams {
+        use naivphys::perception::fit::{FitParams, Scoring};
+        FitParams {
+            seed: self.seed,
+            refine_hypotheses: self.refine_hypotheses,
+            refine_steps: self.refine_steps,
+            scoring: if self.scoring == "depth-only" {
+                Scoring::DepthOnly
+            } else {
+                Scoring::Full
+            },
+        }
+    }
+
+    fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, String> {
+        naivphys::ontology::WorldOntology::load(&self.ontology, &[]).map_err(|e| e.to_string())
+    }
+}
+
+#[derive(clap::Args)]
+struct PerceiveArgs {
+    /// The narrative the robot is given (ACDL).
+    #[arg(long)]
+    narrative: PathBuf,
+    /// The RGB image (PNG).
+    #[arg(long)]
+    rgb: PathBuf,
+    /// The depth image (16-bit PNG, BOP: value x depth_scale = mm); without it, RGB only.
+    #[arg(long)]
+    depth: Option<PathBuf>,
+    /// The image's camera: one scene_camera.json entry (cam_K, depth_scale, cam_R_w2c,
+    /// cam_t_w2c in a z-up world).
+    #[arg(long)]
+    camera: PathBuf,
+    /// A BOP models folder with models_classes.json (default: the project's own models).
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    fit: FitArgs,
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// The BOP-format dataset: test/<scene>/{rgb,depth}/, scene_camera.json,
+    /// scene_gt.json, narrative.acdl; models/; optionally conditions.json.
+    dataset: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// A BOP models folder with models_classes.json (default: the dataset's models/ when
+    /// it has one, else the project's own models).
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Only the first N images of each scene (1 to 100000).
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100000))]
+    images_per_scene: Option<usize>,
+    #[command(flatten)]
+    fit: FitArgs,
 }
 
 #[derive(Subcommand)]
@@ -661,6 +752,58 @@ fn models_export_command(dir: &std::path::Path, ontology: &std::path::Path) -> R
     Ok(())
 }
 
+fn perceive_command(a: PerceiveArgs) -> Result<(), String> {
+    use naivphys::perception::commands::{PerceiveInput, perceive_command};
+    let text = std::fs::read_to_string(&a.narrative)
+        .map_err(|e| format!("cannot read {}: {e}", a.narrative.display()))?;
+    let k = a.fit.ontology()?;
+    let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+    let name = a.narrative.display().to_string();
+    let md = perceive_command(
+        &gpu,
+        &k,
+        &PerceiveInput {
+            narrative: (&name, &text),
+            rgb: &a.rgb,
+            depth: a.depth.as_deref(),
+            camera: &a.camera,
+            models: a.models.as_deref(),
+            out: &a.out,
+        },
+        &a.fit.params(),
+    )?;
+    print!("{md}");
+    Ok(())
+}
+
+fn eval_command(a: EvalArgs) -> Result<(), String> {
+    let k = a.fit.ontology()?;
+    let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+    let s = naivphys::perception::commands::eval_command(
+        &gpu,
+        &k,
+        &a.dataset,
+        a.models.as_deref(),
+        &a.out,
+        a.images_per_scene,
+        &a.fit.params(),
+    )?;
+    println!(
+        "{} images, {:.2} s per image\ncondition        AR     VSD    MSSD   MSPD   recognition",
+        s.images, s.seconds_per_image
+    );
+    for (c, r) in
+        std::iter::once(("overall".to_string(), s.overall.clone())).chain(s.by_condition.clone())
+    {
+        println!(
+            "{c:<16} {:.3}  {:.3}  {:.3}  {:.3}  {:.3}",
+            r.ar, r.ar_vsd, r.ar_mssd, r.ar_mspd, r.recognition
+        );
+    }
+    println!("metrics, results and report: {}", a.out.display());
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
         Command::Parse(a) => parse_command(a),
@@ -688,6 +831,8 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Bench {
             command: BenchCommand::Hypotheses(a),
         } => bench_hypotheses_command(a),
+        Command::Perceive(a) => perceive_command(a),
+        Command::Eval(a) => eval_command(a),
         Command::Sensor {
             command:
                 SensorCommand::Depth {

@@ -39,6 +39,10 @@ fn every_command_has_help() {
         vec!["understand", "--help"],
         vec!["bench", "--help"],
         vec!["bench", "hypotheses", "--help"],
+        vec!["perceive", "--help"],
+        vec!["eval", "--help"],
+        vec!["models", "export", "--help"],
+        vec!["sensor", "depth", "--help"],
     ] {
         let out = naivphys().args(&args).output().unwrap();
         assert!(out.status.success(), "{args:?}");
@@ -788,4 +792,136 @@ fn sizes_and_counts_out_of_range_are_refused_with_the_range_or_the_memory() {
         String::from_utf8_lossy(&o.stderr)
     );
     std::fs::remove_dir_all(&out).ok();
+}
+
+/// One scene of the perception test set copied into a dataset folder of its own.
+fn one_scene_dataset(name: &str, scene: &str) -> PathBuf {
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_naivphys");
+    let dir = temp(name);
+    let copy = |from: &std::path::Path, to: &std::path::Path| {
+        std::fs::create_dir_all(to).unwrap();
+        for e in std::fs::read_dir(from).unwrap() {
+            let e = e.unwrap();
+            if e.path().is_file() {
+                std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+            }
+        }
+    };
+    copy(&src.join("models"), &dir.join("models"));
+    let s = src.join("test").join(scene);
+    copy(&s, &dir.join("test").join(scene));
+    for sub in ["rgb", "depth"] {
+        if s.join(sub).exists() {
+            copy(&s.join(sub), &dir.join("test").join(scene).join(sub));
+        }
+    }
+    dir
+}
+
+#[test]
+fn perceive_and_eval_write_bop_results_explanations_and_reports() {
+    use naivphys::perception::bop::{parse_results_csv, read_json};
+    let data = one_scene_dataset("perceive-data", "000002");
+    let scene = data.join("test/000002");
+    // One image's camera entry, as a robot would write it.
+    let cams = read_json(&scene.join("scene_camera.json")).unwrap();
+    let camera = temp("perceive-camera").join("scene_camera_entry.json");
+    std::fs::write(&camera, serde_json::to_string(&cams["0"]).unwrap()).unwrap();
+    let out = temp("perceive-out");
+    let args = |out: &std::path::Path| {
+        vec![
+            "perceive".to_string(),
+            "--narrative".into(),
+            scene.join("narrative.acdl").to_str().unwrap().into(),
+            "--rgb".into(),
+            scene.join("rgb/000000.png").to_str().unwrap().into(),
+            "--depth".into(),
+            scene.join("depth/000000.png").to_str().unwrap().into(),
+            "--camera".into(),
+            camera.to_str().unwrap().into(),
+            "--models".into(),
+            data.join("models").to_str().unwrap().into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    let printed = succeed(naivphys().args(args(&out)));
+    assert!(String::from_utf8_lossy(&printed.stdout).contains("What the robot sees"));
+    let csv = out.join("estimates.csv");
+    let est = parse_results_csv(&std::fs::read_to_string(&csv).unwrap(), &csv).unwrap();
+    let ex = read_json(&out.join("explanation.json")).unwrap();
+    let found = ex["found"].as_array().unwrap();
+    // The narrative names four objects; each one found is one BOP row with its obj_id.
+    assert_eq!(found.len(), est.len());
+    assert!(est.len() >= 3, "{ex}");
+    for (f, e) in found.iter().zip(&est) {
+        assert_eq!(f["obj_id"].as_u64().unwrap() as u32, e.obj_id);
+        assert!(e.pose.t.z > 300.0 && e.pose.t.z < 3000.0, "{:?}", e.pose);
+        assert!(f["why"].as_str().unwrap().contains("log-likelihood ratio"));
+    }
+    assert!(ex["support"]["height_m"].as_f64().unwrap() > 0.6);
+    assert!(image::open(out.join("overlay.png")).is_ok());
+    assert!(
+        std::fs::read_to_string(out.join("explanation.md"))
+            .unwrap()
+            .contains("**")
+    );
+
+    // eval over the same scene's first image: the files and a per-condition-free report.
+    let eval_out = temp("eval-out");
+    let printed = succeed(naivphys().args([
+        "eval",
+        data.to_str().unwrap(),
+        "--out",
+        eval_out.to_str().unwrap(),
+        "--images-per-scene",
+        "1",
+    ]));
+    assert!(String::from_utf8_lossy(&printed.stdout).contains("overall"));
+    let metrics = read_json(&eval_out.join("metrics.json")).unwrap();
+    let ar = metrics["overall"]["AR"].as_f64().unwrap();
+    assert!(
+        (0.0..=1.0).contains(&ar) && metrics["images"] == 1,
+        "{metrics}"
+    );
+    let results = eval_out.join("results.csv");
+    assert!(
+        !parse_results_csv(&std::fs::read_to_string(&results).unwrap(), &results)
+            .unwrap()
+            .is_empty()
+    );
+    let html = std::fs::read_to_string(eval_out.join("report.html")).unwrap();
+    assert!(html.contains("overlays/000002_000000.png") && html.contains("AR_MSSD"));
+
+    // A camera without its pose cannot say where up is: a clear error, nothing written.
+    let no_pose = temp("perceive-camera-no-pose").join("entry.json");
+    let mut c = cams["0"].clone();
+    c.as_object_mut().unwrap().remove("cam_R_w2c");
+    c.as_object_mut().unwrap().remove("cam_t_w2c");
+    std::fs::write(&no_pose, serde_json::to_string(&c).unwrap()).unwrap();
+    let bad_out = temp("perceive-bad").join("out");
+    let mut bad = args(&bad_out);
+    bad[8] = no_pose.to_str().unwrap().into();
+    let r = naivphys().args(&bad).output().unwrap();
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("cam_R_w2c"));
+    assert!(!bad_out.join("estimates.csv").exists());
+    // Models without models_classes.json: the error says what the file must hold.
+    let bare = temp("perceive-bare-models");
+    std::fs::create_dir_all(&bare).unwrap();
+    for e in std::fs::read_dir(data.join("models")).unwrap() {
+        let e = e.unwrap();
+        if e.file_name() != "models_classes.json" {
+            std::fs::copy(e.path(), bare.join(e.file_name())).unwrap();
+        }
+    }
+    let mut bad = args(&bad_out);
+    bad[10] = bare.to_str().unwrap().into();
+    let r = naivphys().args(&bad).output().unwrap();
+    assert!(!r.status.success());
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("models_classes.json"),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
 }

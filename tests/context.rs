@@ -878,3 +878,36 @@ fn explanations_say_why_for_every_element() {
         "{text}"
     );
 }
+
+#[test]
+fn a_held_object_is_in_the_gripper_not_on_a_support() {
+    let k = k();
+    for verb in ["holds", "grasps"] {
+        let text = format!(
+            "A robot is in the laboratory. The robot {verb} the beaker. A mug is on the table."
+        );
+        let cu = understand(&k, &text, params(2, 1));
+        let kb = Knowledge::new(cu.ontology());
+        for g in &cu.steps[0].graphs {
+            let holding = g
+                .events
+                .iter()
+                .find(|e| kb.is_a(&e.class_iri, &np("Holding")));
+            let holding = holding.unwrap_or_else(|| panic!("{verb}: no Holding event"));
+            assert_eq!(holding.participants["agent"], "robot_1");
+            assert_eq!(holding.participants["object"], "beaker_1");
+            assert_eq!(
+                naivphys::context::spatial::held_by(&kb, g, "beaker_1"),
+                Some("robot_1")
+            );
+            // The held beaker needs no support; the mug still stands on the table.
+            assert!(
+                g.relations.iter().all(|r| !(r.subject == "beaker_1"
+                    && r.predicate == naivphys::context::Predicate::On)),
+                "{verb}: {:?}",
+                g.relations
+            );
+            assert!(g.holds("mug_1", naivphys::context::Predicate::On, "table_1"));
+        }
+    }
+}

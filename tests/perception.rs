@@ -223,3 +223,176 @@ fn the_renderer_sees_the_ground_truth_where_mitsuba_did() {
     }
     assert!(compared > 20_000, "{compared} pixels compared");
 }
+
+/// A copy of the test set holding only the scenes `keep` (first image of each).
+fn subset(name: &str, keep: &[u32]) -> PathBuf {
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_naivphys");
+    let dir =
+        std::env::temp_dir().join(format!("naivphys-perception-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    fn copy_tree(from: &std::path::Path, to: &std::path::Path) {
+        std::fs::create_dir_all(to).unwrap();
+        for e in std::fs::read_dir(from).unwrap() {
+            let e = e.unwrap();
+            if e.path().is_dir() {
+                copy_tree(&e.path(), &to.join(e.file_name()));
+            } else {
+                std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+            }
+        }
+    }
+    copy_tree(&src.join("models"), &dir.join("models"));
+    for s in keep {
+        let name = format!("{s:06}");
+        copy_tree(&src.join("test").join(&name), &dir.join("test").join(&name));
+    }
+    std::fs::copy(src.join("conditions.json"), dir.join("conditions.json")).unwrap();
+    dir
+}
+
+fn ontology() -> naivphys::ontology::WorldOntology {
+    naivphys::ontology::WorldOntology::load(&common::root().join("ontology/naivphys.ofn"), &[])
+        .unwrap()
+}
+
+/// The headline check at reduced size (the first image of each of the 15 scenes;
+/// `make bench` runs all 60): `naivphys eval`'s recalls on the Mitsuba test set.
+#[test]
+fn eval_recognises_and_poses_the_test_sets_objects() {
+    use naivphys::perception::commands::eval_command;
+    use naivphys::perception::fit::FitParams;
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_naivphys");
+    let out = std::env::temp_dir().join(format!("naivphys-eval-{}", std::process::id()));
+    let s = eval_command(
+        common::gpu(),
+        &ontology(),
+        &root,
+        None,
+        &out,
+        Some(1),
+        &FitParams::default(),
+    )
+    .unwrap();
+    let metrics = std::fs::read_to_string(out.join("metrics.json")).unwrap();
+    eprintln!("{metrics}");
+    assert_eq!(s.images, 15);
+    assert!(s.overall.ar >= 0.6, "{metrics}");
+    assert!(s.by_condition["transparent"].ar >= 0.5, "{metrics}");
+    assert!(s.overall.recognition >= 0.9, "{metrics}");
+}
+
+/// Perception must look at the data: each image's narrative fitted into another image's
+/// observation finds poses that score near zero against this image's ground truth.
+#[test]
+fn a_shuffled_observation_explains_nothing() {
+    use naivphys::context::Knowledge;
+    use naivphys::perception::dataset::load_models;
+    use naivphys::perception::evidence::Observation;
+    use naivphys::perception::fit::FitParams;
+    use naivphys::perception::perceive::{
+        load_object_models, perceive_image, targets_from_narrative,
+    };
+    use naivphys::render::geometry::GeometryKernels;
+    let d = dataset();
+    let k = ontology();
+    let kb = Knowledge::new(&k);
+    let eval = load_models(&d.root.join("models")).unwrap();
+    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let kernels = GeometryKernels::new(common::gpu());
+    let firsts: Vec<_> = d
+        .images
+        .iter()
+        .filter(|im| im.im_id == 0 && im.depth.is_some())
+        .take(4)
+        .collect();
+    let (mut images, mut truth_ests, mut shuffled_ests) = (Vec::new(), Vec::new(), Vec::new());
+    for (n, im) in firsts.iter().enumerate() {
+        let other = firsts[(n + 1) % firsts.len()];
+        let targets = targets_from_narrative(&d.narratives[&im.scene_id], &k, &models, 0).unwrap();
+        let params = FitParams::default();
+        let seen = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+        let wrong = Observation::load(&other.rgb, other.depth.as_deref(), &im.camera).unwrap();
+        let id = (im.scene_id, im.im_id);
+        truth_ests.extend(
+            perceive_image(
+                common::gpu(),
+                &kernels,
+                &seen,
+                &targets,
+                &models,
+                &params,
+                id,
+            )
+            .unwrap()
+            .1,
+        );
+        shuffled_ests.extend(
+            perceive_image(
+                common::gpu(),
+                &kernels,
+                &wrong,
+                &targets,
+                &models,
+                &params,
+                id,
+            )
+            .unwrap()
+            .1,
+        );
+        images.push(im.to_eval().unwrap());
+    }
+    let right = average_recall(&images, &truth_ests, &d.models);
+    let shuffled = average_recall(&images, &shuffled_ests, &d.models);
+    eprintln!(
+        "own observation AR {:.3}, shuffled {:.3}",
+        right.ar, shuffled.ar
+    );
+    assert!(right.ar > 0.5, "{right:?}");
+    assert!(shuffled.ar < 0.1, "{shuffled:?}");
+}
+
+/// Glass returns holes or what is behind it: a score of depth agreement alone (no
+/// sensor mixture, no colour, no outlines) does worse on the transparent scenes.
+#[test]
+fn depth_agreement_alone_does_worse_on_glass() {
+    use naivphys::perception::commands::eval_command;
+    use naivphys::perception::fit::{FitParams, Scoring};
+    let d = dataset();
+    let glass: Vec<u32> = d
+        .conditions
+        .iter()
+        .filter(|(_, c)| *c == "transparent")
+        .map(|(s, _)| *s)
+        .collect();
+    let data = subset("transparent", &glass);
+    let run = |scoring: Scoring, name: &str| {
+        let out =
+            std::env::temp_dir().join(format!("naivphys-ablation-{name}-{}", std::process::id()));
+        let params = FitParams {
+            scoring,
+            ..FitParams::default()
+        };
+        eval_command(
+            common::gpu(),
+            &ontology(),
+            &data,
+            None,
+            &out,
+            Some(1),
+            &params,
+        )
+        .unwrap()
+    };
+    let full = run(Scoring::Full, "full");
+    let depth_only = run(Scoring::DepthOnly, "depth");
+    eprintln!(
+        "transparent AR: full {:.3}, depth only {:.3}",
+        full.overall.ar, depth_only.overall.ar
+    );
+    assert!(
+        full.overall.ar >= depth_only.overall.ar + 0.15,
+        "full {:?} depth only {:?}",
+        full.overall,
+        depth_only.overall
+    );
+}

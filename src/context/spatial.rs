@@ -749,6 +749,16 @@ fn give_rooms(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     Some(Step::Fork(children))
 }
 
+/// The agent that holds entity `id` in its gripper (the agent of a Holding event whose
+/// object it is): a held object needs no support.
+pub fn held_by<'g>(kb: &Knowledge, g: &'g SceneGraph, id: &str) -> Option<&'g str> {
+    g.events
+        .iter()
+        .filter(|e| kb.is_a(&e.class_iri, &np("Holding")))
+        .filter(|e| e.participants.get("object").map(String::as_str) == Some(id))
+        .find_map(|e| e.participants.get("agent").map(String::as_str))
+}
+
 fn give_supports(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     let kb = &cx.kb;
     let room_class = np("Room");
@@ -759,6 +769,7 @@ fn give_supports(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
         .find(|e| {
             !stands_on_floor(kb, &e.class_iri)
                 && !is_fluid(kb, &e.class_iri)
+                && held_by(kb, g, &e.id).is_none()
                 && match g.placement(&e.id) {
                     None => true,
                     Some(r) => kb.is_a(g.class_of(&r.object), &room_class),

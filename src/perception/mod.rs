@@ -1,14 +1,21 @@
 //! X given Z, perception: explaining an observation by fitting it into imagined worlds.
 //!
-//! This module holds, so far, the parts that do not depend on the fitting loop: the
-//! RGB-D sensor model and its per-pixel likelihood (`sensor`), the BOP file formats
-//! (`bop`), the BOP pose-error functions (`metrics`), the average recall over a
-//! dataset (`evaluate`) and the project's object models in BOP form (`models`).
+//! The sensor model and its per-pixel likelihood (`sensor`), the BOP formats (`bop`),
+//! pose errors (`metrics`), average recall (`evaluate`), datasets on disk (`dataset`),
+//! BOP-to-renderer conversions (`observation`), the project's models in BOP form
+//! (`models`); the observation's figure-ground split (`evidence`), the fit of the
+//! narrative's entities into it (`fit`, [`fit::explain_observation`]), one image to
+//! estimates and explanations (`perceive`) and the `perceive` and `eval` commands
+//! (`commands`).
 
 pub mod bop;
+pub mod commands;
 pub mod dataset;
 pub mod evaluate;
+pub mod evidence;
+pub mod fit;
 pub mod metrics;
 pub mod models;
 pub mod observation;
+pub mod perceive;
 pub mod sensor;

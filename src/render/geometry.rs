@@ -299,12 +299,13 @@ pub(crate) fn bind(
     })
 }
 
-/// A storage buffer holding `bytes` (one zero word when empty: a binding may not be).
+/// A storage buffer holding `bytes` (256 zero bytes when empty: a binding may not be
+/// empty, and must hold at least one of the largest records a kernel declares).
 pub(crate) fn storage_init(gpu: &GpuContext, label: &str, bytes: &[u8]) -> wgpu::Buffer {
     gpu.device
         .create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(label),
-            contents: if bytes.is_empty() { &[0u8; 64] } else { bytes },
+            contents: if bytes.is_empty() { &[0u8; 256] } else { bytes },
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
         })
 }

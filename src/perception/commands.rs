@@ -1,0 +1,257 @@
+//! `naivphys perceive` and `naivphys eval`: files in, files out (each written whole:
+//! temporary file, then rename).
+
+use super::bop::{Estimate, results_csv};
+use super::dataset::{BopDataset, load_dataset, load_models};
+use super::evaluate::Recalls;
+use super::evidence::Observation;
+use super::fit::{FitParams, ObjectModel};
+use super::perceive::{
+    explanation_json, explanation_markdown, load_object_models, overlay, perceive_image,
+    read_camera, recalls_by_condition, targets_from_narrative,
+};
+use crate::context::Knowledge;
+use crate::io::write_atomic;
+use crate::ontology::WorldOntology;
+use crate::render::GpuContext;
+use crate::render::geometry::GeometryKernels;
+use std::path::{Path, PathBuf};
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    write_atomic(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+fn png(img: &image::RgbImage) -> Result<Vec<u8>, String> {
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut bytes, image::ImageFormat::Png)
+        .map_err(|e| format!("cannot encode a PNG: {e}"))?;
+    Ok(bytes.into_inner())
+}
+
+/// The models to fit: `models` when given, else the project's own models of K's classes
+/// exported into `scratch`.
+fn fit_models(
+    models: Option<&Path>,
+    scratch: &Path,
+    k: &WorldOntology,
+) -> Result<(PathBuf, Vec<ObjectModel>), String> {
+    let kb = Knowledge::new(k);
+    let dir = match models {
+        Some(d) => d.to_path_buf(),
+        None => {
+            let d = scratch.join("models");
+            super::models::export_models(&super::models::project_models(&kb), &d)?;
+            d
+        }
+    };
+    let eval = load_models(&dir)?;
+    Ok((dir.clone(), load_object_models(&dir, &eval, &kb)?))
+}
+
+/// What `naivphys perceive` is given.
+pub struct PerceiveInput<'a> {
+    /// The narrative's text and its name for messages.
+    pub narrative: (&'a str, &'a str),
+    /// RGB PNG.
+    pub rgb: &'a Path,
+    /// 16-bit depth PNG.
+    pub depth: Option<&'a Path>,
+    /// The image's `scene_camera.json` entry.
+    pub camera: &'a Path,
+    /// BOP models folder with `models_classes.json`.
+    pub models: Option<&'a Path>,
+    /// Output folder.
+    pub out: &'a Path,
+}
+
+/// Perceives one image: `estimates.csv`, `explanation.json`, `explanation.md` and
+/// `overlay.png` in the output folder. Returns the Markdown explanation.
+pub fn perceive_command(
+    gpu: &GpuContext,
+    k: &WorldOntology,
+    input: &PerceiveInput,
+    params: &FitParams,
+) -> Result<String, String> {
+    std::fs::create_dir_all(input.out)
+        .map_err(|e| format!("cannot create {}: {e}", input.out.display()))?;
+    let (_, models) = fit_models(input.models, input.out, k)?;
+    let targets = targets_from_narrative(input.narrative.1, k, &models, params.seed)
+        .map_err(|e| format!("{}: {e}", input.narrative.0))?;
+    let cam = read_camera(input.camera)?;
+    let obs = Observation::load(input.rgb, input.depth, &cam)?;
+    let kernels = GeometryKernels::new(gpu);
+    let (ex, estimates) = perceive_image(gpu, &kernels, &obs, &targets, &models, params, (0, 0))?;
+    let md = explanation_markdown(&ex, &models);
+    let json = serde_json::to_string_pretty(&explanation_json(&ex, &models, &obs))
+        .map_err(|e| e.to_string())?;
+    write(
+        &input.out.join("estimates.csv"),
+        results_csv(&estimates).as_bytes(),
+    )?;
+    write(&input.out.join("explanation.json"), json.as_bytes())?;
+    write(&input.out.join("explanation.md"), md.as_bytes())?;
+    write(
+        &input.out.join("overlay.png"),
+        &png(&overlay(&obs, &ex, &models))?,
+    )?;
+    Ok(md)
+}
+
+/// What `naivphys eval` measured.
+#[derive(Clone, Debug)]
+pub struct EvalSummary {
+    /// Recalls over all images.
+    pub overall: Recalls,
+    /// Per condition (when the dataset has `conditions.json`).
+    pub by_condition: std::collections::BTreeMap<String, Recalls>,
+    /// Mean seconds per image.
+    pub seconds_per_image: f64,
+    /// Images perceived.
+    pub images: usize,
+    /// The estimates.
+    pub estimates: Vec<Estimate>,
+}
+
+fn recalls_json(r: &Recalls) -> serde_json::Value {
+    serde_json::json!({"AR": r.ar, "AR_VSD": r.ar_vsd, "AR_MSSD": r.ar_mssd, "AR_MSPD": r.ar_mspd,
+        "recognition_accuracy": r.recognition, "targets": r.targets})
+}
+
+/// Runs perception on every image of `dataset` (the first `limit` of each scene when
+/// given) and writes `results.csv`, `metrics.json`, `report.html` and one overlay per
+/// image into `out`.
+pub fn eval_command(
+    gpu: &GpuContext,
+    k: &WorldOntology,
+    dataset: &Path,
+    models: Option<&Path>,
+    out: &Path,
+    limit: Option<usize>,
+    params: &FitParams,
+) -> Result<EvalSummary, String> {
+    let d: BopDataset = load_dataset(dataset)?;
+    std::fs::create_dir_all(out.join("overlays"))
+        .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let own = dataset.join("models");
+    let models_dir = match models {
+        Some(m) => Some(m.to_path_buf()),
+        None if own.join("models_classes.json").exists() => Some(own),
+        None => None,
+    };
+    let (_, fit) = fit_models(models_dir.as_deref(), out, k)?;
+    let kernels = GeometryKernels::new(gpu);
+    let images: Vec<_> = d
+        .images
+        .iter()
+        .filter(|im| limit.is_none_or(|l| (im.im_id as usize) < l))
+        .collect();
+    let bar = indicatif::ProgressBar::new(images.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} images, {elapsed} ({eta} left) {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let mut estimates = Vec::new();
+    let mut eval_images = Vec::new();
+    let mut rows = String::new();
+    let mut seconds = 0.0;
+    let mut targets_of = std::collections::BTreeMap::new();
+    for im in &images {
+        let text = d.narratives.get(&im.scene_id).ok_or_else(|| {
+            format!(
+                "{}: scene {} has no narrative.acdl",
+                dataset.display(),
+                im.scene_id
+            )
+        })?;
+        if let std::collections::btree_map::Entry::Vacant(slot) = targets_of.entry(im.scene_id) {
+            let t = targets_from_narrative(text, k, &fit, params.seed).map_err(|e| {
+                format!(
+                    "{}/test/{:06}/narrative.acdl: {e}",
+                    dataset.display(),
+                    im.scene_id
+                )
+            })?;
+            slot.insert(t);
+        }
+        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera)?;
+        let (ex, est) = perceive_image(
+            gpu,
+            &kernels,
+            &obs,
+            &targets_of[&im.scene_id],
+            &fit,
+            params,
+            (im.scene_id, im.im_id),
+        )?;
+        seconds += est.first().map(|e| e.time).unwrap_or(0.0);
+        let name = format!("{:06}_{:06}.png", im.scene_id, im.im_id);
+        write(
+            &out.join("overlays").join(&name),
+            &png(&overlay(&obs, &ex, &fit))?,
+        )?;
+        rows += &format!(
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td><img src=\"overlays/{name}\"></td><td><pre>{}</pre></td></tr>\n",
+            im.scene_id,
+            im.im_id,
+            d.conditions
+                .get(&im.scene_id)
+                .map(String::as_str)
+                .unwrap_or(""),
+            html_escape(&explanation_markdown(&ex, &fit))
+        );
+        estimates.extend(est);
+        eval_images.push((im.to_eval()?, d.conditions.get(&im.scene_id).cloned()));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let (overall, by_condition) = recalls_by_condition(&eval_images, &estimates, &d.models);
+    let n = images.len().max(1);
+    let summary = EvalSummary {
+        overall,
+        by_condition,
+        seconds_per_image: seconds / n as f64,
+        images: images.len(),
+        estimates,
+    };
+    let metrics = serde_json::json!({
+        "overall": recalls_json(&summary.overall),
+        "by_condition": summary.by_condition.iter().map(|(c, r)| (c.clone(), recalls_json(r))).collect::<serde_json::Map<_, _>>(),
+        "seconds_per_image": summary.seconds_per_image,
+        "images": summary.images,
+        "scoring": format!("{:?}", params.scoring),
+    });
+    write(
+        &out.join("results.csv"),
+        results_csv(&summary.estimates).as_bytes(),
+    )?;
+    write(
+        &out.join("metrics.json"),
+        serde_json::to_string_pretty(&metrics)
+            .map_err(|e| e.to_string())?
+            .as_bytes(),
+    )?;
+    let table: String = std::iter::once(("overall".to_string(), summary.overall.clone()))
+        .chain(summary.by_condition.clone())
+        .map(|(c, r)| {
+            format!(
+                "<tr><td>{c}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td></tr>\n",
+                r.ar, r.ar_vsd, r.ar_mssd, r.ar_mspd, r.recognition, r.targets
+            )
+        })
+        .collect();
+    let html = format!(
+        "<!doctype html><meta charset=utf-8><title>naivphys eval</title>\n<h1>{}</h1>\n<p>{} images, {:.2} s per image.</p>\n<table border=1><tr><th>condition</th><th>AR</th><th>AR_VSD</th><th>AR_MSSD</th><th>AR_MSPD</th><th>recognition</th><th>targets</th></tr>\n{table}</table>\n<table border=1><tr><th>scene</th><th>image</th><th>condition</th><th>overlay</th><th>explanation</th></tr>\n{rows}</table>\n",
+        html_escape(&dataset.display().to_string()),
+        summary.images,
+        summary.seconds_per_image
+    );
+    write(&out.join("report.html"), html.as_bytes())?;
+    Ok(summary)
+}
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}

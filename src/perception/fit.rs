@@ -1,0 +1,1212 @@
+//! X(t) ~ P(X(t) | U, X, Z(t), C(t)): the observation fitted into the imagined world.
+//!
+//! The narrative's movable entities are imagined where the graph puts them (resting on
+//! the support, or held in the robot's gripper in front of its camera) with the shapes
+//! of their classes; each is then fitted into the data by a batched, coarse-to-fine
+//! search over its pose and over the models its class leaves open. Every step renders
+//! all its hypotheses through the hypothesis stage in one submission and scores each by
+//! the log-likelihood ratio of the observation under "this object stands here" against
+//! "only what is already explained stands here": the sensor's per-pixel depth mixture
+//! (so a hole in the depth where glass stands is evidence for it) plus the colour's
+//! figure-against-support ratio. Entities are explained in turn, largest first, each
+//! joining the explained world the next is rendered into (explaining away, occlusion).
+
+use super::evidence::{Evidence, Observation};
+use super::sensor::{PixelModel, PixelPrediction};
+use crate::imagination::shapes::cuboid;
+use crate::render::GpuContext;
+use crate::render::batch::ParticleScene;
+use crate::render::geometry::{GeometryImage, GeometryKernels};
+use crate::render::hypotheses::HypothesisStage;
+use crate::render::mesh_library::MeshLibrary;
+use crate::scene::{Material, Mesh, Scene};
+use glam::{Affine3A, Quat, Vec2, Vec3};
+use rand_chacha::ChaCha8Rng;
+use rand_core::{RngCore, SeedableRng};
+use rayon::prelude::*;
+
+/// An object model the fit can place: a BOP model with what K says of its class.
+#[derive(Clone, Debug)]
+pub struct ObjectModel {
+    /// BOP object id.
+    pub obj_id: u32,
+    /// Class label ("medium rinse fluid bottle").
+    pub class: String,
+    /// Class IRI.
+    pub iri: String,
+    /// Transparent (glass): the sensor often returns nothing or what is behind it.
+    pub glass: bool,
+    /// The mesh in metres, model frame (+Y up, resting on its lowest point).
+    pub mesh: Mesh,
+    /// Lowest y of the mesh.
+    pub min_y: f32,
+    /// Height, metres.
+    pub height: f32,
+    /// Largest horizontal distance of a vertex from the model's Y axis, metres.
+    pub radius: f32,
+    /// Whether turning about its up axis leaves it unchanged (a glass, not a mug).
+    pub symmetric_about_up: bool,
+}
+
+impl ObjectModel {
+    /// A model from BOP vertices (mm) and triangles.
+    pub fn new(
+        obj_id: u32,
+        class: &str,
+        iri: &str,
+        glass: bool,
+        mesh: Mesh,
+        symmetric_about_up: bool,
+    ) -> ObjectModel {
+        let (lo, hi) = mesh.bounds();
+        let radius = mesh
+            .positions
+            .iter()
+            .map(|p| Vec2::new(p.x, p.z).length())
+            .fold(0.0, f32::max);
+        ObjectModel {
+            obj_id,
+            class: class.to_string(),
+            iri: iri.to_string(),
+            glass,
+            mesh,
+            min_y: lo.y,
+            height: hi.y - lo.y,
+            radius,
+            symmetric_about_up,
+        }
+    }
+
+    /// The pose of the model resting upright on the plane y = `support` with its axis
+    /// at (x, z), turned by `yaw` about the vertical.
+    pub fn resting(&self, support: f32, x: f32, z: f32, yaw: f32) -> Affine3A {
+        Affine3A::from_rotation_translation(
+            Quat::from_rotation_y(yaw),
+            Vec3::new(x, support - self.min_y, z),
+        )
+    }
+}
+
+/// How an entity is placed in the imagined world.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Placement {
+    /// Upright on the support surface.
+    Resting,
+    /// In the robot's gripper, in front of its camera.
+    Held,
+}
+
+/// An entity of the narrative to find.
+#[derive(Clone, Debug)]
+pub struct Target {
+    /// Its id in the scene graph (`mug_1`).
+    pub entity: String,
+    /// Its class label as the narrative names it.
+    pub class: String,
+    /// The models its class admits (indices into the fit's models): a "bottle" may be
+    /// the large or the medium one.
+    pub candidates: Vec<usize>,
+    /// Where the graph puts it.
+    pub placement: Placement,
+    /// The height range of its support's class in K (renderer world y: the floor of a
+    /// z-up world is y = 0), used where depth cannot measure it.
+    pub support_heights: Option<(f32, f32)>,
+}
+
+/// Which evidence the score uses (the ablations of the acceptance).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scoring {
+    /// Sensor mixture on depth plus colour figure-ground.
+    Full,
+    /// Depth agreement only: +1 per pixel within 3 sigma, -1 otherwise, no mixture, no
+    /// colour.
+    DepthOnly,
+}
+
+/// Search settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitParams {
+    /// Seed of the random refinement moves.
+    pub seed: u64,
+    /// Hypotheses per refinement step.
+    pub refine_hypotheses: usize,
+    /// Refinement steps (each halves the move radius).
+    pub refine_steps: usize,
+    /// Which evidence the score uses.
+    pub scoring: Scoring,
+}
+
+impl Default for FitParams {
+    fn default() -> Self {
+        FitParams {
+            seed: 0,
+            refine_hypotheses: 32,
+            refine_steps: 3,
+            scoring: Scoring::Full,
+        }
+    }
+}
+
+/// One entity explained by the data.
+#[derive(Clone, Debug)]
+pub struct Fitted {
+    /// Entity id.
+    pub entity: String,
+    /// The model chosen (index into the fit's models).
+    pub model: usize,
+    /// Its pose in the renderer's world.
+    pub world_from_object: Affine3A,
+    /// Log-likelihood ratio of the observation with it against without it.
+    pub llr: f64,
+    /// Pixels of it the hypothesis sees (not hidden by what was explained before).
+    pub visible_pixels: usize,
+    /// Refinement steps that still improved the fit (the fit's effort).
+    pub effort: usize,
+    /// Spread of the best hypotheses of the last step: position (m) and yaw (degrees).
+    pub spread: (f32, f32),
+    /// The best other model, with its log-likelihood ratio.
+    pub runner_up: Option<(usize, f64)>,
+    /// Hypotheses rendered and scored for it.
+    pub hypotheses: usize,
+}
+
+/// An entity the data cannot support.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NotFound {
+    /// Entity id.
+    pub entity: String,
+    /// Why.
+    pub reason: String,
+}
+
+/// The observation explained.
+#[derive(Clone, Debug)]
+pub struct Explanation {
+    /// The support's height (renderer world y) and where it came from.
+    pub support: (f32, String),
+    /// What was found, in the order it was explained.
+    pub found: Vec<Fitted>,
+    /// What was not.
+    pub not_found: Vec<NotFound>,
+    /// Hypotheses rendered and scored in all.
+    pub hypotheses: usize,
+}
+
+/// Fewest visible pixels, and least log-likelihood ratio, of a found entity.
+const MIN_PIXELS: usize = 20;
+const MIN_LLR: f64 = 10.0;
+/// Weight of an outline pixel's edge term.
+const OUTLINE_WEIGHT: f32 = 3.0;
+/// A pixel's log-likelihood ratio is clamped: one pixel never decides a fit.
+const PIXEL_LLR_CLAMP: f32 = 8.0;
+
+/// The support's box: wide, thin, its top at y = 0.
+fn support_mesh() -> Mesh {
+    cuboid(Vec3::new(8.0, 0.02, 8.0))
+        .transformed(Affine3A::from_translation(Vec3::new(0.0, -0.02, 0.0)))
+}
+
+/// The world explained so far, rendered with one moving entity whose hypotheses are
+/// scored.
+struct FitStage<'a> {
+    gpu: &'a GpuContext,
+    kernels: &'a GeometryKernels,
+    stage: HypothesisStage,
+    moved_node: u32,
+    moved_glass: bool,
+    /// The explained world's first surface per pixel (no moving entity).
+    background: GeometryImage,
+    /// Per node + 1 of the scene, whether it is glass.
+    node_glass: Vec<bool>,
+    /// glTF node + 1 of the support (0 when there is none).
+    support_node: u32,
+}
+
+impl<'a> FitStage<'a> {
+    fn new(
+        gpu: &'a GpuContext,
+        kernels: &'a GeometryKernels,
+        obs: &Observation,
+        support: Option<f32>,
+        placed: &[(&ObjectModel, Affine3A)],
+        moving: &ObjectModel,
+    ) -> Result<FitStage<'a>, String> {
+        let mut scene = Scene::default();
+        let mut node_glass = vec![false];
+        let mut support_node = 0;
+        if let Some(y) = support {
+            let eye = Vec3::from(obs.camera.world_from_camera.translation);
+            let at = Affine3A::from_translation(Vec3::new(eye.x, y, eye.z));
+            support_node = scene.add_part(
+                "support",
+                support_mesh(),
+                Material::opaque(Vec3::splat(0.5)),
+                at,
+            ) as u32
+                + 1;
+            node_glass.push(false);
+        }
+        for (n, (m, pose)) in placed.iter().enumerate() {
+            scene.add_part(&format!("placed{n}"), m.mesh.clone(), material(m), *pose);
+            node_glass.push(m.glass);
+        }
+        let moved = scene.add_part(
+            "moving",
+            moving.mesh.clone(),
+            material(moving),
+            Affine3A::IDENTITY,
+        );
+        node_glass.push(moving.glass);
+        let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+        let bounds: Vec<_> = scene.meshes.iter().map(|m| m.bounds()).collect();
+        let particle = ParticleScene::from_scene(&scene, &obs.camera);
+        let size = (obs.width as u32, obs.height as u32);
+        let stage = HypothesisStage::new(
+            gpu,
+            kernels,
+            &library,
+            &bounds,
+            &particle,
+            &[moved],
+            size,
+            0.01,
+        )?;
+        let background = stage.static_layer().read(gpu)?.remove(0);
+        Ok(FitStage {
+            gpu,
+            kernels,
+            stage,
+            moved_node: scene.instances[moved].node + 1,
+            moved_glass: moving.glass,
+            background,
+            node_glass,
+            support_node,
+        })
+    }
+
+    /// (log-likelihood ratio, visible pixels) of each pose, in order. Poses are batched
+    /// by where they project (cells of 64 pixels), so each submission's region of
+    /// interest stays near its objects.
+    fn score(
+        &mut self,
+        obs: &Observation,
+        ev: &Evidence,
+        scoring: Scoring,
+        poses: &[Affine3A],
+    ) -> Result<Vec<(f64, usize)>, String> {
+        let mut groups: std::collections::BTreeMap<(i32, i32), Vec<usize>> = Default::default();
+        for (i, p) in poses.iter().enumerate() {
+            let c = obs
+                .project(Vec3::from(p.translation))
+                .map(|q| ((q.x / 64.0).floor() as i32, (q.y / 64.0).floor() as i32))
+                .unwrap_or((i32::MIN, 0));
+            groups.entry(c).or_default().push(i);
+        }
+        let mut out = vec![(0.0, 0); poses.len()];
+        for members in groups.values() {
+            for chunk in members.chunks(256) {
+                let batch: Vec<Affine3A> = chunk.iter().map(|&i| poses[i]).collect();
+                for (&i, s) in chunk
+                    .iter()
+                    .zip(self.score_batch(obs, ev, scoring, &batch)?)
+                {
+                    out[i] = s;
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Renders `poses` in one submission over their common region and scores each.
+    fn score_batch(
+        &mut self,
+        obs: &Observation,
+        ev: &Evidence,
+        scoring: Scoring,
+        poses: &[Affine3A],
+    ) -> Result<Vec<(f64, usize)>, String> {
+        let roi = self.stage.fitted_roi(poses, 2, 1);
+        self.stage
+            .set_hypotheses(self.gpu, self.kernels, poses, None, roi)?;
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        self.stage.record_render(self.kernels, &mut enc)?;
+        self.gpu.queue.submit([enc.finish()]);
+        let mut images = Vec::new();
+        for t in self.stage.targets() {
+            images.extend(t.read(self.gpu)?);
+        }
+        let (w, h) = (obs.width as u32, obs.height as u32);
+        let scored: Vec<(f64, usize)> = images
+            .par_iter()
+            .map(|img| {
+                let (mut llr, mut visible) = (0.0f64, 0usize);
+                let mine = |i: i64, j: i64| {
+                    i >= 0
+                        && j >= 0
+                        && i < img.width as i64
+                        && j < img.height as i64
+                        && img.instance[(j * img.width as i64 + i) as usize] == self.moved_node
+                };
+                for j in 0..img.height {
+                    for i in 0..img.width {
+                        let t = (j * img.width + i) as usize;
+                        if img.instance[t] != self.moved_node {
+                            continue;
+                        }
+                        let (x, y) = roi.image_pixel(i, j, w, h);
+                        let s = (y * w + x) as usize;
+                        visible += 1;
+                        llr += self.pixel_llr(obs, ev, scoring, s, img.depth[t]) as f64;
+                        let (a, b) = (i as i64, j as i64);
+                        let outline =
+                            !(mine(a - 1, b) && mine(a + 1, b) && mine(a, b - 1) && mine(a, b + 1));
+                        if outline && scoring == Scoring::Full {
+                            llr += self.outline_llr(ev.edge_distance[s]) as f64;
+                        }
+                    }
+                }
+                let area = (roi.step * roi.step) as usize;
+                (llr * area as f64, visible * area)
+            })
+            .collect();
+        Ok(scored)
+    }
+
+    /// The Gestalt term of one outline pixel: an object's outline lies on an edge of the
+    /// image (+3 on one, falling to -3 at 4 pixels or more; half for glass, whose
+    /// outline shows only as faint refraction).
+    fn outline_llr(&self, distance: f32) -> f32 {
+        let e = OUTLINE_WEIGHT * (1.0 - 0.5 * distance.min(4.0));
+        if self.moved_glass { 0.5 * e } else { e }
+    }
+
+    /// log P(observed pixel s | the moving entity's surface at depth d) - log P(observed
+    /// pixel s | the explained world there).
+    fn pixel_llr(
+        &self,
+        obs: &Observation,
+        ev: &Evidence,
+        scoring: Scoring,
+        s: usize,
+        d: f32,
+    ) -> f32 {
+        let bg_id = self.background.instance[s];
+        let bg_depth = self.background.depth[s] as f64;
+        let mut llr = 0.0f32;
+        if let Some(depth) = &obs.depth {
+            let o = depth[s] as f64;
+            if scoring == Scoring::DepthOnly {
+                let sigma = 0.003 + 0.0014 * (d as f64).powi(2);
+                return if o > 0.0 && (o - d as f64).abs() < 3.0 * sigma + 0.005 {
+                    1.0
+                } else {
+                    -1.0
+                };
+            }
+            let model = PixelModel::default();
+            // What stands there without the moving entity: an explained object or the
+            // support inside its region; elsewhere an unknown background that explains
+            // whatever was seen.
+            let known = bg_id != 0 && (bg_id != self.support_node || ev.support[s]);
+            let behind = if known { bg_depth } else { o.max(0.0) };
+            let ll_bg = if known {
+                model.log_likelihood(
+                    o,
+                    &PixelPrediction {
+                        depth: bg_depth,
+                        transparent: self
+                            .node_glass
+                            .get(bg_id as usize)
+                            .copied()
+                            .unwrap_or(false),
+                        depth_behind: bg_depth,
+                    },
+                )
+            } else {
+                model.log_likelihood(
+                    o,
+                    &PixelPrediction {
+                        depth: if o > 0.0 { o } else { bg_depth },
+                        transparent: false,
+                        depth_behind: 0.0,
+                    },
+                )
+            };
+            let ll = model.log_likelihood(
+                o,
+                &PixelPrediction {
+                    depth: d as f64,
+                    transparent: self.moved_glass,
+                    depth_behind: behind,
+                },
+            );
+            llr += ((ll - ll_bg) as f32).clamp(-PIXEL_LLR_CLAMP, PIXEL_LLR_CLAMP);
+        } else if scoring == Scoring::DepthOnly {
+            return 0.0;
+        }
+        // Colour: only where the explained world shows the support (a pixel already
+        // explained by another object says nothing of this one's colour).
+        if bg_id == self.support_node || bg_id == 0 {
+            let c = ev.colour_llr[s];
+            // Glass shows the support through it about half of the time.
+            llr += if self.moved_glass {
+                (0.5 + 0.5 * c.exp()).ln()
+            } else {
+                c
+            };
+        }
+        llr
+    }
+}
+
+/// One model's pose hypotheses scored against an observation, in the world of what is
+/// already explained (`placed`), as the fit scores them: the throughput benchmark's view
+/// of the fit's inner loop.
+pub struct PoseScorer<'a>(FitStage<'a>);
+
+impl<'a> PoseScorer<'a> {
+    /// Uploads the explained world (the support at height `support`, if given, and the
+    /// `placed` models) once and prepares hypotheses of `moving`.
+    pub fn new(
+        gpu: &'a GpuContext,
+        kernels: &'a GeometryKernels,
+        obs: &Observation,
+        support: Option<f32>,
+        placed: &[(&ObjectModel, Affine3A)],
+        moving: &ObjectModel,
+    ) -> Result<PoseScorer<'a>, String> {
+        FitStage::new(gpu, kernels, obs, support, placed, moving).map(PoseScorer)
+    }
+
+    /// (log-likelihood ratio, visible pixels) of each pose of the moving model.
+    pub fn score(
+        &mut self,
+        obs: &Observation,
+        ev: &Evidence,
+        scoring: Scoring,
+        poses: &[Affine3A],
+    ) -> Result<Vec<(f64, usize)>, String> {
+        self.0.score(obs, ev, scoring, poses)
+    }
+}
+
+fn material(m: &ObjectModel) -> Material {
+    if m.glass {
+        Material::glass(1.5)
+    } else {
+        Material::opaque(Vec3::splat(0.5))
+    }
+}
+
+/// A uniform draw in [0, 1).
+fn unit(rng: &mut ChaCha8Rng) -> f32 {
+    (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32
+}
+
+/// A pose hypothesis in the search's own coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct PoseParams {
+    /// Resting: (x, z) of the axis on the support; held: the model origin in the world.
+    position: Vec3,
+    yaw: f32,
+}
+
+impl PoseParams {
+    fn pose(&self, m: &ObjectModel, placement: Placement, support: f32) -> Affine3A {
+        match placement {
+            Placement::Resting => m.resting(support, self.position.x, self.position.z, self.yaw),
+            Placement::Held => {
+                Affine3A::from_rotation_translation(Quat::from_rotation_y(self.yaw), self.position)
+            }
+        }
+    }
+}
+
+/// Where the entity may stand, from the figure blobs: for a resting object, the points
+/// of the support below each blob's pixels (sampled), pushed back by its radius; for a
+/// held one, points along each blob's middle ray at its depth.
+fn candidate_positions(
+    obs: &Observation,
+    ev: &Evidence,
+    m: &ObjectModel,
+    placement: Placement,
+    support: f32,
+) -> Vec<Vec3> {
+    let eye = Vec3::from(obs.camera.world_from_camera.translation);
+    let mut out: Vec<Vec3> = Vec::new();
+    let mut push = |p: Vec3, min_gap: f32| {
+        if p.is_finite() && out.iter().all(|q| (*q - p).length() > min_gap) {
+            out.push(p);
+        }
+    };
+    if placement == Placement::Resting {
+        // Every 4th figure pixel (rows and columns) says where the object's surface is:
+        // its 3D point where depth returned one above the support, else where its ray
+        // meets the object's mid-height plane; the axis lies half a radius behind it.
+        let mid = support + 0.5 * m.height;
+        for i in 0..obs.width * obs.height {
+            if !ev.figure[i]
+                || !(i / obs.width).is_multiple_of(4)
+                || !(i % obs.width).is_multiple_of(4)
+            {
+                continue;
+            }
+            let seen = obs
+                .depth
+                .as_ref()
+                .map(|d| d[i])
+                .filter(|&z| z > 0.0)
+                .map(|z| obs.world_point(i, z))
+                .filter(|p| p.y > support + 0.01 && p.y < support + m.height + 0.02);
+            let p = match seen {
+                Some(p) => p,
+                None => match obs.plane_depth(i, mid) {
+                    Some(z) => obs.world_point(i, z),
+                    None => continue,
+                },
+            };
+            let away = Vec3::new(p.x - eye.x, 0.0, p.z - eye.z).normalize_or_zero();
+            push(p + away * 0.5 * m.radius, 0.5 * m.radius.max(0.02));
+        }
+        return out;
+    }
+    for blob in &ev.blobs {
+        let dir = obs
+            .camera
+            .world_from_camera
+            .transform_vector3(obs.ray(blob.centroid.x, blob.centroid.y));
+        let depths: Vec<f32> = match blob.depth {
+            Some(d) if d < 1.2 => vec![d + m.radius],
+            _ => vec![0.4, 0.5, 0.6],
+        };
+        for z in depths {
+            let c = eye + dir * z;
+            push(Vec3::new(c.x, c.y - m.min_y - 0.5 * m.height, c.z), 0.01);
+        }
+    }
+    out
+}
+
+/// One local optimum of a model's fit.
+#[derive(Clone, Copy, Debug)]
+struct FitOption {
+    pose: PoseParams,
+    llr: f64,
+    visible: usize,
+    /// Refinement steps that improved it by more than one log unit.
+    effort: usize,
+    /// Spread of the near-best moves of its last step: position (m), yaw (degrees).
+    spread: (f32, f32),
+}
+
+/// A model's fit in one explained world: its options and the hypotheses it cost.
+struct ModelFit {
+    options: Vec<FitOption>,
+    hypotheses: usize,
+}
+
+/// Fits one model into the observation: coarse hypotheses at every candidate position
+/// and a few headings (or the given `starts`), then from the best distinct ones
+/// `refine_steps` steps of random moves with a radius that halves each step. Returns
+/// the refined options, best first.
+#[allow(clippy::too_many_arguments)]
+fn fit_model(
+    stage: &mut FitStage,
+    obs: &Observation,
+    ev: &Evidence,
+    m: &ObjectModel,
+    placement: Placement,
+    support: f32,
+    placed: &[(&ObjectModel, Affine3A)],
+    starts: Option<&[PoseParams]>,
+    params: &FitParams,
+    seed: u64,
+) -> Result<ModelFit, String> {
+    let collides = |p: &PoseParams| {
+        placement == Placement::Resting
+            && placed.iter().any(|(q, pose)| {
+                let c = Vec3::from(pose.translation);
+                Vec2::new(c.x - p.position.x, c.z - p.position.z).length()
+                    < 0.6 * (q.radius + m.radius)
+            })
+    };
+    let mut rendered = 0;
+    let mut evaluate =
+        |stage: &mut FitStage, hyps: &[PoseParams]| -> Result<Vec<(f64, usize)>, String> {
+            let poses: Vec<Affine3A> = hyps.iter().map(|h| h.pose(m, placement, support)).collect();
+            rendered += poses.len();
+            let mut s = stage.score(obs, ev, params.scoring, &poses)?;
+            for (x, h) in s.iter_mut().zip(hyps) {
+                if collides(h) || x.1 < MIN_PIXELS {
+                    x.0 = f64::NEG_INFINITY;
+                }
+            }
+            Ok(s)
+        };
+    let seeds: Vec<(PoseParams, (f64, usize))> = match starts {
+        Some(st) => {
+            // Given starts are alternatives of one explanation: refine the best.
+            let s = evaluate(stage, st)?;
+            let best = (0..st.len()).max_by(|&a, &b| s[a].0.total_cmp(&s[b].0));
+            best.map(|b| vec![(st[b], s[b])]).unwrap_or_default()
+        }
+        None => {
+            let headings: Vec<f32> = if m.symmetric_about_up {
+                vec![0.0]
+            } else {
+                (0..4)
+                    .map(|i| i as f32 * std::f32::consts::FRAC_PI_2)
+                    .collect()
+            };
+            let hyps: Vec<PoseParams> = candidate_positions(obs, ev, m, placement, support)
+                .into_iter()
+                .flat_map(|p| {
+                    headings
+                        .iter()
+                        .map(move |&yaw| PoseParams { position: p, yaw })
+                })
+                .collect();
+            let s = evaluate(stage, &hyps)?;
+            let mut all: Vec<(PoseParams, (f64, usize))> = hyps.into_iter().zip(s).collect();
+            all.sort_by(|a, b| b.1.0.total_cmp(&a.1.0));
+            // The best few at distinct places: each a different explanation.
+            let mut picked: Vec<(PoseParams, (f64, usize))> = Vec::new();
+            for h in all.into_iter().filter(|h| h.1.0.is_finite()) {
+                if picked.len() >= 6 {
+                    break;
+                }
+                if picked
+                    .iter()
+                    .all(|q| (q.0.position - h.0.position).length() > m.radius.max(0.02))
+                {
+                    picked.push(h);
+                }
+            }
+            picked
+        }
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut options = Vec::new();
+    for (start, start_score) in seeds {
+        if !start_score.0.is_finite() {
+            continue;
+        }
+        let (mut cur, mut cur_score, mut effort) = (start, start_score, 0);
+        let mut spread = (0.0, 0.0);
+        for step in 0..params.refine_steps {
+            let moves = refine_moves(&mut rng, cur, m, placement, step, params.refine_hypotheses);
+            let s = evaluate(stage, &moves)?;
+            let top = (0..moves.len())
+                .max_by(|&a, &b| s[a].0.total_cmp(&s[b].0))
+                .unwrap_or(0);
+            spread = near_best_spread(&moves, &s, top);
+            if s[top].0 > cur_score.0 + 1.0 {
+                effort += 1;
+            }
+            if s[top].0 >= cur_score.0 {
+                cur = moves[top];
+                cur_score = s[top];
+            }
+        }
+        options.push(FitOption {
+            pose: cur,
+            llr: cur_score.0,
+            visible: cur_score.1,
+            effort,
+            spread,
+        });
+    }
+    options.sort_by(|a, b| b.llr.total_cmp(&a.llr));
+    Ok(ModelFit {
+        options,
+        hypotheses: rendered,
+    })
+}
+
+/// `k` random moves around `cur` (itself first) for refinement step `step`: within a
+/// disc of 2 cm / 2^step on the support (and as much up or down when held), turned by up
+/// to 34 degrees / 2^step; the first step also tries the heading turned half way round
+/// (a mug's handle may hide behind it).
+fn refine_moves(
+    rng: &mut ChaCha8Rng,
+    cur: PoseParams,
+    m: &ObjectModel,
+    placement: Placement,
+    step: usize,
+    k: usize,
+) -> Vec<PoseParams> {
+    let radius = 0.02 / (1 << step) as f32;
+    let turn = if m.symmetric_about_up {
+        0.0
+    } else {
+        0.6 / (1 << step) as f32
+    };
+    let mut moves = vec![cur];
+    while moves.len() < k {
+        let (a, r) = (unit(rng) * std::f32::consts::TAU, radius * unit(rng).sqrt());
+        let mut p = cur;
+        p.position.x += r * a.cos();
+        p.position.z += r * a.sin();
+        if placement == Placement::Held {
+            p.position.y += radius * (2.0 * unit(rng) - 1.0);
+        }
+        p.yaw += turn * (2.0 * unit(rng) - 1.0);
+        if step == 0 && !m.symmetric_about_up && moves.len() % 4 == 0 {
+            p.yaw += std::f32::consts::PI;
+        }
+        moves.push(p);
+    }
+    moves
+}
+
+/// Standard deviation of position (m) and yaw (degrees) of the moves within 3 log units
+/// of the best one (`top`): how well the data pins the pose down.
+fn near_best_spread(moves: &[PoseParams], s: &[(f64, usize)], top: usize) -> (f32, f32) {
+    let good: Vec<&PoseParams> = (0..moves.len())
+        .filter(|&i| s[i].0 > s[top].0 - 3.0)
+        .map(|i| &moves[i])
+        .collect();
+    let n = good.len().max(1) as f32;
+    let mean = good.iter().map(|p| p.position).sum::<Vec3>() / n;
+    let sd = (good
+        .iter()
+        .map(|p| (p.position - mean).length_squared())
+        .sum::<f32>()
+        / n)
+        .sqrt();
+    let yaw_sd = (good
+        .iter()
+        .map(|p| (p.yaw - moves[top].yaw).powi(2))
+        .sum::<f32>()
+        / n)
+        .sqrt();
+    (sd, yaw_sd.to_degrees())
+}
+
+/// A target's options in the world with nothing else explained: (model, option).
+type TargetOptions = Vec<(usize, FitOption)>;
+
+/// The assignment of options to targets (or none) that maximises the summed
+/// log-likelihood ratio with no two resting objects standing in each other.
+fn best_assignment(
+    order: &[&Target],
+    options: &[TargetOptions],
+    models: &[ObjectModel],
+    support: f32,
+) -> Vec<Option<usize>> {
+    fn search(
+        i: usize,
+        chosen: &mut Vec<Option<usize>>,
+        total: f64,
+        best: &mut (f64, Vec<Option<usize>>),
+        ctx: &(&[&Target], &[TargetOptions], &[ObjectModel], f32),
+    ) {
+        let (order, options, models, support) = *ctx;
+        if i == order.len() {
+            if total > best.0 {
+                *best = (total, chosen.clone());
+            }
+            return;
+        }
+        // Bound: even the best option of every remaining target cannot win.
+        let rest: f64 = options[i..]
+            .iter()
+            .map(|o| o.iter().map(|x| x.1.llr.max(0.0)).fold(0.0, f64::max))
+            .sum();
+        if total + rest <= best.0 {
+            return;
+        }
+        for (n, (mi, opt)) in options[i].iter().enumerate() {
+            let m = &models[*mi];
+            let here = opt.pose.pose(m, order[i].placement, support);
+            let clash = chosen.iter().enumerate().any(|(j, c)| {
+                c.is_some_and(|c| {
+                    let (mj, oj) = &options[j][c];
+                    let there = oj.pose.pose(&models[*mj], order[j].placement, support);
+                    let d = Vec3::from(here.translation) - Vec3::from(there.translation);
+                    let both_rest = order[i].placement == Placement::Resting
+                        && order[j].placement == Placement::Resting;
+                    let gap = if both_rest {
+                        Vec2::new(d.x, d.z).length()
+                    } else {
+                        d.length()
+                    };
+                    gap < 0.6 * (m.radius + models[*mj].radius)
+                })
+            });
+            if clash || opt.llr < MIN_LLR {
+                continue;
+            }
+            chosen.push(Some(n));
+            search(i + 1, chosen, total + opt.llr, best, ctx);
+            chosen.pop();
+        }
+        chosen.push(None);
+        search(i + 1, chosen, total, best, ctx);
+        chosen.pop();
+    }
+    let mut best = (f64::NEG_INFINITY, vec![None; order.len()]);
+    search(
+        0,
+        &mut Vec::new(),
+        0.0,
+        &mut best,
+        &(order, options, models, support),
+    );
+    best.1
+}
+
+/// Explains the observation `obs` (with its figure-ground `ev`) by the entities
+/// `targets`, each one of its candidate `models`: every target is first fitted alone
+/// (its best few distinct explanations), the assignment of explanations to targets with
+/// the highest joint likelihood ratio and no two objects in one place is chosen, and
+/// each chosen pose is then refined in the world of those explained before it, largest
+/// first, so that what hides part of it is known.
+pub fn explain_observation(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    obs: &Observation,
+    ev: &Evidence,
+    targets: &[Target],
+    models: &[ObjectModel],
+    params: &FitParams,
+) -> Result<Explanation, String> {
+    let mut order: Vec<&Target> = targets
+        .iter()
+        .filter(|t| !t.candidates.is_empty())
+        .collect();
+    let size = |t: &Target| {
+        let held = (t.placement == Placement::Held) as u8;
+        let m = &models[t.candidates[0]];
+        (held, (m.radius * m.height * 1e6) as u64)
+    };
+    order.sort_by_key(|t| std::cmp::Reverse(size(t)));
+    let use_support = ev.support_height;
+    // One stage per target and model for the first round, reused across supports.
+    let mut stages: Vec<Vec<FitStage>> = Vec::new();
+    for t in &order {
+        let mut row = Vec::new();
+        for &c in &t.candidates {
+            row.push(FitStage::new(
+                gpu,
+                kernels,
+                obs,
+                use_support,
+                &[],
+                &models[c],
+            )?);
+        }
+        stages.push(row);
+    }
+    let mut total = 0;
+    let (support, how) = match ev.support_height {
+        Some(y) => (y, "the depth's dominant horizontal plane".to_string()),
+        None => {
+            let (y, n) = support_from_objects(&mut stages, obs, ev, &order, models, params)?;
+            total += n;
+            (y, "the height at which the narrative's objects, standing on it, best explain the image (no depth)".to_string())
+        }
+    };
+    let first = first_round(&mut stages, obs, ev, &order, models, support, params)?;
+    total += first.hypotheses;
+    let (options, best_per_model) = (first.options, first.best_per_model);
+    let chosen = best_assignment(&order, &options, models, support);
+    let mut placed: Vec<(usize, Affine3A)> = Vec::new();
+    let mut found = Vec::new();
+    let mut not_found: Vec<NotFound> = targets
+        .iter()
+        .filter(|t| t.candidates.is_empty())
+        .map(|t| NotFound {
+            entity: t.entity.clone(),
+            reason: format!("no model of the class '{}' to look for", t.class),
+        })
+        .collect();
+    for (n, t) in order.iter().enumerate() {
+        let Some(pick) = chosen[n] else {
+            let best = options[n]
+                .first()
+                .map(|o| o.1.llr)
+                .unwrap_or(f64::NEG_INFINITY);
+            not_found.push(NotFound {
+                entity: t.entity.clone(),
+                reason: format!(
+                    "no figure where the graph expects the {}: no place left for it explains the data better than the world without it (its best fit alone: log-likelihood ratio {best:.1})",
+                    t.class
+                ),
+            });
+            continue;
+        };
+        let (model, first) = options[n][pick];
+        let m = &models[model];
+        let placed_models: Vec<(&ObjectModel, Affine3A)> =
+            placed.iter().map(|&(i, p)| (&models[i], p)).collect();
+        let mut stage = FitStage::new(gpu, kernels, obs, use_support, &placed_models, m)?;
+        let again = FitParams {
+            refine_steps: params.refine_steps.min(2),
+            ..*params
+        };
+        let seed = params.seed ^ 0x5eed ^ ((n as u64) << 32);
+        // The heading again, all round, now that what hides part of it is known.
+        let starts: Vec<PoseParams> = if m.symmetric_about_up {
+            vec![first.pose]
+        } else {
+            (0..12)
+                .map(|k| PoseParams {
+                    yaw: first.pose.yaw + k as f32 * std::f32::consts::TAU / 12.0,
+                    ..first.pose
+                })
+                .collect()
+        };
+        let f = fit_model(
+            &mut stage,
+            obs,
+            ev,
+            m,
+            t.placement,
+            support,
+            &placed_models,
+            Some(&starts),
+            &again,
+            seed,
+        )?;
+        total += f.hypotheses;
+        let o = f.options.first().copied().unwrap_or(first);
+        let world_from_object = o.pose.pose(m, t.placement, support);
+        placed.push((model, world_from_object));
+        found.push(Fitted {
+            entity: t.entity.clone(),
+            model,
+            world_from_object,
+            llr: o.llr,
+            visible_pixels: o.visible,
+            effort: first.effort + o.effort,
+            spread: o.spread,
+            runner_up: best_per_model[n].iter().find(|x| x.0 != model).copied(),
+            hypotheses: f.hypotheses,
+        });
+    }
+    Ok(Explanation {
+        support: (support, how),
+        found,
+        not_found,
+        hypotheses: total,
+    })
+}
+
+/// The first round: every target fitted alone into the world with nothing else
+/// explained, its best few distinct places over all its models.
+struct FirstRound {
+    options: Vec<TargetOptions>,
+    /// Per target, each model's best log-likelihood ratio, best first.
+    best_per_model: Vec<Vec<(usize, f64)>>,
+    hypotheses: usize,
+}
+
+fn first_round(
+    stages: &mut [Vec<FitStage>],
+    obs: &Observation,
+    ev: &Evidence,
+    order: &[&Target],
+    models: &[ObjectModel],
+    support: f32,
+    params: &FitParams,
+) -> Result<FirstRound, String> {
+    let mut out = FirstRound {
+        options: Vec::new(),
+        best_per_model: Vec::new(),
+        hypotheses: 0,
+    };
+    for (n, t) in order.iter().enumerate() {
+        let mut opts = Vec::new();
+        let mut per_model = Vec::new();
+        for (k, &c) in t.candidates.iter().enumerate() {
+            let m = &models[c];
+            let seed = params.seed ^ ((n as u64) << 32) ^ c as u64;
+            let f = fit_model(
+                &mut stages[n][k],
+                obs,
+                ev,
+                m,
+                t.placement,
+                support,
+                &[],
+                None,
+                params,
+                seed,
+            )?;
+            out.hypotheses += f.hypotheses;
+            per_model.push((
+                c,
+                f.options
+                    .first()
+                    .map(|o| o.llr)
+                    .unwrap_or(f64::NEG_INFINITY),
+            ));
+            opts.extend(f.options.into_iter().map(|o| (c, o)));
+        }
+        opts.sort_by(|a, b| b.1.llr.total_cmp(&a.1.llr));
+        // The best six distinct places over all models (another model at the same
+        // place is the same explanation of the data, less likely).
+        let mut distinct: TargetOptions = Vec::new();
+        for (c, o) in opts {
+            let r = models[c].radius.max(0.02);
+            if distinct.len() < 6
+                && distinct
+                    .iter()
+                    .all(|(_, q)| (q.pose.position - o.pose.position).length() > r)
+            {
+                distinct.push((c, o));
+            }
+        }
+        per_model.sort_by(|a, b| b.1.total_cmp(&a.1));
+        out.options.push(distinct);
+        out.best_per_model.push(per_model);
+    }
+    Ok(out)
+}
+
+/// Without depth the support's height is unknown: it is the height, within the range K
+/// gives the support's class (else 0.3 to 1.1 m below the camera), at which the
+/// narrative's objects standing on it jointly explain the image best (each at its own
+/// place: one object alone would grow or shrink to cover the most colourful blob).
+/// Every 5 cm with unrefined fits, then every centimetre around the best. Returns the
+/// height and the hypotheses it cost.
+fn support_from_objects(
+    stages: &mut [Vec<FitStage>],
+    obs: &Observation,
+    ev: &Evidence,
+    order: &[&Target],
+    models: &[ObjectModel],
+    params: &FitParams,
+) -> Result<(f32, usize), String> {
+    let eye_y = obs.camera.world_from_camera.translation.y;
+    let (lo, hi) = order
+        .iter()
+        .find_map(|t| t.support_heights)
+        .filter(|(lo, hi)| lo <= hi && *hi < eye_y)
+        .unwrap_or((eye_y - 1.1, eye_y - 0.3));
+    if !order.iter().any(|t| t.placement == Placement::Resting) {
+        return Ok((0.5 * (lo + hi), 0));
+    }
+    let quick = FitParams {
+        refine_steps: 0,
+        ..*params
+    };
+    let mut spent = 0;
+    let mut tried: Vec<(f32, f64)> = Vec::new();
+    let mut joint = |y: f32, tried: &mut Vec<(f32, f64)>| -> Result<(), String> {
+        if tried.iter().any(|x| (x.0 - y).abs() < 1e-4) {
+            return Ok(());
+        }
+        let r = first_round(stages, obs, ev, order, models, y, &quick)?;
+        spent += r.hypotheses;
+        let chosen = best_assignment(order, &r.options, models, y);
+        let total: f64 = chosen
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| c.map(|c| r.options[i][c].1.llr))
+            .sum();
+        tried.push((y, total));
+        Ok(())
+    };
+    let coarse = ((hi - lo) / 0.05).ceil().max(1.0) as usize;
+    for i in 0..=coarse {
+        joint(lo + (hi - lo) * i as f32 / coarse as f32, &mut tried)?;
+    }
+    let best = |tried: &[(f32, f64)]| {
+        tried
+            .iter()
+            .copied()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|x| x.0)
+            .unwrap_or(lo)
+    };
+    let y0 = best(&tried);
+    for d in [-0.02, -0.01, 0.01, 0.02] {
+        let y = y0 + d;
+        if (lo - 0.02..=hi + 0.02).contains(&y) {
+            joint(y, &mut tried)?;
+        }
+    }
+    Ok((best(&tried), spent))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cylinder(radius: f32) -> ObjectModel {
+        let mesh = cuboid(Vec3::new(2.0 * radius, 0.1, 2.0 * radius));
+        ObjectModel::new(1, "thing", "iri", false, mesh, true)
+    }
+
+    fn option(x: f32, llr: f64) -> FitOption {
+        FitOption {
+            pose: PoseParams {
+                position: Vec3::new(x, 0.0, 0.0),
+                yaw: 0.0,
+            },
+            llr,
+            visible: 100,
+            effort: 0,
+            spread: (0.0, 0.0),
+        }
+    }
+
+    #[test]
+    fn the_assignment_gives_each_object_its_own_place() {
+        let models = vec![cylinder(0.05)];
+        let target = |name: &str| Target {
+            entity: name.into(),
+            class: "thing".into(),
+            candidates: vec![0],
+            placement: Placement::Resting,
+            support_heights: None,
+        };
+        let (a, b) = (target("a"), target("b"));
+        let order = vec![&a, &b];
+        // Both explain the blob at x = 0 best; b also explains the one at x = 0.5.
+        let options = vec![
+            vec![(0, option(0.0, 100.0))],
+            vec![(0, option(0.0, 90.0)), (0, option(0.5, 60.0))],
+        ];
+        assert_eq!(
+            best_assignment(&order, &options, &models, 0.0),
+            vec![Some(0), Some(1)]
+        );
+        // A place worth less than the threshold is left empty rather than taken.
+        let options = vec![
+            vec![(0, option(0.0, 100.0))],
+            vec![(0, option(0.0, 90.0)), (0, option(0.5, 5.0))],
+        ];
+        assert_eq!(
+            best_assignment(&order, &options, &models, 0.0),
+            vec![Some(0), None]
+        );
+        // Joint beats greedy: a's best place is b's only one.
+        let options = vec![
+            vec![(0, option(0.0, 100.0)), (0, option(1.0, 95.0))],
+            vec![(0, option(0.0, 90.0))],
+        ];
+        assert_eq!(
+            best_assignment(&order, &options, &models, 0.0),
+            vec![Some(1), Some(0)]
+        );
+    }
+
+    #[test]
+    fn a_resting_model_stands_on_the_support() {
+        let m = cylinder(0.04);
+        let pose = m.resting(0.8, 0.1, -0.2, 0.3);
+        let (lo, _) = m.mesh.bounds();
+        let lowest = m
+            .mesh
+            .positions
+            .iter()
+            .map(|p| pose.transform_point3(*p).y)
+            .fold(f32::MAX, f32::min);
+        assert!((lowest - 0.8).abs() < 1e-5, "{lowest} {lo}");
+        let axis = pose.transform_point3(Vec3::new(0.0, 0.5, 0.0));
+        assert!((axis.x - 0.1).abs() < 1e-5 && (axis.z + 0.2).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,342 @@
+//! The perception commands' work: a narrative's entities to look for, a BOP models
+//! folder as the fit's models, one image perceived into BOP estimates and an
+//! explanation, and a whole dataset evaluated.
+
+use super::bop::{BopCamera, Estimate, read_json};
+use super::evaluate::{EvalModel, Recalls, average_recall};
+use super::evidence::{Observation, figure_ground};
+use super::fit::{Explanation, FitParams, ObjectModel, Placement, Target, explain_observation};
+use super::observation::{bop_pose, mesh_from_model};
+use crate::context::{Knowledge, UnderstandingParams, understand_context};
+use crate::ontology::WorldOntology;
+use crate::render::GpuContext;
+use crate::render::geometry::GeometryKernels;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The fit's models from a BOP models folder (`models_info.json`, PLY in mm) and its
+/// `models_classes.json` (obj_id to class, IRI, material); a class given by label only
+/// is grounded in K.
+pub fn load_object_models(
+    dir: &Path,
+    models: &BTreeMap<u32, EvalModel>,
+    kb: &Knowledge,
+) -> Result<Vec<ObjectModel>, String> {
+    let path = dir.join("models_classes.json");
+    let classes = read_json(&path).map_err(|e| {
+        format!("{e}; perception needs it to know what each model is (obj_id to {{\"class\", \"material\"}})")
+    })?;
+    let mut out = Vec::new();
+    for (&id, m) in models {
+        let entry = classes.get(id.to_string()).ok_or_else(|| {
+            format!(
+                "{}: obj_id {id} has a model but no entry (expected \"{id}\": {{\"class\": ..., \"material\": ...}})",
+                path.display()
+            )
+        })?;
+        let class = entry.get("class").and_then(|c| c.as_str()).ok_or_else(|| {
+            format!(
+                "{}: obj_id {id}: expected a \"class\" string",
+                path.display()
+            )
+        })?;
+        let iri = match entry.get("iri").and_then(|c| c.as_str()) {
+            Some(i) => i.to_string(),
+            None => kb.class_named(class).ok_or_else(|| {
+                format!(
+                    "{}: obj_id {id}: the class '{class}' is no class of K (give its \"iri\" or a label K knows)",
+                    path.display()
+                )
+            })?,
+        };
+        let glass = entry.get("material").and_then(|c| c.as_str()) == Some("glass");
+        // More than a handful of symmetries about the up axis: a body of revolution.
+        let symmetric = m.symmetries.len() > 8;
+        out.push(ObjectModel::new(
+            id,
+            class,
+            &iri,
+            glass,
+            mesh_from_model(&m.points, &m.triangles),
+            symmetric,
+        ));
+    }
+    Ok(out)
+}
+
+/// The movable entities of the narrative's most probable scene graph with the models
+/// their classes admit (the class's own, else its subclasses'); supports, agents, rooms
+/// and parts are not looked for.
+pub fn targets_from_narrative(
+    text: &str,
+    k: &WorldOntology,
+    models: &[ObjectModel],
+    seed: u64,
+) -> Result<Vec<Target>, String> {
+    let params = UnderstandingParams {
+        samples: 4,
+        seed,
+        ..Default::default()
+    };
+    let cu = understand_context(text, k, params).map_err(|d| {
+        d.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join("\n")
+    })?;
+    let kb = Knowledge::new(cu.ontology());
+    let step = cu.steps.last().ok_or("the narrative is empty")?;
+    let g = step
+        .graphs
+        .iter()
+        .max_by(|a, b| a.weight.total_cmp(&b.weight))
+        .ok_or("the narrative gives no scene graph")?;
+    let np = crate::context::knowledge::np;
+    let mut out = Vec::new();
+    for e in &g.entities {
+        let skip = e.inferred
+            || e.part_of.is_some()
+            || kb.is_a(&e.class_iri, &np("Agent"))
+            || kb.is_a(&e.class_iri, &np("Room"))
+            || g.relations
+                .iter()
+                .any(|r| r.object == e.id && r.predicate == crate::context::Predicate::On);
+        if skip {
+            continue;
+        }
+        // The narrative's word is the most specific name the speaker used: its own
+        // class's models when there are any, else those of its subclasses (a "rinse fluid
+        // bottle" without a model of its own may be the large or the medium one).
+        let exact: Vec<usize> = (0..models.len())
+            .filter(|&i| models[i].iri == e.class_iri)
+            .collect();
+        let candidates = if exact.is_empty() {
+            (0..models.len())
+                .filter(|&i| kb.is_a(&models[i].iri, &e.class_iri))
+                .collect()
+        } else {
+            exact
+        };
+        let placement = if crate::context::spatial::held_by(&kb, g, &e.id).is_some() {
+            Placement::Held
+        } else {
+            Placement::Resting
+        };
+        let support_heights = g.placement(&e.id).and_then(|r| {
+            let class = g.class_of(&r.object);
+            let lo = kb.triple(class, "sizeMinMetres")?.0[1];
+            let hi = kb.triple(class, "sizeMaxMetres")?.0[1];
+            (r.predicate == crate::context::Predicate::On).then_some((lo as f32, hi as f32))
+        });
+        out.push(Target {
+            entity: e.id.clone(),
+            class: kb.label(&e.class_iri),
+            candidates,
+            placement,
+            support_heights,
+        });
+    }
+    Ok(out)
+}
+
+/// One image perceived: its explanation and BOP estimates (score: the fit's
+/// log-likelihood ratio per visible pixel, squashed into (0, 1)).
+#[allow(clippy::too_many_arguments)]
+pub fn perceive_image(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    obs: &Observation,
+    targets: &[Target],
+    models: &[ObjectModel],
+    params: &FitParams,
+    (scene_id, im_id): (u32, u32),
+) -> Result<(Explanation, Vec<Estimate>), String> {
+    let started = std::time::Instant::now();
+    let ev = figure_ground(obs);
+    let ex = explain_observation(gpu, kernels, obs, &ev, targets, models, params)?;
+    let time = started.elapsed().as_secs_f64();
+    let estimates = ex
+        .found
+        .iter()
+        .map(|f| Estimate {
+            scene_id,
+            im_id,
+            obj_id: models[f.model].obj_id,
+            score: 1.0 / (1.0 + (-f.llr / f.visible_pixels.max(1) as f64).exp()),
+            pose: bop_pose(&obs.camera, f.world_from_object),
+            time,
+        })
+        .collect();
+    Ok((ex, estimates))
+}
+
+/// The explanation as JSON: the support, each entity found with its class, pose,
+/// evidence and runner-up, and what was not found and why.
+pub fn explanation_json(
+    ex: &Explanation,
+    models: &[ObjectModel],
+    obs: &Observation,
+) -> serde_json::Value {
+    let found: Vec<serde_json::Value> = ex
+        .found
+        .iter()
+        .map(|f| {
+            let m = &models[f.model];
+            let pose = bop_pose(&obs.camera, f.world_from_object);
+            serde_json::json!({
+                "entity": f.entity,
+                "class": m.class,
+                "obj_id": m.obj_id,
+                "cam_R_m2c": pose.r.transpose().to_cols_array(),
+                "cam_t_m2c": pose.t.to_array(),
+                "log_likelihood_ratio": f.llr,
+                "visible_pixels": f.visible_pixels,
+                "refinement_steps_that_improved": f.effort,
+                "spread": {"position_m": f.spread.0, "yaw_deg": f.spread.1},
+                "hypotheses": f.hypotheses,
+                "why": why(f, models),
+                "runner_up": f.runner_up.map(|(c, llr)| serde_json::json!({
+                    "class": models[c].class, "obj_id": models[c].obj_id, "log_likelihood_ratio": llr})),
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "support": {"height_m": ex.support.0, "from": ex.support.1},
+        "found": found,
+        "not_found": ex.not_found.iter().map(|n| serde_json::json!({"entity": n.entity, "reason": n.reason})).collect::<Vec<_>>(),
+        "hypotheses": ex.hypotheses,
+    })
+}
+
+/// One sentence of evidence for a found entity.
+fn why(f: &super::fit::Fitted, models: &[ObjectModel]) -> String {
+    let m = &models[f.model];
+    let what = if m.glass {
+        "depth holes and refraction where glass would stand"
+    } else {
+        "depth and colour of its surface"
+    };
+    let mut s = format!(
+        "{} pixels of the {} explain the data ({what}): log-likelihood ratio {:.0} ({:.2} per pixel) against the world without it",
+        f.visible_pixels,
+        m.class,
+        f.llr,
+        f.llr / f.visible_pixels.max(1) as f64
+    );
+    if let Some((c, llr)) = f.runner_up {
+        s += &format!(
+            "; the {} rather than the {}: {:.0} against {:.0}",
+            m.class, models[c].class, f.llr, llr
+        );
+    }
+    s
+}
+
+/// The explanation in Markdown.
+pub fn explanation_markdown(ex: &Explanation, models: &[ObjectModel]) -> String {
+    let mut s = format!(
+        "# What the robot sees\n\nSupport surface at {:.3} m (from {}).\n\n",
+        ex.support.0, ex.support.1
+    );
+    for f in &ex.found {
+        s += &format!(
+            "- **{}** ({}): {}.\n",
+            f.entity,
+            models[f.model].class,
+            why(f, models)
+        );
+    }
+    for n in &ex.not_found {
+        s += &format!("- **{}** not found: {}.\n", n.entity, n.reason);
+    }
+    s + &format!("\n{} hypotheses rendered and scored.\n", ex.hypotheses)
+}
+
+/// The RGB image with each found entity's silhouette outline drawn in (CPU z-buffer of
+/// the fitted models).
+pub fn overlay(obs: &Observation, ex: &Explanation, models: &[ObjectModel]) -> image::RgbImage {
+    let (w, h) = (obs.width, obs.height);
+    let mut img = image::RgbImage::from_fn(w as u32, h as u32, |x, y| {
+        let c = obs.rgb[y as usize * w + x as usize] * 255.0;
+        image::Rgb([c.x as u8, c.y as u8, c.z as u8])
+    });
+    let colours = [
+        [255, 40, 40],
+        [40, 220, 40],
+        [60, 120, 255],
+        [255, 200, 0],
+        [255, 0, 255],
+        [0, 220, 220],
+    ];
+    for (n, f) in ex.found.iter().enumerate() {
+        let m = &models[f.model];
+        let pose = bop_pose(&obs.camera, f.world_from_object);
+        let points: Vec<glam::DVec3> = m
+            .mesh
+            .positions
+            .iter()
+            .map(|p| p.as_dvec3() * 1000.0)
+            .collect();
+        let depth = super::metrics::render_depth(&points, &m.mesh.triangles, &pose, &obs.k, (w, h));
+        for y in 0..h {
+            for x in 0..w {
+                let inside = |x: usize, y: usize| depth[y * w + x] > 0.0;
+                if !inside(x, y) {
+                    continue;
+                }
+                let edge = x == 0
+                    || y == 0
+                    || x + 1 == w
+                    || y + 1 == h
+                    || !inside(x - 1, y)
+                    || !inside(x + 1, y)
+                    || !inside(x, y - 1)
+                    || !inside(x, y + 1);
+                if edge {
+                    img.put_pixel(x as u32, y as u32, image::Rgb(colours[n % colours.len()]));
+                }
+            }
+        }
+    }
+    img
+}
+
+/// Reads one image's `scene_camera.json` entry (a file holding just that object, or a
+/// whole `scene_camera.json`, of which the first image's entry is taken).
+pub fn read_camera(path: &Path) -> Result<BopCamera, String> {
+    let v = read_json(path).map_err(|e| e.to_string())?;
+    if v.get("cam_K").is_some() {
+        let wrapped = serde_json::json!({"0": v});
+        let cams = super::bop::parse_scene_camera(&wrapped, path).map_err(|e| e.to_string())?;
+        return cams
+            .into_values()
+            .next()
+            .ok_or_else(|| "no camera".to_string());
+    }
+    let cams = super::bop::parse_scene_camera(&v, path).map_err(|e| e.to_string())?;
+    cams.into_values()
+        .next()
+        .ok_or_else(|| format!("{}: no camera entry", path.display()))
+}
+
+/// Recalls overall and per condition of a dataset's estimates.
+pub fn recalls_by_condition(
+    images: &[(super::evaluate::EvalImage, Option<String>)],
+    estimates: &[Estimate],
+    models: &BTreeMap<u32, EvalModel>,
+) -> (Recalls, BTreeMap<String, Recalls>) {
+    let all: Vec<_> = images.iter().map(|(i, _)| i.clone()).collect();
+    let overall = average_recall(&all, estimates, models);
+    let mut by = BTreeMap::new();
+    let names: std::collections::BTreeSet<String> =
+        images.iter().filter_map(|(_, c)| c.clone()).collect();
+    for c in names {
+        let subset: Vec<_> = images
+            .iter()
+            .filter(|(_, x)| x.as_deref() == Some(c.as_str()))
+            .map(|(i, _)| i.clone())
+            .collect();
+        by.insert(c, average_recall(&subset, estimates, models));
+    }
+    (overall, by)
+}
