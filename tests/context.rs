@@ -911,3 +911,41 @@ fn a_held_object_is_in_the_gripper_not_on_a_support() {
         }
     }
 }
+
+#[test]
+fn containment_that_k_does_not_list_is_unusual_not_implausible() {
+    let k = k();
+    // Open world: K lists what a mug usually holds; a knife passes its opening.
+    let (v, reasons) = verdict_of(&k, "A knife is in the mug.");
+    assert_eq!(v, Verdict::Unusual, "{reasons}");
+    assert!(
+        reasons.contains("usually holds") && reasons.contains("Knife"),
+        "{reasons}"
+    );
+    let cu = understand(&k, "A knife is in the mug.", params(1, 1));
+    let g = &cu.steps[0].graphs[0];
+    assert!(
+        g.holds("knife_1", naivphys::context::Predicate::In, "mug_1"),
+        "the claim is applied"
+    );
+    assert!(
+        g.explanation.iter().any(|e| e.contains("weight x 0.3")),
+        "{:?}",
+        g.explanation
+    );
+    // What physics or K's definitions rule out stays implausible, with the physical reason.
+    let (v, reasons) = verdict_of(&k, "A plate is in the cup.");
+    assert_eq!(v, Verdict::Implausible, "{reasons}");
+    assert!(reasons.contains("does not pass the opening"), "{reasons}");
+    for text in [
+        "The robot is in the fridge.",
+        "The robot is in the cup.",
+        "The milk is in the table.",
+    ] {
+        assert_eq!(verdict_of(&k, text).0, Verdict::Implausible, "{text}");
+    }
+    assert_eq!(
+        verdict_of(&k, "A spoon is in the mug.").0,
+        Verdict::Plausible
+    );
+}

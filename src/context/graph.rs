@@ -286,6 +286,8 @@ pub struct Claim {
 pub enum Verdict {
     /// Nothing wrong.
     Plausible,
+    /// Possible but not what K lists (a knife in a mug): a lower weight, with the reason.
+    Unusual,
     /// Against the ontology (a fridge cannot contain a robot).
     Implausible,
     /// Two statements that cannot both hold.
@@ -299,6 +301,7 @@ impl Verdict {
     pub fn name(self) -> &'static str {
         match self {
             Verdict::Plausible => "plausible",
+            Verdict::Unusual => "unusual",
             Verdict::Implausible => "implausible",
             Verdict::Contradictory => "contradictory",
             Verdict::Absurd => "absurd",

@@ -4,7 +4,7 @@
 use super::graph::*;
 use super::knowledge::{Alternative, Knowledge, axiom_text, np, short};
 use super::passes::{PassContext, Step, drive, fork_draws};
-use crate::ontology::RestrictionKind;
+use crate::ontology::{Restriction, RestrictionKind};
 
 /// Why `subject predicate object` goes against K, if it does.
 pub fn placement_violation(
@@ -83,6 +83,89 @@ pub fn placement_violation(
         }
     }
     None
+}
+
+/// The weight factor of a stated containment that K does not list but physics allows.
+pub const UNUSUAL_WEIGHT: f64 = 0.3;
+
+/// Why a stated `subject in object` that K's closed list of contents rules out is only
+/// unusual: the container is a vessel (not a room, furniture or a fluid), what fails is
+/// only a positive list of contents (`∀canContain.(Spoon ⊔ Milk ⊔ Water)`, not a
+/// definitional exclusion such as `∀canContain.¬Agent`), the count limits hold and the
+/// subject passes the opening (its two smallest dimensions within the container's
+/// horizontal size; a knife sticks out of a mug, a plate does not go in). K's lists say
+/// what is usual, not what is possible (open world). Err when it stays implausible, with
+/// the physical reason when that is why (it does not pass the opening).
+pub fn unusual_containment(
+    kb: &Knowledge,
+    g: &SceneGraph,
+    subject: &str,
+    predicate: Predicate,
+    object: &str,
+) -> Result<String, Option<String>> {
+    let (cs, co) = (g.class_of(subject), g.class_of(object));
+    if predicate != Predicate::In || !is_vessel(kb, co) || kb.is_a(cs, &np("Agent")) {
+        return Err(None);
+    }
+    let contain = np("canContain");
+    let lists: Vec<&Restriction> = kb
+        .restrictions(co, &contain)
+        .into_iter()
+        .filter(|r| r.kind == RestrictionKind::All && !kb.admits(&r.fillers, cs))
+        .collect();
+    if lists.is_empty()
+        || lists
+            .iter()
+            .any(|r| r.fillers.iter().any(|f| f.starts_with("not(")))
+    {
+        return Err(None);
+    }
+    // Nothing else may be wrong: the same test without the lists.
+    let other_violation = kb
+        .restrictions(co, &contain)
+        .into_iter()
+        .filter(|r| !matches!(r.kind, RestrictionKind::All))
+        .any(|r| matches!(r.kind, RestrictionKind::Max(n) if kb.admits(&r.fillers, cs) && {
+            g.relations
+                .iter()
+                .filter(|x| x.object == object && x.predicate == Predicate::In && x.subject != subject)
+                .filter(|x| kb.admits(&r.fillers, g.class_of(&x.subject)))
+                .count() as u32 + 1 > n
+        }));
+    if other_violation {
+        return Err(None);
+    }
+    // The subject's two smallest dimensions must pass the container's opening (its
+    // horizontal size; K's sizes are x, y up, z); its longest may stick out.
+    if let (Some((a, _)), Some((b, _))) = (
+        kb.triple(cs, "sizeMinMetres"),
+        kb.triple(co, "sizeMaxMetres"),
+    ) {
+        let mut a = a;
+        a.sort_by(f64::total_cmp);
+        let opening = (b[0].min(b[2]), b[0].max(b[2]));
+        if a[0] >= opening.0 || a[1] >= opening.1 {
+            return Err(Some(format!(
+                "a {} ({:.2} x {:.2} m at least across) does not pass the opening of a {} ({:.2} x {:.2} m at most): K's sizes",
+                short(cs),
+                a[0],
+                a[1],
+                short(co),
+                opening.0,
+                opening.1
+            )));
+        }
+    }
+    Ok(format!(
+        "K lists what a {} usually holds ({}), and a {} is not among it, but it passes the opening (K's sizes) and nothing defines it out",
+        short(co),
+        lists
+            .iter()
+            .map(|r| axiom_text(r))
+            .collect::<Vec<_>>()
+            .join("; "),
+        short(cs)
+    ))
 }
 
 fn is_fluid(kb: &Knowledge, class: &str) -> bool {
@@ -297,11 +380,23 @@ fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Ste
         }
     }
     if let Some(reason) = placement_violation(kb, g, &subject, pred, &c.object) {
-        g.flag(Verdict::Implausible, format!("{quote}: {reason}"), at);
-        g.explain(format!(
-            "ResolveSpatialContainment: not applied {quote}: {reason}"
-        ));
-        return Some(Step::Again);
+        match unusual_containment(kb, g, &subject, pred, &c.object) {
+            Ok(why) => {
+                g.weight *= UNUSUAL_WEIGHT;
+                g.flag(Verdict::Unusual, format!("{quote}: {why}"), at);
+                g.explain(format!(
+                    "ResolveSpatialContainment: {quote} is unusual, not implausible (weight x {UNUSUAL_WEIGHT}): {why}"
+                ));
+            }
+            Err(physical) => {
+                let reason = physical.unwrap_or(reason);
+                g.flag(Verdict::Implausible, format!("{quote}: {reason}"), at);
+                g.explain(format!(
+                    "ResolveSpatialContainment: not applied {quote}: {reason}"
+                ));
+                return Some(Step::Again);
+            }
+        }
     }
     if g.holds(&subject, pred, &c.object) {
         if let Some(r) = g
