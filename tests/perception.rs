@@ -313,32 +313,13 @@ fn a_shuffled_observation_explains_nothing() {
         let seen = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
         let wrong = Observation::load(&other.rgb, other.depth.as_deref(), &im.camera).unwrap();
         let id = (im.scene_id, im.im_id);
-        truth_ests.extend(
-            perceive_image(
-                common::gpu(),
-                &kernels,
-                &seen,
-                &targets,
-                &models,
-                &params,
-                id,
-            )
-            .unwrap()
-            .1,
-        );
-        shuffled_ests.extend(
-            perceive_image(
-                common::gpu(),
-                &kernels,
-                &wrong,
-                &targets,
-                &models,
-                &params,
-                id,
-            )
-            .unwrap()
-            .1,
-        );
+        let fit = |obs: &Observation| {
+            perceive_image(common::gpu(), &kernels, obs, &targets, &models, &params, id)
+                .unwrap()
+                .1
+        };
+        truth_ests.extend(fit(&seen));
+        shuffled_ests.extend(fit(&wrong));
         images.push(im.to_eval().unwrap());
     }
     let right = average_recall(&images, &truth_ests, &d.models);

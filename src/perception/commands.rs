@@ -206,14 +206,26 @@ pub fn eval_command(
     }
     bar.finish_and_clear();
     let (overall, by_condition) = recalls_by_condition(&eval_images, &estimates, &d.models);
-    let n = images.len().max(1);
     let summary = EvalSummary {
         overall,
         by_condition,
-        seconds_per_image: seconds / n as f64,
+        seconds_per_image: seconds / images.len().max(1) as f64,
         images: images.len(),
         estimates,
     };
+    write_eval_files(out, dataset, &summary, &rows, params)?;
+    Ok(summary)
+}
+
+/// `results.csv`, `metrics.json` and `report.html` (the recalls table, then one row per
+/// image: `rows`) of an evaluation.
+fn write_eval_files(
+    out: &Path,
+    dataset: &Path,
+    summary: &EvalSummary,
+    rows: &str,
+    params: &FitParams,
+) -> Result<(), String> {
     let metrics = serde_json::json!({
         "overall": recalls_json(&summary.overall),
         "by_condition": summary.by_condition.iter().map(|(c, r)| (c.clone(), recalls_json(r))).collect::<serde_json::Map<_, _>>(),
@@ -246,8 +258,7 @@ pub fn eval_command(
         summary.images,
         summary.seconds_per_image
     );
-    write(&out.join("report.html"), html.as_bytes())?;
-    Ok(summary)
+    write(&out.join("report.html"), html.as_bytes())
 }
 
 fn html_escape(s: &str) -> String {

@@ -206,9 +206,10 @@ fn support_mesh() -> Mesh {
         .transformed(Affine3A::from_translation(Vec3::new(0.0, -0.02, 0.0)))
 }
 
-/// The world explained so far, rendered with one moving entity whose hypotheses are
-/// scored.
-struct FitStage<'a> {
+/// The world explained so far (the support, if given, and the placed models, uploaded
+/// once), rendered with one moving model whose pose hypotheses are scored as the fit
+/// scores them (also the benchmark's view of the fit's inner loop).
+pub struct PoseScorer<'a> {
     gpu: &'a GpuContext,
     kernels: &'a GeometryKernels,
     stage: HypothesisStage,
@@ -222,15 +223,16 @@ struct FitStage<'a> {
     support_node: u32,
 }
 
-impl<'a> FitStage<'a> {
-    fn new(
+impl<'a> PoseScorer<'a> {
+    /// Uploads the explained world and prepares hypotheses of `moving`.
+    pub fn new(
         gpu: &'a GpuContext,
         kernels: &'a GeometryKernels,
         obs: &Observation,
         support: Option<f32>,
         placed: &[(&ObjectModel, Affine3A)],
         moving: &ObjectModel,
-    ) -> Result<FitStage<'a>, String> {
+    ) -> Result<PoseScorer<'a>, String> {
         let mut scene = Scene::default();
         let mut node_glass = vec![false];
         let mut support_node = 0;
@@ -272,7 +274,7 @@ impl<'a> FitStage<'a> {
             0.01,
         )?;
         let background = stage.static_layer().read(gpu)?.remove(0);
-        Ok(FitStage {
+        Ok(PoseScorer {
             gpu,
             kernels,
             stage,
@@ -287,7 +289,7 @@ impl<'a> FitStage<'a> {
     /// (log-likelihood ratio, visible pixels) of each pose, in order. Poses are batched
     /// by where they project (cells of 64 pixels), so each submission's region of
     /// interest stays near its objects.
-    fn score(
+    pub fn score(
         &mut self,
         obs: &Observation,
         ev: &Evidence,
@@ -459,37 +461,6 @@ impl<'a> FitStage<'a> {
     }
 }
 
-/// One model's pose hypotheses scored against an observation, in the world of what is
-/// already explained (`placed`), as the fit scores them: the throughput benchmark's view
-/// of the fit's inner loop.
-pub struct PoseScorer<'a>(FitStage<'a>);
-
-impl<'a> PoseScorer<'a> {
-    /// Uploads the explained world (the support at height `support`, if given, and the
-    /// `placed` models) once and prepares hypotheses of `moving`.
-    pub fn new(
-        gpu: &'a GpuContext,
-        kernels: &'a GeometryKernels,
-        obs: &Observation,
-        support: Option<f32>,
-        placed: &[(&ObjectModel, Affine3A)],
-        moving: &ObjectModel,
-    ) -> Result<PoseScorer<'a>, String> {
-        FitStage::new(gpu, kernels, obs, support, placed, moving).map(PoseScorer)
-    }
-
-    /// (log-likelihood ratio, visible pixels) of each pose of the moving model.
-    pub fn score(
-        &mut self,
-        obs: &Observation,
-        ev: &Evidence,
-        scoring: Scoring,
-        poses: &[Affine3A],
-    ) -> Result<Vec<(f64, usize)>, String> {
-        self.0.score(obs, ev, scoring, poses)
-    }
-}
-
 fn material(m: &ObjectModel) -> Material {
     if m.glass {
         Material::glass(1.5)
@@ -611,7 +582,7 @@ struct ModelFit {
 /// the refined options, best first.
 #[allow(clippy::too_many_arguments)]
 fn fit_model(
-    stage: &mut FitStage,
+    stage: &mut PoseScorer,
     obs: &Observation,
     ev: &Evidence,
     m: &ObjectModel,
@@ -632,7 +603,7 @@ fn fit_model(
     };
     let mut rendered = 0;
     let mut evaluate =
-        |stage: &mut FitStage, hyps: &[PoseParams]| -> Result<Vec<(f64, usize)>, String> {
+        |stage: &mut PoseScorer, hyps: &[PoseParams]| -> Result<Vec<(f64, usize)>, String> {
             let poses: Vec<Affine3A> = hyps.iter().map(|h| h.pose(m, placement, support)).collect();
             rendered += poses.len();
             let mut s = stage.score(obs, ev, params.scoring, &poses)?;
@@ -883,11 +854,11 @@ pub fn explain_observation(
     order.sort_by_key(|t| std::cmp::Reverse(size(t)));
     let use_support = ev.support_height;
     // One stage per target and model for the first round, reused across supports.
-    let mut stages: Vec<Vec<FitStage>> = Vec::new();
+    let mut stages: Vec<Vec<PoseScorer>> = Vec::new();
     for t in &order {
         let mut row = Vec::new();
         for &c in &t.candidates {
-            row.push(FitStage::new(
+            row.push(PoseScorer::new(
                 gpu,
                 kernels,
                 obs,
@@ -940,7 +911,7 @@ pub fn explain_observation(
         let m = &models[model];
         let placed_models: Vec<(&ObjectModel, Affine3A)> =
             placed.iter().map(|&(i, p)| (&models[i], p)).collect();
-        let mut stage = FitStage::new(gpu, kernels, obs, use_support, &placed_models, m)?;
+        let mut stage = PoseScorer::new(gpu, kernels, obs, use_support, &placed_models, m)?;
         let again = FitParams {
             refine_steps: params.refine_steps.min(2),
             ..*params
@@ -1003,7 +974,7 @@ struct FirstRound {
 }
 
 fn first_round(
-    stages: &mut [Vec<FitStage>],
+    stages: &mut [Vec<PoseScorer>],
     obs: &Observation,
     ev: &Evidence,
     order: &[&Target],
@@ -1072,7 +1043,7 @@ fn first_round(
 /// Every 5 cm with unrefined fits, then every centimetre around the best. Returns the
 /// height and the hypotheses it cost.
 fn support_from_objects(
-    stages: &mut [Vec<FitStage>],
+    stages: &mut [Vec<PoseScorer>],
     obs: &Observation,
     ev: &Evidence,
     order: &[&Target],
