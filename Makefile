@@ -58,7 +58,7 @@ demo: vulkan
 scenes:
 	$(CARGO) run --release -- scenes generate --out scenes
 
-test: vulkan python-deps
+test: vulkan python-deps lint
 	$(CARGO) test --release
 	$(PYTHON) reference/check_reference.py
 
@@ -81,9 +81,14 @@ references: python-deps
 			--width $(REF_W) --height $(REF_H) --spp $(REF_SPP) --background $(REF_BG) || exit 1; \
 	done
 
+# Formatting and clippy with warnings as errors; part of `make test` (so of CI): about a
+# minute on two cores (release profile, as the tests).
 lint:
+	@$(CARGO) fmt --version >/dev/null 2>&1 && $(CARGO) clippy --version >/dev/null 2>&1 || \
+		rustup component add rustfmt clippy || \
+		{ echo "make lint needs rustfmt and clippy: rustup component add rustfmt clippy"; exit 1; }
 	$(CARGO) fmt --check
-	$(CARGO) clippy --all-targets -- -D warnings
+	$(CARGO) clippy --release --all-targets -- -D warnings
 
 # Regenerates the perception test set (BOP format, path traced with Mitsuba 3) from the
 # project's models: 5 conditions x 3 scenes x 4 images at 320x240 (several minutes).

@@ -1,6 +1,7 @@
 //! Perception's inner loop and its cost per image (writes `target/bench-perception.md`):
 //! pose hypotheses of the cup of the test set's first image rendered and scored per
-//! second with the fit's full score (sensor mixture, colour, outline on edges) at
+//! second with the fit's full score (sensor mixture, colour, outline on edges) on the GPU
+//! and, alternating run by run, the same score on the CPU from the read-back targets, at
 //! 320x240 and 160x120 for K = 64 .. 4096, next to Open3D's RaycastingScene + numpy
 //! scoring depth agreement on the same hypotheses (`benches/open3d_hypotheses.py`, the
 //! hypothesis stage's baseline) in the same run. Seconds per image of the whole fit come
@@ -52,7 +53,7 @@ fn main() {
         .map(|n| n.get())
         .unwrap_or(1);
     let mut report = format!(
-        "Machine: {cores} cores, adapter {}.\n\nCup of test image 0/0, hypotheses within 2 cm and 10 degrees of the true pose.\n\n| image | K | full score hyp/s | Open3D + numpy (depth agreement) hyp/s | ours / Open3D |\n|---|---|---|---|---|\n",
+        "Machine: {cores} cores, adapter {}.\n\nCup of test image 0/0, hypotheses within 2 cm and 10 degrees of the true pose.\n\n| image | K | full score on the GPU hyp/s | full score on the CPU (read back) hyp/s | Open3D + numpy (depth agreement) hyp/s | GPU score / Open3D |\n|---|---|---|---|---|---|\n",
         gpu.describe()
     );
     for obs in [full.clone(), full.half()] {
@@ -69,22 +70,35 @@ fn main() {
                 .score(&obs, &ev, Scoring::Full, &poses[..8.min(poses.len())])
                 .unwrap();
             let repeats = if kk >= 4096 { 1 } else { 3 };
-            let mut t: Vec<f64> = (0..repeats)
-                .map(|_| {
-                    let s = Instant::now();
-                    let scores = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
-                    assert!(scores[0].1 > 0, "the true pose is seen");
-                    s.elapsed().as_secs_f64()
-                })
-                .collect();
-            t.sort_by(f64::total_cmp);
-            ours.push(kk as f64 / t[t.len() / 2]);
+            let mut gpu_runs = Vec::new();
+            let mut cpu_runs = Vec::new();
+            // GPU and CPU scoring alternate run by run: this machine's speed drifts.
+            for _ in 0..repeats {
+                let s = Instant::now();
+                let scores = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
+                assert!(scores[0].1 > 0, "the true pose is seen");
+                gpu_runs.push(s.elapsed().as_secs_f64());
+                let s = Instant::now();
+                let reference = scorer
+                    .score_on_cpu(&obs, &ev, Scoring::Full, &poses)
+                    .unwrap();
+                cpu_runs.push(s.elapsed().as_secs_f64());
+                assert_eq!(
+                    reference[0].1, scores[0].1,
+                    "GPU and CPU see the same pixels"
+                );
+            }
+            let median = |mut t: Vec<f64>| {
+                t.sort_by(f64::total_cmp);
+                t[t.len() / 2]
+            };
+            ours.push((kk as f64 / median(gpu_runs), kk as f64 / median(cpu_runs)));
             runs.push(poses);
         }
         let o3d = open3d(&root, &obs, ev.support_height.unwrap_or(0.0), model, &runs);
-        for ((kk, ours), theirs) in ks.iter().zip(&ours).zip(&o3d) {
+        for ((kk, (ours, cpu)), theirs) in ks.iter().zip(&ours).zip(&o3d) {
             report += &format!(
-                "| {}x{} | {kk} | {ours:.0} | {theirs:.0} | {:.2} |\n",
+                "| {}x{} | {kk} | {ours:.0} | {cpu:.0} | {theirs:.0} | {:.2} |\n",
                 obs.width,
                 obs.height,
                 ours / theirs

@@ -2,8 +2,10 @@
 """CI check that the committed references come from Mitsuba: regenerates one of them
 with the pinned Mitsuba (3.9.1, scalar_rgb) and compares it with the committed EXR.
 
-The depth and instance channels must be identical; radiance may differ only by Monte
-Carlo noise (Mitsuba's sampler is seeded, so in practice it is identical too).
+The instance channel must be identical and depth equal up to float rounding (Mitsuba's
+scalar build rounds the last bit differently on different CPUs: one ulp on about 3 % of
+the pixels between an Intel and an AMD machine); radiance may differ only by Monte Carlo
+noise (Mitsuba's sampler is seeded, so in practice it is identical too).
 """
 import os
 import sys
@@ -38,11 +40,12 @@ def main():
         a = channels(fresh)
         b = channels(os.path.join(HERE, f"{SCENE}.exr"))
     assert sorted(a) == sorted(b), (sorted(a), sorted(b))
-    for c in ("Z", "I"):
-        assert np.array_equal(a[c], b[c]), f"channel {c} differs from the committed reference"
+    assert np.array_equal(a["I"], b["I"]), "channel I differs from the committed reference"
+    z_err = float(np.max(np.abs(a["Z"] - b["Z"]) / np.maximum(np.abs(b["Z"]), 1e-6)))
+    assert z_err <= 1e-6, f"channel Z differs from the committed reference by {z_err:.1e} (relative)"
     rgb_err = float(np.mean([np.abs(a[c] - b[c]).mean() for c in "RGB"]))
     assert rgb_err < 2e-3, f"radiance differs from the committed reference by {rgb_err}"
-    print(f"reference/{SCENE}.exr regenerated with mitsuba {mi.__version__}: depth and ids identical, "
+    print(f"reference/{SCENE}.exr regenerated with mitsuba {mi.__version__}: ids identical, depth within {z_err:.1e} (relative), "
           f"radiance mean abs difference {rgb_err:.2e}")
     print("1 passed, 0 failed")
 

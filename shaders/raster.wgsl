@@ -33,13 +33,13 @@ struct RasterPose {
 @group(0) @binding(19) var atlas_moved: texture_2d<u32>;
 @group(0) @binding(20) var atlas_normal: texture_2d<u32>;
 
+// Few varyings: lavapipe sets up every one per triangle, on one thread. The fragment
+// reads its tile and the eye from the pose record `pose`.
 struct RasterVertex {
     @builtin(position) clip: vec4f,
     @location(0) depth: f32,
     @location(1) world: vec3f,
-    @location(2) @interpolate(flat) moved_index: u32,
-    @location(3) @interpolate(flat) tile: vec4f,
-    @location(4) @interpolate(flat) eye: vec3f,
+    @location(2) @interpolate(flat) pose: u32,
 }
 
 struct RasterTargets {
@@ -56,7 +56,7 @@ fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> Rast
     let g = (frame.first_image + k % frame.image_count) * frame.moved_count + m;
     let pose = raster_poses[g];
     var out: RasterVertex;
-    out.moved_index = m;
+    out.pose = g;
     if (moved[g].flags & INSTANCE_VISIBLE) == 0u {
         // Behind the camera: clipped.
         out.clip = vec4f(0.0, 0.0, -1.0, 1.0);
@@ -67,8 +67,6 @@ fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> Rast
     // clip.w is the camera depth by construction; interpolated perspective-correctly.
     out.depth = out.clip.w;
     out.world = vec3f(dot(pose.world_from_object_0, q), dot(pose.world_from_object_1, q), dot(pose.world_from_object_2, q));
-    out.tile = pose.tile;
-    out.eye = pose.eye.xyz;
     return out;
 }
 
@@ -76,13 +74,14 @@ fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> Rast
 fn raster_fragment(in: RasterVertex, @builtin(front_facing) front: bool) -> RasterTargets {
     // The walk's normal is the winding's (cross(e1, e2)): towards the eye on a front face.
     var n = normalize(cross(dpdx(in.world), dpdy(in.world)));
-    n = select(-n, n, dot(n, in.eye - in.world) > 0.0);
+    let pose = raster_poses[in.pose];
+    n = select(-n, n, dot(n, pose.eye.xyz - in.world) > 0.0);
     n = select(-n, n, front);
     // A triangle reaching past its tile would draw into a neighbour's.
-    if any(in.clip.xy < in.tile.xy) || any(in.clip.xy >= in.tile.zw) {
+    if any(in.clip.xy < pose.tile.xy) || any(in.clip.xy >= pose.tile.zw) {
         discard;
     }
-    return RasterTargets(in.depth, in.moved_index, pack_normal(n));
+    return RasterTargets(in.depth, in.pose % frame.moved_count, pack_normal(n));
 }
 
 // Turns the atlas into the targets: what was drawn where it is nearer than the fixed

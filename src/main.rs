@@ -40,7 +40,8 @@ enum Command {
         #[command(subcommand)]
         command: ModelsCommand,
     },
-    /// Parse an ACDL narrative into statement triples (or located errors).
+    /// Parse an ACDL narrative into statement triples (or located errors); lines holding
+    /// only `---` separate time steps, as in `understand`.
     Parse(ParseArgs),
     /// Understand a narrative: weighted scene graphs with explanations (Algorithm 1).
     Understand(UnderstandArgs),
@@ -452,6 +453,11 @@ fn parse_rgb(s: &str) -> Result<Vec3, String> {
             .trim()
             .parse()
             .map_err(|_| format!("'{p}' is not a number (in '{s}')"))?;
+        if !v[i].is_finite() || v[i] < 0.0 {
+            return Err(format!(
+                "'{p}' is not a radiance: expected a finite number >= 0 (in '{s}')"
+            ));
+        }
     }
     Ok(Vec3::from(v))
 }
@@ -692,12 +698,26 @@ fn parse_command(a: ParseArgs) -> Result<(), String> {
     use naivphys::narrative::{Vocabulary, parse_narrative};
     let (name, text) = a.input.read()?;
     let k = a.input.ontology()?;
-    let (statements, diagnostics) = parse_narrative(&text, &Vocabulary::from_ontology(&k));
+    let vocabulary = Vocabulary::from_ontology(&k);
+    // Steps as `understand` reads them (lines `---`), lines counted in the whole text.
+    let mut statements = Vec::new();
+    let mut diagnostics = Vec::new();
+    for (t, (line0, step)) in naivphys::context::split_steps(&text)
+        .into_iter()
+        .enumerate()
+    {
+        let (st, mut d) = parse_narrative(&step, &vocabulary);
+        for x in &mut d {
+            x.line += line0;
+        }
+        statements.extend(st.into_iter().map(|s| (t, s)));
+        diagnostics.extend(d);
+    }
     if a.json {
         let st: Vec<_> = statements
             .iter()
-            .map(|s| {
-                serde_json::json!({"text": s.text, "span": [s.span.start, s.span.end],
+            .map(|(t, s)| {
+                serde_json::json!({"step": t, "text": s.text, "span": [s.span.start, s.span.end],
                     "subject": {"noun": s.subject.noun, "class": s.subject.class_iri},
                     "triples": s.triples().iter().map(|(a, b, c)| [a, b, c]).collect::<Vec<_>>()})
             })
@@ -712,8 +732,16 @@ fn parse_command(a: ParseArgs) -> Result<(), String> {
                 .map_err(|e| e.to_string())?
         );
     } else {
-        for s in &statements {
-            println!("{}", s.text);
+        for (t, s) in &statements {
+            println!(
+                "{}{}",
+                if *t > 0 {
+                    format!("[t = {t}] ")
+                } else {
+                    String::new()
+                },
+                s.text
+            );
             for (a, b, c) in s.triples() {
                 println!("  ({a}, {b}, {c})");
             }

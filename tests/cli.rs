@@ -228,6 +228,36 @@ fn bad_input_gives_clear_errors() {
         .unwrap();
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("R,G,B"));
     assert!(!r.status.success() && String::from_utf8_lossy(&r.stderr).contains("three numbers"));
+    // Refused before anything runs, each with the reason; exit code 1 or 2, no panic.
+    let refused = |args: &[&str], says: &str| {
+        let r = naivphys().args(args).output().unwrap();
+        let e = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            matches!(r.status.code(), Some(1 | 2)) && e.contains(says),
+            "{args:?}: exit {:?}, {e}",
+            r.status.code()
+        );
+    };
+    let o = out.to_str().unwrap();
+    let s = scene.to_str().unwrap();
+    refused(
+        &["render", s, "--out", o, "--background", "nan,0,0"],
+        "finite number >= 0",
+    );
+    refused(&["understand", "--text", "  \n "], "The narrative is empty");
+    for (action, says) in [
+        ("tilt bowl_1 NaN", "finite number in [-180, 180]"),
+        ("wait 1 2 3", "unexpected '2'"),
+    ] {
+        let args = [
+            "anticipate",
+            "--text",
+            "The spoon is in the bowl.",
+            "--out",
+            o,
+        ];
+        refused(&[&args[..], &["--action", action]].concat(), says);
+    }
 }
 
 #[test]
@@ -268,6 +298,23 @@ fn parse_prints_triples_and_locates_errors() {
         ),
         (Some(2), Some(5))
     );
+    // Steps as `understand` takes them; an error's line counts in the whole text.
+    let out = naivphys()
+        .args([
+            "parse",
+            "--json",
+            "--text",
+            "The spoon is in the bowl.\n---\nThe bowl is on the table.\n---\nThe spon is here.",
+        ])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["statements"][1]["step"], 1, "{v}");
+    assert_eq!(
+        v["statements"][1]["triples"][0],
+        serde_json::json!(["bowl", "on", "table"])
+    );
+    assert_eq!(v["errors"][0]["line"], 5, "{v}");
     assert!(
         naivphys()
             .args(["parse", "--help"])
@@ -861,6 +908,16 @@ fn perceive_and_eval_write_bop_results_explanations_and_reports() {
     }
     assert!(ex["support"]["height_m"].as_f64().unwrap() > 0.6);
     assert!(image::open(out.join("overlay.png")).is_ok());
+    // The evidence image: where the fitted objects are seen, the data is mostly better
+    // explained with them (green) than without (red).
+    let evidence = image::open(out.join("evidence.png")).unwrap().to_rgb8();
+    let (mut green, mut red) = (0, 0);
+    for p in evidence.pixels() {
+        let [r, g, b] = p.0;
+        green += (g >= 80 && g > 2 * r.max(b)) as usize;
+        red += (r >= 80 && r > 2 * g.max(b)) as usize;
+    }
+    assert!(green > 500 && green > 3 * red, "green {green}, red {red}");
     assert!(
         std::fs::read_to_string(out.join("explanation.md"))
             .unwrap()

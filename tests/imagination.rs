@@ -555,3 +555,36 @@ fn things_rest_on_a_plate_and_in_a_cup() {
         );
     }
 }
+
+#[test]
+fn action_text_is_parsed_completely_with_units_and_ranges() {
+    use naivphys::imagination::actions::Schema;
+    let p =
+        parse_program("tilt bowl_1 55 for 200 ms; wait 2; lift 0.1 for 1.5s; turn -30 for 2 min")
+            .unwrap();
+    let secs: Vec<f32> = p.steps.iter().map(|s| s.seconds).collect();
+    assert_eq!(secs, vec![0.2, 2.0, 1.5, 120.0]);
+    assert!(
+        matches!(&p.steps[0].schema, Schema::Tilt(id, a) if id == "bowl_1" && (a - 55f32.to_radians()).abs() < 1e-6)
+    );
+    assert!(matches!(p.steps[2].schema, Schema::Lift(h) if h == 0.1));
+    // Each refused with the reason (and never run as something else).
+    for (bad, says) in [
+        ("tilt bowl_1 NaN", "finite number in [-180, 180]"),
+        ("tilt bowl_1 1e30", "finite number in [-180, 180]"),
+        ("lift 1e30", "finite number in [-2, 2]"),
+        ("wait -5", "seconds must be a finite number"),
+        ("wait 1 2 3", "unexpected '2'"),
+        ("tilt bowl_1 55, wait 1", "separated by ';'"),
+        ("wait 1 for 1 h", "'for' needs a duration"),
+        ("wait 1 for 0 s", "must be in (0, 600]"),
+        ("wait 1 for 1 s now", "unexpected 'now'"),
+        ("grasp", "'grasp' needs an entity id"),
+        ("jump 3", "unknown schema 'jump'"),
+    ] {
+        let e = parse_program(bad)
+            .err()
+            .unwrap_or_else(|| panic!("'{bad}' was accepted"));
+        assert!(e.contains(says) && e.contains("action 1"), "'{bad}': {e}");
+    }
+}

@@ -377,3 +377,246 @@ fn depth_agreement_alone_does_worse_on_glass() {
         depth_only.overall
     );
 }
+
+/// The fit's score runs on the GPU (`shaders/fit_score.wgsl`); the CPU reference scores
+/// the read-back targets pixel by pixel in double precision. Both must agree on every
+/// hypothesis, with depth and without, opaque and glass, full and depth-only scoring,
+/// with other objects already explained.
+#[test]
+fn the_gpu_fit_score_is_the_cpu_reference() {
+    use glam::Vec3;
+    use naivphys::context::Knowledge;
+    use naivphys::perception::dataset::load_models;
+    use naivphys::perception::evidence::{Observation, figure_ground};
+    use naivphys::perception::fit::{PoseScorer, Scoring};
+    use naivphys::perception::observation::world_from_model;
+    use naivphys::perception::perceive::load_object_models;
+    use naivphys::render::geometry::GeometryKernels;
+    use naivphys::render::hypotheses::perturbed_poses;
+    let d = dataset();
+    let k = ontology();
+    let kb = Knowledge::new(&k);
+    let eval = load_models(&d.root.join("models")).unwrap();
+    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let kernels = GeometryKernels::new(common::gpu());
+    let conditions: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
+            .unwrap();
+    let mut checked = (0, 0, 0);
+    for condition in ["transparent", "rgb_only", "occlusion"] {
+        let im = d
+            .images
+            .iter()
+            .find(|im| conditions[im.scene_id.to_string()] == condition)
+            .unwrap();
+        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+        let ev = figure_ground(&obs);
+        let support = ev
+            .support_height
+            .or(Some(obs.camera.world_from_camera.translation.y - 0.6));
+        let model_of = |g: &naivphys::perception::bop::GtInstance| {
+            models.iter().find(|m| m.obj_id == g.obj_id).unwrap()
+        };
+        // The first object already explained, the others moving.
+        let placed = [(
+            model_of(&im.gt[0]),
+            world_from_model(&obs.camera, &im.gt[0].pose),
+        )];
+        for g in &im.gt[1..] {
+            let m = model_of(g);
+            let truth = world_from_model(&obs.camera, &g.pose);
+            let centre = truth.transform_point3(Vec3::new(0.0, 0.5 * m.height, 0.0));
+            let (mut poses, _) = perturbed_poses(&[truth], centre, 24, 0.03, 0.3, 5);
+            poses.push(glam::Affine3A::from_translation(Vec3::new(0.0, 0.0, -50.0)) * truth);
+            let mut scorer =
+                PoseScorer::new(common::gpu(), &kernels, &obs, support, &placed, m).unwrap();
+            for scoring in [Scoring::Full, Scoring::DepthOnly] {
+                let gpu = scorer.score(&obs, &ev, scoring, &poses).unwrap();
+                let cpu = scorer.score_on_cpu(&obs, &ev, scoring, &poses).unwrap();
+                for (n, (a, b)) in gpu.iter().zip(&cpu).enumerate() {
+                    assert_eq!(
+                        a.1, b.1,
+                        "{condition} obj {} pose {n}: visible pixels",
+                        g.obj_id
+                    );
+                    assert!(
+                        (a.0 - b.0).abs() <= 1e-3 * (1.0 + b.0.abs()) + 1e-4 * b.1 as f64,
+                        "{condition} obj {} pose {n} {scoring:?}: GPU {} CPU {}",
+                        g.obj_id,
+                        a.0,
+                        b.0
+                    );
+                }
+                assert!(cpu[0].1 > 50, "the true pose is seen");
+                assert_eq!(
+                    cpu[poses.len() - 1],
+                    (0.0, 0),
+                    "a pose out of view scores nothing"
+                );
+                checked.0 += poses.len();
+            }
+            checked.1 += m.glass as usize;
+            checked.2 += 1;
+        }
+    }
+    eprintln!("{checked:?} (hypotheses, glass objects, objects)");
+    assert!(checked.1 > 0, "a glass object was scored");
+}
+
+/// A vaguer word leaves the model open: "a rinse fluid bottle" with no model of its
+/// own may be the large or the medium one. Each is fitted at the place found, and the
+/// data decides: the medium bottle of scene 3 wins with most of the posterior, and the
+/// explanation says why the large one lost.
+#[test]
+fn the_data_decides_what_a_vaguer_word_names() {
+    use naivphys::context::Knowledge;
+    use naivphys::perception::dataset::load_models;
+    use naivphys::perception::evidence::Observation;
+    use naivphys::perception::fit::FitParams;
+    use naivphys::perception::perceive::{
+        explanation_json, load_object_models, perceive_image, targets_from_narrative,
+    };
+    use naivphys::render::geometry::GeometryKernels;
+    let d = dataset();
+    let k = ontology();
+    let kb = Knowledge::new(&k);
+    let eval = load_models(&d.root.join("models")).unwrap();
+    let mut models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let generic = models
+        .iter()
+        .position(|m| m.class == "rinse fluid bottle")
+        .unwrap();
+    models.remove(generic);
+    let class_id = |c: &str| models.iter().find(|m| m.class == c).unwrap().obj_id;
+    let (large, medium) = (
+        class_id("large rinse fluid bottle"),
+        class_id("medium rinse fluid bottle"),
+    );
+    let im = d
+        .images
+        .iter()
+        .find(|im| im.scene_id == 3 && im.im_id == 0)
+        .unwrap();
+    assert!(im.gt.iter().any(|g| g.obj_id == medium) && !im.gt.iter().any(|g| g.obj_id == large));
+    let text = d.narratives[&3].replace("medium rinse fluid bottle", "rinse fluid bottle");
+    let targets = targets_from_narrative(&text, &k, &models, 0).unwrap();
+    let bottle = targets
+        .iter()
+        .find(|t| t.class == "rinse fluid bottle")
+        .unwrap();
+    let ids: Vec<u32> = bottle
+        .candidates
+        .iter()
+        .map(|&c| models[c].obj_id)
+        .collect();
+    assert!(ids.contains(&large) && ids.contains(&medium), "{ids:?}");
+    let kernels = GeometryKernels::new(common::gpu());
+    let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+    let (ex, _) = perceive_image(
+        common::gpu(),
+        &kernels,
+        &obs,
+        &targets,
+        &models,
+        &FitParams::default(),
+        (3, 0),
+    )
+    .unwrap();
+    let json = explanation_json(&ex, &models, &obs);
+    let found = json["found"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| {
+            f["entity"]
+                .as_str()
+                .unwrap()
+                .starts_with("rinse_fluid_bottle")
+        })
+        .unwrap_or_else(|| panic!("{json:#}"));
+    eprintln!("{}\n{}", found["why"], found["class_posterior"]);
+    assert_eq!(found["obj_id"], medium, "{found:#}");
+    let posterior = found["class_posterior"].as_array().unwrap();
+    assert_eq!(posterior[0]["obj_id"], medium, "{found:#}");
+    assert!(posterior[0]["p"].as_f64().unwrap() > 0.5, "{found:#}");
+    let total: f64 = posterior.iter().map(|p| p["p"].as_f64().unwrap()).sum();
+    assert!((total - 1.0).abs() < 1e-9);
+    assert!(
+        found["why"]
+            .as_str()
+            .unwrap()
+            .contains("rather than the large rinse fluid bottle"),
+        "{found:#}"
+    );
+}
+
+#[test]
+fn the_gpu_edges_are_the_cpu_reference() {
+    use naivphys::perception::edges::{
+        EDGE_SURE, EdgeInputs, colour_gradient, edges_on_cpu, edges_on_gpu,
+    };
+    use naivphys::perception::evidence::{
+        EDGE_DISTANCE_CAP, Observation, box_blur, edge_threshold, figure_ground,
+        figure_ground_on_gpu,
+    };
+    use naivphys::render::geometry::GeometryKernels;
+    let d = dataset();
+    let kernels = GeometryKernels::new(common::gpu());
+    let conditions: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
+            .unwrap();
+    let mut seen = std::collections::BTreeSet::new();
+    for im in &d.images {
+        let condition = conditions[im.scene_id.to_string()].as_str().unwrap();
+        if !seen.insert(condition) {
+            continue;
+        }
+        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+        let ev = figure_ground(&obs);
+        let (w, h) = (obs.width, obs.height);
+        let blurred = box_blur(&obs.rgb, w, h, 2);
+        let inp = EdgeInputs {
+            width: w,
+            height: h,
+            blurred: &blurred,
+            figure: &ev.figure,
+            depth: obs.depth.as_deref(),
+            high: edge_threshold(&colour_gradient(&blurred, w, h), &ev.ground),
+            depth_step: 0.02,
+            cap: EDGE_DISTANCE_CAP,
+        };
+        let cpu = edges_on_cpu(&inp);
+        let gpu = edges_on_gpu(common::gpu(), &kernels, &inp).unwrap();
+        let n = w * h;
+        let edges = cpu.states.iter().filter(|&&s| s == EDGE_SURE).count();
+        // Enough edges to mean something, and not everything an edge.
+        assert!(
+            edges > n / 100 && edges < n / 4,
+            "{condition}: {edges} edge pixels of {n}"
+        );
+        let differ = (0..n).filter(|&i| cpu.states[i] != gpu.states[i]).count();
+        // Only float rounding (a fused multiply-add) may flip a pixel at a threshold.
+        assert!(
+            differ * 1000 <= n,
+            "{condition}: {differ} of {n} edge pixels differ"
+        );
+        // Jump flooding is near exact: rare misses of at most a pixel.
+        let err: Vec<f32> = (0..n)
+            .map(|i| (gpu.distance[i] - cpu.distance[i]).abs())
+            .collect();
+        let off = err.iter().filter(|&&e| e > 0.01).count();
+        let worst = err.iter().cloned().fold(0.0, f32::max);
+        assert!(
+            off * 100 <= n && worst <= 1.0 + 1e-3,
+            "{condition}: {off} of {n} distances off, worst {worst}"
+        );
+        eprintln!(
+            "{condition}: {edges} edge pixels, {differ} differ; {off} distances off, worst {worst}"
+        );
+        // The evidence built with the GPU's edges carries them.
+        let on_gpu = figure_ground_on_gpu(common::gpu(), &kernels, &obs).unwrap();
+        assert_eq!(on_gpu.edge_distance, gpu.distance, "{condition}");
+        assert_eq!(on_gpu.figure, ev.figure);
+    }
+    assert_eq!(seen.len(), 5, "{seen:?}");
+}

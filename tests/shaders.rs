@@ -24,6 +24,8 @@ fn every_shader_program_validates() {
         "splat",
         "raster",
         "score",
+        "fit_score",
+        "edges",
     ] {
         module(&naivphys::render::geometry::geometry_source(kernel));
     }
@@ -207,6 +209,47 @@ fn geometry_stage_structs_match_wgsl_layouts() {
             ("world_from_object_0", world_from_object),
             ("tile", tile),
             ("eye", eye)
+        ]
+    );
+    let f = module(&naivphys::render::geometry::geometry_source("fit_score"));
+    check_layout!(
+        &f,
+        "FitPixel",
+        GpuFitPixel,
+        [
+            ("observed", observed),
+            ("background_ll", background_ll),
+            ("behind", behind),
+            ("colour", colour),
+            ("outline", outline)
+        ]
+    );
+    check_layout!(
+        &f,
+        "FitConstants",
+        GpuFitConstants,
+        [
+            ("moved_node", moved_node),
+            ("depth_only", depth_only),
+            ("sigma0", sigma0),
+            ("range_hi", range_hi),
+            ("outlier", outlier),
+            ("llr_clamp", llr_clamp),
+            ("pad1", pad1)
+        ]
+    );
+    let e = module(&naivphys::render::geometry::geometry_source("edges"));
+    check_layout!(
+        &e,
+        "EdgeParams",
+        GpuEdgeParams,
+        [
+            ("width", width),
+            ("jump", jump),
+            ("high", high),
+            ("low", low),
+            ("depth_step", depth_step),
+            ("cap", cap)
         ]
     );
     assert_eq!(naivphys::render::geometry::TILE, 8);

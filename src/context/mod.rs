@@ -448,12 +448,23 @@ fn plausibility_of(leaves: &[SceneGraph]) -> Plausibility {
 
 /// Understands every step of a narrative (steps separated by lines `---`): C(0), C(1), ...
 /// Errors are the parse diagnostics of the first step that has some, lines counted in
-/// the whole text.
+/// the whole text; a narrative with no statement at all is an error too.
 pub fn understand_context(
     text: &str,
     k: &WorldOntology,
     params: UnderstandingParams,
 ) -> Result<ContextUnderstanding, Vec<Diagnostic>> {
+    if split_steps(text).iter().all(|(_, s)| s.trim().is_empty()) {
+        return Err(vec![Diagnostic {
+            line: 1,
+            column: 1,
+            span: 0..text.len(),
+            message: "The narrative is empty: there is nothing to understand.".into(),
+            expected: vec!["a statement such as 'The spoon is in the bowl.'".into()],
+            suggestions: Vec::new(),
+            context: String::new(),
+        }]);
+    }
     let mut cu = ContextUnderstanding::new(k, params);
     for (line0, step) in split_steps(text) {
         if let Err(mut d) = cu.understand_step(&step) {

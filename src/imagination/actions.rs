@@ -97,10 +97,53 @@ pub fn program_from_events(graph: &SceneGraph, kb: &Knowledge) -> Program {
     Program { steps }
 }
 
+/// The longest duration of one schema, seconds (anticipation's horizon bound).
+pub const MAX_SCHEMA_SECONDS: f32 = 600.0;
+
+/// A duration `for N UNIT`: `ms`, `s` (also `sec`, `second(s)`, or glued: `1.5s`), `min`;
+/// `None` when the words are no duration.
+fn duration_seconds(number: &str, unit: Option<&str>) -> Option<(f32, usize)> {
+    let split = number
+        .find(|c: char| c.is_ascii_alphabetic())
+        .filter(|&k| k > 0);
+    let (n, glued) = match split {
+        Some(k) => (&number[..k], Some(&number[k..])),
+        None => (number, None),
+    };
+    let value: f32 = n.parse().ok()?;
+    let (unit, used) = match glued {
+        Some(u) => (u, 1),
+        None => (unit?, 2),
+    };
+    let scale = match unit {
+        "ms" => 1e-3,
+        "s" | "sec" | "secs" | "second" | "seconds" => 1.0,
+        "min" | "minute" | "minutes" => 60.0,
+        _ => return None,
+    };
+    Some((value * scale, used))
+}
+
+/// A finite number within `range` (inclusive), or an error naming both.
+fn number_in(word: &str, what: &str, range: (f32, f32)) -> Result<f32, String> {
+    let v: f32 = word
+        .parse()
+        .map_err(|_| format!("{what} must be a number, not '{word}'"))?;
+    if !v.is_finite() || v < range.0 || v > range.1 {
+        return Err(format!(
+            "{what} must be a finite number in [{}, {}], not {word}",
+            range.0, range.1
+        ));
+    }
+    Ok(v)
+}
+
 /// Parses a program: schemata separated by `;`, each `verb [entity] [number]`:
-/// `turn 30` (degrees), `look-at bowl_1`, `reach spoon_1`, `grasp spoon_1`, `lift 0.2`,
-/// `tilt bowl_1 70` (degrees), `place table_1`, `wait 1`; an optional `for N s` sets
-/// the duration.
+/// `turn 30` (degrees, within +-360), `look-at bowl_1`, `reach spoon_1`, `grasp spoon_1`,
+/// `lift 0.2` (metres, within +-2), `tilt bowl_1 70` (degrees, within +-180),
+/// `place table_1`, `wait 1` (seconds); an optional `for N s` (or `ms`, `min`) sets the
+/// duration, at most [`MAX_SCHEMA_SECONDS`]. Every word must be used: an extra one is an
+/// error, not ignored.
 pub fn parse_program(text: &str) -> Result<Program, String> {
     let mut steps = Vec::new();
     for (i, part) in text
@@ -109,57 +152,84 @@ pub fn parse_program(text: &str) -> Result<Program, String> {
         .filter(|p| !p.is_empty())
         .enumerate()
     {
+        let fail = |msg: String| format!("action {} ('{part}'): {msg}", i + 1);
+        if part.contains(',') {
+            return Err(fail(
+                "actions are separated by ';', not ',' (e.g. 'tilt bowl_1 55; wait 1')".into(),
+            ));
+        }
         let mut words: Vec<&str> = part.split_whitespace().collect();
         let mut seconds = None;
         if let Some(pos) = words.iter().position(|w| *w == "for") {
-            let n = words
-                .get(pos + 1)
-                .and_then(|w| w.trim_end_matches('s').parse::<f32>().ok());
-            seconds = Some(n.ok_or_else(|| {
-                format!(
-                    "action {} ('{part}'): 'for' needs a duration such as 'for 1.5 s'",
-                    i + 1
-                )
-            })?);
+            let rest = &words[pos + 1..];
+            let (value, used) = rest
+                .first()
+                .and_then(|n| duration_seconds(n, rest.get(1).copied()))
+                .ok_or_else(|| {
+                    fail("'for' needs a duration such as 'for 1.5 s' or 'for 200 ms'".into())
+                })?;
+            if let Some(extra) = rest.get(used) {
+                return Err(fail(format!("unexpected '{extra}' after the duration")));
+            }
+            if !value.is_finite() || value <= 0.0 || value > MAX_SCHEMA_SECONDS {
+                return Err(fail(format!(
+                    "the duration must be in (0, {MAX_SCHEMA_SECONDS}] seconds, not {value} s"
+                )));
+            }
+            seconds = Some(value);
             words.truncate(pos);
         }
+        let verb = words.first().copied().unwrap_or("");
         let arg = |k: usize, what: &str| -> Result<String, String> {
             words
                 .get(k)
                 .map(|w| w.to_string())
-                .ok_or_else(|| format!("action {} ('{part}'): '{}' needs {what}", i + 1, words[0]))
+                .ok_or_else(|| fail(format!("'{verb}' needs {what}")))
         };
-        let num = |k: usize, what: &str| -> Result<f32, String> {
-            arg(k, what)?
-                .parse::<f32>()
-                .map_err(|_| format!("action {} ('{part}'): {what} must be a number", i + 1))
+        let num = |k: usize, what: &str, range: (f32, f32)| -> Result<f32, String> {
+            number_in(&arg(k, what)?, what, range).map_err(fail)
         };
-        let verb = words.first().copied().unwrap_or("");
-        let (schema, default) = match verb {
+        let (schema, default, arity) = match verb {
             "turn" => (
-                Schema::TurnBase(num(1, "an angle in degrees")?.to_radians()),
+                Schema::TurnBase(num(1, "an angle in degrees", (-360.0, 360.0))?.to_radians()),
                 1.0,
+                2,
             ),
-            "look-at" | "look_at" | "look" => (Schema::LookAt(arg(1, "an entity id")?), 0.5),
-            "reach" => (Schema::Reach(arg(1, "an entity id")?), 1.5),
-            "grasp" => (Schema::Grasp(arg(1, "an entity id")?), 0.3),
-            "lift" => (Schema::Lift(num(1, "a height in metres")?), 1.0),
+            "look-at" | "look_at" | "look" => (Schema::LookAt(arg(1, "an entity id")?), 0.5, 2),
+            "reach" => (Schema::Reach(arg(1, "an entity id")?), 1.5, 2),
+            "grasp" => (Schema::Grasp(arg(1, "an entity id")?), 0.3, 2),
+            "lift" => (
+                Schema::Lift(num(1, "a height in metres", (-2.0, 2.0))?),
+                1.0,
+                2,
+            ),
             "tilt" | "pour" => (
                 Schema::Tilt(
                     arg(1, "an entity id")?,
-                    num(2, "an angle in degrees")?.to_radians(),
+                    num(2, "an angle in degrees", (-180.0, 180.0))?.to_radians(),
                 ),
                 1.0,
+                3,
             ),
-            "place" => (Schema::Place(arg(1, "an entity id")?), 1.5),
-            "wait" => (Schema::Wait, num(1, "seconds").unwrap_or(1.0)),
+            "place" => (Schema::Place(arg(1, "an entity id")?), 1.5, 2),
+            "wait" if words.len() == 1 => (Schema::Wait, 1.0, 1),
+            "wait" => (
+                Schema::Wait,
+                num(1, "seconds", (f32::MIN_POSITIVE, MAX_SCHEMA_SECONDS))?,
+                2,
+            ),
             other => {
-                return Err(format!(
-                    "action {} ('{part}'): unknown schema '{other}'; expected turn, look-at, reach, grasp, lift, tilt, place or wait",
-                    i + 1
-                ));
+                return Err(fail(format!(
+                    "unknown schema '{other}'; expected turn, look-at, reach, grasp, lift, tilt, place or wait"
+                )));
             }
         };
+        if let Some(extra) = words.get(arity) {
+            return Err(fail(format!(
+                "unexpected '{extra}': '{verb}' takes {} word(s) after it",
+                arity - 1
+            )));
+        }
         steps.push(Timed {
             schema,
             seconds: seconds.unwrap_or(default),

@@ -4,11 +4,11 @@
 use super::bop::{Estimate, results_csv};
 use super::dataset::{BopDataset, load_dataset, load_models};
 use super::evaluate::Recalls;
-use super::evidence::Observation;
-use super::fit::{FitParams, ObjectModel};
+use super::evidence::{Observation, figure_ground_on_gpu};
+use super::fit::{FitParams, ObjectModel, evidence_map};
 use super::perceive::{
-    explanation_json, explanation_markdown, load_object_models, overlay, perceive_image,
-    read_camera, recalls_by_condition, targets_from_narrative,
+    evidence_image, explanation_json, explanation_markdown, load_object_models, overlay,
+    perceive_image, read_camera, recalls_by_condition, targets_from_narrative,
 };
 use crate::context::Knowledge;
 use crate::io::write_atomic;
@@ -64,8 +64,9 @@ pub struct PerceiveInput<'a> {
     pub out: &'a Path,
 }
 
-/// Perceives one image: `estimates.csv`, `explanation.json`, `explanation.md` and
-/// `overlay.png` in the output folder. Returns the Markdown explanation.
+/// Perceives one image: `estimates.csv`, `explanation.json`, `explanation.md`,
+/// `overlay.png` and `evidence.png` in the output folder. Returns the Markdown
+/// explanation.
 pub fn perceive_command(
     gpu: &GpuContext,
     k: &WorldOntology,
@@ -93,6 +94,12 @@ pub fn perceive_command(
     write(
         &input.out.join("overlay.png"),
         &png(&overlay(&obs, &ex, &models))?,
+    )?;
+    let ev = figure_ground_on_gpu(gpu, &kernels, &obs)?;
+    let map = evidence_map(gpu, &kernels, &obs, &ev, &ex, &models, params.scoring)?;
+    write(
+        &input.out.join("evidence.png"),
+        &png(&evidence_image(&obs, &map))?,
     )?;
     Ok(md)
 }

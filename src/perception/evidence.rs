@@ -7,8 +7,11 @@
 //! centre at BOP's integer coordinates.
 
 use super::bop::BopCamera;
+use super::edges::{EdgeInputs, EdgeMaps, colour_gradient, edges_on_cpu, edges_on_gpu};
 use super::metrics::PinholeK;
 use super::observation::camera_of;
+use crate::render::GpuContext;
+use crate::render::geometry::GeometryKernels;
 use crate::scene::Camera;
 use glam::{Affine3A, Vec2, Vec3};
 use std::path::Path;
@@ -405,91 +408,30 @@ pub struct Evidence {
     /// Connected figure regions, largest first.
     pub blobs: Vec<Blob>,
     /// Distance (pixels, at most [`EDGE_DISTANCE_CAP`]) to the nearest edge: a colour
-    /// gradient, a depth step or the figure's outline.
+    /// gradient's ridge, a depth step or the figure's outline (`edges`).
     pub edge_distance: Vec<f32>,
 }
 
 /// Edge distances are capped: beyond a few pixels an outline is simply wrong.
 pub const EDGE_DISTANCE_CAP: f32 = 8.0;
 
-/// Edge pixels: a colour gradient (Sobel on the blurred image, largest channel) above
-/// `4x` the support's median gradient (its noise), a depth step of more than 2 cm to a
-/// neighbour, or a change of figure.
-pub fn edges(obs: &Observation, blurred: &[Vec3], ground: &[bool], figure: &[bool]) -> Vec<bool> {
-    let (w, h) = (obs.width, obs.height);
-    let mut grad = vec![0.0f32; w * h];
-    for y in 1..h.saturating_sub(1) {
-        for x in 1..w.saturating_sub(1) {
-            let at = |dx: isize, dy: isize| {
-                blurred[(y as isize + dy) as usize * w + (x as isize + dx) as usize]
-            };
-            let gx = (at(1, -1) + at(1, 0) * 2.0 + at(1, 1))
-                - (at(-1, -1) + at(-1, 0) * 2.0 + at(-1, 1));
-            let gy = (at(-1, 1) + at(0, 1) * 2.0 + at(1, 1))
-                - (at(-1, -1) + at(0, -1) * 2.0 + at(1, -1));
-            grad[y * w + x] = (gx * gx + gy * gy).max_element().sqrt();
-        }
-    }
-    let mut noise: Vec<f32> = (0..w * h).filter(|&i| ground[i]).map(|i| grad[i]).collect();
+/// Colour gradient of a sure edge: `4x` the support's median gradient (its noise), at
+/// least 0.02.
+pub fn edge_threshold(gradient: &[Vec2], ground: &[bool]) -> f32 {
+    let mut noise: Vec<f32> = (0..gradient.len())
+        .filter(|&i| ground[i])
+        .map(|i| gradient[i].length())
+        .collect();
     noise.sort_by(f32::total_cmp);
-    let threshold = 4.0
-        * noise
-            .get(noise.len() / 2)
-            .copied()
-            .unwrap_or(0.02)
-            .max(0.005);
-    (0..w * h)
-        .map(|i| {
-            let (x, y) = (i % w, i / w);
-            let neighbours = [(x + 1 < w).then(|| i + 1), (y + 1 < h).then(|| i + w)];
-            let step = neighbours.iter().flatten().any(|&j| {
-                figure[j] != figure[i]
-                    || obs
-                        .depth
-                        .as_ref()
-                        .is_some_and(|d| d[i] > 0.0 && d[j] > 0.0 && (d[i] - d[j]).abs() > 0.02)
-            });
-            step || grad[i] > threshold
-        })
-        .collect()
+    4.0 * noise
+        .get(noise.len() / 2)
+        .copied()
+        .unwrap_or(0.02)
+        .max(0.005)
 }
 
-/// Chamfer (3-4) distance transform of `edges`, in pixels, capped.
-pub fn distance_to_edges(edges: &[bool], width: usize) -> Vec<f32> {
-    let h = edges.len() / width.max(1);
-    let cap = EDGE_DISTANCE_CAP * 3.0;
-    let mut d: Vec<f32> = edges.iter().map(|&e| if e { 0.0 } else { cap }).collect();
-    let pass = |d: &mut Vec<f32>, forward: bool| {
-        let ys: Vec<usize> = if forward {
-            (0..h).collect()
-        } else {
-            (0..h).rev().collect()
-        };
-        let xs: Vec<usize> = if forward {
-            (0..width).collect()
-        } else {
-            (0..width).rev().collect()
-        };
-        let s: isize = if forward { -1 } else { 1 };
-        for &y in &ys {
-            for &x in &xs {
-                let mut best = d[y * width + x];
-                for (dx, dy, c) in [(s, 0, 3.0), (0, s, 3.0), (s, s, 4.0), (-s, s, 4.0)] {
-                    let (nx, ny) = (x as isize + dx, y as isize + dy);
-                    if nx >= 0 && ny >= 0 && (nx as usize) < width && (ny as usize) < h {
-                        best = best.min(d[ny as usize * width + nx as usize] + c);
-                    }
-                }
-                d[y * width + x] = best;
-            }
-        }
-    };
-    pass(&mut d, true);
-    pass(&mut d, false);
-    d.into_iter()
-        .map(|x| (x / 3.0).min(EDGE_DISTANCE_CAP))
-        .collect()
-}
+/// A depth step between neighbouring pixels that is an edge, metres.
+const DEPTH_EDGE: f32 = 0.02;
 
 /// Clamp of the colour log-likelihood ratio: one pixel's colour is weak evidence (noise,
 /// shadows, refraction), many together are strong.
@@ -501,6 +443,25 @@ const MIN_BLOB: usize = 30;
 /// figure-ground split): depth gives the plane, the plane's pixels give the support's
 /// colour, the colour test and depth give the figure.
 pub fn figure_ground(obs: &Observation) -> Evidence {
+    let Ok(ev) = figure_ground_with(obs, |inp| {
+        Ok::<_, std::convert::Infallible>(edges_on_cpu(inp))
+    });
+    ev
+}
+
+/// [`figure_ground`] with the edge stage on the GPU (`shaders/edges.wgsl`).
+pub fn figure_ground_on_gpu(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    obs: &Observation,
+) -> Result<Evidence, String> {
+    figure_ground_with(obs, |inp| edges_on_gpu(gpu, kernels, inp))
+}
+
+fn figure_ground_with<E>(
+    obs: &Observation,
+    edge_stage: impl FnOnce(&EdgeInputs) -> Result<EdgeMaps, E>,
+) -> Result<Evidence, E> {
     let (w, h) = (obs.width, obs.height);
     let n = w * h;
     let blurred = box_blur(&obs.rgb, w, h, 2);
@@ -582,8 +543,19 @@ pub fn figure_ground(obs: &Observation) -> Evidence {
         .map(|c| blob_of(obs, &c))
         .collect();
     blobs.sort_by_key(|b| std::cmp::Reverse(b.pixels));
-    let edge_distance = distance_to_edges(&edges(obs, &blurred, &ground, &figure), w);
-    Evidence {
+    let high = edge_threshold(&colour_gradient(&blurred, w, h), &ground);
+    let edge_distance = edge_stage(&EdgeInputs {
+        width: w,
+        height: h,
+        blurred: &blurred,
+        figure: &figure,
+        depth: obs.depth.as_deref(),
+        high,
+        depth_step: DEPTH_EDGE,
+        cap: EDGE_DISTANCE_CAP,
+    })?
+    .distance;
+    Ok(Evidence {
         edge_distance,
         support_height,
         ground,
@@ -593,7 +565,7 @@ pub fn figure_ground(obs: &Observation) -> Evidence {
         colour_llr,
         figure,
         blobs,
-    }
+    })
 }
 
 /// Figure pixels: a return above the support whose foot on the support lies in its
@@ -750,18 +722,6 @@ mod tests {
         assert!(inside_hull(&hull, Vec2::new(0.0, 0.0)));
         assert!(!inside_hull(&hull, Vec2::new(11.0, 5.0)));
         assert!(!inside_hull(&hull, Vec2::new(5.0, -2.0)));
-    }
-
-    #[test]
-    fn chamfer_distance_grows_away_from_an_edge() {
-        // One edge pixel in the middle of a 9 x 9 image.
-        let mut e = vec![false; 81];
-        e[40] = true;
-        let d = distance_to_edges(&e, 9);
-        assert_eq!(d[40], 0.0);
-        assert_eq!(d[41], 1.0);
-        assert!((d[50] - 4.0 / 3.0).abs() < 1e-6, "diagonal: {}", d[50]);
-        assert_eq!(d[44], 4.0);
     }
 
     #[test]

@@ -12,12 +12,14 @@
 //! joining the explained world the next is rendered into (explaining away, occlusion).
 
 use super::evidence::{Evidence, Observation};
+use super::fit_score::{FitScoreInputs, render_and_score};
 use super::sensor::{PixelModel, PixelPrediction};
 use crate::imagination::shapes::cuboid;
 use crate::render::GpuContext;
 use crate::render::batch::ParticleScene;
-use crate::render::geometry::{GeometryImage, GeometryKernels};
+use crate::render::geometry::{GeometryImage, GeometryKernels, Roi};
 use crate::render::hypotheses::HypothesisStage;
+use crate::render::layout::{GpuFitConstants, GpuFitPixel};
 use crate::render::mesh_library::MeshLibrary;
 use crate::scene::{Material, Mesh, Scene};
 use glam::{Affine3A, Quat, Vec2, Vec3};
@@ -164,8 +166,11 @@ pub struct Fitted {
     pub effort: usize,
     /// Spread of the best hypotheses of the last step: position (m) and yaw (degrees).
     pub spread: (f32, f32),
-    /// The best other model, with its log-likelihood ratio.
+    /// The best other model at the same place, with its log-likelihood ratio.
     pub runner_up: Option<(usize, f64)>,
+    /// P(model | data) of every model the class admits, fitted at this place, best
+    /// first (see [`class_posterior`]).
+    pub class_posterior: Vec<(usize, f64)>,
     /// Hypotheses rendered and scored for it.
     pub hypotheses: usize,
 }
@@ -221,6 +226,8 @@ pub struct PoseScorer<'a> {
     node_glass: Vec<bool>,
     /// glTF node + 1 of the support (0 when there is none).
     support_node: u32,
+    /// The GPU score's per-pixel evidence, prepared for one scoring.
+    inputs: Option<(Scoring, FitScoreInputs)>,
 }
 
 impl<'a> PoseScorer<'a> {
@@ -283,18 +290,72 @@ impl<'a> PoseScorer<'a> {
             background,
             node_glass,
             support_node,
+            inputs: None,
         })
     }
 
-    /// (log-likelihood ratio, visible pixels) of each pose, in order. Poses are batched
-    /// by where they project (cells of 64 pixels), so each submission's region of
-    /// interest stays near its objects.
+    /// (log-likelihood ratio, visible pixels) of each pose, in order, scored on the GPU.
+    /// Poses are batched by where they project (cells of 64 pixels), so each
+    /// submission's region of interest stays near its objects. `obs` and `ev` are the
+    /// scorer's observation and its evidence.
     pub fn score(
         &mut self,
         obs: &Observation,
         ev: &Evidence,
         scoring: Scoring,
         poses: &[Affine3A],
+    ) -> Result<Vec<(f64, usize)>, String> {
+        if self.inputs.as_ref().is_none_or(|(s, _)| *s != scoring) {
+            let (pixels, constants) = self.fit_pixels(obs, ev, scoring);
+            let inputs = FitScoreInputs::new(self.gpu, &pixels, &constants);
+            self.inputs = Some((scoring, inputs));
+        }
+        self.score_grouped(obs, poses, |me, batch, roi| {
+            me.stage
+                .set_hypotheses(me.gpu, me.kernels, batch, None, roi)?;
+            let (_, inputs) = me.inputs.as_ref().expect("prepared above");
+            let area = (roi.step * roi.step) as f64;
+            Ok(render_and_score(me.gpu, me.kernels, &me.stage, inputs)?
+                .into_iter()
+                .map(|[llr, visible]| (llr as f64 * area, visible as usize * area as usize))
+                .collect())
+        })
+    }
+
+    /// The same scores computed on the CPU from the read-back targets, pixel by pixel in
+    /// double precision: the reference the GPU score is tested against.
+    pub fn score_on_cpu(
+        &mut self,
+        obs: &Observation,
+        ev: &Evidence,
+        scoring: Scoring,
+        poses: &[Affine3A],
+    ) -> Result<Vec<(f64, usize)>, String> {
+        self.score_grouped(obs, poses, |me, batch, roi| {
+            me.stage
+                .set_hypotheses(me.gpu, me.kernels, batch, None, roi)?;
+            let mut enc = me.gpu.device.create_command_encoder(&Default::default());
+            me.stage.record_render(me.kernels, &mut enc)?;
+            me.gpu.queue.submit([enc.finish()]);
+            let mut images = Vec::new();
+            for t in me.stage.targets() {
+                images.extend(t.read(me.gpu)?);
+            }
+            let me = &*me;
+            Ok(images
+                .par_iter()
+                .map(|img| me.score_image_on_cpu(obs, ev, scoring, img, roi))
+                .collect())
+        })
+    }
+
+    /// Splits `poses` into batches of at most 256 that project near each other and
+    /// scores each batch over its fitted region of interest with `batch`.
+    fn score_grouped(
+        &mut self,
+        obs: &Observation,
+        poses: &[Affine3A],
+        mut batch: impl FnMut(&mut Self, &[Affine3A], Roi) -> Result<Vec<(f64, usize)>, String>,
     ) -> Result<Vec<(f64, usize)>, String> {
         let mut groups: std::collections::BTreeMap<(i32, i32), Vec<usize>> = Default::default();
         for (i, p) in poses.iter().enumerate() {
@@ -307,11 +368,9 @@ impl<'a> PoseScorer<'a> {
         let mut out = vec![(0.0, 0); poses.len()];
         for members in groups.values() {
             for chunk in members.chunks(256) {
-                let batch: Vec<Affine3A> = chunk.iter().map(|&i| poses[i]).collect();
-                for (&i, s) in chunk
-                    .iter()
-                    .zip(self.score_batch(obs, ev, scoring, &batch)?)
-                {
+                let poses: Vec<Affine3A> = chunk.iter().map(|&i| poses[i]).collect();
+                let roi = self.stage.fitted_roi(&poses, 2, 1);
+                for (&i, s) in chunk.iter().zip(batch(self, &poses, roi)?) {
                     out[i] = s;
                 }
             }
@@ -319,59 +378,137 @@ impl<'a> PoseScorer<'a> {
         Ok(out)
     }
 
-    /// Renders `poses` in one submission over their common region and scores each.
-    fn score_batch(
+    fn score_image_on_cpu(
+        &self,
+        obs: &Observation,
+        ev: &Evidence,
+        scoring: Scoring,
+        img: &GeometryImage,
+        roi: Roi,
+    ) -> (f64, usize) {
+        let (mut llr, mut visible) = (0.0f64, 0usize);
+        self.for_each_pixel_term(obs, ev, scoring, img, roi, |_, term, outline| {
+            visible += 1;
+            llr += term as f64 + outline as f64;
+        });
+        let area = (roi.step * roi.step) as usize;
+        (llr * area as f64, visible * area)
+    }
+
+    /// Calls `f(image pixel, pixel term, outline term)` for every target pixel of `img`
+    /// that the moving object covers, row by row.
+    fn for_each_pixel_term(
+        &self,
+        obs: &Observation,
+        ev: &Evidence,
+        scoring: Scoring,
+        img: &GeometryImage,
+        roi: Roi,
+        mut f: impl FnMut(usize, f32, f32),
+    ) {
+        let (w, h) = (obs.width as u32, obs.height as u32);
+        let mine = |i: i64, j: i64| {
+            i >= 0
+                && j >= 0
+                && i < img.width as i64
+                && j < img.height as i64
+                && img.instance[(j * img.width as i64 + i) as usize] == self.moved_node
+        };
+        for j in 0..img.height {
+            for i in 0..img.width {
+                let t = (j * img.width + i) as usize;
+                if img.instance[t] != self.moved_node {
+                    continue;
+                }
+                let (x, y) = roi.image_pixel(i, j, w, h);
+                let s = (y * w + x) as usize;
+                let term = self.pixel_llr(obs, ev, scoring, s, img.depth[t]);
+                let (a, b) = (i as i64, j as i64);
+                let outline =
+                    !(mine(a - 1, b) && mine(a + 1, b) && mine(a, b - 1) && mine(a, b + 1));
+                let edge = if outline && scoring == Scoring::Full {
+                    self.outline_llr(ev.edge_distance[s])
+                } else {
+                    0.0
+                };
+                f(s, term, edge);
+            }
+        }
+    }
+
+    /// Per image pixel, the log-likelihood ratio `pose` of the moving object earns
+    /// there (pixel and outline terms; 0 where the object is not seen), full frame.
+    pub fn pixel_evidence(
         &mut self,
         obs: &Observation,
         ev: &Evidence,
         scoring: Scoring,
-        poses: &[Affine3A],
-    ) -> Result<Vec<(f64, usize)>, String> {
-        let roi = self.stage.fitted_roi(poses, 2, 1);
+        pose: Affine3A,
+    ) -> Result<Vec<f32>, String> {
+        let roi = self.stage.fitted_roi(&[pose], 2, 1);
         self.stage
-            .set_hypotheses(self.gpu, self.kernels, poses, None, roi)?;
+            .set_hypotheses(self.gpu, self.kernels, &[pose], None, roi)?;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.stage.record_render(self.kernels, &mut enc)?;
         self.gpu.queue.submit([enc.finish()]);
-        let mut images = Vec::new();
+        let mut out = vec![0.0; obs.width * obs.height];
         for t in self.stage.targets() {
-            images.extend(t.read(self.gpu)?);
+            for img in t.read(self.gpu)? {
+                self.for_each_pixel_term(obs, ev, scoring, &img, roi, |s, term, edge| {
+                    out[s] = term + edge;
+                });
+            }
         }
-        let (w, h) = (obs.width as u32, obs.height as u32);
-        let scored: Vec<(f64, usize)> = images
-            .par_iter()
-            .map(|img| {
-                let (mut llr, mut visible) = (0.0f64, 0usize);
-                let mine = |i: i64, j: i64| {
-                    i >= 0
-                        && j >= 0
-                        && i < img.width as i64
-                        && j < img.height as i64
-                        && img.instance[(j * img.width as i64 + i) as usize] == self.moved_node
+        Ok(out)
+    }
+
+    /// The hypothesis-free part of the score per image pixel, and the constants, for
+    /// the GPU score.
+    fn fit_pixels(
+        &self,
+        obs: &Observation,
+        ev: &Evidence,
+        scoring: Scoring,
+    ) -> (Vec<GpuFitPixel>, GpuFitConstants) {
+        let model = PixelModel::default();
+        let full = scoring == Scoring::Full;
+        let pixels = (0..obs.width * obs.height)
+            .map(|s| {
+                let observed = obs.depth.as_ref().map(|d| d[s] as f64);
+                let (background_ll, behind) = match observed {
+                    Some(o) if full => self.background_likelihood(&model, ev, s, o),
+                    _ => (0.0, 0.0),
                 };
-                for j in 0..img.height {
-                    for i in 0..img.width {
-                        let t = (j * img.width + i) as usize;
-                        if img.instance[t] != self.moved_node {
-                            continue;
-                        }
-                        let (x, y) = roi.image_pixel(i, j, w, h);
-                        let s = (y * w + x) as usize;
-                        visible += 1;
-                        llr += self.pixel_llr(obs, ev, scoring, s, img.depth[t]) as f64;
-                        let (a, b) = (i as i64, j as i64);
-                        let outline =
-                            !(mine(a - 1, b) && mine(a + 1, b) && mine(a, b - 1) && mine(a, b + 1));
-                        if outline && scoring == Scoring::Full {
-                            llr += self.outline_llr(ev.edge_distance[s]) as f64;
-                        }
-                    }
+                GpuFitPixel {
+                    observed: observed.map(|o| o as f32).unwrap_or(-1.0),
+                    background_ll: background_ll as f32,
+                    behind: behind as f32,
+                    colour: if full { self.colour_llr(ev, s) } else { 0.0 },
+                    outline: if full {
+                        self.outline_llr(ev.edge_distance[s])
+                    } else {
+                        0.0
+                    },
                 }
-                let area = (roi.step * roi.step) as usize;
-                (llr * area as f64, visible * area)
             })
             .collect();
-        Ok(scored)
+        let constants = GpuFitConstants {
+            moved_node: self.moved_node,
+            moved_glass: self.moved_glass as u32,
+            depth_only: (scoring == Scoring::DepthOnly) as u32,
+            pad: 0,
+            sigma0: model.sensor.sigma0 as f32,
+            sigma2: model.sensor.sigma2 as f32,
+            range_lo: model.sensor.range.0 as f32,
+            range_hi: model.sensor.range.1 as f32,
+            glass_dropout: model.sensor.glass_dropout as f32,
+            opaque_dropout: model.opaque_dropout as f32,
+            occluded: model.occluded as f32,
+            outlier: model.outlier as f32,
+            llr_clamp: PIXEL_LLR_CLAMP,
+            pad1: [0.0; 3],
+        };
+        (pixels, constants)
     }
 
     /// The Gestalt term of one outline pixel: an object's outline lies on an edge of the
@@ -380,6 +517,59 @@ impl<'a> PoseScorer<'a> {
     fn outline_llr(&self, distance: f32) -> f32 {
         let e = OUTLINE_WEIGHT * (1.0 - 0.5 * distance.min(4.0));
         if self.moved_glass { 0.5 * e } else { e }
+    }
+
+    /// log P(observed depth `o` at pixel s | the explained world there), and the depth
+    /// a transparent moving object would show through there.
+    fn background_likelihood(
+        &self,
+        model: &PixelModel,
+        ev: &Evidence,
+        s: usize,
+        o: f64,
+    ) -> (f64, f64) {
+        let bg_id = self.background.instance[s];
+        let bg_depth = self.background.depth[s] as f64;
+        // What stands there without the moving entity: an explained object or the
+        // support inside its region; elsewhere an unknown background that explains
+        // whatever was seen.
+        let known = bg_id != 0 && (bg_id != self.support_node || ev.support[s]);
+        if known {
+            let transparent = self
+                .node_glass
+                .get(bg_id as usize)
+                .copied()
+                .unwrap_or(false);
+            let p = PixelPrediction {
+                depth: bg_depth,
+                transparent,
+                depth_behind: bg_depth,
+            };
+            (model.log_likelihood(o, &p), bg_depth)
+        } else {
+            let p = PixelPrediction {
+                depth: if o > 0.0 { o } else { bg_depth },
+                transparent: false,
+                depth_behind: 0.0,
+            };
+            (model.log_likelihood(o, &p), o.max(0.0))
+        }
+    }
+
+    /// Colour evidence at pixel s: only where the explained world shows the support (a
+    /// pixel already explained by another object says nothing of this one's colour).
+    fn colour_llr(&self, ev: &Evidence, s: usize) -> f32 {
+        let bg_id = self.background.instance[s];
+        if bg_id != self.support_node && bg_id != 0 {
+            return 0.0;
+        }
+        let c = ev.colour_llr[s];
+        // Glass shows the support through it about half of the time.
+        if self.moved_glass {
+            (0.5 + 0.5 * c.exp()).ln()
+        } else {
+            c
+        }
     }
 
     /// log P(observed pixel s | the moving entity's surface at depth d) - log P(observed
@@ -392,8 +582,6 @@ impl<'a> PoseScorer<'a> {
         s: usize,
         d: f32,
     ) -> f32 {
-        let bg_id = self.background.instance[s];
-        let bg_depth = self.background.depth[s] as f64;
         let mut llr = 0.0f32;
         if let Some(depth) = &obs.depth {
             let o = depth[s] as f64;
@@ -406,34 +594,7 @@ impl<'a> PoseScorer<'a> {
                 };
             }
             let model = PixelModel::default();
-            // What stands there without the moving entity: an explained object or the
-            // support inside its region; elsewhere an unknown background that explains
-            // whatever was seen.
-            let known = bg_id != 0 && (bg_id != self.support_node || ev.support[s]);
-            let behind = if known { bg_depth } else { o.max(0.0) };
-            let ll_bg = if known {
-                model.log_likelihood(
-                    o,
-                    &PixelPrediction {
-                        depth: bg_depth,
-                        transparent: self
-                            .node_glass
-                            .get(bg_id as usize)
-                            .copied()
-                            .unwrap_or(false),
-                        depth_behind: bg_depth,
-                    },
-                )
-            } else {
-                model.log_likelihood(
-                    o,
-                    &PixelPrediction {
-                        depth: if o > 0.0 { o } else { bg_depth },
-                        transparent: false,
-                        depth_behind: 0.0,
-                    },
-                )
-            };
+            let (ll_bg, behind) = self.background_likelihood(&model, ev, s, o);
             let ll = model.log_likelihood(
                 o,
                 &PixelPrediction {
@@ -446,18 +607,7 @@ impl<'a> PoseScorer<'a> {
         } else if scoring == Scoring::DepthOnly {
             return 0.0;
         }
-        // Colour: only where the explained world shows the support (a pixel already
-        // explained by another object says nothing of this one's colour).
-        if bg_id == self.support_node || bg_id == 0 {
-            let c = ev.colour_llr[s];
-            // Glass shows the support through it about half of the time.
-            llr += if self.moved_glass {
-                (0.5 + 0.5 * c.exp()).ln()
-            } else {
-                c
-            };
-        }
-        llr
+        llr + self.colour_llr(ev, s)
     }
 }
 
@@ -880,7 +1030,7 @@ pub fn explain_observation(
     };
     let first = first_round(&mut stages, obs, ev, &order, models, support, params)?;
     total += first.hypotheses;
-    let (options, best_per_model) = (first.options, first.best_per_model);
+    let options = first.options;
     let chosen = best_assignment(&order, &options, models, support);
     let mut placed: Vec<(usize, Affine3A)> = Vec::new();
     let mut found = Vec::new();
@@ -907,17 +1057,97 @@ pub fn explain_observation(
             });
             continue;
         };
-        let (model, first) = options[n][pick];
-        let m = &models[model];
         let placed_models: Vec<(&ObjectModel, Affine3A)> =
             placed.iter().map(|&(i, p)| (&models[i], p)).collect();
-        let mut stage = PoseScorer::new(gpu, kernels, obs, use_support, &placed_models, m)?;
-        let again = FitParams {
-            refine_steps: params.refine_steps.min(2),
-            ..*params
+        let world = ExplainedWorld {
+            obs,
+            ev,
+            support,
+            use_support,
+            placed: &placed_models,
         };
-        let seed = params.seed ^ 0x5eed ^ ((n as u64) << 32);
-        // The heading again, all round, now that what hides part of it is known.
+        let (fitted, hypotheses) =
+            second_round(gpu, kernels, &world, t, options[n][pick], models, params, n)?;
+        total += hypotheses;
+        placed.push((fitted.model, fitted.world_from_object));
+        found.push(fitted);
+    }
+    Ok(Explanation {
+        support: (support, how),
+        found,
+        not_found,
+        hypotheses: total,
+    })
+}
+
+/// Per image pixel, the log-likelihood ratio the explanation's objects earn there, each
+/// in the world of those explained before it (as the fit scored it): positive where the
+/// data is better explained with the object than without it. 0 where none is seen.
+pub fn evidence_map(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    obs: &Observation,
+    ev: &Evidence,
+    ex: &Explanation,
+    models: &[ObjectModel],
+    scoring: Scoring,
+) -> Result<Vec<f32>, String> {
+    let mut map = vec![0.0f32; obs.width * obs.height];
+    let mut placed: Vec<(&ObjectModel, Affine3A)> = Vec::new();
+    for f in &ex.found {
+        let m = &models[f.model];
+        let mut scorer = PoseScorer::new(gpu, kernels, obs, ev.support_height, &placed, m)?;
+        let pixels = scorer.pixel_evidence(obs, ev, scoring, f.world_from_object)?;
+        for (a, b) in map.iter_mut().zip(pixels) {
+            if b != 0.0 {
+                *a = b;
+            }
+        }
+        placed.push((m, f.world_from_object));
+    }
+    Ok(map)
+}
+
+/// What a target of the second round is fitted into.
+struct ExplainedWorld<'a> {
+    obs: &'a Observation,
+    ev: &'a Evidence,
+    /// The support's height.
+    support: f32,
+    /// The support as the scorers render it (none where depth did not measure it).
+    use_support: Option<f32>,
+    /// The entities explained before this one.
+    placed: &'a [(&'a ObjectModel, Affine3A)],
+}
+
+/// The second round of target number `n`: the place the assignment chose for it,
+/// refined in the world of what was explained before it, all headings again (what hides
+/// part of it is known now), for the chosen model and, at the same place, every other
+/// model its class admits (a large or a medium bottle); the best explanation wins.
+#[allow(clippy::too_many_arguments)]
+fn second_round(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    world: &ExplainedWorld,
+    t: &Target,
+    (chosen, first): (usize, FitOption),
+    models: &[ObjectModel],
+    params: &FitParams,
+    n: usize,
+) -> Result<(Fitted, usize), String> {
+    let again = FitParams {
+        refine_steps: params.refine_steps.min(2),
+        ..*params
+    };
+    let alternatives =
+        std::iter::once(chosen).chain(t.candidates.iter().copied().filter(|&c| c != chosen));
+    let mut fits: Vec<(usize, FitOption)> = Vec::new();
+    let mut hypotheses = 0;
+    for (k, c) in alternatives.enumerate() {
+        let m = &models[c];
+        let mut stage =
+            PoseScorer::new(gpu, kernels, world.obs, world.use_support, world.placed, m)?;
+        let seed = params.seed ^ 0x5eed ^ ((n as u64) << 32) ^ ((k as u64) << 16);
         let starts: Vec<PoseParams> = if m.symmetric_about_up {
             vec![first.pose]
         } else {
@@ -930,46 +1160,75 @@ pub fn explain_observation(
         };
         let f = fit_model(
             &mut stage,
-            obs,
-            ev,
+            world.obs,
+            world.ev,
             m,
             t.placement,
-            support,
-            &placed_models,
+            world.support,
+            world.placed,
             Some(&starts),
             &again,
             seed,
         )?;
-        total += f.hypotheses;
-        let o = f.options.first().copied().unwrap_or(first);
-        let world_from_object = o.pose.pose(m, t.placement, support);
-        placed.push((model, world_from_object));
-        found.push(Fitted {
-            entity: t.entity.clone(),
-            model,
-            world_from_object,
-            llr: o.llr,
-            visible_pixels: o.visible,
-            effort: first.effort + o.effort,
-            spread: o.spread,
-            runner_up: best_per_model[n].iter().find(|x| x.0 != model).copied(),
-            hypotheses: f.hypotheses,
-        });
+        hypotheses += f.hypotheses;
+        match f.options.first() {
+            Some(o) => fits.push((c, *o)),
+            None if c == chosen => fits.push((c, first)),
+            None => {}
+        }
     }
-    Ok(Explanation {
-        support: (support, how),
-        found,
-        not_found,
-        hypotheses: total,
-    })
+    // Stable: the first round's choice wins a tie.
+    fits.sort_by(|a, b| b.1.llr.total_cmp(&a.1.llr));
+    let (model, o) = fits[0];
+    let m = &models[model];
+    let world_from_object = o.pose.pose(m, t.placement, world.support);
+    let fitted = Fitted {
+        entity: t.entity.clone(),
+        model,
+        world_from_object,
+        llr: o.llr,
+        visible_pixels: o.visible,
+        effort: first.effort + o.effort,
+        spread: o.spread,
+        runner_up: fits.get(1).map(|(c, f)| (*c, f.llr)),
+        class_posterior: class_posterior(
+            &fits.iter().map(|(c, f)| (*c, f.llr)).collect::<Vec<_>>(),
+        ),
+        hypotheses,
+    };
+    Ok((fitted, hypotheses))
+}
+
+/// Log-likelihood ratios are divided by this before they become probabilities: the
+/// colour evidence is read from a 5 x 5 blurred image, so about 25 neighbouring pixels
+/// share each measurement, and counting them as independent would be overconfident.
+pub const POSTERIOR_TEMPERATURE: f64 = 25.0;
+
+/// P(model | data) over a target's alternatives from their log-likelihood ratios at one
+/// place (a uniform prior over what the class admits), best first.
+pub fn class_posterior(llrs: &[(usize, f64)]) -> Vec<(usize, f64)> {
+    let best = llrs
+        .iter()
+        .map(|x| x.1)
+        .filter(|l| l.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
+    if !best.is_finite() {
+        return Vec::new();
+    }
+    let w: Vec<(usize, f64)> = llrs
+        .iter()
+        .map(|&(c, l)| (c, ((l - best) / POSTERIOR_TEMPERATURE).exp()))
+        .collect();
+    let sum: f64 = w.iter().map(|x| x.1).sum();
+    let mut p: Vec<(usize, f64)> = w.into_iter().map(|(c, x)| (c, x / sum)).collect();
+    p.sort_by(|a, b| b.1.total_cmp(&a.1));
+    p
 }
 
 /// The first round: every target fitted alone into the world with nothing else
 /// explained, its best few distinct places over all its models.
 struct FirstRound {
     options: Vec<TargetOptions>,
-    /// Per target, each model's best log-likelihood ratio, best first.
-    best_per_model: Vec<Vec<(usize, f64)>>,
     hypotheses: usize,
 }
 
@@ -984,12 +1243,10 @@ fn first_round(
 ) -> Result<FirstRound, String> {
     let mut out = FirstRound {
         options: Vec::new(),
-        best_per_model: Vec::new(),
         hypotheses: 0,
     };
     for (n, t) in order.iter().enumerate() {
         let mut opts = Vec::new();
-        let mut per_model = Vec::new();
         for (k, &c) in t.candidates.iter().enumerate() {
             let m = &models[c];
             let seed = params.seed ^ ((n as u64) << 32) ^ c as u64;
@@ -1006,13 +1263,6 @@ fn first_round(
                 seed,
             )?;
             out.hypotheses += f.hypotheses;
-            per_model.push((
-                c,
-                f.options
-                    .first()
-                    .map(|o| o.llr)
-                    .unwrap_or(f64::NEG_INFINITY),
-            ));
             opts.extend(f.options.into_iter().map(|o| (c, o)));
         }
         opts.sort_by(|a, b| b.1.llr.total_cmp(&a.1.llr));
@@ -1029,9 +1279,7 @@ fn first_round(
                 distinct.push((c, o));
             }
         }
-        per_model.sort_by(|a, b| b.1.total_cmp(&a.1));
         out.options.push(distinct);
-        out.best_per_model.push(per_model);
     }
     Ok(out)
 }
@@ -1163,6 +1411,22 @@ mod tests {
             best_assignment(&order, &options, &models, 0.0),
             vec![Some(1), Some(0)]
         );
+    }
+
+    #[test]
+    fn the_class_posterior_normalises_the_tempered_ratios() {
+        let p = class_posterior(&[
+            (3, 100.0),
+            (5, 100.0 + POSTERIOR_TEMPERATURE),
+            (7, f64::NEG_INFINITY),
+        ]);
+        assert_eq!(p.iter().map(|x| x.0).collect::<Vec<_>>(), [5, 3, 7]);
+        let e = std::f64::consts::E;
+        assert!((p[0].1 - e / (1.0 + e)).abs() < 1e-12, "{p:?}");
+        assert!((p[1].1 - 1.0 / (1.0 + e)).abs() < 1e-12, "{p:?}");
+        assert_eq!(p[2].1, 0.0);
+        assert_eq!(class_posterior(&[(1, 42.0)]), [(1, 1.0)]);
+        assert!(class_posterior(&[(1, f64::NEG_INFINITY)]).is_empty());
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //! The sensor model and its per-pixel likelihood (`sensor`), the BOP formats (`bop`),
 //! pose errors (`metrics`), average recall (`evaluate`), datasets on disk (`dataset`),
 //! BOP-to-renderer conversions (`observation`), the project's models in BOP form
-//! (`models`); the observation's figure-ground split (`evidence`), the fit of the
+//! (`models`); the observation's figure-ground split (`evidence`) and Gestalt edges
+//! (`edges`, on the GPU), the fit of the
 //! narrative's entities into it (`fit`, [`fit::explain_observation`]), one image to
 //! estimates and explanations (`perceive`) and the `perceive` and `eval` commands
 //! (`commands`).
@@ -11,9 +12,11 @@
 pub mod bop;
 pub mod commands;
 pub mod dataset;
+pub mod edges;
 pub mod evaluate;
 pub mod evidence;
 pub mod fit;
+pub mod fit_score;
 pub mod metrics;
 pub mod models;
 pub mod observation;

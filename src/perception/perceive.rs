@@ -4,7 +4,7 @@
 
 use super::bop::{BopCamera, Estimate, read_json};
 use super::evaluate::{EvalModel, Recalls, average_recall};
-use super::evidence::{Observation, figure_ground};
+use super::evidence::{Observation, figure_ground_on_gpu};
 use super::fit::{Explanation, FitParams, ObjectModel, Placement, Target, explain_observation};
 use super::observation::{bop_pose, mesh_from_model};
 use crate::context::{Knowledge, UnderstandingParams, understand_context};
@@ -93,6 +93,14 @@ pub fn targets_from_narrative(
         .ok_or("the narrative gives no scene graph")?;
     let np = crate::context::knowledge::np;
     let mut out = Vec::new();
+    // Classes the narrative names: one entity's vaguer word does not stand for a class
+    // another entity is named by ("a cup and a mug": the cup is not the mug).
+    let named: Vec<&str> = g
+        .entities
+        .iter()
+        .filter(|e| !e.inferred)
+        .map(|e| e.class_iri.as_str())
+        .collect();
     for e in &g.entities {
         let skip = e.inferred
             || e.part_of.is_some()
@@ -105,17 +113,21 @@ pub fn targets_from_narrative(
             continue;
         }
         // The narrative's word is the most specific name the speaker used: its own
-        // class's models when there are any, else those of its subclasses (a "rinse fluid
-        // bottle" without a model of its own may be the large or the medium one).
-        let exact: Vec<usize> = (0..models.len())
+        // class's models when there are any, else those of its subclasses that no other
+        // entity is named by (a "rinse fluid bottle" without a model of its own may be
+        // the large or the medium one; the data decides).
+        let own: Vec<usize> = (0..models.len())
             .filter(|&i| models[i].iri == e.class_iri)
             .collect();
-        let candidates = if exact.is_empty() {
+        let candidates = if own.is_empty() {
             (0..models.len())
-                .filter(|&i| kb.is_a(&models[i].iri, &e.class_iri))
+                .filter(|&i| {
+                    kb.is_a(&models[i].iri, &e.class_iri)
+                        && !named.contains(&models[i].iri.as_str())
+                })
                 .collect()
         } else {
-            exact
+            own
         };
         let placement = if crate::context::spatial::held_by(&kb, g, &e.id).is_some() {
             Placement::Held
@@ -152,7 +164,7 @@ pub fn perceive_image(
     (scene_id, im_id): (u32, u32),
 ) -> Result<(Explanation, Vec<Estimate>), String> {
     let started = std::time::Instant::now();
-    let ev = figure_ground(obs);
+    let ev = figure_ground_on_gpu(gpu, kernels, obs)?;
     let ex = explain_observation(gpu, kernels, obs, &ev, targets, models, params)?;
     let time = started.elapsed().as_secs_f64();
     let estimates = ex
@@ -197,6 +209,8 @@ pub fn explanation_json(
                 "why": why(f, models),
                 "runner_up": f.runner_up.map(|(c, llr)| serde_json::json!({
                     "class": models[c].class, "obj_id": models[c].obj_id, "log_likelihood_ratio": llr})),
+                "class_posterior": f.class_posterior.iter().map(|&(c, p)| serde_json::json!({
+                    "class": models[c].class, "obj_id": models[c].obj_id, "p": p})).collect::<Vec<_>>(),
             })
         })
         .collect();
@@ -224,8 +238,9 @@ fn why(f: &super::fit::Fitted, models: &[ObjectModel]) -> String {
         f.llr / f.visible_pixels.max(1) as f64
     );
     if let Some((c, llr)) = f.runner_up {
+        let p = f.class_posterior.first().map(|x| x.1).unwrap_or(1.0);
         s += &format!(
-            "; the {} rather than the {}: {:.0} against {:.0}",
+            "; the {} rather than the {} fitted at the same place: {:.0} against {:.0} (p = {p:.2})",
             m.class, models[c].class, f.llr, llr
         );
     }
@@ -299,6 +314,25 @@ pub fn overlay(obs: &Observation, ex: &Explanation, models: &[ObjectModel]) -> i
         }
     }
     img
+}
+
+/// The evidence of an explanation drawn on the image (`fit::evidence_map`): the RGB image
+/// dimmed, and where a fitted object is seen, green as far as the data is better
+/// explained with it than without it, red as far as worse (full at 4 log units a pixel).
+pub fn evidence_image(obs: &Observation, map: &[f32]) -> image::RgbImage {
+    let w = obs.width;
+    image::RgbImage::from_fn(w as u32, obs.height as u32, |x, y| {
+        let s = y as usize * w + x as usize;
+        let grey = obs.rgb[s].dot(glam::Vec3::splat(1.0 / 3.0)) * 0.35 * 255.0;
+        let v = (map[s] / 4.0).clamp(-1.0, 1.0);
+        let strong = 80.0 + 175.0 * v.abs();
+        let c = match map[s] {
+            0.0 => [grey, grey, grey],
+            x if x > 0.0 => [grey * 0.5, strong, grey * 0.5],
+            _ => [strong, grey * 0.5, grey * 0.5],
+        };
+        image::Rgb(c.map(|v| v as u8))
+    })
 }
 
 /// Reads one image's `scene_camera.json` entry (a file holding just that object, or a

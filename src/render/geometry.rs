@@ -22,6 +22,8 @@ pub fn geometry_source(kernel: &str) -> String {
         "render_hypotheses" => include_str!("../../shaders/hypotheses.wgsl"),
         "splat" => include_str!("../../shaders/splat.wgsl"),
         "raster" => include_str!("../../shaders/raster.wgsl"),
+        "fit_score" => include_str!("../../shaders/fit_score.wgsl"),
+        "edges" => include_str!("../../shaders/edges.wgsl"),
         _ => include_str!("../../shaders/score.wgsl"),
     };
     [
@@ -154,18 +156,28 @@ pub struct GeometryKernels {
     pub(crate) splat: Vec<wgpu::ComputePipeline>,
     pub(crate) score: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
     pub(crate) finish: wgpu::ComputePipeline,
-    /// The raster path's draw and compose pipelines.
-    pub(crate) raster: super::raster::RasterKernels,
+    /// The raster path's draw and compose pipelines (none where the adapter cannot draw
+    /// into its targets).
+    pub(crate) raster: Option<super::raster::RasterKernels>,
+    /// Perception's fit score: score_fit, finish_fit and their shared layout.
+    pub(crate) fit: (
+        wgpu::ComputePipeline,
+        wgpu::ComputePipeline,
+        wgpu::BindGroupLayout,
+    ),
+    /// Perception's observation edges: colour_gradient, classify_edges, grow_edges,
+    /// seed_edges, jump_flood, distance_to_edge and their shared layout.
+    pub(crate) edges: (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout),
 }
 
-fn uniform_entry() -> wgpu::BindGroupLayoutEntry {
+fn uniform_entry(size: usize) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding: 0,
         visibility: wgpu::ShaderStages::COMPUTE,
         ty: wgpu::BindingType::Buffer {
             ty: wgpu::BufferBindingType::Uniform,
             has_dynamic_offset: false,
-            min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<GpuTargetFrame>() as u64),
+            min_binding_size: wgpu::BufferSize::new(size as u64),
         },
         count: None,
     }
@@ -177,7 +189,17 @@ fn kernel(
     entries: &[(u32, bool)],
     entry_points: &[&str],
 ) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
-    let mut layout_entries = vec![uniform_entry()];
+    kernel_with_uniform::<GpuTargetFrame>(gpu, file, entries, entry_points)
+}
+
+/// [`kernel`] whose uniform at binding 0 is a `U`.
+fn kernel_with_uniform<U>(
+    gpu: &GpuContext,
+    file: &str,
+    entries: &[(u32, bool)],
+    entry_points: &[&str],
+) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
+    let mut layout_entries = vec![uniform_entry(std::mem::size_of::<U>())];
     layout_entries.extend(entries.iter().map(|&(b, ro)| storage_entry(b, ro)));
     let layout = gpu
         .device
@@ -220,6 +242,16 @@ fn kernel_with_layout(
         })
         .collect()
 }
+
+/// The edge kernels' entry points, in the order they run (`GeometryKernels::edges`).
+pub(crate) const EDGE_ENTRY_POINTS: [&str; 6] = [
+    "colour_gradient",
+    "classify_edges",
+    "grow_edges",
+    "seed_edges",
+    "jump_flood",
+    "distance_to_edge",
+];
 
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
 const SCENE_BINDINGS: [(u32, bool); 6] = [
@@ -267,6 +299,34 @@ impl GeometryKernels {
         );
         let finish = score.0.pop().expect("two entry points");
         let score_pipeline = score.0.pop().expect("two entry points");
+        let mut fit = kernel(
+            gpu,
+            "fit_score",
+            &[
+                (7, true),
+                (8, true),
+                (21, true),
+                (22, true),
+                (23, false),
+                (24, false),
+            ],
+            &["score_fit", "finish_fit"],
+        );
+        let fit_finish = fit.0.pop().expect("two entry points");
+        let fit_score = fit.0.pop().expect("two entry points");
+        let edges = kernel_with_uniform::<super::layout::GpuEdgeParams>(
+            gpu,
+            "edges",
+            &[
+                (25, true),
+                (26, true),
+                (27, false),
+                (28, true),
+                (29, false),
+                (30, false),
+            ],
+            &EDGE_ENTRY_POINTS,
+        );
         GeometryKernels {
             geometry: (geometry.0.into_iter().next().expect("one"), geometry.1),
             hypotheses: (hypotheses.0.into_iter().next().expect("one"), hypotheses.1),
@@ -274,6 +334,8 @@ impl GeometryKernels {
             score: (score_pipeline, score.1),
             finish,
             raster: super::raster::RasterKernels::new(gpu),
+            fit: (fit_score, fit_finish, fit.1),
+            edges,
         }
     }
 }

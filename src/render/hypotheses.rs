@@ -125,6 +125,8 @@ fn uniform(gpu: &GpuContext, frame: &GpuTargetFrame) -> wgpu::Buffer {
         })
 }
 
+const NO_RASTER: &str = "this adapter cannot draw into R32Float and R32Uint colour targets, so hypotheses cannot be rasterised here: use the walk method (--method walk)";
+
 /// Pose hypotheses of some instances of one particle scene against one observation.
 pub struct HypothesisStage {
     width: u32,
@@ -224,7 +226,11 @@ impl HypothesisStage {
                 library.raster_ranges.clone(),
             ),
             tri_counts: library.records.iter().map(|m| m.tri_count).collect(),
-            method: HypothesisRender::default(),
+            method: if kernels.raster.is_some() {
+                HypothesisRender::Raster
+            } else {
+                HypothesisRender::Walk
+            },
             buffers: None,
         })
     }
@@ -453,6 +459,9 @@ impl HypothesisStage {
             U::MAP_READ | U::COPY_DST,
         );
         let mut per = images_per_dispatch(gpu, roi)?;
+        if self.method == HypothesisRender::Raster && kernels.raster.is_none() {
+            return Err(format!("{NO_RASTER} ({})", gpu.describe()));
+        }
         let raster = if self.method == HypothesisRender::Raster {
             let layout = AtlasLayout::new(gpu, roi, count, per)?;
             per = layout.per_chunk;
@@ -557,8 +566,7 @@ impl HypothesisStage {
             ],
         );
         let score = self.score_group(gpu, kernels, "score_hypotheses", &u, &targets.depth, shared);
-        let raster = shared.raster.map(|r| {
-            let k = &kernels.raster;
+        let raster = shared.raster.zip(kernels.raster.as_ref()).map(|(r, k)| {
             let draw = bind(
                 gpu,
                 &k.draw.get_bind_group_layout(0),
@@ -641,6 +649,7 @@ impl HypothesisStage {
     ) -> Result<(), String> {
         let b = self.buffers.as_ref().ok_or("no hypotheses set")?;
         if let Some(r) = &b.raster {
+            let kr = kernels.raster.as_ref().ok_or(NO_RASTER)?;
             for c in &b.chunks {
                 let (draw, compose) = c.raster.as_ref().ok_or("raster bind groups missing")?;
                 let frame = &c.targets.frame;
@@ -655,7 +664,7 @@ impl HypothesisStage {
                     })
                     .collect();
                 r.atlas.record_draws(
-                    &kernels.raster.draw,
+                    &kr.draw,
                     draw,
                     (&self.raster_mesh.0, &self.raster_mesh.1),
                     &draws,
@@ -667,7 +676,7 @@ impl HypothesisStage {
                     timestamp_writes: None,
                 });
                 let (x, y) = tile_groups(frame);
-                pass.set_pipeline(&kernels.raster.compose);
+                pass.set_pipeline(&kr.compose);
                 pass.set_bind_group(0, compose, &[]);
                 pass.dispatch_workgroups(x, y, 1);
             }

@@ -232,8 +232,25 @@ pub struct RasterKernels {
 }
 
 impl RasterKernels {
-    /// Compiles the raster kernels for `gpu`.
-    pub fn new(gpu: &GpuContext) -> RasterKernels {
+    /// Whether `gpu` can draw into the atlas's R32Float and R32Uint colour targets (an
+    /// OpenGL adapter, for one, may not).
+    pub fn supported(gpu: &GpuContext) -> bool {
+        [wgpu::TextureFormat::R32Float, wgpu::TextureFormat::R32Uint]
+            .iter()
+            .all(|&f| {
+                gpu.adapter
+                    .get_texture_format_features(f)
+                    .allowed_usages
+                    .contains(wgpu::TextureUsages::RENDER_ATTACHMENT)
+            })
+    }
+
+    /// Compiles the raster kernels for `gpu`, or `None` where it cannot draw into the
+    /// atlas ([`RasterKernels::supported`]).
+    pub fn new(gpu: &GpuContext) -> Option<RasterKernels> {
+        if !Self::supported(gpu) {
+            return None;
+        }
         let device = &gpu.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("raster"),
@@ -297,7 +314,7 @@ impl RasterKernels {
             compilation_options: Default::default(),
             cache: None,
         });
-        RasterKernels { draw, compose }
+        Some(RasterKernels { draw, compose })
     }
 }
 

@@ -1,0 +1,149 @@
+//! The fit's score on the GPU (`shaders/fit_score.wgsl`): the hypotheses a
+//! [`HypothesisStage`] rendered are scored and summed in the same submission, and only
+//! (log-likelihood ratio, visible pixels) per hypothesis is read back. What does not
+//! depend on the hypothesis is prepared once per image and explained world
+//! ([`GpuFitPixel`], built by the fit's `PoseScorer`).
+
+use crate::render::GpuContext;
+use crate::render::geometry::{GeometryKernels, bind};
+use crate::render::hypotheses::HypothesisStage;
+use crate::render::layout::{GpuFitConstants, GpuFitPixel, GpuTargetFrame};
+use crate::render::tracer::read_buffer;
+use wgpu::util::DeviceExt;
+
+/// The per-pixel evidence and constants of one scorer, uploaded once.
+pub struct FitScoreInputs {
+    pixels: wgpu::Buffer,
+    constants: wgpu::Buffer,
+}
+
+impl FitScoreInputs {
+    /// Uploads `pixels` (full frame, row-major) and `constants`.
+    pub fn new(gpu: &GpuContext, pixels: &[GpuFitPixel], constants: &GpuFitConstants) -> Self {
+        let init = |label: &str, contents: &[u8]| {
+            gpu.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents,
+                    usage: wgpu::BufferUsages::STORAGE,
+                })
+        };
+        FitScoreInputs {
+            pixels: init("fit pixels", bytemuck::cast_slice(pixels)),
+            constants: init("fit constants", bytemuck::bytes_of(constants)),
+        }
+    }
+}
+
+fn buffer(gpu: &GpuContext, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
+    gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16),
+        usage,
+        mapped_at_creation: false,
+    })
+}
+
+fn frame_uniform(gpu: &GpuContext, frame: &GpuTargetFrame) -> wgpu::Buffer {
+    gpu.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("fit frame"),
+            contents: bytemuck::bytes_of(frame),
+            usage: wgpu::BufferUsages::UNIFORM,
+        })
+}
+
+/// Renders the hypotheses set on `stage`, scores them with `inputs` and sums each on
+/// the GPU, in one submission; returns (log-likelihood ratio, visible target pixels)
+/// per hypothesis, in order.
+pub fn render_and_score(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    stage: &HypothesisStage,
+    inputs: &FitScoreInputs,
+) -> Result<Vec<[f32; 2]>, String> {
+    let chunks = stage.targets();
+    let first = chunks.first().ok_or("no hypotheses set")?.frame;
+    let count: u32 = chunks.iter().map(|t| t.frame.image_count).sum();
+    let sums_bytes = count as u64 * first.roi_height as u64 * 8;
+    let limit = gpu.device.limits().max_storage_buffer_binding_size;
+    if sums_bytes > limit {
+        return Err(format!(
+            "{count} hypotheses over a {} x {} region need {} MiB of row sums; the device binds at most {} MiB: score fewer at once",
+            first.roi_width,
+            first.roi_height,
+            sums_bytes >> 20,
+            limit >> 20
+        ));
+    }
+    use wgpu::BufferUsages as U;
+    let row_sums = buffer(gpu, "fit row sums", sums_bytes, U::STORAGE);
+    let scores = buffer(
+        gpu,
+        "fit scores",
+        count as u64 * 8,
+        U::STORAGE | U::COPY_SRC,
+    );
+    let staging = buffer(
+        gpu,
+        "fit scores readback",
+        count as u64 * 8,
+        U::MAP_READ | U::COPY_DST,
+    );
+    let layout = &kernels.fit.2;
+    let group = |frame: &wgpu::Buffer, depth: &wgpu::Buffer, instance: &wgpu::Buffer| {
+        bind(
+            gpu,
+            layout,
+            "score_fit",
+            &[
+                (0, frame),
+                (7, depth),
+                (8, instance),
+                (21, &inputs.pixels),
+                (22, &inputs.constants),
+                (23, &row_sums),
+                (24, &scores),
+            ],
+        )
+    };
+    let per_chunk: Vec<_> = chunks
+        .iter()
+        .map(|t| {
+            let u = frame_uniform(gpu, &t.frame);
+            let rows = t.frame.image_count * t.frame.roi_height;
+            (group(&u, &t.depth, &t.instance), rows.div_ceil(64))
+        })
+        .collect();
+    let all = GpuTargetFrame {
+        first_image: 0,
+        image_count: count,
+        ..first
+    };
+    let finish = group(
+        &frame_uniform(gpu, &all),
+        &chunks[0].depth,
+        &chunks[0].instance,
+    );
+    let mut encoder = gpu.device.create_command_encoder(&Default::default());
+    stage.record_render(kernels, &mut encoder)?;
+    {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("score_fit"),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(&kernels.fit.0);
+        for (g, groups) in &per_chunk {
+            pass.set_bind_group(0, g, &[]);
+            pass.dispatch_workgroups(*groups, 1, 1);
+        }
+        pass.set_pipeline(&kernels.fit.1);
+        pass.set_bind_group(0, &finish, &[]);
+        pass.dispatch_workgroups(count.div_ceil(64), 1, 1);
+    }
+    encoder.copy_buffer_to_buffer(&scores, 0, &staging, 0, count as u64 * 8);
+    gpu.queue.submit([encoder.finish()]);
+    let mut out: Vec<[f32; 2]> = read_buffer(gpu, &staging)?;
+    out.truncate(count as usize);
+    Ok(out)
+}
