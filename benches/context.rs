@@ -1,7 +1,11 @@
 //! Context understanding throughput: scene graphs per second for M = 1, 16, 256 on the
 //! paper's breakfast narrative and on the longest narrative of the original project,
 //! against parsing the same text alone (the baseline, measured in the same process).
-//! Writes the table to target/bench-context.md.
+//! Then the length curves: one run each of narratives of 10 to 20,000 statements (one
+//! statement pair repeated, the kitchen narrative repeated, random statements) and of 1
+//! to 30 steps of ten random statements (larger random runs take minutes today); a
+//! series stops after a run over 30 s.
+//! Writes the tables to target/bench-context.md.
 
 use criterion::{Criterion, Throughput};
 use naivphys::context::{UnderstandingParams, understand_context};
@@ -81,8 +85,67 @@ fn main() {
         g.finish();
     }
     c.final_summary();
+    table.push_str(&length_curves(&k));
     println!("\n{table}");
     let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-context.md");
     naivphys::io::write_atomic(&out, table.as_bytes()).unwrap();
     println!("written {}", out.display());
+}
+
+/// Seconds to understand `text` once with the default parameters.
+fn seconds(k: &WorldOntology, text: &str) -> f64 {
+    let start = Instant::now();
+    std::hint::black_box(understand_context(text, k, UnderstandingParams::default()).unwrap());
+    start.elapsed().as_secs_f64()
+}
+
+fn length_curves(k: &WorldOntology) -> String {
+    use naivphys::narrative::generate::random_narrative;
+    const STOP: f64 = 30.0;
+    let repeated = |n: usize| "The spoon is in the bowl. The bowl is on the table. ".repeat(n / 2);
+    let kitchen = |n: usize| {
+        let s: Vec<&str> = NARRATIVES[1].1.split_inclusive(". ").collect();
+        (0..n).map(|i| s[i % s.len()]).collect::<String>()
+    };
+    let random = |n: usize| random_narrative(7, n, 1);
+    let mut out =
+        String::from("\n| narrative | statements | steps | seconds |\n|---|---|---|---|\n");
+    let series: [(&str, &dyn Fn(usize) -> String); 3] = [
+        ("repeated", &repeated),
+        ("kitchen", &kitchen),
+        ("random", &random),
+    ];
+    for (name, make) in series {
+        let sizes: &[usize] = if name == "random" {
+            // Random narratives grow superlinearly today (issue 10): beyond 300 a run
+            // takes minutes.
+            &[10, 30, 100, 300]
+        } else {
+            &[10, 100, 1000, 10_000, 20_000]
+        };
+        for &n in sizes {
+            let t = seconds(k, &make(n));
+            out.push_str(&format!("| {name} | {n} | 1 | {t:.2} |\n"));
+            if t > STOP {
+                out.push_str(&format!(
+                    "| {name} | larger | 1 | not run (over {STOP} s) |\n"
+                ));
+                break;
+            }
+        }
+    }
+    for steps in [1, 3, 10, 30] {
+        let t = seconds(k, &random_narrative(7, 10 * steps, steps));
+        out.push_str(&format!(
+            "| random, 10 per step | {} | {steps} | {t:.2} |\n",
+            10 * steps
+        ));
+        if t > STOP {
+            out.push_str(&format!(
+                "| random, 10 per step | larger | more | not run (over {STOP} s) |\n"
+            ));
+            break;
+        }
+    }
+    out
 }

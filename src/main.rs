@@ -347,6 +347,14 @@ struct UnderstandArgs {
     /// MaxIter, bound on the repetitions of the passes (1 to 10000).
     #[arg(long, default_value_t = 20, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=10000))]
     max_iter: usize,
+    /// Leaves of a step's sampling tree beyond which the passes draw one branch instead
+    /// of expanding all (1 to 4096).
+    #[arg(long, default_value_t = 256, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
+    max_graphs: usize,
+    /// Graphs carried from one step to the next, drawn from the step's leaves by
+    /// systematic resampling (1 to 4096): a long narrative keeps a belief of this size.
+    #[arg(long, default_value_t = 32, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
+    carried: usize,
     /// Seed of every random draw: the same seed gives the same output.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -515,7 +523,8 @@ fn understand_command(a: UnderstandArgs) -> Result<(), String> {
         max_iter: a.max_iter,
         seed: a.seed,
         autocorrect: a.autocorrect,
-        ..Default::default()
+        max_graphs: a.max_graphs,
+        carried: a.carried,
     };
     let cu = match understand_context(&text, &k, params) {
         Ok(cu) => cu,

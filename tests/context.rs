@@ -949,3 +949,73 @@ fn containment_that_k_does_not_list_is_unusual_not_implausible() {
         Verdict::Plausible
     );
 }
+
+#[test]
+fn systematic_resampling_carries_each_leaf_by_its_weight() {
+    use naivphys::context::carry_belief;
+    use rand_core::SeedableRng;
+    let weights: Vec<f64> = (0..100).map(|i| ((i * 37) % 11 + 1) as f64).collect();
+    let total: f64 = weights.iter().sum();
+    let leaves: Vec<SceneGraph> = weights
+        .iter()
+        .enumerate()
+        .map(|(i, &w)| {
+            let mut g = SceneGraph {
+                weight: w,
+                ..Default::default()
+            };
+            g.explain(format!("leaf {i}"));
+            g
+        })
+        .collect();
+    let n = 20;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (carried, note) = carry_belief(&leaves, n, &mut rng);
+    let mut draws = 0.0;
+    for g in &carried {
+        let i: usize = g.explanation[0]
+            .trim_start_matches("leaf ")
+            .parse()
+            .unwrap();
+        let c = g.weight * n as f64;
+        let expected = n as f64 * weights[i] / total;
+        // Systematic: within one draw of n times the weight, never more spread.
+        assert!(
+            c.round() == c && (c - expected).abs() < 1.0,
+            "leaf {i}: {c} draws for {expected:.2} expected"
+        );
+        assert!(
+            g.explanation
+                .last()
+                .unwrap()
+                .contains("systematic resampling")
+        );
+        draws += c;
+    }
+    assert_eq!(draws, n as f64);
+    assert!(carried.len() <= n);
+    assert!(note.unwrap().contains("of 100 leaves carried"));
+    // Few enough leaves: all carried as they are.
+    let (all, none) = carry_belief(&leaves[..10], n, &mut rng);
+    assert_eq!((all.len(), none), (10, None));
+}
+
+#[test]
+fn a_long_run_holds_a_belief_of_bounded_size() {
+    let k = k();
+    let text = naivphys::narrative::generate::random_narrative(11, 100, 10);
+    let p = UnderstandingParams {
+        carried: 8,
+        max_graphs: 64,
+        ..params(4, 1)
+    };
+    let cu = understand(&k, &text, p);
+    assert_eq!(cu.steps.len(), 10);
+    for s in &cu.steps {
+        assert!(s.leaves <= 64, "t = {}: {} leaves", s.t, s.leaves);
+        assert!(s.carried.0 <= 8, "t = {}: {} carried", s.t, s.carried.0);
+        // Resampling is said where it happened.
+        assert_eq!(s.carried.1.is_some(), s.leaves > 8, "t = {}", s.t);
+    }
+    assert!(cu.steps.iter().any(|s| s.carried.1.is_some()));
+}

@@ -199,3 +199,136 @@ fn node_hierarchy_composes_transforms() {
     let p = inst.world_from_object.transform_point3(glam::Vec3::X);
     assert!((p - glam::Vec3::new(2.0, 2.0, 1.0)).length() < 1e-5, "{p}");
 }
+
+/// A one-triangle glTF with `mesh_extra` merged into its mesh node, `extra` into the
+/// document: each case breaks one value.
+fn broken_gltf(
+    dir: &std::path::Path,
+    name: &str,
+    edit: impl FnOnce(&mut serde_json::Value),
+) -> PathBuf {
+    let mut v = serde_json::json!({
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0, 1]}],
+        "nodes": [{"name": "tri", "mesh": 0}, {"name": "eye", "camera": 0, "translation": [0, 0, 2]}],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.01}}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "material": 0}]}],
+        "materials": [{"name": "glass", "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0},
+            "KHR_materials_ior": {"ior": 1.5}}}],
+        "extensionsUsed": ["KHR_materials_transmission", "KHR_materials_ior"],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+            "min": [0, 0, 0], "max": [1, 1, 0]}],
+        "bufferViews": [{"buffer": 0, "byteLength": 48}],
+        "buffers": [{"byteLength": 48, "uri": "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAgD8AAABA"}]
+    });
+    edit(&mut v);
+    let path = dir.join(name);
+    std::fs::write(&path, v.to_string()).unwrap();
+    path
+}
+
+#[test]
+fn values_the_renderer_cannot_draw_are_refused_with_their_place() {
+    let dir = temp("broken_values");
+    // The unbroken file loads: the cases below fail for their one change.
+    let fine = broken_gltf(&dir, "fine.gltf", |_| {});
+    let scene = load_gltf(&fine).unwrap();
+    assert_eq!((scene.meshes.len(), scene.cameras.len()), (1, 1));
+    type Edit = Box<dyn FnOnce(&mut serde_json::Value)>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
+        (
+            "yfov0",
+            Box::new(|v| v["cameras"][0]["perspective"]["yfov"] = 0.0.into()),
+            "yfov is 0",
+        ),
+        (
+            "yfov_pi",
+            Box::new(|v| v["cameras"][0]["perspective"]["yfov"] = 3.2.into()),
+            "(0, pi)",
+        ),
+        (
+            "yfov_neg",
+            Box::new(|v| v["cameras"][0]["perspective"]["yfov"] = (-1.0).into()),
+            "(0, pi)",
+        ),
+        (
+            "zero_camera",
+            Box::new(|v| v["nodes"][1]["matrix"] = serde_json::json!(vec![0; 16])),
+            "degenerate",
+        ),
+        (
+            "ior0",
+            Box::new(|v| v["materials"][0]["extensions"]["KHR_materials_ior"]["ior"] = 0.0.into()),
+            "index of refraction",
+        ),
+        (
+            "ior_neg",
+            Box::new(|v| {
+                v["materials"][0]["extensions"]["KHR_materials_ior"]["ior"] = (-1.5).into()
+            }),
+            "material 0 'glass'",
+        ),
+        (
+            "position_vec2",
+            Box::new(|v| v["accessors"][0]["type"] = "VEC2".into()),
+            "VEC3 of FLOAT",
+        ),
+        (
+            "position_nan",
+            Box::new(|v| {
+                v["buffers"][0]["uri"] = "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAADAfwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAgD8AAABA".into()
+            }),
+            "vertex 1 of POSITION",
+        ),
+        (
+            "float_indices",
+            Box::new(|v| {
+                v["accessors"]
+                    .as_array_mut()
+                    .unwrap()
+                    .push(serde_json::json!(
+                    {"bufferView": 1, "componentType": 5126, "count": 3, "type": "SCALAR"}));
+                v["bufferViews"].as_array_mut().unwrap()[0]["byteLength"] = 36.into();
+                v["bufferViews"]
+                    .as_array_mut()
+                    .unwrap()
+                    .push(serde_json::json!(
+                    {"buffer": 0, "byteOffset": 36, "byteLength": 12}));
+                v["meshes"][0]["primitives"][0]["indices"] = 1.into();
+            }),
+            "UNSIGNED_INT",
+        ),
+        (
+            "beyond_view",
+            Box::new(|v| {
+                v["accessors"][0]["count"] = 5.into();
+            }),
+            "bytes of buffer view 0",
+        ),
+        (
+            "own_child",
+            Box::new(|v| v["nodes"][0]["children"] = serde_json::json!([0])),
+            "reached twice",
+        ),
+        (
+            "two_node_cycle",
+            Box::new(|v| {
+                v["nodes"][0]["children"] = serde_json::json!([1]);
+                v["nodes"][1]["children"] = serde_json::json!([0]);
+                v["scenes"][0]["nodes"] = serde_json::json!([0]);
+            }),
+            "reached twice",
+        ),
+    ];
+    for (name, edit, says) in cases {
+        let path = broken_gltf(&dir, &format!("{name}.gltf"), edit);
+        let e = match std::panic::catch_unwind(|| load_gltf(&path)) {
+            Ok(Ok(_)) => panic!("{name}: accepted"),
+            Ok(Err(e)) => e.to_string(),
+            Err(_) => panic!("{name}: panicked"),
+        };
+        assert!(
+            e.contains(&format!("{name}.gltf")) && e.contains(says),
+            "{name}: {e}"
+        );
+    }
+}

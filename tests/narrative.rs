@@ -401,3 +401,19 @@ fn everyday_words_for_kitchen_and_lab_objects_parse() {
         material(2)
     );
 }
+
+#[test]
+fn random_narratives_parse_without_errors() {
+    use naivphys::narrative::generate::random_narrative;
+    let k = naivphys::ontology::WorldOntology::load(
+        &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("ontology/naivphys.ofn"),
+        &[],
+    )
+    .unwrap();
+    let v = naivphys::narrative::Vocabulary::from_ontology(&k);
+    for (_, step) in naivphys::context::split_steps(&random_narrative(1, 500, 5)) {
+        let (st, d) = naivphys::narrative::parse_narrative(&step, &v);
+        assert!(d.is_empty(), "{:?}", d.first());
+        assert_eq!(st.len(), 100);
+    }
+}

@@ -176,7 +176,7 @@ impl Predicate {
 
     /// The predicate of an ontology object property (`np:isIn` → `In`).
     pub fn from_property(iri: &str) -> Option<Predicate> {
-        Some(match short(iri).as_str() {
+        Some(match iri.rsplit(['#', '/']).next().unwrap_or(iri) {
             "isIn" => Predicate::In,
             "isOn" => Predicate::On,
             "isLeftOf" => Predicate::LeftOf,
@@ -471,11 +471,28 @@ impl SceneGraph {
     }
 
     /// Everything but the explanation, for the stability test and for merging equal graphs.
-    pub fn content_key(&self) -> String {
-        format!(
+    pub fn content_key(&self) -> u64 {
+        use std::fmt::Write;
+        // The Debug text streamed through FNV-1a: no string is built (comparing graphs by
+        // their text cost more than understanding them), and the same graph gives the
+        // same key in every run.
+        struct Fnv(u64);
+        impl Write for Fnv {
+            fn write_str(&mut self, s: &str) -> std::fmt::Result {
+                for b in s.bytes() {
+                    self.0 = (self.0 ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+                }
+                Ok(())
+            }
+        }
+        let mut f = Fnv(0xcbf2_9ce4_8422_2325);
+        write!(
+            f,
             "{:?}|{:?}|{:?}|{:?}",
             self.entities, self.relations, self.events, self.claims
         )
+        .expect("hashing does not fail");
+        f.0
     }
 
     /// The graph as the JSON of `naivphys understand --json`.

@@ -41,6 +41,10 @@ pub struct UnderstandingParams {
     pub seed: u64,
     /// Leaves of the sampling tree beyond which passes draw instead of expanding.
     pub max_graphs: usize,
+    /// Graphs carried from one step to the next (drawn from the step's leaves by
+    /// systematic resampling, so a long run holds a belief of fixed size, as a particle
+    /// filter does).
+    pub carried: usize,
     /// Drop offending statements (and say so) instead of only reporting them.
     pub autocorrect: bool,
 }
@@ -52,7 +56,8 @@ impl Default for UnderstandingParams {
             p: 2,
             max_iter: 20,
             seed: 0,
-            max_graphs: 4096,
+            max_graphs: 256,
+            carried: 32,
             autocorrect: false,
         }
     }
@@ -78,6 +83,9 @@ pub struct StepUnderstanding {
     pub graphs: Vec<SceneGraph>,
     /// Distinct leaves of the sampling tree.
     pub leaves: usize,
+    /// Distinct graphs carried to the next step, and what the resampling did (`None`
+    /// when every leaf was carried).
+    pub carried: (usize, Option<String>),
     /// Repetitions of the passes until stable.
     pub iterations: usize,
     /// Whether the graphs were stable before MaxIter.
@@ -100,6 +108,8 @@ pub struct ContextUnderstanding {
     rng: rand_chacha::ChaCha8Rng,
     texts: Vec<Vec<String>>,
     previous: Vec<SceneGraph>,
+    /// What the next step refines: `previous`, resampled to at most `params.carried`.
+    carried: Vec<SceneGraph>,
     /// The steps understood so far.
     pub steps: Vec<StepUnderstanding>,
 }
@@ -129,6 +139,7 @@ impl ContextUnderstanding {
             params,
             texts: Vec::new(),
             previous: Vec::new(),
+            carried: Vec::new(),
             steps: Vec::new(),
         }
     }
@@ -225,10 +236,10 @@ impl ContextUnderstanding {
             texts: self.texts.clone(),
             guess: false,
         };
-        let start: Vec<SceneGraph> = if self.previous.is_empty() {
+        let start: Vec<SceneGraph> = if self.carried.is_empty() {
             vec![SceneGraph::default()]
         } else {
-            self.previous
+            self.carried
                 .iter()
                 .cloned()
                 .map(|mut g| {
@@ -260,7 +271,7 @@ impl ContextUnderstanding {
         let mut stable = false;
         while iterations < self.params.max_iter {
             iterations += 1;
-            let before: Vec<String> = graphs.iter().map(SceneGraph::content_key).collect();
+            let before: Vec<u64> = graphs.iter().map(SceneGraph::content_key).collect();
             graphs = passes::infer_role_in_event(graphs, &mut cx);
             graphs = passes::infer_potential_role_player(graphs, &mut cx);
             graphs = passes::refine_concept_definition(graphs, &mut cx);
@@ -270,7 +281,7 @@ impl ContextUnderstanding {
             graphs = spatial::resolve_spatial_direction(graphs, &mut cx);
             graphs = spatial::resolve_spatial_proximity(graphs, &mut cx);
             graphs = properties::resolve_object_properties(graphs, &mut cx);
-            let after: Vec<String> = graphs.iter().map(SceneGraph::content_key).collect();
+            let after: Vec<u64> = graphs.iter().map(SceneGraph::content_key).collect();
             if before == after {
                 if cx.guess {
                     stable = true;
@@ -319,12 +330,15 @@ impl ContextUnderstanding {
         let merged = normalize_graph_weight(leaves);
         let n = merged.len();
         let sampled = weighted_graph_sampling(&merged, self.params.samples, &mut self.rng);
+        let (carried, note) = carry_belief(&merged, self.params.carried, &mut self.rng);
+        self.carried = carried;
         self.previous = merged;
         StepUnderstanding {
             t,
             narrative: text.trim().to_string(),
             graphs: sampled,
             leaves: n,
+            carried: (self.carried.len(), note),
             iterations,
             stable,
             plausibility,
@@ -386,7 +400,7 @@ fn transition_check(
 /// NormalizeGraphWeight (line 23): equal leaves merged (weights added), weights summing to 1.
 pub fn normalize_graph_weight(leaves: Vec<SceneGraph>) -> Vec<SceneGraph> {
     let mut merged: Vec<SceneGraph> = Vec::new();
-    let mut index: BTreeMap<String, usize> = BTreeMap::new();
+    let mut index: BTreeMap<u64, usize> = BTreeMap::new();
     for g in leaves {
         let key = g.content_key();
         match index.get(&key) {
@@ -404,6 +418,59 @@ pub fn normalize_graph_weight(leaves: Vec<SceneGraph>) -> Vec<SceneGraph> {
         }
     }
     merged
+}
+
+/// The belief a step hands to the next: every leaf when there are at most `n`, else `n`
+/// draws by systematic resampling (one uniform offset, `n` evenly spaced pointers into
+/// the cumulative weights: each leaf gets within one of `n` times its weight), equal
+/// draws merged, weight the share of draws. Each carried graph says so in its
+/// explanation; the note says what was pruned.
+pub fn carry_belief(
+    leaves: &[SceneGraph],
+    n: usize,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> (Vec<SceneGraph>, Option<String>) {
+    use rand_core::RngCore;
+    let n = n.max(1);
+    if leaves.len() <= n {
+        return (leaves.to_vec(), None);
+    }
+    let total: f64 = leaves.iter().map(|g| g.weight).sum();
+    let offset = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 / n as f64;
+    let mut counts = vec![0usize; leaves.len()];
+    let (mut acc, mut j) = (0.0, 0);
+    for (i, g) in leaves.iter().enumerate() {
+        acc += g.weight / total;
+        while j < n && offset + j as f64 / n as f64 <= acc {
+            counts[i] += 1;
+            j += 1;
+        }
+    }
+    // Rounding may leave the last pointers past the sum: they fall on the last leaf.
+    counts[leaves.len() - 1] += n - j;
+    let mut kept_weight = 0.0;
+    let mut carried = Vec::new();
+    for (g, &c) in leaves.iter().zip(&counts) {
+        if c == 0 {
+            continue;
+        }
+        kept_weight += g.weight / total;
+        let mut g = g.clone();
+        g.explain(format!(
+            "carried to the next step by systematic resampling: {c} of {n} draws (weight {:.4} of the step's leaves)",
+            g.weight / total
+        ));
+        g.weight = c as f64 / n as f64;
+        carried.push(g);
+    }
+    let note = format!(
+        "{} of {} leaves carried to the next step by systematic resampling ({n} draws); the {} pruned held {:.3} of the weight",
+        carried.len(),
+        leaves.len(),
+        leaves.len() - carried.len(),
+        1.0 - kept_weight
+    );
+    (carried, Some(note))
 }
 
 /// WeightedGraphSampling (lines 25-27): M graphs drawn with replacement by weight.
@@ -485,7 +552,8 @@ impl StepUnderstanding {
             "plausibility": {"verdict": self.plausibility.verdict.name(), "reasons": self.plausibility.reasons},
             "transition": {"probability": self.transition_probability, "warnings": self.warnings},
             "autocorrected": self.dropped,
-            "tree": {"leaves": self.leaves, "iterations": self.iterations, "stable": self.stable}})
+            "tree": {"leaves": self.leaves, "iterations": self.iterations, "stable": self.stable,
+                "carried": self.carried.0, "resampling": self.carried.1}})
     }
 
     /// The step as readable text.
@@ -520,6 +588,9 @@ impl StepUnderstanding {
                 " (MaxIter reached)"
             }
         ));
+        if let Some(note) = &self.carried.1 {
+            s.push_str(&format!("  belief: {note}\n"));
+        }
         for (i, g) in self.graphs.iter().enumerate() {
             s.push_str(&format!("  graph {} (weight {:.4})\n", i + 1, g.weight));
             for e in &g.entities {

@@ -598,78 +598,121 @@ fn attributes_fit(kb: &Knowledge, e: &Entity, attrs: &[StatedAttribute]) -> bool
 /// attributes fit; an indefinite one ("a robot") is a new entity.
 pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
-        let Some(i) = g.entities.iter().position(|e| e.mention.is_some()) else {
+        if g.entities.iter().all(|e| e.mention.is_none()) {
             return Step::Done;
-        };
-        let m = g.entities[i].clone();
-        let mention = m.mention.clone().expect("mention");
-        let definite = mention
-            .determiner
-            .as_deref()
-            .is_none_or(|d| DEFINITE.contains(&d));
-        let target = definite
-            .then(|| {
-                g.entities[..i]
-                    .iter()
-                    .rev()
-                    .filter(|e| e.mention.is_none() && e.part_of.is_none())
-                    .find(|e| {
+        }
+        // Every mention in one application, in order, each against the entities known
+        // before it; claims and events are renamed once at the end (one rescan per
+        // statement made understanding quadratic in the narrative's length).
+        let mut renamed: std::collections::HashMap<String, String> = Default::default();
+        // Mentions merged into a known entity, by index (increasing).
+        let mut merged: Vec<usize> = Vec::new();
+        // Entities a definite mention may refer to, in order of appearance.
+        let mut known: Vec<usize> = Vec::new();
+        let mut next_id: std::collections::HashMap<String, usize> = Default::default();
+        for i in 0..g.entities.len() {
+            let Some(mention) = g.entities[i].mention.clone() else {
+                if g.entities[i].part_of.is_none() {
+                    known.push(i);
+                }
+                continue;
+            };
+            let m = g.entities[i].clone();
+            let definite = mention
+                .determiner
+                .as_deref()
+                .is_none_or(|d| DEFINITE.contains(&d));
+            let target = definite
+                .then(|| {
+                    known.iter().rev().copied().find(|&k| {
+                        let e = &g.entities[k];
                         cx.kb.is_a(&e.class_iri, &m.class_iri)
                             && attributes_fit(&cx.kb, e, &m.stated)
                     })
-                    .map(|e| e.id.clone())
-            })
-            .flatten();
-        let quote = cx.quote(mention.statement);
-        let final_id = match target {
-            Some(t) => {
-                g.entities.remove(i);
-                let e = g.entity_mut(&t).expect("target");
-                e.stated.extend(m.stated.clone());
-                g.explain(format!(
-                    "ResolveCoreference: '{}' in {quote} is {t} ({} noun phrase of a {} already known)",
-                    mention.noun,
-                    mention.determiner.as_deref().unwrap_or("bare"),
-                    cx.kb.label(&m.class_iri)
-                ));
-                t
-            }
-            None => {
-                let id = g.new_id(&id_stem(&m.class_iri));
-                let e = &mut g.entities[i];
-                e.id = id.clone();
-                e.mention = None;
-                e.why = format!("stated: '{}' in {quote}", mention.noun);
-                g.explain(format!(
-                    "ResolveCoreference: '{}' in {quote} is a new entity {id}{}",
-                    mention.noun,
-                    if definite {
-                        ""
-                    } else {
-                        " (indefinite article)"
+                })
+                .flatten();
+            let quote = cx.quote(mention.statement);
+            let final_id = match target {
+                Some(k) => {
+                    merged.push(i);
+                    let e = &mut g.entities[k];
+                    e.stated.extend(m.stated.clone());
+                    let t = e.id.clone();
+                    g.explain(format!(
+                        "ResolveCoreference: '{}' in {quote} is {t} ({} noun phrase of a {} already known)",
+                        mention.noun,
+                        mention.determiner.as_deref().unwrap_or("bare"),
+                        cx.kb.label(&m.class_iri)
+                    ));
+                    t
+                }
+                None => {
+                    let stem = id_stem(&m.class_iri);
+                    let n = match next_id.get(&stem) {
+                        Some(&n) => n,
+                        None => id_number(g, &stem),
+                    };
+                    next_id.insert(stem.clone(), n + 1);
+                    let id = format!("{stem}_{}", n + 1);
+                    let e = &mut g.entities[i];
+                    e.id = id.clone();
+                    e.mention = None;
+                    e.why = format!("stated: '{}' in {quote}", mention.noun);
+                    if e.part_of.is_none() {
+                        known.push(i);
                     }
-                ));
-                id
+                    g.explain(format!(
+                        "ResolveCoreference: '{}' in {quote} is a new entity {id}{}",
+                        mention.noun,
+                        if definite {
+                            ""
+                        } else {
+                            " (indefinite article)"
+                        }
+                    ));
+                    id
+                }
+            };
+            renamed.insert(m.id.clone(), final_id);
+        }
+        let mut k = 0;
+        g.entities.retain(|_| {
+            k += 1;
+            merged.binary_search(&(k - 1)).is_err()
+        });
+        let rename = |x: &mut String| {
+            if let Some(to) = renamed.get(x.as_str()) {
+                *x = to.clone();
             }
         };
         for c in &mut g.claims {
-            for x in [&mut c.subject, &mut c.object] {
-                if *x == m.id {
-                    *x = final_id.clone();
-                }
-            }
+            rename(&mut c.subject);
+            rename(&mut c.object);
         }
         for ev in &mut g.events {
             if let Some((s, o)) = &mut ev.stated_players {
-                for x in [s, o] {
-                    if *x == m.id {
-                        *x = final_id.clone();
-                    }
-                }
+                rename(s);
+                rename(o);
             }
         }
         Step::Again
     })
+}
+
+/// The largest n of the ids `stem_n` in use (0 when none).
+fn id_number(g: &SceneGraph, stem: &str) -> usize {
+    g.entities
+        .iter()
+        .map(|e| e.id.as_str())
+        .chain(g.events.iter().map(|e| e.id.as_str()))
+        .filter_map(|id| {
+            id.strip_prefix(stem)?
+                .strip_prefix('_')?
+                .parse::<usize>()
+                .ok()
+        })
+        .max()
+        .unwrap_or(0)
 }
 
 /// Whether `class` is something a role can be given as a new inferred entity.

@@ -287,14 +287,41 @@ pub fn resolve_spatial_containment(
     })
 }
 
-fn claim_order(kb: &Knowledge, g: &SceneGraph, c: &Claim) -> u8 {
-    // Fluids into vessels first: "on the table" then moves the vessel, not the fluid.
-    let p = Predicate::from_property(&c.property);
-    match p {
-        Some(Predicate::In) if is_vessel(kb, g.class_of(&c.object)) => 0,
-        Some(Predicate::In) | Some(Predicate::On) => 1,
-        _ => 2,
+/// The placement claim to apply next: the first `in` a vessel (fluids into vessels
+/// first: "on the table" then moves the vessel, not the fluid), else the first `in` or
+/// `on`. Asks K once per class: this runs once per claim applied.
+fn first_placement_claim(kb: &Knowledge, g: &SceneGraph) -> Option<usize> {
+    let mut best: Option<(u8, usize)> = None;
+    let mut vessel: Vec<(&str, bool)> = Vec::new();
+    for (i, c) in g.claims.iter().enumerate() {
+        let Some(p) = Predicate::from_property(&c.property).filter(|p| p.is_placement()) else {
+            continue;
+        };
+        if is_mention(&c.subject) || is_mention(&c.object) {
+            continue;
+        }
+        let order = if p == Predicate::In {
+            let class = g.class_of(&c.object);
+            let v = match vessel.iter().find(|(k, _)| *k == class) {
+                Some(&(_, v)) => v,
+                None => {
+                    let v = is_vessel(kb, class);
+                    vessel.push((class, v));
+                    v
+                }
+            };
+            if v { 0 } else { 1 }
+        } else {
+            1
+        };
+        if best.is_none_or(|(o, _)| order < o) {
+            best = Some((order, i));
+            if order == 0 {
+                break;
+            }
+        }
     }
+    best.map(|(_, i)| i)
 }
 
 /// Index of the first claim of a predicate `want` accepts whose ends are both entities.
@@ -333,14 +360,7 @@ fn take_claim(
 
 fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     let kb = &cx.kb;
-    let i = g
-        .claims
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| !is_mention(&c.subject) && !is_mention(&c.object))
-        .filter(|(_, c)| Predicate::from_property(&c.property).is_some_and(|p| p.is_placement()))
-        .min_by_key(|(i, c)| (claim_order(kb, g, c), *i))
-        .map(|(i, _)| i)?;
+    let i = first_placement_claim(kb, g)?;
     let Some((c, pred, quote)) = take_claim(g, cx, i, "ResolveSpatialContainment") else {
         return Some(Step::Again);
     };

@@ -1,6 +1,7 @@
 //! N, the narrative: ACDL, the abstract context description language of the paper
 //! (section III.C), its vocabulary grounded in the ontology K.
 
+pub mod generate;
 pub mod lexer;
 pub mod parser;
 pub mod syntax;

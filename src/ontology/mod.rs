@@ -67,7 +67,12 @@ pub struct WorldOntology {
     ranges: BTreeMap<String, BTreeSet<String>>,
     individual_types: BTreeMap<String, BTreeSet<String>>,
     direct_supers: BTreeMap<String, BTreeSet<String>>,
+    /// Every class's superclasses (transitive), built with the other indexes: context
+    /// understanding asks for them for every claim of every graph.
+    super_closure: BTreeMap<String, BTreeSet<String>>,
     restrictions: Vec<Restriction>,
+    /// Indexes into `restrictions` by restricted class, in order.
+    restrictions_by_class: BTreeMap<String, Vec<usize>>,
     disjoint: Vec<BTreeSet<String>>,
     annotations: BTreeMap<String, Vec<(String, String)>>,
 }
@@ -142,6 +147,17 @@ impl WorldOntology {
             self.add_component(&ac.component, &notes);
         }
         self.components = components;
+        self.super_closure = self
+            .direct_supers
+            .keys()
+            .map(|c| (c.clone(), self.walk_superclasses(c)))
+            .collect();
+        for (i, r) in self.restrictions.iter().enumerate() {
+            self.restrictions_by_class
+                .entry(r.class.clone())
+                .or_default()
+                .push(i);
+        }
     }
 
     /// Adds a component (axiom, declaration, annotation) at run time; answers follow.
@@ -394,6 +410,10 @@ impl WorldOntology {
 
     /// All named superclasses of `class`, transitively (equivalences included), not itself.
     pub fn superclasses(&self, class: &str) -> BTreeSet<String> {
+        self.super_closure.get(class).cloned().unwrap_or_default()
+    }
+
+    fn walk_superclasses(&self, class: &str) -> BTreeSet<String> {
         let mut out = BTreeSet::new();
         let mut stack = vec![class.to_string()];
         while let Some(c) = stack.pop() {
@@ -417,28 +437,31 @@ impl WorldOntology {
 
     /// Whether `sub ⊑ sup` follows from the named-class hierarchy.
     pub fn is_subclass_of(&self, sub: &str, sup: &str) -> bool {
-        sub == sup || self.superclasses(sub).contains(sup)
+        sub == sup || self.super_closure.get(sub).is_some_and(|s| s.contains(sup))
     }
 
     /// Restrictions on `class` and, inherited, on its superclasses.
     pub fn restrictions_of(&self, class: &str) -> Vec<&Restriction> {
-        let mut own = self.superclasses(class);
-        own.insert(class.to_string());
-        self.restrictions
-            .iter()
-            .filter(|r| own.contains(&r.class))
-            .collect()
+        let supers = self.super_closure.get(class);
+        let mut at: Vec<usize> = std::iter::once(class)
+            .chain(supers.into_iter().flatten().map(String::as_str))
+            .filter_map(|c| self.restrictions_by_class.get(c))
+            .flatten()
+            .copied()
+            .collect();
+        // In K's order, as a scan of all restrictions would give them.
+        at.sort_unstable();
+        at.dedup();
+        at.into_iter().map(|i| &self.restrictions[i]).collect()
     }
 
     /// Whether the taxonomy makes `a` and `b` disjoint (directly or through superclasses).
     pub fn are_disjoint(&self, a: &str, b: &str) -> bool {
-        let mut sa = self.superclasses(a);
-        sa.insert(a.to_string());
-        let mut sb = self.superclasses(b);
-        sb.insert(b.to_string());
+        let sa = |c: &String| c == a || self.is_subclass_of(a, c);
+        let sb = |c: &String| c == b || self.is_subclass_of(b, c);
         self.disjoint.iter().any(|set| {
-            let ia: Vec<_> = set.iter().filter(|c| sa.contains(*c)).collect();
-            let ib: Vec<_> = set.iter().filter(|c| sb.contains(*c)).collect();
+            let ia: Vec<_> = set.iter().filter(|c| sa(c)).collect();
+            let ib: Vec<_> = set.iter().filter(|c| sb(c)).collect();
             ia.iter().any(|x| ib.iter().any(|y| x != y))
         })
     }

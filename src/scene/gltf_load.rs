@@ -7,7 +7,7 @@
 //! change the picture (points, lines, orthographic cameras) is an error naming the node.
 
 use super::{Camera, Instance, Intrinsics, Material, Mesh, Projection, Scene, Texture};
-use glam::{Affine3A, Mat4, Vec2, Vec3};
+use glam::{Affine3A, Mat3, Mat4, Vec2, Vec3};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -72,29 +72,152 @@ fn opencv_extras(cam: &gltf::Camera) -> Result<Option<(Intrinsics, u32, u32)>, S
     Ok(Some((k, num("width")? as u32, num("height")? as u32)))
 }
 
-fn material(m: &gltf::Material, tex_map: &HashMap<usize, usize>) -> Material {
+fn material(m: &gltf::Material, tex_map: &HashMap<usize, usize>) -> Result<Material, String> {
+    let label = match (m.index(), m.name()) {
+        (Some(i), Some(n)) => format!("material {i} '{n}'"),
+        (Some(i), None) => format!("material {i}"),
+        (None, _) => "the default material".to_string(),
+    };
     if m.transmission()
         .is_some_and(|t| t.transmission_factor() > 0.0)
     {
         let ior = m.ior().unwrap_or(1.5);
-        return match m.volume().filter(|v| v.thickness_factor() > 0.0) {
-            Some(v) => Material::Dielectric {
-                ior,
-                attenuation_color: Vec3::from(v.attenuation_color()),
-                attenuation_distance: v.attenuation_distance(),
-            },
+        if !(ior.is_finite() && ior > 0.0) {
+            return Err(format!(
+                "{label}: KHR_materials_ior.ior is {ior}; an index of refraction is a finite number > 0 (glass 1.5)"
+            ));
+        }
+        return Ok(match m.volume().filter(|v| v.thickness_factor() > 0.0) {
+            Some(v) => {
+                let d = v.attenuation_distance();
+                if d.is_nan() || d <= 0.0 {
+                    return Err(format!(
+                        "{label}: KHR_materials_volume.attenuationDistance is {d}; it must be > 0 (leave it out for clear glass)"
+                    ));
+                }
+                Material::Dielectric {
+                    ior,
+                    attenuation_color: Vec3::from(v.attenuation_color()),
+                    attenuation_distance: d,
+                }
+            }
             None => Material::ThinDielectric { ior },
-        };
+        });
     }
     let pbr = m.pbr_metallic_roughness();
     let c = pbr.base_color_factor();
     let texture = pbr
         .base_color_texture()
         .and_then(|info| tex_map.get(&info.texture().source().index()).copied());
-    Material::Opaque {
+    Ok(Material::Opaque {
         base_color: Vec3::new(c[0], c[1], c[2]),
         texture,
+    })
+}
+
+/// A camera the renderer can project through: a field of view in (0, pi), a positive
+/// aspect ratio and focal lengths, a pose that is a rotation (with scale) and a position.
+fn check_camera(projection: &Projection, world_from_camera: &Mat4) -> Result<(), String> {
+    match *projection {
+        Projection::Perspective { yfov, aspect } => {
+            if !(yfov.is_finite() && yfov > 0.0 && yfov < std::f32::consts::PI) {
+                return Err(format!(
+                    "perspective.yfov is {yfov} radians; it must lie in (0, pi), e.g. 0.8"
+                ));
+            }
+            if let Some(a) = aspect.filter(|a| !(a.is_finite() && *a > 0.0)) {
+                return Err(format!("perspective.aspectRatio is {a}; it must be > 0"));
+            }
+        }
+        Projection::OpenCv {
+            intrinsics: k,
+            width,
+            height,
+        } => {
+            let finite = [k.fx, k.fy, k.cx, k.cy].iter().all(|x| x.is_finite());
+            if !finite || k.fx <= 0.0 || k.fy <= 0.0 || width == 0 || height == 0 {
+                return Err(format!(
+                    "extras.opencv is fx {} fy {} cx {} cy {} for {width} x {height}: focal lengths must be > 0, the centre finite, the size at least 1 x 1",
+                    k.fx, k.fy, k.cx, k.cy
+                ));
+            }
+        }
     }
+    let det = Mat3::from_mat4(*world_from_camera).determinant();
+    if !det.is_finite() || det.abs() < 1e-12 {
+        return Err(format!(
+            "the camera's world transform is degenerate (determinant {det}): a camera needs a rotation and a position"
+        ));
+    }
+    Ok(())
+}
+
+/// An accessor's elements lie inside its buffer view, and the view inside its buffer.
+fn check_accessor_fits(
+    a: &gltf::Accessor,
+    what: &str,
+    buffers: &[gltf::buffer::Data],
+) -> Result<(), String> {
+    let Some(view) = a.view() else {
+        return Ok(());
+    };
+    let element = a.size();
+    let stride = view.stride().unwrap_or(element);
+    let needed =
+        a.offset() + a.count().saturating_sub(1) * stride + element * (a.count() > 0) as usize;
+    if needed > view.length() {
+        return Err(format!(
+            "{what} (accessor {}: {} elements of {element} bytes from byte {}) needs {needed} bytes of buffer view {}, which holds {}",
+            a.index(),
+            a.count(),
+            a.offset(),
+            view.index(),
+            view.length()
+        ));
+    }
+    let buffer = buffers.get(view.buffer().index()).map_or(0, |b| b.0.len());
+    if view.offset() + view.length() > buffer {
+        return Err(format!(
+            "buffer view {} (bytes {}..{}) ends beyond buffer {}, which holds {buffer} bytes",
+            view.index(),
+            view.offset(),
+            view.offset() + view.length(),
+            view.buffer().index()
+        ));
+    }
+    Ok(())
+}
+
+/// POSITION is VEC3 of FLOAT and indices SCALAR unsigned integers (as glTF requires;
+/// anything else would be read as garbage or abort the reader), both inside their buffers.
+fn check_primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data]) -> Result<(), String> {
+    use gltf::accessor::{DataType, Dimensions};
+    let position = prim
+        .get(&gltf::Semantic::Positions)
+        .ok_or("the primitive has no POSITION attribute")?;
+    if position.dimensions() != Dimensions::Vec3 || position.data_type() != DataType::F32 {
+        return Err(format!(
+            "POSITION (accessor {}) is {:?} of {:?}; glTF requires VEC3 of FLOAT",
+            position.index(),
+            position.dimensions(),
+            position.data_type()
+        ));
+    }
+    check_accessor_fits(&position, "POSITION", buffers)?;
+    if let Some(ix) = prim.indices() {
+        if ix.dimensions() != Dimensions::Scalar
+            || !matches!(ix.data_type(), DataType::U8 | DataType::U16 | DataType::U32)
+        {
+            return Err(format!(
+                "the indices (accessor {}) are {:?} of {:?}; glTF requires SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT",
+                ix.index(),
+                ix.dimensions(),
+                ix.data_type()
+            ));
+        }
+        check_accessor_fits(&ix, "the indices", buffers)?;
+    }
+    Ok(())
 }
 
 /// Loads the default scene (or the first) of a glTF file.
@@ -115,9 +238,23 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
         .ok_or_else(|| err("the file has no scene".into()))?;
     let mut stack: Vec<(gltf::Node, Mat4)> = root.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
     stack.reverse();
+    // glTF's nodes form trees: a node reached twice is a cycle (or a shared child), which
+    // would otherwise be walked forever.
+    let mut reached = vec![false; doc.nodes().len()];
     while let Some((node, parent)) = stack.pop() {
-        let world_from_node = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
         let label = node_label(&node);
+        if std::mem::replace(&mut reached[node.index()], true) {
+            return Err(err(format!(
+                "{label} is reached twice: the node hierarchy has a cycle or a node with two parents (glTF nodes form trees)"
+            )));
+        }
+        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        if !local.is_finite() {
+            return Err(err(format!(
+                "{label}: its transform holds a non-finite number"
+            )));
+        }
+        let world_from_node = parent * local;
         let affine = Affine3A::from_mat4(world_from_node);
         if let Some(cam) = node.camera() {
             let name = cam
@@ -144,6 +281,8 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
                     )));
                 }
             };
+            check_camera(&projection, &world_from_node)
+                .map_err(|e| err(format!("{label}: camera: {e}")))?;
             let world_from_camera = affine * super::gltf_camera_from_opencv_camera();
             scene.cameras.push(Camera {
                 name,
@@ -178,10 +317,16 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
                     }
                 }
                 let mat_key = mat.index();
-                let material_index = *material_map.entry(mat_key).or_insert_with(|| {
-                    scene.materials.push(material(&mat, &tex_map));
-                    scene.materials.len() - 1
-                });
+                let material_index = match material_map.get(&mat_key) {
+                    Some(&m) => m,
+                    None => {
+                        let m =
+                            material(&mat, &tex_map).map_err(|e| err(format!("{label}: {e}")))?;
+                        scene.materials.push(m);
+                        material_map.insert(mat_key, scene.materials.len() - 1);
+                        scene.materials.len() - 1
+                    }
+                };
                 let key = (mesh.index(), prim.index());
                 let mesh_index = match mesh_map.get(&key) {
                     Some(&m) => m,
@@ -259,12 +404,18 @@ fn explain_import_error(path: &Path, e: gltf::Error) -> String {
 }
 
 fn read_primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data]) -> Result<Mesh, String> {
+    check_primitive(prim, buffers)?;
     let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
     let positions: Vec<Vec3> = reader
         .read_positions()
-        .ok_or("the primitive has no POSITION attribute")?
+        .ok_or("the primitive's POSITION data cannot be read")?
         .map(Vec3::from)
         .collect();
+    if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
+        return Err(format!(
+            "vertex {i} of POSITION is {p}: positions must be finite numbers"
+        ));
+    }
     let uvs: Vec<Vec2> = match reader.read_tex_coords(0) {
         Some(t) => t.into_f32().map(Vec2::from).collect(),
         None => Vec::new(),
