@@ -629,23 +629,33 @@ fn imagine_command(
     }
     bar.finish_and_clear();
     let scenes: Vec<naivphys::scene::Scene> = ps.iter().map(|p| p.world.scene.to_scene()).collect();
-    let dir = a.out.join("particles");
-    report["particles"] = write_particles(&dir, &ps, &scenes, &per_particle)?.into();
     let name = if anticipate.is_some() {
         "events.json"
     } else {
         "particles.json"
     };
-    naivphys::io::write_atomic(
-        &a.out.join(name),
-        serde_json::to_string_pretty(&report)
-            .map_err(|e| e.to_string())?
-            .as_bytes(),
-    )
-    .map_err(|e| format!("cannot write {}: {e}", a.out.join(name).display()))?;
-    println!("{} particles: {}", ps.len(), dir.display());
+    // Particles, report and views appear together or not at all.
+    naivphys::io::write_folder(&a.out, |out| {
+        report["particles"] =
+            write_particles(&out.join("particles"), &ps, &scenes, &per_particle)?.into();
+        naivphys::io::write_atomic(
+            &out.join(name),
+            serde_json::to_string_pretty(&report)
+                .map_err(|e| e.to_string())?
+                .as_bytes(),
+        )
+        .map_err(|e| format!("cannot write {}: {e}", a.out.join(name).display()))?;
+        if !a.no_render {
+            render_particle_views(out, &ps, &scenes, &settings)?;
+        }
+        Ok(())
+    })?;
+    println!(
+        "{} particles: {}",
+        ps.len(),
+        a.out.join("particles").display()
+    );
     if !a.no_render {
-        render_particle_views(&a.out, &ps, &scenes, &settings)?;
         println!("views and belief view: {}", a.out.display());
     }
     Ok(())
@@ -861,7 +871,9 @@ fn run(cli: Cli) -> Result<(), String> {
             };
             settings.spp_side()?;
             let gpu = GpuContext::new().map_err(|e| e.to_string())?;
-            render_file(&gpu, &a.scene, &a.out, a.camera.as_deref(), &settings)?;
+            naivphys::io::write_folder(&a.out, |out| {
+                render_file(&gpu, &a.scene, out, a.camera.as_deref(), &settings)
+            })?;
             println!("wrote {} (adapter: {})", a.out.display(), gpu.describe());
             Ok(())
         }
@@ -912,16 +924,19 @@ fn run(cli: Cli) -> Result<(), String> {
             settings.spp_side()?;
             let scenes = demo_scenes::demo_scenes();
             let bar = indicatif::ProgressBar::new(scenes.len() as u64);
-            for (name, scene) in scenes {
-                bar.set_message(name);
-                let path = dir.join(name);
-                if !path.exists() {
-                    naivphys::scene::gltf_write::write_gltf(&scene, &path)?;
+            naivphys::io::write_folder(&out, |staged| {
+                for (name, scene) in scenes {
+                    bar.set_message(name);
+                    let path = dir.join(name);
+                    if !path.exists() {
+                        naivphys::scene::gltf_write::write_gltf(&scene, &path)?;
+                    }
+                    let stem = name.trim_end_matches(".gltf");
+                    render_file(&gpu, &path, &staged.join(stem), None, &settings)?;
+                    bar.inc(1);
                 }
-                let stem = name.trim_end_matches(".gltf");
-                render_file(&gpu, &path, &out.join(stem), None, &settings)?;
-                bar.inc(1);
-            }
+                Ok(())
+            })?;
             bar.finish_and_clear();
             println!(
                 "wrote the embedded scenes' renders to {} (adapter: {})",

@@ -982,3 +982,95 @@ fn perceive_and_eval_write_bop_results_explanations_and_reports() {
         String::from_utf8_lossy(&r.stderr)
     );
 }
+
+#[test]
+fn a_failed_command_leaves_its_output_folder_as_it_was() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes/glass_sphere.gltf");
+    let listing = |d: &std::path::Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    // A folder where render's depth.png goes: render fails, and none of its files appear.
+    let out = temp("half_render");
+    std::fs::create_dir_all(out.join("depth.png")).unwrap();
+    let r = naivphys()
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--width",
+            "32",
+            "--height",
+            "24",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        r.status.code() == Some(1) && e.contains("depth.png") && e.contains("in the way"),
+        "{e}"
+    );
+    assert_eq!(listing(&out), vec!["depth.png"]);
+    // The same for imagine: no particles/ or particles.json without the views.
+    let out = temp("half_imagine");
+    std::fs::create_dir_all(out.join("belief.png")).unwrap();
+    let r = naivphys()
+        .args([
+            "imagine",
+            "--text",
+            "The spoon is in the bowl.",
+            "--particles",
+            "2",
+            "--width",
+            "32",
+            "--height",
+            "24",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        r.status.code() == Some(1) && e.contains("belief.png"),
+        "{e}"
+    );
+    assert_eq!(listing(&out), vec!["belief.png"]);
+    // An --out that is a file is named as such.
+    let file = temp("out_is_file").join("file");
+    std::fs::write(&file, "x").unwrap();
+    let r = naivphys()
+        .args(["render", scene.to_str().unwrap(), "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        !r.status.success() && e.contains("is a file, not a folder"),
+        "{e}"
+    );
+    // A run that succeeds replaces the earlier run's files.
+    let out = temp("rerun");
+    for _ in 0..2 {
+        let r = naivphys()
+            .args([
+                "render",
+                scene.to_str().unwrap(),
+                "--width",
+                "32",
+                "--height",
+                "24",
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    assert_eq!(listing(&out).len(), 6, "{:?}", listing(&out));
+}

@@ -1019,3 +1019,87 @@ fn a_long_run_holds_a_belief_of_bounded_size() {
     }
     assert!(cu.steps.iter().any(|s| s.carried.1.is_some()));
 }
+
+#[test]
+fn a_loop_of_supports_is_a_contradiction_within_a_step_and_a_change_across_steps() {
+    let k = k();
+    for text in [
+        "The plate is on the bowl. The bowl is on the plate.",
+        "The plate is on the bowl. The bowl is on the box. The box is on the plate.",
+        "The mug is in the bowl. The bowl is in the mug.",
+    ] {
+        let cu = understand(&k, text, params(4, 0));
+        let s = &cu.steps[0];
+        assert_eq!(s.plausibility.verdict, Verdict::Contradictory, "{text}");
+        assert!(
+            s.plausibility
+                .reasons
+                .iter()
+                .any(|r| r.contains("would close the loop")),
+            "{text}: {:?}",
+            s.plausibility.reasons
+        );
+        // No graph holds the loop: every entity's chain of supports ends.
+        for g in &s.graphs {
+            for e in &g.entities {
+                let chain = g.ancestors(&e.id);
+                assert!(!chain.contains(&e.id), "{text}: {} rests on itself", e.id);
+            }
+        }
+    }
+    let cu = understand(
+        &k,
+        "The plate is on the bowl.\n---\nThe bowl is on the plate.",
+        params(4, 0),
+    );
+    let s = &cu.steps[1];
+    assert_eq!(s.plausibility.verdict, Verdict::Plausible);
+    for g in &s.graphs {
+        assert!(g.holds("bowl_1", Predicate::On, "plate_1"));
+        assert!(!g.holds("plate_1", Predicate::On, "bowl_1"));
+        assert!(
+            g.explanation
+                .iter()
+                .any(|l| l.contains("ends plate_1 on bowl_1"))
+        );
+    }
+}
+
+#[test]
+fn two_masses_stated_for_one_object_in_one_step_contradict() {
+    let k = k();
+    let cu = understand(
+        &k,
+        "The 200 g bowl is on the table. The 300 g bowl is on the table.",
+        params(4, 0),
+    );
+    let s = &cu.steps[0];
+    assert_eq!(s.plausibility.verdict, Verdict::Contradictory);
+    assert!(
+        s.plausibility
+            .reasons
+            .iter()
+            .any(|r| r.contains("cannot weigh 0.2 kg and 0.3 kg")),
+        "{:?}",
+        s.plausibility.reasons
+    );
+    // The first statement stands; the same mass twice is no conflict.
+    for g in &s.graphs {
+        assert_eq!(
+            g.entity("bowl_1")
+                .unwrap()
+                .properties
+                .mass_kg
+                .as_ref()
+                .unwrap()
+                .value,
+            0.2
+        );
+    }
+    let cu = understand(
+        &k,
+        "The 200 g bowl is on the table. The 200 g bowl is near the mug.",
+        params(4, 0),
+    );
+    assert_eq!(cu.steps[0].plausibility.verdict, Verdict::Plausible);
+}

@@ -42,6 +42,21 @@ fn apply_stated(g: &mut SceneGraph, i: usize, cx: &mut PassContext) {
                     );
                 continue;
             }
+            // Two masses stated in one step for one object cannot both hold; a later
+            // step may weigh it again (what is in it changed).
+            if let Some(old) = &g.entities[i].properties.mass_kg
+                && let Some(before) = old.stated.filter(|s| s.step == a.statement.step)
+                && (old.value - m).abs() > 1e-9
+            {
+                let reason = format!(
+                    "{quote} contradicts {}: {id} cannot weigh {} kg and {m} kg at once",
+                    cx.quote(before),
+                    old.value
+                );
+                g.flag(Verdict::Contradictory, reason.clone(), Some(a.statement));
+                g.explain(format!("ResolveObjectProperties: not applied: {reason}"));
+                continue;
+            }
             g.entities[i].properties.mass_kg = Some(Valued {
                 value: m,
                 stated: Some(a.statement),

@@ -324,6 +324,56 @@ fn first_placement_claim(kb: &Knowledge, g: &SceneGraph) -> Option<usize> {
     best.map(|(_, i)| i)
 }
 
+/// `subject pred object` would close a loop of supports or containers when `object`
+/// already rests, through its chain, on `subject` (the plate on the bowl, the bowl on the
+/// plate): nothing would hold either up. Stated in the same step, the claims contradict
+/// each other: flagged, and the new one is not applied (`Some`). A link from an earlier
+/// step or an inferred one is what the new statement changes: it is removed, and the
+/// claim goes on (`None`).
+fn break_placement_cycle(
+    g: &mut SceneGraph,
+    cx: &PassContext,
+    subject: &str,
+    pred: Predicate,
+    object: &str,
+    quote: &str,
+) -> Option<Step> {
+    let chain = g.ancestors(object);
+    let k = chain.iter().position(|a| a == subject)?;
+    let on_subject = if k == 0 {
+        object.to_string()
+    } else {
+        chain[k - 1].clone()
+    };
+    let link = g.placement(&on_subject).cloned()?;
+    let loop_text = std::iter::once(subject.to_string())
+        .chain(std::iter::once(object.to_string()))
+        .chain(chain[..=k].iter().cloned())
+        .collect::<Vec<_>>()
+        .join(" -> ");
+    match link.statement {
+        Some(s) if s.step == cx.step => {
+            let reason = format!(
+                "{quote} contradicts {}: {subject} {} {object} would close the loop {loop_text}, where nothing holds the others up",
+                cx.quote(s),
+                pred.name()
+            );
+            g.flag(Verdict::Contradictory, reason.clone(), Some(s));
+            g.explain(format!("ResolveSpatialContainment: not applied: {reason}"));
+            Some(Step::Again)
+        }
+        _ => {
+            remove_placement(g, &on_subject);
+            g.explain(format!(
+                "ResolveSpatialContainment: {quote} ends {on_subject} {} {subject} ({}): the two cannot each rest on the other",
+                link.predicate.name(),
+                if link.statement.is_some() { "stated before" } else { "inferred" }
+            ));
+            None
+        }
+    }
+}
+
 /// Index of the first claim of a predicate `want` accepts whose ends are both entities.
 fn resolved_claim(g: &SceneGraph, want: impl Fn(Predicate) -> bool) -> Option<usize> {
     g.claims.iter().position(|c| {
@@ -504,6 +554,9 @@ fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Ste
                 ));
             }
         }
+    }
+    if let Some(step) = break_placement_cycle(g, cx, &subject, pred, &c.object, &quote) {
+        return Some(step);
     }
     g.relations.push(relation(
         &subject,
