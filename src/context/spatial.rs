@@ -828,12 +828,14 @@ fn give_rooms(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     let kb = &cx.kb;
     let room_class = np("Room");
     // Roots that are not in a room.
-    let root = g
+    let roots: Vec<String> = g
         .entities
         .iter()
         .filter(|e| placeable(kb, g, e) && !kb.is_a(&e.class_iri, &room_class))
-        .find(|e| g.placement(&e.id).is_none())
-        .map(|e| e.id.clone())?;
+        .filter(|e| g.placement(&e.id).is_none())
+        .map(|e| e.id.clone())
+        .collect();
+    let root = roots.first()?.clone();
     let rooms: Vec<String> = g
         .entities
         .iter()
@@ -846,11 +848,14 @@ fn give_rooms(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
         } else {
             format!("{room} is the room the narrative named last")
         };
-        g.relations
-            .push(relation(&root, Predicate::In, room, None, why.clone()));
-        g.explain(format!(
-            "ResolveSpatialContainment: {root} in {room} ({why})"
-        ));
+        // Every root at once: placing one changes no other's.
+        for root in &roots {
+            g.relations
+                .push(relation(root, Predicate::In, room, None, why.clone()));
+            g.explain(format!(
+                "ResolveSpatialContainment: {root} in {room} ({why})"
+            ));
+        }
         return Some(Step::Again);
     }
     // No room known: the room classes whose ∃canContain fillers cover the most entities,
