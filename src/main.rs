@@ -604,6 +604,10 @@ fn imagine_command(
             ids.join(", ")
         ));
     }
+    for s in program.iter().flat_map(|p| &p.steps) {
+        actions::check_holdable(&s.schema, &step.graphs[0], &kb)
+            .map_err(|e| format!("--action: {e}"))?;
+    }
     let bar = indicatif::ProgressBar::new_spinner()
         .with_message(format!("imagining and settling {} particles", a.particles));
     bar.enable_steady_tick(std::time::Duration::from_millis(200));

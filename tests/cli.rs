@@ -248,6 +248,14 @@ fn bad_input_gives_clear_errors() {
     for (action, says) in [
         ("tilt bowl_1 NaN", "finite number in [-180, 180]"),
         ("wait 1 2 3", "unexpected '2'"),
+        (
+            "grasp table_1",
+            "cannot grasp table_1: a table stands on the floor",
+        ),
+        (
+            "tilt kitchen_1 30",
+            "cannot tilt kitchen_1: a kitchen is a room",
+        ),
     ] {
         let args = [
             "anticipate",

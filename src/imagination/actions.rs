@@ -42,6 +42,34 @@ impl Schema {
     }
 }
 
+/// Whether the robot's gripper can act on `id` as `schema` asks: grasping or tilting
+/// takes an object it can hold, not furniture, an agent (itself included) or a room
+/// (what K says stands on the floor, `np:standsOnFloor`).
+pub fn check_holdable(schema: &Schema, graph: &SceneGraph, kb: &Knowledge) -> Result<(), String> {
+    let (Schema::Grasp(id) | Schema::Tilt(id, _)) = schema else {
+        return Ok(());
+    };
+    let Some(e) = graph.entity(id) else {
+        return Ok(());
+    };
+    let verb = if matches!(schema, Schema::Grasp(_)) {
+        "grasp"
+    } else {
+        "tilt"
+    };
+    let label = kb.label(&e.class_iri);
+    let why = if kb.is_a(&e.class_iri, &np("Room")) {
+        format!("a {label} is a room")
+    } else if kb.flag(&e.class_iri, "standsOnFloor") {
+        format!("a {label} stands on the floor (np:standsOnFloor: furniture and agents)")
+    } else {
+        return Ok(());
+    };
+    Err(format!(
+        "the robot cannot {verb} {id}: {why}; {verb} takes an object the gripper can hold"
+    ))
+}
+
 /// A schema with its duration in seconds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Timed {
