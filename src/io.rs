@@ -79,3 +79,19 @@ pub fn write_folder<T>(
     let _ = std::fs::remove_dir(&staging);
     Ok(value)
 }
+
+/// Text read from `bytes` of `source` (a file's path, or `<stdin>`): bytes that are not
+/// UTF-8 are an error with their line, column and byte offset.
+pub fn utf8_text(source: &str, bytes: Vec<u8>) -> Result<String, String> {
+    String::from_utf8(bytes).map_err(|e| {
+        let k = e.utf8_error().valid_up_to();
+        let bytes = e.as_bytes();
+        let valid = std::str::from_utf8(&bytes[..k]).unwrap_or_default();
+        let line = valid.matches('\n').count() + 1;
+        let column = valid.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        format!(
+            "{source}: line {line}, column {column} (byte {k}): byte 0x{:02x} is not UTF-8; narratives are UTF-8 text",
+            bytes[k]
+        )
+    })
+}

@@ -495,15 +495,20 @@ fn read_narrative(
     Ok(match (text, file) {
         (Some(t), _) => ("--text".to_string(), t.clone()),
         (None, Some(f)) if f.as_os_str() == "-" => {
-            let mut t = String::new();
-            std::io::Read::read_to_string(&mut std::io::stdin(), &mut t)
+            let mut bytes = Vec::new();
+            std::io::Read::read_to_end(&mut std::io::stdin(), &mut bytes)
                 .map_err(|e| format!("cannot read standard input: {e}"))?;
-            ("<stdin>".to_string(), t)
+            (
+                "<stdin>".to_string(),
+                naivphys::io::utf8_text("<stdin>", bytes)?,
+            )
         }
-        (None, Some(f)) => (
-            f.display().to_string(),
-            std::fs::read_to_string(f).map_err(|e| format!("cannot read {}: {e}", f.display()))?,
-        ),
+        (None, Some(f)) => {
+            let bytes =
+                std::fs::read(f).map_err(|e| format!("cannot read {}: {e}", f.display()))?;
+            let name = f.display().to_string();
+            (name.clone(), naivphys::io::utf8_text(&name, bytes)?)
+        }
         (None, None) => {
             return Err("give a narrative file, `-` for standard input, or --text \"...\"".into());
         }
@@ -805,8 +810,9 @@ fn models_export_command(dir: &std::path::Path, ontology: &std::path::Path) -> R
 
 fn perceive_command(a: PerceiveArgs) -> Result<(), String> {
     use naivphys::perception::commands::{PerceiveInput, perceive_command};
-    let text = std::fs::read_to_string(&a.narrative)
+    let bytes = std::fs::read(&a.narrative)
         .map_err(|e| format!("cannot read {}: {e}", a.narrative.display()))?;
+    let text = naivphys::io::utf8_text(&a.narrative.display().to_string(), bytes)?;
     let k = a.fit.ontology()?;
     let gpu = GpuContext::new().map_err(|e| e.to_string())?;
     let name = a.narrative.display().to_string();

@@ -245,6 +245,16 @@ fn bad_input_gives_clear_errors() {
         "finite number >= 0",
     );
     refused(&["understand", "--text", "  \n "], "The narrative is empty");
+    let latin1 = out.join("latin1.acdl");
+    std::fs::write(
+        &latin1,
+        b"The spoon is in the bowl.\nThe \xff bowl is here.",
+    )
+    .unwrap();
+    refused(
+        &["understand", latin1.to_str().unwrap()],
+        "latin1.acdl: line 2, column 5 (byte 30): byte 0xff is not UTF-8",
+    );
     for (action, says) in [
         ("tilt bowl_1 NaN", "finite number in [-180, 180]"),
         ("wait 1 2 3", "unexpected '2'"),
