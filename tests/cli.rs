@@ -1012,22 +1012,25 @@ fn a_failed_command_leaves_its_output_folder_as_it_was() {
         v.sort();
         v
     };
+    let render = |out: &std::path::Path| {
+        naivphys()
+            .args([
+                "render",
+                scene.to_str().unwrap(),
+                "--width",
+                "32",
+                "--height",
+                "24",
+                "--out",
+            ])
+            .arg(out)
+            .output()
+            .unwrap()
+    };
     // A folder where render's depth.png goes: render fails, and none of its files appear.
     let out = temp("half_render");
     std::fs::create_dir_all(out.join("depth.png")).unwrap();
-    let r = naivphys()
-        .args([
-            "render",
-            scene.to_str().unwrap(),
-            "--width",
-            "32",
-            "--height",
-            "24",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let r = render(&out);
     let e = String::from_utf8_lossy(&r.stderr);
     assert!(
         r.status.code() == Some(1) && e.contains("depth.png") && e.contains("in the way"),
@@ -1075,19 +1078,7 @@ fn a_failed_command_leaves_its_output_folder_as_it_was() {
     // A run that succeeds replaces the earlier run's files.
     let out = temp("rerun");
     for _ in 0..2 {
-        let r = naivphys()
-            .args([
-                "render",
-                scene.to_str().unwrap(),
-                "--width",
-                "32",
-                "--height",
-                "24",
-                "--out",
-            ])
-            .arg(&out)
-            .output()
-            .unwrap();
+        let r = render(&out);
         assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     }
     assert_eq!(listing(&out).len(), 6, "{:?}", listing(&out));

@@ -392,8 +392,12 @@ impl SceneGraph {
 
     /// A fresh id `stem_n` (n one more than the largest in use).
     pub fn new_id(&self, stem: &str) -> String {
-        let n = self
-            .entities
+        format!("{stem}_{}", self.largest_id_number(stem) + 1)
+    }
+
+    /// The largest n of the entity and event ids `stem_n` in use (0 when none).
+    pub fn largest_id_number(&self, stem: &str) -> usize {
+        self.entities
             .iter()
             .map(|e| e.id.as_str())
             .chain(self.events.iter().map(|e| e.id.as_str()))
@@ -404,8 +408,7 @@ impl SceneGraph {
                     .ok()
             })
             .max()
-            .unwrap_or(0);
-        format!("{stem}_{}", n + 1)
+            .unwrap_or(0)
     }
 
     /// Adds an inferred entity of `class_iri`; returns its id.

@@ -650,7 +650,7 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
                     let stem = id_stem(&m.class_iri);
                     let n = match next_id.get(&stem) {
                         Some(&n) => n,
-                        None => id_number(g, &stem),
+                        None => g.largest_id_number(&stem),
                     };
                     next_id.insert(stem.clone(), n + 1);
                     let id = format!("{stem}_{}", n + 1);
@@ -697,22 +697,6 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
         }
         Step::Again
     })
-}
-
-/// The largest n of the ids `stem_n` in use (0 when none).
-fn id_number(g: &SceneGraph, stem: &str) -> usize {
-    g.entities
-        .iter()
-        .map(|e| e.id.as_str())
-        .chain(g.events.iter().map(|e| e.id.as_str()))
-        .filter_map(|id| {
-            id.strip_prefix(stem)?
-                .strip_prefix('_')?
-                .parse::<usize>()
-                .ok()
-        })
-        .max()
-        .unwrap_or(0)
 }
 
 /// Whether `class` is something a role can be given as a new inferred entity.

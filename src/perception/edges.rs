@@ -196,10 +196,7 @@ pub fn edges_on_cpu(inp: &EdgeInputs) -> EdgeMaps {
     for _ in 0..HYSTERESIS_PASSES {
         states = grow_edges(&states, inp.width);
     }
-    let states: Vec<u32> = states
-        .into_iter()
-        .map(|s| if s == EDGE_SURE { s } else { EDGE_NONE })
-        .collect();
+    let states = sure_only(states);
     let distance = exact_edge_distance(&states, inp.width, inp.cap);
     EdgeMaps { states, distance }
 }
@@ -218,22 +215,15 @@ fn storage(
         })
 }
 
-/// Runs the edge kernels on the observation `inp` in one submission and reads back the
-/// sure edges and their distance map.
-pub fn edges_on_gpu(
-    gpu: &GpuContext,
-    kernels: &GeometryKernels,
-    inp: &EdgeInputs,
-) -> Result<EdgeMaps, String> {
-    let (w, h) = (inp.width, inp.height);
-    let n = w * h;
-    // Jump flooding packs a pixel's coordinates into 16 bits each.
+/// Jump flooding packs a pixel's coordinates into 16 bits each, and the colour must fit
+/// one storage binding.
+fn check_edge_image(gpu: &GpuContext, w: usize, h: usize) -> Result<(), String> {
     if w == 0 || h == 0 || w > 0xffff || h > 0xffff {
         return Err(format!(
             "the edge kernels take images of 1 to 65535 pixels a side, not {w} x {h}"
         ));
     }
-    let bytes = n as u64 * 16;
+    let bytes = (w * h) as u64 * 16;
     let limit = gpu.device.limits().max_storage_buffer_binding_size;
     if bytes > limit {
         return Err(format!(
@@ -242,51 +232,151 @@ pub fn edges_on_gpu(
             limit >> 20
         ));
     }
-    let colour: Vec<[f32; 4]> = (0..n)
-        .map(|i| {
-            let c = inp.blurred[i];
-            [c.x, c.y, c.z, inp.figure[i] as u32 as f32]
+    Ok(())
+}
+
+/// The edge kernels' storage: inputs, the gradient, two ping-pong buffers (`a`, `b`)
+/// and the distance map.
+struct EdgeBuffers {
+    colour: wgpu::Buffer,
+    depth: wgpu::Buffer,
+    gradient: wgpu::Buffer,
+    a: wgpu::Buffer,
+    b: wgpu::Buffer,
+    distance: wgpu::Buffer,
+}
+
+impl EdgeBuffers {
+    fn upload(gpu: &GpuContext, inp: &EdgeInputs) -> EdgeBuffers {
+        use wgpu::BufferUsages as U;
+        let n = inp.width * inp.height;
+        let colour: Vec<[f32; 4]> = (0..n)
+            .map(|i| {
+                let c = inp.blurred[i];
+                [c.x, c.y, c.z, inp.figure[i] as u32 as f32]
+            })
+            .collect();
+        let depth: Vec<f32> = inp.depth.map_or_else(|| vec![0.0; n], |d| d.to_vec());
+        let zeros = vec![0u32; n];
+        let zeroed = |label: &str, words: usize, extra: U| {
+            storage(
+                gpu,
+                label,
+                bytemuck::cast_slice(&zeros.repeat(words)),
+                extra,
+            )
+        };
+        EdgeBuffers {
+            colour: storage(
+                gpu,
+                "edge colour",
+                bytemuck::cast_slice(&colour),
+                U::empty(),
+            ),
+            depth: storage(gpu, "edge depth", bytemuck::cast_slice(&depth), U::empty()),
+            gradient: zeroed("edge gradient", 2, U::empty()),
+            a: zeroed("edge ping", 1, U::COPY_SRC),
+            b: zeroed("edge pong", 1, U::COPY_SRC),
+            distance: zeroed("edge distance", 1, U::COPY_SRC),
+        }
+    }
+
+    /// A pass's bind group: it reads `a` and writes `b` (`a_to_b`), or the other way.
+    fn group(
+        &self,
+        gpu: &GpuContext,
+        layout: &wgpu::BindGroupLayout,
+        params: &wgpu::Buffer,
+        a_to_b: bool,
+    ) -> wgpu::BindGroup {
+        let (src, dst) = if a_to_b {
+            (&self.a, &self.b)
+        } else {
+            (&self.b, &self.a)
+        };
+        bind(
+            gpu,
+            layout,
+            "edges",
+            &[
+                (0, params),
+                (25, &self.colour),
+                (26, &self.depth),
+                (27, &self.gradient),
+                (28, src),
+                (29, dst),
+                (30, &self.distance),
+            ],
+        )
+    }
+}
+
+fn edge_params(gpu: &GpuContext, inp: &EdgeInputs, jump: u32) -> wgpu::Buffer {
+    let p = GpuEdgeParams {
+        width: inp.width as u32,
+        height: inp.height as u32,
+        jump,
+        pad: 0,
+        high: inp.high,
+        low: 0.5 * inp.high,
+        depth_step: inp.depth_step,
+        cap: inp.cap,
+    };
+    gpu.device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("edge params"),
+            contents: bytemuck::bytes_of(&p),
+            usage: wgpu::BufferUsages::UNIFORM,
         })
-        .collect();
-    let depth: Vec<f32> = inp.depth.map_or_else(|| vec![0.0; n], |d| d.to_vec());
-    use wgpu::BufferUsages as U;
-    let colour = storage(
-        gpu,
-        "edge colour",
-        bytemuck::cast_slice(&colour),
-        U::empty(),
-    );
-    let depth = storage(gpu, "edge depth", bytemuck::cast_slice(&depth), U::empty());
-    let zeros_f = vec![0f32; n];
-    let gradient = storage(
-        gpu,
-        "edge gradient",
-        bytemuck::cast_slice(&vec![[0f32; 2]; n]),
-        U::empty(),
-    );
-    let a = storage(
-        gpu,
-        "edge ping",
-        bytemuck::cast_slice(&vec![0u32; n]),
-        U::COPY_SRC,
-    );
-    let b = storage(
-        gpu,
-        "edge pong",
-        bytemuck::cast_slice(&vec![0u32; n]),
-        U::COPY_SRC,
-    );
-    let distance = storage(
-        gpu,
-        "edge distance",
-        bytemuck::cast_slice(&zeros_f),
-        U::COPY_SRC,
-    );
+}
+
+/// One compute pass of `steps` (kernel name, bind group), each over the whole image.
+fn record_passes(
+    encoder: &mut wgpu::CommandEncoder,
+    kernels: &GeometryKernels,
+    steps: &[(&str, &wgpu::BindGroup)],
+    (width, height): (usize, usize),
+) {
+    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some("edges"),
+        timestamp_writes: None,
+    });
+    for (name, g) in steps {
+        let k = EDGE_ENTRY_POINTS
+            .iter()
+            .position(|e| e == name)
+            .expect("an edge kernel");
+        pass.set_pipeline(&kernels.edges.0[k]);
+        pass.set_bind_group(0, *g, &[]);
+        pass.dispatch_workgroups((width as u32).div_ceil(8), (height as u32).div_ceil(8), 1);
+    }
+}
+
+/// Sure edges only: faint ridges that continued no sure edge are dropped.
+fn sure_only(states: impl IntoIterator<Item = u32>) -> Vec<u32> {
+    states
+        .into_iter()
+        .map(|s| if s == EDGE_SURE { s } else { EDGE_NONE })
+        .collect()
+}
+
+/// Runs the edge kernels on the observation `inp` in one submission and reads back the
+/// sure edges and their distance map.
+pub fn edges_on_gpu(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    inp: &EdgeInputs,
+) -> Result<EdgeMaps, String> {
+    let size = (inp.width, inp.height);
+    check_edge_image(gpu, size.0, size.1)?;
+    let n = size.0 * size.1;
+    let bufs = EdgeBuffers::upload(gpu, inp);
+    let layout = &kernels.edges.1;
     let readback = |label: &str| {
         gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
             size: n as u64 * 4,
-            usage: U::MAP_READ | U::COPY_DST,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
     };
@@ -294,64 +384,12 @@ pub fn edges_on_gpu(
         readback("edge states readback"),
         readback("edge distance readback"),
     );
-    let params = |jump: u32| {
-        let p = GpuEdgeParams {
-            width: w as u32,
-            height: h as u32,
-            jump,
-            pad: 0,
-            high: inp.high,
-            low: 0.5 * inp.high,
-            depth_step: inp.depth_step,
-            cap: inp.cap,
-        };
-        gpu.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("edge params"),
-                contents: bytemuck::bytes_of(&p),
-                usage: U::UNIFORM,
-            })
-    };
-    let (pipelines, layout) = &kernels.edges;
-    let pipeline = |name: &str| {
-        let k = EDGE_ENTRY_POINTS
-            .iter()
-            .position(|&e| e == name)
-            .expect("an edge kernel");
-        &pipelines[k]
-    };
-    // A pass reads `src` and writes `dst`; the two buffers swap between passes.
-    let group = |params: &wgpu::Buffer, src: &wgpu::Buffer, dst: &wgpu::Buffer| {
-        bind(
-            gpu,
-            layout,
-            "edges",
-            &[
-                (0, params),
-                (25, &colour),
-                (26, &depth),
-                (27, &gradient),
-                (28, src),
-                (29, dst),
-                (30, &distance),
-            ],
-        )
-    };
-    let fixed = params(1);
-    let (ab, ba) = (group(&fixed, &a, &b), group(&fixed, &b, &a));
-    let groups = ((w as u32).div_ceil(8), (h as u32).div_ceil(8));
+    let fixed = edge_params(gpu, inp, 1);
+    let (ab, ba) = (
+        bufs.group(gpu, layout, &fixed, true),
+        bufs.group(gpu, layout, &fixed, false),
+    );
     let mut encoder = gpu.device.create_command_encoder(&Default::default());
-    let dispatch = |encoder: &mut wgpu::CommandEncoder, steps: &[(&str, &wgpu::BindGroup)]| {
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("edges"),
-            timestamp_writes: None,
-        });
-        for (name, g) in steps {
-            pass.set_pipeline(pipeline(name));
-            pass.set_bind_group(0, *g, &[]);
-            pass.dispatch_workgroups(groups.0, groups.1, 1);
-        }
-    };
     // Gradient and classes into b; hysteresis back and forth, an even number of passes,
     // so the sure edges end in b.
     let mut steps: Vec<(&str, &wgpu::BindGroup)> =
@@ -359,37 +397,28 @@ pub fn edges_on_gpu(
     for p in 0..HYSTERESIS_PASSES.next_multiple_of(2) {
         steps.push(("grow_edges", if p % 2 == 0 { &ba } else { &ab }));
     }
-    dispatch(&mut encoder, &steps);
-    encoder.copy_buffer_to_buffer(&b, 0, &states_out, 0, n as u64 * 4);
-    let jump_params: Vec<wgpu::Buffer> = JUMPS.iter().map(|&j| params(j)).collect();
+    record_passes(&mut encoder, kernels, &steps, size);
+    encoder.copy_buffer_to_buffer(&bufs.b, 0, &states_out, 0, n as u64 * 4);
+    // Seeds into a, then each jump flips; the last result is read by the distance.
+    let jump_params: Vec<wgpu::Buffer> = JUMPS.iter().map(|&j| edge_params(gpu, inp, j)).collect();
     let jump_groups: Vec<wgpu::BindGroup> = jump_params
         .iter()
         .enumerate()
-        .map(|(k, p)| {
-            if k % 2 == 0 {
-                group(p, &a, &b)
-            } else {
-                group(p, &b, &a)
-            }
-        })
+        .map(|(k, p)| bufs.group(gpu, layout, p, k % 2 == 0))
         .collect();
-    // Seeds into a, then each jump flips; the last result is read by the distance.
     let mut steps: Vec<(&str, &wgpu::BindGroup)> = vec![("seed_edges", &ba)];
     steps.extend(jump_groups.iter().map(|g| ("jump_flood", g)));
-    let last = if JUMPS.len() % 2 == 1 { &ba } else { &ab };
-    steps.push(("distance_to_edge", last));
-    dispatch(&mut encoder, &steps);
-    encoder.copy_buffer_to_buffer(&distance, 0, &distance_out, 0, n as u64 * 4);
+    steps.push((
+        "distance_to_edge",
+        if JUMPS.len() % 2 == 1 { &ba } else { &ab },
+    ));
+    record_passes(&mut encoder, kernels, &steps, size);
+    encoder.copy_buffer_to_buffer(&bufs.distance, 0, &distance_out, 0, n as u64 * 4);
     gpu.queue.submit([encoder.finish()]);
     let states: Vec<u32> = read_buffer(gpu, &states_out)?;
     let distance: Vec<f32> = read_buffer(gpu, &distance_out)?;
-    let states = states
-        .into_iter()
-        .take(n)
-        .map(|s| if s == EDGE_SURE { s } else { EDGE_NONE })
-        .collect();
     Ok(EdgeMaps {
-        states,
+        states: sure_only(states.into_iter().take(n)),
         distance: distance.into_iter().take(n).collect(),
     })
 }

@@ -220,6 +220,40 @@ fn check_primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data]) -> Re
     Ok(())
 }
 
+/// The camera of `node`, checked (see [`check_camera`]).
+fn camera_of(
+    node: &gltf::Node,
+    cam: &gltf::Camera,
+    world_from_node: Mat4,
+) -> Result<Camera, String> {
+    let name = cam
+        .name()
+        .or(node.name())
+        .map(str::to_string)
+        .unwrap_or(format!("camera_{}", cam.index()));
+    let projection = match (opencv_extras(cam)?, cam.projection()) {
+        (Some((k, w, h)), _) => Projection::OpenCv {
+            intrinsics: k,
+            width: w,
+            height: h,
+        },
+        (None, gltf::camera::Projection::Perspective(p)) => Projection::Perspective {
+            yfov: p.yfov(),
+            aspect: p.aspect_ratio(),
+        },
+        (None, gltf::camera::Projection::Orthographic(_)) => {
+            return Err("orthographic cameras are not supported; use a perspective camera".into());
+        }
+    };
+    check_camera(&projection, &world_from_node)?;
+    Ok(Camera {
+        name,
+        world_from_camera: Affine3A::from_mat4(world_from_node)
+            * super::gltf_camera_from_opencv_camera(),
+        projection,
+    })
+}
+
 /// Loads the default scene (or the first) of a glTF file.
 pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
     let err = |what: String| GltfError {
@@ -257,38 +291,9 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
         let world_from_node = parent * local;
         let affine = Affine3A::from_mat4(world_from_node);
         if let Some(cam) = node.camera() {
-            let name = cam
-                .name()
-                .or(node.name())
-                .map(str::to_string)
-                .unwrap_or(format!("camera_{}", cam.index()));
-            let projection = match (
-                opencv_extras(&cam).map_err(|e| err(format!("{label}: camera: {e}")))?,
-                cam.projection(),
-            ) {
-                (Some((k, w, h)), _) => Projection::OpenCv {
-                    intrinsics: k,
-                    width: w,
-                    height: h,
-                },
-                (None, gltf::camera::Projection::Perspective(p)) => Projection::Perspective {
-                    yfov: p.yfov(),
-                    aspect: p.aspect_ratio(),
-                },
-                (None, gltf::camera::Projection::Orthographic(_)) => {
-                    return Err(err(format!(
-                        "{label}: orthographic cameras are not supported; use a perspective camera"
-                    )));
-                }
-            };
-            check_camera(&projection, &world_from_node)
+            let camera = camera_of(&node, &cam, world_from_node)
                 .map_err(|e| err(format!("{label}: camera: {e}")))?;
-            let world_from_camera = affine * super::gltf_camera_from_opencv_camera();
-            scene.cameras.push(Camera {
-                name,
-                world_from_camera,
-                projection,
-            });
+            scene.cameras.push(camera);
         }
         if let Some(mesh) = node.mesh() {
             for prim in mesh.primitives() {
