@@ -3,8 +3,7 @@
 //! against parsing the same text alone (the baseline, measured in the same process).
 //! Then the length curves: one run each of narratives of 10 to 20,000 statements (one
 //! statement pair repeated, the kitchen narrative repeated, random statements) and of 1
-//! to 30 steps of ten random statements (larger random runs take minutes today); a
-//! series stops after a run over 30 s.
+//! to 1000 steps of ten random statements; a series stops after a run over 30 s.
 //! Writes the tables to target/bench-context.md.
 
 use criterion::{Criterion, Throughput};
@@ -117,9 +116,7 @@ fn length_curves(k: &WorldOntology) -> String {
     ];
     for (name, make) in series {
         let sizes: &[usize] = if name == "random" {
-            // Random narratives grow superlinearly today (issue 10): beyond 300 a run
-            // takes minutes.
-            &[10, 30, 100, 300]
+            &[10, 30, 100, 300, 1000]
         } else {
             &[10, 100, 1000, 10_000, 20_000]
         };
@@ -134,7 +131,7 @@ fn length_curves(k: &WorldOntology) -> String {
             }
         }
     }
-    for steps in [1, 3, 10, 30] {
+    for steps in [1, 3, 10, 30, 100, 300, 1000] {
         let t = seconds(k, &random_narrative(7, 10 * steps, steps));
         out.push_str(&format!(
             "| random, 10 per step | {} | {steps} | {t:.2} |\n",

@@ -1103,3 +1103,96 @@ fn two_masses_stated_for_one_object_in_one_step_contradict() {
     );
     assert_eq!(cu.steps[0].plausibility.verdict, Verdict::Plausible);
 }
+
+#[test]
+fn a_graphs_key_follows_its_content_not_its_history() {
+    let k = k();
+    let cu = understand(
+        &k,
+        "The spoon is in the red plastic bowl. The bowl is left to the mug.",
+        params(1, 3),
+    );
+    let g = cu.steps[0].graphs[0].clone();
+    let key = g.content_key();
+    // The explanation is history, not content.
+    let mut told = g.clone();
+    told.explain("one more line".into());
+    assert_eq!(told.content_key(), key);
+    // A changed entity or relation changes the key, though its old key was cached and
+    // the element is shared with the graph it was cloned from.
+    let mut moved = g.clone();
+    let i = moved
+        .entities
+        .iter()
+        .position(|e| e.id == "spoon_1")
+        .unwrap();
+    moved
+        .entity_at_mut(i)
+        .properties
+        .mass_kg
+        .as_mut()
+        .unwrap()
+        .value += 0.001;
+    assert_ne!(moved.content_key(), key);
+    assert_eq!(
+        g.content_key(),
+        key,
+        "the original keeps its content and key"
+    );
+    let mut nearer = g.clone();
+    let r = nearer
+        .relations
+        .iter()
+        .position(|r| r.predicate == Predicate::Near)
+        .expect("a direction pair is near");
+    nearer.relations[r].make_mut().degree *= 0.5;
+    assert_ne!(nearer.content_key(), key);
+    // Equal content reached on another path has the same key (leaves merge).
+    let mut back = moved.clone();
+    back.entity_at_mut(i)
+        .properties
+        .mass_kg
+        .as_mut()
+        .unwrap()
+        .value -= 0.001;
+    let same = (back.entities[i].properties.mass_kg.as_ref().unwrap().value
+        - g.entities[i].properties.mass_kg.as_ref().unwrap().value)
+        .abs()
+        == 0.0;
+    assert_eq!(back.content_key() == key, same);
+}
+
+#[test]
+fn a_fork_beyond_the_tree_cap_builds_one_drawn_child() {
+    use naivphys::context::passes::PassContext;
+    use rand_core::SeedableRng;
+    let k = k();
+    let mut cx = PassContext {
+        kb: Knowledge::new(&k),
+        rng: rand_chacha::ChaCha8Rng::seed_from_u64(1),
+        p: 2,
+        max_graphs: 8,
+        step: 0,
+        texts: Vec::new(),
+        guess: true,
+        in_flight: 4,
+    };
+    let w = [0.5, 0.3, 0.2];
+    // Room for all three: every branch, each with its probability.
+    assert_eq!(cx.branches(&w), vec![(0, 0.5), (1, 0.3), (2, 0.2)]);
+    // No room: one branch, keeping its parent's weight, drawn by probability.
+    cx.in_flight = 6;
+    let mut counts = [0usize; 3];
+    let n = 20_000;
+    for _ in 0..n {
+        let b = cx.branches(&w);
+        assert_eq!(b.len(), 1);
+        assert_eq!(b[0].1, 1.0);
+        counts[b[0].0] += 1;
+    }
+    for (c, p) in counts.iter().zip(w) {
+        let f = *c as f64 / n as f64;
+        // Binomial standard error at n = 20,000 is under 0.004.
+        assert!((f - p).abs() < 0.015, "{counts:?}");
+    }
+}

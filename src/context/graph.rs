@@ -5,9 +5,12 @@ use super::knowledge::{Knowledge, short};
 use crate::narrative::WordClass;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
+use std::sync::Arc;
+
+pub use super::content_key::Shared;
 
 /// Where a statement is: time step and index within the step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct StatementRef {
     /// Time step t.
     pub step: usize,
@@ -133,7 +136,7 @@ pub struct Entity {
 }
 
 /// Names of the relations of a graph.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Predicate {
     /// Inside the object's cavity.
     In,
@@ -320,21 +323,89 @@ pub struct Issue {
     pub statement: Option<StatementRef>,
 }
 
+/// What the passes did to a graph, in order. The lines of earlier steps are frozen and
+/// shared by every graph that refines them (a long narrative's history is not copied
+/// into each of the hundreds of graphs of each step); the current step's lines are the
+/// graph's own.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Explanation {
+    earlier: Vec<Arc<[String]>>,
+    lines: Vec<String>,
+}
+
+impl Explanation {
+    /// Appends a line.
+    pub fn push(&mut self, line: String) {
+        self.lines.push(line);
+    }
+
+    /// Every line, oldest first.
+    pub fn iter(&self) -> impl DoubleEndedIterator<Item = &String> {
+        self.earlier
+            .iter()
+            .flat_map(|c| c.iter())
+            .chain(&self.lines)
+    }
+
+    /// The newest line.
+    pub fn last(&self) -> Option<&String> {
+        self.iter().next_back()
+    }
+
+    /// Lines in all.
+    pub fn len(&self) -> usize {
+        self.earlier.iter().map(|c| c.len()).sum::<usize>() + self.lines.len()
+    }
+
+    /// No line yet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Makes the lines so far shared history: clones of the graph from now on share them.
+    pub fn freeze(&mut self) {
+        if !self.lines.is_empty() {
+            self.earlier.push(std::mem::take(&mut self.lines).into());
+        }
+    }
+}
+
+impl Extend<String> for Explanation {
+    fn extend<I: IntoIterator<Item = String>>(&mut self, lines: I) {
+        self.lines.extend(lines);
+    }
+}
+
+impl<'a> IntoIterator for &'a Explanation {
+    type Item = &'a String;
+    type IntoIter = Box<dyn DoubleEndedIterator<Item = &'a String> + 'a>;
+    fn into_iter(self) -> Self::IntoIter {
+        Box::new(self.iter())
+    }
+}
+
+impl std::ops::Index<usize> for Explanation {
+    type Output = String;
+    fn index(&self, i: usize) -> &String {
+        self.iter().nth(i).expect("explanation line in range")
+    }
+}
+
 /// One weighted scene graph with its explanation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneGraph {
     /// Product of the branch probabilities that led to it (normalised at the end).
     pub weight: f64,
     /// Entities.
-    pub entities: Vec<Entity>,
+    pub entities: Vec<Shared<Entity>>,
     /// Relations.
-    pub relations: Vec<Relation>,
+    pub relations: Vec<Shared<Relation>>,
     /// Events.
     pub events: Vec<Event>,
     /// Statements not yet turned into relations and events.
     pub claims: Vec<Claim>,
     /// What each pass did, in order.
-    pub explanation: Vec<String>,
+    pub explanation: Explanation,
     /// Plausibility problems found.
     pub issues: Vec<Issue>,
     /// Transition factors and warnings of the last step.
@@ -353,7 +424,7 @@ impl Default for SceneGraph {
             relations: Vec::new(),
             events: Vec::new(),
             claims: Vec::new(),
-            explanation: Vec::new(),
+            explanation: Explanation::default(),
             issues: Vec::new(),
             transition: Vec::new(),
             next_mention: 0,
@@ -377,12 +448,26 @@ pub fn id_stem(class_iri: &str) -> String {
 impl SceneGraph {
     /// The entity with `id`.
     pub fn entity(&self, id: &str) -> Option<&Entity> {
-        self.entities.iter().find(|e| e.id == id)
+        self.entities.iter().find(|e| e.id == id).map(|e| &**e)
     }
 
-    /// The entity with `id`, mutable.
+    /// The entity with `id`, mutable (this graph's own copy: entities are shared with
+    /// the graphs it was cloned from until one changes).
     pub fn entity_mut(&mut self, id: &str) -> Option<&mut Entity> {
-        self.entities.iter_mut().find(|e| e.id == id)
+        self.entities
+            .iter_mut()
+            .find(|e| e.id == id)
+            .map(Shared::make_mut)
+    }
+
+    /// The `i`-th entity, mutable (this graph's own copy, as [`SceneGraph::entity_mut`]).
+    pub fn entity_at_mut(&mut self, i: usize) -> &mut Entity {
+        self.entities[i].make_mut()
+    }
+
+    /// Adds an entity.
+    pub fn push_entity(&mut self, e: Entity) {
+        self.entities.push(Shared::new(e));
     }
 
     /// The class of entity `id` ("" when none).
@@ -414,7 +499,7 @@ impl SceneGraph {
     /// Adds an inferred entity of `class_iri`; returns its id.
     pub fn add_inferred(&mut self, class_iri: &str, why: String) -> String {
         let id = self.new_id(&id_stem(class_iri));
-        self.entities.push(Entity {
+        self.push_entity(Entity {
             id: id.clone(),
             class_iri: class_iri.to_string(),
             inferred: true,
@@ -433,6 +518,7 @@ impl SceneGraph {
         self.relations
             .iter()
             .find(|r| r.subject == id && r.predicate.is_placement())
+            .map(|r| &**r)
     }
 
     /// The chain of containers and supports above `id` (nearest first).
@@ -475,27 +561,7 @@ impl SceneGraph {
 
     /// Everything but the explanation, for the stability test and for merging equal graphs.
     pub fn content_key(&self) -> u64 {
-        use std::fmt::Write;
-        // The Debug text streamed through FNV-1a: no string is built (comparing graphs by
-        // their text cost more than understanding them), and the same graph gives the
-        // same key in every run.
-        struct Fnv(u64);
-        impl Write for Fnv {
-            fn write_str(&mut self, s: &str) -> std::fmt::Result {
-                for b in s.bytes() {
-                    self.0 = (self.0 ^ b as u64).wrapping_mul(0x0100_0000_01b3);
-                }
-                Ok(())
-            }
-        }
-        let mut f = Fnv(0xcbf2_9ce4_8422_2325);
-        write!(
-            f,
-            "{:?}|{:?}|{:?}|{:?}",
-            self.entities, self.relations, self.events, self.claims
-        )
-        .expect("hashing does not fail");
-        f.0
+        super::content_key::graph_content_key(self)
     }
 
     /// The graph as the JSON of `naivphys understand --json`.
@@ -528,7 +594,7 @@ impl SceneGraph {
             })
             .collect();
         json!({"weight": round(self.weight), "entities": entities, "relations": relations,
-            "events": events, "explanation": self.explanation})
+            "events": events, "explanation": self.explanation.iter().collect::<Vec<_>>()})
     }
 }
 

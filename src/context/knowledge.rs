@@ -1,7 +1,10 @@
 //! The questions the context passes ask K, answered from [`WorldOntology`] and phrased so
 //! that the answer can be quoted in an explanation.
 
+use super::content_key::FastHash;
 use crate::ontology::{Restriction, RestrictionKind, WorldOntology};
+use std::cell::RefCell;
+use std::collections::HashMap;
 
 /// `np:` namespace.
 pub const NP: &str = "http://www.naivphys.org/ont/naivphys.owl#";
@@ -37,21 +40,82 @@ pub struct Alternative {
     pub axiom: String,
 }
 
+/// Answers already looked up: class → property → answer. The passes ask the same few
+/// questions of every entity of every graph at every repetition; K does not change while
+/// a `Knowledge` lives, so each is answered once.
+type Memo<T> = RefCell<HashMap<String, HashMap<String, T, FastHash>, FastHash>>;
+
+/// What the passes ask of an entity's class at every scan, answered together: one
+/// lookup per entity instead of one per question.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ClassFacts {
+    /// Its members have ingredients (a breakfast): imagined as them.
+    pub aggregate: bool,
+    /// ⊑ np:Fluid.
+    pub fluid: bool,
+    /// A designed container that holds what is poured in (not furniture, a room or a
+    /// fluid).
+    pub vessel: bool,
+    /// ⊑ np:Room.
+    pub room: bool,
+    /// np:standsOnFloor (furniture, agents, rooms).
+    pub stands_on_floor: bool,
+    /// Has a canSupport restriction: things can rest on it.
+    pub supports: bool,
+    /// K gives a size range (np:sizeMinMetres).
+    pub sized: bool,
+    /// K gives a mass range (np:massMinKg).
+    pub weighed: bool,
+    /// Has hasPart or hasIngredient restrictions.
+    pub decomposed: bool,
+}
+
 /// K as the passes query it.
 pub struct Knowledge<'a> {
     /// The ontology.
     pub k: &'a WorldOntology,
+    is_a: Memo<bool>,
+    flags: Memo<bool>,
+    facts: Memo<bool>,
+    class_facts: RefCell<HashMap<String, ClassFacts, FastHash>>,
+    inherited: Memo<Option<(String, String)>>,
+    restrictions: Memo<Vec<&'a Restriction>>,
+}
+
+fn remembered<T: Clone>(
+    memo: &Memo<T>,
+    class: &str,
+    property: &str,
+    answer: impl FnOnce() -> T,
+) -> T {
+    if let Some(v) = memo.borrow().get(class).and_then(|m| m.get(property)) {
+        return v.clone();
+    }
+    let v = answer();
+    memo.borrow_mut()
+        .entry(class.to_string())
+        .or_default()
+        .insert(property.to_string(), v.clone());
+    v
 }
 
 impl<'a> Knowledge<'a> {
     /// Wraps `k`.
     pub fn new(k: &'a WorldOntology) -> Knowledge<'a> {
-        Knowledge { k }
+        Knowledge {
+            k,
+            is_a: RefCell::default(),
+            flags: RefCell::default(),
+            facts: RefCell::default(),
+            class_facts: RefCell::default(),
+            inherited: RefCell::default(),
+            restrictions: RefCell::default(),
+        }
     }
 
     /// `sub ⊑ sup`.
     pub fn is_a(&self, sub: &str, sup: &str) -> bool {
-        self.k.is_subclass_of(sub, sup)
+        remembered(&self.is_a, sub, sup, || self.k.is_subclass_of(sub, sup))
     }
 
     /// The first label of `iri`, or its local name.
@@ -71,6 +135,12 @@ impl<'a> Knowledge<'a> {
     /// Annotation `property` (an `np:` local name) of `class` or, failing that, of the
     /// nearest superclass that has one; with the class that carries it.
     pub fn inherited(&self, class: &str, property: &str) -> Option<(String, String)> {
+        remembered(&self.inherited, class, property, || {
+            self.inherited_uncached(class, property)
+        })
+    }
+
+    fn inherited_uncached(&self, class: &str, property: &str) -> Option<(String, String)> {
         let prop = np(property);
         let mut level = vec![class.to_string()];
         let mut seen = std::collections::BTreeSet::new();
@@ -119,21 +189,88 @@ impl<'a> Knowledge<'a> {
 
     /// Whether the inherited annotation `property` is "true".
     pub fn flag(&self, class: &str, property: &str) -> bool {
-        self.inherited(class, property)
-            .is_some_and(|(v, _)| v.trim() == "true")
+        remembered(&self.flags, class, property, || {
+            self.inherited(class, property)
+                .is_some_and(|(v, _)| v.trim() == "true")
+        })
     }
 
     /// Restrictions of `class` (inherited) on `property` (an IRI).
     pub fn restrictions(&self, class: &str, property: &str) -> Vec<&'a Restriction> {
-        self.k
+        self.remember_restrictions(class, property);
+        self.restrictions.borrow()[class][property].clone()
+    }
+
+    /// Whether `class` (inherited) has a restriction on `property` (an IRI); as
+    /// `!restrictions(..).is_empty()`, without copying them.
+    pub fn has_restrictions(&self, class: &str, property: &str) -> bool {
+        self.remember_restrictions(class, property);
+        !self.restrictions.borrow()[class][property].is_empty()
+    }
+
+    fn remember_restrictions(&self, class: &str, property: &str) {
+        if self
+            .restrictions
+            .borrow()
+            .get(class)
+            .is_some_and(|m| m.contains_key(property))
+        {
+            return;
+        }
+        let found: Vec<&'a Restriction> = self
+            .k
             .restrictions_of(class)
             .into_iter()
             .filter(|r| r.property == property)
-            .collect()
+            .collect();
+        self.restrictions
+            .borrow_mut()
+            .entry(class.to_string())
+            .or_default()
+            .insert(property.to_string(), found);
+    }
+
+    /// The [`ClassFacts`] of `class`.
+    pub fn facts(&self, class: &str) -> ClassFacts {
+        if let Some(f) = self.class_facts.borrow().get(class) {
+            return *f;
+        }
+        let fluid = self.is_a(class, &np("Fluid"));
+        let room = self.is_a(class, &np("Room"));
+        let f = ClassFacts {
+            aggregate: self.has_restrictions(class, &np("hasIngredient")),
+            fluid,
+            vessel: self.has_disposition(class, "Containment")
+                && !self.is_a(class, &np("Furniture"))
+                && !room
+                && !fluid,
+            room,
+            stands_on_floor: self.flag(class, "standsOnFloor"),
+            supports: self.has_restrictions(class, &np("canSupport")),
+            sized: self.triple(class, "sizeMinMetres").is_some(),
+            weighed: self.number(class, "massMinKg").is_some(),
+            decomposed: self.has_restrictions(class, &np("hasPart"))
+                || self.has_restrictions(class, &np("hasIngredient")),
+        };
+        self.class_facts.borrow_mut().insert(class.to_string(), f);
+        f
+    }
+
+    /// A yes-or-no question about `class` named `question`, answered by `answer` the
+    /// first time it is asked (the answer depends on K only, which does not change while
+    /// this lives).
+    pub fn fact(&self, class: &str, question: &str, answer: impl FnOnce() -> bool) -> bool {
+        remembered(&self.facts, class, question, answer)
     }
 
     /// Whether `class` has the disposition `disposition` (a SOMA local name).
     pub fn has_disposition(&self, class: &str, disposition: &str) -> bool {
+        self.fact(class, disposition, || {
+            self.has_disposition_uncached(class, disposition)
+        })
+    }
+
+    fn has_disposition_uncached(&self, class: &str, disposition: &str) -> bool {
         let d = soma(disposition);
         self.restrictions(class, &soma("hasDisposition"))
             .iter()
@@ -192,7 +329,7 @@ impl<'a> Knowledge<'a> {
     /// An aggregate (a breakfast): a class whose members have ingredients; it is imagined
     /// as its ingredients where it is.
     pub fn is_aggregate(&self, class: &str) -> bool {
-        !self.restrictions(class, &np("hasIngredient")).is_empty()
+        self.facts(class).aggregate
     }
 
     /// The role name of an event property (`np:roleName`).

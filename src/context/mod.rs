@@ -7,7 +7,9 @@
 //! answers a pass branches (the tree of samples); leaf weights are the products of their
 //! branch probabilities, normalised, and M graphs are drawn by weight.
 
+pub mod content_key;
 pub mod graph;
+pub mod graph_index;
 pub mod knowledge;
 pub mod passes;
 pub mod properties;
@@ -235,6 +237,7 @@ impl ContextUnderstanding {
             step: t,
             texts: self.texts.clone(),
             guess: false,
+            in_flight: 0,
         };
         let start: Vec<SceneGraph> = if self.carried.is_empty() {
             vec![SceneGraph::default()]
@@ -245,6 +248,7 @@ impl ContextUnderstanding {
                 .map(|mut g| {
                     g.issues.clear();
                     g.transition.clear();
+                    g.explanation.freeze();
                     g.explain(format!(
                         "--- t = {t}: C(t-1) with weight {:.4} refined by the new statements",
                         g.weight
@@ -351,14 +355,18 @@ impl ContextUnderstanding {
 
 /// Entity → (placement relation, room) before a step.
 fn placements(kb: &Knowledge, g: &SceneGraph) -> BTreeMap<String, (String, String)> {
+    let ix = graph_index::GraphIndex::new(kb, g);
     g.entities
         .iter()
         .filter_map(|e| {
-            let p = g.placement(&e.id)?;
-            let room = spatial::room_of(kb, g, &e.id)?;
+            let p = ix.placement(&e.id)?;
+            let room = ix.room_of(kb, &e.id)?;
             Some((
                 e.id.clone(),
-                (format!("{} {}", p.predicate.name(), p.object), room),
+                (
+                    format!("{} {}", p.predicate.name(), p.object),
+                    room.to_string(),
+                ),
             ))
         })
         .collect()

@@ -27,6 +27,9 @@ pub struct PassContext<'a> {
     /// what the narrative and K's definitions say is stable, so that a guess never
     /// preempts evidence (a room guessed before the event that names the kitchen).
     pub guess: bool,
+    /// Graphs the running pass holds besides the one it is applied to (set by [`drive`]):
+    /// with `max_graphs`, what decides whether a fork may expand.
+    pub in_flight: usize,
 }
 
 impl PassContext<'_> {
@@ -53,6 +56,18 @@ impl PassContext<'_> {
         w.len() - 1
     }
 
+    /// The branches of a fork with probabilities `w` to build, each with the factor its
+    /// child's weight gets: every branch (factor its probability) while the sampling tree
+    /// has room for them, else one drawn by probability, keeping its parent's weight
+    /// (ancestral sampling: the leaves keep the distribution the final weighted sampling
+    /// sees), so that a fork beyond the cap builds one child, not all of them.
+    pub fn branches(&mut self, w: &[f64]) -> Vec<(usize, f64)> {
+        if w.len() <= 1 || self.in_flight + w.len() <= self.max_graphs {
+            return w.iter().copied().enumerate().collect();
+        }
+        vec![(self.draw(w), 1.0)]
+    }
+
     /// "'The spoon is in the bowl.' (t=0, #1)".
     pub fn quote(&self, s: StatementRef) -> String {
         let text = self
@@ -71,13 +86,13 @@ pub enum Step {
     Done,
     /// Changed the graph; apply the pass again.
     Again,
-    /// Uncertain: children with their probabilities; each is processed further.
+    /// Uncertain: children with the factors of their weights (from
+    /// [`PassContext::branches`]); each is processed further.
     Fork(Vec<(f64, SceneGraph)>),
 }
 
-/// Applies `step` to every graph until it is done, expanding forks (or, beyond
-/// `max_graphs` leaves, drawing one branch by probability: ancestral sampling keeps the
-/// distribution of the leaves the final weighted sampling sees).
+/// Applies `step` to every graph until it is done, expanding forks (beyond `max_graphs`
+/// leaves a fork holds the one branch [`PassContext::branches`] drew).
 pub fn drive(
     graphs: Vec<SceneGraph>,
     cx: &mut PassContext,
@@ -98,21 +113,14 @@ pub fn drive(
             done.push(g);
             continue;
         }
+        cx.in_flight = done.len() + work.len();
         match step(&mut g, cx) {
             Step::Done => done.push(g),
             Step::Again => work.push(g),
             Step::Fork(children) => {
-                if done.len() + work.len() + children.len() > cx.max_graphs {
-                    let w: Vec<f64> = children.iter().map(|c| c.0).collect();
-                    let i = cx.draw(&w);
-                    let mut child = children.into_iter().nth(i).expect("drawn child");
-                    child.1.weight = g.weight;
-                    work.push(child.1);
-                } else {
-                    for (p, mut child) in children.into_iter().rev() {
-                        child.weight = g.weight * p;
-                        work.push(child);
-                    }
+                for (factor, mut child) in children.into_iter().rev() {
+                    child.weight = g.weight * factor;
+                    work.push(child);
                 }
             }
         }
@@ -130,13 +138,15 @@ pub fn fork_draws(
 ) -> Step {
     let p = cx.p.max(1);
     let w = 1.0 / p as f64;
+    let branches = cx.branches(&vec![w; p]);
     Step::Fork(
-        (0..p)
-            .map(|_| {
+        branches
+            .into_iter()
+            .map(|(_, factor)| {
                 let mut child = g.clone();
                 draw(&mut child, cx);
                 child.explain(format!("{what} ({p} samples, p = {w:.3} each)"));
-                (w, child)
+                (factor, child)
             })
             .collect(),
     )
@@ -193,7 +203,7 @@ pub fn symbol_grounding(
 fn mention(g: &mut SceneGraph, np: &narrative::NounPhrase, at: StatementRef) -> String {
     g.next_mention += 1;
     let id = format!("?m{}", g.next_mention);
-    g.entities.push(Entity {
+    g.push_entity(Entity {
         id: id.clone(),
         class_iri: np.class_iri.clone(),
         inferred: false,
@@ -494,12 +504,29 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
             .filter(|e| !is_mention(&e.id))
             .map(|e| (e.id.clone(), e.class_iri.clone()))
             .collect();
-        for (id, class) in ids {
+        // Parts and ingredients had, by whole: looked up, not scanned for per entity.
+        let mut had: std::collections::HashMap<(&str, Predicate), Vec<&str>> =
+            std::collections::HashMap::new();
+        for x in g
+            .relations
+            .iter()
+            .filter(|x| matches!(x.predicate, Predicate::HasPart | Predicate::HasIngredient))
+        {
+            had.entry((x.subject.as_str(), x.predicate))
+                .or_default()
+                .push(x.object.as_str());
+        }
+        let (has_part, has_ingredient) = (np("hasPart"), np("hasIngredient"));
+        let mut wanted = None;
+        'entities: for (id, class) in &ids {
             for (prop, pred) in [
-                (np("hasPart"), Predicate::HasPart),
-                (np("hasIngredient"), Predicate::HasIngredient),
+                (&has_part, Predicate::HasPart),
+                (&has_ingredient, Predicate::HasIngredient),
             ] {
-                for r in cx.kb.restrictions(&class, &prop) {
+                if !cx.kb.facts(class).decomposed || !cx.kb.has_restrictions(class, prop) {
+                    continue;
+                }
+                for r in cx.kb.restrictions(class, prop) {
                     let n = match r.kind {
                         RestrictionKind::Some => 1,
                         RestrictionKind::Exact(n) | RestrictionKind::Min(n) => n,
@@ -508,63 +535,85 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                     let Some(filler) = r.fillers.first() else {
                         continue;
                     };
-                    let have = g
-                        .relations
-                        .iter()
-                        .filter(|x| x.subject == id && x.predicate == pred)
-                        .filter(|x| cx.kb.is_a(g.class_of(&x.object), filler))
+                    let have = had
+                        .get(&(id.as_str(), pred))
+                        .into_iter()
+                        .flatten()
+                        .filter(|o| cx.kb.is_a(g.class_of(o), filler))
                         .count() as u32;
-                    if have >= n {
-                        continue;
+                    if have < n {
+                        wanted = Some((id.clone(), pred, r));
+                        break 'entities;
                     }
-                    let ax = axiom_text(r);
-                    let reuse = (pred == Predicate::HasIngredient)
-                        .then(|| {
-                            g.entities
-                                .iter()
-                                .filter(|e| !is_mention(&e.id) && e.part_of.is_none())
-                                .filter(|e| cx.kb.is_a(&e.class_iri, filler))
-                                .find(|e| {
-                                    !g.relations.iter().any(|x| {
-                                        x.predicate == Predicate::HasIngredient && x.object == e.id
-                                    })
-                                })
-                                .map(|e| e.id.clone())
-                        })
-                        .flatten();
-                    let (part, how) = match reuse {
-                        Some(p) => (p, "the narrative's"),
-                        None => {
-                            let p = g.add_inferred(
-                                filler,
-                                format!("{} {} of {id}: {ax}", pred.name(), short(filler)),
-                            );
-                            if pred == Predicate::HasPart {
-                                g.entity_mut(&p).expect("added").part_of = Some(id.clone());
-                            }
-                            (p, "inferred")
-                        }
-                    };
-                    g.relations.push(Relation {
-                        subject: id.clone(),
-                        predicate: pred,
-                        object: part.clone(),
-                        degree: 1.0,
-                        inferred: true,
-                        frame: None,
-                        statement: None,
-                        why: ax.clone(),
-                    });
-                    g.explain(format!(
-                        "RefineConceptDefinition: {id} {} {how} {part} ({ax})",
-                        pred.name()
-                    ));
-                    return Step::Again;
                 }
             }
         }
-        Step::Done
+        drop(had);
+        match wanted {
+            Some((id, pred, r)) => add_part(g, cx, &id, pred, r),
+            None => Step::Done,
+        }
     })
+}
+
+/// The part or ingredient `r` (`Mug ⊑ ∃hasPart.Handle`) requires of `id`: an unused
+/// entity of the filler class for an ingredient, else a new inferred one.
+fn add_part(
+    g: &mut SceneGraph,
+    cx: &PassContext,
+    id: &str,
+    pred: Predicate,
+    r: &crate::ontology::Restriction,
+) -> Step {
+    let Some(filler) = r.fillers.first() else {
+        return Step::Done;
+    };
+    let ax = axiom_text(r);
+    let reuse = (pred == Predicate::HasIngredient)
+        .then(|| {
+            g.entities
+                .iter()
+                .filter(|e| !is_mention(&e.id) && e.part_of.is_none())
+                .filter(|e| cx.kb.is_a(&e.class_iri, filler))
+                .find(|e| {
+                    !g.relations
+                        .iter()
+                        .any(|x| x.predicate == Predicate::HasIngredient && x.object == e.id)
+                })
+                .map(|e| e.id.clone())
+        })
+        .flatten();
+    let (part, how) = match reuse {
+        Some(p) => (p, "the narrative's"),
+        None => {
+            let p = g.add_inferred(
+                filler,
+                format!("{} {} of {id}: {ax}", pred.name(), short(filler)),
+            );
+            if pred == Predicate::HasPart {
+                g.entity_mut(&p).expect("added").part_of = Some(id.to_string());
+            }
+            (p, "inferred")
+        }
+    };
+    g.relations.push(
+        Relation {
+            subject: id.to_string(),
+            predicate: pred,
+            object: part.clone(),
+            degree: 1.0,
+            inferred: true,
+            frame: None,
+            statement: None,
+            why: ax.clone(),
+        }
+        .into(),
+    );
+    g.explain(format!(
+        "RefineConceptDefinition: {id} {} {how} {part} ({ax})",
+        pred.name()
+    ));
+    Step::Again
 }
 
 const DEFINITE: [&str; 5] = ["the", "this", "that", "these", "those"];
@@ -635,7 +684,7 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
             let final_id = match target {
                 Some(k) => {
                     merged.push(i);
-                    let e = &mut g.entities[k];
+                    let e = g.entity_at_mut(k);
                     e.stated.extend(m.stated.clone());
                     let t = e.id.clone();
                     g.explain(format!(
@@ -654,7 +703,7 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
                     };
                     next_id.insert(stem.clone(), n + 1);
                     let id = format!("{stem}_{}", n + 1);
-                    let e = &mut g.entities[i];
+                    let e = g.entity_at_mut(i);
                     e.id = id.clone();
                     e.mention = None;
                     e.why = format!("stated: '{}' in {quote}", mention.noun);

@@ -19,7 +19,7 @@ fn solid_materials(kb: &Knowledge) -> Vec<String> {
 }
 
 fn apply_stated(g: &mut SceneGraph, i: usize, cx: &mut PassContext) {
-    let stated = std::mem::take(&mut g.entities[i].stated);
+    let stated = std::mem::take(&mut g.entity_at_mut(i).stated);
     let id = g.entities[i].id.clone();
     let class = g.entities[i].class_iri.clone();
     for a in stated {
@@ -57,7 +57,7 @@ fn apply_stated(g: &mut SceneGraph, i: usize, cx: &mut PassContext) {
                 g.explain(format!("ResolveObjectProperties: not applied: {reason}"));
                 continue;
             }
-            g.entities[i].properties.mass_kg = Some(Valued {
+            g.entity_at_mut(i).properties.mass_kg = Some(Valued {
                 value: m,
                 stated: Some(a.statement),
                 why: format!("stated: {quote}"),
@@ -66,7 +66,7 @@ fn apply_stated(g: &mut SceneGraph, i: usize, cx: &mut PassContext) {
         }
         let Some(iri) = a.iri.clone() else { continue };
         let step = cx.step;
-        let e = &mut g.entities[i];
+        let e = g.entity_at_mut(i);
         let Some(s) = e.properties.slot_mut(a.class) else {
             continue;
         };
@@ -123,15 +123,28 @@ fn apply_stated(g: &mut SceneGraph, i: usize, cx: &mut PassContext) {
 }
 
 /// Uniform branches over `values` for property `what` of entity `i`.
-fn fork_uniform(g: &SceneGraph, i: usize, values: Vec<String>, what: WordClass, why: &str) -> Step {
+fn fork_uniform(
+    g: &SceneGraph,
+    cx: &mut PassContext,
+    i: usize,
+    values: Vec<String>,
+    what: WordClass,
+    why: &str,
+) -> Step {
     let p = 1.0 / values.len() as f64;
+    let branches = cx.branches(&vec![p; values.len()]);
     Step::Fork(
-        values
+        branches
             .into_iter()
-            .map(|v| {
+            .map(|(b, factor)| {
+                let v = &values[b];
                 let mut child = g.clone();
                 let id = child.entities[i].id.clone();
-                let s = child.entities[i].properties.slot_mut(what).expect("slot");
+                let s = child
+                    .entity_at_mut(i)
+                    .properties
+                    .slot_mut(what)
+                    .expect("slot");
                 *s = Some(Valued {
                     value: v.clone(),
                     stated: None,
@@ -140,145 +153,207 @@ fn fork_uniform(g: &SceneGraph, i: usize, values: Vec<String>, what: WordClass, 
                 child.explain(format!(
                     "ResolveObjectProperties: {id} {} {} ({why}; branch p = {p:.3})",
                     what.name(),
-                    short(&v)
+                    short(v)
                 ));
-                (p, child)
+                (factor, child)
             })
             .collect(),
     )
 }
 
+/// K's defaults for every entity in one sweep (repeated while a part still waits for its
+/// whole), so an application costs one scan, not one per default; the first entity whose
+/// property K leaves open forks, the defaults of the entities before it applied.
+/// `Some(Again)` when anything changed, `None` when nothing was left to do.
 fn discrete_defaults(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
-    let kb = &cx.kb;
-    for i in 0..g.entities.len() {
-        let e = &g.entities[i];
-        if is_mention(&e.id) || kb.is_aggregate(&e.class_iri) {
-            continue;
-        }
-        let (id, class) = (e.id.clone(), e.class_iri.clone());
-        if let Some(whole) = e.part_of.clone() {
-            let w = g.entity(&whole)?.properties.clone();
-            let e = &mut g.entities[i];
-            let mut changed = false;
-            for (mine, theirs) in [
-                (&mut e.properties.material, &w.material),
-                (&mut e.properties.color, &w.color),
-            ] {
-                if mine.is_none()
-                    && let Some(t) = theirs
-                {
-                    *mine = Some(Valued {
-                        value: t.value.clone(),
-                        stated: None,
-                        why: format!(
-                            "a part is made like its whole {whole}: one material per part"
-                        ),
-                    });
-                    changed = true;
-                }
+    let mut changed = false;
+    loop {
+        let mut swept = false;
+        for i in 0..g.entities.len() {
+            let e = &g.entities[i];
+            if is_mention(&e.id) || cx.kb.is_aggregate(&e.class_iri) {
+                continue;
             }
-            if changed {
-                return Some(Step::Again);
+            if e.part_of.is_some() {
+                swept |= part_like_whole(g, i);
+                continue;
             }
-            continue;
+            match entity_defaults(g, i, cx) {
+                Defaults::Applied => swept = true,
+                Defaults::Settled => {}
+                Defaults::Open(fork) => return Some(fork),
+            }
         }
-        if e.properties.shape_family.is_none()
-            && let Some((f, from)) = kb.inherited(&class, "shapeFamily")
+        if !swept {
+            return changed.then_some(Step::Again);
+        }
+        changed = true;
+    }
+}
+
+/// A part is made like its whole: its material and colour copied where it has none.
+fn part_like_whole(g: &mut SceneGraph, i: usize) -> bool {
+    let Some(whole) = g.entities[i].part_of.clone() else {
+        return false;
+    };
+    let Some(w) = g.entity(&whole).map(|w| w.properties.clone()) else {
+        return false;
+    };
+    let p = &g.entities[i].properties;
+    if !(p.material.is_none() && w.material.is_some() || p.color.is_none() && w.color.is_some()) {
+        return false;
+    }
+    let e = g.entity_at_mut(i);
+    let mut changed = false;
+    for (mine, theirs) in [
+        (&mut e.properties.material, &w.material),
+        (&mut e.properties.color, &w.color),
+    ] {
+        if mine.is_none()
+            && let Some(t) = theirs
         {
-            g.entities[i].properties.shape_family = Some(Valued {
-                value: f,
+            *mine = Some(Valued {
+                value: t.value.clone(),
                 stated: None,
-                why: format!("np:shapeFamily of {}", short(&from)),
+                why: format!("a part is made like its whole {whole}: one material per part"),
             });
-            return Some(Step::Again);
+            changed = true;
         }
-        if g.entities[i].properties.material.is_none() {
-            // A definition ("a glassy container") is a restriction ∃hasMaterial.Glass.
-            let defined = kb
-                .restrictions(&class, &np("hasMaterial"))
-                .into_iter()
-                .find(|r| {
-                    r.kind == crate::ontology::RestrictionKind::Some && !r.fillers.is_empty()
-                });
-            if let Some(r) = defined {
-                g.entities[i].properties.material = Some(Valued {
-                    value: r.fillers[0].clone(),
-                    stated: None,
-                    why: super::knowledge::axiom_text(r),
-                });
-                return Some(Step::Again);
-            }
-            if let Some((m, from)) = kb.inherited(&class, "defaultMaterial")
-                && let Some(iri) = kb.class_named(&m)
-            {
-                g.entities[i].properties.material = Some(Valued {
+    }
+    changed
+}
+
+/// What K's defaults did to one entity.
+enum Defaults {
+    /// At least one property was set.
+    Applied,
+    /// Nothing was left to set.
+    Settled,
+    /// K leaves a property open: the uniform fork over its values.
+    Open(Step),
+}
+
+/// Shape family, material and colour of entity `i` from K, in that order (the colour
+/// default may depend on the material).
+fn entity_defaults(g: &mut SceneGraph, i: usize, cx: &mut PassContext) -> Defaults {
+    let kb = &cx.kb;
+    let p = &g.entities[i].properties;
+    if p.shape_family.is_some() && p.material.is_some() && p.color.is_some() {
+        return Defaults::Settled;
+    }
+    let (id, class) = (g.entities[i].id.clone(), g.entities[i].class_iri.clone());
+    let mut applied = false;
+    if g.entities[i].properties.shape_family.is_none()
+        && let Some((f, from)) = kb.inherited(&class, "shapeFamily")
+    {
+        g.entity_at_mut(i).properties.shape_family = Some(Valued {
+            value: f,
+            stated: None,
+            why: format!("np:shapeFamily of {}", short(&from)),
+        });
+        applied = true;
+    }
+    if g.entities[i].properties.material.is_none() {
+        match default_material(kb, &class) {
+            Some((iri, why, explained)) => {
+                if let Some(line) = explained {
+                    g.explain(format!("ResolveObjectProperties: {id} {line}"));
+                }
+                g.entity_at_mut(i).properties.material = Some(Valued {
                     value: iri,
                     stated: None,
-                    why: format!("np:defaultMaterial of {}", short(&from)),
+                    why,
                 });
-                g.explain(format!(
-                    "ResolveObjectProperties: {id} material {m} (np:defaultMaterial of {})",
-                    short(&from)
-                ));
-                return Some(Step::Again);
+                applied = true;
             }
-            let values = solid_materials(kb);
-            if !values.is_empty() {
-                return Some(fork_uniform(
-                    g,
-                    i,
-                    values,
-                    WordClass::Material,
-                    "K gives no default material",
-                ));
-            }
-        }
-        if g.entities[i].properties.color.is_none() {
-            let defined = kb
-                .restrictions(&class, &np("hasColor"))
-                .into_iter()
-                .find(|r| {
-                    r.kind == crate::ontology::RestrictionKind::Some && !r.fillers.is_empty()
-                });
-            if let Some(r) = defined {
-                g.entities[i].properties.color = Some(Valued {
-                    value: r.fillers[0].clone(),
-                    stated: None,
-                    why: super::knowledge::axiom_text(r),
-                });
-                return Some(Step::Again);
-            }
-            let material = g.entities[i]
-                .properties
-                .material
-                .as_ref()
-                .map(|m| m.value.clone());
-            let found = kb
-                .inherited(&class, "defaultColor")
-                .or_else(|| material.and_then(|m| kb.inherited(&m, "defaultColor")));
-            if let Some((c, from)) = found
-                && let Some(iri) = kb.class_named(&c)
-            {
-                g.entities[i].properties.color = Some(Valued {
-                    value: iri,
-                    stated: None,
-                    why: format!("np:defaultColor of {}", short(&from)),
-                });
-                return Some(Step::Again);
-            }
-            let values = kb.subclasses(&np("Color"));
-            if !values.is_empty() {
-                return Some(fork_uniform(
-                    g,
-                    i,
-                    values,
-                    WordClass::Color,
-                    "K gives no default colour for the class or its material",
-                ));
+            None => {
+                let values = solid_materials(kb);
+                if !values.is_empty() {
+                    return Defaults::Open(fork_uniform(
+                        g,
+                        cx,
+                        i,
+                        values,
+                        WordClass::Material,
+                        "K gives no default material",
+                    ));
+                }
             }
         }
     }
-    None
+    if g.entities[i].properties.color.is_none() {
+        let material = g.entities[i]
+            .properties
+            .material
+            .as_ref()
+            .map(|m| m.value.clone());
+        match default_color(kb, &class, material.as_deref()) {
+            Some((iri, why)) => {
+                g.entity_at_mut(i).properties.color = Some(Valued {
+                    value: iri,
+                    stated: None,
+                    why,
+                });
+                applied = true;
+            }
+            None => {
+                let values = kb.subclasses(&np("Color"));
+                if !values.is_empty() {
+                    return Defaults::Open(fork_uniform(
+                        g,
+                        cx,
+                        i,
+                        values,
+                        WordClass::Color,
+                        "K gives no default colour for the class or its material",
+                    ));
+                }
+            }
+        }
+    }
+    if applied {
+        Defaults::Applied
+    } else {
+        Defaults::Settled
+    }
+}
+
+/// The material K gives `class`: a definition's restriction ∃hasMaterial.X ("a glassy
+/// container") first, else np:defaultMaterial; with the reason, and the line the
+/// explanation gets for a default.
+fn default_material(kb: &Knowledge, class: &str) -> Option<(String, String, Option<String>)> {
+    let defined = kb
+        .restrictions(class, &np("hasMaterial"))
+        .into_iter()
+        .find(|r| r.kind == crate::ontology::RestrictionKind::Some && !r.fillers.is_empty());
+    if let Some(r) = defined {
+        return Some((r.fillers[0].clone(), super::knowledge::axiom_text(r), None));
+    }
+    let (m, from) = kb.inherited(class, "defaultMaterial")?;
+    let iri = kb.class_named(&m)?;
+    let from = short(&from);
+    Some((
+        iri,
+        format!("np:defaultMaterial of {from}"),
+        Some(format!("material {m} (np:defaultMaterial of {from})")),
+    ))
+}
+
+/// The colour K gives `class`: a restriction ∃hasColor.X, else np:defaultColor of the
+/// class, else of its material.
+fn default_color(kb: &Knowledge, class: &str, material: Option<&str>) -> Option<(String, String)> {
+    let defined = kb
+        .restrictions(class, &np("hasColor"))
+        .into_iter()
+        .find(|r| r.kind == crate::ontology::RestrictionKind::Some && !r.fillers.is_empty());
+    if let Some(r) = defined {
+        return Some((r.fillers[0].clone(), super::knowledge::axiom_text(r)));
+    }
+    let (c, from) = kb
+        .inherited(class, "defaultColor")
+        .or_else(|| material.and_then(|m| kb.inherited(m, "defaultColor")))?;
+    let iri = kb.class_named(&c)?;
+    Some((iri, format!("np:defaultColor of {}", short(&from))))
 }
 
 /// The size range of a class narrowed by a size word (small: lower third, ...).
@@ -304,10 +379,10 @@ fn needs_draw(kb: &Knowledge, e: &Entity) -> bool {
     if is_mention(&e.id) || e.part_of.is_some() || kb.is_aggregate(&e.class_iri) {
         return false;
     }
-    let p = &e.properties;
-    (p.size_m.is_none() && kb.triple(&e.class_iri, "sizeMinMetres").is_some())
-        || (p.mass_kg.is_none() && kb.number(&e.class_iri, "massMinKg").is_some())
-        || (p.fill_fraction.is_none() && kb.is_a(&e.class_iri, &np("Fluid")))
+    let (p, f) = (&e.properties, kb.facts(&e.class_iri));
+    (p.size_m.is_none() && f.sized)
+        || (p.mass_kg.is_none() && f.weighed)
+        || (p.fill_fraction.is_none() && f.fluid)
 }
 
 fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
@@ -332,7 +407,7 @@ fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
                 .as_ref()
                 .map(|w| format!(", {}", short(w)))
                 .unwrap_or_default();
-            g.entities[i].properties.size_m = Some(Valued {
+            g.entity_at_mut(i).properties.size_m = Some(Valued {
                 value: v,
                 stated: None,
                 why: format!("drawn in np:sizeMin/MaxMetres of {from}{narrowed}: {lo:?}..{hi:?}"),
@@ -347,7 +422,7 @@ fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
             // Heavier with size: the size fraction, jittered.
             let base = t.unwrap_or_else(|| cx.uniform());
             let f = (base + cx.between(-0.15, 0.15)).clamp(0.0, 1.0);
-            g.entities[i].properties.mass_kg = Some(Valued {
+            g.entity_at_mut(i).properties.mass_kg = Some(Valued {
                 value: lo + f * (hi - lo),
                 stated: None,
                 why: format!(
@@ -358,7 +433,7 @@ fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
         }
         if g.entities[i].properties.fill_fraction.is_none() && cx.kb.is_a(&class, &np("Fluid")) {
             let f = cx.between(0.3, 0.9);
-            g.entities[i].properties.fill_fraction = Some(Valued {
+            g.entity_at_mut(i).properties.fill_fraction = Some(Valued {
                 value: f,
                 stated: None,
                 why: "drawn in [0.3, 0.9]: a fluid fills part of its vessel".into(),

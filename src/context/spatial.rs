@@ -1,7 +1,9 @@
 //! The spatial passes of Algorithm 1: containment (in / on), direction (left / right /
 //! in front / behind, relative to the observer) and proximity (near / far, with degree).
 
+use super::content_key::FastHash;
 use super::graph::*;
+use super::graph_index::GraphIndex;
 use super::knowledge::{Alternative, Knowledge, axiom_text, np, short};
 use super::passes::{PassContext, Step, drive, fork_draws};
 use crate::ontology::{Restriction, RestrictionKind};
@@ -169,20 +171,17 @@ pub fn unusual_containment(
 }
 
 fn is_fluid(kb: &Knowledge, class: &str) -> bool {
-    kb.is_a(class, &np("Fluid"))
+    kb.facts(class).fluid
 }
 
 /// A vessel: a designed container that holds what is poured into it (not furniture
 /// such as a fridge, not a room).
 fn is_vessel(kb: &Knowledge, class: &str) -> bool {
-    kb.has_disposition(class, "Containment")
-        && !kb.is_a(class, &np("Furniture"))
-        && !kb.is_a(class, &np("Room"))
-        && !is_fluid(kb, class)
+    kb.facts(class).vessel
 }
 
 fn stands_on_floor(kb: &Knowledge, class: &str) -> bool {
-    kb.flag(class, "standsOnFloor")
+    kb.facts(class).stands_on_floor
 }
 
 /// The vessels a fluid can be in: K's annotated alternatives, else (uniformly) every
@@ -244,7 +243,7 @@ pub fn room_of(kb: &Knowledge, g: &SceneGraph, id: &str) -> Option<String> {
         .find(|a| kb.is_a(g.class_of(a), &np("Room")))
 }
 
-fn remove_placement(g: &mut SceneGraph, id: &str) -> Option<Relation> {
+fn remove_placement(g: &mut SceneGraph, id: &str) -> Option<Shared<Relation>> {
     let i = g
         .relations
         .iter()
@@ -273,13 +272,23 @@ pub fn resolve_spatial_containment(
         if !cx.guess {
             return Step::Done;
         }
-        if let Some(s) = give_fluids_vessels(g, cx) {
+        // What is missing, from one index of the graph (each give_ changes the graph
+        // only when it returns a step).
+        let (fluid, roots, support) = {
+            let ix = GraphIndex::new(&cx.kb, g);
+            (
+                fluid_without_vessel(&cx.kb, g, &ix),
+                unplaced_roots(&cx.kb, g, &ix),
+                support_needed(&cx.kb, g, &ix),
+            )
+        };
+        if let Some(s) = fluid.and_then(|f| give_fluids_vessels(g, cx, f)) {
             return s;
         }
-        if let Some(s) = give_rooms(g, cx) {
+        if let Some(s) = give_rooms(g, cx, roots) {
             return s;
         }
-        if let Some(s) = give_supports(g, cx) {
+        if let Some(s) = support.and_then(|n| give_supports(g, cx, n)) {
             return s;
         }
         drop_empty_vessels(g);
@@ -475,6 +484,7 @@ fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Ste
             .find(|r| r.subject == subject && r.predicate == pred && r.object == c.object)
             && r.statement.is_none()
         {
+            let r = r.make_mut();
             r.statement = at;
             r.inferred = false;
             r.why = format!("stated: {quote}{via}");
@@ -517,7 +527,7 @@ fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Ste
                             pred.name(),
                             c.object
                         ),
-                    ));
+                    ).into());
                     g.explain(format!("ResolveSpatialContainment: {parent} {} {} (inferred: {quote} and {subject} {} {parent}){via}", pred.name(), c.object, old.predicate.name()));
                     return Some(Step::Again);
                 }
@@ -558,13 +568,16 @@ fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Ste
     if let Some(step) = break_placement_cycle(g, cx, &subject, pred, &c.object, &quote) {
         return Some(step);
     }
-    g.relations.push(relation(
-        &subject,
-        pred,
-        &c.object,
-        at,
-        format!("stated: {quote}{via}"),
-    ));
+    g.relations.push(
+        relation(
+            &subject,
+            pred,
+            &c.object,
+            at,
+            format!("stated: {quote}{via}"),
+        )
+        .into(),
+    );
     g.explain(format!(
         "ResolveSpatialContainment: {subject} {} {} (stated{via})",
         pred.name(),
@@ -574,10 +587,13 @@ fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Ste
 }
 
 fn fork_vessel(g: &SceneGraph, cx: &mut PassContext, fluid: &str, alts: &[Alternative]) -> Step {
+    let w: Vec<f64> = alts.iter().map(|a| a.probability).collect();
+    let branches = cx.branches(&w);
     let kb = &cx.kb;
-    let children = alts
-        .iter()
-        .map(|a| {
+    let children = branches
+        .into_iter()
+        .map(|(b, factor)| {
+            let a = &alts[b];
             let mut child = g.clone();
             // Prefer a vessel of that class the narrative already has and that holds nothing.
             let existing = child
@@ -606,18 +622,21 @@ fn fork_vessel(g: &SceneGraph, cx: &mut PassContext, fluid: &str, alts: &[Altern
                 }
             };
             remove_placement(&mut child, fluid);
-            child.relations.push(relation(
-                fluid,
-                Predicate::In,
-                &vessel,
-                None,
-                format!("a fluid needs a vessel; {}", a.axiom),
-            ));
+            child.relations.push(
+                relation(
+                    fluid,
+                    Predicate::In,
+                    &vessel,
+                    None,
+                    format!("a fluid needs a vessel; {}", a.axiom),
+                )
+                .into(),
+            );
             child.explain(format!(
                 "ResolveSpatialContainment: {fluid} in {how} {vessel} ({}; branch p = {})",
                 a.axiom, a.probability
             ));
-            (a.probability, child)
+            (factor, child)
         })
         .collect();
     Step::Fork(children)
@@ -658,7 +677,7 @@ fn place_by_events(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
             format!("{agent} is where {} happens ({room})", ev.id)
         };
         g.relations
-            .push(relation(agent, Predicate::In, room, None, why.clone()));
+            .push(relation(agent, Predicate::In, room, None, why.clone()).into());
         g.explain(format!(
             "ResolveSpatialContainment: {agent} in {room}: {why}"
         ));
@@ -667,23 +686,23 @@ fn place_by_events(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     None
 }
 
-fn give_fluids_vessels(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
-    let kb = &cx.kb;
-    let fluid = g
-        .entities
+/// The first fluid that is in no vessel (and is no ingredient).
+fn fluid_without_vessel(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) -> Option<String> {
+    let in_vessel: std::collections::HashSet<&str, FastHash> = g
+        .relations
+        .iter()
+        .filter(|r| r.predicate == Predicate::In && is_vessel(kb, ix.class_of(&r.object)))
+        .map(|r| r.subject.as_str())
+        .collect();
+    g.entities
         .iter()
         .filter(|e| !is_mention(&e.id) && is_fluid(kb, &e.class_iri))
-        .find(|e| {
-            !g.relations.iter().any(|r| {
-                r.subject == e.id
-                    && r.predicate == Predicate::In
-                    && is_vessel(kb, g.class_of(&r.object))
-            }) && !g
-                .relations
-                .iter()
-                .any(|r| r.predicate == Predicate::HasIngredient && r.object == e.id)
-        })
-        .map(|e| e.id.clone())?;
+        .find(|e| !in_vessel.contains(e.id.as_str()) && !ix.is_ingredient(&e.id))
+        .map(|e| e.id.clone())
+}
+
+fn give_fluids_vessels(g: &mut SceneGraph, cx: &mut PassContext, fluid: String) -> Option<Step> {
+    let kb = &cx.kb;
     let alts = vessel_alternatives(kb, g.class_of(&fluid));
     if alts.is_empty() {
         return None;
@@ -705,7 +724,7 @@ fn give_fluids_vessels(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step>
                     let mut r = o.clone();
                     r.subject = vessel.clone();
                     r.why = format!("{}, through its vessel {vessel}", r.why);
-                    child.relations.push(r);
+                    child.relations.push(r.into());
                 }
             }
             (p, child)
@@ -716,10 +735,11 @@ fn give_fluids_vessels(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step>
 
 fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     let kb = &cx.kb;
-    for r in g.relations.clone() {
-        if r.predicate != Predicate::HasIngredient {
-            continue;
-        }
+    let ingredients: Vec<usize> = (0..g.relations.len())
+        .filter(|&i| g.relations[i].predicate == Predicate::HasIngredient)
+        .collect();
+    for i in ingredients {
+        let r = g.relations[i].clone();
         let whole = &r.subject;
         let container = match g.placement(whole) {
             Some(p) if p.predicate == Predicate::In => p.object.clone(),
@@ -740,7 +760,7 @@ fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
                     .find(|t| placement_violation(kb, g, whole, Predicate::In, t).is_none());
                 if let Some(t) = tool {
                     g.relations.push(relation(whole, Predicate::In, &t, None, format!(
-                        "a product is in the container its making uses ({t} is a tool of the event producing {whole})")));
+                        "a product is in the container its making uses ({t} is a tool of the event producing {whole})")).into());
                     g.explain(format!("ResolveSpatialContainment: {whole} in {t} (the tool container of its making)"));
                     return Some(Step::Again);
                 }
@@ -765,28 +785,34 @@ fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
                     continue;
                 }
                 let p = 1.0 / holders.len() as f64;
-                let children = holders
+                let branches = cx.branches(&vec![p; holders.len()]);
+                let kb = &cx.kb;
+                let children = branches
                     .into_iter()
-                    .map(|h| {
+                    .map(|(b, factor)| {
+                        let h = &holders[b];
                         let mut child = g.clone();
                         let c = child.add_inferred(
-                            &h,
+                            h,
                             format!(
                                 "the container of {whole}: K lets a {} contain it",
-                                kb.label(&h)
+                                kb.label(h)
                             ),
                         );
-                        child.relations.push(relation(
-                            whole,
-                            Predicate::In,
-                            &c,
-                            None,
-                            format!("{whole} needs a container; branch p = {p:.3}"),
-                        ));
+                        child.relations.push(
+                            relation(
+                                whole,
+                                Predicate::In,
+                                &c,
+                                None,
+                                format!("{whole} needs a container; branch p = {p:.3}"),
+                            )
+                            .into(),
+                        );
                         child.explain(format!(
                             "ResolveSpatialContainment: {whole} in inferred {c} (branch p = {p:.3})"
                         ));
-                        (p, child)
+                        (factor, child)
                     })
                     .collect();
                 return Some(Step::Fork(children));
@@ -796,13 +822,16 @@ fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
         if g.placement(ingredient).is_none()
             && placement_violation(kb, g, ingredient, Predicate::In, &container).is_none()
         {
-            g.relations.push(relation(
-                ingredient,
-                Predicate::In,
-                &container,
-                None,
-                format!("{ingredient} is an ingredient of {whole}, which is in {container}"),
-            ));
+            g.relations.push(
+                relation(
+                    ingredient,
+                    Predicate::In,
+                    &container,
+                    None,
+                    format!("{ingredient} is an ingredient of {whole}, which is in {container}"),
+                )
+                .into(),
+            );
             g.explain(format!(
                 "ResolveSpatialContainment: {ingredient} in {container} (ingredient of {whole})"
             ));
@@ -814,27 +843,26 @@ fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
 
 /// Entities that need a place of their own: not parts, not aggregates and not their
 /// ingredients (which are where their aggregate is).
-fn placeable(kb: &Knowledge, g: &SceneGraph, e: &Entity) -> bool {
+fn placeable(kb: &Knowledge, ix: &GraphIndex, e: &Entity) -> bool {
     !is_mention(&e.id)
         && e.part_of.is_none()
         && !kb.is_aggregate(&e.class_iri)
-        && !g
-            .relations
-            .iter()
-            .any(|r| r.object == e.id && r.predicate == Predicate::HasIngredient)
+        && !ix.is_ingredient(&e.id)
 }
 
-fn give_rooms(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+/// Roots that are not in a room.
+fn unplaced_roots(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) -> Vec<String> {
+    g.entities
+        .iter()
+        .filter(|e| placeable(kb, ix, e) && !kb.facts(&e.class_iri).room)
+        .filter(|e| ix.placement(&e.id).is_none())
+        .map(|e| e.id.clone())
+        .collect()
+}
+
+fn give_rooms(g: &mut SceneGraph, cx: &mut PassContext, roots: Vec<String>) -> Option<Step> {
     let kb = &cx.kb;
     let room_class = np("Room");
-    // Roots that are not in a room.
-    let roots: Vec<String> = g
-        .entities
-        .iter()
-        .filter(|e| placeable(kb, g, e) && !kb.is_a(&e.class_iri, &room_class))
-        .filter(|e| g.placement(&e.id).is_none())
-        .map(|e| e.id.clone())
-        .collect();
     let root = roots.first()?.clone();
     let rooms: Vec<String> = g
         .entities
@@ -851,7 +879,7 @@ fn give_rooms(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
         // Every root at once: placing one changes no other's.
         for root in &roots {
             g.relations
-                .push(relation(root, Predicate::In, room, None, why.clone()));
+                .push(relation(root, Predicate::In, room, None, why.clone()).into());
             g.explain(format!(
                 "ResolveSpatialContainment: {root} in {room} ({why})"
             ));
@@ -901,22 +929,27 @@ fn give_rooms(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
         return None;
     }
     let p = 1.0 / cands.len() as f64;
-    let children = cands
+    let children = cx
+        .branches(&vec![p; cands.len()])
         .into_iter()
-        .map(|(class, why)| {
+        .map(|(b, factor)| {
+            let (class, why) = &cands[b];
             let mut child = g.clone();
-            let room = child.add_inferred(&class, format!("the room of the scene: {why}"));
-            child.relations.push(relation(
-                &root,
-                Predicate::In,
-                &room,
-                None,
-                format!("inferred room: {why}"),
-            ));
+            let room = child.add_inferred(class, format!("the room of the scene: {why}"));
+            child.relations.push(
+                relation(
+                    &root,
+                    Predicate::In,
+                    &room,
+                    None,
+                    format!("inferred room: {why}"),
+                )
+                .into(),
+            );
             child.explain(format!(
                 "ResolveSpatialContainment: {root} in inferred {room} ({why}; branch p = {p:.3})"
             ));
-            (p, child)
+            (factor, child)
         })
         .collect();
     Some(Step::Fork(children))
@@ -932,33 +965,51 @@ pub fn held_by<'g>(kb: &Knowledge, g: &'g SceneGraph, id: &str) -> Option<&'g st
         .find_map(|e| e.participants.get("agent").map(String::as_str))
 }
 
-fn give_supports(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
-    let kb = &cx.kb;
-    let room_class = np("Room");
+/// An entity that needs a support (it does not stand on the floor, is not held, and is
+/// only in a room), with its room and the first support of the narrative K allows.
+struct SupportNeed {
+    id: String,
+    room: Option<String>,
+    existing: Option<String>,
+}
+
+fn support_needed(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) -> Option<SupportNeed> {
     let needy = g
         .entities
         .iter()
-        .filter(|e| placeable(kb, g, e))
+        .filter(|e| placeable(kb, ix, e))
         .find(|e| {
             !stands_on_floor(kb, &e.class_iri)
                 && !is_fluid(kb, &e.class_iri)
-                && held_by(kb, g, &e.id).is_none()
-                && match g.placement(&e.id) {
+                && ix.held_by(&e.id).is_none()
+                && match ix.placement(&e.id) {
                     None => true,
-                    Some(r) => kb.is_a(g.class_of(&r.object), &room_class),
+                    Some(r) => kb.facts(ix.class_of(&r.object)).room,
                 }
         })?;
     let id = needy.id.clone();
-    let room = room_of(kb, g, &id);
-    let supports = |class: &str| !kb.restrictions(class, &np("canSupport")).is_empty();
+    let room = ix.room_of(kb, &id);
     let existing = g
         .entities
         .iter()
-        .filter(|e| e.id != id && !is_mention(&e.id) && supports(&e.class_iri))
-        .filter(|e| room.is_none() || room_of(kb, g, &e.id) == room || g.placement(&e.id).is_none())
+        .filter(|e| e.id != id && !is_mention(&e.id) && kb.facts(&e.class_iri).supports)
+        .filter(|e| {
+            room.is_none() || ix.room_of(kb, &e.id) == room || ix.placement(&e.id).is_none()
+        })
         .filter(|e| placement_violation(kb, g, &id, Predicate::On, &e.id).is_none())
         .map(|e| e.id.clone())
         .next();
+    Some(SupportNeed {
+        id,
+        room: room.map(str::to_string),
+        existing,
+    })
+}
+
+fn give_supports(g: &mut SceneGraph, cx: &mut PassContext, need: SupportNeed) -> Option<Step> {
+    let kb = &cx.kb;
+    let SupportNeed { id, room, existing } = need;
+    let supports = |class: &str| kb.facts(class).supports;
     let (support, how) = match existing {
         Some(s) => (s, "the narrative's"),
         None => {
@@ -976,13 +1027,16 @@ fn give_supports(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
                 "a support for {id}: only furniture, agents and rooms stand on the floor (np:standsOnFloor), {} can support it",
                 short(&class)));
             if let Some(r) = &room {
-                g.relations.push(relation(
-                    &s,
-                    Predicate::In,
-                    r,
-                    None,
-                    format!("the support stands in {r}, the room of {id}"),
-                ));
+                g.relations.push(
+                    relation(
+                        &s,
+                        Predicate::In,
+                        r,
+                        None,
+                        format!("the support stands in {r}, the room of {id}"),
+                    )
+                    .into(),
+                );
             }
             (s, "inferred")
         }
@@ -993,26 +1047,32 @@ fn give_supports(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
         .map(|r| axiom_text(r))
         .unwrap_or_default();
     remove_placement(g, &id);
-    g.relations.push(relation(
-        &id,
-        Predicate::On,
-        &support,
-        None,
-        format!(
-            "a {} does not stand on the floor and needs a support; {ax}",
-            kb.label(g.class_of(&id))
-        ),
-    ));
+    g.relations.push(
+        relation(
+            &id,
+            Predicate::On,
+            &support,
+            None,
+            format!(
+                "a {} does not stand on the floor and needs a support; {ax}",
+                kb.label(g.class_of(&id))
+            ),
+        )
+        .into(),
+    );
     if g.placement(&support).is_none()
         && let Some(r) = &room
     {
-        g.relations.push(relation(
-            &support,
-            Predicate::In,
-            r,
-            None,
-            format!("{support} stands in {r}, the room of {id}"),
-        ));
+        g.relations.push(
+            relation(
+                &support,
+                Predicate::In,
+                r,
+                None,
+                format!("{support} stands in {r}, the room of {id}"),
+            )
+            .into(),
+        );
     }
     g.explain(format!(
         "ResolveSpatialContainment: {id} on {how} {support} (needs a support; {ax})"
@@ -1159,7 +1219,7 @@ pub fn resolve_spatial_direction(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
             format!("stated: {quote}; as {obs} sees it"),
         );
         r.frame = Some(obs.clone());
-        g.relations.push(r);
+        g.relations.push(r.into());
         g.explain(format!(
             "ResolveSpatialDirection: {} {} {} (stated, relative to {obs})",
             c.subject,
@@ -1206,22 +1266,27 @@ pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
             }
             let mut r = relation(&c.subject, pred, &c.object, at, format!("stated: {quote}"));
             r.degree = f64::NAN;
-            g.relations.push(r);
+            g.relations.push(r.into());
             return Step::Again;
         }
-        // Direction pairs without proximity are near.
-        let pairs: Vec<(String, String)> = g
-            .relations
-            .iter()
-            .filter(|r| r.predicate.is_direction())
-            .map(|r| (r.subject.clone(), r.object.clone()))
-            .collect();
-        for (a, b) in pairs {
-            let known = g.relations.iter().any(|r| {
-                matches!(r.predicate, Predicate::Near | Predicate::Far)
-                    && ((r.subject == a && r.object == b) || (r.subject == b && r.object == a))
-            });
-            if !known {
+        // Direction pairs without proximity are near: all in one application (the pairs
+        // known are looked up, not scanned for: a long narrative has thousands).
+        let mut missing: Vec<(String, String)> = Vec::new();
+        {
+            let mut known: std::collections::HashSet<(&str, &str), FastHash> = g
+                .relations
+                .iter()
+                .filter(|r| matches!(r.predicate, Predicate::Near | Predicate::Far))
+                .map(|r| unordered(&r.subject, &r.object))
+                .collect();
+            for r in g.relations.iter().filter(|r| r.predicate.is_direction()) {
+                if known.insert(unordered(&r.subject, &r.object)) {
+                    missing.push((r.subject.clone(), r.object.clone()));
+                }
+            }
+        }
+        if !missing.is_empty() {
+            for (a, b) in missing {
                 let mut r = relation(
                     &a,
                     Predicate::Near,
@@ -1230,9 +1295,9 @@ pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                     format!("{a} and {b} are in a direction relation: near unless said otherwise"),
                 );
                 r.degree = f64::NAN;
-                g.relations.push(r);
-                return Step::Again;
+                g.relations.push(r.into());
             }
+            return Step::Again;
         }
         // Degrees not yet drawn: p joint draws.
         if g.relations.iter().any(|r| r.degree.is_nan()) {
@@ -1242,6 +1307,7 @@ pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                 "ResolveSpatialProximity: degrees drawn",
                 |child, cx| {
                     for r in child.relations.iter_mut().filter(|r| r.degree.is_nan()) {
+                        let r = r.make_mut();
                         let lo = if r.inferred { 0.2 } else { 0.5 };
                         r.degree = cx.between(lo, 1.0);
                         r.why = format!("{}; degree {:.2} drawn in [{lo}, 1]", r.why, r.degree);
@@ -1251,6 +1317,11 @@ pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         }
         Step::Done
     })
+}
+
+/// A pair whatever its order, for proximity (near and far are symmetric).
+fn unordered<'s>(a: &'s str, b: &'s str) -> (&'s str, &'s str) {
+    if a <= b { (a, b) } else { (b, a) }
 }
 
 /// The distance in metres (the gap between the two objects' footprints) a near/far

@@ -143,14 +143,14 @@ fn size_of(e: &Entity) -> Option<Vec3> {
         .map(|s| Vec3::new(s.value[0] as f32, s.value[1] as f32, s.value[2] as f32))
 }
 
-struct Compiler<'a> {
-    kb: &'a Knowledge<'a>,
+struct Compiler<'a, 'k> {
+    kb: &'a Knowledge<'k>,
     g: &'a SceneGraph,
     rng: ChaCha8Rng,
     bodies: Vec<Body>,
 }
 
-impl Compiler<'_> {
+impl Compiler<'_, '_> {
     fn uniform(&mut self) -> f32 {
         (self.rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32
     }
@@ -399,6 +399,7 @@ fn place_movables(c: &mut Compiler) {
         .entities
         .iter()
         .filter(|e| c.body(&e.id).is_none() && !kb.is_a(&e.class_iri, &np("Agent")))
+        .map(|e| &**e)
         .collect();
     let mut guard = 0;
     while !pending.is_empty() && guard < 1000 {

@@ -1,0 +1,298 @@
+//! A graph's identity as a 64-bit key: everything but the explanation, hashed field by
+//! field (the stability test and the merging of equal leaves ask it of every graph at
+//! every repetition of the passes, so it must cost less than the passes).
+//!
+//! The hash is fixed (no per-process seed), so the same graph gives the same key in
+//! every run. Each struct lists its fields by destructuring, so a field added later
+//! either enters the key or fails to compile.
+
+use super::graph::{
+    Claim, Entity, Event, Mention, Properties, Relation, Role, SceneGraph, StatedAttribute,
+    StatementRef, Valued,
+};
+use std::hash::{Hash, Hasher};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+
+/// FNV-1a over 8-byte words: deterministic and several times faster than byte-wise.
+pub struct KeyHasher(u64);
+
+impl Default for KeyHasher {
+    fn default() -> KeyHasher {
+        KeyHasher(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Hasher for KeyHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        let mut chunks = bytes.chunks_exact(8);
+        for c in &mut chunks {
+            let w = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+            self.0 = (self.0 ^ w).wrapping_mul(0x0100_0000_01b3).rotate_left(23);
+        }
+        for &b in chunks.remainder() {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// A copy-on-write handle to a graph element: shared by the graphs cloned from one
+/// another until one changes it, with its content key cached, so that an element is
+/// copied and hashed when it changes, not with every clone and at every repetition of
+/// the passes. Read through `Deref`; change through [`Shared::make_mut`], which forgets
+/// the key.
+pub struct Shared<T> {
+    value: Arc<T>,
+    // 0: not computed yet.
+    key: AtomicU64,
+}
+
+impl<T> Shared<T> {
+    /// Wraps `value`.
+    pub fn new(value: T) -> Shared<T> {
+        Shared {
+            value: Arc::new(value),
+            key: AtomicU64::new(0),
+        }
+    }
+}
+
+impl<T: Clone> Shared<T> {
+    /// The element to change: this holder's own copy, its cached key forgotten.
+    pub fn make_mut(&mut self) -> &mut T {
+        *self.key.get_mut() = 0;
+        Arc::make_mut(&mut self.value)
+    }
+}
+
+impl<T> From<T> for Shared<T> {
+    fn from(value: T) -> Shared<T> {
+        Shared::new(value)
+    }
+}
+
+impl<T> std::ops::Deref for Shared<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.value
+    }
+}
+
+impl<T> Clone for Shared<T> {
+    fn clone(&self) -> Shared<T> {
+        Shared {
+            value: self.value.clone(),
+            key: AtomicU64::new(self.key.load(Relaxed)),
+        }
+    }
+}
+
+impl<T: PartialEq> PartialEq for Shared<T> {
+    fn eq(&self, other: &Shared<T>) -> bool {
+        Arc::ptr_eq(&self.value, &other.value) || *self.value == *other.value
+    }
+}
+
+impl<T: std::fmt::Debug> std::fmt::Debug for Shared<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.value.fmt(f)
+    }
+}
+
+impl<T: ContentKey> ContentKey for Shared<T> {
+    fn key(&self, h: &mut KeyHasher) {
+        let mut k = self.key.load(Relaxed);
+        if k == 0 {
+            let mut own = KeyHasher::default();
+            self.value.key(&mut own);
+            k = own.finish().max(1);
+            self.key.store(k, Relaxed);
+        }
+        h.write_u64(k);
+    }
+}
+
+/// Maps and sets of the passes' lookups hash with [`KeyHasher`]: their keys are short
+/// ids and IRIs, not adversarial input, and SipHash cost more than the lookups.
+pub type FastHash = std::hash::BuildHasherDefault<KeyHasher>;
+
+/// What enters a graph's key.
+pub trait ContentKey {
+    /// Feeds the value into `h`.
+    fn key(&self, h: &mut KeyHasher);
+}
+
+macro_rules! key_by_hash {
+    ($($t:ty),*) => {$(
+        impl ContentKey for $t {
+            fn key(&self, h: &mut KeyHasher) {
+                self.hash(h);
+            }
+        }
+    )*};
+}
+
+key_by_hash!(
+    str,
+    String,
+    bool,
+    u32,
+    usize,
+    StatementRef,
+    super::graph::Predicate,
+    crate::narrative::WordClass
+);
+
+impl ContentKey for f64 {
+    fn key(&self, h: &mut KeyHasher) {
+        h.write_u64(self.to_bits());
+    }
+}
+
+impl<T: ContentKey> ContentKey for Option<T> {
+    fn key(&self, h: &mut KeyHasher) {
+        match self {
+            None => h.write_u8(0),
+            Some(v) => {
+                h.write_u8(1);
+                v.key(h);
+            }
+        }
+    }
+}
+
+impl<T: ContentKey> ContentKey for [T] {
+    fn key(&self, h: &mut KeyHasher) {
+        h.write_usize(self.len());
+        for v in self {
+            v.key(h);
+        }
+    }
+}
+
+impl<T: ContentKey> ContentKey for Vec<T> {
+    fn key(&self, h: &mut KeyHasher) {
+        self.as_slice().key(h);
+    }
+}
+
+impl<T: ContentKey, const N: usize> ContentKey for [T; N] {
+    fn key(&self, h: &mut KeyHasher) {
+        self.as_slice().key(h);
+    }
+}
+
+impl<A: ContentKey, B: ContentKey> ContentKey for (A, B) {
+    fn key(&self, h: &mut KeyHasher) {
+        self.0.key(h);
+        self.1.key(h);
+    }
+}
+
+impl<K: ContentKey, V: ContentKey> ContentKey for std::collections::BTreeMap<K, V> {
+    fn key(&self, h: &mut KeyHasher) {
+        h.write_usize(self.len());
+        for (k, v) in self {
+            k.key(h);
+            v.key(h);
+        }
+    }
+}
+
+macro_rules! key_by_fields {
+    ($t:ident $(<$g:ident>)? { $($f:ident),* }) => {
+        impl$(<$g: ContentKey>)? ContentKey for $t$(<$g>)? {
+            fn key(&self, h: &mut KeyHasher) {
+                let $t { $($f),* } = self;
+                $($f.key(h);)*
+            }
+        }
+    };
+}
+
+key_by_fields!(StatedAttribute {
+    class,
+    iri,
+    mass_kg,
+    text,
+    statement,
+    predicative
+});
+key_by_fields!(Mention {
+    determiner,
+    noun,
+    statement
+});
+key_by_fields!(Valued<T> { value, stated, why });
+key_by_fields!(Properties {
+    color,
+    material,
+    size_class,
+    shape,
+    tightness,
+    size_m,
+    mass_kg,
+    shape_family,
+    fill_fraction
+});
+key_by_fields!(Entity {
+    id,
+    class_iri,
+    inferred,
+    why,
+    part_of,
+    inferred_for,
+    mention,
+    stated,
+    properties
+});
+key_by_fields!(Relation {
+    subject,
+    predicate,
+    object,
+    degree,
+    inferred,
+    frame,
+    statement,
+    why
+});
+key_by_fields!(Role {
+    name,
+    property,
+    filler,
+    min,
+    max,
+    candidates,
+    axiom
+});
+key_by_fields!(Event {
+    id,
+    class_iri,
+    stated_players,
+    roles,
+    participants,
+    steps,
+    inferred,
+    statement,
+    why
+});
+key_by_fields!(Claim {
+    subject,
+    property,
+    object,
+    statement
+});
+
+/// The key of a graph's content: entities, relations, events and claims.
+pub fn graph_content_key(g: &SceneGraph) -> u64 {
+    let mut h = KeyHasher::default();
+    g.entities.key(&mut h);
+    g.relations.key(&mut h);
+    g.events.key(&mut h);
+    g.claims.key(&mut h);
+    h.finish()
+}

@@ -1,0 +1,100 @@
+//! A graph's entities and relations indexed by id, built once for one application of a
+//! pass: the passes ask, for every entity, where it is, what holds it and whether it is
+//! an ingredient, and a scan of the relations per question made an application cost
+//! O(entities x relations).
+
+use super::content_key::FastHash;
+use super::graph::{Entity, Predicate, Relation, SceneGraph};
+use super::knowledge::{Knowledge, np};
+use std::collections::{HashMap, HashSet};
+
+/// Read-only lookups into one state of a graph (rebuild after changing it).
+pub struct GraphIndex<'g> {
+    entities: HashMap<&'g str, &'g Entity, FastHash>,
+    placement: HashMap<&'g str, &'g Relation, FastHash>,
+    ingredients: HashSet<&'g str, FastHash>,
+    held_by: HashMap<&'g str, &'g str, FastHash>,
+}
+
+impl<'g> GraphIndex<'g> {
+    /// Indexes `g`; `kb` says which events hold an object (SOMA's Holding).
+    pub fn new(kb: &Knowledge, g: &'g SceneGraph) -> GraphIndex<'g> {
+        let mut placement = HashMap::default();
+        let mut ingredients = HashSet::default();
+        for r in &g.relations {
+            if r.predicate.is_placement() {
+                // The first placement, as SceneGraph::placement finds it.
+                placement.entry(r.subject.as_str()).or_insert(&**r);
+            }
+            if r.predicate == Predicate::HasIngredient {
+                ingredients.insert(r.object.as_str());
+            }
+        }
+        let holding = np("Holding");
+        let mut held_by = HashMap::default();
+        for e in g.events.iter().filter(|e| kb.is_a(&e.class_iri, &holding)) {
+            if let (Some(o), Some(a)) = (e.participants.get("object"), e.participants.get("agent"))
+            {
+                held_by.entry(o.as_str()).or_insert(a.as_str());
+            }
+        }
+        GraphIndex {
+            // The first entity of an id, as SceneGraph::entity finds it.
+            entities: g
+                .entities
+                .iter()
+                .rev()
+                .map(|e| (e.id.as_str(), &**e))
+                .collect(),
+            placement,
+            ingredients,
+            held_by,
+        }
+    }
+
+    /// The class of entity `id` ("" when none).
+    pub fn class_of(&self, id: &str) -> &'g str {
+        self.entities
+            .get(id)
+            .map(|e| e.class_iri.as_str())
+            .unwrap_or("")
+    }
+
+    /// The `in` or `on` relation of `id`.
+    pub fn placement(&self, id: &str) -> Option<&'g Relation> {
+        self.placement.get(id).copied()
+    }
+
+    /// Whether `id` is an ingredient of an aggregate.
+    pub fn is_ingredient(&self, id: &str) -> bool {
+        self.ingredients.contains(id)
+    }
+
+    /// The agent holding `id` in its gripper.
+    pub fn held_by(&self, id: &str) -> Option<&'g str> {
+        self.held_by.get(id).copied()
+    }
+
+    /// The room `id` is in, through its containers and supports (as
+    /// `spatial::room_of`).
+    pub fn room_of(&self, kb: &Knowledge, id: &str) -> Option<&'g str> {
+        let room = np("Room");
+        if let Some((&own, e)) = self.entities.get_key_value(id)
+            && kb.is_a(&e.class_iri, &room)
+        {
+            return Some(own);
+        }
+        let mut cur = self.placement(id)?.object.as_str();
+        // A placement cycle is reported by the containment pass; here it ends the walk.
+        for _ in 0..=self.placement.len() {
+            if cur == id {
+                return None;
+            }
+            if kb.is_a(self.class_of(cur), &room) {
+                return Some(cur);
+            }
+            cur = self.placement(cur)?.object.as_str();
+        }
+        None
+    }
+}
