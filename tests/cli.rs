@@ -1075,6 +1075,49 @@ fn a_failed_command_leaves_its_output_folder_as_it_was() {
         !r.status.success() && e.contains("is a file, not a folder"),
         "{e}"
     );
+    // perceive too: its estimates and explanations appear only when all are written.
+    let data = one_scene_dataset("half-perceive-data", "000002");
+    let scene_dir = data.join("test/000002");
+    let cams = naivphys::perception::bop::read_json(&scene_dir.join("scene_camera.json")).unwrap();
+    let camera = temp("half-perceive-camera").join("camera.json");
+    std::fs::write(&camera, serde_json::to_string(&cams["0"]).unwrap()).unwrap();
+    let out = temp("half_perceive");
+    std::fs::create_dir_all(out.join("evidence.png")).unwrap();
+    let r = naivphys()
+        .arg("perceive")
+        .arg("--narrative")
+        .arg(scene_dir.join("narrative.acdl"))
+        .arg("--rgb")
+        .arg(scene_dir.join("rgb/000000.png"))
+        .arg("--camera")
+        .arg(&camera)
+        .arg("--models")
+        .arg(data.join("models"))
+        .args(["--refine-hypotheses", "8", "--refine-steps", "0", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        r.status.code() == Some(1) && e.contains("evidence.png") && e.contains("in the way"),
+        "{e}"
+    );
+    assert_eq!(listing(&out), vec!["evidence.png"]);
+    // An empty glTF is named and called empty (was 'failed to fill whole buffer').
+    let empty = temp("empty_gltf").join("empty.gltf");
+    std::fs::write(&empty, "").unwrap();
+    let r = naivphys()
+        .arg("render")
+        .arg(&empty)
+        .arg("--out")
+        .arg(temp("empty_gltf_out"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        r.status.code() == Some(1) && e.contains("empty.gltf") && e.contains("empty (0 bytes)"),
+        "{e}"
+    );
     // A run that succeeds replaces the earlier run's files.
     let out = temp("rerun");
     for _ in 0..2 {

@@ -73,9 +73,18 @@ pub fn perceive_command(
     input: &PerceiveInput,
     params: &FitParams,
 ) -> Result<String, String> {
-    std::fs::create_dir_all(input.out)
-        .map_err(|e| format!("cannot create {}: {e}", input.out.display()))?;
-    let (_, models) = fit_models(input.models, input.out, k)?;
+    // Staged: a failure leaves the output folder as it was.
+    crate::io::write_folder(input.out, |out| perceive_into(gpu, k, input, params, out))
+}
+
+fn perceive_into(
+    gpu: &GpuContext,
+    k: &WorldOntology,
+    input: &PerceiveInput,
+    params: &FitParams,
+    out: &Path,
+) -> Result<String, String> {
+    let (_, models) = fit_models(input.models, out, k)?;
     let targets = targets_from_narrative(input.narrative.1, k, &models, params.seed)
         .map_err(|e| format!("{}: {e}", input.narrative.0))?;
     let cam = read_camera(input.camera)?;
@@ -86,19 +95,19 @@ pub fn perceive_command(
     let json = serde_json::to_string_pretty(&explanation_json(&ex, &models, &obs))
         .map_err(|e| e.to_string())?;
     write(
-        &input.out.join("estimates.csv"),
+        &out.join("estimates.csv"),
         results_csv(&estimates).as_bytes(),
     )?;
-    write(&input.out.join("explanation.json"), json.as_bytes())?;
-    write(&input.out.join("explanation.md"), md.as_bytes())?;
+    write(&out.join("explanation.json"), json.as_bytes())?;
+    write(&out.join("explanation.md"), md.as_bytes())?;
     write(
-        &input.out.join("overlay.png"),
+        &out.join("overlay.png"),
         &png(&overlay(&obs, &ex, &models))?,
     )?;
     let ev = figure_ground_on_gpu(gpu, &kernels, &obs)?;
     let map = evidence_map(gpu, &kernels, &obs, &ev, &ex, &models, params.scoring)?;
     write(
-        &input.out.join("evidence.png"),
+        &out.join("evidence.png"),
         &png(&evidence_image(&obs, &map))?,
     )?;
     Ok(md)
@@ -137,6 +146,23 @@ pub fn eval_command(
     params: &FitParams,
 ) -> Result<EvalSummary, String> {
     let d: BopDataset = load_dataset(dataset)?;
+    // Staged: an interrupted or failed evaluation leaves the output folder as it was.
+    crate::io::write_folder(out, |out| {
+        eval_into(gpu, k, &d, dataset, models, out, limit, params)
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn eval_into(
+    gpu: &GpuContext,
+    k: &WorldOntology,
+    d: &BopDataset,
+    dataset: &Path,
+    models: Option<&Path>,
+    out: &Path,
+    limit: Option<usize>,
+    params: &FitParams,
+) -> Result<EvalSummary, String> {
     std::fs::create_dir_all(out.join("overlays"))
         .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let own = dataset.join("models");

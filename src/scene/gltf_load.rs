@@ -364,6 +364,10 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
 
 /// Says which external buffer is missing and which nodes need it.
 fn explain_import_error(path: &Path, e: gltf::Error) -> String {
+    if std::fs::metadata(path).is_ok_and(|m| m.len() == 0) {
+        return "the file is empty (0 bytes): expected a glTF 2.0 document (.gltf JSON or .glb)"
+            .to_string();
+    }
     let Ok(doc) = gltf::Gltf::open(path) else {
         return format!("cannot read glTF: {e}");
     };
