@@ -1149,17 +1149,14 @@ fn a_graphs_key_follows_its_content_not_its_history() {
     assert_ne!(nearer.content_key(), key);
     // Equal content reached on another path has the same key (leaves merge).
     let mut back = moved.clone();
+    let original = g.entities[i].properties.mass_kg.as_ref().unwrap().value;
     back.entity_at_mut(i)
         .properties
         .mass_kg
         .as_mut()
         .unwrap()
-        .value -= 0.001;
-    let same = (back.entities[i].properties.mass_kg.as_ref().unwrap().value
-        - g.entities[i].properties.mass_kg.as_ref().unwrap().value)
-        .abs()
-        == 0.0;
-    assert_eq!(back.content_key() == key, same);
+        .value = original;
+    assert_eq!(back.content_key(), key);
 }
 
 #[test]

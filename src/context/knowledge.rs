@@ -76,7 +76,7 @@ pub struct Knowledge<'a> {
     pub k: &'a WorldOntology,
     is_a: Memo<bool>,
     flags: Memo<bool>,
-    facts: Memo<bool>,
+    dispositions: Memo<bool>,
     class_facts: RefCell<HashMap<String, ClassFacts, FastHash>>,
     inherited: Memo<Option<(String, String)>>,
     restrictions: Memo<Vec<&'a Restriction>>,
@@ -106,7 +106,7 @@ impl<'a> Knowledge<'a> {
             k,
             is_a: RefCell::default(),
             flags: RefCell::default(),
-            facts: RefCell::default(),
+            dispositions: RefCell::default(),
             class_facts: RefCell::default(),
             inherited: RefCell::default(),
             restrictions: RefCell::default(),
@@ -256,16 +256,9 @@ impl<'a> Knowledge<'a> {
         f
     }
 
-    /// A yes-or-no question about `class` named `question`, answered by `answer` the
-    /// first time it is asked (the answer depends on K only, which does not change while
-    /// this lives).
-    pub fn fact(&self, class: &str, question: &str, answer: impl FnOnce() -> bool) -> bool {
-        remembered(&self.facts, class, question, answer)
-    }
-
     /// Whether `class` has the disposition `disposition` (a SOMA local name).
     pub fn has_disposition(&self, class: &str, disposition: &str) -> bool {
-        self.fact(class, disposition, || {
+        remembered(&self.dispositions, class, disposition, || {
             self.has_disposition_uncached(class, disposition)
         })
     }

@@ -769,108 +769,121 @@ pub fn resolve_event_participant(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                 if is_mention(&s) || is_mention(&o) {
                     continue;
                 }
-                let ev = &g.events[i];
-                if ev.participants.values().any(|p| *p == s || *p == o) {
-                    // Already assigned.
-                } else {
-                    let at = ev.statement;
-                    let mut placed = Vec::new();
-                    for (who, first) in [(&s, true), (&o, false)] {
-                        let class = g.class_of(who).to_string();
-                        let ev = &g.events[i];
-                        let role = ev
-                            .roles
-                            .iter()
-                            .filter(|r| (r.name == "agent") == first)
-                            .filter(|r| !ev.participants.contains_key(&r.name))
-                            .find(|r| cx.kb.admits(std::slice::from_ref(&r.filler), &class));
-                        match role {
-                            Some(r) => placed.push((r.name.clone(), who.clone(), r.axiom.clone())),
-                            None => {
-                                let wanted = ev
-                                    .roles
-                                    .iter()
-                                    .filter(|r| (r.name == "agent") == first)
-                                    .map(|r| format!("{} ({})", r.name, r.axiom))
-                                    .collect::<Vec<_>>()
-                                    .join(", ");
-                                let reason = format!(
-                                    "{}: a {} cannot take part in {} as its {}: it is not what {wanted} requires",
-                                    at.map(|a| cx.quote(a)).unwrap_or_default(),
-                                    cx.kb.label(&class),
-                                    short(&ev.class_iri),
-                                    if first { "agent" } else { "object" }
-                                );
-                                g.flag(Verdict::Implausible, reason, at);
-                            }
-                        }
-                    }
-                    let ev = &mut g.events[i];
-                    let id = ev.id.clone();
-                    let mut lines = Vec::new();
-                    for (role, who, ax) in placed {
-                        ev.why.push(format!("{who} is the {role}: stated ({ax})"));
-                        lines.push(format!("{id}.{role} = {who} (stated; {ax})"));
-                        ev.participants.insert(role, who);
-                    }
-                    if ev.participants.is_empty() {
-                        // Nothing fits: the event cannot be represented.
-                        ev.stated_players = None;
-                    }
-                    for l in lines {
-                        g.explain(format!("ResolveEventParticipant: {l}"));
-                    }
+                if !g.events[i]
+                    .participants
+                    .values()
+                    .any(|p| *p == s || *p == o)
+                {
+                    assign_stated_players(g, cx, i, &s, &o);
                     return Step::Again;
                 }
             }
-            // Required roles left empty.
-            let ev = g.events[i].clone();
-            for r in &ev.roles {
-                if r.min == 0 || ev.participants.contains_key(&r.name) {
-                    continue;
-                }
-                if ev
-                    .stated_players
-                    .as_ref()
-                    .is_some_and(|(s, o)| is_mention(s) || is_mention(o))
-                {
-                    break;
-                }
-                let taken: Vec<&String> = ev.participants.values().collect();
-                let candidate = r
-                    .candidates
-                    .iter()
-                    .rev()
-                    .find(|c| !taken.contains(c) && g.entity(c).is_some())
-                    .cloned();
-                let (who, how) = match candidate {
-                    Some(c) => (c, "the only fitting entity known".to_string()),
-                    None => {
-                        let class = if concrete(&cx.kb, &r.filler) {
-                            r.filler.clone()
-                        } else if cx.kb.is_a(&np("Robot"), &r.filler) {
-                            np("Robot")
-                        } else {
-                            continue;
-                        };
-                        let id = g.add_inferred(
-                            &class,
-                            format!("the {} of {} ({})", r.name, ev.id, r.axiom),
-                        );
-                        (id, "inferred: no fitting entity known".to_string())
-                    }
-                };
-                let e = &mut g.events[i];
-                e.why
-                    .push(format!("{who} is the {}: {how} ({})", r.name, r.axiom));
-                e.participants.insert(r.name.clone(), who.clone());
-                g.explain(format!(
-                    "ResolveEventParticipant: {}.{} = {who} ({how}; {})",
-                    ev.id, r.name, r.axiom
-                ));
+            if fill_required_role(g, cx, i) {
                 return Step::Again;
             }
         }
         Step::Done
     })
+}
+
+/// The stated subject and object of event `i` take the first free roles whose fillers
+/// they belong to (the subject an agent role); one that fits none is implausible.
+fn assign_stated_players(g: &mut SceneGraph, cx: &PassContext, i: usize, s: &str, o: &str) {
+    let at = g.events[i].statement;
+    let mut placed = Vec::new();
+    for (who, first) in [(s, true), (o, false)] {
+        let class = g.class_of(who).to_string();
+        let ev = &g.events[i];
+        let role = ev
+            .roles
+            .iter()
+            .filter(|r| (r.name == "agent") == first)
+            .filter(|r| !ev.participants.contains_key(&r.name))
+            .find(|r| cx.kb.admits(std::slice::from_ref(&r.filler), &class));
+        match role {
+            Some(r) => placed.push((r.name.clone(), who.to_string(), r.axiom.clone())),
+            None => {
+                let wanted = ev
+                    .roles
+                    .iter()
+                    .filter(|r| (r.name == "agent") == first)
+                    .map(|r| format!("{} ({})", r.name, r.axiom))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let reason = format!(
+                    "{}: a {} cannot take part in {} as its {}: it is not what {wanted} requires",
+                    at.map(|a| cx.quote(a)).unwrap_or_default(),
+                    cx.kb.label(&class),
+                    short(&ev.class_iri),
+                    if first { "agent" } else { "object" }
+                );
+                g.flag(Verdict::Implausible, reason, at);
+            }
+        }
+    }
+    let ev = &mut g.events[i];
+    let id = ev.id.clone();
+    let mut lines = Vec::new();
+    for (role, who, ax) in placed {
+        ev.why.push(format!("{who} is the {role}: stated ({ax})"));
+        lines.push(format!("{id}.{role} = {who} (stated; {ax})"));
+        ev.participants.insert(role, who);
+    }
+    if ev.participants.is_empty() {
+        // Nothing fits: the event cannot be represented.
+        ev.stated_players = None;
+    }
+    for l in lines {
+        g.explain(format!("ResolveEventParticipant: {l}"));
+    }
+}
+
+/// The first required role of event `i` left empty takes a candidate or a new inferred
+/// entity of its filler class; whether one did.
+fn fill_required_role(g: &mut SceneGraph, cx: &PassContext, i: usize) -> bool {
+    let ev = g.events[i].clone();
+    for r in &ev.roles {
+        if r.min == 0 || ev.participants.contains_key(&r.name) {
+            continue;
+        }
+        if ev
+            .stated_players
+            .as_ref()
+            .is_some_and(|(s, o)| is_mention(s) || is_mention(o))
+        {
+            break;
+        }
+        let taken: Vec<&String> = ev.participants.values().collect();
+        let candidate = r
+            .candidates
+            .iter()
+            .rev()
+            .find(|c| !taken.contains(c) && g.entity(c).is_some())
+            .cloned();
+        let (who, how) = match candidate {
+            Some(c) => (c, "the only fitting entity known".to_string()),
+            None => {
+                let class = if concrete(&cx.kb, &r.filler) {
+                    r.filler.clone()
+                } else if cx.kb.is_a(&np("Robot"), &r.filler) {
+                    np("Robot")
+                } else {
+                    continue;
+                };
+                let id =
+                    g.add_inferred(&class, format!("the {} of {} ({})", r.name, ev.id, r.axiom));
+                (id, "inferred: no fitting entity known".to_string())
+            }
+        };
+        let e = &mut g.events[i];
+        e.why
+            .push(format!("{who} is the {}: {how} ({})", r.name, r.axiom));
+        e.participants.insert(r.name.clone(), who.clone());
+        g.explain(format!(
+            "ResolveEventParticipant: {}.{} = {who} ({how}; {})",
+            ev.id, r.name, r.axiom
+        ));
+        return true;
+    }
+    false
 }

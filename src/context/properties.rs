@@ -254,31 +254,24 @@ fn entity_defaults(g: &mut SceneGraph, i: usize, cx: &mut PassContext) -> Defaul
         applied = true;
     }
     if g.entities[i].properties.material.is_none() {
-        match default_material(kb, &class) {
-            Some((iri, why, explained)) => {
-                if let Some(line) = explained {
-                    g.explain(format!("ResolveObjectProperties: {id} {line}"));
-                }
-                g.entity_at_mut(i).properties.material = Some(Valued {
-                    value: iri,
-                    stated: None,
-                    why,
-                });
-                applied = true;
+        let found = default_material(kb, &class).map(|(iri, why, explained)| {
+            if let Some(line) = explained {
+                g.explain(format!("ResolveObjectProperties: {id} {line}"));
             }
-            None => {
-                let values = solid_materials(kb);
-                if !values.is_empty() {
-                    return Defaults::Open(fork_uniform(
-                        g,
-                        cx,
-                        i,
-                        values,
-                        WordClass::Material,
-                        "K gives no default material",
-                    ));
-                }
-            }
+            (iri, why)
+        });
+        let values = solid_materials;
+        match default_or_fork(
+            g,
+            cx,
+            i,
+            WordClass::Material,
+            found,
+            values,
+            "K gives no default material",
+        ) {
+            Ok(set) => applied |= set,
+            Err(fork) => return Defaults::Open(fork),
         }
     }
     if g.entities[i].properties.color.is_none() {
@@ -287,28 +280,12 @@ fn entity_defaults(g: &mut SceneGraph, i: usize, cx: &mut PassContext) -> Defaul
             .material
             .as_ref()
             .map(|m| m.value.clone());
-        match default_color(kb, &class, material.as_deref()) {
-            Some((iri, why)) => {
-                g.entity_at_mut(i).properties.color = Some(Valued {
-                    value: iri,
-                    stated: None,
-                    why,
-                });
-                applied = true;
-            }
-            None => {
-                let values = kb.subclasses(&np("Color"));
-                if !values.is_empty() {
-                    return Defaults::Open(fork_uniform(
-                        g,
-                        cx,
-                        i,
-                        values,
-                        WordClass::Color,
-                        "K gives no default colour for the class or its material",
-                    ));
-                }
-            }
+        let found = default_color(&cx.kb, &class, material.as_deref());
+        let values = |kb: &Knowledge| kb.subclasses(&np("Color"));
+        let why = "K gives no default colour for the class or its material";
+        match default_or_fork(g, cx, i, WordClass::Color, found, values, why) {
+            Ok(set) => applied |= set,
+            Err(fork) => return Defaults::Open(fork),
         }
     }
     if applied {
@@ -316,6 +293,36 @@ fn entity_defaults(g: &mut SceneGraph, i: usize, cx: &mut PassContext) -> Defaul
     } else {
         Defaults::Settled
     }
+}
+
+/// Property `what` of entity `i` set to K's default `found` (value, reason): `Ok(true)`;
+/// with none, a uniform fork over `values` (`Err`), or nothing to choose from
+/// (`Ok(false)`).
+fn default_or_fork(
+    g: &mut SceneGraph,
+    cx: &mut PassContext,
+    i: usize,
+    what: WordClass,
+    found: Option<(String, String)>,
+    values: impl FnOnce(&Knowledge) -> Vec<String>,
+    why_open: &str,
+) -> Result<bool, Step> {
+    if let Some((value, why)) = found {
+        *g.entity_at_mut(i)
+            .properties
+            .slot_mut(what)
+            .expect("an adjective slot") = Some(Valued {
+            value,
+            stated: None,
+            why,
+        });
+        return Ok(true);
+    }
+    let values = values(&cx.kb);
+    if values.is_empty() {
+        return Ok(false);
+    }
+    Err(fork_uniform(g, cx, i, values, what, why_open))
 }
 
 /// The material K gives `class`: a definition's restriction ∃hasMaterial.X ("a glassy

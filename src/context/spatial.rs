@@ -235,12 +235,7 @@ fn relation(
 
 /// The room entity an entity is in, through its containers and supports.
 pub fn room_of(kb: &Knowledge, g: &SceneGraph, id: &str) -> Option<String> {
-    if kb.is_a(g.class_of(id), &np("Room")) {
-        return Some(id.to_string());
-    }
-    g.ancestors(id)
-        .into_iter()
-        .find(|a| kb.is_a(g.class_of(a), &np("Room")))
+    GraphIndex::new(kb, g).room_of(kb, id).map(str::to_string)
 }
 
 fn remove_placement(g: &mut SceneGraph, id: &str) -> Option<Shared<Relation>> {
@@ -417,173 +412,235 @@ fn take_claim(
     Some((c, pred, quote))
 }
 
+/// A placement claim being applied: the claim, and the entity it places (the claim's
+/// subject, or the vessel of a fluid, `via` saying so).
+struct Placing {
+    claim: Claim,
+    pred: Predicate,
+    quote: String,
+    subject: String,
+    via: String,
+}
+
 fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
-    let kb = &cx.kb;
-    let i = first_placement_claim(kb, g)?;
-    let Some((c, pred, quote)) = take_claim(g, cx, i, "ResolveSpatialContainment") else {
+    let i = first_placement_claim(&cx.kb, g)?;
+    let Some((claim, pred, quote)) = take_claim(g, cx, i, "ResolveSpatialContainment") else {
         return Some(Step::Again);
     };
-    let kb = &cx.kb;
-    let at = Some(c.statement);
-    // A fluid is where its vessel is: the claim moves the vessel.
-    let mut subject = c.subject.clone();
-    let mut via = String::new();
-    if is_fluid(kb, g.class_of(&subject))
-        && !(pred == Predicate::In && is_vessel(kb, g.class_of(&c.object)))
-    {
-        match g.placement(&subject) {
-            Some(r) if r.predicate == Predicate::In && is_vessel(kb, g.class_of(&r.object)) => {
-                via = format!(
-                    " (through {}, the vessel of {subject}: a fluid is where its vessel is)",
-                    r.object
-                );
-                subject = r.object.clone();
-            }
-            _ => {
-                // Needs a vessel first: fork over K's vessels, placed where the claim says.
-                let alts = vessel_alternatives(kb, g.class_of(&subject));
-                if alts.is_empty() {
-                    g.flag(
-                        Verdict::Implausible,
-                        format!(
-                            "{quote}: K knows no vessel for a {}",
-                            kb.label(g.class_of(&subject))
-                        ),
-                        at,
-                    );
-                    return Some(Step::Again);
-                }
-                g.claims.insert(i, c.clone());
-                return Some(fork_vessel(g, cx, &c.subject, &alts));
-            }
-        }
+    let at = Some(claim.statement);
+    let p = match placed_entity(g, cx, i, claim, pred, quote) {
+        Ok(p) => p,
+        Err(step) => return Some(step),
+    };
+    if !admitted_by_k(g, &cx.kb, &p) {
+        return Some(Step::Again);
     }
-    if let Some(reason) = placement_violation(kb, g, &subject, pred, &c.object) {
-        match unusual_containment(kb, g, &subject, pred, &c.object) {
-            Ok(why) => {
-                g.weight *= UNUSUAL_WEIGHT;
-                g.flag(Verdict::Unusual, format!("{quote}: {why}"), at);
-                g.explain(format!(
-                    "ResolveSpatialContainment: {quote} is unusual, not implausible (weight x {UNUSUAL_WEIGHT}): {why}"
-                ));
-            }
-            Err(physical) => {
-                let reason = physical.unwrap_or(reason);
-                g.flag(Verdict::Implausible, format!("{quote}: {reason}"), at);
-                g.explain(format!(
-                    "ResolveSpatialContainment: not applied {quote}: {reason}"
-                ));
-                return Some(Step::Again);
-            }
-        }
-    }
-    if g.holds(&subject, pred, &c.object) {
+    let (subject, object) = (&p.subject, &p.claim.object);
+    if g.holds(subject, pred, object) {
         if let Some(r) = g
             .relations
             .iter_mut()
-            .find(|r| r.subject == subject && r.predicate == pred && r.object == c.object)
+            .find(|r| r.subject == *subject && r.predicate == pred && r.object == *object)
             && r.statement.is_none()
         {
             let r = r.make_mut();
             r.statement = at;
             r.inferred = false;
-            r.why = format!("stated: {quote}{via}");
+            r.why = format!("stated: {}{}", p.quote, p.via);
         }
         return Some(Step::Again);
     }
-    let step = cx.step;
-    let existing = g.placement(&subject).cloned();
-    if let Some(old) = existing {
+    if let Some(old) = g.placement(subject).cloned() {
         match old.statement {
-            Some(s) if s.step == step => {
-                // Same step: consistent only through the chain (in the bowl that is on the table).
-                let ancestors = g.ancestors(&subject);
-                if ancestors.contains(&c.object) {
-                    g.explain(format!(
-                        "ResolveSpatialContainment: {quote} holds through {}: {subject} {} {}",
-                        old.object,
-                        old.predicate.name(),
-                        old.object
-                    ));
-                    return Some(Step::Again);
-                }
-                let parent = old.object.clone();
-                let parent_free = g.placement(&parent).is_none_or(|r| r.inferred);
-                if parent_free
-                    && !kb.is_a(g.class_of(&parent), &np("Room"))
-                    && placement_violation(kb, g, &parent, pred, &c.object).is_none()
-                {
-                    remove_placement(g, &parent);
-                    g.relations.push(relation(
-                        &parent,
-                        pred,
-                        &c.object,
-                        None,
-                        format!(
-                            "{subject} is {} {parent} and, by {quote}, {} {}: so {parent} is {} {}",
-                            old.predicate.name(),
-                            pred.name(),
-                            c.object,
-                            pred.name(),
-                            c.object
-                        ),
-                    ).into());
-                    g.explain(format!("ResolveSpatialContainment: {parent} {} {} (inferred: {quote} and {subject} {} {parent}){via}", pred.name(), c.object, old.predicate.name()));
-                    return Some(Step::Again);
-                }
-                let reason = format!(
-                    "{quote} contradicts {}: {} cannot be {} {} and {} {} at once",
-                    old.statement.map(|s| cx.quote(s)).unwrap_or_default(),
-                    if via.is_empty() {
-                        subject.clone()
-                    } else {
-                        format!("{} (in its vessel)", c.subject)
-                    },
-                    old.predicate.name(),
-                    old.object,
-                    pred.name(),
-                    c.object
-                );
-                g.flag(Verdict::Contradictory, reason.clone(), at);
-                g.explain(format!("ResolveSpatialContainment: not applied: {reason}"));
-                return Some(Step::Again);
-            }
+            Some(s) if s.step == cx.step => return Some(placed_twice_in_one_step(g, cx, &p, &old)),
             Some(s) => {
-                remove_placement(g, &subject);
+                remove_placement(g, subject);
                 g.explain(format!(
-                    "ResolveSpatialContainment: implicit negation: {quote} replaces {subject} {} {} stated at t={}",
-                    old.predicate.name(), old.object, s.step
+                    "ResolveSpatialContainment: implicit negation: {} replaces {subject} {} {} stated at t={}",
+                    p.quote, old.predicate.name(), old.object, s.step
                 ));
             }
             None => {
-                remove_placement(g, &subject);
+                remove_placement(g, subject);
                 g.explain(format!(
-                    "ResolveSpatialContainment: {quote} replaces the inferred {subject} {} {}",
+                    "ResolveSpatialContainment: {} replaces the inferred {subject} {} {}",
+                    p.quote,
                     old.predicate.name(),
                     old.object
                 ));
             }
         }
     }
-    if let Some(step) = break_placement_cycle(g, cx, &subject, pred, &c.object, &quote) {
+    if let Some(step) = break_placement_cycle(g, cx, subject, pred, object, &p.quote) {
         return Some(step);
     }
     g.relations.push(
         relation(
-            &subject,
+            subject,
             pred,
-            &c.object,
+            object,
             at,
-            format!("stated: {quote}{via}"),
+            format!("stated: {}{}", p.quote, p.via),
         )
         .into(),
     );
     g.explain(format!(
-        "ResolveSpatialContainment: {subject} {} {} (stated{via})",
+        "ResolveSpatialContainment: {subject} {} {object} (stated{})",
         pred.name(),
-        c.object
+        p.via
     ));
     Some(Step::Again)
+}
+
+/// What claim `i` (taken out of the graph) places: its subject, or for a fluid the
+/// vessel it is in. A fluid in no vessel yet forks over K's vessels first (the claim
+/// put back, to be applied to the vessel), or is implausible when K knows none.
+fn placed_entity(
+    g: &mut SceneGraph,
+    cx: &mut PassContext,
+    i: usize,
+    claim: Claim,
+    pred: Predicate,
+    quote: String,
+) -> Result<Placing, Step> {
+    let kb = &cx.kb;
+    let mut p = Placing {
+        subject: claim.subject.clone(),
+        via: String::new(),
+        claim,
+        pred,
+        quote,
+    };
+    let subject = p.subject.clone();
+    if !is_fluid(kb, g.class_of(&subject))
+        || (pred == Predicate::In && is_vessel(kb, g.class_of(&p.claim.object)))
+    {
+        return Ok(p);
+    }
+    match g.placement(&subject) {
+        Some(r) if r.predicate == Predicate::In && is_vessel(kb, g.class_of(&r.object)) => {
+            p.via = format!(
+                " (through {}, the vessel of {subject}: a fluid is where its vessel is)",
+                r.object
+            );
+            p.subject = r.object.clone();
+            Ok(p)
+        }
+        _ => {
+            let alts = vessel_alternatives(kb, g.class_of(&subject));
+            if alts.is_empty() {
+                let reason = format!(
+                    "{}: K knows no vessel for a {}",
+                    p.quote,
+                    kb.label(g.class_of(&subject))
+                );
+                g.flag(Verdict::Implausible, reason, Some(p.claim.statement));
+                return Err(Step::Again);
+            }
+            g.claims.insert(i, p.claim.clone());
+            Err(fork_vessel(g, cx, &subject, &alts))
+        }
+    }
+}
+
+/// Whether K admits the placement: as it is, or as unusual (a lower weight, flagged);
+/// an implausible one is flagged and explained, and not applied.
+fn admitted_by_k(g: &mut SceneGraph, kb: &Knowledge, p: &Placing) -> bool {
+    let (subject, object, at) = (&p.subject, &p.claim.object, Some(p.claim.statement));
+    let Some(reason) = placement_violation(kb, g, subject, p.pred, object) else {
+        return true;
+    };
+    match unusual_containment(kb, g, subject, p.pred, object) {
+        Ok(why) => {
+            g.weight *= UNUSUAL_WEIGHT;
+            g.flag(Verdict::Unusual, format!("{}: {why}", p.quote), at);
+            g.explain(format!(
+                "ResolveSpatialContainment: {} is unusual, not implausible (weight x {UNUSUAL_WEIGHT}): {why}",
+                p.quote
+            ));
+            true
+        }
+        Err(physical) => {
+            let reason = physical.unwrap_or(reason);
+            g.flag(Verdict::Implausible, format!("{}: {reason}", p.quote), at);
+            g.explain(format!(
+                "ResolveSpatialContainment: not applied {}: {reason}",
+                p.quote
+            ));
+            false
+        }
+    }
+}
+
+/// A second placement of one entity in one step: consistent through the chain (in the
+/// bowl that is on the table), or by moving the first placement's free parent (the bowl
+/// the spoon is in goes on the table), else contradictory.
+fn placed_twice_in_one_step(
+    g: &mut SceneGraph,
+    cx: &PassContext,
+    p: &Placing,
+    old: &Relation,
+) -> Step {
+    let kb = &cx.kb;
+    let (subject, object, pred, quote) = (&p.subject, &p.claim.object, p.pred, &p.quote);
+    if g.ancestors(subject).contains(object) {
+        g.explain(format!(
+            "ResolveSpatialContainment: {quote} holds through {}: {subject} {} {}",
+            old.object,
+            old.predicate.name(),
+            old.object
+        ));
+        return Step::Again;
+    }
+    let parent = old.object.clone();
+    let parent_free = g.placement(&parent).is_none_or(|r| r.inferred);
+    if parent_free
+        && !kb.is_a(g.class_of(&parent), &np("Room"))
+        && placement_violation(kb, g, &parent, pred, object).is_none()
+    {
+        remove_placement(g, &parent);
+        g.relations.push(
+            relation(
+                &parent,
+                pred,
+                object,
+                None,
+                format!(
+                    "{subject} is {} {parent} and, by {quote}, {} {object}: so {parent} is {} {object}",
+                    old.predicate.name(),
+                    pred.name(),
+                    pred.name(),
+                ),
+            )
+            .into(),
+        );
+        g.explain(format!(
+            "ResolveSpatialContainment: {parent} {} {object} (inferred: {quote} and {subject} {} {parent}){}",
+            pred.name(),
+            old.predicate.name(),
+            p.via
+        ));
+        return Step::Again;
+    }
+    let reason = format!(
+        "{quote} contradicts {}: {} cannot be {} {} and {} {object} at once",
+        old.statement.map(|s| cx.quote(s)).unwrap_or_default(),
+        if p.via.is_empty() {
+            subject.clone()
+        } else {
+            format!("{} (in its vessel)", p.claim.subject)
+        },
+        old.predicate.name(),
+        old.object,
+        pred.name(),
+    );
+    g.flag(
+        Verdict::Contradictory,
+        reason.clone(),
+        Some(p.claim.statement),
+    );
+    g.explain(format!("ResolveSpatialContainment: not applied: {reason}"));
+    Step::Again
 }
 
 fn fork_vessel(g: &SceneGraph, cx: &mut PassContext, fluid: &str, alts: &[Alternative]) -> Step {

@@ -166,237 +166,286 @@ pub fn wall_of(material: &str) -> f32 {
 /// The body of shape family `family` with bounding `size` (x, y, z) and walls `wall`.
 /// `hollow` asks a closed box for a hollow collider (it contains something).
 pub fn body_shape(family: &str, size: Vec3, wall: f32, hollow: bool) -> Option<BodyShape> {
-    let r = 0.5 * size.x.min(size.z);
-    let (h, w) = (size.y, wall);
-    let round = |mesh: Mesh, colliders, cavity, top| BodyShape {
+    Some(match family {
+        "bowl" => bowl_body(size, wall),
+        "cup" | "mug" | "beaker" | "vial" | "drinking_glass" => {
+            open_vessel_body(family, size, wall)
+        }
+        "bottle" => bottle_body(size, wall),
+        "flask" => flask_body(size, wall),
+        "plate" => plate_body(size, wall),
+        "cylinder" => cylinder_body(size, wall, hollow),
+        "table" => table_body(size),
+        "tray" | "drawer" => tray_body(family, size, wall),
+        "box" | "closed_box" | "cuboid" => box_body(size, wall, hollow),
+        "spoon" | "fork" | "knife" => cutlery_body(family, size),
+        _ => return None,
+    })
+}
+
+/// A round body (radius `r`, from the footprint) with a cavity.
+fn round(mesh: Mesh, colliders: Vec<ColliderPart>, cavity: Cavity, top: f32, r: f32) -> BodyShape {
+    BodyShape {
         mesh,
         colliders,
         cavity: Some(cavity),
         top,
         footprint: r,
         hollow: false,
+    }
+}
+
+/// A bowl: a shell on a foot ring, its wall colliders following the inner ellipse.
+fn bowl_body(size: Vec3, wall: f32) -> BodyShape {
+    let r = 0.5 * size.x.min(size.z);
+    let (h, w) = (size.y, wall);
+    // A foot ring so that the bowl stands (the shell alone would rock on its pole).
+    let foot_h = h - h * (1.0 - 0.3f32).sqrt();
+    let mut mesh = shapes::bowl(r, h, w);
+    let ring = [
+        Vec2::new(0.5 * r, 0.0),
+        Vec2::new(0.55 * r, 0.0),
+        Vec2::new(0.55 * r, foot_h + 0.5 * w),
+        Vec2::new(0.5 * r, foot_h + 0.5 * w),
+    ];
+    mesh.append(&shapes::orient_outward(shapes::revolve(
+        &ring,
+        shapes::REVOLUTION_SEGMENTS,
+    )));
+    // Rings of wall boxes follow the inner ellipse x²/(r-w)² + (y-h)²/(h-w)² = 1,
+    // so that what rests inside touches where the drawn surface is.
+    let x_in = |y: f32| (r - w) * (1.0 - ((y - h) / (h - w)).powi(2)).max(0.0).sqrt();
+    let heights = [0.0, 0.04, 0.1, 0.2, 0.35, 0.55, 0.78, 1.0].map(|t| w + t * (h - w));
+    // The foot as a disc under the shell (its top must not rise into the cavity).
+    let mut c = vec![ColliderPart::Hull(shapes::cylinder(0.55 * r, w).positions)];
+    for k in 0..heights.len() - 1 {
+        let (y0, y1) = (heights[k], heights[k + 1]);
+        c.extend(wall_ring(24, x_in(y0), y0, x_in(y1), y1, w));
+    }
+    let cavity = Cavity {
+        radius_bottom: 0.0,
+        radius_top: r - w,
+        floor: w,
+        rim: h,
+        rounded: true,
     };
-    Some(match family {
-        "bowl" => {
-            // A foot ring so that the bowl stands (the shell alone would rock on its pole).
-            let foot_h = h - h * (1.0 - 0.3f32).sqrt();
-            let mut mesh = shapes::bowl(r, h, w);
-            let ring = [
-                Vec2::new(0.5 * r, 0.0),
-                Vec2::new(0.55 * r, 0.0),
-                Vec2::new(0.55 * r, foot_h + 0.5 * w),
-                Vec2::new(0.5 * r, foot_h + 0.5 * w),
-            ];
-            mesh.append(&shapes::orient_outward(shapes::revolve(
-                &ring,
-                shapes::REVOLUTION_SEGMENTS,
-            )));
-            // Rings of wall boxes follow the inner ellipse x²/(r-w)² + (y-h)²/(h-w)² = 1,
-            // so that what rests inside touches where the drawn surface is.
-            let x_in = |y: f32| (r - w) * (1.0 - ((y - h) / (h - w)).powi(2)).max(0.0).sqrt();
-            let heights = [0.0, 0.04, 0.1, 0.2, 0.35, 0.55, 0.78, 1.0].map(|t| w + t * (h - w));
-            // The foot as a disc under the shell (its top must not rise into the cavity).
-            let mut c = vec![ColliderPart::Hull(shapes::cylinder(0.55 * r, w).positions)];
-            for k in 0..heights.len() - 1 {
-                let (y0, y1) = (heights[k], heights[k + 1]);
-                c.extend(wall_ring(24, x_in(y0), y0, x_in(y1), y1, w));
-            }
-            let cavity = Cavity {
-                radius_bottom: 0.0,
-                radius_top: r - w,
-                floor: w,
-                rim: h,
-                rounded: true,
-            };
-            round(mesh, c, cavity, w)
-        }
-        "cup" | "mug" | "beaker" | "vial" | "drinking_glass" => {
-            let floor = if family == "drinking_glass" {
-                3.0 * w
-            } else {
-                w
-            };
-            let (mesh, rb) = match family {
-                "mug" => (shapes::mug(0.8 * r, h, w), 0.8 * r),
-                "drinking_glass" => (shapes::drinking_glass(r, h, w), 0.85 * r),
-                "beaker" => (shapes::beaker(r, h, w), r),
-                "vial" => (shapes::vial(r, h, w), r),
-                _ => (shapes::cup(r, h, w), r),
-            };
-            let rt = if family == "mug" { 0.8 * r } else { r };
-            // A round floor up to the walls (a square one left gaps where things sank).
-            let mut c = vec![ColliderPart::Hull(shapes::cylinder(rb, floor).positions)];
-            c.extend(wall_ring(16, rb - w, 0.0, rt - w, h, w));
-            let cavity = Cavity {
-                radius_bottom: rb - w,
-                radius_top: rt - w,
-                floor,
-                rim: h,
-                rounded: false,
-            };
-            let mut s = round(mesh, c, cavity, floor);
-            s.footprint = r;
-            s
-        }
-        "bottle" => {
-            let mesh = shapes::bottle(r, h, 0.3 * r, w);
-            let c = hull(&mesh);
-            round(
-                mesh,
-                c,
-                Cavity {
-                    radius_bottom: r - w,
-                    radius_top: r - w,
-                    floor: w,
-                    rim: 0.62 * h,
-                    rounded: false,
-                },
-                h,
-            )
-        }
-        "flask" => {
-            let mesh = shapes::flask(r, h, 0.3 * r, w);
-            let c = hull(&mesh);
-            round(
-                mesh,
-                c,
-                Cavity {
-                    radius_bottom: r - 1.5 * w,
-                    radius_top: 0.35 * r,
-                    floor: w,
-                    rim: 0.7 * h,
-                    rounded: false,
-                },
-                h,
-            )
-        }
-        "plate" => {
-            // A flat floor and a raised rim: what rests on the plate lies on its floor.
-            let t = w.max(0.004);
-            let mesh = shapes::plate(r, h, t);
-            let mut colliders = vec![ColliderPart::Hull(shapes::cylinder(0.6 * r, t).positions)];
-            colliders.extend(wall_ring(24, 0.6 * r - t, t, r - t, h, t));
-            BodyShape {
-                mesh,
-                colliders,
-                cavity: None,
-                top: t,
-                footprint: r,
-                hollow: false,
-            }
-        }
-        "cylinder" => {
-            let mesh = shapes::cylinder(r, h);
-            let c = hull(&mesh);
-            let mut s = round(
-                mesh,
-                c,
-                Cavity {
-                    radius_bottom: r - w,
-                    radius_top: r - w,
-                    floor: w,
-                    rim: h - w,
-                    rounded: false,
-                },
-                h,
-            );
-            s.hollow = hollow;
-            s
-        }
-        "table" => {
-            let mesh = shapes::table(size, 0.04, 0.05);
-            let leg_h = size.y - 0.04;
-            let mut c = vec![cuboid_part(
-                Vec3::new(0.5 * size.x, 0.02, 0.5 * size.z),
-                Vec3::new(0.0, leg_h + 0.02, 0.0),
-            )];
-            for (sx, sz) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-                c.push(cuboid_part(
-                    Vec3::new(0.025, 0.5 * leg_h, 0.025),
-                    Vec3::new(
-                        sx * (0.5 * size.x - 0.05),
-                        0.5 * leg_h,
-                        sz * (0.5 * size.z - 0.05),
-                    ),
-                ));
-            }
-            BodyShape {
-                mesh,
-                colliders: c,
-                cavity: None,
-                top: size.y,
-                footprint: 0.5 * size.x.max(size.z),
-                hollow: false,
-            }
-        }
-        "tray" | "drawer" => {
-            let mesh = if family == "tray" {
-                shapes::tray(size, w.max(0.004))
-            } else {
-                shapes::drawer(size, w.max(0.008))
-            };
-            BodyShape {
-                mesh,
-                colliders: open_box(size, w.max(0.004)),
-                cavity: Some(Cavity {
-                    radius_bottom: 0.5 * size.x.min(size.z) - w,
-                    radius_top: 0.5 * size.x.min(size.z) - w,
-                    floor: w.max(0.004),
-                    rim: size.y,
-                    rounded: false,
-                }),
-                top: w.max(0.004),
-                footprint: 0.5 * size.x.max(size.z),
-                hollow: false,
-            }
-        }
-        "box" | "closed_box" | "cuboid" => {
-            let mesh = shapes::closed_box(size);
-            let colliders = if hollow {
-                let mut c = open_box(size, w.max(0.004));
-                c.push(cuboid_part(
-                    Vec3::new(0.5 * size.x, 0.5 * w.max(0.004), 0.5 * size.z),
-                    Vec3::new(0.0, size.y - 0.5 * w.max(0.004), 0.0),
-                ));
-                c
-            } else {
-                hull(&mesh)
-            };
-            BodyShape {
-                mesh,
-                colliders,
-                cavity: Some(Cavity {
-                    radius_bottom: 0.5 * size.x.min(size.z) - 2.0 * w,
-                    radius_top: 0.5 * size.x.min(size.z) - 2.0 * w,
-                    floor: w.max(0.004),
-                    rim: size.y - w.max(0.004),
-                    rounded: false,
-                }),
-                top: size.y,
-                footprint: 0.5 * size.x.max(size.z),
-                hollow,
-            }
-        }
-        "spoon" | "fork" | "knife" => {
-            let (length, width) = (size.x, size.z);
-            let mesh = match family {
-                "spoon" => shapes::spoon(length, width, 0.0025),
-                "fork" => shapes::fork(length, width, 0.003),
-                _ => shapes::knife(length, width, 0.004),
-            };
-            let c = hull(&mesh);
-            let (lo, hi) = mesh.bounds();
-            BodyShape {
-                mesh,
-                colliders: c,
-                cavity: None,
-                top: hi.y,
-                footprint: 0.5 * (hi - lo).x.max((hi - lo).z),
-                hollow: false,
-            }
-        }
-        _ => return None,
-    })
+    round(mesh, c, cavity, w, r)
+}
+
+/// Cups, mugs, beakers, vials and drinking glasses: a round floor and a straight wall.
+fn open_vessel_body(family: &str, size: Vec3, wall: f32) -> BodyShape {
+    let r = 0.5 * size.x.min(size.z);
+    let (h, w) = (size.y, wall);
+    let floor = if family == "drinking_glass" {
+        3.0 * w
+    } else {
+        w
+    };
+    let (mesh, rb) = match family {
+        "mug" => (shapes::mug(0.8 * r, h, w), 0.8 * r),
+        "drinking_glass" => (shapes::drinking_glass(r, h, w), 0.85 * r),
+        "beaker" => (shapes::beaker(r, h, w), r),
+        "vial" => (shapes::vial(r, h, w), r),
+        _ => (shapes::cup(r, h, w), r),
+    };
+    let rt = if family == "mug" { 0.8 * r } else { r };
+    // A round floor up to the walls (a square one left gaps where things sank).
+    let mut c = vec![ColliderPart::Hull(shapes::cylinder(rb, floor).positions)];
+    c.extend(wall_ring(16, rb - w, 0.0, rt - w, h, w));
+    let cavity = Cavity {
+        radius_bottom: rb - w,
+        radius_top: rt - w,
+        floor,
+        rim: h,
+        rounded: false,
+    };
+    round(mesh, c, cavity, floor, r)
+}
+
+/// A bottle: its hull (a closed neck holds nothing that rests inside).
+fn bottle_body(size: Vec3, wall: f32) -> BodyShape {
+    let r = 0.5 * size.x.min(size.z);
+    let (h, w) = (size.y, wall);
+    let mesh = shapes::bottle(r, h, 0.3 * r, w);
+    let c = hull(&mesh);
+    round(
+        mesh,
+        c,
+        Cavity {
+            radius_bottom: r - w,
+            radius_top: r - w,
+            floor: w,
+            rim: 0.62 * h,
+            rounded: false,
+        },
+        h,
+        r,
+    )
+}
+
+/// A flask: its hull, with the cavity of its bulb.
+fn flask_body(size: Vec3, wall: f32) -> BodyShape {
+    let r = 0.5 * size.x.min(size.z);
+    let (h, w) = (size.y, wall);
+    let mesh = shapes::flask(r, h, 0.3 * r, w);
+    let c = hull(&mesh);
+    round(
+        mesh,
+        c,
+        Cavity {
+            radius_bottom: r - 1.5 * w,
+            radius_top: 0.35 * r,
+            floor: w,
+            rim: 0.7 * h,
+            rounded: false,
+        },
+        h,
+        r,
+    )
+}
+
+/// A plate: a flat floor and a raised rim.
+fn plate_body(size: Vec3, wall: f32) -> BodyShape {
+    let r = 0.5 * size.x.min(size.z);
+    let (h, w) = (size.y, wall);
+    // A flat floor and a raised rim: what rests on the plate lies on its floor.
+    let t = w.max(0.004);
+    let mesh = shapes::plate(r, h, t);
+    let mut colliders = vec![ColliderPart::Hull(shapes::cylinder(0.6 * r, t).positions)];
+    colliders.extend(wall_ring(24, 0.6 * r - t, t, r - t, h, t));
+    BodyShape {
+        mesh,
+        colliders,
+        cavity: None,
+        top: t,
+        footprint: r,
+        hollow: false,
+    }
+}
+
+/// A cylinder (a can): its hull, hollow when asked.
+fn cylinder_body(size: Vec3, wall: f32, hollow: bool) -> BodyShape {
+    let r = 0.5 * size.x.min(size.z);
+    let (h, w) = (size.y, wall);
+    let mesh = shapes::cylinder(r, h);
+    let c = hull(&mesh);
+    let mut s = round(
+        mesh,
+        c,
+        Cavity {
+            radius_bottom: r - w,
+            radius_top: r - w,
+            floor: w,
+            rim: h - w,
+            rounded: false,
+        },
+        h,
+        r,
+    );
+    s.hollow = hollow;
+    s
+}
+
+/// A table: a top and four legs.
+fn table_body(size: Vec3) -> BodyShape {
+    let mesh = shapes::table(size, 0.04, 0.05);
+    let leg_h = size.y - 0.04;
+    let mut c = vec![cuboid_part(
+        Vec3::new(0.5 * size.x, 0.02, 0.5 * size.z),
+        Vec3::new(0.0, leg_h + 0.02, 0.0),
+    )];
+    for (sx, sz) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+        c.push(cuboid_part(
+            Vec3::new(0.025, 0.5 * leg_h, 0.025),
+            Vec3::new(
+                sx * (0.5 * size.x - 0.05),
+                0.5 * leg_h,
+                sz * (0.5 * size.z - 0.05),
+            ),
+        ));
+    }
+    BodyShape {
+        mesh,
+        colliders: c,
+        cavity: None,
+        top: size.y,
+        footprint: 0.5 * size.x.max(size.z),
+        hollow: false,
+    }
+}
+
+/// A tray or a drawer: an open box.
+fn tray_body(family: &str, size: Vec3, wall: f32) -> BodyShape {
+    let w = wall;
+    let mesh = if family == "tray" {
+        shapes::tray(size, w.max(0.004))
+    } else {
+        shapes::drawer(size, w.max(0.008))
+    };
+    BodyShape {
+        mesh,
+        colliders: open_box(size, w.max(0.004)),
+        cavity: Some(Cavity {
+            radius_bottom: 0.5 * size.x.min(size.z) - w,
+            radius_top: 0.5 * size.x.min(size.z) - w,
+            floor: w.max(0.004),
+            rim: size.y,
+            rounded: false,
+        }),
+        top: w.max(0.004),
+        footprint: 0.5 * size.x.max(size.z),
+        hollow: false,
+    }
+}
+
+/// A box: closed, hollow (an open box with a lid) when asked.
+fn box_body(size: Vec3, wall: f32, hollow: bool) -> BodyShape {
+    let w = wall;
+    let mesh = shapes::closed_box(size);
+    let colliders = if hollow {
+        let mut c = open_box(size, w.max(0.004));
+        c.push(cuboid_part(
+            Vec3::new(0.5 * size.x, 0.5 * w.max(0.004), 0.5 * size.z),
+            Vec3::new(0.0, size.y - 0.5 * w.max(0.004), 0.0),
+        ));
+        c
+    } else {
+        hull(&mesh)
+    };
+    BodyShape {
+        mesh,
+        colliders,
+        cavity: Some(Cavity {
+            radius_bottom: 0.5 * size.x.min(size.z) - 2.0 * w,
+            radius_top: 0.5 * size.x.min(size.z) - 2.0 * w,
+            floor: w.max(0.004),
+            rim: size.y - w.max(0.004),
+            rounded: false,
+        }),
+        top: size.y,
+        footprint: 0.5 * size.x.max(size.z),
+        hollow,
+    }
+}
+
+/// Spoons, forks and knives: their hulls.
+fn cutlery_body(family: &str, size: Vec3) -> BodyShape {
+    let (length, width) = (size.x, size.z);
+    let mesh = match family {
+        "spoon" => shapes::spoon(length, width, 0.0025),
+        "fork" => shapes::fork(length, width, 0.003),
+        _ => shapes::knife(length, width, 0.004),
+    };
+    let c = hull(&mesh);
+    let (lo, hi) = mesh.bounds();
+    BodyShape {
+        mesh,
+        colliders: c,
+        cavity: None,
+        top: hi.y,
+        footprint: 0.5 * (hi - lo).x.max((hi - lo).z),
+        hollow: false,
+    }
 }
 
 /// A liquid or granular filling of a cavity up to `fraction` of its depth, 1 mm off the

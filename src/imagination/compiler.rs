@@ -229,9 +229,23 @@ fn compile_once(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene 
         rng: ChaCha8Rng::seed_from_u64(seed),
         bodies: Vec::new(),
     };
+    place_rooms(&mut c);
+    place_furniture(&mut c);
+    place_movables(&mut c);
+    let (robot, observer) = robot_and_observer(&c);
+    ImaginedScene {
+        bodies: c.bodies,
+        robot,
+        observer,
+        weight: graph.weight,
+    }
+}
+
+/// Rooms: a floor slab whose top is y = 0.
+fn place_rooms(c: &mut Compiler) {
+    let (kb, g) = (c.kb, c.g);
     let room_class = np("Room");
-    // Rooms: a floor slab whose top is y = 0.
-    for e in graph
+    for e in g
         .entities
         .iter()
         .filter(|e| kb.is_a(&e.class_iri, &room_class))
@@ -256,9 +270,14 @@ fn compile_once(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene 
             Motion::Fixed,
         );
     }
-    // Furniture along x: the first (the main support) at the origin.
+}
+
+/// Furniture along x: the first (the main support) at the origin.
+fn place_furniture(c: &mut Compiler) {
+    let (kb, g) = (c.kb, c.g);
+    let room_class = np("Room");
     let mut right_edge: Option<f32> = None;
-    for e in graph.entities.iter().filter(|e| {
+    for e in g.entities.iter().filter(|e| {
         stands_on_floor(kb, &e.class_iri)
             && !kb.is_a(&e.class_iri, &room_class)
             && !kb.is_a(&e.class_iri, &np("Agent"))
@@ -277,8 +296,13 @@ fn compile_once(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene 
             Motion::Fixed,
         );
     }
-    place_movables(&mut c);
-    // The robot stands in front of the main support, facing it.
+}
+
+/// The robot in front of the main support, facing it (or what it is said to look at),
+/// and the observer camera behind it.
+fn robot_and_observer(c: &Compiler) -> (Option<Robot>, Camera) {
+    let (kb, graph) = (c.kb, c.g);
+    let room_class = np("Room");
     let main = c
         .bodies
         .iter()
@@ -331,22 +355,12 @@ fn compile_once(graph: &SceneGraph, kb: &Knowledge, seed: u64) -> ImaginedScene 
         name: "observer".into(),
         world_from_camera: super::demo_scenes::look_at(eye, target),
         projection: crate::scene::Projection::OpenCv {
-            intrinsics: crate::scene::Intrinsics {
-                fx: 525.0,
-                fy: 525.0,
-                cx: 319.5,
-                cy: 239.5,
-            },
-            width: 640,
-            height: 480,
+            intrinsics: crate::scene::Intrinsics::KINECT,
+            width: crate::scene::Intrinsics::KINECT_SIZE.0,
+            height: crate::scene::Intrinsics::KINECT_SIZE.1,
         },
     };
-    ImaginedScene {
-        bodies: c.bodies,
-        robot,
-        observer,
-        weight: graph.weight,
-    }
+    (robot, observer)
 }
 
 /// A part with a mesh of its own (a mug's handle) becomes its own body riding on the
@@ -454,132 +468,140 @@ fn place_movable(c: &mut Compiler, e: &Entity, parent: Option<(Predicate, String
         && e.part_of.is_none()
         && !kb.is_aggregate(&e.class_iri);
     if fluid || bulk {
-        // A filling of its container's cavity that rides on it.
-        let Some((Predicate::In, p)) = parent else {
-            return;
-        };
-        let Some(pb) = c.body(&p) else { return };
-        let Some(cav) = pb.cavity else { return };
-        let fraction = e
-            .properties
-            .fill_fraction
-            .as_ref()
-            .map(|f| f.value as f32)
-            .unwrap_or(0.4);
-        let mesh = filling(&cav, fraction);
-        let shape = BodyShape {
-            mesh,
-            colliders: Vec::new(),
-            cavity: None,
-            top: 0.0,
-            footprint: 0.0,
-            hollow: false,
-        };
-        let pose = pb.world_from_object;
-        c.push(
-            e,
-            shape,
-            pose,
-            Motion::Attached {
-                to: p.clone(),
-                parent_from_object: Affine3A::IDENTITY,
-            },
-        );
+        if let Some((Predicate::In, p)) = parent {
+            place_filling(c, e, &p);
+        }
         return;
     }
     let Some(shape) = c.shape_of(e) else { return };
-    let family = e
+    let flat = e
         .properties
         .shape_family
         .as_ref()
-        .map(|f| f.value.clone())
-        .unwrap_or_default();
-    let flat = matches!(family.as_str(), "spoon" | "fork" | "knife");
-    let lift = 0.002;
+        .is_some_and(|f| matches!(f.value.as_str(), "spoon" | "fork" | "knife"));
     let pose = match &parent {
-        Some((Predicate::On, s)) if c.body(s).is_some() => {
-            let sb = c.body(s).unwrap().clone();
-            let half = (sb.footprint - shape.footprint - 0.02).max(0.0);
-            let depth_half =
-                c.g.entity(s)
-                    .and_then(size_of)
-                    .map(|z| (0.5 * z.z - shape.footprint - 0.02).max(0.0))
-                    .unwrap_or(half);
-            let local = position_on(c, e, s, half, depth_half, shape.footprint);
-            let yaw = c.between(-std::f32::consts::PI, std::f32::consts::PI);
-            // The spot is for the footprint's centre, which is not the origin of
-            // cutlery (it lies along +X from its scoop or tines).
-            let (lo, hi) = shape.mesh.bounds();
-            let centre = Vec3::new(0.5 * (lo.x + hi.x), 0.0, 0.5 * (lo.z + hi.z));
-            sb.world_from_object
-                * Affine3A::from_rotation_translation(
-                    Quat::from_rotation_y(yaw),
-                    Vec3::new(local.x, sb.top + lift, local.y),
-                )
-                * Affine3A::from_translation(-centre)
-        }
+        Some((Predicate::On, s)) if c.body(s).is_some() => pose_on_support(c, e, s, &shape),
         Some((Predicate::In, p)) if c.body(p).and_then(|b| b.cavity).is_some() => {
-            let pb = c.body(p).unwrap().clone();
-            let cav = pb.cavity.unwrap();
+            let pb = c.body(p).expect("checked").clone();
+            let cav = pb.cavity.expect("checked");
             let azimuth = c.between(-std::f32::consts::PI, std::f32::consts::PI);
             if flat {
-                // Leaning: the scoop (the object origin) on the bottom towards one side,
-                // the handle across the axis against the far rim, so that the centre of
-                // mass stays over the cavity (a spoon in a narrow cup stands steep).
-                let side = if cav.rounded {
-                    0.3 * cav.radius_top
-                } else {
-                    0.5 * cav.radius_bottom
-                };
-                // Steep enough that the scoop's length fits across the floor.
-                let (lo, hi) = shape.mesh.bounds();
-                let scoop = 1.5 * (hi.z - lo.z);
-                let fit = if cav.rounded {
-                    0.0
-                } else {
-                    (1.8 * cav.radius_bottom / scoop).min(1.0).acos()
-                };
-                let lean = ((cav.rim - cav.floor) / (side + cav.radius_top).max(0.01))
-                    .atan()
-                    .max(fit)
-                    .clamp(0.2, 1.3)
-                    + c.between(0.0, 0.1);
-                // The scoop's far end must stay off the wall it leans from.
-                let side = if cav.rounded {
-                    side
-                } else {
-                    (cav.radius_bottom - 0.5 * scoop * lean.cos() - 0.003).clamp(0.0, side)
-                };
-                let turn = Quat::from_rotation_y(azimuth) * Quat::from_rotation_z(lean);
-                let offset = Quat::from_rotation_y(azimuth) * Vec3::new(-side, 0.0, 0.0);
-                // As low as the inner surface allows under every vertex, plus 3 mm.
-                let y0 = shape
-                    .mesh
-                    .positions
-                    .iter()
-                    .map(|v| turn * *v + offset)
-                    .filter(|v| Vec2::new(v.x, v.z).length() < cav.radius_top)
-                    .map(|v| cav.surface_at(Vec2::new(v.x, v.z).length()) - v.y)
-                    .fold(cav.floor, f32::max)
-                    + 0.003;
-                pb.world_from_object
-                    * Affine3A::from_rotation_translation(turn, offset + Vec3::new(0.0, y0, 0.0))
+                pb.world_from_object * leaning_in(c, &cav, &shape, azimuth)
             } else {
                 let room = (cav.radius_at(cav.floor + 0.01) - shape.footprint).max(0.0);
                 let r = room * c.uniform().sqrt();
                 pb.world_from_object
                     * Affine3A::from_rotation_translation(
                         Quat::from_rotation_y(azimuth),
-                        Vec3::new(r, cav.floor + lift, 0.0),
+                        Vec3::new(r, cav.floor + LIFT, 0.0),
                     )
             }
         }
         _ => {
             // No support known: on the floor in front of the origin.
-            Affine3A::from_translation(Vec3::new(c.between(-0.5, 0.5), lift, c.between(0.6, 1.0)))
+            Affine3A::from_translation(Vec3::new(c.between(-0.5, 0.5), LIFT, c.between(0.6, 1.0)))
         }
     };
     c.push(e, shape, pose, Motion::Dynamic);
+}
+
+/// How far above its support or floor a body starts (physics settles it).
+const LIFT: f32 = 0.002;
+
+/// A fluid or a filling: a mesh filling its container `p`'s cavity, riding on it.
+fn place_filling(c: &mut Compiler, e: &Entity, p: &str) {
+    let Some(pb) = c.body(p) else { return };
+    let Some(cav) = pb.cavity else { return };
+    let fraction = e
+        .properties
+        .fill_fraction
+        .as_ref()
+        .map(|f| f.value as f32)
+        .unwrap_or(0.4);
+    let shape = BodyShape {
+        mesh: filling(&cav, fraction),
+        colliders: Vec::new(),
+        cavity: None,
+        top: 0.0,
+        footprint: 0.0,
+        hollow: false,
+    };
+    let pose = pb.world_from_object;
+    c.push(
+        e,
+        shape,
+        pose,
+        Motion::Attached {
+            to: p.to_string(),
+            parent_from_object: Affine3A::IDENTITY,
+        },
+    );
+}
+
+/// On support `s`'s top, at a free spot its relations allow, turned at random.
+fn pose_on_support(c: &mut Compiler, e: &Entity, s: &str, shape: &BodyShape) -> Affine3A {
+    let sb = c.body(s).expect("a support body").clone();
+    let half = (sb.footprint - shape.footprint - 0.02).max(0.0);
+    let depth_half =
+        c.g.entity(s)
+            .and_then(size_of)
+            .map(|z| (0.5 * z.z - shape.footprint - 0.02).max(0.0))
+            .unwrap_or(half);
+    let local = position_on(c, e, s, half, depth_half, shape.footprint);
+    let yaw = c.between(-std::f32::consts::PI, std::f32::consts::PI);
+    // The spot is for the footprint's centre, which is not the origin of cutlery (it lies
+    // along +X from its scoop or tines).
+    let (lo, hi) = shape.mesh.bounds();
+    let centre = Vec3::new(0.5 * (lo.x + hi.x), 0.0, 0.5 * (lo.z + hi.z));
+    sb.world_from_object
+        * Affine3A::from_rotation_translation(
+            Quat::from_rotation_y(yaw),
+            Vec3::new(local.x, sb.top + LIFT, local.y),
+        )
+        * Affine3A::from_translation(-centre)
+}
+
+/// Cutlery in a cavity, in the container's frame: leaning, the scoop (the object origin)
+/// on the bottom towards one side, the handle across the axis against the far rim, so
+/// that the centre of mass stays over the cavity (a spoon in a narrow cup stands steep).
+fn leaning_in(c: &mut Compiler, cav: &Cavity, shape: &BodyShape, azimuth: f32) -> Affine3A {
+    let side = if cav.rounded {
+        0.3 * cav.radius_top
+    } else {
+        0.5 * cav.radius_bottom
+    };
+    // Steep enough that the scoop's length fits across the floor.
+    let (lo, hi) = shape.mesh.bounds();
+    let scoop = 1.5 * (hi.z - lo.z);
+    let fit = if cav.rounded {
+        0.0
+    } else {
+        (1.8 * cav.radius_bottom / scoop).min(1.0).acos()
+    };
+    let lean = ((cav.rim - cav.floor) / (side + cav.radius_top).max(0.01))
+        .atan()
+        .max(fit)
+        .clamp(0.2, 1.3)
+        + c.between(0.0, 0.1);
+    // The scoop's far end must stay off the wall it leans from.
+    let side = if cav.rounded {
+        side
+    } else {
+        (cav.radius_bottom - 0.5 * scoop * lean.cos() - 0.003).clamp(0.0, side)
+    };
+    let turn = Quat::from_rotation_y(azimuth) * Quat::from_rotation_z(lean);
+    let offset = Quat::from_rotation_y(azimuth) * Vec3::new(-side, 0.0, 0.0);
+    // As low as the inner surface allows under every vertex, plus 3 mm.
+    let y0 = shape
+        .mesh
+        .positions
+        .iter()
+        .map(|v| turn * *v + offset)
+        .filter(|v| Vec2::new(v.x, v.z).length() < cav.radius_top)
+        .map(|v| cav.surface_at(Vec2::new(v.x, v.z).length()) - v.y)
+        .fold(cav.floor, f32::max)
+        + 0.003;
+    Affine3A::from_rotation_translation(turn, offset + Vec3::new(0.0, y0, 0.0))
 }
 
 /// A position (x, z) on support `s`'s top for entity `e`: free of the things already on

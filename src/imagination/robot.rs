@@ -69,13 +69,8 @@ impl Robot {
                 elbow: 0.0,
                 ..Default::default()
             },
-            intrinsics: Intrinsics {
-                fx: 525.0,
-                fy: 525.0,
-                cx: 319.5,
-                cy: 239.5,
-            },
-            image_size: (640, 480),
+            intrinsics: Intrinsics::KINECT,
+            image_size: Intrinsics::KINECT_SIZE,
         }
     }
 

@@ -35,24 +35,6 @@ impl FitScoreInputs {
     }
 }
 
-fn buffer(gpu: &GpuContext, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
-    gpu.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some(label),
-        size: size.max(16),
-        usage,
-        mapped_at_creation: false,
-    })
-}
-
-fn frame_uniform(gpu: &GpuContext, frame: &GpuTargetFrame) -> wgpu::Buffer {
-    gpu.device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("fit frame"),
-            contents: bytemuck::bytes_of(frame),
-            usage: wgpu::BufferUsages::UNIFORM,
-        })
-}
-
 /// Renders the hypotheses set on `stage`, scores them with `inputs` and sums each on
 /// the GPU, in one submission; returns (log-likelihood ratio, visible target pixels)
 /// per hypothesis, in order.
@@ -77,17 +59,17 @@ pub fn render_and_score(
         ));
     }
     use wgpu::BufferUsages as U;
-    let row_sums = buffer(gpu, "fit row sums", sums_bytes, U::STORAGE);
-    let scores = buffer(
-        gpu,
+    // At least 16 bytes each: a zero-sized binding is invalid, and an empty batch still
+    // binds its buffers.
+    let row_sums = gpu.buffer("fit row sums", sums_bytes.max(16), U::STORAGE);
+    let scores = gpu.buffer(
         "fit scores",
-        count as u64 * 8,
+        (count as u64 * 8).max(16),
         U::STORAGE | U::COPY_SRC,
     );
-    let staging = buffer(
-        gpu,
+    let staging = gpu.buffer(
         "fit scores readback",
-        count as u64 * 8,
+        (count as u64 * 8).max(16),
         U::MAP_READ | U::COPY_DST,
     );
     let layout = &kernels.fit.2;
@@ -110,7 +92,7 @@ pub fn render_and_score(
     let per_chunk: Vec<_> = chunks
         .iter()
         .map(|t| {
-            let u = frame_uniform(gpu, &t.frame);
+            let u = gpu.uniform("fit frame", &t.frame);
             let rows = t.frame.image_count * t.frame.roi_height;
             (group(&u, &t.depth, &t.instance), rows.div_ceil(64))
         })
@@ -121,7 +103,7 @@ pub fn render_and_score(
         ..first
     };
     let finish = group(
-        &frame_uniform(gpu, &all),
+        &gpu.uniform("fit frame", &all),
         &chunks[0].depth,
         &chunks[0].instance,
     );

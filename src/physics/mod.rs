@@ -357,59 +357,8 @@ impl ParticleWorld {
         }
         let (_, start_robot, start_poses) = self.step_start.clone().expect("set");
         let ease = s * s * (3.0 - 2.0 * s);
-        if let (Some(r), Some(r0)) = (self.scene.robot.as_mut(), start_robot.as_ref()) {
-            let lerp = |a: f32, b: f32| a + (b - a) * ease;
-            let mut goal = r0.clone();
-            match &schema {
-                Schema::TurnBase(a) => {
-                    goal.world_from_base =
-                        r0.world_from_base * Affine3A::from_quat(Quat::from_rotation_y(*a));
-                    let q0 = r0.world_from_base.to_scale_rotation_translation().1;
-                    let q1 = goal.world_from_base.to_scale_rotation_translation().1;
-                    r.world_from_base = Affine3A::from_rotation_translation(
-                        q0.slerp(q1, ease),
-                        r0.world_from_base.translation.into(),
-                    );
-                }
-                Schema::LookAt(id) => {
-                    if let Some(p) = start_poses.get(id) {
-                        goal.look_at(p.translation.into());
-                    }
-                }
-                Schema::Reach(id) => {
-                    if let Some(b) = self.scene.bodies.iter().find(|b| b.id == *id) {
-                        let (lo, hi) = b.mesh.bounds();
-                        let top = b.world_from_object.transform_point3(Vec3::new(
-                            0.5 * (lo.x + hi.x),
-                            hi.y,
-                            0.5 * (lo.z + hi.z),
-                        ));
-                        goal.reach(top);
-                    }
-                }
-                Schema::Lift(h) => {
-                    let g = r0.world_from_gripper().translation;
-                    goal.reach(Vec3::from(g) + Vec3::new(0.0, *h, 0.0));
-                }
-                Schema::Place(on) => {
-                    if let Some(b) = self.scene.bodies.iter().find(|b| b.id == *on) {
-                        let top =
-                            b.world_from_object
-                                .transform_point3(Vec3::new(0.0, b.top + 0.08, 0.0));
-                        goal.reach(top);
-                    }
-                }
-                _ => {}
-            }
-            if !matches!(schema, Schema::TurnBase(_)) {
-                let (a, b) = (&r0.joints, &goal.joints);
-                r.joints.head_pan = lerp(a.head_pan, b.head_pan);
-                r.joints.head_tilt = lerp(a.head_tilt, b.head_tilt);
-                r.joints.shoulder_pan = lerp(a.shoulder_pan, b.shoulder_pan);
-                r.joints.shoulder_lift = lerp(a.shoulder_lift, b.shoulder_lift);
-                r.joints.elbow = lerp(a.elbow, b.elbow);
-                r.joints.wrist = lerp(a.wrist, b.wrist);
-            }
+        if let Some(r0) = start_robot.as_ref() {
+            self.move_robot(&schema, ease, r0, &start_poses);
         }
         match &schema {
             Schema::Grasp(id) if self.held.is_none() => {
@@ -423,34 +372,103 @@ impl ParticleWorld {
                     self.release(&id);
                 }
             }
-            Schema::Tilt(id, angle) => {
-                if let (Some(p0), Some(b)) = (start_poses.get(id), self.scene.body(id)) {
-                    let rim = b
-                        .cavity
-                        .map(|c| (c.radius_top, c.rim))
-                        .unwrap_or((b.footprint, b.top));
-                    let from = self
-                        .scene
-                        .robot
-                        .as_ref()
-                        .map(|r| Vec3::from(r.world_from_base.translation))
-                        .unwrap_or(Vec3::new(0.0, 0.0, 2.0));
-                    let centre = Vec3::from(p0.translation);
-                    let mut away = centre - from;
-                    away.y = 0.0;
-                    let away = away.normalize_or(Vec3::NEG_Z);
-                    let pivot = centre + away * rim.0 + Vec3::Y * rim.1;
-                    let axis = Vec3::Y.cross(away).normalize();
-                    let rot = Affine3A::from_translation(pivot)
-                        * Affine3A::from_quat(Quat::from_axis_angle(axis, -angle * ease))
-                        * Affine3A::from_translation(-pivot);
-                    let id = id.clone();
-                    self.set_kinematic(&id, rot * *p0);
+            Schema::Tilt(id, angle) => self.tilt(id, *angle, ease, &start_poses),
+            _ => {}
+        }
+        self.follow_robot();
+    }
+
+    /// The robot's joints (or base) eased from where the step began toward the goal of
+    /// `schema`.
+    fn move_robot(
+        &mut self,
+        schema: &Schema,
+        ease: f32,
+        r0: &Robot,
+        start_poses: &BTreeMap<String, Affine3A>,
+    ) {
+        let bodies = &self.scene.bodies;
+        let Some(r) = self.scene.robot.as_mut() else {
+            return;
+        };
+        let lerp = |a: f32, b: f32| a + (b - a) * ease;
+        let mut goal = r0.clone();
+        match schema {
+            Schema::TurnBase(a) => {
+                goal.world_from_base =
+                    r0.world_from_base * Affine3A::from_quat(Quat::from_rotation_y(*a));
+                let q0 = r0.world_from_base.to_scale_rotation_translation().1;
+                let q1 = goal.world_from_base.to_scale_rotation_translation().1;
+                r.world_from_base = Affine3A::from_rotation_translation(
+                    q0.slerp(q1, ease),
+                    r0.world_from_base.translation.into(),
+                );
+            }
+            Schema::LookAt(id) => {
+                if let Some(p) = start_poses.get(id) {
+                    goal.look_at(p.translation.into());
+                }
+            }
+            Schema::Reach(id) => {
+                if let Some(b) = bodies.iter().find(|b| b.id == *id) {
+                    let (lo, hi) = b.mesh.bounds();
+                    let top = b.world_from_object.transform_point3(Vec3::new(
+                        0.5 * (lo.x + hi.x),
+                        hi.y,
+                        0.5 * (lo.z + hi.z),
+                    ));
+                    goal.reach(top);
+                }
+            }
+            Schema::Lift(h) => {
+                let g = r0.world_from_gripper().translation;
+                goal.reach(Vec3::from(g) + Vec3::new(0.0, *h, 0.0));
+            }
+            Schema::Place(on) => {
+                if let Some(b) = bodies.iter().find(|b| b.id == *on) {
+                    let top =
+                        b.world_from_object
+                            .transform_point3(Vec3::new(0.0, b.top + 0.08, 0.0));
+                    goal.reach(top);
                 }
             }
             _ => {}
         }
-        self.follow_robot();
+        if !matches!(schema, Schema::TurnBase(_)) {
+            let (a, b) = (&r0.joints, &goal.joints);
+            r.joints.head_pan = lerp(a.head_pan, b.head_pan);
+            r.joints.head_tilt = lerp(a.head_tilt, b.head_tilt);
+            r.joints.shoulder_pan = lerp(a.shoulder_pan, b.shoulder_pan);
+            r.joints.shoulder_lift = lerp(a.shoulder_lift, b.shoulder_lift);
+            r.joints.elbow = lerp(a.elbow, b.elbow);
+            r.joints.wrist = lerp(a.wrist, b.wrist);
+        }
+    }
+
+    /// Tilts `id` by `angle` (eased) about the point of its rim away from the robot.
+    fn tilt(&mut self, id: &str, angle: f32, ease: f32, start_poses: &BTreeMap<String, Affine3A>) {
+        if let (Some(p0), Some(b)) = (start_poses.get(id), self.scene.body(id)) {
+            let rim = b
+                .cavity
+                .map(|c| (c.radius_top, c.rim))
+                .unwrap_or((b.footprint, b.top));
+            let from = self
+                .scene
+                .robot
+                .as_ref()
+                .map(|r| Vec3::from(r.world_from_base.translation))
+                .unwrap_or(Vec3::new(0.0, 0.0, 2.0));
+            let centre = Vec3::from(p0.translation);
+            let mut away = centre - from;
+            away.y = 0.0;
+            let away = away.normalize_or(Vec3::NEG_Z);
+            let pivot = centre + away * rim.0 + Vec3::Y * rim.1;
+            let axis = Vec3::Y.cross(away).normalize();
+            let rot = Affine3A::from_translation(pivot)
+                * Affine3A::from_quat(Quat::from_axis_angle(axis, -angle * ease))
+                * Affine3A::from_translation(-pivot);
+            self.set_kinematic(id, rot * *p0);
+        }
     }
 
     fn follow_robot(&mut self) {

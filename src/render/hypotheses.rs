@@ -107,24 +107,6 @@ struct ChunkInputs<'a> {
     raster: Option<&'a RasterBuffers>,
 }
 
-fn new_buffer(gpu: &GpuContext, label: &str, size: u64, usage: wgpu::BufferUsages) -> wgpu::Buffer {
-    gpu.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some(label),
-        size,
-        usage,
-        mapped_at_creation: false,
-    })
-}
-
-fn uniform(gpu: &GpuContext, frame: &GpuTargetFrame) -> wgpu::Buffer {
-    gpu.device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("hypothesis frame"),
-            contents: bytemuck::bytes_of(frame),
-            usage: wgpu::BufferUsages::UNIFORM,
-        })
-}
-
 const NO_RASTER: &str = "this adapter cannot draw into R32Float and R32Uint colour targets, so hypotheses cannot be rasterised here: use the walk method (--method walk)";
 
 /// Pose hypotheses of some instances of one particle scene against one observation.
@@ -438,26 +420,15 @@ impl HypothesisStage {
         use wgpu::BufferUsages as U;
         let m = self.moved.len() as u64;
         let n = count as u64;
-        let moved = new_buffer(
-            gpu,
+        let moved = gpu.buffer(
             "moved instances",
             n * m * size_of::<GpuInstance>() as u64,
             U::STORAGE | U::COPY_DST,
         );
-        let counts = new_buffer(
-            gpu,
-            "score counts",
-            n * COUNTS * 4,
-            U::STORAGE | U::COPY_DST,
-        );
+        let counts = gpu.buffer("score counts", n * COUNTS * 4, U::STORAGE | U::COPY_DST);
         let score_bytes = n * size_of::<GpuHypothesisScore>() as u64;
-        let scores = new_buffer(gpu, "scores", score_bytes, U::STORAGE | U::COPY_SRC);
-        let staging = new_buffer(
-            gpu,
-            "scores readback",
-            score_bytes,
-            U::MAP_READ | U::COPY_DST,
-        );
+        let scores = gpu.buffer("scores", score_bytes, U::STORAGE | U::COPY_SRC);
+        let staging = gpu.buffer("scores readback", score_bytes, U::MAP_READ | U::COPY_DST);
         let mut per = images_per_dispatch(gpu, roi)?;
         if self.method == HypothesisRender::Raster && kernels.raster.is_none() {
             return Err(format!("{NO_RASTER} ({})", gpu.describe()));
@@ -468,8 +439,7 @@ impl HypothesisStage {
             Some(RasterBuffers {
                 layout,
                 atlas: RasterAtlas::new(gpu, &layout),
-                poses: new_buffer(
-                    gpu,
+                poses: gpu.buffer(
                     "raster poses",
                     n * m * size_of::<GpuRasterPose>() as u64,
                     U::STORAGE | U::COPY_DST,
@@ -514,7 +484,7 @@ impl HypothesisStage {
             gpu,
             kernels,
             "finish_scores",
-            &uniform(gpu, &all),
+            &gpu.uniform("hypothesis frame", &all),
             &chunks[0].targets.depth,
             &shared,
         );
@@ -542,7 +512,7 @@ impl HypothesisStage {
         shared: &ChunkInputs,
     ) -> Chunk {
         let targets = GeometryTargets::new(gpu, frame, "hypothesis");
-        let u = uniform(gpu, &frame);
+        let u = gpu.uniform("hypothesis frame", &frame);
         let fixed = self.static_layer();
         let render = bind(
             gpu,

@@ -200,6 +200,19 @@ pub struct Intrinsics {
     pub cy: f32,
 }
 
+impl Intrinsics {
+    /// The Kinect-class camera the project imagines with when none is given: 640x480
+    /// pixels (see [`Intrinsics::KINECT_SIZE`]), f = 525 px, principal point at the centre.
+    pub const KINECT: Intrinsics = Intrinsics {
+        fx: 525.0,
+        fy: 525.0,
+        cx: 319.5,
+        cy: 239.5,
+    };
+    /// The image size of [`Intrinsics::KINECT`].
+    pub const KINECT_SIZE: (u32, u32) = (640, 480);
+}
+
 /// How a camera's intrinsics are defined, so that they can follow the render size.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Projection {
