@@ -5,7 +5,7 @@
 
 use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
 use naivphys::imagination::actions::{Program, parse_program};
-use naivphys::imagination::particles::imagine_particles;
+use naivphys::physics::particles::imagine_particles;
 use naivphys::physics::{ParticleWorld, step_particles};
 use naivphys::render::{GpuContext, RenderSettings, SceneRenderer, Shading};
 use std::path::PathBuf;

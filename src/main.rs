@@ -68,7 +68,7 @@ enum Command {
         out: PathBuf,
         /// Shading of opaque surfaces.
         #[arg(long, value_enum, default_value = "lambert")]
-        shading: Shading,
+        shading: ShadingArg,
         /// Samples per pixel (a square, up to 1024).
         #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=1024))]
         spp: u32,
@@ -113,8 +113,11 @@ impl FitArgs {
         }
     }
 
-    fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, String> {
-        naivphys::ontology::WorldOntology::load(&self.ontology, &[]).map_err(|e| e.to_string())
+    fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, Failure> {
+        Ok(naivphys::ontology::WorldOntology::load(
+            &self.ontology,
+            &[],
+        )?)
     }
 }
 
@@ -212,13 +215,15 @@ struct HypothesesArgs {
     json: bool,
 }
 
-fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), String> {
+fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), Failure> {
     use naivphys::render::hypothesis_bench::{HypothesisBenchParams, run_hypothesis_bench};
     let finite_positive = |v: f32, what: &str| {
         if v.is_finite() && v >= 0.0 {
             Ok(())
         } else {
-            Err(format!("{what} must be a finite number >= 0, got {v}"))
+            Err(Failure::from(format!(
+                "{what} must be a finite number >= 0, got {v}"
+            )))
         }
     };
     finite_positive(a.max_translation, "--max-translation")?;
@@ -226,8 +231,8 @@ fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), String> {
     if a.width == 0 || a.height == 0 {
         return Err("--width and --height must be at least 1".into());
     }
-    let scene = load_gltf(&a.scene).map_err(|e| e.to_string())?;
-    let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+    let scene = load_gltf(&a.scene)?;
+    let gpu = GpuContext::new()?;
     let report = run_hypothesis_bench(
         &gpu,
         &scene,
@@ -316,12 +321,15 @@ struct NarrativeInput {
 
 impl NarrativeInput {
     /// (name for messages, text).
-    fn read(&self) -> Result<(String, String), String> {
+    fn read(&self) -> Result<(String, String), Failure> {
         read_narrative(&self.text, &self.file)
     }
 
-    fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, String> {
-        naivphys::ontology::WorldOntology::load(&self.ontology, &[]).map_err(|e| e.to_string())
+    fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, Failure> {
+        Ok(naivphys::ontology::WorldOntology::load(
+            &self.ontology,
+            &[],
+        )?)
     }
 }
 
@@ -428,7 +436,7 @@ struct RenderArgs {
     spp: u32,
     /// Shading of opaque surfaces.
     #[arg(long, value_enum, default_value = "unlit")]
-    shading: Shading,
+    shading: ShadingArg,
     /// Background radiance as R,G,B (linear).
     #[arg(long, default_value = "0,0,0", value_parser = parse_rgb)]
     background: Vec3,
@@ -476,8 +484,8 @@ fn render_file(
     out: &Path,
     camera: Option<&str>,
     settings: &RenderSettings,
-) -> Result<(), String> {
-    let scene = load_gltf(path).map_err(|e| e.to_string())?;
+) -> Result<(), Failure> {
+    let scene = load_gltf(path)?;
     let cam = scene
         .camera(camera)
         .map_err(|e| format!("{}: {e}", path.display()))?;
@@ -485,13 +493,13 @@ fn render_file(
     let particle = ParticleScene::from_scene(&scene, cam);
     let output = renderer.render_batch(gpu, std::slice::from_ref(&particle), settings)?;
     let images = output.read_all(gpu)?;
-    image_files::write_scene_images(out, &images[0])
+    Ok(image_files::write_scene_images(out, &images[0])?)
 }
 
 fn read_narrative(
     text: &Option<String>,
     file: &Option<PathBuf>,
-) -> Result<(String, String), String> {
+) -> Result<(String, String), Failure> {
     Ok(match (text, file) {
         (Some(t), _) => ("--text".to_string(), t.clone()),
         (None, Some(f)) if f.as_os_str() == "-" => {
@@ -515,7 +523,7 @@ fn read_narrative(
     })
 }
 
-fn understand_command(a: UnderstandArgs) -> Result<(), String> {
+fn understand_command(a: UnderstandArgs) -> Result<(), Failure> {
     use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
     let (name, text) = a.input.read()?;
     if a.samples == 0 || a.p == 0 || a.max_iter == 0 {
@@ -537,7 +545,10 @@ fn understand_command(a: UnderstandArgs) -> Result<(), String> {
             for d in &diagnostics {
                 eprintln!("{name}: {d}");
             }
-            return Err(format!("{} error(s) in the narrative", diagnostics.len()));
+            return Err(Failure::from(format!(
+                "{} error(s) in the narrative",
+                diagnostics.len()
+            )));
         }
     };
     let kb = Knowledge::new(cu.ontology());
@@ -545,8 +556,7 @@ fn understand_command(a: UnderstandArgs) -> Result<(), String> {
         let steps: Vec<_> = cu.steps.iter().map(|s| s.to_json(&kb)).collect();
         println!(
             "{}",
-            serde_json::to_string_pretty(&serde_json::json!({"steps": steps}))
-                .map_err(|e| e.to_string())?
+            serde_json::to_string_pretty(&serde_json::json!({"steps": steps}))?
         );
     } else {
         for s in &cu.steps {
@@ -559,10 +569,11 @@ fn understand_command(a: UnderstandArgs) -> Result<(), String> {
 fn imagine_command(
     a: &ParticleArgs,
     anticipate: Option<(f32, Option<&str>)>,
-) -> Result<(), String> {
+) -> Result<(), Failure> {
     use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
-    use naivphys::imagination::{actions, particles};
+    use naivphys::imagination::actions;
     use naivphys::physics::events;
+    use naivphys::physics::particles;
     let (name, text) = a.input.read()?;
     if a.particles == 0 {
         return Err("--particles must be at least 1".into());
@@ -604,10 +615,10 @@ fn imagine_command(
             .iter()
             .map(|e| e.id.as_str())
             .collect();
-        return Err(format!(
+        return Err(Failure::from(format!(
             "--action names '{id}', which is no entity of the narrative; entities: {}",
             ids.join(", ")
-        ));
+        )));
     }
     for s in program.iter().flat_map(|p| &p.steps) {
         actions::check_holdable(&s.schema, &step.graphs[0], &kb)
@@ -644,14 +655,12 @@ fn imagine_command(
         "particles.json"
     };
     // Particles, report and views appear together or not at all.
-    naivphys::io::write_folder(&a.out, |out| {
+    naivphys::io::write_folder::<_, Failure>(&a.out, |out| {
         report["particles"] =
             write_particles(&out.join("particles"), &ps, &scenes, &per_particle)?.into();
         naivphys::io::write_atomic(
             &out.join(name),
-            serde_json::to_string_pretty(&report)
-                .map_err(|e| e.to_string())?
-                .as_bytes(),
+            serde_json::to_string_pretty(&report)?.as_bytes(),
         )
         .map_err(|e| format!("cannot write {}: {e}", a.out.join(name).display()))?;
         if !a.no_render {
@@ -673,10 +682,10 @@ fn imagine_command(
 /// Writes every particle as glTF into `dir`; returns their entries for the report.
 fn write_particles(
     dir: &Path,
-    ps: &[naivphys::imagination::particles::Particle],
+    ps: &[naivphys::physics::particles::Particle],
     scenes: &[naivphys::scene::Scene],
     events: &[Vec<naivphys::physics::events::PhysicalEvent>],
-) -> Result<Vec<serde_json::Value>, String> {
+) -> Result<Vec<serde_json::Value>, Failure> {
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let mut summary = Vec::new();
     for (i, (p, s)) in ps.iter().zip(scenes).enumerate() {
@@ -701,11 +710,11 @@ fn write_particles(
 /// belief view into `out`.
 fn render_particle_views(
     out: &Path,
-    ps: &[naivphys::imagination::particles::Particle],
+    ps: &[naivphys::physics::particles::Particle],
     scenes: &[naivphys::scene::Scene],
     settings: &RenderSettings,
-) -> Result<(), String> {
-    let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+) -> Result<(), Failure> {
+    let gpu = GpuContext::new()?;
     let (library, batch) = naivphys::render::particles::merge_scenes(scenes)?;
     let renderer = SceneRenderer::new(&gpu, &library);
     let images = renderer
@@ -719,10 +728,16 @@ fn render_particle_views(
     let counted: Vec<Vec<bool>> = ps.iter().map(|p| p.world.scene.movable_nodes()).collect();
     let weights: Vec<f64> = ps.iter().map(|p| p.weight).collect();
     let (prob, rgb) = naivphys::render::particles::belief_view(&images, &weights, &counted)?;
-    image_files::write_belief(out, settings.width, settings.height, &prob, &rgb)
+    Ok(image_files::write_belief(
+        out,
+        settings.width,
+        settings.height,
+        &prob,
+        &rgb,
+    )?)
 }
 
-fn parse_command(a: ParseArgs) -> Result<(), String> {
+fn parse_command(a: ParseArgs) -> Result<(), Failure> {
     use naivphys::narrative::{Vocabulary, parse_narrative};
     let (name, text) = a.input.read()?;
     let k = a.input.ontology()?;
@@ -756,8 +771,7 @@ fn parse_command(a: ParseArgs) -> Result<(), String> {
             .collect();
         println!(
             "{}",
-            serde_json::to_string_pretty(&serde_json::json!({"statements": st, "errors": errors}))
-                .map_err(|e| e.to_string())?
+            serde_json::to_string_pretty(&serde_json::json!({"statements": st, "errors": errors}))?
         );
     } else {
         for (t, s) in &statements {
@@ -781,12 +795,15 @@ fn parse_command(a: ParseArgs) -> Result<(), String> {
     if diagnostics.is_empty() {
         Ok(())
     } else {
-        Err(format!("{} error(s) in the narrative", diagnostics.len()))
+        Err(Failure::from(format!(
+            "{} error(s) in the narrative",
+            diagnostics.len()
+        )))
     }
 }
 
-fn models_export_command(dir: &std::path::Path, ontology: &std::path::Path) -> Result<(), String> {
-    let k = naivphys::ontology::WorldOntology::load(ontology, &[]).map_err(|e| e.to_string())?;
+fn models_export_command(dir: &std::path::Path, ontology: &std::path::Path) -> Result<(), Failure> {
+    let k = naivphys::ontology::WorldOntology::load(ontology, &[])?;
     let models =
         naivphys::perception::models::project_models(&naivphys::context::Knowledge::new(&k));
     let written = naivphys::perception::models::export_models(&models, dir)?;
@@ -808,13 +825,13 @@ fn models_export_command(dir: &std::path::Path, ontology: &std::path::Path) -> R
     Ok(())
 }
 
-fn perceive_command(a: PerceiveArgs) -> Result<(), String> {
+fn perceive_command(a: PerceiveArgs) -> Result<(), Failure> {
     use naivphys::perception::commands::{PerceiveInput, perceive_command};
     let bytes = std::fs::read(&a.narrative)
         .map_err(|e| format!("cannot read {}: {e}", a.narrative.display()))?;
     let text = naivphys::io::utf8_text(&a.narrative.display().to_string(), bytes)?;
     let k = a.fit.ontology()?;
-    let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+    let gpu = GpuContext::new()?;
     let name = a.narrative.display().to_string();
     let md = perceive_command(
         &gpu,
@@ -833,9 +850,9 @@ fn perceive_command(a: PerceiveArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn eval_command(a: EvalArgs) -> Result<(), String> {
+fn eval_command(a: EvalArgs) -> Result<(), Failure> {
     let k = a.fit.ontology()?;
-    let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+    let gpu = GpuContext::new()?;
     let s = naivphys::perception::commands::eval_command(
         &gpu,
         &k,
@@ -861,7 +878,7 @@ fn eval_command(a: EvalArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::Parse(a) => parse_command(a),
         Command::Understand(a) => understand_command(a),
@@ -875,13 +892,13 @@ fn run(cli: Cli) -> Result<(), String> {
                 height: a.height,
                 spp: a.spp,
                 max_bounces: a.max_bounces,
-                shading: a.shading,
+                shading: a.shading.into(),
                 background: a.background,
                 ..Default::default()
             };
             settings.spp_side()?;
-            let gpu = GpuContext::new().map_err(|e| e.to_string())?;
-            naivphys::io::write_folder(&a.out, |out| {
+            let gpu = GpuContext::new()?;
+            naivphys::io::write_folder::<_, Failure>(&a.out, |out| {
                 render_file(&gpu, &a.scene, out, a.camera.as_deref(), &settings)
             })?;
             println!("wrote {} (adapter: {})", a.out.display(), gpu.describe());
@@ -900,13 +917,13 @@ fn run(cli: Cli) -> Result<(), String> {
                     seed,
                     depth_scale,
                 },
-        } => naivphys::perception::sensor::observe_exr(
+        } => Ok(naivphys::perception::sensor::observe_exr(
             &Default::default(),
             &input,
             &out,
             seed,
             depth_scale,
-        ),
+        )?),
         Command::Models {
             command: ModelsCommand::Export { dir, ontology },
         } => models_export_command(&dir, &ontology),
@@ -924,17 +941,17 @@ fn run(cli: Cli) -> Result<(), String> {
             spp,
             scenes: dir,
         } => {
-            let gpu = GpuContext::new().map_err(|e| e.to_string())?;
+            let gpu = GpuContext::new()?;
             let settings = RenderSettings {
                 spp,
-                shading,
+                shading: shading.into(),
                 background: Vec3::new(0.55, 0.65, 0.8),
                 ..Default::default()
             };
             settings.spp_side()?;
             let scenes = demo_scenes::demo_scenes();
             let bar = indicatif::ProgressBar::new(scenes.len() as u64);
-            naivphys::io::write_folder(&out, |staged| {
+            naivphys::io::write_folder::<_, Failure>(&out, |staged| {
                 for (name, scene) in scenes {
                     bar.set_message(name);
                     let path = dir.join(name);
@@ -981,6 +998,27 @@ fn ensure_runtime_dir() {
         unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
     }
 }
+
+/// The command line's names for [`Shading`] (the library stays free of clap).
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum ShadingArg {
+    /// An opaque surface emits its base colour (matches Mitsuba area emitters).
+    Unlit,
+    /// One directional light with hard shadows, plus ambient.
+    Lambert,
+}
+
+impl From<ShadingArg> for Shading {
+    fn from(s: ShadingArg) -> Shading {
+        match s {
+            ShadingArg::Unlit => Shading::Unlit,
+            ShadingArg::Lambert => Shading::Lambert,
+        }
+    }
+}
+
+/// What a command reports when it fails: any of the library's errors, or a message.
+type Failure = Box<dyn std::error::Error>;
 
 fn main() -> ExitCode {
     ensure_runtime_dir();

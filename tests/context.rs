@@ -186,8 +186,8 @@ fn check_graph(k: &WorldOntology, g: &SceneGraph, label: &str) {
         assert_ne!(r.subject, r.object, "{what}: self relation");
         assert!(!r.why.is_empty(), "{what}: no explanation");
         assert!(
-            (0.0..=1.0).contains(&r.degree),
-            "{what}: degree {}",
+            r.degree.is_some_and(|d| (0.0..=1.0).contains(&d)),
+            "{what}: degree {:?}",
             r.degree
         );
         if r.predicate == Predicate::In {
@@ -1145,7 +1145,7 @@ fn a_graphs_key_follows_its_content_not_its_history() {
         .iter()
         .position(|r| r.predicate == Predicate::Near)
         .expect("a direction pair is near");
-    nearer.relations[r].make_mut().degree *= 0.5;
+    nearer.relations[r].make_mut().degree = nearer.relations[r].degree.map(|d| d * 0.5);
     assert_ne!(nearer.content_key(), key);
     // Equal content reached on another path has the same key (leaves merge).
     let mut back = moved.clone();

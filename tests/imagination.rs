@@ -11,9 +11,9 @@ use naivphys::context::spatial::distance_of_degree;
 use naivphys::context::{ContextUnderstanding, Knowledge, UnderstandingParams, understand_context};
 use naivphys::imagination::actions::parse_program;
 use naivphys::imagination::compiler::{Body, camera_of, centre_of, lowest_point, project};
-use naivphys::imagination::particles::{Particle, imagine_particles, run_particles};
 use naivphys::ontology::WorldOntology;
 use naivphys::physics::events::{EventKind, anticipate};
+use naivphys::physics::particles::{Particle, imagine_particles, run_particles};
 
 fn k() -> WorldOntology {
     WorldOntology::load(&common::root().join("ontology/naivphys.ofn"), &[]).unwrap()
@@ -79,7 +79,13 @@ fn graph_relations(g: &SceneGraph, p: Predicate) -> Vec<(String, String, f64)> {
     g.relations
         .iter()
         .filter(|r| r.predicate == p)
-        .map(|r| (r.subject.clone(), r.object.clone(), r.degree))
+        .map(|r| {
+            (
+                r.subject.clone(),
+                r.object.clone(),
+                r.degree.expect("drawn"),
+            )
+        })
         .collect()
 }
 
@@ -585,6 +591,11 @@ fn action_text_is_parsed_completely_with_units_and_ranges() {
         let e = parse_program(bad)
             .err()
             .unwrap_or_else(|| panic!("'{bad}' was accepted"));
+        assert!(
+            matches!(e, naivphys::imagination::actions::ActionError::Parse(_)),
+            "'{bad}': {e:?}"
+        );
+        let e = e.to_string();
         assert!(e.contains(says) && e.contains("action 1"), "'{bad}': {e}");
     }
 }

@@ -217,8 +217,9 @@ pub struct Relation {
     pub predicate: Predicate,
     /// Object entity id.
     pub object: String,
-    /// Membership degree in [0, 1] (1 for crisp relations).
-    pub degree: f64,
+    /// Membership degree in [0, 1] (1 for crisp relations); `None` while a fuzzy
+    /// relation's degree is still to be drawn by the proximity pass.
+    pub degree: Option<f64>,
     /// Inferred rather than stated.
     pub inferred: bool,
     /// The observer whose view directions refer to.
@@ -572,7 +573,7 @@ impl SceneGraph {
             .iter()
             .map(|r| {
                 let mut v = json!({"subject": r.subject, "predicate": r.predicate.name(),
-                    "object": r.object, "degree": round(r.degree), "inferred": r.inferred,
+                    "object": r.object, "degree": r.degree.map(round), "inferred": r.inferred,
                     "why": r.why});
                 if let Some(f) = &r.frame {
                     v["frame"] = json!(f);

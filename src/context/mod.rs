@@ -257,8 +257,7 @@ impl ContextUnderstanding {
                 })
                 .collect()
         };
-        let rooms_before: Vec<BTreeMap<String, (String, String)>> =
-            start.iter().map(|g| placements(&cx.kb, g)).collect();
+        let rooms_before: Vec<Placements> = start.iter().map(|g| placements(&cx.kb, g)).collect();
         let parsed: Vec<narrative::Statement> = statements.iter().map(|s| s.1.clone()).collect();
         let e1 = passes::syntactic_parsing(&parsed);
         let graphs: Vec<SceneGraph> = start
@@ -354,7 +353,8 @@ impl ContextUnderstanding {
 }
 
 /// Entity → (placement relation, room) before a step.
-fn placements(kb: &Knowledge, g: &SceneGraph) -> BTreeMap<String, (String, String)> {
+/// Each placed entity's placement (predicate name, object) and room.
+fn placements(kb: &Knowledge, g: &SceneGraph) -> Placements {
     let ix = graph_index::GraphIndex::new(kb, g);
     g.entities
         .iter()
@@ -363,31 +363,37 @@ fn placements(kb: &Knowledge, g: &SceneGraph) -> BTreeMap<String, (String, Strin
             let room = ix.room_of(kb, &e.id)?;
             Some((
                 e.id.clone(),
-                (
-                    format!("{} {}", p.predicate.name(), p.object),
-                    room.to_string(),
-                ),
+                ((p.predicate, p.object.clone()), room.to_string()),
             ))
         })
         .collect()
 }
 
+type Placements = BTreeMap<String, ((Predicate, String), String)>;
+
 /// An entity whose own placement changed and whose room changed, with no navigation of
 /// its own to explain it, jumped: a low transition probability and a warning.
-fn transition_check(
-    kb: &Knowledge,
-    g: &mut SceneGraph,
-    before: &BTreeMap<String, (String, String)>,
-    t: usize,
-) {
-    let now = placements(kb, g);
-    for (id, (place, room)) in before {
-        let Some((place2, room2)) = now.get(id) else {
-            continue;
-        };
-        if place2 == place || room2 == room {
-            continue;
+fn transition_check(kb: &Knowledge, g: &mut SceneGraph, before: &Placements, t: usize) {
+    // Rooms are walked only for the entities whose placement changed: most did not.
+    let mut jumped: Vec<(&String, &String, String)> = Vec::new();
+    {
+        let ix = graph_index::GraphIndex::new(kb, g);
+        for (id, (place, room)) in before {
+            let Some(p) = ix.placement(id) else {
+                continue;
+            };
+            if p.object == place.1 && p.predicate == place.0 {
+                continue;
+            }
+            let Some(room2) = ix.room_of(kb, id) else {
+                continue;
+            };
+            if room2 != room {
+                jumped.push((id, room, room2.to_string()));
+            }
         }
+    }
+    for (id, room, room2) in jumped {
         let moved = g.events.iter().any(|e| {
             kb.is_a(&e.class_iri, &np("Navigating"))
                 && e.participants.get("agent") == Some(id)
@@ -635,10 +641,9 @@ impl StepUnderstanding {
                     r.subject,
                     r.predicate.name(),
                     r.object,
-                    if r.degree < 1.0 {
-                        format!(" ({:.2})", r.degree)
-                    } else {
-                        String::new()
+                    match r.degree {
+                        Some(d) if d < 1.0 => format!(" ({d:.2})"),
+                        _ => String::new(),
                     },
                     if r.inferred { " (inferred)" } else { "" },
                     r.why

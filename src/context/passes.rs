@@ -601,7 +601,7 @@ fn add_part(
             subject: id.to_string(),
             predicate: pred,
             object: part.clone(),
-            degree: 1.0,
+            degree: Some(1.0),
             inferred: true,
             frame: None,
             statement: None,

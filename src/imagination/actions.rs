@@ -42,10 +42,26 @@ impl Schema {
     }
 }
 
+/// An action program that cannot be run.
+#[derive(Debug, thiserror::Error)]
+pub enum ActionError {
+    /// The program text does not parse; the message names the step, the word and what
+    /// was expected.
+    #[error("{0}")]
+    Parse(String),
+    /// The gripper cannot act on the entity named (furniture, an agent, a room).
+    #[error("{0}")]
+    NotHoldable(String),
+}
+
 /// Whether the robot's gripper can act on `id` as `schema` asks: grasping or tilting
 /// takes an object it can hold, not furniture, an agent (itself included) or a room
 /// (what K says stands on the floor, `np:standsOnFloor`).
-pub fn check_holdable(schema: &Schema, graph: &SceneGraph, kb: &Knowledge) -> Result<(), String> {
+pub fn check_holdable(
+    schema: &Schema,
+    graph: &SceneGraph,
+    kb: &Knowledge,
+) -> Result<(), ActionError> {
     let (Schema::Grasp(id) | Schema::Tilt(id, _)) = schema else {
         return Ok(());
     };
@@ -65,9 +81,9 @@ pub fn check_holdable(schema: &Schema, graph: &SceneGraph, kb: &Knowledge) -> Re
     } else {
         return Ok(());
     };
-    Err(format!(
+    Err(ActionError::NotHoldable(format!(
         "the robot cannot {verb} {id}: {why}; {verb} takes an object the gripper can hold"
-    ))
+    )))
 }
 
 /// A schema with its duration in seconds.
@@ -153,15 +169,15 @@ fn duration_seconds(number: &str, unit: Option<&str>) -> Option<(f32, usize)> {
 }
 
 /// A finite number within `range` (inclusive), or an error naming both.
-fn number_in(word: &str, what: &str, range: (f32, f32)) -> Result<f32, String> {
+fn number_in(word: &str, what: &str, range: (f32, f32)) -> Result<f32, ActionError> {
     let v: f32 = word
         .parse()
-        .map_err(|_| format!("{what} must be a number, not '{word}'"))?;
+        .map_err(|_| ActionError::Parse(format!("{what} must be a number, not '{word}'")))?;
     if !v.is_finite() || v < range.0 || v > range.1 {
-        return Err(format!(
+        return Err(ActionError::Parse(format!(
             "{what} must be a finite number in [{}, {}], not {word}",
             range.0, range.1
-        ));
+        )));
     }
     Ok(v)
 }
@@ -172,7 +188,7 @@ fn number_in(word: &str, what: &str, range: (f32, f32)) -> Result<f32, String> {
 /// `place table_1`, `wait 1` (seconds); an optional `for N s` (or `ms`, `min`) sets the
 /// duration, at most [`MAX_SCHEMA_SECONDS`]. Every word must be used: an extra one is an
 /// error, not ignored.
-pub fn parse_program(text: &str) -> Result<Program, String> {
+pub fn parse_program(text: &str) -> Result<Program, ActionError> {
     let mut steps = Vec::new();
     for (i, part) in text
         .split(';')
@@ -180,7 +196,7 @@ pub fn parse_program(text: &str) -> Result<Program, String> {
         .filter(|p| !p.is_empty())
         .enumerate()
     {
-        let fail = |msg: String| format!("action {} ('{part}'): {msg}", i + 1);
+        let fail = |msg: String| ActionError::Parse(format!("action {} ('{part}'): {msg}", i + 1));
         if part.contains(',') {
             return Err(fail(
                 "actions are separated by ';', not ',' (e.g. 'tilt bowl_1 55; wait 1')".into(),
@@ -208,14 +224,14 @@ pub fn parse_program(text: &str) -> Result<Program, String> {
             words.truncate(pos);
         }
         let verb = words.first().copied().unwrap_or("");
-        let arg = |k: usize, what: &str| -> Result<String, String> {
+        let arg = |k: usize, what: &str| -> Result<String, ActionError> {
             words
                 .get(k)
                 .map(|w| w.to_string())
                 .ok_or_else(|| fail(format!("'{verb}' needs {what}")))
         };
-        let num = |k: usize, what: &str, range: (f32, f32)| -> Result<f32, String> {
-            number_in(&arg(k, what)?, what, range).map_err(fail)
+        let num = |k: usize, what: &str, range: (f32, f32)| -> Result<f32, ActionError> {
+            number_in(&arg(k, what)?, what, range).map_err(|e| fail(e.to_string()))
         };
         let (schema, default, arity) = match verb {
             "turn" => (

@@ -638,7 +638,7 @@ fn position_on(c: &mut Compiler, e: &Entity, s: &str, hx: f32, hz: f32, radius: 
                     return None;
                 };
                 let (_, at, ro) = siblings.iter().find(|x| x.0 == *other)?;
-                let d = distance_of_degree(c.kb, r.predicate, r.degree)? as f32;
+                let d = distance_of_degree(c.kb, r.predicate, r.degree?)? as f32;
                 Some((*at, d + radius + ro))
             })
             .collect();

@@ -251,7 +251,9 @@ pub fn demo_scenes() -> Vec<(&'static str, Scene)> {
 }
 
 /// Writes every embedded scene into `dir`.
-pub fn generate(dir: &std::path::Path) -> Result<Vec<std::path::PathBuf>, String> {
+pub fn generate(
+    dir: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>, crate::scene::SceneError> {
     let mut written = Vec::new();
     for (name, scene) in demo_scenes() {
         let path = dir.join(name);

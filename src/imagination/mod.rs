@@ -5,6 +5,5 @@ pub mod actions;
 pub mod bodies;
 pub mod compiler;
 pub mod demo_scenes;
-pub mod particles;
 pub mod robot;
 pub mod shapes;

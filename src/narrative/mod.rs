@@ -93,15 +93,11 @@ pub fn new_class_iri(noun: &str) -> String {
 
 /// The ontology components a definitional statement ("A beaker is a glassy container.")
 /// asserts: the subject class (declared and labelled when new) is a subclass of the
-/// object's class and has the object's materials and colours.
-pub fn definition_components(
-    statement: &Statement,
-) -> Result<Vec<AnnotatedComponent<RcStr>>, String> {
+/// object's class and has the object's materials and colours; `None` when the
+/// statement is no definition.
+pub fn definition_components(statement: &Statement) -> Option<Vec<AnnotatedComponent<RcStr>>> {
     let Predicate::Definition(object) = &statement.predicate else {
-        return Err(format!(
-            "'{}' is not a definition (\"A ... is a ...\")",
-            statement.text
-        ));
+        return None;
     };
     let b = Build::<RcStr>::new();
     let (class, mut out) = if statement.subject.class_iri.is_empty() {
@@ -143,5 +139,5 @@ pub fn definition_components(
             .into(),
         );
     }
-    Ok(out)
+    Some(out)
 }

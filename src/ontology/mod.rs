@@ -54,6 +54,17 @@ pub struct Restriction {
     pub annotations: Vec<(String, String)>,
 }
 
+/// Why the ontology could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum SaveError {
+    /// horned-owl's writer refused the axioms or the prefixes.
+    #[error("cannot write the ontology as functional syntax: {0}")]
+    Syntax(String),
+    /// The file could not be written.
+    #[error(transparent)]
+    File(#[from] crate::io::FileError),
+}
+
 /// The world ontology K as context understanding queries it.
 #[derive(Clone, Debug, Default)]
 pub struct WorldOntology {
@@ -222,7 +233,7 @@ impl WorldOntology {
 
     /// All components as one OWL functional-syntax document named `ontology_iri`
     /// (the documents' own ids and imports are left out: their content is inside).
-    pub fn to_functional_syntax(&self, ontology_iri: &str) -> Result<String, String> {
+    pub fn to_functional_syntax(&self, ontology_iri: &str) -> Result<String, SaveError> {
         use horned_owl::ontology::component_mapped::ComponentMappedOntology;
         let b = Build::<RcStr>::new();
         let id = OntologyID {
@@ -242,18 +253,19 @@ impl WorldOntology {
             ("xsd", "http://www.w3.org/2001/XMLSchema#"),
             ("owl", "http://www.w3.org/2002/07/owl#"),
         ] {
-            prefixes.add_prefix(p, iri).map_err(|e| format!("{e:?}"))?;
+            prefixes
+                .add_prefix(p, iri)
+                .map_err(|e| SaveError::Syntax(format!("prefix {p}: {e:?}")))?;
         }
         let bytes = horned_owl::io::ofn::writer::write(Vec::new(), &ont, Some(&prefixes))
-            .map_err(|e| e.to_string())?;
-        String::from_utf8(bytes).map_err(|e| e.to_string())
+            .map_err(|e| SaveError::Syntax(e.to_string()))?;
+        String::from_utf8(bytes).map_err(|e| SaveError::Syntax(e.to_string()))
     }
 
     /// Writes [`Self::to_functional_syntax`] to `path` atomically.
-    pub fn save(&self, path: &Path, ontology_iri: &str) -> Result<(), String> {
+    pub fn save(&self, path: &Path, ontology_iri: &str) -> Result<(), SaveError> {
         let text = self.to_functional_syntax(ontology_iri)?;
-        crate::io::write_atomic(path, text.as_bytes())
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))
+        Ok(crate::io::write(path, text.as_bytes())?)
     }
 
     /// The axioms and annotations (ids, imports and document IRIs left out), for comparisons.

@@ -1,6 +1,7 @@
 //! `naivphys perceive` and `naivphys eval`: files in, files out (each written whole:
 //! temporary file, then rename).
 
+use super::PerceptionError;
 use super::bop::{Estimate, results_csv};
 use super::dataset::{BopDataset, load_dataset, load_models};
 use super::evaluate::Recalls;
@@ -17,14 +18,15 @@ use crate::render::GpuContext;
 use crate::render::geometry::GeometryKernels;
 use std::path::{Path, PathBuf};
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    write_atomic(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))
+fn write(path: &Path, bytes: &[u8]) -> Result<(), PerceptionError> {
+    write_atomic(path, bytes)
+        .map_err(|e| PerceptionError::Input(format!("cannot write {}: {e}", path.display())))
 }
 
-fn png(img: &image::RgbImage) -> Result<Vec<u8>, String> {
+fn png(img: &image::RgbImage) -> Result<Vec<u8>, PerceptionError> {
     let mut bytes = std::io::Cursor::new(Vec::new());
     img.write_to(&mut bytes, image::ImageFormat::Png)
-        .map_err(|e| format!("cannot encode a PNG: {e}"))?;
+        .map_err(|e| PerceptionError::Input(format!("cannot encode a PNG: {e}")))?;
     Ok(bytes.into_inner())
 }
 
@@ -34,7 +36,7 @@ fn fit_models(
     models: Option<&Path>,
     scratch: &Path,
     k: &WorldOntology,
-) -> Result<(PathBuf, Vec<ObjectModel>), String> {
+) -> Result<(PathBuf, Vec<ObjectModel>), PerceptionError> {
     let kb = Knowledge::new(k);
     let dir = match models {
         Some(d) => d.to_path_buf(),
@@ -72,7 +74,7 @@ pub fn perceive_command(
     k: &WorldOntology,
     input: &PerceiveInput,
     params: &FitParams,
-) -> Result<String, String> {
+) -> Result<String, PerceptionError> {
     // Staged: a failure leaves the output folder as it was.
     crate::io::write_folder(input.out, |out| perceive_into(gpu, k, input, params, out))
 }
@@ -83,17 +85,16 @@ fn perceive_into(
     input: &PerceiveInput,
     params: &FitParams,
     out: &Path,
-) -> Result<String, String> {
+) -> Result<String, PerceptionError> {
     let (_, models) = fit_models(input.models, out, k)?;
     let targets = targets_from_narrative(input.narrative.1, k, &models, params.seed)
-        .map_err(|e| format!("{}: {e}", input.narrative.0))?;
+        .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
     let cam = read_camera(input.camera)?;
     let obs = Observation::load(input.rgb, input.depth, &cam)?;
     let kernels = GeometryKernels::new(gpu);
     let (ex, estimates) = perceive_image(gpu, &kernels, &obs, &targets, &models, params, (0, 0))?;
     let md = explanation_markdown(&ex, &models);
-    let json = serde_json::to_string_pretty(&explanation_json(&ex, &models, &obs))
-        .map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(&explanation_json(&ex, &models, &obs))?;
     write(
         &out.join("estimates.csv"),
         results_csv(&estimates).as_bytes(),
@@ -144,7 +145,7 @@ pub fn eval_command(
     out: &Path,
     limit: Option<usize>,
     params: &FitParams,
-) -> Result<EvalSummary, String> {
+) -> Result<EvalSummary, PerceptionError> {
     let d: BopDataset = load_dataset(dataset)?;
     // Staged: an interrupted or failed evaluation leaves the output folder as it was.
     crate::io::write_folder(out, |out| {
@@ -162,9 +163,9 @@ fn eval_into(
     out: &Path,
     limit: Option<usize>,
     params: &FitParams,
-) -> Result<EvalSummary, String> {
+) -> Result<EvalSummary, PerceptionError> {
     std::fs::create_dir_all(out.join("overlays"))
-        .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+        .map_err(|e| PerceptionError::Input(format!("cannot create {}: {e}", out.display())))?;
     let own = dataset.join("models");
     let models_dir = match models {
         Some(m) => Some(m.to_path_buf()),
@@ -191,19 +192,19 @@ fn eval_into(
     let mut targets_of = std::collections::BTreeMap::new();
     for im in &images {
         let text = d.narratives.get(&im.scene_id).ok_or_else(|| {
-            format!(
+            PerceptionError::Input(format!(
                 "{}: scene {} has no narrative.acdl",
                 dataset.display(),
                 im.scene_id
-            )
+            ))
         })?;
         if let std::collections::btree_map::Entry::Vacant(slot) = targets_of.entry(im.scene_id) {
             let t = targets_from_narrative(text, k, &fit, params.seed).map_err(|e| {
-                format!(
+                PerceptionError::Input(format!(
                     "{}/test/{:06}/narrative.acdl: {e}",
                     dataset.display(),
                     im.scene_id
-                )
+                ))
             })?;
             slot.insert(t);
         }
@@ -258,7 +259,7 @@ fn write_eval_files(
     summary: &EvalSummary,
     rows: &str,
     params: &FitParams,
-) -> Result<(), String> {
+) -> Result<(), PerceptionError> {
     let metrics = serde_json::json!({
         "overall": recalls_json(&summary.overall),
         "by_condition": summary.by_condition.iter().map(|(c, r)| (c.clone(), recalls_json(r))).collect::<serde_json::Map<_, _>>(),
@@ -272,9 +273,7 @@ fn write_eval_files(
     )?;
     write(
         &out.join("metrics.json"),
-        serde_json::to_string_pretty(&metrics)
-            .map_err(|e| e.to_string())?
-            .as_bytes(),
+        serde_json::to_string_pretty(&metrics)?.as_bytes(),
     )?;
     let table: String = std::iter::once(("overall".to_string(), summary.overall.clone()))
         .chain(summary.by_condition.clone())

@@ -4,6 +4,7 @@
 //! `models_info.json`, optionally `models_classes.json`) and optionally
 //! `DATASET/conditions.json` mapping scene ids to condition names.
 
+use super::PerceptionError;
 use super::bop::{
     BopCamera, BopError, GtInstance, parse_models_info, parse_scene_camera, parse_scene_gt,
     parse_visible_fractions, read_json,
@@ -61,13 +62,9 @@ fn io(path: &Path, source: std::io::Error) -> BopError {
 }
 
 /// Reads the models folder `dir` (PLY in mm and models_info.json).
-pub fn load_models(dir: &Path) -> Result<BTreeMap<u32, EvalModel>, String> {
+pub fn load_models(dir: &Path) -> Result<BTreeMap<u32, EvalModel>, PerceptionError> {
     let info_path = dir.join("models_info.json");
-    let info = parse_models_info(
-        &read_json(&info_path).map_err(|e| e.to_string())?,
-        &info_path,
-    )
-    .map_err(|e| e.to_string())?;
+    let info = parse_models_info(&read_json(&info_path)?, &info_path)?;
     let mut out = BTreeMap::new();
     for (id, i) in info {
         let mesh = crate::scene::ply::read_ply(&dir.join(format!("obj_{id:06}.ply")), 1.0)?;
@@ -89,10 +86,10 @@ pub fn load_models(dir: &Path) -> Result<BTreeMap<u32, EvalModel>, String> {
 }
 
 /// Loads a dataset's test split, models, narratives and conditions.
-pub fn load_dataset(root: &Path) -> Result<BopDataset, String> {
+pub fn load_dataset(root: &Path) -> Result<BopDataset, PerceptionError> {
     let test = root.join("test");
     let mut scenes: Vec<(u32, PathBuf)> = std::fs::read_dir(&test)
-        .map_err(|e| io(&test, e).to_string())?
+        .map_err(|e| io(&test, e))?
         .filter_map(|e| e.ok())
         .filter(|e| e.path().is_dir())
         .filter_map(|e| {
@@ -102,26 +99,26 @@ pub fn load_dataset(root: &Path) -> Result<BopDataset, String> {
         .collect();
     scenes.sort();
     if scenes.is_empty() {
-        return Err(format!(
+        return Err(PerceptionError::Input(format!(
             "{}: no scene folders (expected test/000000/, test/000001/, ...)",
             test.display()
-        ));
+        )));
     }
     let mut images = Vec::new();
     let mut narratives = BTreeMap::new();
     for (scene_id, dir) in &scenes {
         let read = |name: &str| {
             let p = dir.join(name);
-            read_json(&p).map(|v| (v, p)).map_err(|e| e.to_string())
+            read_json(&p).map(|v| (v, p))
         };
         let (cams, p) = read("scene_camera.json")?;
-        let cams = parse_scene_camera(&cams, &p).map_err(|e| e.to_string())?;
+        let cams = parse_scene_camera(&cams, &p)?;
         let (gt, p) = read("scene_gt.json")?;
-        let gt = parse_scene_gt(&gt, &p).map_err(|e| e.to_string())?;
+        let gt = parse_scene_gt(&gt, &p)?;
         let info_path = dir.join("scene_gt_info.json");
         let fractions = if info_path.exists() {
             let (v, p) = read("scene_gt_info.json")?;
-            parse_visible_fractions(&v, &p).map_err(|e| e.to_string())?
+            parse_visible_fractions(&v, &p)?
         } else {
             BTreeMap::new()
         };
@@ -151,13 +148,13 @@ pub fn load_dataset(root: &Path) -> Result<BopDataset, String> {
     let mut conditions = BTreeMap::new();
     let cpath = root.join("conditions.json");
     if cpath.exists() {
-        let v = read_json(&cpath).map_err(|e| e.to_string())?;
+        let v = read_json(&cpath)?;
         for (k, c) in v.as_object().into_iter().flatten() {
             let (Ok(id), Some(c)) = (k.parse::<u32>(), c.as_str()) else {
-                return Err(format!(
+                return Err(PerceptionError::Input(format!(
                     "{}: {k}: expected a scene id mapped to a condition name",
                     cpath.display()
-                ));
+                )));
             };
             conditions.insert(id, c.to_string());
         }
@@ -173,9 +170,12 @@ pub fn load_dataset(root: &Path) -> Result<BopDataset, String> {
 }
 
 /// A BOP depth image in millimetres (0 = no return), with its size.
-pub fn read_depth_mm(path: &Path, depth_scale: f64) -> Result<(usize, usize, Vec<f64>), String> {
+pub fn read_depth_mm(
+    path: &Path,
+    depth_scale: f64,
+) -> Result<(usize, usize, Vec<f64>), PerceptionError> {
     let img = image::open(path)
-        .map_err(|e| format!("{}: {e}", path.display()))?
+        .map_err(|e| PerceptionError::Input(format!("{}: {e}", path.display())))?
         .into_luma16();
     let (w, h) = img.dimensions();
     Ok((
@@ -190,25 +190,25 @@ pub fn read_depth_mm(path: &Path, depth_scale: f64) -> Result<(usize, usize, Vec
 
 impl DatasetImage {
     /// The image size, from its RGB file.
-    pub fn size(&self) -> Result<(usize, usize), String> {
+    pub fn size(&self) -> Result<(usize, usize), PerceptionError> {
         let (w, h) = image::image_dimensions(&self.rgb)
-            .map_err(|e| format!("{}: {e}", self.rgb.display()))?;
+            .map_err(|e| PerceptionError::Input(format!("{}: {e}", self.rgb.display())))?;
         Ok((w as usize, h as usize))
     }
 
     /// The image as the evaluation needs it (its test depth read when present).
-    pub fn to_eval(&self) -> Result<EvalImage, String> {
+    pub fn to_eval(&self) -> Result<EvalImage, PerceptionError> {
         let size = self.size()?;
         let depth = match &self.depth {
             Some(p) => {
                 let (w, h, d) = read_depth_mm(p, self.camera.depth_scale)?;
                 if (w, h) != size {
-                    return Err(format!(
+                    return Err(PerceptionError::Input(format!(
                         "{}: {w} x {h}, the RGB image is {} x {}",
                         p.display(),
                         size.0,
                         size.1
-                    ));
+                    )));
                 }
                 Some(d)
             }

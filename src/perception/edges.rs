@@ -7,6 +7,7 @@
 //! the functions named after the kernels are their CPU twins, and
 //! [`exact_edge_distance`] the exact transform jump flooding approximates.
 
+use super::PerceptionError;
 use crate::render::GpuContext;
 use crate::render::geometry::{EDGE_ENTRY_POINTS, GeometryKernels, bind};
 use crate::render::layout::GpuEdgeParams;
@@ -217,20 +218,20 @@ fn storage(
 
 /// Jump flooding packs a pixel's coordinates into 16 bits each, and the colour must fit
 /// one storage binding.
-fn check_edge_image(gpu: &GpuContext, w: usize, h: usize) -> Result<(), String> {
+fn check_edge_image(gpu: &GpuContext, w: usize, h: usize) -> Result<(), PerceptionError> {
     if w == 0 || h == 0 || w > 0xffff || h > 0xffff {
-        return Err(format!(
+        return Err(PerceptionError::Input(format!(
             "the edge kernels take images of 1 to 65535 pixels a side, not {w} x {h}"
-        ));
+        )));
     }
     let bytes = (w * h) as u64 * 16;
     let limit = gpu.device.limits().max_storage_buffer_binding_size;
     if bytes > limit {
-        return Err(format!(
+        return Err(PerceptionError::Input(format!(
             "a {w} x {h} image needs {} MiB for its colour; the device binds at most {} MiB",
             bytes >> 20,
             limit >> 20
-        ));
+        )));
     }
     Ok(())
 }
@@ -366,7 +367,7 @@ pub fn edges_on_gpu(
     gpu: &GpuContext,
     kernels: &GeometryKernels,
     inp: &EdgeInputs,
-) -> Result<EdgeMaps, String> {
+) -> Result<EdgeMaps, PerceptionError> {
     let size = (inp.width, inp.height);
     check_edge_image(gpu, size.0, size.1)?;
     let n = size.0 * size.1;

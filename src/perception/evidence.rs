@@ -6,6 +6,7 @@
 //! Frames: the renderer's world (metres, +Y up; see `observation`), pixel (u, v) with its
 //! centre at BOP's integer coordinates.
 
+use super::PerceptionError;
 use super::bop::BopCamera;
 use super::edges::{EdgeInputs, EdgeMaps, colour_gradient, edges_on_cpu, edges_on_gpu};
 use super::metrics::PinholeK;
@@ -35,9 +36,15 @@ pub struct Observation {
 
 impl Observation {
     /// Reads an RGB PNG, an optional 16-bit depth PNG and the image's BOP camera.
-    pub fn load(rgb: &Path, depth: Option<&Path>, cam: &BopCamera) -> Result<Observation, String> {
+    pub fn load(
+        rgb: &Path,
+        depth: Option<&Path>,
+        cam: &BopCamera,
+    ) -> Result<Observation, PerceptionError> {
         let img = image::open(rgb)
-            .map_err(|e| format!("cannot read the RGB image {}: {e}", rgb.display()))?
+            .map_err(|e| {
+                PerceptionError::Input(format!("cannot read the RGB image {}: {e}", rgb.display()))
+            })?
             .to_rgb8();
         let (w, h) = (img.width() as usize, img.height() as usize);
         let rgb_px = img
@@ -49,11 +56,11 @@ impl Observation {
             Some(p) => {
                 let (dw, dh, mm) = super::dataset::read_depth_mm(p, cam.depth_scale)?;
                 if (dw, dh) != (w, h) {
-                    return Err(format!(
+                    return Err(PerceptionError::Input(format!(
                         "the depth image {} is {dw} x {dh}; the RGB image {} is {w} x {h}",
                         p.display(),
                         rgb.display()
-                    ));
+                    )));
                 }
                 Some(super::observation::depth_in_metres(&mm))
             }
@@ -454,7 +461,7 @@ pub fn figure_ground_on_gpu(
     gpu: &GpuContext,
     kernels: &GeometryKernels,
     obs: &Observation,
-) -> Result<Evidence, String> {
+) -> Result<Evidence, PerceptionError> {
     figure_ground_with(obs, |inp| edges_on_gpu(gpu, kernels, inp))
 }
 

@@ -11,6 +11,7 @@
 //! figure-against-support ratio. Entities are explained in turn, largest first, each
 //! joining the explained world the next is rendered into (explaining away, occlusion).
 
+use super::PerceptionError;
 use super::evidence::{Evidence, Observation};
 use super::fit_score::{FitScoreInputs, render_and_score};
 use super::sensor::{PixelModel, PixelPrediction};
@@ -239,7 +240,7 @@ impl<'a> PoseScorer<'a> {
         support: Option<f32>,
         placed: &[(&ObjectModel, Affine3A)],
         moving: &ObjectModel,
-    ) -> Result<PoseScorer<'a>, String> {
+    ) -> Result<PoseScorer<'a>, PerceptionError> {
         let mut scene = Scene::default();
         let mut node_glass = vec![false];
         let mut support_node = 0;
@@ -304,7 +305,7 @@ impl<'a> PoseScorer<'a> {
         ev: &Evidence,
         scoring: Scoring,
         poses: &[Affine3A],
-    ) -> Result<Vec<(f64, usize)>, String> {
+    ) -> Result<Vec<(f64, usize)>, PerceptionError> {
         if self.inputs.as_ref().is_none_or(|(s, _)| *s != scoring) {
             let (pixels, constants) = self.fit_pixels(obs, ev, scoring);
             let inputs = FitScoreInputs::new(self.gpu, &pixels, &constants);
@@ -330,7 +331,7 @@ impl<'a> PoseScorer<'a> {
         ev: &Evidence,
         scoring: Scoring,
         poses: &[Affine3A],
-    ) -> Result<Vec<(f64, usize)>, String> {
+    ) -> Result<Vec<(f64, usize)>, PerceptionError> {
         self.score_grouped(obs, poses, |me, batch, roi| {
             me.stage
                 .set_hypotheses(me.gpu, me.kernels, batch, None, roi)?;
@@ -355,8 +356,8 @@ impl<'a> PoseScorer<'a> {
         &mut self,
         obs: &Observation,
         poses: &[Affine3A],
-        mut batch: impl FnMut(&mut Self, &[Affine3A], Roi) -> Result<Vec<(f64, usize)>, String>,
-    ) -> Result<Vec<(f64, usize)>, String> {
+        mut batch: impl FnMut(&mut Self, &[Affine3A], Roi) -> Result<Vec<(f64, usize)>, PerceptionError>,
+    ) -> Result<Vec<(f64, usize)>, PerceptionError> {
         let mut groups: std::collections::BTreeMap<(i32, i32), Vec<usize>> = Default::default();
         for (i, p) in poses.iter().enumerate() {
             let c = obs
@@ -444,7 +445,7 @@ impl<'a> PoseScorer<'a> {
         ev: &Evidence,
         scoring: Scoring,
         pose: Affine3A,
-    ) -> Result<Vec<f32>, String> {
+    ) -> Result<Vec<f32>, PerceptionError> {
         let roi = self.stage.fitted_roi(&[pose], 2, 1);
         self.stage
             .set_hypotheses(self.gpu, self.kernels, &[pose], None, roi)?;
@@ -742,7 +743,7 @@ fn fit_model(
     starts: Option<&[PoseParams]>,
     params: &FitParams,
     seed: u64,
-) -> Result<ModelFit, String> {
+) -> Result<ModelFit, PerceptionError> {
     let collides = |p: &PoseParams| {
         placement == Placement::Resting
             && placed.iter().any(|(q, pose)| {
@@ -752,18 +753,19 @@ fn fit_model(
             })
     };
     let mut rendered = 0;
-    let mut evaluate =
-        |stage: &mut PoseScorer, hyps: &[PoseParams]| -> Result<Vec<(f64, usize)>, String> {
-            let poses: Vec<Affine3A> = hyps.iter().map(|h| h.pose(m, placement, support)).collect();
-            rendered += poses.len();
-            let mut s = stage.score(obs, ev, params.scoring, &poses)?;
-            for (x, h) in s.iter_mut().zip(hyps) {
-                if collides(h) || x.1 < MIN_PIXELS {
-                    x.0 = f64::NEG_INFINITY;
-                }
+    let mut evaluate = |stage: &mut PoseScorer,
+                        hyps: &[PoseParams]|
+     -> Result<Vec<(f64, usize)>, PerceptionError> {
+        let poses: Vec<Affine3A> = hyps.iter().map(|h| h.pose(m, placement, support)).collect();
+        rendered += poses.len();
+        let mut s = stage.score(obs, ev, params.scoring, &poses)?;
+        for (x, h) in s.iter_mut().zip(hyps) {
+            if collides(h) || x.1 < MIN_PIXELS {
+                x.0 = f64::NEG_INFINITY;
             }
-            Ok(s)
-        };
+        }
+        Ok(s)
+    };
     let seeds: Vec<(PoseParams, (f64, usize))> = match starts {
         Some(st) => {
             // Given starts are alternatives of one explanation: refine the best.
@@ -991,7 +993,7 @@ pub fn explain_observation(
     targets: &[Target],
     models: &[ObjectModel],
     params: &FitParams,
-) -> Result<Explanation, String> {
+) -> Result<Explanation, PerceptionError> {
     let mut order: Vec<&Target> = targets
         .iter()
         .filter(|t| !t.candidates.is_empty())
@@ -1091,7 +1093,7 @@ pub fn evidence_map(
     ex: &Explanation,
     models: &[ObjectModel],
     scoring: Scoring,
-) -> Result<Vec<f32>, String> {
+) -> Result<Vec<f32>, PerceptionError> {
     let mut map = vec![0.0f32; obs.width * obs.height];
     let mut placed: Vec<(&ObjectModel, Affine3A)> = Vec::new();
     for f in &ex.found {
@@ -1134,7 +1136,7 @@ fn second_round(
     models: &[ObjectModel],
     params: &FitParams,
     n: usize,
-) -> Result<(Fitted, usize), String> {
+) -> Result<(Fitted, usize), PerceptionError> {
     let again = FitParams {
         refine_steps: params.refine_steps.min(2),
         ..*params
@@ -1240,7 +1242,7 @@ fn first_round(
     models: &[ObjectModel],
     support: f32,
     params: &FitParams,
-) -> Result<FirstRound, String> {
+) -> Result<FirstRound, PerceptionError> {
     let mut out = FirstRound {
         options: Vec::new(),
         hypotheses: 0,
@@ -1297,7 +1299,7 @@ fn support_from_objects(
     order: &[&Target],
     models: &[ObjectModel],
     params: &FitParams,
-) -> Result<(f32, usize), String> {
+) -> Result<(f32, usize), PerceptionError> {
     let eye_y = obs.camera.world_from_camera.translation.y;
     let (lo, hi) = order
         .iter()
@@ -1313,7 +1315,7 @@ fn support_from_objects(
     };
     let mut spent = 0;
     let mut tried: Vec<(f32, f64)> = Vec::new();
-    let mut joint = |y: f32, tried: &mut Vec<(f32, f64)>| -> Result<(), String> {
+    let mut joint = |y: f32, tried: &mut Vec<(f32, f64)>| -> Result<(), PerceptionError> {
         if tried.iter().any(|x| (x.0 - y).abs() < 1e-4) {
             return Ok(());
         }

@@ -4,6 +4,7 @@
 //! depend on the hypothesis is prepared once per image and explained world
 //! ([`GpuFitPixel`], built by the fit's `PoseScorer`).
 
+use super::PerceptionError;
 use crate::render::GpuContext;
 use crate::render::geometry::{GeometryKernels, bind};
 use crate::render::hypotheses::HypothesisStage;
@@ -43,20 +44,23 @@ pub fn render_and_score(
     kernels: &GeometryKernels,
     stage: &HypothesisStage,
     inputs: &FitScoreInputs,
-) -> Result<Vec<[f32; 2]>, String> {
+) -> Result<Vec<[f32; 2]>, PerceptionError> {
     let chunks = stage.targets();
-    let first = chunks.first().ok_or("no hypotheses set")?.frame;
+    let first = chunks
+        .first()
+        .ok_or(PerceptionError::Input("no hypotheses set".into()))?
+        .frame;
     let count: u32 = chunks.iter().map(|t| t.frame.image_count).sum();
     let sums_bytes = count as u64 * first.roi_height as u64 * 8;
     let limit = gpu.device.limits().max_storage_buffer_binding_size;
     if sums_bytes > limit {
-        return Err(format!(
+        return Err(PerceptionError::Input(format!(
             "{count} hypotheses over a {} x {} region need {} MiB of row sums; the device binds at most {} MiB: score fewer at once",
             first.roi_width,
             first.roi_height,
             sums_bytes >> 20,
             limit >> 20
-        ));
+        )));
     }
     use wgpu::BufferUsages as U;
     // At least 16 bytes each: a zero-sized binding is invalid, and an empty batch still

@@ -13,6 +13,7 @@ pub mod bop;
 pub mod commands;
 pub mod dataset;
 pub mod edges;
+pub mod error;
 pub mod evaluate;
 pub mod evidence;
 pub mod fit;
@@ -22,3 +23,5 @@ pub mod models;
 pub mod observation;
 pub mod perceive;
 pub mod sensor;
+
+pub use error::PerceptionError;

@@ -5,6 +5,7 @@
 //! diameters, boxes and the symmetries the mesh really has (tested on the mesh, not
 //! assumed from the family), and `models_classes.json` mapping obj_id to class.
 
+use super::PerceptionError;
 use super::bop::ModelInfo;
 use super::metrics::{ModelSymmetries, RigidPose};
 use crate::context::Knowledge;
@@ -259,14 +260,14 @@ fn info_json(info: &ModelInfo) -> serde_json::Value {
 /// Writes `models` into `dir` as a BOP models folder: `obj_NNNNNN.ply` (mm),
 /// `models_info.json`, `models_classes.json`. Each file is written whole (temporary
 /// file, then rename). Returns the paths written.
-pub fn export_models(models: &[ObjectModel], dir: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn export_models(models: &[ObjectModel], dir: &Path) -> Result<Vec<PathBuf>, PerceptionError> {
     let mut written = Vec::new();
     let mut info = serde_json::Map::new();
     let mut classes = serde_json::Map::new();
     for m in models {
         let path = dir.join(format!("obj_{:06}.ply", m.obj_id));
         crate::io::write_atomic(&path, &crate::scene::ply::ply_bytes(&m.mesh, 1000.0))
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(|e| PerceptionError::Input(format!("{}: {e}", path.display())))?;
         written.push(path);
         info.insert(m.obj_id.to_string(), info_json(&m.info));
         classes.insert(
@@ -281,10 +282,9 @@ pub fn export_models(models: &[ObjectModel], dir: &Path) -> Result<Vec<PathBuf>,
     }
     for (name, v) in [("models_info.json", info), ("models_classes.json", classes)] {
         let path = dir.join(name);
-        let text = serde_json::to_string_pretty(&serde_json::Value::Object(v))
-            .map_err(|e| e.to_string())?;
+        let text = serde_json::to_string_pretty(&serde_json::Value::Object(v))?;
         crate::io::write_atomic(&path, text.as_bytes())
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(|e| PerceptionError::Input(format!("{}: {e}", path.display())))?;
         written.push(path);
     }
     Ok(written)

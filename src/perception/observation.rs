@@ -6,6 +6,7 @@
 //! at half-integers. So: the world turns by -90 degrees about x (z up to y up), lengths
 //! scale by 1/1000, and the principal point moves by half a pixel.
 
+use super::PerceptionError;
 use super::bop::BopCamera;
 use super::metrics::RigidPose;
 use crate::scene::{Camera, Intrinsics, Mesh, Projection};
@@ -23,10 +24,8 @@ fn affine_m(p: &RigidPose) -> Affine3A {
 
 /// The renderer's camera for a BOP image of `width` x `height` pixels (its pose from
 /// `cam_R_w2c`, `cam_t_w2c`, which perception needs: it is where gravity points).
-pub fn camera_of(cam: &BopCamera, width: u32, height: u32) -> Result<Camera, String> {
-    let camera_from_world = cam.camera_from_world.ok_or(
-        "the camera has no pose (cam_R_w2c, cam_t_w2c in scene_camera.json): perception needs it to know where up is",
-    )?;
+pub fn camera_of(cam: &BopCamera, width: u32, height: u32) -> Result<Camera, PerceptionError> {
+    let camera_from_world = cam.camera_from_world.ok_or(PerceptionError::Input("the camera has no pose (cam_R_w2c, cam_t_w2c in scene_camera.json): perception needs it to know where up is".into(),))?;
     let world_from_camera = world_from_bop_world() * affine_m(&camera_from_world).inverse();
     Ok(Camera {
         name: "bop".into(),
@@ -142,6 +141,11 @@ mod tests {
     fn a_camera_without_a_pose_is_refused() {
         let mut cam = camera();
         cam.camera_from_world = None;
-        assert!(camera_of(&cam, 320, 240).unwrap_err().contains("cam_R_w2c"));
+        assert!(
+            camera_of(&cam, 320, 240)
+                .unwrap_err()
+                .to_string()
+                .contains("cam_R_w2c")
+        );
     }
 }

@@ -2,6 +2,7 @@
 //! folder as the fit's models, one image perceived into BOP estimates and an
 //! explanation, and a whole dataset evaluated.
 
+use super::PerceptionError;
 use super::bop::{BopCamera, Estimate, read_json};
 use super::evaluate::{EvalModel, Recalls, average_recall};
 use super::evidence::{Observation, figure_ground_on_gpu};
@@ -21,32 +22,32 @@ pub fn load_object_models(
     dir: &Path,
     models: &BTreeMap<u32, EvalModel>,
     kb: &Knowledge,
-) -> Result<Vec<ObjectModel>, String> {
+) -> Result<Vec<ObjectModel>, PerceptionError> {
     let path = dir.join("models_classes.json");
     let classes = read_json(&path).map_err(|e| {
-        format!("{e}; perception needs it to know what each model is (obj_id to {{\"class\", \"material\"}})")
+        PerceptionError::Input(format!("{e}; perception needs it to know what each model is (obj_id to {{\"class\", \"material\"}})"))
     })?;
     let mut out = Vec::new();
     for (&id, m) in models {
         let entry = classes.get(id.to_string()).ok_or_else(|| {
-            format!(
+            PerceptionError::Input(format!(
                 "{}: obj_id {id} has a model but no entry (expected \"{id}\": {{\"class\": ..., \"material\": ...}})",
                 path.display()
-            )
+            ))
         })?;
         let class = entry.get("class").and_then(|c| c.as_str()).ok_or_else(|| {
-            format!(
+            PerceptionError::Input(format!(
                 "{}: obj_id {id}: expected a \"class\" string",
                 path.display()
-            )
+            ))
         })?;
         let iri = match entry.get("iri").and_then(|c| c.as_str()) {
             Some(i) => i.to_string(),
             None => kb.class_named(class).ok_or_else(|| {
-                format!(
+                PerceptionError::Input(format!(
                     "{}: obj_id {id}: the class '{class}' is no class of K (give its \"iri\" or a label K knows)",
                     path.display()
-                )
+                ))
             })?,
         };
         let glass = entry.get("material").and_then(|c| c.as_str()) == Some("glass");
@@ -72,25 +73,32 @@ pub fn targets_from_narrative(
     k: &WorldOntology,
     models: &[ObjectModel],
     seed: u64,
-) -> Result<Vec<Target>, String> {
+) -> Result<Vec<Target>, PerceptionError> {
     let params = UnderstandingParams {
         samples: 4,
         seed,
         ..Default::default()
     };
     let cu = understand_context(text, k, params).map_err(|d| {
-        d.iter()
-            .map(|x| x.to_string())
-            .collect::<Vec<_>>()
-            .join("\n")
+        PerceptionError::Narrative(
+            d.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join("\n"),
+        )
     })?;
     let kb = Knowledge::new(cu.ontology());
-    let step = cu.steps.last().ok_or("the narrative is empty")?;
+    let step = cu
+        .steps
+        .last()
+        .ok_or(PerceptionError::Input("the narrative is empty".into()))?;
     let g = step
         .graphs
         .iter()
         .max_by(|a, b| a.weight.total_cmp(&b.weight))
-        .ok_or("the narrative gives no scene graph")?;
+        .ok_or(PerceptionError::Input(
+            "the narrative gives no scene graph".into(),
+        ))?;
     let np = crate::context::knowledge::np;
     let mut out = Vec::new();
     // Classes the narrative names: one entity's vaguer word does not stand for a class
@@ -162,7 +170,7 @@ pub fn perceive_image(
     models: &[ObjectModel],
     params: &FitParams,
     (scene_id, im_id): (u32, u32),
-) -> Result<(Explanation, Vec<Estimate>), String> {
+) -> Result<(Explanation, Vec<Estimate>), PerceptionError> {
     let started = std::time::Instant::now();
     let ev = figure_ground_on_gpu(gpu, kernels, obs)?;
     let ex = explain_observation(gpu, kernels, obs, &ev, targets, models, params)?;
@@ -337,20 +345,20 @@ pub fn evidence_image(obs: &Observation, map: &[f32]) -> image::RgbImage {
 
 /// Reads one image's `scene_camera.json` entry (a file holding just that object, or a
 /// whole `scene_camera.json`, of which the first image's entry is taken).
-pub fn read_camera(path: &Path) -> Result<BopCamera, String> {
-    let v = read_json(path).map_err(|e| e.to_string())?;
+pub fn read_camera(path: &Path) -> Result<BopCamera, PerceptionError> {
+    let v = read_json(path)?;
     if v.get("cam_K").is_some() {
         let wrapped = serde_json::json!({"0": v});
-        let cams = super::bop::parse_scene_camera(&wrapped, path).map_err(|e| e.to_string())?;
+        let cams = super::bop::parse_scene_camera(&wrapped, path)?;
         return cams
             .into_values()
             .next()
-            .ok_or_else(|| "no camera".to_string());
+            .ok_or_else(|| PerceptionError::Input(format!("{}: no camera", path.display())));
     }
-    let cams = super::bop::parse_scene_camera(&v, path).map_err(|e| e.to_string())?;
+    let cams = super::bop::parse_scene_camera(&v, path)?;
     cams.into_values()
         .next()
-        .ok_or_else(|| format!("{}: no camera entry", path.display()))
+        .ok_or_else(|| PerceptionError::Input(format!("{}: no camera entry", path.display())))
 }
 
 /// Recalls overall and per condition of a dataset's estimates.

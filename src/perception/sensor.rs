@@ -9,6 +9,7 @@
 //! DBOT's and b3d's pixel models do, so a hole where imagined glass stands is evidence
 //! for the glass, not against it.
 
+use super::PerceptionError;
 use rand_chacha::ChaCha8Rng;
 use rand_core::{RngCore, SeedableRng};
 
@@ -120,21 +121,21 @@ pub fn observe_exr(
     output: &std::path::Path,
     seed: u64,
     depth_scale: f64,
-) -> Result<(), String> {
+) -> Result<(), PerceptionError> {
     use crate::render::image_files::read_exr_channel;
     if !(depth_scale.is_finite() && depth_scale > 0.0) {
-        return Err(format!(
+        return Err(PerceptionError::Input(format!(
             "the depth scale must be a positive number, got {depth_scale}"
-        ));
+        )));
     }
     let (w, h, depth) = read_exr_channel(input, "Z")?;
-    let channel = |name: &str| -> Result<Vec<f32>, String> {
+    let channel = |name: &str| -> Result<Vec<f32>, PerceptionError> {
         let (cw, ch, v) = read_exr_channel(input, name)?;
         if (cw, ch) != (w, h) {
-            return Err(format!(
+            return Err(PerceptionError::Input(format!(
                 "{}: channel {name} is {cw} x {ch}, Z is {w} x {h}",
                 input.display()
-            ));
+            )));
         }
         Ok(v)
     };
@@ -147,13 +148,13 @@ pub fn observe_exr(
         depth,
     };
     if let Some(i) = input_view.depth.iter().position(|z| !z.is_finite()) {
-        return Err(format!(
+        return Err(PerceptionError::Input(format!(
             "{}: Z is not finite at pixel {} (row {}, column {})",
             input.display(),
             i,
             i / w as usize,
             i % w as usize
-        ));
+        )));
     }
     let z = sensor.observe(&input_view, seed);
     let units: Vec<u16> = z
@@ -165,13 +166,13 @@ pub fn observe_exr(
         })
         .collect();
     let image = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, units)
-        .ok_or("depth image size")?;
+        .ok_or(PerceptionError::Input("depth image size".into()))?;
     let mut bytes = std::io::Cursor::new(Vec::new());
     image
         .write_to(&mut bytes, image::ImageFormat::Png)
-        .map_err(|e| format!("cannot encode {}: {e}", output.display()))?;
+        .map_err(|e| PerceptionError::Input(format!("cannot encode {}: {e}", output.display())))?;
     crate::io::write_atomic(output, bytes.get_ref())
-        .map_err(|e| format!("cannot write {}: {e}", output.display()))
+        .map_err(|e| PerceptionError::Input(format!("cannot write {}: {e}", output.display())))
 }
 
 /// Weights of the per-pixel mixture.

@@ -6,6 +6,7 @@
 //! it holds, what it tilts). rapier uses glam 0.33 through glamx: conversions stay here.
 
 pub mod events;
+pub mod particles;
 
 use crate::context::Knowledge;
 use crate::imagination::actions::{Program, Schema};

@@ -1,6 +1,7 @@
 //! A batch: K particle scenes that share one mesh library and differ in instance
 //! transforms, visibility, materials and camera. This is what one render call covers.
 
+use super::RenderError;
 use super::layout::{
     GpuBvhNode, GpuInstance, GpuMaterial, GpuView, INSTANCE_DIELECTRIC, INSTANCE_VISIBLE,
     affine_rows,
@@ -75,23 +76,23 @@ impl Default for RenderSettings {
 
 impl RenderSettings {
     /// The side n of the n x n sample grid, or an error when `spp` is not a square.
-    pub fn spp_side(&self) -> Result<u32, String> {
+    pub fn spp_side(&self) -> Result<u32, RenderError> {
         let n = (self.spp as f64).sqrt().round() as u32;
         if n == 0 || n * n != self.spp {
             let lo = ((self.spp as f64).sqrt().floor() as u32).max(1);
-            return Err(format!(
+            return Err(RenderError::Input(format!(
                 "--spp {} is not a square number n x n; try {} or {}",
                 self.spp,
                 lo * lo,
                 (lo + 1) * (lo + 1)
-            ));
+            )));
         }
         Ok(n)
     }
 }
 
 /// How opaque surfaces turn into radiance.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Shading {
     /// An opaque surface emits its base colour (matches Mitsuba area emitters).
     Unlit,
@@ -150,12 +151,12 @@ pub fn gpu_instance(
     mesh_bounds: &[(Vec3, Vec3)],
     material: u32,
     dielectric: bool,
-) -> Result<GpuInstance, String> {
+) -> Result<GpuInstance, RenderError> {
     let &(lo, hi) = mesh_bounds.get(inst.mesh).ok_or_else(|| {
-        format!(
+        RenderError::Input(format!(
             "instance '{}': mesh {} is not in the library",
             inst.name, inst.mesh
-        )
+        ))
     })?;
     let (wlo, whi) = world_bounds(inst.world_from_object, lo, hi);
     Ok(GpuInstance {
@@ -196,7 +197,7 @@ pub fn pack_scenes(
     mesh_bounds: &[(Vec3, Vec3)],
     width: u32,
     height: u32,
-) -> Result<PackedScenes, String> {
+) -> Result<PackedScenes, RenderError> {
     let mut packed = PackedScenes {
         views: Vec::new(),
         instances: Vec::new(),
@@ -214,10 +215,10 @@ pub fn pack_scenes(
                 continue;
             }
             let material = s.materials.get(inst.material).ok_or_else(|| {
-                format!(
+                RenderError::Input(format!(
                     "scene {k}, instance '{}': material {} does not exist",
                     inst.name, inst.material
-                )
+                ))
             })?;
             let dielectric = !matches!(material, Material::Opaque { .. });
             records.push(
@@ -227,7 +228,7 @@ pub fn pack_scenes(
                     material_base + inst.material as u32,
                     dielectric,
                 )
-                .map_err(|e| format!("scene {k}, {e}"))?,
+                .map_err(|e| RenderError::Input(format!("scene {k}, {e}")))?,
             );
         }
         let boxes: Vec<(Vec3, Vec3)> = records

@@ -4,6 +4,7 @@
 //! geometry, hypothesis and score kernels, built once per device; [`GeometryBatch`]
 //! uploads a set of views once and records their render into the caller's encoder.
 
+use super::RenderError;
 use super::batch::{ParticleScene, pack_scenes};
 use super::gpu::GpuContext;
 use super::layout::GpuTargetFrame;
@@ -435,8 +436,8 @@ impl GeometryTargets {
     }
 
     /// Reads every image back (for files and tests).
-    pub fn read(&self, gpu: &GpuContext) -> Result<Vec<GeometryImage>, String> {
-        let copy = |b: &wgpu::Buffer| -> Result<Vec<u32>, String> {
+    pub fn read(&self, gpu: &GpuContext) -> Result<Vec<GeometryImage>, RenderError> {
+        let copy = |b: &wgpu::Buffer| -> Result<Vec<u32>, RenderError> {
             let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("targets readback"),
                 size: b.size(),
@@ -481,18 +482,18 @@ impl GeometryTargets {
 
 /// The most images of `roi` one dispatch may cover on this device: each target buffer
 /// fits one storage binding and the images fit the workgroup grid's second dimension.
-pub fn images_per_dispatch(gpu: &GpuContext, roi: Roi) -> Result<u32, String> {
+pub fn images_per_dispatch(gpu: &GpuContext, roi: Roi) -> Result<u32, RenderError> {
     let per_image = roi.target_pixels() * 4;
     let max_dim = gpu.limits.max_compute_workgroups_per_dimension as u64;
     let (rw, rh) = roi.target_size();
     let tiles = rw.div_ceil(TILE) as u64 * rh.div_ceil(TILE) as u64;
     if tiles > max_dim || per_image > gpu.max_storage_binding() {
-        return Err(format!(
+        return Err(RenderError::Input(format!(
             "a {} x {} region of interest needs {tiles} tiles of {TILE} x {TILE} pixels and {per_image} bytes per target; this device allows {max_dim} tiles and {} bytes per binding: use a smaller region or a larger step",
             roi.width,
             roi.height,
             gpu.max_storage_binding()
-        ));
+        )));
     }
     Ok((gpu.max_storage_binding() / per_image).min(max_dim).max(1) as u32)
 }
@@ -524,9 +525,11 @@ impl GeometryBatch {
         scenes: &[ParticleScene],
         (width, height): (u32, u32),
         roi: Roi,
-    ) -> Result<GeometryBatch, String> {
+    ) -> Result<GeometryBatch, RenderError> {
         if width == 0 || height == 0 || roi.width == 0 || roi.height == 0 {
-            return Err("the image and its region of interest must be at least 1 x 1".into());
+            return Err(RenderError::Input(
+                "the image and its region of interest must be at least 1 x 1".into(),
+            ));
         }
         let packed = pack_scenes(scenes, mesh_bounds, width, height)?;
         let views = storage_init(gpu, "views", bytemuck::cast_slice(&packed.views));
@@ -596,7 +599,7 @@ impl GeometryBatch {
         &self,
         gpu: &GpuContext,
         kernels: &GeometryKernels,
-    ) -> Result<Vec<GeometryImage>, String> {
+    ) -> Result<Vec<GeometryImage>, RenderError> {
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         self.record(kernels, &mut enc);
         gpu.queue.submit([enc.finish()]);

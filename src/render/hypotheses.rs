@@ -9,6 +9,7 @@
 //! pixels trace only the moved instances, no farther than the static layer, inside one
 //! region of interest shared by the batch: scores over the same pixels are comparable.
 
+use super::RenderError;
 use super::batch::{ParticleScene, gpu_instance};
 use super::geometry::{
     GeometryBatch, GeometryKernels, GeometryTargets, Roi, bind, images_per_dispatch, target_frame,
@@ -43,15 +44,15 @@ pub enum HypothesisRender {
 }
 
 impl std::str::FromStr for HypothesisRender {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = RenderError;
+    fn from_str(s: &str) -> Result<Self, RenderError> {
         match s {
             "walk" => Ok(HypothesisRender::Walk),
             "splat" => Ok(HypothesisRender::Splat),
             "raster" => Ok(HypothesisRender::Raster),
-            _ => Err(format!(
+            _ => Err(RenderError::Input(format!(
                 "unknown hypothesis render '{s}': expected walk, splat or raster"
-            )),
+            ))),
         }
     }
 }
@@ -146,23 +147,24 @@ impl HypothesisStage {
         moved: &[usize],
         (width, height): (u32, u32),
         tolerance: f32,
-    ) -> Result<HypothesisStage, String> {
+    ) -> Result<HypothesisStage, RenderError> {
         if moved.is_empty() {
-            return Err("a hypothesis stage needs at least one moved instance".into());
+            return Err(RenderError::Input(
+                "a hypothesis stage needs at least one moved instance".into(),
+            ));
         }
         let mut fixed = particle.clone();
         let mut moved_records = Vec::new();
         for &i in moved {
-            let inst = particle
-                .instances
-                .get(i)
-                .ok_or_else(|| format!("moved instance {i} is not in the scene"))?;
+            let inst = particle.instances.get(i).ok_or_else(|| {
+                RenderError::Input(format!("moved instance {i} is not in the scene"))
+            })?;
             fixed.visible[i] = false;
             let material = particle.materials.get(inst.material).ok_or_else(|| {
-                format!(
+                RenderError::Input(format!(
                     "instance '{}': material {} does not exist",
                     inst.name, inst.material
-                )
+                ))
             })?;
             moved_records.push((
                 inst.clone(),
@@ -274,15 +276,15 @@ impl HypothesisStage {
 
     /// Uploads the observed depth image (camera z in metres, 0 for no return),
     /// `width * height` values row-major from the top-left pixel.
-    pub fn set_observation(&self, gpu: &GpuContext, depth: &[f32]) -> Result<(), String> {
+    pub fn set_observation(&self, gpu: &GpuContext, depth: &[f32]) -> Result<(), RenderError> {
         if depth.len() as u64 != self.width as u64 * self.height as u64 {
-            return Err(format!(
+            return Err(RenderError::Input(format!(
                 "the observed depth image has {} pixels; the stage renders {} x {} = {}",
                 depth.len(),
                 self.width,
                 self.height,
                 self.width as u64 * self.height as u64
-            ));
+            )));
         }
         gpu.queue
             .write_buffer(&self.observed, 0, bytemuck::cast_slice(depth));
@@ -337,16 +339,16 @@ impl HypothesisStage {
         world_from_object: &[Affine3A],
         meshes: Option<&[usize]>,
         roi: Roi,
-    ) -> Result<(), String> {
+    ) -> Result<(), RenderError> {
         let m = self.moved.len();
         if world_from_object.is_empty() || !world_from_object.len().is_multiple_of(m) {
-            return Err(format!(
+            return Err(RenderError::Input(format!(
                 "{} poses given; a hypothesis needs one for each of its {m} moved instances",
                 world_from_object.len()
-            ));
+            )));
         }
         if meshes.is_some_and(|ms| ms.len() != world_from_object.len()) {
-            return Err("give one mesh per pose, or none".into());
+            return Err(RenderError::Input("give one mesh per pose, or none".into()));
         }
         let count = (world_from_object.len() / m) as u32;
         let mut records = Vec::with_capacity(world_from_object.len());
@@ -416,7 +418,7 @@ impl HypothesisStage {
         kernels: &GeometryKernels,
         count: u32,
         roi: Roi,
-    ) -> Result<HypothesisBuffers, String> {
+    ) -> Result<HypothesisBuffers, RenderError> {
         use wgpu::BufferUsages as U;
         let m = self.moved.len() as u64;
         let n = count as u64;
@@ -431,7 +433,10 @@ impl HypothesisStage {
         let staging = gpu.buffer("scores readback", score_bytes, U::MAP_READ | U::COPY_DST);
         let mut per = images_per_dispatch(gpu, roi)?;
         if self.method == HypothesisRender::Raster && kernels.raster.is_none() {
-            return Err(format!("{NO_RASTER} ({})", gpu.describe()));
+            return Err(RenderError::Input(format!(
+                "{NO_RASTER} ({})",
+                gpu.describe()
+            )));
         }
         let raster = if self.method == HypothesisRender::Raster {
             let layout = AtlasLayout::new(gpu, roi, count, per)?;
@@ -606,7 +611,7 @@ impl HypothesisStage {
         &self,
         kernels: &GeometryKernels,
         encoder: &mut wgpu::CommandEncoder,
-    ) -> Result<(), String> {
+    ) -> Result<(), RenderError> {
         self.record_render(kernels, encoder)?;
         self.record_score(kernels, encoder)
     }
@@ -616,12 +621,21 @@ impl HypothesisStage {
         &self,
         kernels: &GeometryKernels,
         encoder: &mut wgpu::CommandEncoder,
-    ) -> Result<(), String> {
-        let b = self.buffers.as_ref().ok_or("no hypotheses set")?;
+    ) -> Result<(), RenderError> {
+        let b = self
+            .buffers
+            .as_ref()
+            .ok_or(RenderError::Input("no hypotheses set".into()))?;
         if let Some(r) = &b.raster {
-            let kr = kernels.raster.as_ref().ok_or(NO_RASTER)?;
+            let kr = kernels
+                .raster
+                .as_ref()
+                .ok_or(RenderError::Input(NO_RASTER.into()))?;
             for c in &b.chunks {
-                let (draw, compose) = c.raster.as_ref().ok_or("raster bind groups missing")?;
+                let (draw, compose) = c
+                    .raster
+                    .as_ref()
+                    .ok_or(RenderError::Input("raster bind groups missing".into()))?;
                 let frame = &c.targets.frame;
                 let (first, n) = (frame.first_image, frame.image_count);
                 let draws: Vec<(RasterRange, std::ops::Range<u32>)> = r
@@ -661,7 +675,7 @@ impl HypothesisStage {
             pass.set_bind_group(0, &c.render, &[]);
             if self.method == HypothesisRender::Splat {
                 let [clear, depth, id, compose] = &kernels.splat[..] else {
-                    return Err("the splat kernels are missing".into());
+                    return Err(RenderError::Input("the splat kernels are missing".into()));
                 };
                 let tri_groups = b.max_triangles.div_ceil(64).max(1);
                 pass.set_pipeline(clear);
@@ -685,8 +699,11 @@ impl HypothesisStage {
         &self,
         kernels: &GeometryKernels,
         encoder: &mut wgpu::CommandEncoder,
-    ) -> Result<(), String> {
-        let b = self.buffers.as_ref().ok_or("no hypotheses set")?;
+    ) -> Result<(), RenderError> {
+        let b = self
+            .buffers
+            .as_ref()
+            .ok_or(RenderError::Input("no hypotheses set".into()))?;
         encoder.clear_buffer(&b.counts, 0, None);
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -708,8 +725,11 @@ impl HypothesisStage {
     }
 
     /// Waits for the recorded work and reads the K scores, hypothesis order.
-    pub fn read_scores(&self, gpu: &GpuContext) -> Result<Vec<GpuHypothesisScore>, String> {
-        let b = self.buffers.as_ref().ok_or("no hypotheses set")?;
+    pub fn read_scores(&self, gpu: &GpuContext) -> Result<Vec<GpuHypothesisScore>, RenderError> {
+        let b = self
+            .buffers
+            .as_ref()
+            .ok_or(RenderError::Input("no hypotheses set".into()))?;
         read_buffer(gpu, &b.staging)
     }
 

@@ -3,6 +3,7 @@
 //! hypotheses perturb one node's pose around its true pose (hypothesis 0 is the true
 //! pose) and are rendered and scored in one submission.
 
+use super::RenderError;
 use super::batch::ParticleScene;
 use super::geometry::{GeometryBatch, GeometryKernels, Roi};
 use super::gpu::GpuContext;
@@ -95,7 +96,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// The instances of node `node` (a node may hold several primitives).
-fn instances_of(scene: &Scene, node: &str) -> Result<Vec<usize>, String> {
+fn instances_of(scene: &Scene, node: &str) -> Result<Vec<usize>, RenderError> {
     let moved: Vec<usize> = scene
         .instances
         .iter()
@@ -106,10 +107,10 @@ fn instances_of(scene: &Scene, node: &str) -> Result<Vec<usize>, String> {
     if moved.is_empty() {
         let mut names: Vec<&str> = scene.instances.iter().map(|i| i.name.as_str()).collect();
         names.dedup();
-        return Err(format!(
+        return Err(RenderError::Input(format!(
             "the scene has no node named '{node}'; its nodes with meshes are: {}",
             names.join(", ")
-        ));
+        )));
     }
     Ok(moved)
 }
@@ -166,15 +167,14 @@ pub fn run_hypothesis_bench(
     gpu: &GpuContext,
     scene: &Scene,
     params: &HypothesisBenchParams,
-) -> Result<HypothesisBenchReport, String> {
+) -> Result<HypothesisBenchReport, RenderError> {
     let moved = instances_of(scene, &params.node)?;
     if params.k == 0 {
-        return Err("--k must be at least 1".into());
+        return Err(RenderError::Input("--k must be at least 1".into()));
     }
-    let camera = scene
-        .cameras
-        .first()
-        .ok_or("the scene has no camera: the observation is rendered through its first one")?;
+    let camera = scene.cameras.first().ok_or(RenderError::Input(
+        "the scene has no camera: the observation is rendered through its first one".into(),
+    ))?;
     let (w, h) = (params.width, params.height);
     let kernels = GeometryKernels::new(gpu);
     let library = MeshLibrary::build(&scene.meshes, &scene.textures);
@@ -226,15 +226,16 @@ pub fn run_hypothesis_bench(
     };
 
     // One step: upload the poses, record render + score + copy, submit, read K scores.
-    let step = |stage: &mut HypothesisStage| -> Result<(f64, Vec<GpuHypothesisScore>), String> {
-        let t = Instant::now();
-        stage.set_hypotheses(gpu, &kernels, &poses, None, roi)?;
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
-        stage.record(&kernels, &mut enc)?;
-        gpu.queue.submit([enc.finish()]);
-        let scores = stage.read_scores(gpu)?;
-        Ok((t.elapsed().as_secs_f64(), scores))
-    };
+    let step =
+        |stage: &mut HypothesisStage| -> Result<(f64, Vec<GpuHypothesisScore>), RenderError> {
+            let t = Instant::now();
+            stage.set_hypotheses(gpu, &kernels, &poses, None, roi)?;
+            let mut enc = gpu.device.create_command_encoder(&Default::default());
+            stage.record(&kernels, &mut enc)?;
+            gpu.queue.submit([enc.finish()]);
+            let scores = stage.read_scores(gpu)?;
+            Ok((t.elapsed().as_secs_f64(), scores))
+        };
     // Warm-up: allocation and the shaders' first dispatch (lavapipe compiles them then).
     step(&mut stage)?;
     let mut times = Vec::new();
@@ -270,11 +271,11 @@ fn time_split(
     stage: &mut HypothesisStage,
     poses: &[Affine3A],
     roi: Roi,
-) -> Result<[f64; 4], String> {
+) -> Result<[f64; 4], RenderError> {
     let wait = || {
         gpu.device
             .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| format!("GPU poll failed: {e}"))
+            .map_err(|e| RenderError::Device(format!("GPU poll failed: {e}")))
     };
     let mut split = [0.0; 4];
     {

@@ -2,8 +2,8 @@
 //! sRGB PNG, BOP-style 16-bit depth PNG in millimetres, 16-bit instance PNG.
 //! Every file is written whole to memory first, then atomically renamed into place.
 
+use super::RenderError;
 use super::tracer::SceneImages;
-use crate::io::write_atomic;
 use exr::prelude::*;
 use std::io::Cursor;
 use std::path::Path;
@@ -14,7 +14,7 @@ pub fn write_exr_channels(
     width: u32,
     height: u32,
     channels: Vec<(&str, Vec<f32>)>,
-) -> std::result::Result<(), String> {
+) -> std::result::Result<(), RenderError> {
     let list: Vec<AnyChannel<FlatSamples>> = channels
         .into_iter()
         .map(|(name, v)| AnyChannel::new(name, FlatSamples::F32(v)))
@@ -30,28 +30,30 @@ pub fn write_exr_channels(
     image
         .write()
         .to_buffered(&mut bytes)
-        .map_err(|e| format!("cannot encode {}: {e}", path.display()))?;
-    write_atomic(path, bytes.get_ref()).map_err(|e| format!("cannot write {}: {e}", path.display()))
+        .map_err(|e| RenderError::Image(format!("cannot encode {}: {e}", path.display())))?;
+    Ok(crate::io::write(path, bytes.get_ref())?)
 }
 
 /// Reads one named float channel of an EXR file.
 pub fn read_exr_channel(
     path: &Path,
     name: &str,
-) -> std::result::Result<(u32, u32, Vec<f32>), String> {
+) -> std::result::Result<(u32, u32, Vec<f32>), RenderError> {
     let image = read_all_flat_layers_from_file(path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        .map_err(|e| RenderError::Image(format!("cannot read {}: {e}", path.display())))?;
     let layer = image
         .layer_data
         .first()
-        .ok_or_else(|| format!("{}: no layer", path.display()))?;
+        .ok_or_else(|| RenderError::Image(format!("{}: no layer", path.display())))?;
     let size = layer.size;
     let channel = layer
         .channel_data
         .list
         .iter()
         .find(|c| c.name.to_string() == name)
-        .ok_or_else(|| format!("{}: no channel named '{name}'", path.display()))?;
+        .ok_or_else(|| {
+            RenderError::Image(format!("{}: no channel named '{name}'", path.display()))
+        })?;
     Ok((
         size.0 as u32,
         size.1 as u32,
@@ -71,18 +73,18 @@ pub fn linear_to_srgb(c: f32) -> f32 {
 
 fn png_bytes<P: image::Pixel<Subpixel = S> + image::PixelWithColorType, S: image::Primitive>(
     img: image::ImageBuffer<P, Vec<S>>,
-) -> std::result::Result<Vec<u8>, String>
+) -> std::result::Result<Vec<u8>, RenderError>
 where
     [S]: image::EncodableLayout,
 {
     let mut out = Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageFormat::Png)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| RenderError::Image(format!("cannot encode a PNG: {e}")))?;
     Ok(out.into_inner())
 }
 
 /// Writes the six files of one render into `dir`.
-pub fn write_scene_images(dir: &Path, img: &SceneImages) -> std::result::Result<(), String> {
+pub fn write_scene_images(dir: &Path, img: &SceneImages) -> std::result::Result<(), RenderError> {
     let (w, h) = (img.width, img.height);
     let plane = |k: usize, v: &[[f32; 3]]| v.iter().map(|p| p[k]).collect::<Vec<f32>>();
     write_exr_channels(
@@ -100,13 +102,15 @@ pub fn write_scene_images(dir: &Path, img: &SceneImages) -> std::result::Result<
         .iter()
         .flat_map(|p| p.map(|c| (linear_to_srgb(c) * 255.0).round() as u8))
         .collect();
-    let save = |name: &str, bytes: Vec<u8>| {
-        write_atomic(&dir.join(name), &bytes)
-            .map_err(|e| format!("cannot write {}: {e}", dir.join(name).display()))
+    let save = |name: &str, bytes: Vec<u8>| -> std::result::Result<(), RenderError> {
+        Ok(crate::io::write(&dir.join(name), &bytes)?)
     };
     save(
         "rgb.png",
-        png_bytes(image::RgbImage::from_raw(w, h, srgb).ok_or("bad rgb size")?)?,
+        png_bytes(
+            image::RgbImage::from_raw(w, h, srgb)
+                .ok_or(RenderError::Input("bad rgb size".into()))?,
+        )?,
     )?;
     write_exr_channels(&dir.join("depth.exr"), w, h, vec![("Z", img.depth.clone())])?;
     let depth_mm: Vec<u16> = img
@@ -118,7 +122,7 @@ pub fn write_scene_images(dir: &Path, img: &SceneImages) -> std::result::Result<
         "depth.png",
         png_bytes(
             image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, depth_mm)
-                .ok_or("bad depth size")?,
+                .ok_or(RenderError::Input("bad depth size".into()))?,
         )?,
     )?;
     let ids: Vec<u16> = img.instance.iter().map(|&i| i.min(65535) as u16).collect();
@@ -126,7 +130,7 @@ pub fn write_scene_images(dir: &Path, img: &SceneImages) -> std::result::Result<
         "instance.png",
         png_bytes(
             image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, ids)
-                .ok_or("bad instance size")?,
+                .ok_or(RenderError::Input("bad instance size".into()))?,
         )?,
     )?;
     write_exr_channels(
@@ -151,10 +155,9 @@ pub fn write_belief(
     h: u32,
     probability: &[f32],
     rgb: &[[f32; 3]],
-) -> std::result::Result<(), String> {
-    let save = |name: &str, bytes: Vec<u8>| {
-        write_atomic(&dir.join(name), &bytes)
-            .map_err(|e| format!("cannot write {}: {e}", dir.join(name).display()))
+) -> std::result::Result<(), RenderError> {
+    let save = |name: &str, bytes: Vec<u8>| -> std::result::Result<(), RenderError> {
+        Ok(crate::io::write(&dir.join(name), &bytes)?)
     };
     let grey: Vec<u8> = probability
         .iter()
@@ -162,7 +165,10 @@ pub fn write_belief(
         .collect();
     save(
         "belief.png",
-        png_bytes(image::GrayImage::from_raw(w, h, grey).ok_or("bad belief size")?)?,
+        png_bytes(
+            image::GrayImage::from_raw(w, h, grey)
+                .ok_or(RenderError::Input("bad belief size".into()))?,
+        )?,
     )?;
     let srgb: Vec<u8> = rgb
         .iter()
@@ -170,7 +176,10 @@ pub fn write_belief(
         .collect();
     save(
         "belief_rgb.png",
-        png_bytes(image::RgbImage::from_raw(w, h, srgb).ok_or("bad belief size")?)?,
+        png_bytes(
+            image::RgbImage::from_raw(w, h, srgb)
+                .ok_or(RenderError::Input("bad belief size".into()))?,
+        )?,
     )?;
     let plane = |k: usize| rgb.iter().map(|p| p[k]).collect::<Vec<f32>>();
     write_exr_channels(

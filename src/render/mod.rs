@@ -3,6 +3,7 @@
 
 pub mod batch;
 pub mod cpu_trace;
+pub mod error;
 pub mod geometry;
 pub mod gpu;
 pub mod hypotheses;
@@ -18,6 +19,7 @@ pub mod tlas;
 pub mod tracer;
 
 pub use batch::{ParticleScene, RenderSettings, Shading};
+pub use error::RenderError;
 pub use geometry::{GeometryBatch, GeometryImage, GeometryKernels, GeometryTargets, Roi};
 pub use gpu::GpuContext;
 pub use hypotheses::HypothesisStage;
@@ -64,7 +66,7 @@ impl SceneRenderer {
         gpu: &GpuContext,
         scenes: &[ParticleScene],
         settings: &RenderSettings,
-    ) -> Result<RenderOutput, String> {
+    ) -> Result<RenderOutput, RenderError> {
         self.tracer
             .render(gpu, &self.library, &self.mesh_bounds, scenes, settings)
     }

@@ -1,5 +1,6 @@
 //! Runs the WGSL optics functions on the GPU for tests (`shaders/test_optics.wgsl`).
 
+use super::RenderError;
 use super::gpu::GpuContext;
 use super::tracer::read_buffer;
 use wgpu::util::DeviceExt;
@@ -14,7 +15,7 @@ pub fn optics_test_source() -> String {
 }
 
 /// For each `(cos_i, eta)`: `[fresnel, thin slab reflectance, cos_t, sin_t]` as the shader computes them.
-pub fn evaluate_optics(gpu: &GpuContext, cases: &[[f32; 2]]) -> Result<Vec<[f32; 4]>, String> {
+pub fn evaluate_optics(gpu: &GpuContext, cases: &[[f32; 2]]) -> Result<Vec<[f32; 4]>, RenderError> {
     let device = &gpu.device;
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("test_optics.wgsl"),

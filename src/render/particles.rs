@@ -1,6 +1,7 @@
 //! Z(t+1) ~ P(Z(t+1) | X(t+1)): every particle's camera view in one batch, and the
 //! belief view that blends them by weight (darker where an object is more likely).
 
+use super::RenderError;
 use super::batch::ParticleScene;
 use super::tracer::SceneImages;
 use crate::scene::{Instance, Material, Mesh, Scene};
@@ -24,7 +25,7 @@ fn mesh_hash(m: &Mesh) -> u64 {
 /// distinct mesh of the scenes once (particles share their table, floor, robot and
 /// every body whose drawn size did not change, so its BVH is built once), and one
 /// particle per scene seen through its first camera.
-pub fn merge_scenes(scenes: &[Scene]) -> Result<(Scene, Vec<ParticleScene>), String> {
+pub fn merge_scenes(scenes: &[Scene]) -> Result<(Scene, Vec<ParticleScene>), RenderError> {
     let mut library = Scene::default();
     let mut particles = Vec::with_capacity(scenes.len());
     let mut known: HashMap<u64, Vec<usize>> = HashMap::new();
@@ -70,7 +71,7 @@ pub fn merge_scenes(scenes: &[Scene]) -> Result<(Scene, Vec<ParticleScene>), Str
             .cameras
             .first()
             .cloned()
-            .ok_or_else(|| format!("particle {k} has no camera"))?;
+            .ok_or_else(|| RenderError::Input(format!("particle {k} has no camera")))?;
         particles.push(ParticleScene {
             visible: vec![true; instances.len()],
             instances,
@@ -88,14 +89,16 @@ pub fn belief_view(
     images: &[SceneImages],
     weights: &[f64],
     counted: &[Vec<bool>],
-) -> Result<(Vec<f32>, Vec<[f32; 3]>), String> {
-    let first = images.first().ok_or("no particle images")?;
+) -> Result<(Vec<f32>, Vec<[f32; 3]>), RenderError> {
+    let first = images
+        .first()
+        .ok_or(RenderError::Input("no particle images".into()))?;
     let n = (first.width * first.height) as usize;
     if images
         .iter()
         .any(|i| i.width != first.width || i.height != first.height)
     {
-        return Err("particle images differ in size".into());
+        return Err(RenderError::Input("particle images differ in size".into()));
     }
     let total: f64 = weights.iter().sum::<f64>().max(1e-300);
     let mut p = vec![0f32; n];

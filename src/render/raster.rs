@@ -4,6 +4,7 @@
 //! projection puts a fragment's sample point at the ray tracer's pixel centre, so the
 //! targets are the walk's up to triangle edges and depth rounding.
 
+use super::RenderError;
 use super::geometry::Roi;
 use super::gpu::GpuContext;
 use super::layout::GpuRasterPose;
@@ -55,13 +56,18 @@ pub struct AtlasLayout {
 impl AtlasLayout {
     /// The layout for `count` hypotheses of `roi`, at most `limit` per chunk, within the
     /// device's largest 2D texture and [`MAX_ATLAS_PIXELS`].
-    pub fn new(gpu: &GpuContext, roi: Roi, count: u32, limit: u32) -> Result<AtlasLayout, String> {
+    pub fn new(
+        gpu: &GpuContext,
+        roi: Roi,
+        count: u32,
+        limit: u32,
+    ) -> Result<AtlasLayout, RenderError> {
         let (tw, th) = roi.target_size();
         let max = gpu.limits.max_texture_dimension_2d;
         if tw > max || th > max {
-            return Err(format!(
+            return Err(RenderError::Input(format!(
                 "a {tw} x {th} ROI does not fit the device's largest texture ({max} pixels a side)"
-            ));
+            )));
         }
         let by_memory = (MAX_ATLAS_PIXELS / (tw as u64 * th as u64)).max(1) as u32;
         let per_chunk = count.min(limit).min(by_memory).max(1);

@@ -2,6 +2,7 @@
 //! dispatch per sample pass (stratum), all in one submission. Chunks follow the device's limits: the pixel
 //! buffer of a chunk fits one storage binding, workgroups form a 2-D grid.
 
+use super::RenderError;
 use super::batch::{ParticleScene, RenderSettings, Shading, pack_scenes};
 use super::gpu::GpuContext;
 use super::layout::{GpuFrame, GpuPixel};
@@ -109,15 +110,15 @@ fn sample_frames(gpu: &GpuContext, mut frame: GpuFrame, passes: u32) -> (Vec<u8>
 
 /// Refuses an image whose pixel records would not fit one storage binding, saying how
 /// much it would need.
-fn check_pixel_buffer(gpu: &GpuContext, width: u32, height: u32) -> Result<(), String> {
+fn check_pixel_buffer(gpu: &GpuContext, width: u32, height: u32) -> Result<(), RenderError> {
     let per_scene = width as u64 * height as u64 * std::mem::size_of::<GpuPixel>() as u64;
     if per_scene > gpu.max_storage_binding() {
-        return Err(format!(
+        return Err(RenderError::Input(format!(
             "a {width} x {height} image needs {} MiB of pixel buffer; this device ({}) allows {} MiB per binding: render a smaller image",
             per_scene.div_ceil(1 << 20),
             gpu.info.name,
             gpu.max_storage_binding() >> 20
-        ));
+        )));
     }
     Ok(())
 }
@@ -279,11 +280,13 @@ impl Tracer {
         mesh_bounds: &[(glam::Vec3, glam::Vec3)],
         scenes: &[ParticleScene],
         settings: &RenderSettings,
-    ) -> Result<RenderOutput, String> {
+    ) -> Result<RenderOutput, RenderError> {
         let device = &gpu.device;
         let spp_side = settings.spp_side()?;
         if settings.width == 0 || settings.height == 0 {
-            return Err("the image size must be at least 1 x 1".into());
+            return Err(RenderError::Input(
+                "the image size must be at least 1 x 1".into(),
+            ));
         }
         check_pixel_buffer(gpu, settings.width, settings.height)?;
         let pixels_per_scene = settings.width * settings.height;
@@ -366,7 +369,7 @@ fn nonempty<T: Default>(mut v: Vec<T>) -> Vec<T> {
 pub fn read_buffer<T: bytemuck::Pod>(
     gpu: &GpuContext,
     buffer: &wgpu::Buffer,
-) -> Result<Vec<T>, String> {
+) -> Result<Vec<T>, RenderError> {
     let slice = buffer.slice(..);
     let (tx, rx) = std::sync::mpsc::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -374,13 +377,13 @@ pub fn read_buffer<T: bytemuck::Pod>(
     });
     gpu.device
         .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| format!("GPU poll failed: {e}"))?;
+        .map_err(|e| RenderError::Device(format!("GPU poll failed: {e}")))?;
     rx.recv()
-        .map_err(|e| e.to_string())?
-        .map_err(|e| format!("cannot map GPU buffer: {e}"))?;
+        .map_err(|e| RenderError::Device(format!("the GPU buffer map was dropped: {e}")))?
+        .map_err(|e| RenderError::Device(format!("cannot map GPU buffer: {e}")))?;
     let data = slice
         .get_mapped_range()
-        .map_err(|e| format!("cannot read GPU buffer: {e:?}"))?;
+        .map_err(|e| RenderError::Device(format!("cannot read GPU buffer: {e:?}")))?;
     let out = bytemuck::cast_slice(&data).to_vec();
     drop(data);
     buffer.unmap();
@@ -407,23 +410,23 @@ pub struct SceneImages {
 impl RenderOutput {
     /// (primary, secondary) rays traced: primary counts the pixel-centre rays, secondary the
     /// specular branches and shadow rays. Waits for the batch to finish.
-    pub fn ray_counts(&self, gpu: &GpuContext) -> Result<(u64, u64), String> {
+    pub fn ray_counts(&self, gpu: &GpuContext) -> Result<(u64, u64), RenderError> {
         let c: Vec<u32> = read_buffer(gpu, &self.ray_counts)?;
         if !self.counted {
-            return Err(
+            return Err(RenderError::Input(
                 "this tracer does not count rays: build it with Tracer::with_ray_counters".into(),
-            );
+            ));
         }
         Ok((c[0] as u64, c[1] as u64))
     }
 
     /// Waits until the batch has been rendered.
-    pub fn wait(&self, gpu: &GpuContext) -> Result<(), String> {
+    pub fn wait(&self, gpu: &GpuContext) -> Result<(), RenderError> {
         read_buffer::<u32>(gpu, &self.ray_counts).map(|_| ())
     }
 
     /// Reads every scene back (only for what goes to files or tests).
-    pub fn read_all(&self, gpu: &GpuContext) -> Result<Vec<SceneImages>, String> {
+    pub fn read_all(&self, gpu: &GpuContext) -> Result<Vec<SceneImages>, RenderError> {
         let pps = (self.width * self.height) as usize;
         let mut out = Vec::new();
         for chunk in &self.chunks {

@@ -21,6 +21,16 @@ pub struct GltfError {
     pub what: String,
 }
 
+impl GltfError {
+    /// A problem with the file's content, before the loader names the file and the node.
+    fn content(what: String) -> GltfError {
+        GltfError {
+            file: PathBuf::new(),
+            what,
+        }
+    }
+}
+
 fn node_label(node: &gltf::Node) -> String {
     match node.name() {
         Some(n) => format!("node {} '{n}'", node.index()),
@@ -28,7 +38,7 @@ fn node_label(node: &gltf::Node) -> String {
     }
 }
 
-fn srgb8_rgba(data: &gltf::image::Data) -> Result<Vec<u8>, String> {
+fn srgb8_rgba(data: &gltf::image::Data) -> Result<Vec<u8>, GltfError> {
     use gltf::image::Format;
     let px = &data.pixels;
     Ok(match data.format {
@@ -43,25 +53,26 @@ fn srgb8_rgba(data: &gltf::image::Data) -> Result<Vec<u8>, String> {
             .flat_map(|c| [c[0], c[0], c[0], c[1]])
             .collect(),
         other => {
-            return Err(format!(
+            return Err(GltfError::content(format!(
                 "base colour texture format {other:?} is not supported (use 8-bit PNG or JPEG)"
-            ));
+            )));
         }
     })
 }
 
-fn opencv_extras(cam: &gltf::Camera) -> Result<Option<(Intrinsics, u32, u32)>, String> {
+fn opencv_extras(cam: &gltf::Camera) -> Result<Option<(Intrinsics, u32, u32)>, GltfError> {
     let Some(raw) = cam.extras() else {
         return Ok(None);
     };
-    let v: serde_json::Value = serde_json::from_str(raw.get()).map_err(|e| e.to_string())?;
+    let v: serde_json::Value =
+        serde_json::from_str(raw.get()).map_err(|e| GltfError::content(e.to_string()))?;
     let Some(cv) = v.get("opencv") else {
         return Ok(None);
     };
     let num = |k: &str| {
-        cv.get(k)
-            .and_then(|x| x.as_f64())
-            .ok_or_else(|| format!("extras.opencv.{k} is missing or not a number"))
+        cv.get(k).and_then(|x| x.as_f64()).ok_or_else(|| {
+            GltfError::content(format!("extras.opencv.{k} is missing or not a number"))
+        })
     };
     let k = Intrinsics {
         fx: num("fx")? as f32,
@@ -72,7 +83,7 @@ fn opencv_extras(cam: &gltf::Camera) -> Result<Option<(Intrinsics, u32, u32)>, S
     Ok(Some((k, num("width")? as u32, num("height")? as u32)))
 }
 
-fn material(m: &gltf::Material, tex_map: &HashMap<usize, usize>) -> Result<Material, String> {
+fn material(m: &gltf::Material, tex_map: &HashMap<usize, usize>) -> Result<Material, GltfError> {
     let label = match (m.index(), m.name()) {
         (Some(i), Some(n)) => format!("material {i} '{n}'"),
         (Some(i), None) => format!("material {i}"),
@@ -83,17 +94,17 @@ fn material(m: &gltf::Material, tex_map: &HashMap<usize, usize>) -> Result<Mater
     {
         let ior = m.ior().unwrap_or(1.5);
         if !(ior.is_finite() && ior > 0.0) {
-            return Err(format!(
+            return Err(GltfError::content(format!(
                 "{label}: KHR_materials_ior.ior is {ior}; an index of refraction is a finite number > 0 (glass 1.5)"
-            ));
+            )));
         }
         return Ok(match m.volume().filter(|v| v.thickness_factor() > 0.0) {
             Some(v) => {
                 let d = v.attenuation_distance();
                 if d.is_nan() || d <= 0.0 {
-                    return Err(format!(
+                    return Err(GltfError::content(format!(
                         "{label}: KHR_materials_volume.attenuationDistance is {d}; it must be > 0 (leave it out for clear glass)"
-                    ));
+                    )));
                 }
                 Material::Dielectric {
                     ior,
@@ -117,16 +128,18 @@ fn material(m: &gltf::Material, tex_map: &HashMap<usize, usize>) -> Result<Mater
 
 /// A camera the renderer can project through: a field of view in (0, pi), a positive
 /// aspect ratio and focal lengths, a pose that is a rotation (with scale) and a position.
-fn check_camera(projection: &Projection, world_from_camera: &Mat4) -> Result<(), String> {
+fn check_camera(projection: &Projection, world_from_camera: &Mat4) -> Result<(), GltfError> {
     match *projection {
         Projection::Perspective { yfov, aspect } => {
             if !(yfov.is_finite() && yfov > 0.0 && yfov < std::f32::consts::PI) {
-                return Err(format!(
+                return Err(GltfError::content(format!(
                     "perspective.yfov is {yfov} radians; it must lie in (0, pi), e.g. 0.8"
-                ));
+                )));
             }
             if let Some(a) = aspect.filter(|a| !(a.is_finite() && *a > 0.0)) {
-                return Err(format!("perspective.aspectRatio is {a}; it must be > 0"));
+                return Err(GltfError::content(format!(
+                    "perspective.aspectRatio is {a}; it must be > 0"
+                )));
             }
         }
         Projection::OpenCv {
@@ -136,18 +149,18 @@ fn check_camera(projection: &Projection, world_from_camera: &Mat4) -> Result<(),
         } => {
             let finite = [k.fx, k.fy, k.cx, k.cy].iter().all(|x| x.is_finite());
             if !finite || k.fx <= 0.0 || k.fy <= 0.0 || width == 0 || height == 0 {
-                return Err(format!(
+                return Err(GltfError::content(format!(
                     "extras.opencv is fx {} fy {} cx {} cy {} for {width} x {height}: focal lengths must be > 0, the centre finite, the size at least 1 x 1",
                     k.fx, k.fy, k.cx, k.cy
-                ));
+                )));
             }
         }
     }
     let det = Mat3::from_mat4(*world_from_camera).determinant();
     if !det.is_finite() || det.abs() < 1e-12 {
-        return Err(format!(
+        return Err(GltfError::content(format!(
             "the camera's world transform is degenerate (determinant {det}): a camera needs a rotation and a position"
-        ));
+        )));
     }
     Ok(())
 }
@@ -157,7 +170,7 @@ fn check_accessor_fits(
     a: &gltf::Accessor,
     what: &str,
     buffers: &[gltf::buffer::Data],
-) -> Result<(), String> {
+) -> Result<(), GltfError> {
     let Some(view) = a.view() else {
         return Ok(());
     };
@@ -166,54 +179,59 @@ fn check_accessor_fits(
     let needed =
         a.offset() + a.count().saturating_sub(1) * stride + element * (a.count() > 0) as usize;
     if needed > view.length() {
-        return Err(format!(
+        return Err(GltfError::content(format!(
             "{what} (accessor {}: {} elements of {element} bytes from byte {}) needs {needed} bytes of buffer view {}, which holds {}",
             a.index(),
             a.count(),
             a.offset(),
             view.index(),
             view.length()
-        ));
+        )));
     }
     let buffer = buffers.get(view.buffer().index()).map_or(0, |b| b.0.len());
     if view.offset() + view.length() > buffer {
-        return Err(format!(
+        return Err(GltfError::content(format!(
             "buffer view {} (bytes {}..{}) ends beyond buffer {}, which holds {buffer} bytes",
             view.index(),
             view.offset(),
             view.offset() + view.length(),
             view.buffer().index()
-        ));
+        )));
     }
     Ok(())
 }
 
 /// POSITION is VEC3 of FLOAT and indices SCALAR unsigned integers (as glTF requires;
 /// anything else would be read as garbage or abort the reader), both inside their buffers.
-fn check_primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data]) -> Result<(), String> {
+fn check_primitive(
+    prim: &gltf::Primitive,
+    buffers: &[gltf::buffer::Data],
+) -> Result<(), GltfError> {
     use gltf::accessor::{DataType, Dimensions};
     let position = prim
         .get(&gltf::Semantic::Positions)
-        .ok_or("the primitive has no POSITION attribute")?;
+        .ok_or(GltfError::content(
+            "the primitive has no POSITION attribute".into(),
+        ))?;
     if position.dimensions() != Dimensions::Vec3 || position.data_type() != DataType::F32 {
-        return Err(format!(
+        return Err(GltfError::content(format!(
             "POSITION (accessor {}) is {:?} of {:?}; glTF requires VEC3 of FLOAT",
             position.index(),
             position.dimensions(),
             position.data_type()
-        ));
+        )));
     }
     check_accessor_fits(&position, "POSITION", buffers)?;
     if let Some(ix) = prim.indices() {
         if ix.dimensions() != Dimensions::Scalar
             || !matches!(ix.data_type(), DataType::U8 | DataType::U16 | DataType::U32)
         {
-            return Err(format!(
+            return Err(GltfError::content(format!(
                 "the indices (accessor {}) are {:?} of {:?}; glTF requires SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT",
                 ix.index(),
                 ix.dimensions(),
                 ix.data_type()
-            ));
+            )));
         }
         check_accessor_fits(&ix, "the indices", buffers)?;
     }
@@ -225,7 +243,7 @@ fn camera_of(
     node: &gltf::Node,
     cam: &gltf::Camera,
     world_from_node: Mat4,
-) -> Result<Camera, String> {
+) -> Result<Camera, GltfError> {
     let name = cam
         .name()
         .or(node.name())
@@ -242,7 +260,9 @@ fn camera_of(
             aspect: p.aspect_ratio(),
         },
         (None, gltf::camera::Projection::Orthographic(_)) => {
-            return Err("orthographic cameras are not supported; use a perspective camera".into());
+            return Err(GltfError::content(
+                "orthographic cameras are not supported; use a perspective camera".into(),
+            ));
         }
     };
     check_camera(&projection, &world_from_node)?;
@@ -292,7 +312,7 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
         let affine = Affine3A::from_mat4(world_from_node);
         if let Some(cam) = node.camera() {
             let camera = camera_of(&node, &cam, world_from_node)
-                .map_err(|e| err(format!("{label}: camera: {e}")))?;
+                .map_err(|e| err(format!("{label}: camera: {}", e.what)))?;
             scene.cameras.push(camera);
         }
         if let Some(mesh) = node.mesh() {
@@ -312,7 +332,7 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
                             .get(src)
                             .ok_or_else(|| err(format!("{label}: image {src} is missing")))?;
                         let rgba8 = srgb8_rgba(data)
-                            .map_err(|e| err(format!("{label}: image {src}: {e}")))?;
+                            .map_err(|e| err(format!("{label}: image {src}: {}", e.what)))?;
                         scene.textures.push(Texture {
                             width: data.width,
                             height: data.height,
@@ -325,8 +345,8 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
                 let material_index = match material_map.get(&mat_key) {
                     Some(&m) => m,
                     None => {
-                        let m =
-                            material(&mat, &tex_map).map_err(|e| err(format!("{label}: {e}")))?;
+                        let m = material(&mat, &tex_map)
+                            .map_err(|e| err(format!("{label}: {}", e.what)))?;
                         scene.materials.push(m);
                         material_map.insert(mat_key, scene.materials.len() - 1);
                         scene.materials.len() - 1
@@ -336,8 +356,9 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
                 let mesh_index = match mesh_map.get(&key) {
                     Some(&m) => m,
                     None => {
-                        let m = read_primitive(&prim, &buffers)
-                            .map_err(|e| err(format!("{label}: mesh {}: {e}", mesh.index())))?;
+                        let m = read_primitive(&prim, &buffers).map_err(|e| {
+                            err(format!("{label}: mesh {}: {}", mesh.index(), e.what))
+                        })?;
                         scene.meshes.push(m);
                         mesh_map.insert(key, scene.meshes.len() - 1);
                         scene.meshes.len() - 1
@@ -412,18 +433,23 @@ fn explain_import_error(path: &Path, e: gltf::Error) -> String {
     }
 }
 
-fn read_primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data]) -> Result<Mesh, String> {
+fn read_primitive(
+    prim: &gltf::Primitive,
+    buffers: &[gltf::buffer::Data],
+) -> Result<Mesh, GltfError> {
     check_primitive(prim, buffers)?;
     let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
     let positions: Vec<Vec3> = reader
         .read_positions()
-        .ok_or("the primitive's POSITION data cannot be read")?
+        .ok_or(GltfError::content(
+            "the primitive's POSITION data cannot be read".into(),
+        ))?
         .map(Vec3::from)
         .collect();
     if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
-        return Err(format!(
+        return Err(GltfError::content(format!(
             "vertex {i} of POSITION is {p}: positions must be finite numbers"
-        ));
+        )));
     }
     let uvs: Vec<Vec2> = match reader.read_tex_coords(0) {
         Some(t) => t.into_f32().map(Vec2::from).collect(),
@@ -434,13 +460,16 @@ fn read_primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data]) -> Res
         None => (0..positions.len() as u32).collect(),
     };
     if !flat.len().is_multiple_of(3) {
-        return Err(format!("{} indices is not a multiple of 3", flat.len()));
+        return Err(GltfError::content(format!(
+            "{} indices is not a multiple of 3",
+            flat.len()
+        )));
     }
     if let Some(bad) = flat.iter().find(|&&i| i as usize >= positions.len()) {
-        return Err(format!(
+        return Err(GltfError::content(format!(
             "index {bad} is out of range for {} vertices",
             positions.len()
-        ));
+        )));
     }
     let triangles = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     Ok(Mesh {

@@ -2,6 +2,7 @@
 //! embedded as data URIs). Each instance becomes one node named by the instance, each
 //! camera one node after them; dielectrics use KHR_materials_transmission, _volume, _ior.
 
+use super::SceneError;
 use super::{Camera, Material, Projection, Scene};
 use base64::encode as b64;
 use glam::{Affine3A, Mat4};
@@ -77,7 +78,7 @@ fn material_json(m: &Material, name: String) -> Value {
 }
 
 /// Serialises `scene` to glTF JSON text.
-pub fn gltf_json(scene: &Scene) -> Result<String, String> {
+pub fn gltf_json(scene: &Scene) -> Result<String, SceneError> {
     let mut bin: Vec<u8> = Vec::new();
     let mut views = Vec::new();
     let mut accessors = Vec::new();
@@ -133,10 +134,11 @@ pub fn gltf_json(scene: &Scene) -> Result<String, String> {
     let mut images = Vec::new();
     for t in &scene.textures {
         let mut png = Vec::new();
-        let img = image::RgbaImage::from_raw(t.width, t.height, t.rgba8.clone())
-            .ok_or("texture size does not match its data")?;
+        let img = image::RgbaImage::from_raw(t.width, t.height, t.rgba8.clone()).ok_or(
+            SceneError::Encode("texture size does not match its data".into()),
+        )?;
         img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| SceneError::Encode(e.to_string()))?;
         images.push(json!({"uri": format!("data:image/png;base64,{}", b64(&png))}));
     }
     let textures: Vec<Value> = (0..scene.textures.len())
@@ -164,12 +166,11 @@ pub fn gltf_json(scene: &Scene) -> Result<String, String> {
         root["samplers"] =
             json!([{"magFilter": 9728, "minFilter": 9728, "wrapS": 10497, "wrapT": 10497}]);
     }
-    serde_json::to_string(&root).map_err(|e| e.to_string())
+    serde_json::to_string(&root).map_err(|e| SceneError::Encode(e.to_string()))
 }
 
 /// Writes `scene` to `path` atomically.
-pub fn write_gltf(scene: &Scene, path: &Path) -> Result<(), String> {
+pub fn write_gltf(scene: &Scene, path: &Path) -> Result<(), SceneError> {
     let text = gltf_json(scene)?;
-    crate::io::write_atomic(path, text.as_bytes())
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    Ok(crate::io::write(path, text.as_bytes())?)
 }

@@ -11,6 +11,29 @@ pub mod gltf_load;
 pub mod gltf_write;
 pub mod ply;
 
+pub use gltf_load::GltfError;
+
+/// Why a scene could not be read, found in or written.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// A glTF file that could not be turned into a scene.
+    #[error(transparent)]
+    Gltf(#[from] GltfError),
+    /// A PLY file that could not be read; the message names the file and the line.
+    #[error("{0}")]
+    Ply(String),
+    /// The scene has no camera of the name asked for; the message lists those it has.
+    #[error("{0}")]
+    NoCamera(String),
+    /// A scene that cannot be written as glTF (a texture whose size does not match
+    /// its data).
+    #[error("{0}")]
+    Encode(String),
+    /// A file could not be written.
+    #[error(transparent)]
+    File(#[from] crate::io::FileError),
+}
+
 use glam::{Affine3A, Mat3, Vec2, Vec3};
 
 /// An indexed triangle mesh in object space.
@@ -328,15 +351,18 @@ impl Scene {
     }
 
     /// The camera named `name`, or the first camera when `name` is `None`.
-    pub fn camera(&self, name: Option<&str>) -> Result<&Camera, String> {
+    pub fn camera(&self, name: Option<&str>) -> Result<&Camera, SceneError> {
         match name {
             None => self
                 .cameras
                 .first()
-                .ok_or_else(|| "the scene has no camera".to_string()),
+                .ok_or_else(|| SceneError::NoCamera("the scene has no camera".to_string())),
             Some(n) => self.cameras.iter().find(|c| c.name == n).ok_or_else(|| {
                 let names: Vec<_> = self.cameras.iter().map(|c| c.name.as_str()).collect();
-                format!("no camera named '{n}'; the scene has: {}", names.join(", "))
+                SceneError::NoCamera(format!(
+                    "no camera named '{n}'; the scene has: {}",
+                    names.join(", ")
+                ))
             }),
         }
     }

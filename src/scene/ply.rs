@@ -3,6 +3,7 @@
 //! properties (normals, colours, texture coordinates) are skipped on reading.
 
 use super::Mesh;
+use super::SceneError;
 use glam::Vec3;
 use std::path::Path;
 
@@ -91,18 +92,20 @@ struct Element {
 }
 
 /// A mesh read from a PLY file, positions multiplied by `scale` (0.001 reads mm as m).
-pub fn read_ply(path: &Path, scale: f32) -> Result<Mesh, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    parse_ply(&bytes, scale).map_err(|e| format!("{}: {e}", path.display()))
+pub fn read_ply(path: &Path, scale: f32) -> Result<Mesh, SceneError> {
+    let bytes = crate::io::read(path)?;
+    parse_ply(&bytes, scale).map_err(|e| SceneError::Ply(format!("{}: {e}", path.display())))
 }
 
 /// Parses PLY bytes (see [`read_ply`]).
-pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, String> {
-    let end = find(bytes, b"end_header\n").ok_or("no end_header line: not a PLY file")?;
-    let header = std::str::from_utf8(&bytes[..end]).map_err(|_| "the header is not text")?;
+pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, SceneError> {
+    let end = find(bytes, b"end_header\n")
+        .ok_or(SceneError::Ply("no end_header line: not a PLY file".into()))?;
+    let header = std::str::from_utf8(&bytes[..end])
+        .map_err(|_| SceneError::Ply("the header is not text".into()))?;
     let mut lines = header.lines();
     if lines.next().map(str::trim) != Some("ply") {
-        return Err("line 1: expected 'ply'".into());
+        return Err(SceneError::Ply("line 1: expected 'ply'".into()));
     }
     let mut binary = None;
     let mut elements: Vec<Element> = Vec::new();
@@ -113,39 +116,40 @@ pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, String> {
             ["format", "ascii", _] => binary = Some(false),
             ["format", "binary_little_endian", _] => binary = Some(true),
             ["format", f, _] => {
-                return Err(format!(
+                return Err(SceneError::Ply(format!(
                     "line {at}: format {f} is not supported (ascii or binary_little_endian)"
-                ));
+                )));
             }
             ["element", name, count] => elements.push(Element {
                 name: name.to_string(),
-                count: count
-                    .parse()
-                    .map_err(|_| format!("line {at}: bad element count '{count}'"))?,
+                count: count.parse().map_err(|_| {
+                    SceneError::Ply(format!("line {at}: bad element count '{count}'"))
+                })?,
                 properties: Vec::new(),
             }),
             ["property", "list", c, t, name] => {
                 let (c, t) = (Scalar::parse(c), Scalar::parse(t));
-                let e = elements
-                    .last_mut()
-                    .ok_or(format!("line {at}: property before any element"))?;
+                let e = elements.last_mut().ok_or(SceneError::Ply(format!(
+                    "line {at}: property before any element"
+                )))?;
                 match (c, t) {
                     (Some(c), Some(t)) => e.properties.push(Property::List(name.to_string(), c, t)),
-                    _ => return Err(format!("line {at}: unknown list types")),
+                    _ => return Err(SceneError::Ply(format!("line {at}: unknown list types"))),
                 }
             }
             ["property", t, name] => {
-                let t = Scalar::parse(t).ok_or(format!("line {at}: unknown type '{t}'"))?;
-                let e = elements
-                    .last_mut()
-                    .ok_or(format!("line {at}: property before any element"))?;
+                let t = Scalar::parse(t)
+                    .ok_or(SceneError::Ply(format!("line {at}: unknown type '{t}'")))?;
+                let e = elements.last_mut().ok_or(SceneError::Ply(format!(
+                    "line {at}: property before any element"
+                )))?;
                 e.properties.push(Property::Scalar(name.to_string(), t));
             }
             ["comment", ..] | ["obj_info", ..] | [] => {}
-            _ => return Err(format!("line {at}: unexpected '{line}'")),
+            _ => return Err(SceneError::Ply(format!("line {at}: unexpected '{line}'"))),
         }
     }
-    let binary = binary.ok_or("no format line")?;
+    let binary = binary.ok_or(SceneError::Ply("no format line".into()))?;
     let body = &bytes[end + "end_header\n".len()..];
     let mut values = Values::new(body, binary);
     let mut mesh = Mesh::default();
@@ -181,7 +185,10 @@ pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, String> {
             }
             if e.name == "vertex" {
                 if xyz.iter().any(|v| !v.is_finite()) {
-                    return Err(format!("vertex {} is not finite", mesh.positions.len()));
+                    return Err(SceneError::Ply(format!(
+                        "vertex {} is not finite",
+                        mesh.positions.len()
+                    )));
                 }
                 mesh.positions
                     .push(Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32) * scale);
@@ -194,7 +201,9 @@ pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, String> {
         .iter()
         .position(|t| t.iter().any(|&i| i >= n))
     {
-        return Err(format!("face {t} indexes a vertex beyond the {n} vertices"));
+        return Err(SceneError::Ply(format!(
+            "face {t} indexes a vertex beyond the {n} vertices"
+        )));
     }
     Ok(mesh)
 }
@@ -227,12 +236,14 @@ impl<'a> Values<'a> {
         }
     }
 
-    fn next(&mut self, t: Scalar) -> Result<f64, String> {
+    fn next(&mut self, t: Scalar) -> Result<f64, SceneError> {
         if self.binary {
             let b = self
                 .body
                 .get(self.at..self.at + t.size())
-                .ok_or("the file ends before its elements do")?;
+                .ok_or(SceneError::Ply(
+                    "the file ends before its elements do".into(),
+                ))?;
             self.at += t.size();
             return Ok(t.read(b));
         }
@@ -240,9 +251,11 @@ impl<'a> Values<'a> {
             .words
             .as_mut()
             .and_then(|w| w.next())
-            .ok_or("the file ends before its elements do")?;
+            .ok_or(SceneError::Ply(
+                "the file ends before its elements do".into(),
+            ))?;
         w.parse::<f64>()
-            .map_err(|_| format!("'{w}' is not a number"))
+            .map_err(|_| SceneError::Ply(format!("'{w}' is not a number")))
     }
 }
 
@@ -267,7 +280,7 @@ mod tests {
         assert_eq!(q.positions[2], Vec3::new(1.0, 1.0, 0.0));
         let short = &bytes[..bytes.len() - 2];
         assert_eq!(
-            parse_ply(short, 1.0).unwrap_err(),
+            parse_ply(short, 1.0).unwrap_err().to_string(),
             "the file ends before its elements do"
         );
     }

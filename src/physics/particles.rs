@@ -1,11 +1,11 @@
 //! From sampled scene graphs to settled particle worlds, and their anticipation: the path
 //! `naivphys imagine` and `naivphys anticipate` take.
 
-use super::actions::{Program, program_from_events};
-use super::compiler::imagine_scene;
+use super::events::{EventMonitor, PhysicalEvent};
+use super::{ParticleWorld, particle_world};
 use crate::context::{Knowledge, SceneGraph};
-use crate::physics::events::{EventMonitor, PhysicalEvent};
-use crate::physics::{ParticleWorld, particle_world};
+use crate::imagination::actions::{Program, program_from_events};
+use crate::imagination::compiler::imagine_scene;
 use rayon::prelude::*;
 
 /// One particle: the graph it imagines, its world, its weight.

@@ -1,0 +1,478 @@
+//! ResolveSpatialContainment's gap filling, for what the narrative left unsaid: placements
+//! from events, vessels for fluids, ingredients where their aggregate is, rooms, and
+//! supports for what does not stand on the floor.
+
+use super::*;
+use crate::context::content_key::FastHash;
+use crate::context::graph::*;
+use crate::context::graph_index::GraphIndex;
+use crate::context::knowledge::{Knowledge, axiom_text, np, short};
+use crate::context::passes::{PassContext, Step};
+use crate::ontology::RestrictionKind;
+
+pub(super) fn place_by_events(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let kb = &cx.kb;
+    for ev in g.events.clone() {
+        let Some(agent) = ev.participants.get("agent") else {
+            continue;
+        };
+        let target = if kb.is_a(&ev.class_iri, &np("Navigating")) {
+            ev.participants.get("destination")
+        } else {
+            ev.participants.get("location")
+        };
+        let Some(room) = target else { continue };
+        if !kb.is_a(g.class_of(room), &np("Room")) || room_of(kb, g, agent).as_deref() == Some(room)
+        {
+            continue;
+        }
+        // A navigation of this step moves its agent; an event's location only places an
+        // agent that is nowhere yet. (Letting both move it made a making-breakfast in the
+        // kitchen and a later "goes to the toilet" move the robot back and forth forever.)
+        let navigating = kb.is_a(&ev.class_iri, &np("Navigating"));
+        let moves = if navigating {
+            ev.statement.is_some_and(|s| s.step == cx.step)
+        } else {
+            g.placement(agent).is_none()
+        };
+        if !moves {
+            continue;
+        }
+        remove_placement(g, agent);
+        let why = if navigating {
+            format!("{} takes {agent} to {room}", ev.id)
+        } else {
+            format!("{agent} is where {} happens ({room})", ev.id)
+        };
+        g.relations
+            .push(relation(agent, Predicate::In, room, None, why.clone()).into());
+        g.explain(format!(
+            "ResolveSpatialContainment: {agent} in {room}: {why}"
+        ));
+        return Some(Step::Again);
+    }
+    None
+}
+
+/// The first fluid that is in no vessel (and is no ingredient).
+pub(super) fn fluid_without_vessel(
+    kb: &Knowledge,
+    g: &SceneGraph,
+    ix: &GraphIndex,
+) -> Option<String> {
+    let in_vessel: std::collections::HashSet<&str, FastHash> = g
+        .relations
+        .iter()
+        .filter(|r| r.predicate == Predicate::In && is_vessel(kb, ix.class_of(&r.object)))
+        .map(|r| r.subject.as_str())
+        .collect();
+    g.entities
+        .iter()
+        .filter(|e| !is_mention(&e.id) && is_fluid(kb, &e.class_iri))
+        .find(|e| !in_vessel.contains(e.id.as_str()) && !ix.is_ingredient(&e.id))
+        .map(|e| e.id.clone())
+}
+
+pub(super) fn give_fluids_vessels(
+    g: &mut SceneGraph,
+    cx: &mut PassContext,
+    fluid: String,
+) -> Option<Step> {
+    let kb = &cx.kb;
+    let alts = vessel_alternatives(kb, g.class_of(&fluid));
+    if alts.is_empty() {
+        return None;
+    }
+    // What placed the fluid (in the fridge) now places its vessel.
+    let old = g.placement(&fluid).cloned();
+    let Step::Fork(children) = fork_vessel(g, cx, &fluid, &alts) else {
+        unreachable!()
+    };
+    let children = children
+        .into_iter()
+        .map(|(p, mut child)| {
+            if let Some(o) = &old {
+                let vessel = child
+                    .placement(&fluid)
+                    .map(|r| r.object.clone())
+                    .expect("vessel");
+                if child.placement(&vessel).is_none() {
+                    let mut r = o.clone();
+                    r.subject = vessel.clone();
+                    r.why = format!("{}, through its vessel {vessel}", r.why);
+                    child.relations.push(r.into());
+                }
+            }
+            (p, child)
+        })
+        .collect();
+    Some(Step::Fork(children))
+}
+
+pub(super) fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let kb = &cx.kb;
+    let ingredients: Vec<usize> = (0..g.relations.len())
+        .filter(|&i| g.relations[i].predicate == Predicate::HasIngredient)
+        .collect();
+    for i in ingredients {
+        let r = g.relations[i].clone();
+        let whole = &r.subject;
+        let container = match g.placement(whole) {
+            Some(p) if p.predicate == Predicate::In => p.object.clone(),
+            Some(_) => continue,
+            None => {
+                // An unplaced product is in the container its making uses.
+                let tool = g
+                    .events
+                    .iter()
+                    .filter(|e| e.participants.get("product") == Some(whole))
+                    .flat_map(|e| {
+                        e.participants
+                            .iter()
+                            .filter(|(k, _)| k.starts_with("tool"))
+                            .map(|(_, v)| v.clone())
+                            .collect::<Vec<_>>()
+                    })
+                    .find(|t| placement_violation(kb, g, whole, Predicate::In, t).is_none());
+                if let Some(t) = tool {
+                    g.relations.push(relation(whole, Predicate::In, &t, None, format!(
+                        "a product is in the container its making uses ({t} is a tool of the event producing {whole})")).into());
+                    g.explain(format!("ResolveSpatialContainment: {whole} in {t} (the tool container of its making)"));
+                    return Some(Step::Again);
+                }
+                if !cx.guess {
+                    continue;
+                }
+                // Else a container whose restrictions name the aggregate (a bowl for a breakfast).
+                let class = g.class_of(whole).to_string();
+                let holders: Vec<String> = kb
+                    .imaginable_subclasses(&crate::context::knowledge::soma("DesignedContainer"))
+                    .into_iter()
+                    .filter(|c| {
+                        kb.restrictions(c, &np("canContain")).iter().any(|r| {
+                            r.kind == RestrictionKind::All
+                                && r.fillers
+                                    .iter()
+                                    .any(|f| !f.starts_with("not(") && kb.is_a(&class, f))
+                        })
+                    })
+                    .collect();
+                if holders.is_empty() {
+                    continue;
+                }
+                let p = 1.0 / holders.len() as f64;
+                let branches = cx.branches(&vec![p; holders.len()]);
+                let kb = &cx.kb;
+                let children = branches
+                    .into_iter()
+                    .map(|(b, factor)| {
+                        let h = &holders[b];
+                        let mut child = g.clone();
+                        let c = child.add_inferred(
+                            h,
+                            format!(
+                                "the container of {whole}: K lets a {} contain it",
+                                kb.label(h)
+                            ),
+                        );
+                        child.relations.push(
+                            relation(
+                                whole,
+                                Predicate::In,
+                                &c,
+                                None,
+                                format!("{whole} needs a container; branch p = {p:.3}"),
+                            )
+                            .into(),
+                        );
+                        child.explain(format!(
+                            "ResolveSpatialContainment: {whole} in inferred {c} (branch p = {p:.3})"
+                        ));
+                        (factor, child)
+                    })
+                    .collect();
+                return Some(Step::Fork(children));
+            }
+        };
+        let ingredient = &r.object;
+        if g.placement(ingredient).is_none()
+            && placement_violation(kb, g, ingredient, Predicate::In, &container).is_none()
+        {
+            g.relations.push(
+                relation(
+                    ingredient,
+                    Predicate::In,
+                    &container,
+                    None,
+                    format!("{ingredient} is an ingredient of {whole}, which is in {container}"),
+                )
+                .into(),
+            );
+            g.explain(format!(
+                "ResolveSpatialContainment: {ingredient} in {container} (ingredient of {whole})"
+            ));
+            return Some(Step::Again);
+        }
+    }
+    None
+}
+
+/// Entities that need a place of their own: not parts, not aggregates and not their
+/// ingredients (which are where their aggregate is).
+pub(super) fn placeable(kb: &Knowledge, ix: &GraphIndex, e: &Entity) -> bool {
+    !is_mention(&e.id)
+        && e.part_of.is_none()
+        && !kb.is_aggregate(&e.class_iri)
+        && !ix.is_ingredient(&e.id)
+}
+
+/// Roots that are not in a room.
+pub(super) fn unplaced_roots(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) -> Vec<String> {
+    g.entities
+        .iter()
+        .filter(|e| placeable(kb, ix, e) && !kb.facts(&e.class_iri).room)
+        .filter(|e| ix.placement(&e.id).is_none())
+        .map(|e| e.id.clone())
+        .collect()
+}
+
+pub(super) fn give_rooms(
+    g: &mut SceneGraph,
+    cx: &mut PassContext,
+    roots: Vec<String>,
+) -> Option<Step> {
+    let kb = &cx.kb;
+    let room_class = np("Room");
+    let root = roots.first()?.clone();
+    let rooms: Vec<String> = g
+        .entities
+        .iter()
+        .filter(|e| !is_mention(&e.id) && kb.is_a(&e.class_iri, &room_class))
+        .map(|e| e.id.clone())
+        .collect();
+    if let Some(room) = rooms.last() {
+        let why = if rooms.len() == 1 {
+            format!("the narrative's only room is {room}")
+        } else {
+            format!("{room} is the room the narrative named last")
+        };
+        // Every root at once: placing one changes no other's.
+        for root in &roots {
+            g.relations
+                .push(relation(root, Predicate::In, room, None, why.clone()).into());
+            g.explain(format!(
+                "ResolveSpatialContainment: {root} in {room} ({why})"
+            ));
+        }
+        return Some(Step::Again);
+    }
+    // No room known: the room classes whose ∃canContain fillers cover the most entities,
+    // the most specific filler first.
+    let mut best: Vec<(String, usize, String)> = Vec::new();
+    for rc in kb.subclasses(&room_class) {
+        let mut score = 0;
+        let mut why = Vec::new();
+        for r in kb.restrictions(&rc, &np("canContain")) {
+            if r.kind != RestrictionKind::Some {
+                continue;
+            }
+            for e in &g.entities {
+                if kb.admits(&r.fillers, &e.class_iri) {
+                    score += 1;
+                    why.push(format!("{} ({})", e.id, axiom_text(r)));
+                }
+            }
+        }
+        if score > 0 {
+            best.push((rc, score, why.join(", ")));
+        }
+    }
+    let top = best.iter().map(|b| b.1).max().unwrap_or(0);
+    let mut cands: Vec<(String, String)> = best
+        .into_iter()
+        .filter(|b| b.1 == top)
+        .map(|b| (b.0, format!("it can contain {}", b.2)))
+        .collect();
+    if cands.is_empty() {
+        cands = kb
+            .subclasses(&room_class)
+            .into_iter()
+            .map(|c| {
+                (
+                    c,
+                    "no entity points to a room: uniform over K's rooms".to_string(),
+                )
+            })
+            .collect();
+    }
+    if cands.is_empty() {
+        return None;
+    }
+    let p = 1.0 / cands.len() as f64;
+    let children = cx
+        .branches(&vec![p; cands.len()])
+        .into_iter()
+        .map(|(b, factor)| {
+            let (class, why) = &cands[b];
+            let mut child = g.clone();
+            let room = child.add_inferred(class, format!("the room of the scene: {why}"));
+            child.relations.push(
+                relation(
+                    &root,
+                    Predicate::In,
+                    &room,
+                    None,
+                    format!("inferred room: {why}"),
+                )
+                .into(),
+            );
+            child.explain(format!(
+                "ResolveSpatialContainment: {root} in inferred {room} ({why}; branch p = {p:.3})"
+            ));
+            (factor, child)
+        })
+        .collect();
+    Some(Step::Fork(children))
+}
+
+/// An entity that needs a support (it does not stand on the floor, is not held, and is
+/// only in a room), with its room and the first support of the narrative K allows.
+pub(super) struct SupportNeed {
+    id: String,
+    room: Option<String>,
+    existing: Option<String>,
+}
+
+pub(super) fn support_needed(
+    kb: &Knowledge,
+    g: &SceneGraph,
+    ix: &GraphIndex,
+) -> Option<SupportNeed> {
+    let needy = g
+        .entities
+        .iter()
+        .filter(|e| placeable(kb, ix, e))
+        .find(|e| {
+            !stands_on_floor(kb, &e.class_iri)
+                && !is_fluid(kb, &e.class_iri)
+                && ix.held_by(&e.id).is_none()
+                && match ix.placement(&e.id) {
+                    None => true,
+                    Some(r) => kb.facts(ix.class_of(&r.object)).room,
+                }
+        })?;
+    let id = needy.id.clone();
+    let room = ix.room_of(kb, &id);
+    let existing = g
+        .entities
+        .iter()
+        .filter(|e| e.id != id && !is_mention(&e.id) && kb.facts(&e.class_iri).supports)
+        .filter(|e| {
+            room.is_none() || ix.room_of(kb, &e.id) == room || ix.placement(&e.id).is_none()
+        })
+        .filter(|e| placement_violation(kb, g, &id, Predicate::On, &e.id).is_none())
+        .map(|e| e.id.clone())
+        .next();
+    Some(SupportNeed {
+        id,
+        room: room.map(str::to_string),
+        existing,
+    })
+}
+
+pub(super) fn give_supports(
+    g: &mut SceneGraph,
+    cx: &mut PassContext,
+    need: SupportNeed,
+) -> Option<Step> {
+    let kb = &cx.kb;
+    let SupportNeed { id, room, existing } = need;
+    let supports = |class: &str| kb.facts(class).supports;
+    let (support, how) = match existing {
+        Some(s) => (s, "the narrative's"),
+        None => {
+            // The room's typical support (a kitchen's table), else K's first support class.
+            let from_room = room.as_ref().and_then(|r| {
+                kb.restrictions(g.class_of(r), &np("canContain"))
+                    .into_iter()
+                    .filter(|x| x.kind == RestrictionKind::Some)
+                    .flat_map(|x| x.fillers.clone())
+                    .find(|f| supports(f))
+            });
+            let class =
+                from_room.or_else(|| kb.k.classes().find(|c| supports(c)).map(str::to_string))?;
+            let s = g.add_inferred(&class, format!(
+                "a support for {id}: only furniture, agents and rooms stand on the floor (np:standsOnFloor), {} can support it",
+                short(&class)));
+            if let Some(r) = &room {
+                g.relations.push(
+                    relation(
+                        &s,
+                        Predicate::In,
+                        r,
+                        None,
+                        format!("the support stands in {r}, the room of {id}"),
+                    )
+                    .into(),
+                );
+            }
+            (s, "inferred")
+        }
+    };
+    let ax = kb
+        .restrictions(g.class_of(&support), &np("canSupport"))
+        .first()
+        .map(|r| axiom_text(r))
+        .unwrap_or_default();
+    remove_placement(g, &id);
+    g.relations.push(
+        relation(
+            &id,
+            Predicate::On,
+            &support,
+            None,
+            format!(
+                "a {} does not stand on the floor and needs a support; {ax}",
+                kb.label(g.class_of(&id))
+            ),
+        )
+        .into(),
+    );
+    if g.placement(&support).is_none()
+        && let Some(r) = &room
+    {
+        g.relations.push(
+            relation(
+                &support,
+                Predicate::In,
+                r,
+                None,
+                format!("{support} stands in {r}, the room of {id}"),
+            )
+            .into(),
+        );
+    }
+    g.explain(format!(
+        "ResolveSpatialContainment: {id} on {how} {support} (needs a support; {ax})"
+    ));
+    Some(Step::Again)
+}
+
+pub(super) fn drop_empty_vessels(g: &mut SceneGraph) {
+    let empty: Vec<String> = g
+        .entities
+        .iter()
+        .filter(|e| e.inferred_for.is_some())
+        .filter(|e| {
+            !g.relations
+                .iter()
+                .any(|r| r.object == e.id && r.predicate == Predicate::In)
+        })
+        .map(|e| e.id.clone())
+        .collect();
+    for id in empty {
+        g.entities.retain(|e| e.id != id);
+        g.relations.retain(|r| r.subject != id && r.object != id);
+        g.explain(format!("ResolveSpatialContainment: dropped {id}: the vessel inferred for a fluid now holds nothing"));
+    }
+}

@@ -1,0 +1,100 @@
+//! The spatial passes of Algorithm 1: containment (in / on: `containment` for what was
+//! said, `gaps` for what was left unsaid), direction (left / right / in front / behind,
+//! relative to the observer) and proximity (near / far, with degree).
+
+mod containment;
+mod direction;
+mod gaps;
+mod proximity;
+
+pub use containment::{
+    UNUSUAL_WEIGHT, placement_violation, unusual_containment, vessel_alternatives,
+};
+pub use direction::resolve_spatial_direction;
+pub use proximity::{distance_of_degree, resolve_spatial_proximity};
+
+use super::graph::*;
+use super::graph_index::GraphIndex;
+use super::knowledge::{Knowledge, np};
+use super::passes::{PassContext, Step, drive};
+use containment::*;
+use gaps::*;
+
+fn relation(
+    subject: &str,
+    predicate: Predicate,
+    object: &str,
+    statement: Option<StatementRef>,
+    why: String,
+) -> Relation {
+    Relation {
+        subject: subject.into(),
+        predicate,
+        object: object.into(),
+        degree: Some(1.0),
+        inferred: statement.is_none(),
+        frame: None,
+        statement,
+        why,
+    }
+}
+
+/// The room entity an entity is in, through its containers and supports.
+pub fn room_of(kb: &Knowledge, g: &SceneGraph, id: &str) -> Option<String> {
+    GraphIndex::new(kb, g).room_of(kb, id).map(str::to_string)
+}
+
+/// The agent that holds entity `id` in its gripper (the agent of a Holding event whose
+/// object it is): a held object needs no support.
+pub fn held_by<'g>(kb: &Knowledge, g: &'g SceneGraph, id: &str) -> Option<&'g str> {
+    g.events
+        .iter()
+        .filter(|e| kb.is_a(&e.class_iri, &np("Holding")))
+        .filter(|e| e.participants.get("object").map(String::as_str) == Some(id))
+        .find_map(|e| e.participants.get("agent").map(String::as_str))
+}
+
+/// ResolveSpatialContainment (line 17): stated `in` / `on` checked against K and
+/// applied (a later step's placement replaces an earlier one: implicit negation); a
+/// fluid gets a vessel; an aggregate's ingredients are where it is; everything that does
+/// not stand on the floor gets a support; everything gets a room.
+pub fn resolve_spatial_containment(
+    graphs: Vec<SceneGraph>,
+    cx: &mut PassContext,
+) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        if let Some(s) = apply_placement_claim(g, cx) {
+            return s;
+        }
+        if let Some(s) = place_by_events(g, cx) {
+            return s;
+        }
+        if let Some(s) = place_ingredients(g, cx) {
+            return s;
+        }
+        if !cx.guess {
+            return Step::Done;
+        }
+        // What is missing, from one index of the graph (each give_ changes the graph
+        // only when it returns a step).
+        let (fluid, roots, support) = {
+            let ix = GraphIndex::new(&cx.kb, g);
+            (
+                fluid_without_vessel(&cx.kb, g, &ix),
+                unplaced_roots(&cx.kb, g, &ix),
+                support_needed(&cx.kb, g, &ix),
+            )
+        };
+        if let Some(s) = fluid.and_then(|f| give_fluids_vessels(g, cx, f)) {
+            return s;
+        }
+        if let Some(s) = give_rooms(g, cx, roots) {
+            return s;
+        }
+        if let Some(s) = support.and_then(|n| give_supports(g, cx, n)) {
+            return s;
+        }
+        drop_empty_vessels(g);
+        Step::Done
+    })
+}

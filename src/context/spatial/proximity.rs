@@ -1,0 +1,128 @@
+//! ResolveSpatialProximity: near / far, with a fuzzy degree drawn p times.
+
+use super::*;
+use crate::context::content_key::FastHash;
+use crate::context::graph::*;
+use crate::context::knowledge::{Knowledge, np};
+use crate::context::passes::{PassContext, Step, drive, fork_draws};
+
+/// ResolveSpatialProximity (line 19): near / far with a membership degree drawn p times
+/// (a stated relation holds to at least 0.5); two entities in a direction relation are
+/// near unless said otherwise.
+pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
+        if let Some(i) = resolved_claim(g, |p| matches!(p, Predicate::Near | Predicate::Far)) {
+            let Some((c, pred, quote)) = take_claim(g, cx, i, "ResolveSpatialProximity") else {
+                return Step::Again;
+            };
+            let at = Some(c.statement);
+            let pair = |r: &Relation| {
+                (r.subject == c.subject && r.object == c.object)
+                    || (r.subject == c.object && r.object == c.subject)
+            };
+            let step = cx.step;
+            g.relations.retain(|r| {
+                !(matches!(r.predicate, Predicate::Near | Predicate::Far)
+                    && pair(r)
+                    && (r.statement.is_none_or(|s| s.step < step)))
+            });
+            if let Some(r) = g
+                .relations
+                .iter()
+                .find(|r| matches!(r.predicate, Predicate::Near | Predicate::Far) && pair(r))
+            {
+                if r.predicate != pred {
+                    let reason = format!(
+                        "{quote}: {} cannot be near and far from {} at once",
+                        c.subject, c.object
+                    );
+                    g.flag(Verdict::Contradictory, reason, at);
+                }
+                return Step::Again;
+            }
+            let mut r = relation(&c.subject, pred, &c.object, at, format!("stated: {quote}"));
+            r.degree = None;
+            g.relations.push(r.into());
+            return Step::Again;
+        }
+        // Direction pairs without proximity are near: all in one application (the pairs
+        // known are looked up, not scanned for: a long narrative has thousands).
+        let mut missing: Vec<(String, String)> = Vec::new();
+        {
+            let mut known: std::collections::HashSet<(&str, &str), FastHash> = g
+                .relations
+                .iter()
+                .filter(|r| matches!(r.predicate, Predicate::Near | Predicate::Far))
+                .map(|r| unordered(&r.subject, &r.object))
+                .collect();
+            for r in g.relations.iter().filter(|r| r.predicate.is_direction()) {
+                if known.insert(unordered(&r.subject, &r.object)) {
+                    missing.push((r.subject.clone(), r.object.clone()));
+                }
+            }
+        }
+        if !missing.is_empty() {
+            for (a, b) in missing {
+                let mut r = relation(
+                    &a,
+                    Predicate::Near,
+                    &b,
+                    None,
+                    format!("{a} and {b} are in a direction relation: near unless said otherwise"),
+                );
+                r.degree = None;
+                g.relations.push(r.into());
+            }
+            return Step::Again;
+        }
+        // Degrees not yet drawn: p joint draws.
+        if g.relations.iter().any(|r| r.degree.is_none()) {
+            return fork_draws(
+                g,
+                cx,
+                "ResolveSpatialProximity: degrees drawn",
+                |child, cx| {
+                    for r in child.relations.iter_mut().filter(|r| r.degree.is_none()) {
+                        let r = r.make_mut();
+                        let lo = if r.inferred { 0.2 } else { 0.5 };
+                        let degree = cx.between(lo, 1.0);
+                        r.degree = Some(degree);
+                        r.why = format!("{}; degree {degree:.2} drawn in [{lo}, 1]", r.why);
+                    }
+                },
+            );
+        }
+        Step::Done
+    })
+}
+
+/// A pair whatever its order, for proximity (near and far are symmetric).
+pub(super) fn unordered<'s>(a: &'s str, b: &'s str) -> (&'s str, &'s str) {
+    if a <= b { (a, b) } else { (b, a) }
+}
+
+/// The distance in metres (the gap between the two objects' footprints) a near/far
+/// degree stands for, from K's fuzzy bounds
+/// (`np:distanceMinMetres`, `np:distanceMaxMetres`): near falls from 1 at the minimum
+/// to 0 at the maximum, far rises.
+pub fn distance_of_degree(kb: &Knowledge, predicate: Predicate, degree: f64) -> Option<f64> {
+    let iri = np(match predicate {
+        Predicate::Near => "isNear",
+        Predicate::Far => "isFarFrom",
+        _ => return None,
+    });
+    let lo: f64 =
+        kb.k.annotation_values(&iri, &np("distanceMinMetres"))
+            .first()?
+            .parse()
+            .ok()?;
+    let hi: f64 =
+        kb.k.annotation_values(&iri, &np("distanceMaxMetres"))
+            .first()?
+            .parse()
+            .ok()?;
+    Some(match predicate {
+        Predicate::Near => hi - degree * (hi - lo),
+        _ => lo + degree * (hi - lo),
+    })
+}
