@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod context;
+pub mod emulator;
 pub mod imagination;
 pub mod io;
 pub mod narrative;

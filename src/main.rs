@@ -570,14 +570,10 @@ fn imagine_command(
     a: &ParticleArgs,
     anticipate: Option<(f32, Option<&str>)>,
 ) -> Result<(), Failure> {
-    use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
-    use naivphys::imagination::actions;
-    use naivphys::physics::events;
-    use naivphys::physics::particles;
+    use naivphys::emulator::imagine::{
+        AnticipationRequest, imagine_particles_for, write_imagination,
+    };
     let (name, text) = a.input.read()?;
-    if a.particles == 0 {
-        return Err("--particles must be at least 1".into());
-    }
     let settings = RenderSettings {
         width: a.width,
         height: a.height,
@@ -587,154 +583,46 @@ fn imagine_command(
         ..Default::default()
     };
     settings.spp_side()?;
-    let program = match anticipate.and_then(|x| x.1) {
-        Some(p) => Some(actions::parse_program(p)?),
-        None => None,
-    };
-    let k = a.input.ontology()?;
-    let params = UnderstandingParams {
-        samples: a.particles,
-        seed: a.seed,
-        ..Default::default()
-    };
-    let cu = understand_context(&text, &k, params).map_err(|d| {
-        d.iter()
-            .map(|x| format!("{name}: {x}"))
-            .collect::<Vec<_>>()
-            .join("\n")
-    })?;
-    let kb = Knowledge::new(cu.ontology());
-    let step = cu.steps.last().ok_or("the narrative is empty")?;
-    let unknown = program.iter().flat_map(|p| &p.steps).find_map(|s| {
-        let e = s.schema.entity()?;
-        (!step.graphs.iter().any(|g| g.entity(e).is_some())).then_some(e)
+    let request = anticipate.map(|(horizon_s, program)| AnticipationRequest {
+        horizon_s,
+        program: program.map(str::to_string),
     });
-    if let Some(id) = unknown {
-        let ids: Vec<&str> = step.graphs[0]
-            .entities
-            .iter()
-            .map(|e| e.id.as_str())
-            .collect();
-        return Err(Failure::from(format!(
-            "--action names '{id}', which is no entity of the narrative; entities: {}",
-            ids.join(", ")
-        )));
+    if let Some(p) = request.as_ref().and_then(|r| r.program.as_deref()) {
+        // A bad program is refused before K is read and anything is imagined.
+        naivphys::imagination::actions::parse_program(p)?;
     }
-    for s in program.iter().flat_map(|p| &p.steps) {
-        actions::check_holdable(&s.schema, &step.graphs[0], &kb)
-            .map_err(|e| format!("--action: {e}"))?;
-    }
-    let bar = indicatif::ProgressBar::new_spinner()
-        .with_message(format!("imagining and settling {} particles", a.particles));
+    let k = a.input.ontology()?;
+    let bar = indicatif::ProgressBar::new_spinner();
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    let mut ps = particles::imagine_particles(&step.graphs, &kb, a.seed, 3.0);
-    let mut report = serde_json::json!({"narrative": step.narrative,
-        "plausibility": {"verdict": step.plausibility.verdict.name(), "reasons": step.plausibility.reasons}});
-    let mut per_particle = Vec::new();
-    if let Some((horizon, _)) = anticipate {
-        bar.set_message(format!("simulating {horizon} s in {} particles", ps.len()));
-        per_particle = particles::run_particles(&mut ps, &kb, program.as_ref(), horizon);
-        let weighted: Vec<(f64, Vec<events::PhysicalEvent>)> = ps
-            .iter()
-            .map(|p| p.weight)
-            .zip(per_particle.iter().cloned())
-            .collect();
-        let anticipations = events::anticipate(&weighted);
-        for x in &anticipations {
-            println!("{}", x.sentence());
-        }
-        report["horizon_s"] = serde_json::json!(horizon);
-        report["program"] = serde_json::json!(program.as_ref().map(|p| format!("{:?}", p.steps)));
-        report["anticipations"] = anticipations.iter().map(|x| x.to_json()).collect();
-    }
+    let report = imagine_particles_for(
+        &name,
+        &text,
+        &k,
+        a.particles,
+        a.seed,
+        request.as_ref(),
+        &|m| bar.set_message(m),
+    );
     bar.finish_and_clear();
-    let scenes: Vec<naivphys::scene::Scene> = ps.iter().map(|p| p.world.scene.to_scene()).collect();
-    let name = if anticipate.is_some() {
+    let report = report?;
+    for x in &report.anticipations {
+        println!("{}", x.sentence());
+    }
+    let file = if anticipate.is_some() {
         "events.json"
     } else {
         "particles.json"
     };
-    // Particles, report and views appear together or not at all.
-    naivphys::io::write_folder::<_, Failure>(&a.out, |out| {
-        report["particles"] =
-            write_particles(&out.join("particles"), &ps, &scenes, &per_particle)?.into();
-        naivphys::io::write_atomic(
-            &out.join(name),
-            serde_json::to_string_pretty(&report)?.as_bytes(),
-        )
-        .map_err(|e| format!("cannot write {}: {e}", a.out.join(name).display()))?;
-        if !a.no_render {
-            render_particle_views(out, &ps, &scenes, &settings)?;
-        }
-        Ok(())
-    })?;
+    write_imagination(&report, &a.out, file, (!a.no_render).then_some(&settings))?;
     println!(
         "{} particles: {}",
-        ps.len(),
+        report.particles.len(),
         a.out.join("particles").display()
     );
     if !a.no_render {
         println!("views and belief view: {}", a.out.display());
     }
     Ok(())
-}
-
-/// Writes every particle as glTF into `dir`; returns their entries for the report.
-fn write_particles(
-    dir: &Path,
-    ps: &[naivphys::physics::particles::Particle],
-    scenes: &[naivphys::scene::Scene],
-    events: &[Vec<naivphys::physics::events::PhysicalEvent>],
-) -> Result<Vec<serde_json::Value>, Failure> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let mut summary = Vec::new();
-    for (i, (p, s)) in ps.iter().zip(scenes).enumerate() {
-        let path = dir.join(format!("particle_{i:03}.gltf"));
-        naivphys::scene::gltf_write::write_gltf(s, &path)?;
-        let bodies: Vec<_> = p.world.scene.bodies.iter().map(|b| {
-            let (_, r, t) = b.world_from_object.to_scale_rotation_translation();
-            serde_json::json!({"id": b.id, "translation_m": [t.x, t.y, t.z], "rotation_xyzw": [r.x, r.y, r.z, r.w],
-                "parameters": p.world.parameters.get(&b.id).map(|x| serde_json::json!({"mass_kg": x.mass_kg, "friction": x.friction, "restitution": x.restitution}))})
-        }).collect();
-        let mut entry = serde_json::json!({"particle": i, "gltf": path.file_name().and_then(|n| n.to_str()), "weight": p.weight, "graph_weight": p.graph.weight,
-            "settle_s": p.settle_seconds, "bodies": bodies});
-        if let Some(ev) = events.get(i) {
-            entry["events"] = ev.iter().map(|e| serde_json::json!({"event": e.kind.name(), "subject": e.subject, "object": e.object, "time_s": e.time})).collect();
-        }
-        summary.push(entry);
-    }
-    Ok(summary)
-}
-
-/// Renders every particle's camera view in one batch into `out/views/` and writes the
-/// belief view into `out`.
-fn render_particle_views(
-    out: &Path,
-    ps: &[naivphys::physics::particles::Particle],
-    scenes: &[naivphys::scene::Scene],
-    settings: &RenderSettings,
-) -> Result<(), Failure> {
-    let gpu = GpuContext::new()?;
-    let (library, batch) = naivphys::render::particles::merge_scenes(scenes)?;
-    let renderer = SceneRenderer::new(&gpu, &library);
-    let images = renderer
-        .render_batch(&gpu, &batch, settings)?
-        .read_all(&gpu)?;
-    for (i, img) in images.iter().enumerate() {
-        let d = out.join("views").join(format!("particle_{i:03}"));
-        std::fs::create_dir_all(&d).map_err(|e| format!("cannot create {}: {e}", d.display()))?;
-        image_files::write_scene_images(&d, img)?;
-    }
-    let counted: Vec<Vec<bool>> = ps.iter().map(|p| p.world.scene.movable_nodes()).collect();
-    let weights: Vec<f64> = ps.iter().map(|p| p.weight).collect();
-    let (prob, rgb) = naivphys::render::particles::belief_view(&images, &weights, &counted)?;
-    Ok(image_files::write_belief(
-        out,
-        settings.width,
-        settings.height,
-        &prob,
-        &rgb,
-    )?)
 }
 
 fn parse_command(a: ParseArgs) -> Result<(), Failure> {

@@ -33,6 +33,20 @@ const RULES: &[(&str, &[&str])] = &[
             "io",
         ],
     ),
+    (
+        "emulator",
+        &[
+            "perception",
+            "render",
+            "physics",
+            "imagination",
+            "context",
+            "narrative",
+            "ontology",
+            "scene",
+            "io",
+        ],
+    ),
 ];
 
 /// The source text a module ships: everything before its first `#[cfg(test)]`.

@@ -403,7 +403,7 @@ fn a_later_narrative_is_merged_into_running_particles() {
             added.iter().map(|b| b.id.as_str()).collect::<Vec<_>>(),
             ["mug_1", "handle_1"]
         );
-        p.world.merge(added, g1, &kb, 78);
+        p.world.merge(added, 78);
         for (id, pose) in &before {
             assert_eq!(
                 p.world.pose(id).unwrap(),

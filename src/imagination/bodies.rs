@@ -2,6 +2,7 @@
 //! `size_m`), the convex parts physics collides with, its cavity and its top surface.
 //! Object frame as in `shapes`: +Y up, resting on y = 0, centred on the Y axis.
 
+use super::family::ShapeFamily;
 use super::shapes;
 use crate::scene::Mesh;
 use glam::{Affine3A, Quat, Vec2, Vec3};
@@ -152,35 +153,24 @@ fn open_box(size: Vec3, wall: f32) -> Vec<ColliderPart> {
     ]
 }
 
-/// Wall thickness of a container made of `material` (a local name: Glass, Plastic, ...).
-pub fn wall_of(material: &str) -> f32 {
-    match material {
-        "Glass" => 0.003,
-        "Ceramic" => 0.005,
-        "Steel" => 0.0015,
-        "Wood" => 0.012,
-        _ => 0.003,
-    }
-}
-
 /// The body of shape family `family` with bounding `size` (x, y, z) and walls `wall`.
 /// `hollow` asks a closed box for a hollow collider (it contains something).
-pub fn body_shape(family: &str, size: Vec3, wall: f32, hollow: bool) -> Option<BodyShape> {
-    Some(match family {
-        "bowl" => bowl_body(size, wall),
-        "cup" | "mug" | "beaker" | "vial" | "drinking_glass" => {
+pub fn body_shape(family: ShapeFamily, size: Vec3, wall: f32, hollow: bool) -> BodyShape {
+    use ShapeFamily as F;
+    match family {
+        F::Bowl => bowl_body(size, wall),
+        F::Cup | F::Mug | F::Beaker | F::Vial | F::DrinkingGlass => {
             open_vessel_body(family, size, wall)
         }
-        "bottle" => bottle_body(size, wall),
-        "flask" => flask_body(size, wall),
-        "plate" => plate_body(size, wall),
-        "cylinder" => cylinder_body(size, wall, hollow),
-        "table" => table_body(size),
-        "tray" | "drawer" => tray_body(family, size, wall),
-        "box" | "closed_box" | "cuboid" => box_body(size, wall, hollow),
-        "spoon" | "fork" | "knife" => cutlery_body(family, size),
-        _ => return None,
-    })
+        F::Bottle => bottle_body(size, wall),
+        F::Flask => flask_body(size, wall),
+        F::Plate => plate_body(size, wall),
+        F::Cylinder => cylinder_body(size, wall, hollow),
+        F::Table => table_body(size),
+        F::Tray | F::Drawer => tray_body(family, size, wall),
+        F::Box | F::ClosedBox | F::Cuboid => box_body(size, wall, hollow),
+        F::Spoon | F::Fork | F::Knife => cutlery_body(family, size),
+    }
 }
 
 /// A round body (radius `r`, from the footprint) with a cavity.
@@ -233,22 +223,26 @@ fn bowl_body(size: Vec3, wall: f32) -> BodyShape {
 }
 
 /// Cups, mugs, beakers, vials and drinking glasses: a round floor and a straight wall.
-fn open_vessel_body(family: &str, size: Vec3, wall: f32) -> BodyShape {
+fn open_vessel_body(family: ShapeFamily, size: Vec3, wall: f32) -> BodyShape {
     let r = 0.5 * size.x.min(size.z);
     let (h, w) = (size.y, wall);
-    let floor = if family == "drinking_glass" {
+    let floor = if family == ShapeFamily::DrinkingGlass {
         3.0 * w
     } else {
         w
     };
     let (mesh, rb) = match family {
-        "mug" => (shapes::mug(0.8 * r, h, w), 0.8 * r),
-        "drinking_glass" => (shapes::drinking_glass(r, h, w), 0.85 * r),
-        "beaker" => (shapes::beaker(r, h, w), r),
-        "vial" => (shapes::vial(r, h, w), r),
+        ShapeFamily::Mug => (shapes::mug(0.8 * r, h, w), 0.8 * r),
+        ShapeFamily::DrinkingGlass => (shapes::drinking_glass(r, h, w), 0.85 * r),
+        ShapeFamily::Beaker => (shapes::beaker(r, h, w), r),
+        ShapeFamily::Vial => (shapes::vial(r, h, w), r),
         _ => (shapes::cup(r, h, w), r),
     };
-    let rt = if family == "mug" { 0.8 * r } else { r };
+    let rt = if family == ShapeFamily::Mug {
+        0.8 * r
+    } else {
+        r
+    };
     // A round floor up to the walls (a square one left gaps where things sank).
     let mut c = vec![ColliderPart::Hull(shapes::cylinder(rb, floor).positions)];
     c.extend(wall_ring(16, rb - w, 0.0, rt - w, h, w));
@@ -375,9 +369,9 @@ fn table_body(size: Vec3) -> BodyShape {
 }
 
 /// A tray or a drawer: an open box.
-fn tray_body(family: &str, size: Vec3, wall: f32) -> BodyShape {
+fn tray_body(family: ShapeFamily, size: Vec3, wall: f32) -> BodyShape {
     let w = wall;
-    let mesh = if family == "tray" {
+    let mesh = if family == ShapeFamily::Tray {
         shapes::tray(size, w.max(0.004))
     } else {
         shapes::drawer(size, w.max(0.008))
@@ -429,11 +423,11 @@ fn box_body(size: Vec3, wall: f32, hollow: bool) -> BodyShape {
 }
 
 /// Spoons, forks and knives: their hulls.
-fn cutlery_body(family: &str, size: Vec3) -> BodyShape {
+fn cutlery_body(family: ShapeFamily, size: Vec3) -> BodyShape {
     let (length, width) = (size.x, size.z);
     let mesh = match family {
-        "spoon" => shapes::spoon(length, width, 0.0025),
-        "fork" => shapes::fork(length, width, 0.003),
+        ShapeFamily::Spoon => shapes::spoon(length, width, 0.0025),
+        ShapeFamily::Fork => shapes::fork(length, width, 0.003),
         _ => shapes::knife(length, width, 0.004),
     };
     let c = hull(&mesh);

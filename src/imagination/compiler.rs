@@ -4,12 +4,13 @@
 //! directions as the robot's camera sees them, near/far at the degree's distance).
 //! Settling under gravity is the physics module's job.
 
-use super::bodies::{BodyShape, Cavity, ColliderPart, body_shape, filling, wall_of};
+use super::bodies::{BodyShape, Cavity, ColliderPart, body_shape, filling};
+use super::family::{MaterialKind, ShapeFamily};
 use super::robot::Robot;
 use super::shapes;
 use crate::context::Knowledge;
 use crate::context::graph::{Entity, Predicate, SceneGraph};
-use crate::context::knowledge::{np, short};
+use crate::context::knowledge::np;
 use crate::context::spatial::distance_of_degree;
 use crate::scene::{Camera, Material, Mesh, Scene};
 use glam::{Affine3A, Quat, Vec2, Vec3};
@@ -55,6 +56,8 @@ pub struct Body {
     pub friction: f32,
     /// Restitution.
     pub restitution: f32,
+    /// K's ranges for what physics draws per particle, read once here.
+    pub ranges: PhysicalRanges,
     /// The graph's placement of it: (in/on, parent id).
     pub placement: Option<(Predicate, String)>,
     /// Its cavity, for containers.
@@ -87,21 +90,24 @@ fn rgb_of(kb: &Knowledge, e: &Entity) -> Vec3 {
         .unwrap_or(Vec3::splat(0.6))
 }
 
-fn material_name(e: &Entity) -> String {
+fn material_kind(e: &Entity) -> MaterialKind {
     e.properties
         .material
         .as_ref()
-        .map(|m| short(&m.value))
-        .unwrap_or_default()
+        .map_or(MaterialKind::Other, |m| MaterialKind::of_class(&m.value))
+}
+
+/// The entity's shape family, if K gave it one the library has.
+fn family_of(e: &Entity) -> Option<ShapeFamily> {
+    ShapeFamily::parse(&e.properties.shape_family.as_ref()?.value)
 }
 
 /// The render material of an entity: glass is a dielectric of K's index of refraction,
 /// tinted by a colour other than white; everything else opaque in its colour.
 pub fn material_of(kb: &Knowledge, e: &Entity) -> Material {
     let rgb = rgb_of(kb, e);
-    let name = material_name(e);
     let fluid = kb.is_a(&e.class_iri, &np("Fluid"));
-    if name == "Glass" || (fluid && !kb.is_a(&e.class_iri, &np("Milk"))) {
+    if material_kind(e) == MaterialKind::Glass || (fluid && !kb.is_a(&e.class_iri, &np("Milk"))) {
         let ior = e
             .properties
             .material
@@ -117,6 +123,40 @@ pub fn material_of(kb: &Knowledge, e: &Entity) -> Material {
         };
     }
     Material::opaque(rgb)
+}
+
+/// K's ranges of a body's physical parameters: friction and restitution from its
+/// material (`np:frictionMin/Max`, `np:restitutionMin/Max`), mass from its class
+/// (`np:massMinKg/MaxKg`); physics draws each particle's values inside them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhysicalRanges {
+    /// Coulomb friction, (min, max).
+    pub friction: (f32, f32),
+    /// Restitution, (min, max).
+    pub restitution: (f32, f32),
+    /// Mass in kg, (min, max); (0, infinity) when K gives none.
+    pub mass_kg: (f32, f32),
+}
+
+fn ranges_of(kb: &Knowledge, e: &Entity) -> PhysicalRanges {
+    let material = e.properties.material.as_ref().map(|m| m.value.as_str());
+    let pair = |iri: Option<&str>, lo: &str, hi: &str, default: (f32, f32)| {
+        let Some(iri) = iri else { return default };
+        match (kb.number(iri, lo), kb.number(iri, hi)) {
+            (Some(a), Some(b)) => (a.0 as f32, b.0 as f32),
+            _ => default,
+        }
+    };
+    PhysicalRanges {
+        friction: pair(material, "frictionMin", "frictionMax", (0.4, 0.7)),
+        restitution: pair(material, "restitutionMin", "restitutionMax", (0.0, 0.2)),
+        mass_kg: pair(
+            Some(&e.class_iri),
+            "massMinKg",
+            "massMaxKg",
+            (0.0, f32::INFINITY),
+        ),
+    }
 }
 
 fn physical(kb: &Knowledge, e: &Entity) -> (f32, f32) {
@@ -171,10 +211,15 @@ impl Compiler<'_, '_> {
     }
 
     fn shape_of(&self, e: &Entity) -> Option<BodyShape> {
-        let family = e.properties.shape_family.as_ref()?.value.clone();
+        let family = family_of(e)?;
         let size = size_of(e)?;
-        let wall = wall_of(&material_name(e));
-        body_shape(&family, size, wall, self.contains_something(&e.id))
+        let wall = material_kind(e).wall_m();
+        Some(body_shape(
+            family,
+            size,
+            wall,
+            self.contains_something(&e.id),
+        ))
     }
 
     fn push(&mut self, e: &Entity, shape: BodyShape, pose: Affine3A, motion: Motion) {
@@ -199,6 +244,7 @@ impl Compiler<'_, '_> {
                 .unwrap_or(1.0),
             friction,
             restitution,
+            ranges: ranges_of(self.kb, e),
             placement,
             cavity: shape.cavity,
             top: shape.top,
@@ -370,20 +416,11 @@ fn place_part(c: &mut Compiler, e: &Entity, whole: &str) {
         return;
     };
     let Some(we) = c.g.entity(whole) else { return };
-    let family = we
-        .properties
-        .shape_family
-        .as_ref()
-        .map(|f| f.value.as_str());
     let Some(size) = size_of(we) else { return };
-    if family != Some("mug") || !c.kb.is_a(&e.class_iri, &np("Handle")) {
+    if family_of(we) != Some(ShapeFamily::Mug) || !c.kb.is_a(&e.class_iri, &np("Handle")) {
         return;
     }
-    let (r, h, w) = (
-        0.4 * size.x.min(size.z),
-        size.y,
-        wall_of(&material_name(we)),
-    );
+    let (r, h, w) = (0.4 * size.x.min(size.z), size.y, material_kind(we).wall_m());
     c.bodies[i].mesh = shapes::cup(r, h, w);
     let pose = c.bodies[i].world_from_object;
     let shape = BodyShape {

@@ -5,5 +5,6 @@ pub mod actions;
 pub mod bodies;
 pub mod compiler;
 pub mod demo_scenes;
+pub mod family;
 pub mod robot;
 pub mod shapes;

@@ -81,7 +81,12 @@ impl<'a> Cursor<'a> {
     fn error(&self, message: String, expected: &[&str]) -> Box<Diagnostic> {
         let (span, found) = match self.tokens.get(self.pos) {
             Some(t) => (t.span.clone(), Some(&t.kind)),
-            None => (self.text.len()..self.text.len(), None),
+            // The end of the statement is just after its last word (not past a newline
+            // the caller may have appended).
+            None => {
+                let end = self.tokens.last().map_or(0, |t| t.span.end);
+                (end..end, None)
+            }
         };
         let suggestions = match found {
             Some(TokenKind::Word(w)) if !self.vocabulary.knows(w) => self.vocabulary.closest(w),

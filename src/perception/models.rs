@@ -10,13 +10,18 @@ use super::bop::ModelInfo;
 use super::metrics::{ModelSymmetries, RigidPose};
 use crate::context::Knowledge;
 use crate::context::knowledge::{np, short};
-use crate::imagination::bodies::{body_shape, wall_of};
+use crate::imagination::bodies::body_shape;
+use crate::imagination::family::{MaterialKind, ShapeFamily};
 use crate::scene::Mesh;
 use glam::{DMat3, DVec3, Vec3};
 use std::path::{Path, PathBuf};
 
 /// Shape families of furniture and appliances: fixed, not objects to recognise.
-const FIXED_FAMILIES: [&str; 3] = ["table", "drawer", "closed_box"];
+const FIXED_FAMILIES: [ShapeFamily; 3] = [
+    ShapeFamily::Table,
+    ShapeFamily::Drawer,
+    ShapeFamily::ClosedBox,
+];
 
 /// One exported model.
 #[derive(Clone, Debug)]
@@ -43,11 +48,12 @@ pub fn project_models(kb: &Knowledge) -> Vec<ObjectModel> {
     classes.sort();
     let mut out = Vec::new();
     for class in classes {
-        let Some((family, _)) = kb.inherited(&class, "shapeFamily") else {
+        let Some(family) = kb
+            .inherited(&class, "shapeFamily")
+            .and_then(|(f, _)| ShapeFamily::parse(&f))
+        else {
             continue;
         };
-        // A category whose subclasses bring their own shapes (crockery: bowls, cups,
-        // plates) is no object of one shape.
         // A category that only inherits its shape while its subclasses bring their own
         // (crockery: bowls, cups, plates) is no object of one shape.
         let own = !kb
@@ -59,7 +65,7 @@ pub fn project_models(kb: &Knowledge) -> Vec<ObjectModel> {
         {
             continue;
         }
-        if FIXED_FAMILIES.contains(&family.as_str()) {
+        if FIXED_FAMILIES.contains(&family) {
             continue;
         }
         let (Some((lo, _)), Some((hi, _))) = (
@@ -76,10 +82,11 @@ pub fn project_models(kb: &Knowledge) -> Vec<ObjectModel> {
         let material = kb
             .inherited(&class, "defaultMaterial")
             .map(|(m, _)| short(&kb.class_named(&m).unwrap_or(m)));
-        let wall = wall_of(material.as_deref().unwrap_or(""));
-        let Some(shape) = body_shape(&family, size, wall, false) else {
-            continue;
-        };
+        let wall = material
+            .as_deref()
+            .map_or(MaterialKind::Other, MaterialKind::of_class)
+            .wall_m();
+        let shape = body_shape(family, size, wall, false);
         let color = kb
             .inherited(&class, "defaultColor")
             .and_then(|(c, _)| kb.class_named(&c))

@@ -122,7 +122,9 @@ impl EventMonitor {
         let t = p.time;
         let held = p.held.as_ref().map(|h| h.0.clone());
         let bodies = &p.scene.bodies;
-        let find = |id: &str| bodies.iter().find(|b| b.id == id);
+        let by_id: std::collections::HashMap<&str, &Body> =
+            bodies.iter().map(|b| (b.id.as_str(), b)).collect();
+        let find = |id: &str| by_id.get(id).copied();
         for b in bodies {
             let Some(base) = self.baseline.get(&b.id).cloned() else {
                 continue;
@@ -194,8 +196,8 @@ impl EventMonitor {
         if robot_bodies.is_empty() {
             return;
         }
-        let by_handle: Vec<(rapier3d::prelude::RigidBodyHandle, String)> =
-            p.handles.iter().map(|(id, h)| (*h, id.clone())).collect();
+        let by_handle: std::collections::HashMap<rapier3d::prelude::RigidBodyHandle, &String> =
+            p.handles.iter().map(|(id, h)| (*h, id)).collect();
         let parent = |c| {
             p.world
                 .colliders
@@ -217,7 +219,7 @@ impl EventMonitor {
             } else {
                 continue;
             };
-            if let Some((_, id)) = by_handle.iter().find(|(h, _)| *h == other)
+            if let Some(&id) = by_handle.get(&other)
                 && held.as_deref() != Some(id.as_str())
                 && self.baseline.contains_key(id)
             {

@@ -8,7 +8,6 @@
 pub mod events;
 pub mod particles;
 
-use crate::context::Knowledge;
 use crate::imagination::actions::{Program, Schema};
 use crate::imagination::bodies::ColliderPart;
 use crate::imagination::compiler::{ImaginedScene, Motion};
@@ -95,36 +94,15 @@ fn draw(rng: &mut ChaCha8Rng, lo: f32, hi: f32) -> f32 {
     lo + (hi - lo) * ((rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32)
 }
 
-fn range(
-    kb: &Knowledge,
-    material: Option<&str>,
-    lo: &str,
-    hi: &str,
-    default: (f32, f32),
-) -> (f32, f32) {
-    let Some(m) = material else { return default };
-    match (kb.number(m, lo), kb.number(m, hi)) {
-        (Some(a), Some(b)) => (a.0 as f32, b.0 as f32),
-        _ => default,
-    }
-}
-
 /// Inserts one body (drawing its physical parameters); `None` for bodies without colliders.
 fn insert_body(
     world: &mut PhysicsWorld,
     b: &mut crate::imagination::compiler::Body,
-    graph: &crate::context::SceneGraph,
-    kb: &Knowledge,
     rng: &mut ChaCha8Rng,
 ) -> Option<(RigidBodyHandle, DrawnParameters)> {
     if b.colliders.is_empty() {
         return None;
     }
-    let entity = graph.entity(&b.id);
-    let material = entity
-        .and_then(|e| e.properties.material.as_ref())
-        .map(|m| m.value.as_str());
-    let class = &b.class_iri;
     let dynamic = matches!(b.motion, Motion::Dynamic);
     let mut p = DrawnParameters {
         mass_kg: b.mass_kg,
@@ -132,14 +110,10 @@ fn insert_body(
         restitution: b.restitution,
     };
     if dynamic {
-        let (flo, fhi) = range(kb, material, "frictionMin", "frictionMax", (0.4, 0.7));
-        let (rlo, rhi) = range(kb, material, "restitutionMin", "restitutionMax", (0.0, 0.2));
-        p.friction = draw(rng, flo, fhi);
-        p.restitution = draw(rng, rlo, rhi);
-        let (mlo, mhi) = match (kb.number(class, "massMinKg"), kb.number(class, "massMaxKg")) {
-            (Some(a), Some(b)) => (a.0 as f32, b.0 as f32),
-            _ => (0.0, f32::INFINITY),
-        };
+        let r = b.ranges;
+        p.friction = draw(rng, r.friction.0, r.friction.1);
+        p.restitution = draw(rng, r.restitution.0, r.restitution.1);
+        let (mlo, mhi) = r.mass_kg;
         p.mass_kg = (b.mass_kg * draw(rng, 0.9, 1.1)).clamp(mlo, mhi);
         let jitter = Vec3::new(draw(rng, -0.002, 0.002), 0.0, draw(rng, -0.002, 0.002));
         b.world_from_object = Affine3A::from_translation(jitter) * b.world_from_object;
@@ -165,12 +139,7 @@ fn insert_body(
 /// Builds a particle world from an imagined scene: poses perturbed by a few millimetres,
 /// masses by ±10 % (inside K's range), friction and restitution drawn in the material's
 /// `np:frictionMin/Max` and `np:restitutionMin/Max`.
-pub fn particle_world(
-    mut scene: ImaginedScene,
-    graph: &crate::context::SceneGraph,
-    kb: &Knowledge,
-    seed: u64,
-) -> ParticleWorld {
+pub fn particle_world(mut scene: ImaginedScene, seed: u64) -> ParticleWorld {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut world = PhysicsWorld::new();
     world.integration_parameters.dt = DT;
@@ -179,7 +148,7 @@ pub fn particle_world(
     let mut handles = BTreeMap::new();
     let mut parameters = BTreeMap::new();
     for b in &mut scene.bodies {
-        if let Some((h, p)) = insert_body(&mut world, b, graph, kb, &mut rng) {
+        if let Some((h, p)) = insert_body(&mut world, b, &mut rng) {
             handles.insert(b.id.clone(), h);
             parameters.insert(b.id.clone(), p);
         }
@@ -229,16 +198,10 @@ pub fn particle_world(
 impl ParticleWorld {
     /// Merges bodies imagined for a later narrative into the running world (incremental
     /// initialisation): the bodies already there keep their state.
-    pub fn merge(
-        &mut self,
-        bodies: Vec<crate::imagination::compiler::Body>,
-        graph: &crate::context::SceneGraph,
-        kb: &Knowledge,
-        seed: u64,
-    ) {
+    pub fn merge(&mut self, bodies: Vec<crate::imagination::compiler::Body>, seed: u64) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         for mut b in bodies {
-            if let Some((h, p)) = insert_body(&mut self.world, &mut b, graph, kb, &mut rng) {
+            if let Some((h, p)) = insert_body(&mut self.world, &mut b, &mut rng) {
                 self.handles.insert(b.id.clone(), h);
                 self.parameters.insert(b.id.clone(), p);
             }
@@ -250,11 +213,6 @@ impl ParticleWorld {
     /// The current world pose of entity `id`.
     pub fn pose(&self, id: &str) -> Option<Affine3A> {
         self.scene.body(id).map(|b| b.world_from_object)
-    }
-
-    fn body_pose(&self, id: &str) -> Option<Affine3A> {
-        let h = self.handles.get(id)?;
-        Some(affine_of(self.world.bodies.get(*h)?.position()))
     }
 
     fn set_kinematic(&mut self, id: &str, pose: Affine3A) {
@@ -308,14 +266,14 @@ impl ParticleWorld {
 
     /// Copies the simulated poses into the scene; attached bodies follow their parents.
     fn sync(&mut self) {
-        let poses: Vec<(String, Affine3A)> = self
-            .handles
-            .keys()
-            .filter_map(|id| Some((id.clone(), self.body_pose(id)?)))
-            .collect();
-        for (id, p) in poses {
-            if let Some(b) = self.scene.bodies.iter_mut().find(|b| b.id == id) {
-                b.world_from_object = p;
+        // Each body looks its handle up (log n): one pass, not a search per handle.
+        for b in &mut self.scene.bodies {
+            if let Some(rb) = self
+                .handles
+                .get(&b.id)
+                .and_then(|h| self.world.bodies.get(*h))
+            {
+                b.world_from_object = affine_of(rb.position());
             }
         }
         let attached: Vec<(usize, String, Affine3A)> = self

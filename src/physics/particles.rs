@@ -39,7 +39,7 @@ pub fn imagine_particles(
             let scene = imagine_scene(g, kb, s);
             Particle {
                 graph: g.clone(),
-                world: particle_world(scene, g, kb, s ^ 0x5DEE_CE66_D1CE_4E5D),
+                world: particle_world(scene, s ^ 0x5DEE_CE66_D1CE_4E5D),
                 weight: share,
                 settle_seconds: 0.0,
             }

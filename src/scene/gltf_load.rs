@@ -274,12 +274,119 @@ fn camera_of(
     })
 }
 
+/// Every index of a glTF JSON document that points into another array, checked against
+/// that array's length before the gltf crate reads the file (its validation indexes
+/// accessors unchecked and panics on a dangling one).
+fn check_references(doc: &serde_json::Value) -> Result<(), String> {
+    use serde_json::Value;
+    let len = |name: &str| doc.get(name).and_then(Value::as_array).map_or(0, Vec::len);
+    let check = |what: String, v: Option<&Value>, target: &str| -> Result<(), String> {
+        let Some(v) = v else { return Ok(()) };
+        let n = len(target);
+        match v.as_u64() {
+            Some(i) if (i as usize) < n => Ok(()),
+            _ => Err(format!(
+                "{what} is {v}: expected an index into {target} (0 to {})",
+                n as i64 - 1
+            )),
+        }
+    };
+    let items = |name: &str| -> Vec<(usize, &Value)> {
+        doc.get(name)
+            .and_then(Value::as_array)
+            .map(|a| a.iter().enumerate().collect())
+            .unwrap_or_default()
+    };
+    for (m, mesh) in items("meshes") {
+        let prims = mesh.get("primitives").and_then(Value::as_array);
+        for (p, prim) in prims.into_iter().flatten().enumerate() {
+            let at = format!("meshes[{m}].primitives[{p}]");
+            if let Some(attrs) = prim.get("attributes").and_then(Value::as_object) {
+                for (name, v) in attrs {
+                    check(format!("{at}.attributes.{name}"), Some(v), "accessors")?;
+                }
+            }
+            check(format!("{at}.indices"), prim.get("indices"), "accessors")?;
+            check(format!("{at}.material"), prim.get("material"), "materials")?;
+        }
+    }
+    for (a, acc) in items("accessors") {
+        check(
+            format!("accessors[{a}].bufferView"),
+            acc.get("bufferView"),
+            "bufferViews",
+        )?;
+    }
+    for (b, view) in items("bufferViews") {
+        check(
+            format!("bufferViews[{b}].buffer"),
+            view.get("buffer"),
+            "buffers",
+        )?;
+    }
+    for (n, node) in items("nodes") {
+        check(format!("nodes[{n}].mesh"), node.get("mesh"), "meshes")?;
+        check(format!("nodes[{n}].camera"), node.get("camera"), "cameras")?;
+        let children = node.get("children").and_then(Value::as_array);
+        for (c, child) in children.into_iter().flatten().enumerate() {
+            check(format!("nodes[{n}].children[{c}]"), Some(child), "nodes")?;
+        }
+    }
+    for (s, scene) in items("scenes") {
+        let nodes = scene.get("nodes").and_then(Value::as_array);
+        for (i, node) in nodes.into_iter().flatten().enumerate() {
+            check(format!("scenes[{s}].nodes[{i}]"), Some(node), "nodes")?;
+        }
+    }
+    check("scene".into(), doc.get("scene"), "scenes")?;
+    for (t, tex) in items("textures") {
+        check(format!("textures[{t}].source"), tex.get("source"), "images")?;
+        check(
+            format!("textures[{t}].sampler"),
+            tex.get("sampler"),
+            "samplers",
+        )?;
+    }
+    for (m, mat) in items("materials") {
+        let pbr = mat.get("pbrMetallicRoughness");
+        for (slot, tex) in [
+            (
+                "pbrMetallicRoughness.baseColorTexture",
+                pbr.and_then(|p| p.get("baseColorTexture")),
+            ),
+            (
+                "pbrMetallicRoughness.metallicRoughnessTexture",
+                pbr.and_then(|p| p.get("metallicRoughnessTexture")),
+            ),
+            ("normalTexture", mat.get("normalTexture")),
+            ("occlusionTexture", mat.get("occlusionTexture")),
+            ("emissiveTexture", mat.get("emissiveTexture")),
+        ] {
+            if let Some(tex) = tex {
+                check(
+                    format!("materials[{m}].{slot}.index"),
+                    tex.get("index"),
+                    "textures",
+                )?;
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Loads the default scene (or the first) of a glTF file.
 pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
     let err = |what: String| GltfError {
         file: path.to_path_buf(),
         what,
     };
+    // A .gltf's JSON (a .glb's binary header is not JSON: the gltf crate checks it).
+    if let Ok(json) = std::fs::read(path)
+        .map_err(|_| ())
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).map_err(|_| ()))
+    {
+        check_references(&json).map_err(err)?;
+    }
     let (doc, buffers, images) =
         gltf::import(path).map_err(|e| err(explain_import_error(path, e)))?;
     let mut scene = Scene::default();

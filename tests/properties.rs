@@ -1,0 +1,267 @@
+//! Property tests: generated narratives and mutated glTF files never panic; what is
+//! refused is refused with an error that names the place (line and column, or the file),
+//! and what is accepted is sane; a failing `render` leaves its `--out` as it was.
+
+use naivphys::context::{UnderstandingParams, understand_context};
+use naivphys::ontology::WorldOntology;
+use naivphys::scene::gltf_load::load_gltf;
+use proptest::prelude::*;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+fn k() -> &'static WorldOntology {
+    // WorldOntology is not Sync (horned-owl's Rc): one per test thread, loaded once.
+    thread_local! {
+        static K: &'static WorldOntology = Box::leak(Box::new({
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("ontology/naivphys.ofn");
+            WorldOntology::load(&path, &[]).expect("the project ontology loads")
+        }));
+    }
+    K.with(|k| *k)
+}
+
+/// A fixed seed (the same cases on every run, as everything random here); more cases
+/// with `NAIVPHYS_PROPTEST_CASES`.
+fn config(cases: u32) -> ProptestConfig {
+    ProptestConfig {
+        cases,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(
+            std::env::var("NAIVPHYS_PROPTEST_SEED")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(20261217),
+        ),
+        ..ProptestConfig::default()
+    }
+}
+
+fn cases(default: u32) -> u32 {
+    std::env::var("NAIVPHYS_PROPTEST_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("naivphys-prop-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Words a narrative is made of, valid and not: the grammar's, K's nouns, numbers at
+/// the edges, the step separator, stray punctuation and characters.
+const WORDS: &[&str] = &[
+    "The", "the", "a", "A", "an", "spoon", "bowl", "red", "plastic", "glass", "bottle", "table",
+    "robot", "kitchen", "fridge", "cup", "mug", "milk", "is", "are", "in", "on", "near", "far",
+    "from", "left", "right", "to", "of", "behind", "front", "looks", "at", "holds", "and", "this",
+    "it", "large", "200", "g", "1e309", "-3", "0", "cm", ".", ",", "---", "\n", "\"", "?", "!",
+    ";", "é", "\u{0}", "ß", "🙂", "rinse", "fluid", "yellow",
+];
+
+fn narrative() -> impl Strategy<Value = String> {
+    prop::collection::vec(prop::sample::select(WORDS), 0..40).prop_map(|w| w.join(" "))
+}
+
+/// A replacement for one value of a glTF document.
+fn odd_value(k: u8) -> Value {
+    match k % 12 {
+        0 => Value::from(-1),
+        1 => Value::from(0),
+        2 => Value::from(1e39),
+        3 => Value::from(-1e39),
+        4 => Value::from(4_294_967_296u64),
+        5 => Value::from(0.5),
+        6 => Value::from("x"),
+        7 => Value::Null,
+        8 => Value::Array(vec![]),
+        9 => serde_json::json!({}),
+        10 => Value::from(true),
+        _ => Value::from(3),
+    }
+}
+
+/// The paths to every value of `v` except the data URIs (whose mutation is only a
+/// base64 error).
+fn leaves(v: &Value, at: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match v {
+        Value::Object(m) => {
+            for (key, x) in m {
+                if key == "uri" {
+                    continue;
+                }
+                at.push(key.clone());
+                out.push(at.clone());
+                leaves(x, at, out);
+                at.pop();
+            }
+        }
+        Value::Array(a) => {
+            for (i, x) in a.iter().enumerate() {
+                at.push(i.to_string());
+                out.push(at.clone());
+                leaves(x, at, out);
+                at.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+fn at_mut<'v>(v: &'v mut Value, path: &[String]) -> Option<&'v mut Value> {
+    let mut cur = v;
+    for p in path {
+        cur = match cur {
+            Value::Object(m) => m.get_mut(p)?,
+            Value::Array(a) => a.get_mut(p.parse::<usize>().ok()?)?,
+            _ => return None,
+        };
+    }
+    Some(cur)
+}
+
+/// The document with one value replaced (or removed, `remove`), picked by `pick`.
+fn mutated(doc: &Value, pick: usize, with: u8, remove: bool) -> Value {
+    let mut all = Vec::new();
+    leaves(doc, &mut Vec::new(), &mut all);
+    let path = &all[pick % all.len()];
+    let mut out = doc.clone();
+    if remove {
+        let (last, parent) = path.split_last().expect("a path has a last key");
+        match at_mut(&mut out, parent) {
+            Some(Value::Object(m)) => {
+                m.remove(last);
+            }
+            Some(Value::Array(a)) => {
+                let i: usize = last.parse().expect("an array index");
+                a.remove(i);
+            }
+            _ => {}
+        }
+    } else if let Some(slot) = at_mut(&mut out, path) {
+        *slot = odd_value(with);
+    }
+    out
+}
+
+fn small_scene() -> &'static Value {
+    static DOC: OnceLock<Value> = OnceLock::new();
+    DOC.get_or_init(|| {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glass_sphere.gltf");
+        serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+    })
+}
+
+proptest! {
+    #![proptest_config(config(cases(256)))]
+
+    #[test]
+    fn a_generated_narrative_is_understood_or_refused_at_a_place(text in narrative()) {
+        let params = UnderstandingParams { samples: 2, max_graphs: 16, carried: 4, ..Default::default() };
+        match understand_context(&text, k(), params) {
+            Ok(cu) => {
+                for step in &cu.steps {
+                    // The M graphs are draws (a leaf may come twice): their distinct
+                    // leaves' weights are probabilities that sum to at most 1.
+                    let mut distinct = std::collections::BTreeMap::new();
+                    for g in &step.graphs {
+                        prop_assert!(g.weight.is_finite() && (0.0..=1.0 + 1e-9).contains(&g.weight),
+                            "weight {} for {text:?}", g.weight);
+                        distinct.insert(g.content_key(), g.weight);
+                    }
+                    let total: f64 = distinct.values().sum();
+                    prop_assert!(total <= 1.0 + 1e-6, "distinct leaves weigh {total} for {text:?}");
+                }
+            }
+            Err(diagnostics) => {
+                prop_assert!(!diagnostics.is_empty(), "an error with no diagnostic for {text:?}");
+                let lines = text.split('\n').count();
+                for d in &diagnostics {
+                    prop_assert!(d.line >= 1 && d.line <= lines && d.column >= 1,
+                        "diagnostic at {}:{} outside {lines} lines of {text:?}", d.line, d.column);
+                    prop_assert!(!d.message.is_empty());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_mutated_gltf_loads_sane_or_is_refused_naming_the_file(
+        pick in any::<usize>(), with in any::<u8>(), remove in any::<bool>()
+    ) {
+        let dir = temp("gltf");
+        let path = dir.join(format!("m{pick}_{with}_{remove}.gltf"));
+        let doc = mutated(small_scene(), pick, with, remove);
+        std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+        let result = load_gltf(&path);
+        let _ = std::fs::remove_file(&path);
+        match result {
+            Ok(scene) => {
+                for m in &scene.meshes {
+                    prop_assert!(m.positions.iter().all(|p| p.is_finite()), "non-finite positions accepted");
+                    let n = m.positions.len() as u32;
+                    prop_assert!(m.triangles.iter().flatten().all(|&i| i < n), "an index past the positions accepted");
+                }
+                for i in &scene.instances {
+                    prop_assert!(i.mesh < scene.meshes.len() && i.material < scene.materials.len());
+                    prop_assert!(i.world_from_object.is_finite());
+                }
+            }
+            Err(e) => {
+                let text = e.to_string();
+                prop_assert!(text.starts_with(&path.display().to_string()), "error without the file: {text}");
+                prop_assert!(text.len() > path.display().to_string().len() + 4, "error without a reason: {text}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_truncated_gltf_is_refused_naming_the_file(cut in 0.0f64..1.0) {
+        let dir = temp("cut");
+        let bytes = serde_json::to_vec(small_scene()).unwrap();
+        let n = (cut * bytes.len() as f64) as usize;
+        let path = dir.join(format!("cut{n}.gltf"));
+        std::fs::write(&path, &bytes[..n]).unwrap();
+        let result = load_gltf(&path);
+        let _ = std::fs::remove_file(&path);
+        let e = result.err().map(|e| e.to_string());
+        prop_assert!(e.as_ref().is_some_and(|t| t.starts_with(&path.display().to_string())),
+            "a cut at byte {n} of {}: {e:?}", bytes.len());
+    }
+}
+
+proptest! {
+    #![proptest_config(config(cases(12)))]
+
+    /// Through the command: a mutated scene renders all six files or fails with exit 1 and
+    /// leaves `--out` as it was (here: absent); never a panic.
+    #[test]
+    fn render_of_a_mutated_gltf_writes_all_or_nothing(
+        pick in any::<usize>(), with in any::<u8>(), remove in any::<bool>()
+    ) {
+        let dir = temp("render");
+        let path = dir.join("scene.gltf");
+        let out = dir.join(format!("out_{pick}_{with}_{remove}"));
+        let _ = std::fs::remove_dir_all(&out);
+        std::fs::write(&path, serde_json::to_vec(&mutated(small_scene(), pick, with, remove)).unwrap()).unwrap();
+        let run = std::process::Command::new(env!("CARGO_BIN_EXE_naivphys"))
+            .args(["render", path.to_str().unwrap(), "--width", "24", "--height", "16", "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let code = run.status.code();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        prop_assert!(code == Some(0) || code == Some(1), "exit {code:?}: {stderr}");
+        if code == Some(0) {
+            let mut names: Vec<String> = std::fs::read_dir(&out).unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+            names.sort();
+            prop_assert_eq!(names.len(), 6, "{:?}", names);
+        } else {
+            prop_assert!(!out.exists(), "a failed render left {}", out.display());
+            prop_assert!(stderr.contains("scene.gltf") || stderr.contains("camera") || stderr.contains("GPU"),
+                "an error that names neither the file nor the camera: {stderr}");
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
