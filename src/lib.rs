@@ -12,5 +12,6 @@ pub mod narrative;
 pub mod ontology;
 pub mod perception;
 pub mod physics;
+pub mod random;
 pub mod render;
 pub mod scene;

@@ -6,6 +6,7 @@ use std::path::Path;
 
 /// Each module and the modules it may import (ARCHITECTURE.md, "Dependency rules").
 const RULES: &[(&str, &[&str])] = &[
+    ("random", &[]),
     ("io", &[]),
     ("ontology", &["io"]),
     ("narrative", &["ontology"]),
@@ -48,6 +49,9 @@ const RULES: &[(&str, &[&str])] = &[
         ],
     ),
 ];
+
+/// Modules every module may import: the shared bottom layer.
+const EVERYWHERE: &[&str] = &["random"];
 
 /// The source text a module ships: everything before its first `#[cfg(test)]`.
 fn shipped(text: &str) -> &str {
@@ -93,7 +97,8 @@ fn violations(src: &Path) -> Vec<(String, String)> {
         for file in files {
             let text = std::fs::read_to_string(&file).expect("readable source");
             for used in crate_paths(shipped(&text)) {
-                if used != *module && !allowed.contains(&used.as_str()) {
+                let ok = allowed.contains(&used.as_str()) || EVERYWHERE.contains(&used.as_str());
+                if used != *module && !ok {
                     found.push((file.display().to_string(), used));
                 }
             }

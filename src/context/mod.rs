@@ -444,13 +444,12 @@ pub fn carry_belief(
     n: usize,
     rng: &mut rand_chacha::ChaCha8Rng,
 ) -> (Vec<SceneGraph>, Option<String>) {
-    use rand_core::RngCore;
     let n = n.max(1);
     if leaves.len() <= n {
         return (leaves.to_vec(), None);
     }
     let total: f64 = leaves.iter().map(|g| g.weight).sum();
-    let offset = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 / n as f64;
+    let offset = crate::random::unit_f64(rng) / n as f64;
     let mut counts = vec![0usize; leaves.len()];
     let (mut acc, mut j) = (0.0, 0);
     for (i, g) in leaves.iter().enumerate() {
@@ -493,7 +492,6 @@ pub fn weighted_graph_sampling(
     m: usize,
     rng: &mut rand_chacha::ChaCha8Rng,
 ) -> Vec<SceneGraph> {
-    use rand_core::RngCore;
     if graphs.is_empty() {
         return Vec::new();
     }
@@ -505,7 +503,7 @@ pub fn weighted_graph_sampling(
     }
     (0..m)
         .map(|_| {
-            let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * acc;
+            let u = crate::random::unit_f64(rng) * acc;
             let i = cdf.partition_point(|c| *c <= u).min(graphs.len() - 1);
             graphs[i].clone()
         })

@@ -7,7 +7,6 @@ use super::knowledge::{Knowledge, axiom_text, np, short};
 use crate::narrative;
 use crate::ontology::RestrictionKind;
 use rand_chacha::ChaCha8Rng;
-use rand_core::RngCore;
 
 /// The state the passes share: K, the random source, the limits of the sampling tree.
 pub struct PassContext<'a> {
@@ -35,7 +34,7 @@ pub struct PassContext<'a> {
 impl PassContext<'_> {
     /// A uniform number in [0, 1).
     pub fn uniform(&mut self) -> f64 {
-        (self.rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        crate::random::unit_f64(&mut self.rng)
     }
 
     /// A uniform number in [lo, hi].

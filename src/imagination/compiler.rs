@@ -15,7 +15,7 @@ use crate::context::spatial::distance_of_degree;
 use crate::scene::{Camera, Material, Mesh, Scene};
 use glam::{Affine3A, Quat, Vec2, Vec3};
 use rand_chacha::ChaCha8Rng;
-use rand_core::{RngCore, SeedableRng};
+use rand_core::SeedableRng;
 
 /// How a body moves.
 #[derive(Clone, Debug, PartialEq)]
@@ -192,11 +192,11 @@ struct Compiler<'a, 'k> {
 
 impl Compiler<'_, '_> {
     fn uniform(&mut self) -> f32 {
-        (self.rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32
+        crate::random::unit_f32(&mut self.rng)
     }
 
     fn between(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.uniform()
+        crate::random::between_f32(&mut self.rng, lo, hi)
     }
 
     fn body(&self, id: &str) -> Option<&Body> {

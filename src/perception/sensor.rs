@@ -11,7 +11,7 @@
 
 use super::PerceptionError;
 use rand_chacha::ChaCha8Rng;
-use rand_core::{RngCore, SeedableRng};
+use rand_core::SeedableRng;
 
 /// Parameters of the depth sensor.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -255,7 +255,7 @@ impl PixelModel {
 }
 
 fn unit(rng: &mut ChaCha8Rng) -> f64 {
-    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    crate::random::unit_f64(rng)
 }
 
 /// A standard normal draw (Box-Muller).

@@ -14,7 +14,7 @@ use crate::imagination::compiler::{ImaginedScene, Motion};
 use crate::imagination::robot::{self, Robot};
 use glam::{Affine3A, Quat, Vec3};
 use rand_chacha::ChaCha8Rng;
-use rand_core::{RngCore, SeedableRng};
+use rand_core::SeedableRng;
 use rapier3d::prelude::*;
 use std::collections::BTreeMap;
 
@@ -91,7 +91,7 @@ pub struct ParticleWorld {
 }
 
 fn draw(rng: &mut ChaCha8Rng, lo: f32, hi: f32) -> f32 {
-    lo + (hi - lo) * ((rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32)
+    crate::random::between_f32(rng, lo, hi)
 }
 
 /// Inserts one body (drawing its physical parameters); `None` for bodies without colliders.
