@@ -318,6 +318,23 @@ fn values_the_renderer_cannot_draw_are_refused_with_their_place() {
             }),
             "reached twice",
         ),
+        (
+            "dangling_accessor",
+            Box::new(|v| v["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 7.into()),
+            "meshes[0].primitives[0].attributes.POSITION is 7: expected an index into accessors (0 to 0)",
+        ),
+        (
+            "no_accessors",
+            Box::new(|v| {
+                v.as_object_mut().unwrap().remove("accessors");
+            }),
+            "expected an index into accessors, but the file has no accessors",
+        ),
+        (
+            "dangling_child",
+            Box::new(|v| v["nodes"][0]["children"] = serde_json::json!([5])),
+            "nodes[0].children[0] is 5",
+        ),
     ];
     for (name, edit, says) in cases {
         let path = broken_gltf(&dir, &format!("{name}.gltf"), edit);

@@ -274,104 +274,150 @@ fn camera_of(
     })
 }
 
-/// Every index of a glTF JSON document that points into another array, checked against
-/// that array's length before the gltf crate reads the file (its validation indexes
-/// accessors unchecked and panics on a dangling one).
-fn check_references(doc: &serde_json::Value) -> Result<(), String> {
-    use serde_json::Value;
-    let len = |name: &str| doc.get(name).and_then(Value::as_array).map_or(0, Vec::len);
-    let check = |what: String, v: Option<&Value>, target: &str| -> Result<(), String> {
+/// The index checks of one glTF JSON document: every index that points into another
+/// array is checked against that array's length before the gltf crate reads the file
+/// (its validation indexes accessors unchecked and panics on a dangling one).
+struct References<'d> {
+    doc: &'d serde_json::Value,
+}
+
+impl<'d> References<'d> {
+    fn len(&self, name: &str) -> usize {
+        self.doc
+            .get(name)
+            .and_then(serde_json::Value::as_array)
+            .map_or(0, Vec::len)
+    }
+
+    /// `v`, when present, is an index into `target`.
+    fn check(
+        &self,
+        what: String,
+        v: Option<&serde_json::Value>,
+        target: &str,
+    ) -> Result<(), GltfError> {
         let Some(v) = v else { return Ok(()) };
-        let n = len(target);
+        let n = self.len(target);
         match v.as_u64() {
             Some(i) if (i as usize) < n => Ok(()),
-            _ => Err(format!(
+            _ if n == 0 => Err(GltfError::content(format!(
+                "{what} is {v}: expected an index into {target}, but the file has no {target}"
+            ))),
+            _ => Err(GltfError::content(format!(
                 "{what} is {v}: expected an index into {target} (0 to {})",
-                n as i64 - 1
-            )),
+                n - 1
+            ))),
         }
-    };
-    let items = |name: &str| -> Vec<(usize, &Value)> {
-        doc.get(name)
-            .and_then(Value::as_array)
+    }
+
+    fn items(&self, name: &str) -> Vec<(usize, &'d serde_json::Value)> {
+        self.doc
+            .get(name)
+            .and_then(serde_json::Value::as_array)
             .map(|a| a.iter().enumerate().collect())
             .unwrap_or_default()
-    };
-    for (m, mesh) in items("meshes") {
-        let prims = mesh.get("primitives").and_then(Value::as_array);
-        for (p, prim) in prims.into_iter().flatten().enumerate() {
-            let at = format!("meshes[{m}].primitives[{p}]");
-            if let Some(attrs) = prim.get("attributes").and_then(Value::as_object) {
-                for (name, v) in attrs {
-                    check(format!("{at}.attributes.{name}"), Some(v), "accessors")?;
+    }
+
+    /// `array` of `v` (absent or not an array: empty), with its positions.
+    fn each(
+        v: &'d serde_json::Value,
+        array: &str,
+    ) -> impl Iterator<Item = (usize, &'d serde_json::Value)> {
+        v.get(array)
+            .and_then(serde_json::Value::as_array)
+            .into_iter()
+            .flatten()
+            .enumerate()
+    }
+
+    fn meshes(&self) -> Result<(), GltfError> {
+        for (m, mesh) in self.items("meshes") {
+            for (p, prim) in Self::each(mesh, "primitives") {
+                let at = format!("meshes[{m}].primitives[{p}]");
+                let attributes = prim.get("attributes").and_then(|a| a.as_object());
+                for (name, v) in attributes.into_iter().flatten() {
+                    self.check(format!("{at}.attributes.{name}"), Some(v), "accessors")?;
+                }
+                self.check(format!("{at}.indices"), prim.get("indices"), "accessors")?;
+                self.check(format!("{at}.material"), prim.get("material"), "materials")?;
+            }
+        }
+        Ok(())
+    }
+
+    fn buffers(&self) -> Result<(), GltfError> {
+        for (a, acc) in self.items("accessors") {
+            let at = format!("accessors[{a}].bufferView");
+            self.check(at, acc.get("bufferView"), "bufferViews")?;
+        }
+        for (b, view) in self.items("bufferViews") {
+            self.check(
+                format!("bufferViews[{b}].buffer"),
+                view.get("buffer"),
+                "buffers",
+            )?;
+        }
+        Ok(())
+    }
+
+    fn nodes_and_scenes(&self) -> Result<(), GltfError> {
+        for (n, node) in self.items("nodes") {
+            self.check(format!("nodes[{n}].mesh"), node.get("mesh"), "meshes")?;
+            self.check(format!("nodes[{n}].camera"), node.get("camera"), "cameras")?;
+            for (c, child) in Self::each(node, "children") {
+                self.check(format!("nodes[{n}].children[{c}]"), Some(child), "nodes")?;
+            }
+        }
+        for (s, scene) in self.items("scenes") {
+            for (i, node) in Self::each(scene, "nodes") {
+                self.check(format!("scenes[{s}].nodes[{i}]"), Some(node), "nodes")?;
+            }
+        }
+        self.check("scene".into(), self.doc.get("scene"), "scenes")
+    }
+
+    fn materials(&self) -> Result<(), GltfError> {
+        for (t, tex) in self.items("textures") {
+            self.check(format!("textures[{t}].source"), tex.get("source"), "images")?;
+            self.check(
+                format!("textures[{t}].sampler"),
+                tex.get("sampler"),
+                "samplers",
+            )?;
+        }
+        for (m, mat) in self.items("materials") {
+            let pbr = mat.get("pbrMetallicRoughness");
+            let slots = [
+                (
+                    "pbrMetallicRoughness.baseColorTexture",
+                    pbr.and_then(|p| p.get("baseColorTexture")),
+                ),
+                (
+                    "pbrMetallicRoughness.metallicRoughnessTexture",
+                    pbr.and_then(|p| p.get("metallicRoughnessTexture")),
+                ),
+                ("normalTexture", mat.get("normalTexture")),
+                ("occlusionTexture", mat.get("occlusionTexture")),
+                ("emissiveTexture", mat.get("emissiveTexture")),
+            ];
+            for (slot, tex) in slots {
+                if let Some(tex) = tex {
+                    let at = format!("materials[{m}].{slot}.index");
+                    self.check(at, tex.get("index"), "textures")?;
                 }
             }
-            check(format!("{at}.indices"), prim.get("indices"), "accessors")?;
-            check(format!("{at}.material"), prim.get("material"), "materials")?;
         }
+        Ok(())
     }
-    for (a, acc) in items("accessors") {
-        check(
-            format!("accessors[{a}].bufferView"),
-            acc.get("bufferView"),
-            "bufferViews",
-        )?;
-    }
-    for (b, view) in items("bufferViews") {
-        check(
-            format!("bufferViews[{b}].buffer"),
-            view.get("buffer"),
-            "buffers",
-        )?;
-    }
-    for (n, node) in items("nodes") {
-        check(format!("nodes[{n}].mesh"), node.get("mesh"), "meshes")?;
-        check(format!("nodes[{n}].camera"), node.get("camera"), "cameras")?;
-        let children = node.get("children").and_then(Value::as_array);
-        for (c, child) in children.into_iter().flatten().enumerate() {
-            check(format!("nodes[{n}].children[{c}]"), Some(child), "nodes")?;
-        }
-    }
-    for (s, scene) in items("scenes") {
-        let nodes = scene.get("nodes").and_then(Value::as_array);
-        for (i, node) in nodes.into_iter().flatten().enumerate() {
-            check(format!("scenes[{s}].nodes[{i}]"), Some(node), "nodes")?;
-        }
-    }
-    check("scene".into(), doc.get("scene"), "scenes")?;
-    for (t, tex) in items("textures") {
-        check(format!("textures[{t}].source"), tex.get("source"), "images")?;
-        check(
-            format!("textures[{t}].sampler"),
-            tex.get("sampler"),
-            "samplers",
-        )?;
-    }
-    for (m, mat) in items("materials") {
-        let pbr = mat.get("pbrMetallicRoughness");
-        for (slot, tex) in [
-            (
-                "pbrMetallicRoughness.baseColorTexture",
-                pbr.and_then(|p| p.get("baseColorTexture")),
-            ),
-            (
-                "pbrMetallicRoughness.metallicRoughnessTexture",
-                pbr.and_then(|p| p.get("metallicRoughnessTexture")),
-            ),
-            ("normalTexture", mat.get("normalTexture")),
-            ("occlusionTexture", mat.get("occlusionTexture")),
-            ("emissiveTexture", mat.get("emissiveTexture")),
-        ] {
-            if let Some(tex) = tex {
-                check(
-                    format!("materials[{m}].{slot}.index"),
-                    tex.get("index"),
-                    "textures",
-                )?;
-            }
-        }
-    }
-    Ok(())
+}
+
+/// Every index of a glTF JSON document in range (see [`References`]).
+fn check_references(doc: &serde_json::Value) -> Result<(), GltfError> {
+    let r = References { doc };
+    r.meshes()?;
+    r.buffers()?;
+    r.nodes_and_scenes()?;
+    r.materials()
 }
 
 /// Loads the default scene (or the first) of a glTF file.
@@ -385,7 +431,7 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
         .map_err(|_| ())
         .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).map_err(|_| ()))
     {
-        check_references(&json).map_err(err)?;
+        check_references(&json).map_err(|e| err(e.what))?;
     }
     let (doc, buffers, images) =
         gltf::import(path).map_err(|e| err(explain_import_error(path, e)))?;
