@@ -435,14 +435,19 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
     }
     let (doc, buffers, images) =
         gltf::import(path).map_err(|e| err(explain_import_error(path, e)))?;
-    let mut scene = Scene::default();
-    let mut tex_map = HashMap::new();
-    let mut material_map = HashMap::new();
-    let mut mesh_map = HashMap::new();
     let root = doc
         .default_scene()
         .or_else(|| doc.scenes().next())
         .ok_or_else(|| err("the file has no scene".into()))?;
+    let mut loader = Loader {
+        path,
+        buffers: &buffers,
+        images: &images,
+        scene: Scene::default(),
+        textures: HashMap::new(),
+        materials: HashMap::new(),
+        meshes: HashMap::new(),
+    };
     let mut stack: Vec<(gltf::Node, Mat4)> = root.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
     stack.reverse();
     // glTF's nodes form trees: a node reached twice is a cycle (or a shared child), which
@@ -462,78 +467,125 @@ pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
             )));
         }
         let world_from_node = parent * local;
-        let affine = Affine3A::from_mat4(world_from_node);
         if let Some(cam) = node.camera() {
             let camera = camera_of(&node, &cam, world_from_node)
                 .map_err(|e| err(format!("{label}: camera: {}", e.what)))?;
-            scene.cameras.push(camera);
+            loader.scene.cameras.push(camera);
         }
         if let Some(mesh) = node.mesh() {
-            for prim in mesh.primitives() {
-                if prim.mode() != gltf::mesh::Mode::Triangles {
-                    return Err(err(format!(
-                        "{label}: mesh {} has a primitive of mode {:?}; only TRIANGLES is supported",
-                        mesh.index(),
-                        prim.mode()
-                    )));
-                }
-                let mat = prim.material();
-                if let Some(tex) = mat.pbr_metallic_roughness().base_color_texture() {
-                    let src = tex.texture().source().index();
-                    if let std::collections::hash_map::Entry::Vacant(e) = tex_map.entry(src) {
-                        let data = images
-                            .get(src)
-                            .ok_or_else(|| err(format!("{label}: image {src} is missing")))?;
-                        let rgba8 = srgb8_rgba(data)
-                            .map_err(|e| err(format!("{label}: image {src}: {}", e.what)))?;
-                        scene.textures.push(Texture {
-                            width: data.width,
-                            height: data.height,
-                            rgba8,
-                        });
-                        e.insert(scene.textures.len() - 1);
-                    }
-                }
-                let mat_key = mat.index();
-                let material_index = match material_map.get(&mat_key) {
-                    Some(&m) => m,
-                    None => {
-                        let m = material(&mat, &tex_map)
-                            .map_err(|e| err(format!("{label}: {}", e.what)))?;
-                        scene.materials.push(m);
-                        material_map.insert(mat_key, scene.materials.len() - 1);
-                        scene.materials.len() - 1
-                    }
-                };
-                let key = (mesh.index(), prim.index());
-                let mesh_index = match mesh_map.get(&key) {
-                    Some(&m) => m,
-                    None => {
-                        let m = read_primitive(&prim, &buffers).map_err(|e| {
-                            err(format!("{label}: mesh {}: {}", mesh.index(), e.what))
-                        })?;
-                        scene.meshes.push(m);
-                        mesh_map.insert(key, scene.meshes.len() - 1);
-                        scene.meshes.len() - 1
-                    }
-                };
-                scene.instances.push(Instance {
-                    name: node
-                        .name()
-                        .map(str::to_string)
-                        .unwrap_or(format!("node_{}", node.index())),
-                    node: node.index() as u32,
-                    mesh: mesh_index,
-                    material: material_index,
-                    world_from_object: affine,
-                });
-            }
+            loader.add_mesh(&node, &mesh, Affine3A::from_mat4(world_from_node), &label)?;
         }
         let mut children: Vec<_> = node.children().map(|c| (c, world_from_node)).collect();
         children.reverse();
         stack.extend(children);
     }
-    Ok(scene)
+    Ok(loader.scene)
+}
+
+/// The scene being read, with the textures, materials and meshes already read (by glTF
+/// index) so that a part used twice is stored once.
+struct Loader<'a> {
+    path: &'a Path,
+    buffers: &'a [gltf::buffer::Data],
+    images: &'a [gltf::image::Data],
+    scene: Scene,
+    textures: HashMap<usize, usize>,
+    materials: HashMap<Option<usize>, usize>,
+    meshes: HashMap<(usize, usize), usize>,
+}
+
+impl Loader<'_> {
+    fn err(&self, what: String) -> GltfError {
+        GltfError {
+            file: self.path.to_path_buf(),
+            what,
+        }
+    }
+
+    /// One instance per primitive of `mesh`, placed by `node`.
+    fn add_mesh(
+        &mut self,
+        node: &gltf::Node,
+        mesh: &gltf::Mesh,
+        world_from_object: Affine3A,
+        label: &str,
+    ) -> Result<(), GltfError> {
+        for prim in mesh.primitives() {
+            if prim.mode() != gltf::mesh::Mode::Triangles {
+                return Err(self.err(format!(
+                    "{label}: mesh {} has a primitive of mode {:?}; only TRIANGLES is supported",
+                    mesh.index(),
+                    prim.mode()
+                )));
+            }
+            let material = self.material_index(&prim.material(), label)?;
+            let mesh_index = self.mesh_index(mesh, &prim, label)?;
+            self.scene.instances.push(Instance {
+                name: node
+                    .name()
+                    .map(str::to_string)
+                    .unwrap_or(format!("node_{}", node.index())),
+                node: node.index() as u32,
+                mesh: mesh_index,
+                material,
+                world_from_object,
+            });
+        }
+        Ok(())
+    }
+
+    /// The scene's index of `mat` (read with its base colour texture the first time).
+    fn material_index(&mut self, mat: &gltf::Material, label: &str) -> Result<usize, GltfError> {
+        if let Some(&m) = self.materials.get(&mat.index()) {
+            return Ok(m);
+        }
+        if let Some(tex) = mat.pbr_metallic_roughness().base_color_texture() {
+            self.read_texture(tex.texture().source().index(), label)?;
+        }
+        let m =
+            material(mat, &self.textures).map_err(|e| self.err(format!("{label}: {}", e.what)))?;
+        self.scene.materials.push(m);
+        self.materials
+            .insert(mat.index(), self.scene.materials.len() - 1);
+        Ok(self.scene.materials.len() - 1)
+    }
+
+    fn read_texture(&mut self, src: usize, label: &str) -> Result<(), GltfError> {
+        if self.textures.contains_key(&src) {
+            return Ok(());
+        }
+        let data = self
+            .images
+            .get(src)
+            .ok_or_else(|| self.err(format!("{label}: image {src} is missing")))?;
+        let rgba8 =
+            srgb8_rgba(data).map_err(|e| self.err(format!("{label}: image {src}: {}", e.what)))?;
+        self.scene.textures.push(Texture {
+            width: data.width,
+            height: data.height,
+            rgba8,
+        });
+        self.textures.insert(src, self.scene.textures.len() - 1);
+        Ok(())
+    }
+
+    /// The scene's index of primitive `prim` of `mesh` (read the first time).
+    fn mesh_index(
+        &mut self,
+        mesh: &gltf::Mesh,
+        prim: &gltf::Primitive,
+        label: &str,
+    ) -> Result<usize, GltfError> {
+        let key = (mesh.index(), prim.index());
+        if let Some(&m) = self.meshes.get(&key) {
+            return Ok(m);
+        }
+        let m = read_primitive(prim, self.buffers)
+            .map_err(|e| self.err(format!("{label}: mesh {}: {}", mesh.index(), e.what)))?;
+        self.scene.meshes.push(m);
+        self.meshes.insert(key, self.scene.meshes.len() - 1);
+        Ok(self.scene.meshes.len() - 1)
+    }
 }
 
 /// Says which external buffer is missing and which nodes need it.
