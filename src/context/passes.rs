@@ -443,58 +443,66 @@ pub fn infer_potential_role_player(
     })
 }
 
+/// Event classification: the first event whose players satisfy a subclass's
+/// restrictions becomes the deepest such subclass (and says so); whether one did.
+fn refine_event_class(g: &mut SceneGraph, kb: &Knowledge) -> bool {
+    for i in 0..g.events.len() {
+        let class = g.events[i].class_iri.clone();
+        let mut best: Option<(String, String)> = None;
+        for sub in kb.subclasses(&class) {
+            let mut satisfied = None;
+            let mut violated = false;
+            for r in kb.k.restrictions().iter().filter(|r| r.class == sub) {
+                if r.kind != RestrictionKind::Some || kb.role_name(&r.property).is_none() {
+                    continue;
+                }
+                let Some(f) = r.fillers.first() else { continue };
+                let player = g.events[i]
+                    .roles
+                    .iter()
+                    .filter(|ro| ro.property == r.property)
+                    .filter_map(|ro| g.events[i].participants.get(&ro.name))
+                    .next()
+                    .cloned();
+                if let Some(p) = player {
+                    if kb.is_a(g.class_of(&p), f) {
+                        satisfied = Some(axiom_text(r));
+                    } else {
+                        violated = true;
+                    }
+                }
+            }
+            if let (Some(ax), false) = (satisfied, violated) {
+                let deeper = best.as_ref().is_none_or(|(b, _)| kb.is_a(&sub, b));
+                if deeper {
+                    best = Some((sub, ax));
+                }
+            }
+        }
+        if let Some((sub, ax)) = best {
+            let e = &mut g.events[i];
+            let line = format!(
+                "{} is {} rather than {}: its players satisfy {ax}",
+                e.id,
+                short(&sub),
+                short(&e.class_iri)
+            );
+            e.why.push(line.clone());
+            e.class_iri = sub;
+            g.explain(format!("RefineConceptDefinition: {line}"));
+            return true;
+        }
+    }
+    false
+}
+
 /// RefineConceptDefinition (line 14): an event becomes its most specific subclass whose
 /// restrictions its players satisfy (making with a breakfast as product is making
 /// breakfast); entities get the parts and ingredients their class requires.
 pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
-        // Event classification.
-        for i in 0..g.events.len() {
-            let class = g.events[i].class_iri.clone();
-            let mut best: Option<(String, String)> = None;
-            for sub in cx.kb.subclasses(&class) {
-                let mut satisfied = None;
-                let mut violated = false;
-                for r in cx.kb.k.restrictions().iter().filter(|r| r.class == sub) {
-                    if r.kind != RestrictionKind::Some || cx.kb.role_name(&r.property).is_none() {
-                        continue;
-                    }
-                    let Some(f) = r.fillers.first() else { continue };
-                    let player = g.events[i]
-                        .roles
-                        .iter()
-                        .filter(|ro| ro.property == r.property)
-                        .filter_map(|ro| g.events[i].participants.get(&ro.name))
-                        .next()
-                        .cloned();
-                    if let Some(p) = player {
-                        if cx.kb.is_a(g.class_of(&p), f) {
-                            satisfied = Some(axiom_text(r));
-                        } else {
-                            violated = true;
-                        }
-                    }
-                }
-                if let (Some(ax), false) = (satisfied, violated) {
-                    let deeper = best.as_ref().is_none_or(|(b, _)| cx.kb.is_a(&sub, b));
-                    if deeper {
-                        best = Some((sub, ax));
-                    }
-                }
-            }
-            if let Some((sub, ax)) = best {
-                let e = &mut g.events[i];
-                let line = format!(
-                    "{} is {} rather than {}: its players satisfy {ax}",
-                    e.id,
-                    short(&sub),
-                    short(&e.class_iri)
-                );
-                e.why.push(line.clone());
-                e.class_iri = sub;
-                g.explain(format!("RefineConceptDefinition: {line}"));
-                return Step::Again;
-            }
+        if refine_event_class(g, &cx.kb) {
+            return Step::Again;
         }
         // Decomposition: parts and ingredients.
         let ids: Vec<(String, String)> = g

@@ -64,14 +64,8 @@ pub fn imagine_particles_for(
         seed,
         ..Default::default()
     };
-    let cu = understand_context(text, k, params).map_err(|d| {
-        EmulatorError::Narrative(
-            d.iter()
-                .map(|x| format!("{source}: {x}"))
-                .collect::<Vec<_>>()
-                .join("\n"),
-        )
-    })?;
+    let cu = understand_context(text, k, params)
+        .map_err(|d| EmulatorError::Narrative(crate::narrative::describe(&d, Some(source))))?;
     let kb = Knowledge::new(cu.ontology());
     let step = cu
         .steps

@@ -68,6 +68,19 @@ impl NarrativeParser {
     }
 }
 
+/// The diagnostics of a narrative as one text, a line each, each led by `source` (the
+/// file or `--text`) when given.
+pub fn describe(diagnostics: &[Diagnostic], source: Option<&str>) -> String {
+    diagnostics
+        .iter()
+        .map(|d| match source {
+            Some(s) => format!("{s}: {d}"),
+            None => d.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 use crate::ontology::WorldOntology;
 use horned_owl::model::{
     AnnotatedComponent, Build, Class, ClassExpression, Component, ObjectProperty,

@@ -12,21 +12,19 @@ use super::perceive::{
     perceive_image, read_camera, recalls_by_condition, targets_from_narrative,
 };
 use crate::context::Knowledge;
-use crate::io::write_atomic;
 use crate::ontology::WorldOntology;
 use crate::render::GpuContext;
 use crate::render::geometry::GeometryKernels;
 use std::path::{Path, PathBuf};
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), PerceptionError> {
-    write_atomic(path, bytes)
-        .map_err(|e| PerceptionError::Input(format!("cannot write {}: {e}", path.display())))
+    Ok(crate::io::write(path, bytes)?)
 }
 
 fn png(img: &image::RgbImage) -> Result<Vec<u8>, PerceptionError> {
     let mut bytes = std::io::Cursor::new(Vec::new());
     img.write_to(&mut bytes, image::ImageFormat::Png)
-        .map_err(|e| PerceptionError::Input(format!("cannot encode a PNG: {e}")))?;
+        .map_err(|e| PerceptionError::Image(format!("cannot encode a PNG: {e}")))?;
     Ok(bytes.into_inner())
 }
 
@@ -165,7 +163,7 @@ fn eval_into(
     params: &FitParams,
 ) -> Result<EvalSummary, PerceptionError> {
     std::fs::create_dir_all(out.join("overlays"))
-        .map_err(|e| PerceptionError::Input(format!("cannot create {}: {e}", out.display())))?;
+        .map_err(crate::io::FileError::io("create", &out.join("overlays")))?;
     let own = dataset.join("models");
     let models_dir = match models {
         Some(m) => Some(m.to_path_buf()),

@@ -175,7 +175,7 @@ pub fn read_depth_mm(
     depth_scale: f64,
 ) -> Result<(usize, usize, Vec<f64>), PerceptionError> {
     let img = image::open(path)
-        .map_err(|e| PerceptionError::Input(format!("{}: {e}", path.display())))?
+        .map_err(|e| PerceptionError::Image(format!("{}: {e}", path.display())))?
         .into_luma16();
     let (w, h) = img.dimensions();
     Ok((
@@ -192,7 +192,7 @@ impl DatasetImage {
     /// The image size, from its RGB file.
     pub fn size(&self) -> Result<(usize, usize), PerceptionError> {
         let (w, h) = image::image_dimensions(&self.rgb)
-            .map_err(|e| PerceptionError::Input(format!("{}: {e}", self.rgb.display())))?;
+            .map_err(|e| PerceptionError::Image(format!("{}: {e}", self.rgb.display())))?;
         Ok((w as usize, h as usize))
     }
 

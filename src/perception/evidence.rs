@@ -43,7 +43,7 @@ impl Observation {
     ) -> Result<Observation, PerceptionError> {
         let img = image::open(rgb)
             .map_err(|e| {
-                PerceptionError::Input(format!("cannot read the RGB image {}: {e}", rgb.display()))
+                PerceptionError::Image(format!("cannot read the RGB image {}: {e}", rgb.display()))
             })?
             .to_rgb8();
         let (w, h) = (img.width() as usize, img.height() as usize);

@@ -273,8 +273,7 @@ pub fn export_models(models: &[ObjectModel], dir: &Path) -> Result<Vec<PathBuf>,
     let mut classes = serde_json::Map::new();
     for m in models {
         let path = dir.join(format!("obj_{:06}.ply", m.obj_id));
-        crate::io::write_atomic(&path, &crate::scene::ply::ply_bytes(&m.mesh, 1000.0))
-            .map_err(|e| PerceptionError::Input(format!("{}: {e}", path.display())))?;
+        crate::io::write(&path, &crate::scene::ply::ply_bytes(&m.mesh, 1000.0))?;
         written.push(path);
         info.insert(m.obj_id.to_string(), info_json(&m.info));
         classes.insert(
@@ -290,8 +289,7 @@ pub fn export_models(models: &[ObjectModel], dir: &Path) -> Result<Vec<PathBuf>,
     for (name, v) in [("models_info.json", info), ("models_classes.json", classes)] {
         let path = dir.join(name);
         let text = serde_json::to_string_pretty(&serde_json::Value::Object(v))?;
-        crate::io::write_atomic(&path, text.as_bytes())
-            .map_err(|e| PerceptionError::Input(format!("{}: {e}", path.display())))?;
+        crate::io::write(&path, text.as_bytes())?;
         written.push(path);
     }
     Ok(written)

@@ -79,14 +79,8 @@ pub fn targets_from_narrative(
         seed,
         ..Default::default()
     };
-    let cu = understand_context(text, k, params).map_err(|d| {
-        PerceptionError::Narrative(
-            d.iter()
-                .map(|x| x.to_string())
-                .collect::<Vec<_>>()
-                .join("\n"),
-        )
-    })?;
+    let cu = understand_context(text, k, params)
+        .map_err(|d| PerceptionError::Narrative(crate::narrative::describe(&d, None)))?;
     let kb = Knowledge::new(cu.ontology());
     let step = cu
         .steps

@@ -170,9 +170,8 @@ pub fn observe_exr(
     let mut bytes = std::io::Cursor::new(Vec::new());
     image
         .write_to(&mut bytes, image::ImageFormat::Png)
-        .map_err(|e| PerceptionError::Input(format!("cannot encode {}: {e}", output.display())))?;
-    crate::io::write_atomic(output, bytes.get_ref())
-        .map_err(|e| PerceptionError::Input(format!("cannot write {}: {e}", output.display())))
+        .map_err(|e| PerceptionError::Image(format!("cannot encode {}: {e}", output.display())))?;
+    Ok(crate::io::write(output, bytes.get_ref())?)
 }
 
 /// Weights of the per-pixel mixture.

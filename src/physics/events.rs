@@ -7,7 +7,7 @@ use crate::context::graph::Predicate;
 use crate::imagination::compiler::{Body, Motion, centre_of, lowest_point};
 use glam::{Affine3A, Vec3};
 use serde_json::{Value, json};
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 /// What happened.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -119,69 +119,78 @@ impl EventMonitor {
 
     /// Looks at the particle after a step.
     pub fn observe(&mut self, p: &ParticleWorld) {
-        let t = p.time;
-        let held = p.held.as_ref().map(|h| h.0.clone());
-        let bodies = &p.scene.bodies;
-        let by_id: std::collections::HashMap<&str, &Body> =
-            bodies.iter().map(|b| (b.id.as_str(), b)).collect();
-        let find = |id: &str| by_id.get(id).copied();
-        for b in bodies {
-            let Some(base) = self.baseline.get(&b.id).cloned() else {
-                continue;
-            };
+        let held = p.held.as_ref().map(|h| h.0.as_str());
+        let by_id: HashMap<&str, &Body> =
+            p.scene.bodies.iter().map(|b| (b.id.as_str(), b)).collect();
+        for b in &p.scene.bodies {
             // What the robot holds or tilts moves by the program, not by an event.
             let driven = p
                 .handles
                 .get(&b.id)
                 .and_then(|h| p.world.bodies.get(*h))
                 .is_some_and(|rb| !rb.is_dynamic());
-            if held.as_deref() == Some(b.id.as_str()) || driven {
-                continue;
-            }
-            let c = centre_of(b);
-            if c.y < base.height - 0.1 {
-                let support = b.placement.as_ref().map(|x| x.1.clone());
-                self.record(EventKind::Falls, &b.id, support, t);
-            }
-            if base.upright && up_angle(&b.world_from_object) > 60f32.to_radians() {
-                self.record(EventKind::TipsOver, &b.id, None, t);
-            }
-            match &b.placement {
-                Some((Predicate::In, cid)) => {
-                    if let Some(cb) = find(cid)
-                        && let Some(cav) = cb.cavity
-                    {
-                        let local = cb
-                            .world_from_object
-                            .inverse()
-                            .transform_point3(lowest_point(b));
-                        if !cav.contains(local, 0.015) {
-                            self.record(EventKind::LeavesContainer, &b.id, Some(cid.clone()), t);
-                        }
-                    }
-                }
-                Some((Predicate::On, sid)) => {
-                    if let Some(sb) = find(sid) {
-                        let local = sb.world_from_object.inverse().transform_point3(c);
-                        let (lo, hi) = sb.mesh.bounds();
-                        let off = local.x < lo.x - 0.01
-                            || local.x > hi.x + 0.01
-                            || local.z < lo.z - 0.01
-                            || local.z > hi.z + 0.01;
-                        if off || local.y < sb.top - 0.05 {
-                            self.record(EventKind::LeavesSupport, &b.id, Some(sid.clone()), t);
-                        }
-                    }
-                }
-                _ => {}
+            if held != Some(b.id.as_str()) && !driven {
+                self.observe_body(b, &by_id, p.time);
             }
         }
-        // Fillings pour out when their vessel leans past the free height over the radius.
+        self.observe_spills(&p.scene.bodies, &by_id, p.time);
+        self.observe_robot_contacts(p, held);
+    }
+
+    /// Falls, tips and leaving its container or support, of one body that moves freely.
+    fn observe_body(&mut self, b: &Body, by_id: &HashMap<&str, &Body>, t: f32) {
+        let Some(base) = self.baseline.get(&b.id).cloned() else {
+            return;
+        };
+        let c = centre_of(b);
+        if c.y < base.height - 0.1 {
+            let support = b.placement.as_ref().map(|x| x.1.clone());
+            self.record(EventKind::Falls, &b.id, support, t);
+        }
+        if base.upright && up_angle(&b.world_from_object) > 60f32.to_radians() {
+            self.record(EventKind::TipsOver, &b.id, None, t);
+        }
+        match &b.placement {
+            Some((Predicate::In, cid)) => {
+                if let Some(cb) = by_id.get(cid.as_str())
+                    && let Some(cav) = cb.cavity
+                {
+                    let local = cb
+                        .world_from_object
+                        .inverse()
+                        .transform_point3(lowest_point(b));
+                    if !cav.contains(local, 0.015) {
+                        self.record(EventKind::LeavesContainer, &b.id, Some(cid.clone()), t);
+                    }
+                }
+            }
+            Some((Predicate::On, sid)) => {
+                if let Some(sb) = by_id.get(sid.as_str()) {
+                    let local = sb.world_from_object.inverse().transform_point3(c);
+                    let (lo, hi) = sb.mesh.bounds();
+                    let off = local.x < lo.x - 0.01
+                        || local.x > hi.x + 0.01
+                        || local.z < lo.z - 0.01
+                        || local.z > hi.z + 0.01;
+                    if off || local.y < sb.top - 0.05 {
+                        self.record(EventKind::LeavesSupport, &b.id, Some(sid.clone()), t);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Fillings pour out when their vessel leans past the free height over the radius.
+    fn observe_spills(&mut self, bodies: &[Body], by_id: &HashMap<&str, &Body>, t: f32) {
         for b in bodies {
             let Motion::Attached { to, .. } = &b.motion else {
                 continue;
             };
-            let (Some(v), Some(cav)) = (find(to), find(to).and_then(|v| v.cavity)) else {
+            let Some(v) = by_id.get(to.as_str()) else {
+                continue;
+            };
+            let Some(cav) = v.cavity else {
                 continue;
             };
             let (_, hi) = b.mesh.bounds();
@@ -191,12 +200,15 @@ impl EventMonitor {
                 self.record(EventKind::Spills, &b.id, Some(to.clone()), t);
             }
         }
-        // Contacts with the robot's kinematic bodies.
+    }
+
+    /// Contacts of the robot's kinematic bodies with what it does not hold.
+    fn observe_robot_contacts(&mut self, p: &ParticleWorld, held: Option<&str>) {
         let robot_bodies: Vec<_> = [p.robot_base, p.robot_arm].into_iter().flatten().collect();
         if robot_bodies.is_empty() {
             return;
         }
-        let by_handle: std::collections::HashMap<rapier3d::prelude::RigidBodyHandle, &String> =
+        let by_handle: HashMap<rapier3d::prelude::RigidBodyHandle, &String> =
             p.handles.iter().map(|(id, h)| (*h, id)).collect();
         let parent = |c| {
             p.world
@@ -220,14 +232,14 @@ impl EventMonitor {
                 continue;
             };
             if let Some(&id) = by_handle.get(&other)
-                && held.as_deref() != Some(id.as_str())
+                && held != Some(id.as_str())
                 && self.baseline.contains_key(id)
             {
                 touching.push(id.clone());
             }
         }
         for id in touching {
-            self.record(EventKind::CollidesWithRobot, &id, None, t);
+            self.record(EventKind::CollidesWithRobot, &id, None, p.time);
         }
     }
 }

@@ -103,6 +103,24 @@ pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, SceneError> {
         .ok_or(SceneError::Ply("no end_header line: not a PLY file".into()))?;
     let header = std::str::from_utf8(&bytes[..end])
         .map_err(|_| SceneError::Ply("the header is not text".into()))?;
+    let (binary, elements) = parse_header(header)?;
+    let body = &bytes[end + "end_header\n".len()..];
+    let mesh = read_elements(&elements, Values::new(body, binary), scale)?;
+    let n = mesh.positions.len() as u32;
+    if let Some(t) = mesh
+        .triangles
+        .iter()
+        .position(|t| t.iter().any(|&i| i >= n))
+    {
+        return Err(SceneError::Ply(format!(
+            "face {t} indexes a vertex beyond the {n} vertices"
+        )));
+    }
+    Ok(mesh)
+}
+
+/// The header's format (binary or not) and its elements with their properties.
+fn parse_header(header: &str) -> Result<(bool, Vec<Element>), SceneError> {
     let mut lines = header.lines();
     if lines.next().map(str::trim) != Some("ply") {
         return Err(SceneError::Ply("line 1: expected 'ply'".into()));
@@ -150,10 +168,13 @@ pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, SceneError> {
         }
     }
     let binary = binary.ok_or(SceneError::Ply("no format line".into()))?;
-    let body = &bytes[end + "end_header\n".len()..];
-    let mut values = Values::new(body, binary);
+    Ok((binary, elements))
+}
+
+/// The vertices (scaled) and faces (fanned into triangles) of the body.
+fn read_elements(elements: &[Element], mut values: Values, scale: f32) -> Result<Mesh, SceneError> {
     let mut mesh = Mesh::default();
-    for e in &elements {
+    for e in elements {
         for _ in 0..e.count {
             let mut xyz = [0.0f64; 3];
             for p in &e.properties {
@@ -194,16 +215,6 @@ pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, SceneError> {
                     .push(Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32) * scale);
             }
         }
-    }
-    let n = mesh.positions.len() as u32;
-    if let Some(t) = mesh
-        .triangles
-        .iter()
-        .position(|t| t.iter().any(|&i| i >= n))
-    {
-        return Err(SceneError::Ply(format!(
-            "face {t} indexes a vertex beyond the {n} vertices"
-        )));
     }
     Ok(mesh)
 }

@@ -109,8 +109,78 @@ pub(super) fn give_fluids_vessels(
     Some(Step::Fork(children))
 }
 
-pub(super) fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+/// The container an unplaced product's making uses (a tool of the event producing it),
+/// if K lets it hold the product.
+fn tool_container(kb: &Knowledge, g: &SceneGraph, whole: &str) -> Option<String> {
+    g.events
+        .iter()
+        .filter(|e| e.participants.get("product").map(String::as_str) == Some(whole))
+        .flat_map(|e| {
+            e.participants
+                .iter()
+                .filter(|(k, _)| k.starts_with("tool"))
+                .map(|(_, v)| v.clone())
+                .collect::<Vec<_>>()
+        })
+        .find(|t| placement_violation(kb, g, whole, Predicate::In, t).is_none())
+}
+
+/// A fork over the containers whose restrictions name the aggregate `whole` (a bowl for
+/// a breakfast), one inferred container per branch; `None` when K names none.
+fn fork_holder(g: &SceneGraph, cx: &mut PassContext, whole: &str) -> Option<Step> {
     let kb = &cx.kb;
+    // Else a container whose restrictions name the aggregate (a bowl for a breakfast).
+    let class = g.class_of(whole).to_string();
+    let holders: Vec<String> = kb
+        .imaginable_subclasses(&crate::context::knowledge::soma("DesignedContainer"))
+        .into_iter()
+        .filter(|c| {
+            kb.restrictions(c, &np("canContain")).iter().any(|r| {
+                r.kind == RestrictionKind::All
+                    && r.fillers
+                        .iter()
+                        .any(|f| !f.starts_with("not(") && kb.is_a(&class, f))
+            })
+        })
+        .collect();
+    if holders.is_empty() {
+        return None;
+    }
+    let p = 1.0 / holders.len() as f64;
+    let branches = cx.branches(&vec![p; holders.len()]);
+    let kb = &cx.kb;
+    let children = branches
+        .into_iter()
+        .map(|(b, factor)| {
+            let h = &holders[b];
+            let mut child = g.clone();
+            let c = child.add_inferred(
+                h,
+                format!(
+                    "the container of {whole}: K lets a {} contain it",
+                    kb.label(h)
+                ),
+            );
+            child.relations.push(
+                relation(
+                    whole,
+                    Predicate::In,
+                    &c,
+                    None,
+                    format!("{whole} needs a container; branch p = {p:.3}"),
+                )
+                .into(),
+            );
+            child.explain(format!(
+                "ResolveSpatialContainment: {whole} in inferred {c} (branch p = {p:.3})"
+            ));
+            (factor, child)
+        })
+        .collect();
+    Some(Step::Fork(children))
+}
+
+pub(super) fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
     let ingredients: Vec<usize> = (0..g.relations.len())
         .filter(|&i| g.relations[i].predicate == Predicate::HasIngredient)
         .collect();
@@ -121,20 +191,7 @@ pub(super) fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Opt
             Some(p) if p.predicate == Predicate::In => p.object.clone(),
             Some(_) => continue,
             None => {
-                // An unplaced product is in the container its making uses.
-                let tool = g
-                    .events
-                    .iter()
-                    .filter(|e| e.participants.get("product") == Some(whole))
-                    .flat_map(|e| {
-                        e.participants
-                            .iter()
-                            .filter(|(k, _)| k.starts_with("tool"))
-                            .map(|(_, v)| v.clone())
-                            .collect::<Vec<_>>()
-                    })
-                    .find(|t| placement_violation(kb, g, whole, Predicate::In, t).is_none());
-                if let Some(t) = tool {
+                if let Some(t) = tool_container(&cx.kb, g, whole) {
                     g.relations.push(relation(whole, Predicate::In, &t, None, format!(
                         "a product is in the container its making uses ({t} is a tool of the event producing {whole})")).into());
                     g.explain(format!("ResolveSpatialContainment: {whole} in {t} (the tool container of its making)"));
@@ -143,60 +200,15 @@ pub(super) fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Opt
                 if !cx.guess {
                     continue;
                 }
-                // Else a container whose restrictions name the aggregate (a bowl for a breakfast).
-                let class = g.class_of(whole).to_string();
-                let holders: Vec<String> = kb
-                    .imaginable_subclasses(&crate::context::knowledge::soma("DesignedContainer"))
-                    .into_iter()
-                    .filter(|c| {
-                        kb.restrictions(c, &np("canContain")).iter().any(|r| {
-                            r.kind == RestrictionKind::All
-                                && r.fillers
-                                    .iter()
-                                    .any(|f| !f.starts_with("not(") && kb.is_a(&class, f))
-                        })
-                    })
-                    .collect();
-                if holders.is_empty() {
-                    continue;
+                match fork_holder(g, cx, whole) {
+                    Some(step) => return Some(step),
+                    None => continue,
                 }
-                let p = 1.0 / holders.len() as f64;
-                let branches = cx.branches(&vec![p; holders.len()]);
-                let kb = &cx.kb;
-                let children = branches
-                    .into_iter()
-                    .map(|(b, factor)| {
-                        let h = &holders[b];
-                        let mut child = g.clone();
-                        let c = child.add_inferred(
-                            h,
-                            format!(
-                                "the container of {whole}: K lets a {} contain it",
-                                kb.label(h)
-                            ),
-                        );
-                        child.relations.push(
-                            relation(
-                                whole,
-                                Predicate::In,
-                                &c,
-                                None,
-                                format!("{whole} needs a container; branch p = {p:.3}"),
-                            )
-                            .into(),
-                        );
-                        child.explain(format!(
-                            "ResolveSpatialContainment: {whole} in inferred {c} (branch p = {p:.3})"
-                        ));
-                        (factor, child)
-                    })
-                    .collect();
-                return Some(Step::Fork(children));
             }
         };
         let ingredient = &r.object;
         if g.placement(ingredient).is_none()
-            && placement_violation(kb, g, ingredient, Predicate::In, &container).is_none()
+            && placement_violation(&cx.kb, g, ingredient, Predicate::In, &container).is_none()
         {
             g.relations.push(
                 relation(
