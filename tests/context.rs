@@ -1173,6 +1173,7 @@ fn a_fork_beyond_the_tree_cap_builds_one_drawn_child() {
         texts: Vec::new(),
         guess: true,
         in_flight: 4,
+        held: 0,
     };
     let w = [0.5, 0.3, 0.2];
     // Room for all three: every branch, each with its probability.
@@ -1191,5 +1192,56 @@ fn a_fork_beyond_the_tree_cap_builds_one_drawn_child() {
         let f = *c as f64 / n as f64;
         // Binomial standard error at n = 20,000 is under 0.004.
         assert!((f - p).abs() < 0.015, "{counts:?}");
+    }
+}
+
+/// The (subject, predicate, object) of every relation of every leaf between `a` and `b`,
+/// with how often each leaf holds it.
+fn pair_relations(cu: &ContextUnderstanding, a: &str, b: &str) -> Vec<Vec<(Predicate, usize)>> {
+    cu.leaves()
+        .iter()
+        .map(|g| {
+            let mut out: Vec<(Predicate, usize)> = Vec::new();
+            for r in g
+                .relations
+                .iter()
+                .filter(|r| (r.subject == a && r.object == b) || (r.subject == b && r.object == a))
+            {
+                match out.iter_mut().find(|(p, _)| *p == r.predicate) {
+                    Some(x) => x.1 += 1,
+                    None => out.push((r.predicate, 1)),
+                }
+            }
+            out.sort_by_key(|x| x.0);
+            out
+        })
+        .collect()
+}
+
+#[test]
+fn a_direction_said_again_holds_once_and_implies_near_unless_far_is_said() {
+    let k = k();
+    let text =
+        "The mug is right of the bowl. The mug is right of the bowl. The mug is right of the bowl.";
+    let cu = understand(&k, text, params(4, 1));
+    for leaf in pair_relations(&cu, "mug_1", "bowl_1") {
+        assert_eq!(
+            leaf,
+            vec![(Predicate::RightOf, 1), (Predicate::Near, 1)],
+            "{text}"
+        );
+    }
+    let text = "The mug is right of the bowl. The mug is far from the bowl.";
+    let cu = understand(&k, text, params(4, 1));
+    for leaf in pair_relations(&cu, "mug_1", "bowl_1") {
+        assert_eq!(
+            leaf,
+            vec![(Predicate::RightOf, 1), (Predicate::Far, 1)],
+            "{text}"
+        );
+    }
+    // Every near or far has a drawn degree once the step is understood.
+    for g in cu.leaves() {
+        assert!(g.relations.iter().all(|r| r.degree.is_some()), "{text}");
     }
 }

@@ -7,8 +7,8 @@
 //! either enters the key or fails to compile.
 
 use super::graph::{
-    Claim, Entity, Event, Mention, Properties, Relation, Role, SceneGraph, StatedAttribute,
-    StatementRef, Valued,
+    Claim, Entity, Event, FactsMemo, Mention, OrderMemo, Properties, Relation, Role, SceneGraph,
+    StatedAttribute, StatementRef, Valued,
 };
 use std::hash::{Hash, Hasher};
 use std::sync::Arc;
@@ -36,7 +36,15 @@ impl Hasher for KeyHasher {
     }
 
     fn finish(&self) -> u64 {
-        self.0
+        // Murmur3's finaliser: the multiply-xor rounds above carry a byte into the high
+        // bits only, and hash tables index with the low ones (ids of a few bytes
+        // collided in whole runs of buckets).
+        let mut h = self.0;
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+        h ^ h >> 33
     }
 }
 
@@ -58,6 +66,15 @@ impl<T> Shared<T> {
             value: Arc::new(value),
             key: AtomicU64::new(0),
         }
+    }
+}
+
+impl<T> Shared<T> {
+    /// Where the element lives: equal for holders that share it. While one holder keeps
+    /// it, another's change makes a copy (a new address), so an address unchanged since
+    /// a kept copy means the element is unchanged.
+    pub fn as_ptr(&self) -> *const T {
+        Arc::as_ptr(&self.value)
     }
 }
 
@@ -248,8 +265,14 @@ key_by_fields!(Entity {
     inferred_for,
     mention,
     stated,
-    properties
+    properties,
+    facts
 });
+
+/// Remembered answers of K are not content.
+impl ContentKey for FactsMemo {
+    fn key(&self, _: &mut KeyHasher) {}
+}
 key_by_fields!(Relation {
     subject,
     predicate,
@@ -284,8 +307,15 @@ key_by_fields!(Claim {
     subject,
     property,
     object,
-    statement
+    statement,
+    predicate,
+    vessel_order
 });
+
+/// Remembered answers are not content.
+impl ContentKey for OrderMemo {
+    fn key(&self, _: &mut KeyHasher) {}
+}
 
 /// The key of a graph's content: entities, relations, events and claims.
 pub fn graph_content_key(g: &SceneGraph) -> u64 {

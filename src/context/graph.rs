@@ -133,6 +133,36 @@ pub struct Entity {
     pub stated: Vec<StatedAttribute>,
     /// Resolved properties.
     pub properties: Properties,
+    /// K's [`ClassFacts`](super::knowledge::ClassFacts) of `class_iri`, remembered for
+    /// the [`Knowledge`](super::knowledge::Knowledge) that answered them (the passes ask
+    /// them of every entity at every scan); not part of the graph's content. The
+    /// passes never change an entity's class, so nothing has to forget them.
+    pub facts: FactsMemo,
+}
+
+/// A remembered answer: 0 when none, else the answering [`Knowledge`]'s generation
+/// (upper 48 bits) and the facts as bits. Shared by the graphs that share the entity.
+#[derive(Default)]
+pub struct FactsMemo(pub std::sync::atomic::AtomicU64);
+
+impl Clone for FactsMemo {
+    fn clone(&self) -> FactsMemo {
+        FactsMemo(std::sync::atomic::AtomicU64::new(
+            self.0.load(std::sync::atomic::Ordering::Relaxed),
+        ))
+    }
+}
+
+impl std::fmt::Debug for FactsMemo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("FactsMemo")
+    }
+}
+
+impl PartialEq for FactsMemo {
+    fn eq(&self, _: &FactsMemo) -> bool {
+        true
+    }
 }
 
 /// Names of the relations of a graph.
@@ -283,6 +313,36 @@ pub struct Claim {
     pub object: String,
     /// Where it was said.
     pub statement: StatementRef,
+    /// The spatial predicate of `property` (`None` for another property), read once.
+    pub predicate: Option<Predicate>,
+    /// For a placement between two entities: 1 when the object is a vessel, 2 when not,
+    /// 0 until asked (the containment pass asks it of every claim at every claim it
+    /// applies; an entity's class does not change within a step). Not content.
+    pub vessel_order: OrderMemo,
+}
+
+/// A remembered small answer (0: not yet asked).
+#[derive(Default)]
+pub struct OrderMemo(pub std::sync::atomic::AtomicU8);
+
+impl Clone for OrderMemo {
+    fn clone(&self) -> OrderMemo {
+        OrderMemo(std::sync::atomic::AtomicU8::new(
+            self.0.load(std::sync::atomic::Ordering::Relaxed),
+        ))
+    }
+}
+
+impl std::fmt::Debug for OrderMemo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("OrderMemo")
+    }
+}
+
+impl PartialEq for OrderMemo {
+    fn eq(&self, _: &OrderMemo) -> bool {
+        true
+    }
 }
 
 /// How bad a narrative is.
@@ -404,7 +464,7 @@ pub struct SceneGraph {
     /// Events.
     pub events: Vec<Event>,
     /// Statements not yet turned into relations and events.
-    pub claims: Vec<Claim>,
+    pub claims: Vec<Shared<Claim>>,
     /// What each pass did, in order.
     pub explanation: Explanation,
     /// Plausibility problems found.
@@ -510,6 +570,7 @@ impl SceneGraph {
             mention: None,
             stated: Vec::new(),
             properties: Properties::default(),
+            facts: FactsMemo::default(),
         });
         id
     }

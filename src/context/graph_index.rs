@@ -16,16 +16,23 @@ pub struct GraphIndex<'g> {
     held_by: HashMap<&'g str, &'g str, FastHash>,
 }
 
+/// The first `in` or `on` relation of each subject, as [`GraphIndex::placement`] gives
+/// it, without the rest of the index.
+pub fn placements(g: &SceneGraph) -> HashMap<&str, &Relation, FastHash> {
+    // Sized once: growing it rehashed every id several times per index.
+    let mut placement = HashMap::with_capacity_and_hasher(g.entities.len(), FastHash::default());
+    for r in g.relations.iter().filter(|r| r.predicate.is_placement()) {
+        placement.entry(r.subject.as_str()).or_insert(&**r);
+    }
+    placement
+}
+
 impl<'g> GraphIndex<'g> {
     /// Indexes `g`; `kb` says which events hold an object (SOMA's Holding).
     pub fn new(kb: &Knowledge, g: &'g SceneGraph) -> GraphIndex<'g> {
-        let mut placement = HashMap::default();
+        let placement = placements(g);
         let mut ingredients = HashSet::default();
         for r in &g.relations {
-            if r.predicate.is_placement() {
-                // The first placement, as SceneGraph::placement finds it.
-                placement.entry(r.subject.as_str()).or_insert(&**r);
-            }
             if r.predicate == Predicate::HasIngredient {
                 ingredients.insert(r.object.as_str());
             }
@@ -40,12 +47,12 @@ impl<'g> GraphIndex<'g> {
         }
         GraphIndex {
             // The first entity of an id, as SceneGraph::entity finds it.
-            entities: g
-                .entities
-                .iter()
-                .rev()
-                .map(|e| (e.id.as_str(), &**e))
-                .collect(),
+            entities: {
+                let mut m =
+                    HashMap::with_capacity_and_hasher(g.entities.len(), FastHash::default());
+                m.extend(g.entities.iter().rev().map(|e| (e.id.as_str(), &**e)));
+                m
+            },
             placement,
             ingredients,
             held_by,

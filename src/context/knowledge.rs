@@ -2,9 +2,11 @@
 //! that the answer can be quoted in an explanation.
 
 use super::content_key::FastHash;
+use super::graph::Entity;
 use crate::ontology::{Restriction, RestrictionKind, WorldOntology};
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 
 /// `np:` namespace.
 pub const NP: &str = "http://www.naivphys.org/ont/naivphys.owl#";
@@ -70,6 +72,40 @@ pub struct ClassFacts {
     pub decomposed: bool,
 }
 
+impl ClassFacts {
+    fn bits(self) -> u16 {
+        [
+            self.aggregate,
+            self.fluid,
+            self.vessel,
+            self.room,
+            self.stands_on_floor,
+            self.supports,
+            self.sized,
+            self.weighed,
+            self.decomposed,
+        ]
+        .iter()
+        .enumerate()
+        .fold(0, |b, (i, &x)| b | (x as u16) << i)
+    }
+
+    fn from_bits(b: u16) -> ClassFacts {
+        let x = |i: u32| b >> i & 1 == 1;
+        ClassFacts {
+            aggregate: x(0),
+            fluid: x(1),
+            vessel: x(2),
+            room: x(3),
+            stands_on_floor: x(4),
+            supports: x(5),
+            sized: x(6),
+            weighed: x(7),
+            decomposed: x(8),
+        }
+    }
+}
+
 /// K as the passes query it.
 pub struct Knowledge<'a> {
     /// The ontology.
@@ -78,6 +114,7 @@ pub struct Knowledge<'a> {
     flags: Memo<bool>,
     dispositions: Memo<bool>,
     class_facts: RefCell<HashMap<String, ClassFacts, FastHash>>,
+    generation: u64,
     inherited: Memo<Option<(String, String)>>,
     restrictions: Memo<Vec<&'a Restriction>>,
 }
@@ -99,11 +136,16 @@ fn remembered<T: Clone>(
     v
 }
 
+/// Generations of [`Knowledge`]: each instance answers with its own, so an entity's
+/// remembered facts ([`FactsMemo`]) are never read back by another (K may have changed).
+static GENERATION: AtomicU64 = AtomicU64::new(1);
+
 impl<'a> Knowledge<'a> {
     /// Wraps `k`.
     pub fn new(k: &'a WorldOntology) -> Knowledge<'a> {
         Knowledge {
             k,
+            generation: GENERATION.fetch_add(1, Relaxed),
             is_a: RefCell::default(),
             flags: RefCell::default(),
             dispositions: RefCell::default(),
@@ -253,6 +295,19 @@ impl<'a> Knowledge<'a> {
                 || self.has_restrictions(class, &np("hasIngredient")),
         };
         self.class_facts.borrow_mut().insert(class.to_string(), f);
+        f
+    }
+
+    /// The [`ClassFacts`] of entity `e`'s class, remembered in the entity.
+    pub fn entity_facts(&self, e: &Entity) -> ClassFacts {
+        let memo = e.facts.0.load(Relaxed);
+        if memo >> 16 == self.generation {
+            return ClassFacts::from_bits(memo as u16);
+        }
+        let f = self.facts(&e.class_iri);
+        e.facts
+            .0
+            .store(self.generation << 16 | f.bits() as u64, Relaxed);
         f
     }
 

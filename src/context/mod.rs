@@ -20,12 +20,13 @@ pub use knowledge::Knowledge;
 
 use crate::narrative::{self, Diagnostic, Vocabulary, parse_narrative};
 use crate::ontology::WorldOntology;
+use content_key::FastHash;
 use graph::StatementRef;
 use knowledge::{np, short};
 use passes::PassContext;
 use rand_core::SeedableRng;
 use serde_json::{Value, json};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 
 /// Probability of an entity changing room between steps with no statement that it moved.
 pub const UNEXPLAINED_JUMP: f64 = 0.05;
@@ -238,6 +239,7 @@ impl ContextUnderstanding {
             texts: self.texts.clone(),
             guess: false,
             in_flight: 0,
+            held: 0,
         };
         let start: Vec<SceneGraph> = if self.carried.is_empty() {
             vec![SceneGraph::default()]
@@ -257,7 +259,7 @@ impl ContextUnderstanding {
                 })
                 .collect()
         };
-        let rooms_before: Vec<Placements> = start.iter().map(|g| placements(&cx.kb, g)).collect();
+        let before: Vec<SceneGraph> = start.clone();
         let parsed: Vec<narrative::Statement> = statements.iter().map(|s| s.1.clone()).collect();
         let e1 = passes::syntactic_parsing(&parsed);
         let graphs: Vec<SceneGraph> = start
@@ -269,34 +271,31 @@ impl ContextUnderstanding {
                 g
             })
             .collect();
-        let mut graphs = passes::symbol_grounding(graphs, statements);
-        let mut iterations = 0;
-        let mut stable = false;
-        while iterations < self.params.max_iter {
-            iterations += 1;
-            let before: Vec<u64> = graphs.iter().map(SceneGraph::content_key).collect();
-            graphs = passes::infer_role_in_event(graphs, &mut cx);
-            graphs = passes::infer_potential_role_player(graphs, &mut cx);
-            graphs = passes::refine_concept_definition(graphs, &mut cx);
-            graphs = passes::resolve_coreference(graphs, &mut cx);
-            graphs = passes::resolve_event_participant(graphs, &mut cx);
-            graphs = spatial::resolve_spatial_containment(graphs, &mut cx);
-            graphs = spatial::resolve_spatial_direction(graphs, &mut cx);
-            graphs = spatial::resolve_spatial_proximity(graphs, &mut cx);
-            graphs = properties::resolve_object_properties(graphs, &mut cx);
-            let after: Vec<u64> = graphs.iter().map(SceneGraph::content_key).collect();
-            if before == after {
-                if cx.guess {
-                    stable = true;
-                    break;
-                }
-                // What was said is stable: now fill the gaps.
-                cx.guess = true;
-            }
-        }
+        let graphs = passes::symbol_grounding(graphs, statements);
+        let (graphs, iterations, stable) = repeat_passes(graphs, &mut cx, self.params.max_iter);
+        let graphs = spatial::draw_proximity_degrees(graphs, &mut cx);
+        let mut graphs = properties::fill_object_properties(graphs, &mut cx);
+        let before_ix: Vec<graph_index::GraphIndex> = before
+            .iter()
+            .map(|g| graph_index::GraphIndex::new(&cx.kb, g))
+            .collect();
+        // The placement relations of each previous graph, by address: `before` keeps
+        // them, so a leaf's placement at another address is new or changed.
+        let before_placements: Vec<HashSet<*const graph::Relation, FastHash>> = before
+            .iter()
+            .map(|g| {
+                g.relations
+                    .iter()
+                    .filter(|r| r.predicate.is_placement())
+                    .map(|r| r.as_ptr())
+                    .collect()
+            })
+            .collect();
         for g in &mut graphs {
             if t > 0 {
-                transition_check(&cx.kb, g, &rooms_before[g.origin], t);
+                let o = g.origin;
+                let was = (&before[o], &before_ix[o], &before_placements[o]);
+                transition_check(&cx.kb, g, was, t);
             }
             let f: f64 = g.transition.iter().map(|x| x.0).product();
             g.weight *= f;
@@ -352,51 +351,138 @@ impl ContextUnderstanding {
     }
 }
 
-/// Entity → (placement relation, room) before a step.
-/// Each placed entity's placement (predicate name, object) and room.
-fn placements(kb: &Knowledge, g: &SceneGraph) -> Placements {
-    let ix = graph_index::GraphIndex::new(kb, g);
-    g.entities
-        .iter()
-        .filter_map(|e| {
-            let p = ix.placement(&e.id)?;
-            let room = ix.room_of(kb, &e.id)?;
-            Some((
-                e.id.clone(),
-                ((p.predicate, p.object.clone()), room.to_string()),
-            ))
-        })
-        .collect()
-}
+/// A pass of the repeated loop.
+type Pass = fn(Vec<SceneGraph>, &mut PassContext) -> Vec<SceneGraph>;
 
-type Placements = BTreeMap<String, ((Predicate, String), String)>;
+/// The passes of lines 4-22, in the order they repeat.
+const PASSES: [Pass; 9] = [
+    passes::infer_role_in_event,
+    passes::infer_potential_role_player,
+    passes::refine_concept_definition,
+    passes::resolve_coreference,
+    passes::resolve_event_participant,
+    spatial::resolve_spatial_containment,
+    spatial::resolve_spatial_direction,
+    spatial::resolve_spatial_proximity,
+    properties::resolve_object_properties,
+];
 
-/// An entity whose own placement changed and whose room changed, with no navigation of
-/// its own to explain it, jumped: a low transition probability and a warning.
-fn transition_check(kb: &Knowledge, g: &mut SceneGraph, before: &Placements, t: usize) {
-    // Rooms are walked only for the entities whose placement changed: most did not.
-    let mut jumped: Vec<(&String, &String, String)> = Vec::new();
-    {
-        let ix = graph_index::GraphIndex::new(kb, g);
-        for (id, (place, room)) in before {
-            let Some(p) = ix.placement(id) else {
-                continue;
-            };
-            if p.object == place.1 && p.predicate == place.0 {
-                continue;
+/// The passes repeated until the graphs are stable (lines 3-22), first on what was said,
+/// then with gap filling on (`cx.guess`): (graphs, repetitions, stable before MaxIter).
+///
+/// A graph is stable once every pass in a row has left it as it was (same content
+/// key), so a pass is not run again on a graph that it and every pass after it have
+/// already seen unchanged: a graph changed last by pass j needs only the passes before
+/// j in the next repetition to show it is stable (repeating the whole round cost most
+/// of the time of a long run). Each graph goes through a pass on its own, in order,
+/// with the other graphs counted against the leaf cap, as when they went together.
+fn repeat_passes(
+    mut graphs: Vec<SceneGraph>,
+    cx: &mut PassContext,
+    max_iter: usize,
+) -> (Vec<SceneGraph>, usize, bool) {
+    // Passes in a row that left each graph unchanged.
+    let mut quiet: Vec<usize> = vec![0; graphs.len()];
+    let mut iterations = 0;
+    while iterations < max_iter {
+        iterations += 1;
+        for pass in PASSES {
+            let mut out = Vec::with_capacity(graphs.len());
+            let mut out_quiet = Vec::with_capacity(graphs.len());
+            let n = graphs.len();
+            for (i, (g, q)) in graphs.into_iter().zip(quiet).enumerate() {
+                if q >= PASSES.len() {
+                    out.push(g);
+                    out_quiet.push(q);
+                    continue;
+                }
+                let key = g.content_key();
+                cx.held = out.len() + (n - i - 1);
+                let children = pass(vec![g], cx);
+                let unchanged = children.len() == 1 && children[0].content_key() == key;
+                for c in children {
+                    out.push(c);
+                    out_quiet.push(if unchanged { q + 1 } else { 0 });
+                }
             }
-            let Some(room2) = ix.room_of(kb, id) else {
-                continue;
-            };
-            if room2 != room {
-                jumped.push((id, room, room2.to_string()));
+            cx.held = 0;
+            graphs = out;
+            quiet = out_quiet;
+            if quiet.iter().all(|q| *q >= PASSES.len()) {
+                if cx.guess {
+                    return (graphs, iterations, true);
+                }
+                // What was said is stable: now fill the gaps.
+                cx.guess = true;
+                quiet.iter_mut().for_each(|q| *q = 0);
+                break;
             }
         }
     }
+    (graphs, iterations, false)
+}
+
+/// An entity whose own placement changed and whose room changed, with no navigation of
+/// its own to explain it, jumped: a low transition probability and a warning. `was` is
+/// the previous graph, its index and the addresses of its placements: an entity's first
+/// placement can only have changed where one of its placements is at a new address or
+/// one of the old ones is gone, and rooms are walked only for the entities whose
+/// placement did change: most did not.
+fn transition_check(
+    kb: &Knowledge,
+    g: &mut SceneGraph,
+    was: (
+        &SceneGraph,
+        &graph_index::GraphIndex,
+        &HashSet<*const graph::Relation, FastHash>,
+    ),
+    t: usize,
+) {
+    let (before, bix, kept) = was;
+    let mut jumped: Vec<(String, String, String)> = Vec::new();
+    {
+        let now: HashSet<*const graph::Relation, FastHash> = g
+            .relations
+            .iter()
+            .filter(|r| r.predicate.is_placement())
+            .map(|r| r.as_ptr())
+            .collect();
+        let added = g
+            .relations
+            .iter()
+            .filter(|r| r.predicate.is_placement() && !kept.contains(&r.as_ptr()));
+        let gone = before
+            .relations
+            .iter()
+            .filter(|r| r.predicate.is_placement() && !now.contains(&r.as_ptr()));
+        let mut candidates: Vec<&str> = added.chain(gone).map(|r| r.subject.as_str()).collect();
+        candidates.sort_unstable();
+        candidates.dedup();
+        let mut ix = None;
+        for id in candidates {
+            let Some(p0) = bix.placement(id) else {
+                continue;
+            };
+            let Some(p1) = g.placement(id) else {
+                continue;
+            };
+            if p0.object == p1.object && p0.predicate == p1.predicate {
+                continue;
+            }
+            let ix = ix.get_or_insert_with(|| graph_index::GraphIndex::new(kb, g));
+            let (Some(room), Some(room2)) = (bix.room_of(kb, id), ix.room_of(kb, id)) else {
+                continue;
+            };
+            if room2 != room {
+                jumped.push((id.to_string(), room.to_string(), room2.to_string()));
+            }
+        }
+    }
+    // In the order of the ids, as the warnings always came.
     for (id, room, room2) in jumped {
         let moved = g.events.iter().any(|e| {
             kb.is_a(&e.class_iri, &np("Navigating"))
-                && e.participants.get("agent") == Some(id)
+                && e.participants.get("agent") == Some(&id)
                 && e.statement.is_some_and(|s| s.step == t)
         });
         if !moved {

@@ -29,6 +29,9 @@ pub struct PassContext<'a> {
     /// Graphs the running pass holds besides the one it is applied to (set by [`drive`]):
     /// with `max_graphs`, what decides whether a fork may expand.
     pub in_flight: usize,
+    /// Graphs of the step outside the running pass's input (the others of a
+    /// repetition, when a pass runs on one graph at a time): counted in `in_flight`.
+    pub held: usize,
 }
 
 impl PassContext<'_> {
@@ -112,7 +115,7 @@ pub fn drive(
             done.push(g);
             continue;
         }
-        cx.in_flight = done.len() + work.len();
+        cx.in_flight = cx.held + done.len() + work.len();
         match step(&mut g, cx) {
             Step::Done => done.push(g),
             Step::Again => work.push(g),
@@ -130,7 +133,7 @@ pub fn drive(
 /// The p joint draws of a pass's continuous elements: p children of weight 1/p, each
 /// drawn by `draw` (in order, from the one random stream) and explained by `what`.
 pub fn fork_draws(
-    g: &SceneGraph,
+    g: &mut SceneGraph,
     cx: &mut PassContext,
     what: &str,
     mut draw: impl FnMut(&mut SceneGraph, &mut PassContext),
@@ -138,13 +141,31 @@ pub fn fork_draws(
     let p = cx.p.max(1);
     let w = 1.0 / p as f64;
     let branches = cx.branches(&vec![w; p]);
+    fork_each(g, branches, |child, _| {
+        draw(child, cx);
+        child.explain(format!("{what} ({p} samples, p = {w:.3} each)"));
+    })
+}
+
+/// The children of a fork, `make` applied to a copy of `g` for each branch (index,
+/// factor); a fork of one branch (beyond the leaf cap, where it holds the branch drawn)
+/// changes `g` itself instead of a copy: copying the graph cost more than the change.
+pub fn fork_each(
+    g: &mut SceneGraph,
+    branches: Vec<(usize, f64)>,
+    mut make: impl FnMut(&mut SceneGraph, usize),
+) -> Step {
+    if let [(b, factor)] = branches[..] {
+        make(g, b);
+        g.weight *= factor;
+        return Step::Again;
+    }
     Step::Fork(
         branches
             .into_iter()
-            .map(|(_, factor)| {
+            .map(|(b, factor)| {
                 let mut child = g.clone();
-                draw(&mut child, cx);
-                child.explain(format!("{what} ({p} samples, p = {w:.3} each)"));
+                make(&mut child, b);
                 (factor, child)
             })
             .collect(),
@@ -227,6 +248,7 @@ fn mention(g: &mut SceneGraph, np: &narrative::NounPhrase, at: StatementRef) -> 
             })
             .collect(),
         properties: Properties::default(),
+        facts: FactsMemo::default(),
     });
     id
 }
@@ -243,12 +265,17 @@ fn ground_statement(g: &mut SceneGraph, at: StatementRef, s: &narrative::Stateme
             ..
         } => {
             let object = mention(g, object, at);
-            g.claims.push(Claim {
-                subject,
-                property: property_iri.clone(),
-                object,
-                statement: at,
-            });
+            g.claims.push(
+                Claim {
+                    subject,
+                    property: property_iri.clone(),
+                    object,
+                    statement: at,
+                    predicate: Predicate::from_property(property_iri),
+                    vessel_order: OrderMemo::default(),
+                }
+                .into(),
+            );
         }
         narrative::Predicate::Event {
             event_iri, object, ..
@@ -408,33 +435,46 @@ pub fn infer_potential_role_player(
 ) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
         let mut lines = Vec::new();
-        let resolved: Vec<(String, String)> = g
+        let resolved: Vec<(&str, &str)> = g
             .entities
             .iter()
             .filter(|e| !is_mention(&e.id) && e.part_of.is_none())
-            .map(|e| (e.id.clone(), e.class_iri.clone()))
+            .map(|e| (e.id.as_str(), e.class_iri.as_str()))
             .collect();
-        for e in &mut g.events {
-            for r in &mut e.roles {
-                let c: Vec<String> = resolved
+        // Candidates that changed, by (event, role) index: the entities are borrowed
+        // while the events are read, then the events are changed.
+        let mut changed: Vec<(usize, usize, Vec<String>)> = Vec::new();
+        for (i, e) in g.events.iter().enumerate() {
+            for (j, r) in e.roles.iter().enumerate() {
+                let c: Vec<&str> = resolved
                     .iter()
                     .filter(|(_, class)| cx.kb.is_a(class, &r.filler))
-                    .map(|(id, _)| id.clone())
+                    .map(|(id, _)| *id)
                     .collect();
-                if c != r.candidates {
-                    lines.push(format!(
-                        "{}.{}: {}",
-                        e.id,
-                        r.name,
-                        if c.is_empty() {
-                            "no candidate yet".to_string()
-                        } else {
-                            c.join(", ")
-                        }
-                    ));
-                    r.candidates = c;
+                if !c
+                    .iter()
+                    .copied()
+                    .eq(r.candidates.iter().map(String::as_str))
+                {
+                    changed.push((i, j, c.into_iter().map(str::to_string).collect()));
                 }
             }
+        }
+        drop(resolved);
+        for (i, j, c) in changed {
+            let e = &mut g.events[i];
+            let r = &mut e.roles[j];
+            lines.push(format!(
+                "{}.{}: {}",
+                e.id,
+                r.name,
+                if c.is_empty() {
+                    "no candidate yet".to_string()
+                } else {
+                    c.join(", ")
+                }
+            ));
+            r.candidates = c;
         }
         for l in lines {
             g.explain(format!("InferPotentialRolePlayer: {l}"));
@@ -504,13 +544,16 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         if refine_event_class(g, &cx.kb) {
             return Step::Again;
         }
-        // Decomposition: parts and ingredients.
-        let ids: Vec<(String, String)> = g
+        // Decomposition: parts and ingredients, of the entities whose class has any.
+        let ids: Vec<(&str, &str)> = g
             .entities
             .iter()
-            .filter(|e| !is_mention(&e.id))
-            .map(|e| (e.id.clone(), e.class_iri.clone()))
+            .filter(|e| !is_mention(&e.id) && cx.kb.entity_facts(e).decomposed)
+            .map(|e| (e.id.as_str(), e.class_iri.as_str()))
             .collect();
+        if ids.is_empty() {
+            return Step::Done;
+        }
         // Parts and ingredients had, by whole: looked up, not scanned for per entity.
         let mut had: std::collections::HashMap<(&str, Predicate), Vec<&str>> =
             std::collections::HashMap::new();
@@ -525,12 +568,12 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         }
         let (has_part, has_ingredient) = (np("hasPart"), np("hasIngredient"));
         let mut wanted = None;
-        'entities: for (id, class) in &ids {
+        'entities: for &(id, class) in &ids {
             for (prop, pred) in [
                 (&has_part, Predicate::HasPart),
                 (&has_ingredient, Predicate::HasIngredient),
             ] {
-                if !cx.kb.facts(class).decomposed || !cx.kb.has_restrictions(class, prop) {
+                if !cx.kb.has_restrictions(class, prop) {
                     continue;
                 }
                 for r in cx.kb.restrictions(class, prop) {
@@ -543,19 +586,19 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                         continue;
                     };
                     let have = had
-                        .get(&(id.as_str(), pred))
+                        .get(&(id, pred))
                         .into_iter()
                         .flatten()
                         .filter(|o| cx.kb.is_a(g.class_of(o), filler))
                         .count() as u32;
                     if have < n {
-                        wanted = Some((id.clone(), pred, r));
+                        wanted = Some((id.to_string(), pred, r));
                         break 'entities;
                     }
                 }
             }
         }
-        drop(had);
+        drop((had, ids));
         match wanted {
             Some((id, pred, r)) => add_part(g, cx, &id, pred, r),
             None => Step::Done,
@@ -742,8 +785,11 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
             }
         };
         for c in &mut g.claims {
-            rename(&mut c.subject);
-            rename(&mut c.object);
+            if renamed.contains_key(c.subject.as_str()) || renamed.contains_key(c.object.as_str()) {
+                let c = c.make_mut();
+                rename(&mut c.subject);
+                rename(&mut c.object);
+            }
         }
         for ev in &mut g.events {
             if let Some((s, o)) = &mut ev.stated_players {
@@ -772,15 +818,13 @@ pub fn resolve_event_participant(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
             if g.events[i].roles.is_empty() {
                 continue;
             }
-            if let Some((s, o)) = g.events[i].stated_players.clone() {
-                if is_mention(&s) || is_mention(&o) {
+            let ev = &g.events[i];
+            if let Some((s, o)) = &ev.stated_players {
+                if is_mention(s) || is_mention(o) {
                     continue;
                 }
-                if !g.events[i]
-                    .participants
-                    .values()
-                    .any(|p| *p == s || *p == o)
-                {
+                if !ev.participants.values().any(|p| p == s || p == o) {
+                    let (s, o) = (s.clone(), o.clone());
                     assign_stated_players(g, cx, i, &s, &o);
                     return Step::Again;
                 }
@@ -848,8 +892,39 @@ fn assign_stated_players(g: &mut SceneGraph, cx: &PassContext, i: usize, s: &str
 /// The first required role of event `i` left empty takes a candidate or a new inferred
 /// entity of its filler class; whether one did.
 fn fill_required_role(g: &mut SceneGraph, cx: &PassContext, i: usize) -> bool {
-    let ev = g.events[i].clone();
-    for r in &ev.roles {
+    let Some((k, candidate)) = required_role_fill(g, cx, i) else {
+        return false;
+    };
+    let ev = &g.events[i];
+    let (ev_id, r) = (ev.id.clone(), ev.roles[k].clone());
+    let (who, how) = match candidate {
+        Ok(c) => (c, "the only fitting entity known"),
+        Err(class) => {
+            let id = g.add_inferred(&class, format!("the {} of {ev_id} ({})", r.name, r.axiom));
+            (id, "inferred: no fitting entity known")
+        }
+    };
+    let e = &mut g.events[i];
+    e.why
+        .push(format!("{who} is the {}: {how} ({})", r.name, r.axiom));
+    e.participants.insert(r.name.clone(), who.clone());
+    g.explain(format!(
+        "ResolveEventParticipant: {ev_id}.{} = {who} ({how}; {})",
+        r.name, r.axiom
+    ));
+    true
+}
+
+/// What [`fill_required_role`] would do to event `i`, read without changing the graph
+/// (asked of every event at every application): the role's index and its candidate
+/// (`Ok`) or the class of the entity to infer (`Err`).
+fn required_role_fill(
+    g: &SceneGraph,
+    cx: &PassContext,
+    i: usize,
+) -> Option<(usize, Result<String, String>)> {
+    let ev = &g.events[i];
+    for (k, r) in ev.roles.iter().enumerate() {
         if r.min == 0 || ev.participants.contains_key(&r.name) {
             continue;
         }
@@ -858,39 +933,23 @@ fn fill_required_role(g: &mut SceneGraph, cx: &PassContext, i: usize) -> bool {
             .as_ref()
             .is_some_and(|(s, o)| is_mention(s) || is_mention(o))
         {
-            break;
+            return None;
         }
         let taken: Vec<&String> = ev.participants.values().collect();
         let candidate = r
             .candidates
             .iter()
             .rev()
-            .find(|c| !taken.contains(c) && g.entity(c).is_some())
-            .cloned();
-        let (who, how) = match candidate {
-            Some(c) => (c, "the only fitting entity known".to_string()),
-            None => {
-                let class = if concrete(&cx.kb, &r.filler) {
-                    r.filler.clone()
-                } else if cx.kb.is_a(&np("Robot"), &r.filler) {
-                    np("Robot")
-                } else {
-                    continue;
-                };
-                let id =
-                    g.add_inferred(&class, format!("the {} of {} ({})", r.name, ev.id, r.axiom));
-                (id, "inferred: no fitting entity known".to_string())
-            }
-        };
-        let e = &mut g.events[i];
-        e.why
-            .push(format!("{who} is the {}: {how} ({})", r.name, r.axiom));
-        e.participants.insert(r.name.clone(), who.clone());
-        g.explain(format!(
-            "ResolveEventParticipant: {}.{} = {who} ({how}; {})",
-            ev.id, r.name, r.axiom
-        ));
-        return true;
+            .find(|c| !taken.contains(c) && g.entity(c).is_some());
+        if let Some(c) = candidate {
+            return Some((k, Ok(c.clone())));
+        }
+        if concrete(&cx.kb, &r.filler) {
+            return Some((k, Err(r.filler.clone())));
+        }
+        if cx.kb.is_a(&np("Robot"), &r.filler) {
+            return Some((k, Err(np("Robot"))));
+        }
     }
-    false
+    None
 }

@@ -4,7 +4,7 @@
 
 use super::graph::*;
 use super::knowledge::{Knowledge, np, short};
-use super::passes::{PassContext, Step, drive, fork_draws};
+use super::passes::{PassContext, Step, drive, fork_draws, fork_each};
 use crate::narrative::WordClass;
 
 /// Probability of a stated property changing between steps with nothing to explain it.
@@ -124,7 +124,7 @@ fn apply_stated(g: &mut SceneGraph, i: usize, cx: &mut PassContext) {
 
 /// Uniform branches over `values` for property `what` of entity `i`.
 fn fork_uniform(
-    g: &SceneGraph,
+    g: &mut SceneGraph,
     cx: &mut PassContext,
     i: usize,
     values: Vec<String>,
@@ -133,32 +133,25 @@ fn fork_uniform(
 ) -> Step {
     let p = 1.0 / values.len() as f64;
     let branches = cx.branches(&vec![p; values.len()]);
-    Step::Fork(
-        branches
-            .into_iter()
-            .map(|(b, factor)| {
-                let v = &values[b];
-                let mut child = g.clone();
-                let id = child.entities[i].id.clone();
-                let s = child
-                    .entity_at_mut(i)
-                    .properties
-                    .slot_mut(what)
-                    .expect("slot");
-                *s = Some(Valued {
-                    value: v.clone(),
-                    stated: None,
-                    why: format!("{why}; drawn uniformly (p = {p:.3})"),
-                });
-                child.explain(format!(
-                    "ResolveObjectProperties: {id} {} {} ({why}; branch p = {p:.3})",
-                    what.name(),
-                    short(v)
-                ));
-                (factor, child)
-            })
-            .collect(),
-    )
+    fork_each(g, branches, |child, b| {
+        let v = &values[b];
+        let id = child.entities[i].id.clone();
+        let s = child
+            .entity_at_mut(i)
+            .properties
+            .slot_mut(what)
+            .expect("slot");
+        *s = Some(Valued {
+            value: v.clone(),
+            stated: None,
+            why: format!("{why}; drawn uniformly (p = {p:.3})"),
+        });
+        child.explain(format!(
+            "ResolveObjectProperties: {id} {} {} ({why}; branch p = {p:.3})",
+            what.name(),
+            short(v)
+        ));
+    })
 }
 
 /// K's defaults for every entity in one sweep (repeated while a part still waits for its
@@ -171,17 +164,26 @@ fn discrete_defaults(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
         let mut swept = false;
         for i in 0..g.entities.len() {
             let e = &g.entities[i];
-            if is_mention(&e.id) || cx.kb.is_aggregate(&e.class_iri) {
+            if is_mention(&e.id) || cx.kb.entity_facts(e).aggregate {
                 continue;
             }
             if e.part_of.is_some() {
                 swept |= part_like_whole(g, i);
                 continue;
             }
-            match entity_defaults(g, i, cx) {
-                Defaults::Applied => swept = true,
-                Defaults::Settled => {}
-                Defaults::Open(fork) => return Some(fork),
+            loop {
+                match entity_defaults(g, i, cx) {
+                    Defaults::Applied => swept = true,
+                    Defaults::Settled => {}
+                    // One branch drawn (beyond the leaf cap): this graph took it; the
+                    // same entity may still lack another property.
+                    Defaults::Open(Step::Again) => {
+                        swept = true;
+                        continue;
+                    }
+                    Defaults::Open(fork) => return Some(fork),
+                }
+                break;
             }
         }
         if !swept {
@@ -193,6 +195,10 @@ fn discrete_defaults(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
 
 /// A part is made like its whole: its material and colour copied where it has none.
 fn part_like_whole(g: &mut SceneGraph, i: usize) -> bool {
+    let p = &g.entities[i].properties;
+    if p.material.is_some() && p.color.is_some() {
+        return false;
+    }
     let Some(whole) = g.entities[i].part_of.clone() else {
         return false;
     };
@@ -383,10 +389,17 @@ fn size_range(
 }
 
 fn needs_draw(kb: &Knowledge, e: &Entity) -> bool {
-    if is_mention(&e.id) || e.part_of.is_some() || kb.is_aggregate(&e.class_iri) {
+    let p = &e.properties;
+    if p.size_m.is_some() && p.mass_kg.is_some() && p.fill_fraction.is_some()
+        || is_mention(&e.id)
+        || e.part_of.is_some()
+    {
         return false;
     }
-    let (p, f) = (&e.properties, kb.facts(&e.class_iri));
+    let f = kb.entity_facts(e);
+    if f.aggregate {
+        return false;
+    }
     (p.size_m.is_none() && f.sized)
         || (p.mass_kg.is_none() && f.weighed)
         || (p.fill_fraction.is_none() && f.fluid)
@@ -449,9 +462,9 @@ fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
     }
 }
 
-/// ResolveObjectProperties: stated attributes first (a disjoint second value is a
-/// contradiction), then K's defaults, then uniform choices, then p joint draws of the
-/// continuous properties.
+/// ResolveObjectProperties (line 20), what was said: every stated colour, material,
+/// size word and mass applied, checked against K's ranges and against what the same
+/// step said before.
 pub fn resolve_object_properties(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
         if let Some(i) = g
@@ -462,9 +475,18 @@ pub fn resolve_object_properties(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
             apply_stated(g, i, cx);
             return Step::Again;
         }
-        if !cx.guess {
-            return Step::Done;
-        }
+        Step::Done
+    })
+}
+
+/// ResolveObjectProperties' gaps: the shape family, material and colour K gives each
+/// entity (a uniform fork where it gives none), then sizes, masses and fill fractions
+/// drawn in K's ranges (p joint draws per graph). No other pass reads these within a
+/// step (coreference reads colour and material, but every mention is resolved before
+/// gaps are filled), so they are filled once the graphs are stable, not inside the
+/// repetitions: a fork here needs no second round to show that nothing else changes.
+pub fn fill_object_properties(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
         if let Some(s) = discrete_defaults(g, cx) {
             return s;
         }

@@ -180,10 +180,6 @@ pub(super) fn is_vessel(kb: &Knowledge, class: &str) -> bool {
     kb.facts(class).vessel
 }
 
-pub(super) fn stands_on_floor(kb: &Knowledge, class: &str) -> bool {
-    kb.facts(class).stands_on_floor
-}
-
 /// The vessels a fluid can be in: K's annotated alternatives, else (uniformly) every
 /// imaginable container whose restrictions admit it.
 pub fn vessel_alternatives(kb: &Knowledge, fluid: &str) -> Vec<Alternative> {
@@ -226,28 +222,36 @@ pub(super) fn remove_placement(g: &mut SceneGraph, id: &str) -> Option<Shared<Re
 /// first: "on the table" then moves the vessel, not the fluid), else the first `in` or
 /// `on`. Asks K once per class: this runs once per claim applied.
 pub(super) fn first_placement_claim(kb: &Knowledge, g: &SceneGraph) -> Option<usize> {
+    use std::sync::atomic::Ordering::Relaxed;
     let mut best: Option<(u8, usize)> = None;
     let mut vessel: Vec<(&str, bool)> = Vec::new();
     for (i, c) in g.claims.iter().enumerate() {
-        let Some(p) = Predicate::from_property(&c.property).filter(|p| p.is_placement()) else {
+        let Some(p) = c.predicate.filter(|p| p.is_placement()) else {
             continue;
         };
         if is_mention(&c.subject) || is_mention(&c.object) {
             continue;
         }
-        let order = if p == Predicate::In {
-            let class = g.class_of(&c.object);
-            let v = match vessel.iter().find(|(k, _)| *k == class) {
-                Some(&(_, v)) => v,
-                None => {
-                    let v = is_vessel(kb, class);
-                    vessel.push((class, v));
-                    v
-                }
-            };
-            if v { 0 } else { 1 }
-        } else {
-            1
+        let order = match c.vessel_order.0.load(Relaxed) {
+            0 => {
+                let order = if p == Predicate::In {
+                    let class = g.class_of(&c.object);
+                    let v = match vessel.iter().find(|(k, _)| *k == class) {
+                        Some(&(_, v)) => v,
+                        None => {
+                            let v = is_vessel(kb, class);
+                            vessel.push((class, v));
+                            v
+                        }
+                    };
+                    if v { 0 } else { 1 }
+                } else {
+                    1
+                };
+                c.vessel_order.0.store(order + 1, Relaxed);
+                order
+            }
+            o => o - 1,
         };
         if best.is_none_or(|(o, _)| order < o) {
             best = Some((order, i));
@@ -312,9 +316,7 @@ pub(super) fn break_placement_cycle(
 /// Index of the first claim of a predicate `want` accepts whose ends are both entities.
 pub(super) fn resolved_claim(g: &SceneGraph, want: impl Fn(Predicate) -> bool) -> Option<usize> {
     g.claims.iter().position(|c| {
-        !is_mention(&c.subject)
-            && !is_mention(&c.object)
-            && Predicate::from_property(&c.property).is_some_and(&want)
+        !is_mention(&c.subject) && !is_mention(&c.object) && c.predicate.is_some_and(&want)
     })
 }
 
@@ -326,8 +328,8 @@ pub(super) fn take_claim(
     i: usize,
     pass: &str,
 ) -> Option<(Claim, Predicate, String)> {
-    let c = g.claims.remove(i);
-    let pred = Predicate::from_property(&c.property).expect("a spatial claim");
+    let c = Claim::clone(&g.claims.remove(i));
+    let pred = c.predicate.expect("a spatial claim");
     let quote = cx.quote(c.statement);
     if c.subject == c.object {
         g.flag(
@@ -468,7 +470,7 @@ pub(super) fn placed_entity(
                 g.flag(Verdict::Implausible, reason, Some(p.claim.statement));
                 return Err(Step::Again);
             }
-            g.claims.insert(i, p.claim.clone());
+            g.claims.insert(i, p.claim.clone().into());
             Err(fork_vessel(g, cx, &subject, &alts))
         }
     }

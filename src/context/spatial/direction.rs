@@ -1,5 +1,6 @@
 //! ResolveSpatialDirection: left / right / in front / behind, relative to the observer.
 
+use super::proximity::unordered;
 use super::*;
 use crate::context::graph::*;
 use crate::context::knowledge::np;
@@ -107,6 +108,10 @@ pub fn resolve_spatial_direction(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         if g.relations.len() < before {
             g.explain(format!("ResolveSpatialDirection: implicit negation: {quote} replaces an earlier direction between {} and {}", c.subject, c.object));
         }
+        // Said again: the relation holds once (each repetition added a copy before).
+        if g.holds(&c.subject, pred, &c.object) {
+            return Step::Again;
+        }
         if ordered(g, ax, hi, lo) {
             let reason = format!(
                 "{quote} contradicts the directions already stated: {} would be on both sides of {}",
@@ -126,6 +131,7 @@ pub fn resolve_spatial_direction(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         );
         r.frame = Some(obs.clone());
         g.relations.push(r.into());
+        imply_near(g, &c.subject, &c.object);
         g.explain(format!(
             "ResolveSpatialDirection: {} {} {} (stated, relative to {obs})",
             c.subject,
@@ -134,4 +140,26 @@ pub fn resolve_spatial_direction(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         ));
         Step::Again
     })
+}
+
+/// Two entities in a direction relation are near unless said otherwise: a near of
+/// degree not yet drawn, unless the pair has a proximity already (a stated far stays).
+/// Added with the direction, so no pass has to look for pairs without one.
+fn imply_near(g: &mut SceneGraph, a: &str, b: &str) {
+    let pair = unordered(a, b);
+    if g.relations.iter().any(|r| {
+        matches!(r.predicate, Predicate::Near | Predicate::Far)
+            && unordered(&r.subject, &r.object) == pair
+    }) {
+        return;
+    }
+    let mut r = relation(
+        a,
+        Predicate::Near,
+        b,
+        None,
+        format!("{a} and {b} are in a direction relation: near unless said otherwise"),
+    );
+    r.degree = None;
+    g.relations.push(r.into());
 }

@@ -10,46 +10,62 @@ use crate::context::knowledge::{Knowledge, axiom_text, np, short};
 use crate::context::passes::{PassContext, Step};
 use crate::ontology::RestrictionKind;
 
+/// An agent an event places: a navigation of this step moves its agent to its
+/// destination; an event's location places an agent that is nowhere yet.
 pub(super) fn place_by_events(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
-    let kb = &cx.kb;
-    for ev in g.events.clone() {
+    let (agent, room, why) = event_placement(&cx.kb, g, cx.step)?;
+    remove_placement(g, &agent);
+    g.relations
+        .push(relation(&agent, Predicate::In, &room, None, why.clone()).into());
+    g.explain(format!(
+        "ResolveSpatialContainment: {agent} in {room}: {why}"
+    ));
+    Some(Step::Again)
+}
+
+/// The first (agent, room, reason) of [`place_by_events`], from one index of the graph
+/// (built when an event names a room).
+fn event_placement(
+    kb: &Knowledge,
+    g: &SceneGraph,
+    step: usize,
+) -> Option<(String, String, String)> {
+    let (navigating_class, room_class) = (np("Navigating"), np("Room"));
+    let mut ix = None;
+    for ev in &g.events {
         let Some(agent) = ev.participants.get("agent") else {
             continue;
         };
-        let target = if kb.is_a(&ev.class_iri, &np("Navigating")) {
+        let navigating = kb.is_a(&ev.class_iri, &navigating_class);
+        let target = if navigating {
             ev.participants.get("destination")
         } else {
             ev.participants.get("location")
         };
         let Some(room) = target else { continue };
-        if !kb.is_a(g.class_of(room), &np("Room")) || room_of(kb, g, agent).as_deref() == Some(room)
-        {
+        if !kb.is_a(g.class_of(room), &room_class) {
             continue;
         }
-        // A navigation of this step moves its agent; an event's location only places an
-        // agent that is nowhere yet. (Letting both move it made a making-breakfast in the
-        // kitchen and a later "goes to the toilet" move the robot back and forth forever.)
-        let navigating = kb.is_a(&ev.class_iri, &np("Navigating"));
+        let ix = ix.get_or_insert_with(|| GraphIndex::new(kb, g));
+        if ix.room_of(kb, agent) == Some(room.as_str()) {
+            continue;
+        }
+        // (Letting both move it made a making-breakfast in the kitchen and a later "goes
+        // to the toilet" move the robot back and forth forever.)
         let moves = if navigating {
-            ev.statement.is_some_and(|s| s.step == cx.step)
+            ev.statement.is_some_and(|s| s.step == step)
         } else {
-            g.placement(agent).is_none()
+            ix.placement(agent).is_none()
         };
         if !moves {
             continue;
         }
-        remove_placement(g, agent);
         let why = if navigating {
             format!("{} takes {agent} to {room}", ev.id)
         } else {
             format!("{agent} is where {} happens ({room})", ev.id)
         };
-        g.relations
-            .push(relation(agent, Predicate::In, room, None, why.clone()).into());
-        g.explain(format!(
-            "ResolveSpatialContainment: {agent} in {room}: {why}"
-        ));
-        return Some(Step::Again);
+        return Some((agent.clone(), room.clone(), why));
     }
     None
 }
@@ -60,6 +76,13 @@ pub(super) fn fluid_without_vessel(
     g: &SceneGraph,
     ix: &GraphIndex,
 ) -> Option<String> {
+    if !g
+        .entities
+        .iter()
+        .any(|e| !is_mention(&e.id) && kb.entity_facts(e).fluid)
+    {
+        return None;
+    }
     let in_vessel: std::collections::HashSet<&str, FastHash> = g
         .relations
         .iter()
@@ -68,7 +91,7 @@ pub(super) fn fluid_without_vessel(
         .collect();
     g.entities
         .iter()
-        .filter(|e| !is_mention(&e.id) && is_fluid(kb, &e.class_iri))
+        .filter(|e| !is_mention(&e.id) && kb.entity_facts(e).fluid)
         .find(|e| !in_vessel.contains(e.id.as_str()) && !ix.is_ingredient(&e.id))
         .map(|e| e.id.clone())
 }
@@ -234,7 +257,7 @@ pub(super) fn place_ingredients(g: &mut SceneGraph, cx: &mut PassContext) -> Opt
 pub(super) fn placeable(kb: &Knowledge, ix: &GraphIndex, e: &Entity) -> bool {
     !is_mention(&e.id)
         && e.part_of.is_none()
-        && !kb.is_aggregate(&e.class_iri)
+        && !kb.entity_facts(e).aggregate
         && !ix.is_ingredient(&e.id)
 }
 
@@ -242,7 +265,7 @@ pub(super) fn placeable(kb: &Knowledge, ix: &GraphIndex, e: &Entity) -> bool {
 pub(super) fn unplaced_roots(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) -> Vec<String> {
     g.entities
         .iter()
-        .filter(|e| placeable(kb, ix, e) && !kb.facts(&e.class_iri).room)
+        .filter(|e| placeable(kb, ix, e) && !kb.entity_facts(e).room)
         .filter(|e| ix.placement(&e.id).is_none())
         .map(|e| e.id.clone())
         .collect()
@@ -355,51 +378,78 @@ pub(super) struct SupportNeed {
     existing: Option<String>,
 }
 
-pub(super) fn support_needed(
-    kb: &Knowledge,
-    g: &SceneGraph,
-    ix: &GraphIndex,
-) -> Option<SupportNeed> {
-    let needy = g
-        .entities
+/// Every entity that needs a support, in order, each with its room and existing
+/// support as this state of the graph gives them.
+pub(super) fn support_needed(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) -> Vec<SupportNeed> {
+    g.entities
         .iter()
         .filter(|e| placeable(kb, ix, e))
-        .find(|e| {
-            !stands_on_floor(kb, &e.class_iri)
-                && !is_fluid(kb, &e.class_iri)
+        .filter(|e| {
+            let f = kb.entity_facts(e);
+            !f.stands_on_floor
+                && !f.fluid
                 && ix.held_by(&e.id).is_none()
                 && match ix.placement(&e.id) {
                     None => true,
                     Some(r) => kb.facts(ix.class_of(&r.object)).room,
                 }
-        })?;
-    let id = needy.id.clone();
-    let room = ix.room_of(kb, &id);
-    let existing = g
-        .entities
-        .iter()
-        .filter(|e| e.id != id && !is_mention(&e.id) && kb.facts(&e.class_iri).supports)
-        .filter(|e| {
-            room.is_none() || ix.room_of(kb, &e.id) == room || ix.placement(&e.id).is_none()
         })
-        .filter(|e| placement_violation(kb, g, &id, Predicate::On, &e.id).is_none())
-        .map(|e| e.id.clone())
-        .next();
-    Some(SupportNeed {
-        id,
-        room: room.map(str::to_string),
-        existing,
-    })
+        .map(|needy| {
+            let id = needy.id.clone();
+            let room = ix.room_of(kb, &id);
+            let existing = g
+                .entities
+                .iter()
+                .filter(|e| e.id != id && !is_mention(&e.id) && kb.entity_facts(e).supports)
+                .filter(|e| {
+                    room.is_none() || ix.room_of(kb, &e.id) == room || ix.placement(&e.id).is_none()
+                })
+                .filter(|e| placement_violation(kb, g, &id, Predicate::On, &e.id).is_none())
+                .map(|e| e.id.clone())
+                .next();
+            SupportNeed {
+                id,
+                room: room.map(str::to_string),
+                existing,
+            }
+        })
+        .collect()
 }
 
+/// Supports for the entities of `needs`, in order, in one application: each gets what
+/// it would get alone, as long as giving one changes nothing the next one's choice
+/// read (an inferred support is a new entity the next could use; a support placed in
+/// a room now has a room): the batch stops after such a one. One application per
+/// support made a step's cost grow with the entities that needed one.
 pub(super) fn give_supports(
     g: &mut SceneGraph,
     cx: &mut PassContext,
-    need: SupportNeed,
+    needs: Vec<SupportNeed>,
 ) -> Option<Step> {
+    let mut step = None;
+    for need in needs {
+        let Some((s, more)) = give_support(g, cx, need) else {
+            break;
+        };
+        step = Some(s);
+        if !more {
+            break;
+        }
+    }
+    step
+}
+
+/// A support for one entity: the step, and whether the graph changed only in what
+/// the next need's choice does not read.
+fn give_support(
+    g: &mut SceneGraph,
+    cx: &mut PassContext,
+    need: SupportNeed,
+) -> Option<(Step, bool)> {
     let kb = &cx.kb;
     let SupportNeed { id, room, existing } = need;
     let supports = |class: &str| kb.facts(class).supports;
+    let mut more = existing.is_some();
     let (support, how) = match existing {
         Some(s) => (s, "the narrative's"),
         None => {
@@ -453,6 +503,7 @@ pub(super) fn give_supports(
     if g.placement(&support).is_none()
         && let Some(r) = &room
     {
+        more = false;
         g.relations.push(
             relation(
                 &support,
@@ -467,19 +518,23 @@ pub(super) fn give_supports(
     g.explain(format!(
         "ResolveSpatialContainment: {id} on {how} {support} (needs a support; {ax})"
     ));
-    Some(Step::Again)
+    Some((Step::Again, more))
 }
 
 pub(super) fn drop_empty_vessels(g: &mut SceneGraph) {
+    if g.entities.iter().all(|e| e.inferred_for.is_none()) {
+        return;
+    }
+    let holding: std::collections::HashSet<&str, FastHash> = g
+        .relations
+        .iter()
+        .filter(|r| r.predicate == Predicate::In)
+        .map(|r| r.object.as_str())
+        .collect();
     let empty: Vec<String> = g
         .entities
         .iter()
-        .filter(|e| e.inferred_for.is_some())
-        .filter(|e| {
-            !g.relations
-                .iter()
-                .any(|r| r.object == e.id && r.predicate == Predicate::In)
-        })
+        .filter(|e| e.inferred_for.is_some() && !holding.contains(e.id.as_str()))
         .map(|e| e.id.clone())
         .collect();
     for id in empty {

@@ -11,7 +11,7 @@ pub use containment::{
     UNUSUAL_WEIGHT, placement_violation, unusual_containment, vessel_alternatives,
 };
 pub use direction::resolve_spatial_direction;
-pub use proximity::{distance_of_degree, resolve_spatial_proximity};
+pub use proximity::{distance_of_degree, draw_proximity_degrees, resolve_spatial_proximity};
 
 use super::graph::*;
 use super::graph_index::GraphIndex;
@@ -91,7 +91,7 @@ pub fn resolve_spatial_containment(
         if let Some(s) = give_rooms(g, cx, roots) {
             return s;
         }
-        if let Some(s) = support.and_then(|n| give_supports(g, cx, n)) {
+        if let Some(s) = give_supports(g, cx, support) {
             return s;
         }
         drop_empty_vessels(g);

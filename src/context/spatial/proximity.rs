@@ -1,14 +1,13 @@
 //! ResolveSpatialProximity: near / far, with a fuzzy degree drawn p times.
 
 use super::*;
-use crate::context::content_key::FastHash;
 use crate::context::graph::*;
 use crate::context::knowledge::{Knowledge, np};
 use crate::context::passes::{PassContext, Step, drive, fork_draws};
 
 /// ResolveSpatialProximity (line 19): near / far with a membership degree drawn p times
-/// (a stated relation holds to at least 0.5); two entities in a direction relation are
-/// near unless said otherwise.
+/// (a stated relation holds to at least 0.5; the degrees are drawn by
+/// [`draw_proximity_degrees`]); a stated one replaces the near a direction implied.
 pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
         if let Some(i) = resolved_claim(g, |p| matches!(p, Predicate::Near | Predicate::Far)) {
@@ -45,37 +44,16 @@ pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
             g.relations.push(r.into());
             return Step::Again;
         }
-        // Direction pairs without proximity are near: all in one application (the pairs
-        // known are looked up, not scanned for: a long narrative has thousands).
-        let mut missing: Vec<(String, String)> = Vec::new();
-        {
-            let mut known: std::collections::HashSet<(&str, &str), FastHash> = g
-                .relations
-                .iter()
-                .filter(|r| matches!(r.predicate, Predicate::Near | Predicate::Far))
-                .map(|r| unordered(&r.subject, &r.object))
-                .collect();
-            for r in g.relations.iter().filter(|r| r.predicate.is_direction()) {
-                if known.insert(unordered(&r.subject, &r.object)) {
-                    missing.push((r.subject.clone(), r.object.clone()));
-                }
-            }
-        }
-        if !missing.is_empty() {
-            for (a, b) in missing {
-                let mut r = relation(
-                    &a,
-                    Predicate::Near,
-                    &b,
-                    None,
-                    format!("{a} and {b} are in a direction relation: near unless said otherwise"),
-                );
-                r.degree = None;
-                g.relations.push(r.into());
-            }
-            return Step::Again;
-        }
-        // Degrees not yet drawn: p joint draws.
+        Step::Done
+    })
+}
+
+/// ResolveSpatialProximity's continuous part: the degrees of near and far not yet
+/// drawn, p joint draws per graph. No other pass reads a degree, so they are drawn once
+/// the graphs are stable, not inside the repetitions (a draw there doubled the graphs
+/// every later pass and repetition went through).
+pub fn draw_proximity_degrees(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
+    drive(graphs, cx, |g, cx| {
         if g.relations.iter().any(|r| r.degree.is_none()) {
             return fork_draws(
                 g,
