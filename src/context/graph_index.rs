@@ -39,7 +39,13 @@ impl<'g> GraphIndex<'g> {
         }
         let holding = np("Holding");
         let mut held_by = HashMap::default();
-        for e in g.events.iter().filter(|e| kb.is_a(&e.class_iri, &holding)) {
+        // (Only events with an object and an agent can hold: K is asked of those.)
+        let holds = |e: &&super::graph::Event| {
+            e.participants.contains_key("object")
+                && e.participants.contains_key("agent")
+                && kb.is_a(&e.class_iri, &holding)
+        };
+        for e in g.events.iter().filter(holds) {
             if let (Some(o), Some(a)) = (e.participants.get("object"), e.participants.get("agent"))
             {
                 held_by.entry(o.as_str()).or_insert(a.as_str());

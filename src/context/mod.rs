@@ -381,8 +381,9 @@ fn repeat_passes(
     cx: &mut PassContext,
     max_iter: usize,
 ) -> (Vec<SceneGraph>, usize, bool) {
-    // Passes in a row that left each graph unchanged.
-    let mut quiet: Vec<usize> = vec![0; graphs.len()];
+    // Passes in a row that left each graph unchanged, and its content key when known
+    // (a pass's key after is the next pass's key before).
+    let mut quiet: Vec<(usize, Option<u64>)> = vec![(0, None); graphs.len()];
     let mut iterations = 0;
     while iterations < max_iter {
         iterations += 1;
@@ -390,31 +391,33 @@ fn repeat_passes(
             let mut out = Vec::with_capacity(graphs.len());
             let mut out_quiet = Vec::with_capacity(graphs.len());
             let n = graphs.len();
-            for (i, (g, q)) in graphs.into_iter().zip(quiet).enumerate() {
+            for (i, (g, (q, key))) in graphs.into_iter().zip(quiet).enumerate() {
                 if q >= PASSES.len() {
                     out.push(g);
-                    out_quiet.push(q);
+                    out_quiet.push((q, key));
                     continue;
                 }
-                let key = g.content_key();
+                let key = key.unwrap_or_else(|| g.content_key());
                 cx.held = out.len() + (n - i - 1);
-                let children = pass(vec![g], cx);
-                let unchanged = children.len() == 1 && children[0].content_key() == key;
-                for c in children {
-                    out.push(c);
-                    out_quiet.push(if unchanged { q + 1 } else { 0 });
+                let mut children = pass(vec![g], cx);
+                if let [child] = &mut children[..] {
+                    let after = child.content_key();
+                    out_quiet.push((if after == key { q + 1 } else { 0 }, Some(after)));
+                } else {
+                    out_quiet.extend(children.iter().map(|_| (0, None)));
                 }
+                out.append(&mut children);
             }
             cx.held = 0;
             graphs = out;
             quiet = out_quiet;
-            if quiet.iter().all(|q| *q >= PASSES.len()) {
+            if quiet.iter().all(|q| q.0 >= PASSES.len()) {
                 if cx.guess {
                     return (graphs, iterations, true);
                 }
                 // What was said is stable: now fill the gaps.
                 cx.guess = true;
-                quiet.iter_mut().for_each(|q| *q = 0);
+                quiet.iter_mut().for_each(|q| q.0 = 0);
                 break;
             }
         }
