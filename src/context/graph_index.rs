@@ -10,7 +10,10 @@ use std::collections::{HashMap, HashSet};
 
 /// Read-only lookups into one state of a graph (rebuild after changing it).
 pub struct GraphIndex<'g> {
-    entities: HashMap<&'g str, &'g Entity, FastHash>,
+    graph: &'g SceneGraph,
+    // Built on the first class lookup: most applications only ask where things are.
+    entities: std::cell::OnceCell<HashMap<&'g str, &'g Entity, FastHash>>,
+    rooms: HashSet<&'g str, FastHash>,
     placement: HashMap<&'g str, &'g Relation, FastHash>,
     ingredients: HashSet<&'g str, FastHash>,
     held_by: HashMap<&'g str, &'g str, FastHash>,
@@ -52,22 +55,38 @@ impl<'g> GraphIndex<'g> {
             }
         }
         GraphIndex {
-            // The first entity of an id, as SceneGraph::entity finds it.
-            entities: {
-                let mut m =
-                    HashMap::with_capacity_and_hasher(g.entities.len(), FastHash::default());
-                m.extend(g.entities.iter().rev().map(|e| (e.id.as_str(), &**e)));
-                m
-            },
+            graph: g,
+            entities: std::cell::OnceCell::new(),
+            rooms: g
+                .entities
+                .iter()
+                .filter(|e| kb.entity_facts(e).room)
+                .map(|e| e.id.as_str())
+                .collect(),
             placement,
             ingredients,
             held_by,
         }
     }
 
+    fn entities(&self) -> &HashMap<&'g str, &'g Entity, FastHash> {
+        self.entities.get_or_init(|| {
+            let g = self.graph;
+            let mut m = HashMap::with_capacity_and_hasher(g.entities.len(), FastHash::default());
+            // The first entity of an id, as SceneGraph::entity finds it.
+            m.extend(g.entities.iter().rev().map(|e| (e.id.as_str(), &**e)));
+            m
+        })
+    }
+
+    /// Whether `id` is an entity of a room class (⊑ np:Room).
+    pub fn is_room(&self, id: &str) -> bool {
+        self.rooms.contains(id)
+    }
+
     /// The class of entity `id` ("" when none).
     pub fn class_of(&self, id: &str) -> &'g str {
-        self.entities
+        self.entities()
             .get(id)
             .map(|e| e.class_iri.as_str())
             .unwrap_or("")
@@ -90,11 +109,8 @@ impl<'g> GraphIndex<'g> {
 
     /// The room `id` is in, through its containers and supports (as
     /// `spatial::room_of`).
-    pub fn room_of(&self, kb: &Knowledge, id: &str) -> Option<&'g str> {
-        let room = np("Room");
-        if let Some((&own, e)) = self.entities.get_key_value(id)
-            && kb.is_a(&e.class_iri, &room)
-        {
+    pub fn room_of(&self, _kb: &Knowledge, id: &str) -> Option<&'g str> {
+        if let Some(&own) = self.rooms.get(id) {
             return Some(own);
         }
         let mut cur = self.placement(id)?.object.as_str();
@@ -103,8 +119,8 @@ impl<'g> GraphIndex<'g> {
             if cur == id {
                 return None;
             }
-            if kb.is_a(self.class_of(cur), &room) {
-                return Some(cur);
+            if let Some(&room) = self.rooms.get(cur) {
+                return Some(room);
             }
             cur = self.placement(cur)?.object.as_str();
         }

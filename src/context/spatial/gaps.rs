@@ -391,7 +391,7 @@ pub(super) fn support_needed(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) ->
                 && ix.held_by(&e.id).is_none()
                 && match ix.placement(&e.id) {
                     None => true,
-                    Some(r) => kb.facts(ix.class_of(&r.object)).room,
+                    Some(r) => ix.is_room(&r.object),
                 }
         })
         .map(|needy| {
