@@ -349,3 +349,43 @@ fn values_the_renderer_cannot_draw_are_refused_with_their_place() {
         );
     }
 }
+
+/// `json` in a binary glTF container (one JSON chunk, padded with spaces).
+fn as_glb(json: &[u8]) -> Vec<u8> {
+    let mut chunk = json.to_vec();
+    while !chunk.len().is_multiple_of(4) {
+        chunk.push(b' ');
+    }
+    let mut out = Vec::new();
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(12 + 8 + chunk.len() as u32).to_le_bytes());
+    out.extend_from_slice(&(chunk.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&chunk);
+    out
+}
+
+#[test]
+fn a_binary_gltfs_indices_are_checked_as_a_text_ones() {
+    let dir = temp("broken_glb");
+    let fine = broken_gltf(&dir, "fine.gltf", |_| {});
+    let glb = dir.join("fine.glb");
+    std::fs::write(&glb, as_glb(&std::fs::read(&fine).unwrap())).unwrap();
+    load_gltf(&glb).expect("the unbroken .glb loads");
+    let broken = broken_gltf(&dir, "dangling.gltf", |v| {
+        v["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 7.into()
+    });
+    let glb = dir.join("dangling.glb");
+    std::fs::write(&glb, as_glb(&std::fs::read(&broken).unwrap())).unwrap();
+    let e = match std::panic::catch_unwind(|| load_gltf(&glb)) {
+        Ok(Ok(_)) => panic!("accepted"),
+        Ok(Err(e)) => e.to_string(),
+        Err(_) => panic!("panicked"),
+    };
+    assert!(
+        e.contains("dangling.glb")
+            && e.contains("meshes[0].primitives[0].attributes.POSITION is 7"),
+        "{e}"
+    );
+}

@@ -420,17 +420,30 @@ fn check_references(doc: &serde_json::Value) -> Result<(), GltfError> {
     r.materials()
 }
 
+/// The JSON chunk of a binary glTF (`glTF`, version, length, then the first chunk's
+/// length and type `JSON`); `None` for anything else.
+fn glb_json(bytes: &[u8]) -> Option<&[u8]> {
+    let word = |i: usize| -> Option<u32> {
+        Some(u32::from_le_bytes(bytes.get(i..i + 4)?.try_into().ok()?))
+    };
+    if bytes.get(0..4)? != b"glTF" || bytes.get(16..20)? != b"JSON" {
+        return None;
+    }
+    let len = word(12)? as usize;
+    bytes.get(20..20usize.checked_add(len)?)
+}
+
 /// Loads the default scene (or the first) of a glTF file.
 pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
     let err = |what: String| GltfError {
         file: path.to_path_buf(),
         what,
     };
-    // A .gltf's JSON (a .glb's binary header is not JSON: the gltf crate checks it).
-    if let Ok(json) = std::fs::read(path)
-        .map_err(|_| ())
-        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).map_err(|_| ()))
-    {
+    // A .gltf's JSON, or a .glb's JSON chunk (a malformed container or JSON is left to
+    // the gltf crate, which reports it).
+    if let Ok(json) = std::fs::read(path).map_err(|_| ()).and_then(|b| {
+        serde_json::from_slice::<serde_json::Value>(glb_json(&b).unwrap_or(&b)).map_err(|_| ())
+    }) {
         check_references(&json).map_err(|e| err(e.what))?;
     }
     let (doc, buffers, images) =
