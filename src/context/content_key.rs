@@ -317,6 +317,39 @@ impl ContentKey for OrderMemo {
     fn key(&self, _: &mut KeyHasher) {}
 }
 
+/// The key of what the containment pass reads of a graph: all of its content but the
+/// events' roles and reasons. A graph whose key equals the one it had when the pass last
+/// left it unchanged is left unchanged again.
+pub fn containment_input_key(g: &SceneGraph) -> u64 {
+    let mut h = KeyHasher::default();
+    g.entities.key(&mut h);
+    g.relations.key(&mut h);
+    g.claims.key(&mut h);
+    for e in &g.events {
+        // Everything but the roles and the reasons, which the containment pass does not
+        // read (the role players' pass changes the candidates after every new entity).
+        let Event {
+            id,
+            class_iri,
+            stated_players,
+            roles: _,
+            participants,
+            steps,
+            inferred,
+            statement,
+            why: _,
+        } = e;
+        id.key(&mut h);
+        class_iri.key(&mut h);
+        stated_players.key(&mut h);
+        participants.key(&mut h);
+        steps.key(&mut h);
+        inferred.key(&mut h);
+        statement.key(&mut h);
+    }
+    h.finish()
+}
+
 /// The key of a graph's content: entities, relations, events and claims.
 pub fn graph_content_key(g: &SceneGraph) -> u64 {
     let mut h = KeyHasher::default();

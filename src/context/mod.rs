@@ -381,43 +381,81 @@ fn repeat_passes(
     cx: &mut PassContext,
     max_iter: usize,
 ) -> (Vec<SceneGraph>, usize, bool) {
-    // Passes in a row that left each graph unchanged, and its content key when known
-    // (a pass's key after is the next pass's key before).
-    let mut quiet: Vec<(usize, Option<u64>)> = vec![(0, None); graphs.len()];
+    // Per graph: passes in a row that left it unchanged; its content key when known (a
+    // pass's key after is the next pass's key before); what the containment pass read
+    // when it last left the graph as it was (it is the costliest pass, and the passes
+    // before it mostly change what it does not read: role candidates).
+    #[derive(Clone, Copy)]
+    struct Track {
+        quiet: usize,
+        key: Option<u64>,
+        contained: Option<u64>,
+    }
+    let containment: Pass = spatial::resolve_spatial_containment;
+    let fresh = Track {
+        quiet: 0,
+        key: None,
+        contained: None,
+    };
+    let mut tracks: Vec<Track> = vec![fresh; graphs.len()];
     let mut iterations = 0;
     while iterations < max_iter {
         iterations += 1;
         for pass in PASSES {
+            let is_containment = std::ptr::fn_addr_eq(pass, containment);
             let mut out = Vec::with_capacity(graphs.len());
-            let mut out_quiet = Vec::with_capacity(graphs.len());
+            let mut out_tracks = Vec::with_capacity(graphs.len());
             let n = graphs.len();
-            for (i, (g, (q, key))) in graphs.into_iter().zip(quiet).enumerate() {
-                if q >= PASSES.len() {
+            for (i, (g, t)) in graphs.into_iter().zip(tracks).enumerate() {
+                if t.quiet >= PASSES.len() {
                     out.push(g);
-                    out_quiet.push((q, key));
+                    out_tracks.push(t);
                     continue;
                 }
-                let key = key.unwrap_or_else(|| g.content_key());
+                let key = t.key.unwrap_or_else(|| g.content_key());
+                if is_containment && t.contained == Some(content_key::containment_input_key(&g)) {
+                    out.push(g);
+                    out_tracks.push(Track {
+                        quiet: t.quiet + 1,
+                        key: Some(key),
+                        ..t
+                    });
+                    continue;
+                }
                 cx.held = out.len() + (n - i - 1);
                 let mut children = pass(vec![g], cx);
-                if let [child] = &mut children[..] {
-                    let after = child.content_key();
-                    out_quiet.push((if after == key { q + 1 } else { 0 }, Some(after)));
-                } else {
-                    out_quiet.extend(children.iter().map(|_| (0, None)));
+                let single = children.len() == 1;
+                for child in &children {
+                    let after = single.then(|| child.content_key());
+                    out_tracks.push(Track {
+                        quiet: if after == Some(key) { t.quiet + 1 } else { 0 },
+                        key: after,
+                        // Each child's drive ended where the pass had nothing to do.
+                        contained: if is_containment {
+                            Some(content_key::containment_input_key(child))
+                        } else {
+                            t.contained
+                        },
+                    });
                 }
                 out.append(&mut children);
             }
             cx.held = 0;
             graphs = out;
-            quiet = out_quiet;
-            if quiet.iter().all(|q| q.0 >= PASSES.len()) {
+            tracks = out_tracks;
+            if tracks.iter().all(|t| t.quiet >= PASSES.len()) {
                 if cx.guess {
                     return (graphs, iterations, true);
                 }
-                // What was said is stable: now fill the gaps.
+                // What was said is stable: now fill the gaps (and the containment pass
+                // reads the graph anew: it fills gaps only now).
                 cx.guess = true;
-                quiet.iter_mut().for_each(|q| q.0 = 0);
+                tracks.iter_mut().for_each(|t| {
+                    *t = Track {
+                        key: t.key,
+                        ..fresh
+                    }
+                });
                 break;
             }
         }

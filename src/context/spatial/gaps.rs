@@ -521,9 +521,10 @@ fn give_support(
     Some((Step::Again, more))
 }
 
-pub(super) fn drop_empty_vessels(g: &mut SceneGraph) {
+/// Whether any was dropped.
+pub(super) fn drop_empty_vessels(g: &mut SceneGraph) -> bool {
     if g.entities.iter().all(|e| e.inferred_for.is_none()) {
-        return;
+        return false;
     }
     let holding: std::collections::HashSet<&str, FastHash> = g
         .relations
@@ -537,9 +538,11 @@ pub(super) fn drop_empty_vessels(g: &mut SceneGraph) {
         .filter(|e| e.inferred_for.is_some() && !holding.contains(e.id.as_str()))
         .map(|e| e.id.clone())
         .collect();
+    let dropped = !empty.is_empty();
     for id in empty {
         g.entities.retain(|e| e.id != id);
         g.relations.retain(|r| r.subject != id && r.object != id);
         g.explain(format!("ResolveSpatialContainment: dropped {id}: the vessel inferred for a fluid now holds nothing"));
     }
+    dropped
 }

@@ -94,7 +94,11 @@ pub fn resolve_spatial_containment(
         if let Some(s) = give_supports(g, cx, support) {
             return s;
         }
-        drop_empty_vessels(g);
+        // Done only where nothing changed: the loop remembers that this graph is settled
+        // for the pass.
+        if drop_empty_vessels(g) {
+            return Step::Again;
+        }
         Step::Done
     })
 }
