@@ -7,8 +7,8 @@
 //! either enters the key or fails to compile.
 
 use super::graph::{
-    Claim, Entity, Event, FactsMemo, Mention, OrderMemo, Properties, Relation, Role, SceneGraph,
-    StatedAttribute, StatementRef, Valued,
+    Claim, Entity, Event, Memo, Mention, Properties, Relation, Role, SceneGraph, StatedAttribute,
+    StatementRef, Valued,
 };
 use std::hash::{Hash, Hasher};
 use std::sync::Arc;
@@ -270,7 +270,7 @@ key_by_fields!(Entity {
 });
 
 /// Remembered answers of K are not content.
-impl ContentKey for FactsMemo {
+impl ContentKey for Memo {
     fn key(&self, _: &mut KeyHasher) {}
 }
 key_by_fields!(Relation {
@@ -311,11 +311,6 @@ key_by_fields!(Claim {
     predicate,
     vessel_order
 });
-
-/// Remembered answers are not content.
-impl ContentKey for OrderMemo {
-    fn key(&self, _: &mut KeyHasher) {}
-}
 
 /// The key of what the containment pass reads of a graph: all of its content but the
 /// events' roles and reasons. A graph whose key equals the one it had when the pass last

@@ -137,30 +137,32 @@ pub struct Entity {
     /// the [`Knowledge`](super::knowledge::Knowledge) that answered them (the passes ask
     /// them of every entity at every scan); not part of the graph's content. The
     /// passes never change an entity's class, so nothing has to forget them.
-    pub facts: FactsMemo,
+    pub facts: Memo,
 }
 
-/// A remembered answer: 0 when none, else the answering [`Knowledge`]'s generation
-/// (upper 48 bits) and the facts as bits. Shared by the graphs that share the entity.
+/// An answer a pass remembers in a graph element (0: not asked yet), shared by the
+/// graphs that share the element; not part of the graph's content. An entity's holds
+/// the answering [`Knowledge`](super::knowledge::Knowledge)'s generation (upper 48 bits)
+/// and the facts as bits.
 #[derive(Default)]
-pub struct FactsMemo(pub std::sync::atomic::AtomicU64);
+pub struct Memo(pub std::sync::atomic::AtomicU64);
 
-impl Clone for FactsMemo {
-    fn clone(&self) -> FactsMemo {
-        FactsMemo(std::sync::atomic::AtomicU64::new(
+impl Clone for Memo {
+    fn clone(&self) -> Memo {
+        Memo(std::sync::atomic::AtomicU64::new(
             self.0.load(std::sync::atomic::Ordering::Relaxed),
         ))
     }
 }
 
-impl std::fmt::Debug for FactsMemo {
+impl std::fmt::Debug for Memo {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("FactsMemo")
+        f.write_str("Memo")
     }
 }
 
-impl PartialEq for FactsMemo {
-    fn eq(&self, _: &FactsMemo) -> bool {
+impl PartialEq for Memo {
+    fn eq(&self, _: &Memo) -> bool {
         true
     }
 }
@@ -318,31 +320,7 @@ pub struct Claim {
     /// For a placement between two entities: 1 when the object is a vessel, 2 when not,
     /// 0 until asked (the containment pass asks it of every claim at every claim it
     /// applies; an entity's class does not change within a step). Not content.
-    pub vessel_order: OrderMemo,
-}
-
-/// A remembered small answer (0: not yet asked).
-#[derive(Default)]
-pub struct OrderMemo(pub std::sync::atomic::AtomicU8);
-
-impl Clone for OrderMemo {
-    fn clone(&self) -> OrderMemo {
-        OrderMemo(std::sync::atomic::AtomicU8::new(
-            self.0.load(std::sync::atomic::Ordering::Relaxed),
-        ))
-    }
-}
-
-impl std::fmt::Debug for OrderMemo {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("OrderMemo")
-    }
-}
-
-impl PartialEq for OrderMemo {
-    fn eq(&self, _: &OrderMemo) -> bool {
-        true
-    }
+    pub vessel_order: Memo,
 }
 
 /// How bad a narrative is.
@@ -570,7 +548,7 @@ impl SceneGraph {
             mention: None,
             stated: Vec::new(),
             properties: Properties::default(),
-            facts: FactsMemo::default(),
+            facts: Memo::default(),
         });
         id
     }

@@ -109,7 +109,7 @@ impl<'g> GraphIndex<'g> {
 
     /// The room `id` is in, through its containers and supports (as
     /// `spatial::room_of`).
-    pub fn room_of(&self, _kb: &Knowledge, id: &str) -> Option<&'g str> {
+    pub fn room_of(&self, id: &str) -> Option<&'g str> {
         if let Some(&own) = self.rooms.get(id) {
             return Some(own);
         }

@@ -137,7 +137,7 @@ fn remembered<T: Clone>(
 }
 
 /// Generations of [`Knowledge`]: each instance answers with its own, so an entity's
-/// remembered facts ([`FactsMemo`]) are never read back by another (K may have changed).
+/// remembered facts ([`Memo`]) are never read back by another (K may have changed).
 static GENERATION: AtomicU64 = AtomicU64::new(1);
 
 impl<'a> Knowledge<'a> {

@@ -511,7 +511,7 @@ fn transition_check(
                 continue;
             }
             let ix = ix.get_or_insert_with(|| graph_index::GraphIndex::new(kb, g));
-            let (Some(room), Some(room2)) = (bix.room_of(kb, id), ix.room_of(kb, id)) else {
+            let (Some(room), Some(room2)) = (bix.room_of(id), ix.room_of(id)) else {
                 continue;
             };
             if room2 != room {

@@ -248,7 +248,7 @@ fn mention(g: &mut SceneGraph, np: &narrative::NounPhrase, at: StatementRef) -> 
             })
             .collect(),
         properties: Properties::default(),
-        facts: FactsMemo::default(),
+        facts: Memo::default(),
     });
     id
 }
@@ -272,7 +272,7 @@ fn ground_statement(g: &mut SceneGraph, at: StatementRef, s: &narrative::Stateme
                     object,
                     statement: at,
                     predicate: Predicate::from_property(property_iri),
-                    vessel_order: OrderMemo::default(),
+                    vessel_order: Memo::default(),
                 }
                 .into(),
             );
@@ -774,31 +774,41 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
             };
             renamed.insert(m.id.clone(), final_id);
         }
-        let mut k = 0;
-        g.entities.retain(|_| {
-            k += 1;
-            merged.binary_search(&(k - 1)).is_err()
-        });
-        let rename = |x: &mut String| {
-            if let Some(to) = renamed.get(x.as_str()) {
-                *x = to.clone();
-            }
-        };
-        for c in &mut g.claims {
-            if renamed.contains_key(c.subject.as_str()) || renamed.contains_key(c.object.as_str()) {
-                let c = c.make_mut();
-                rename(&mut c.subject);
-                rename(&mut c.object);
-            }
-        }
-        for ev in &mut g.events {
-            if let Some((s, o)) = &mut ev.stated_players {
-                rename(s);
-                rename(o);
-            }
-        }
+        merge_mentions(g, &merged, &renamed);
         Step::Again
     })
+}
+
+/// The mentions at `merged` (indices, increasing) dropped for the entities they refer
+/// to, and every claim and event renamed by `renamed` (mention id to entity id).
+fn merge_mentions(
+    g: &mut SceneGraph,
+    merged: &[usize],
+    renamed: &std::collections::HashMap<String, String>,
+) {
+    let mut k = 0;
+    g.entities.retain(|_| {
+        k += 1;
+        merged.binary_search(&(k - 1)).is_err()
+    });
+    let rename = |x: &mut String| {
+        if let Some(to) = renamed.get(x.as_str()) {
+            *x = to.clone();
+        }
+    };
+    for c in &mut g.claims {
+        if renamed.contains_key(c.subject.as_str()) || renamed.contains_key(c.object.as_str()) {
+            let c = c.make_mut();
+            rename(&mut c.subject);
+            rename(&mut c.object);
+        }
+    }
+    for ev in &mut g.events {
+        if let Some((s, o)) = &mut ev.stated_players {
+            rename(s);
+            rename(o);
+        }
+    }
 }
 
 /// Whether `class` is something a role can be given as a new inferred entity.

@@ -18,50 +18,62 @@ fn solid_materials(kb: &Knowledge) -> Vec<String> {
         .collect()
 }
 
+/// A stated mass (`a`, quoted `quote`) for entity `i`: checked against K's range and
+/// against a mass the same step stated before.
+fn apply_stated_mass(
+    g: &mut SceneGraph,
+    i: usize,
+    cx: &PassContext,
+    a: &StatedAttribute,
+    quote: &str,
+) {
+    let Some(m) = a.mass_kg else { return };
+    let (id, class) = (g.entities[i].id.clone(), g.entities[i].class_iri.clone());
+    let lo = cx.kb.number(&class, "massMinKg");
+    let hi = cx.kb.number(&class, "massMaxKg");
+    if let (Some((lo, from)), Some((hi, _))) = (lo, hi)
+        && (m < lo || m > hi)
+    {
+        g.flag(
+                Verdict::Implausible,
+                format!(
+                    "{quote}: a {} of {m} kg is outside K's range {lo}..{hi} kg (np:massMinKg/np:massMaxKg on {})",
+                    cx.kb.label(&class),
+                    short(&from)
+                ),
+                Some(a.statement),
+            );
+        return;
+    }
+    // Two masses stated in one step for one object cannot both hold; a later
+    // step may weigh it again (what is in it changed).
+    if let Some(old) = &g.entities[i].properties.mass_kg
+        && let Some(before) = old.stated.filter(|s| s.step == a.statement.step)
+        && (old.value - m).abs() > 1e-9
+    {
+        let reason = format!(
+            "{quote} contradicts {}: {id} cannot weigh {} kg and {m} kg at once",
+            cx.quote(before),
+            old.value
+        );
+        g.flag(Verdict::Contradictory, reason.clone(), Some(a.statement));
+        g.explain(format!("ResolveObjectProperties: not applied: {reason}"));
+        return;
+    }
+    g.entity_at_mut(i).properties.mass_kg = Some(Valued {
+        value: m,
+        stated: Some(a.statement),
+        why: format!("stated: {quote}"),
+    });
+}
+
 fn apply_stated(g: &mut SceneGraph, i: usize, cx: &mut PassContext) {
     let stated = std::mem::take(&mut g.entity_at_mut(i).stated);
     let id = g.entities[i].id.clone();
-    let class = g.entities[i].class_iri.clone();
     for a in stated {
         let quote = cx.quote(a.statement);
         if a.class == WordClass::MassUnit {
-            let Some(m) = a.mass_kg else { continue };
-            let lo = cx.kb.number(&class, "massMinKg");
-            let hi = cx.kb.number(&class, "massMaxKg");
-            if let (Some((lo, from)), Some((hi, _))) = (lo, hi)
-                && (m < lo || m > hi)
-            {
-                g.flag(
-                        Verdict::Implausible,
-                        format!(
-                            "{quote}: a {} of {m} kg is outside K's range {lo}..{hi} kg (np:massMinKg/np:massMaxKg on {})",
-                            cx.kb.label(&class),
-                            short(&from)
-                        ),
-                        Some(a.statement),
-                    );
-                continue;
-            }
-            // Two masses stated in one step for one object cannot both hold; a later
-            // step may weigh it again (what is in it changed).
-            if let Some(old) = &g.entities[i].properties.mass_kg
-                && let Some(before) = old.stated.filter(|s| s.step == a.statement.step)
-                && (old.value - m).abs() > 1e-9
-            {
-                let reason = format!(
-                    "{quote} contradicts {}: {id} cannot weigh {} kg and {m} kg at once",
-                    cx.quote(before),
-                    old.value
-                );
-                g.flag(Verdict::Contradictory, reason.clone(), Some(a.statement));
-                g.explain(format!("ResolveObjectProperties: not applied: {reason}"));
-                continue;
-            }
-            g.entity_at_mut(i).properties.mass_kg = Some(Valued {
-                value: m,
-                stated: Some(a.statement),
-                why: format!("stated: {quote}"),
-            });
+            apply_stated_mass(g, i, cx, &a, &quote);
             continue;
         }
         let Some(iri) = a.iri.clone() else { continue };

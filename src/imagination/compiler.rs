@@ -641,11 +641,9 @@ fn leaning_in(c: &mut Compiler, cav: &Cavity, shape: &BodyShape, azimuth: f32) -
     Affine3A::from_rotation_translation(turn, offset + Vec3::new(0.0, y0, 0.0))
 }
 
-/// A position (x, z) on support `s`'s top for entity `e`: free of the things already on
-/// it, at the distance its near/far relations ask for.
-fn position_on(c: &mut Compiler, e: &Entity, s: &str, hx: f32, hz: f32, radius: f32) -> Vec2 {
-    let siblings: Vec<(String, Vec2, f32)> = c
-        .bodies
+/// What stands on support `s` already: (id, position on its top (x, z), footprint radius).
+fn siblings_on(c: &Compiler, s: &str) -> Vec<(String, Vec2, f32)> {
+    c.bodies
         .iter()
         .filter(|b| {
             b.placement
@@ -660,7 +658,46 @@ fn position_on(c: &mut Compiler, e: &Entity, s: &str, hx: f32, hz: f32, radius: 
                 .transform_point3(b.world_from_object.translation.into());
             (b.id.clone(), Vec2::new(local.x, local.z), b.footprint)
         })
-        .collect();
+        .collect()
+}
+
+/// The direction relations between `e` and the `siblings`, as (their position, axis,
+/// +1 when `e` must have the larger coordinate, margin).
+fn direction_constraints(
+    c: &Compiler,
+    e: &Entity,
+    siblings: &[(String, Vec2, f32)],
+    radius: f32,
+) -> Vec<(Vec2, usize, f32, f32)> {
+    // Directions: the robot stands at +z looking towards -z, so its right is +x and
+    // "in front of" is +z; signs (axis, +1 when e must have the larger coordinate).
+    c.g.relations
+        .iter()
+        .filter(|r| r.predicate.is_direction())
+        .filter_map(|r| {
+            let (other, flip) = if r.subject == e.id {
+                (&r.object, 1.0)
+            } else if r.object == e.id {
+                (&r.subject, -1.0)
+            } else {
+                return None;
+            };
+            let (_, at, ro) = siblings.iter().find(|x| x.0 == *other)?;
+            let (axis, sign) = match r.predicate {
+                Predicate::LeftOf => (0, -1.0),
+                Predicate::RightOf => (0, 1.0),
+                Predicate::InFrontOf => (1, 1.0),
+                _ => (1, -1.0),
+            };
+            Some((*at, axis, sign * flip, 0.5 * (radius + ro)))
+        })
+        .collect()
+}
+
+/// A position (x, z) on support `s`'s top for entity `e`: free of the things already on
+/// it, at the distance its near/far relations ask for.
+fn position_on(c: &mut Compiler, e: &Entity, s: &str, hx: f32, hz: f32, radius: f32) -> Vec2 {
+    let siblings = siblings_on(c, s);
     // Near/far: the gap between footprints is the degree's distance.
     let proximity: Vec<(Vec2, f32)> =
         c.g.relations
@@ -679,30 +716,7 @@ fn position_on(c: &mut Compiler, e: &Entity, s: &str, hx: f32, hz: f32, radius: 
                 Some((*at, d + radius + ro))
             })
             .collect();
-    // Directions: the robot stands at +z looking towards -z, so its right is +x and
-    // "in front of" is +z; signs (axis, +1 when e must have the larger coordinate).
-    let directions: Vec<(Vec2, usize, f32, f32)> =
-        c.g.relations
-            .iter()
-            .filter(|r| r.predicate.is_direction())
-            .filter_map(|r| {
-                let (other, flip) = if r.subject == e.id {
-                    (&r.object, 1.0)
-                } else if r.object == e.id {
-                    (&r.subject, -1.0)
-                } else {
-                    return None;
-                };
-                let (_, at, ro) = siblings.iter().find(|x| x.0 == *other)?;
-                let (axis, sign) = match r.predicate {
-                    Predicate::LeftOf => (0, -1.0),
-                    Predicate::RightOf => (0, 1.0),
-                    Predicate::InFrontOf => (1, 1.0),
-                    _ => (1, -1.0),
-                };
-                Some((*at, axis, sign * flip, 0.5 * (radius + ro)))
-            })
-            .collect();
+    let directions = direction_constraints(c, e, &siblings, radius);
     // Far from something not yet placed: keep to the edge so that it can go far.
     let far_pending = c.g.relations.iter().any(|r| {
         r.predicate == Predicate::Far

@@ -465,14 +465,11 @@ pub fn figure_ground_on_gpu(
     figure_ground_with(obs, |inp| edges_on_gpu(gpu, kernels, inp))
 }
 
-fn figure_ground_with<E>(
-    obs: &Observation,
-    edge_stage: impl FnOnce(&EdgeInputs) -> Result<EdgeMaps, E>,
-) -> Result<Evidence, E> {
+/// The support surface's pixels, one connected region: at the support's height where
+/// there is depth, else of the colour of the middle of the view.
+fn ground_pixels(obs: &Observation, blurred: &[Vec3], support_height: Option<f32>) -> Vec<bool> {
     let (w, h) = (obs.width, obs.height);
     let n = w * h;
-    let blurred = box_blur(&obs.rgb, w, h, 2);
-    let support_height = support_height_from_depth(obs);
     let mut ground = vec![false; n];
     match (&obs.depth, support_height) {
         (Some(depth), Some(y0)) => {
@@ -498,13 +495,11 @@ fn figure_ground_with<E>(
             }
         }
     }
-    let ground = largest_component(&ground, w);
-    let ground_colour = ColourModel::fit(
-        &(0..n)
-            .filter(|&i| ground[i])
-            .map(|i| blurred[i])
-            .collect::<Vec<_>>(),
-    );
+    largest_component(&ground, w)
+}
+
+/// The support's region: inside the convex hull of the ground pixels.
+fn support_region(ground: &[bool], w: usize, h: usize) -> Vec<bool> {
     // The hull from each row's outermost ground pixels (the same hull, fewer points).
     let mut edge_points = Vec::new();
     for y in 0..h {
@@ -515,9 +510,27 @@ fn figure_ground_with<E>(
         }
     }
     let hull = convex_hull(edge_points);
-    let support: Vec<bool> = (0..n)
+    (0..w * h)
         .map(|i| inside_hull(&hull, Vec2::new((i % w) as f32, (i / w) as f32)))
-        .collect();
+        .collect()
+}
+
+fn figure_ground_with<E>(
+    obs: &Observation,
+    edge_stage: impl FnOnce(&EdgeInputs) -> Result<EdgeMaps, E>,
+) -> Result<Evidence, E> {
+    let (w, h) = (obs.width, obs.height);
+    let n = w * h;
+    let blurred = box_blur(&obs.rgb, w, h, 2);
+    let support_height = support_height_from_depth(obs);
+    let ground = ground_pixels(obs, &blurred, support_height);
+    let ground_colour = ColourModel::fit(
+        &(0..n)
+            .filter(|&i| ground[i])
+            .map(|i| blurred[i])
+            .collect::<Vec<_>>(),
+    );
+    let support = support_region(&ground, w, h);
     let not_ground: Vec<usize> = (0..n).filter(|&i| !ground[i]).collect();
     let background_colours = uniform_regions(&blurred, &not_ground, n, ground_colour);
     // Inside the support's region only the support can be behind an object; outside it

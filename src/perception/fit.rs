@@ -727,6 +727,54 @@ struct ModelFit {
     hypotheses: usize,
 }
 
+/// The first hypotheses of a model: its candidate positions, each at four headings (one
+/// for a model symmetric about up).
+fn start_hypotheses(
+    obs: &Observation,
+    ev: &Evidence,
+    m: &ObjectModel,
+    placement: Placement,
+    support: f32,
+) -> Vec<PoseParams> {
+    let headings: Vec<f32> = if m.symmetric_about_up {
+        vec![0.0]
+    } else {
+        (0..4)
+            .map(|i| i as f32 * std::f32::consts::FRAC_PI_2)
+            .collect()
+    };
+    candidate_positions(obs, ev, m, placement, support)
+        .into_iter()
+        .flat_map(|p| {
+            headings
+                .iter()
+                .map(move |&yaw| PoseParams { position: p, yaw })
+        })
+        .collect()
+}
+
+/// The best scored hypotheses (at most six) at distinct places, a model radius apart:
+/// each a different explanation.
+fn distinct_best(
+    mut all: Vec<(PoseParams, (f64, usize))>,
+    radius: f32,
+) -> Vec<(PoseParams, (f64, usize))> {
+    all.sort_by(|a, b| b.1.0.total_cmp(&a.1.0));
+    let mut picked: Vec<(PoseParams, (f64, usize))> = Vec::new();
+    for h in all.into_iter().filter(|h| h.1.0.is_finite()) {
+        if picked.len() >= 6 {
+            break;
+        }
+        if picked
+            .iter()
+            .all(|q| (q.0.position - h.0.position).length() > radius.max(0.02))
+        {
+            picked.push(h);
+        }
+    }
+    picked
+}
+
 /// Fits one model into the observation: coarse hypotheses at every candidate position
 /// and a few headings (or the given `starts`), then from the best distinct ones
 /// `refine_steps` steps of random moves with a radius that halves each step. Returns
@@ -774,38 +822,9 @@ fn fit_model(
             best.map(|b| vec![(st[b], s[b])]).unwrap_or_default()
         }
         None => {
-            let headings: Vec<f32> = if m.symmetric_about_up {
-                vec![0.0]
-            } else {
-                (0..4)
-                    .map(|i| i as f32 * std::f32::consts::FRAC_PI_2)
-                    .collect()
-            };
-            let hyps: Vec<PoseParams> = candidate_positions(obs, ev, m, placement, support)
-                .into_iter()
-                .flat_map(|p| {
-                    headings
-                        .iter()
-                        .map(move |&yaw| PoseParams { position: p, yaw })
-                })
-                .collect();
+            let hyps = start_hypotheses(obs, ev, m, placement, support);
             let s = evaluate(stage, &hyps)?;
-            let mut all: Vec<(PoseParams, (f64, usize))> = hyps.into_iter().zip(s).collect();
-            all.sort_by(|a, b| b.1.0.total_cmp(&a.1.0));
-            // The best few at distinct places: each a different explanation.
-            let mut picked: Vec<(PoseParams, (f64, usize))> = Vec::new();
-            for h in all.into_iter().filter(|h| h.1.0.is_finite()) {
-                if picked.len() >= 6 {
-                    break;
-                }
-                if picked
-                    .iter()
-                    .all(|q| (q.0.position - h.0.position).length() > m.radius.max(0.02))
-                {
-                    picked.push(h);
-                }
-            }
-            picked
+            distinct_best(hyps.into_iter().zip(s).collect(), m.radius)
         }
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -223,7 +223,7 @@ pub(super) fn remove_placement(g: &mut SceneGraph, id: &str) -> Option<Shared<Re
 /// `on`. Asks K once per class: this runs once per claim applied.
 pub(super) fn first_placement_claim(kb: &Knowledge, g: &SceneGraph) -> Option<usize> {
     use std::sync::atomic::Ordering::Relaxed;
-    let mut best: Option<(u8, usize)> = None;
+    let mut best: Option<(u64, usize)> = None;
     let mut vessel: Vec<(&str, bool)> = Vec::new();
     for (i, c) in g.claims.iter().enumerate() {
         let Some(p) = c.predicate.filter(|p| p.is_placement()) else {

@@ -47,7 +47,7 @@ fn event_placement(
             continue;
         }
         let ix = ix.get_or_insert_with(|| GraphIndex::new(kb, g));
-        if ix.room_of(kb, agent) == Some(room.as_str()) {
+        if ix.room_of(agent) == Some(room.as_str()) {
             continue;
         }
         // (Letting both move it made a making-breakfast in the kitchen and a later "goes
@@ -396,13 +396,13 @@ pub(super) fn support_needed(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) ->
         })
         .map(|needy| {
             let id = needy.id.clone();
-            let room = ix.room_of(kb, &id);
+            let room = ix.room_of(&id);
             let existing = g
                 .entities
                 .iter()
                 .filter(|e| e.id != id && !is_mention(&e.id) && kb.entity_facts(e).supports)
                 .filter(|e| {
-                    room.is_none() || ix.room_of(kb, &e.id) == room || ix.placement(&e.id).is_none()
+                    room.is_none() || ix.room_of(&e.id) == room || ix.placement(&e.id).is_none()
                 })
                 .filter(|e| placement_violation(kb, g, &id, Predicate::On, &e.id).is_none())
                 .map(|e| e.id.clone())

@@ -41,7 +41,7 @@ fn relation(
 
 /// The room entity an entity is in, through its containers and supports.
 pub fn room_of(kb: &Knowledge, g: &SceneGraph, id: &str) -> Option<String> {
-    GraphIndex::new(kb, g).room_of(kb, id).map(str::to_string)
+    GraphIndex::new(kb, g).room_of(id).map(str::to_string)
 }
 
 /// The agent that holds entity `id` in its gripper (the agent of a Holding event whose
