@@ -1145,7 +1145,13 @@ fn a_graphs_key_follows_its_content_not_its_history() {
         .iter()
         .position(|r| r.predicate == Predicate::Near)
         .expect("a direction pair is near");
-    nearer.relations[r].make_mut().degree = nearer.relations[r].degree.map(|d| d * 0.5);
+    let near = nearer
+        .relations
+        .iter_mut()
+        .nth(r)
+        .expect("found")
+        .make_mut();
+    near.degree = near.degree.map(|d| d * 0.5);
     assert_ne!(nearer.content_key(), key);
     // Equal content reached on another path has the same key (leaves merge).
     let mut back = moved.clone();

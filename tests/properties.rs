@@ -265,3 +265,145 @@ proptest! {
         let _ = std::fs::remove_dir_all(&out);
     }
 }
+
+/// One change to a graph's entities or relations, as the passes make them.
+#[derive(Clone, Debug)]
+enum Change {
+    Relate(u8, u8, u8),
+    Remove(u8),
+    RetainWithout(u8),
+    Resubject(u8, u8),
+    AddEntity,
+    DropEntity(u8),
+    RenameEntity(u8),
+    Fork,
+}
+
+fn change() -> impl Strategy<Value = Change> {
+    prop_oneof![
+        4 => (0u8..6, 0u8..4, 0u8..6).prop_map(|(a, p, b)| Change::Relate(a, p, b)),
+        1 => any::<u8>().prop_map(Change::Remove),
+        1 => (0u8..6).prop_map(Change::RetainWithout),
+        1 => (any::<u8>(), 0u8..6).prop_map(|(i, a)| Change::Resubject(i, a)),
+        2 => Just(Change::AddEntity),
+        1 => any::<u8>().prop_map(Change::DropEntity),
+        1 => any::<u8>().prop_map(Change::RenameEntity),
+        1 => Just(Change::Fork),
+    ]
+}
+
+const PREDICATES: [naivphys::context::Predicate; 4] = [
+    naivphys::context::Predicate::In,
+    naivphys::context::Predicate::On,
+    naivphys::context::Predicate::LeftOf,
+    naivphys::context::Predicate::Near,
+];
+
+fn apply(g: &mut naivphys::context::SceneGraph, c: &Change, fresh: &mut usize) {
+    use naivphys::context::graph::Relation;
+    let id = |a: u8| format!("e{a}");
+    match *c {
+        Change::Relate(a, p, b) => g.relations.push(
+            Relation {
+                subject: id(a),
+                predicate: PREDICATES[p as usize],
+                object: id(b),
+                degree: Some(1.0),
+                inferred: true,
+                frame: None,
+                statement: None,
+                why: String::new(),
+            }
+            .into(),
+        ),
+        Change::Remove(i) if !g.relations.is_empty() => {
+            g.relations.remove(i as usize % g.relations.len());
+        }
+        Change::RetainWithout(a) => g.relations.retain(|r| r.subject != id(a)),
+        Change::Resubject(i, a) if !g.relations.is_empty() => {
+            let n = i as usize % g.relations.len();
+            g.relations
+                .iter_mut()
+                .nth(n)
+                .expect("in range")
+                .make_mut()
+                .subject = id(a);
+        }
+        Change::AddEntity => {
+            g.add_inferred("http://example.org/test#Thing", String::new());
+        }
+        Change::DropEntity(i) if !g.entities.is_empty() => {
+            let gone = g.entities[i as usize % g.entities.len()].id.clone();
+            g.entities.retain(|e| e.id != gone);
+        }
+        Change::RenameEntity(i) if !g.entities.is_empty() => {
+            *fresh += 1;
+            let n = i as usize % g.entities.len();
+            g.entity_at_mut(n).id = format!("renamed_{fresh}");
+        }
+        _ => {}
+    }
+}
+
+/// What the indexed lookups answer equals what a scan of the lists finds.
+fn answers_as_scanned(g: &naivphys::context::SceneGraph) -> Result<(), TestCaseError> {
+    for a in 0..6 {
+        let x = format!("e{a}");
+        let scanned = g
+            .relations
+            .iter()
+            .find(|r| r.subject == x && r.predicate.is_placement())
+            .map(|r| r.as_ptr());
+        let looked_up = g.placement(&x).map(|r| r as *const _);
+        prop_assert_eq!(looked_up, scanned, "placement of {}", x);
+        for p in PREDICATES {
+            for b in 0..6 {
+                let y = format!("e{b}");
+                let scanned = g
+                    .relations
+                    .iter()
+                    .any(|r| r.subject == x && r.predicate == p && r.object == y);
+                prop_assert_eq!(g.holds(&x, p, &y), scanned, "{} {:?} {}", x, p, y);
+            }
+        }
+    }
+    for e in &g.entities {
+        let scanned = g.entities.iter().find(|x| x.id == e.id).map(|x| x.as_ptr());
+        prop_assert_eq!(
+            g.entity(&e.id).map(|x| x as *const _),
+            scanned,
+            "entity {}",
+            e.id
+        );
+    }
+    prop_assert!(g.entity("nobody").is_none());
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(config(cases(256)))]
+
+    /// The id and subject indexes a graph keeps beside its lists stay true through any
+    /// order of the changes the passes make, also between graphs cloned from one another
+    /// (which share an index until one changes).
+    #[test]
+    fn a_graphs_indexes_answer_as_a_scan_of_its_lists(changes in prop::collection::vec(change(), 1..120)) {
+        let mut graphs = vec![naivphys::context::SceneGraph::default()];
+        let mut fresh = 0;
+        for (k, c) in changes.iter().enumerate() {
+            if let Change::Fork = c {
+                let copy = graphs[k % graphs.len()].clone();
+                graphs.push(copy);
+                continue;
+            }
+            let n = graphs.len();
+            apply(&mut graphs[k % n], c, &mut fresh);
+            // Enough questions to cross from scanning to the index.
+            for _ in 0..3 {
+                for g in &graphs {
+                    answers_as_scanned(g)?;
+                }
+            }
+        }
+    }
+}

@@ -2,9 +2,10 @@
 //! Algorithm 1 build it. Plain data; every element says why it is there.
 
 use super::knowledge::{Knowledge, short};
+pub use super::relations::Relations;
 use crate::narrative::WordClass;
 use serde_json::{Value, json};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
 pub use super::content_key::Shared;
@@ -438,7 +439,7 @@ pub struct SceneGraph {
     /// Entities.
     pub entities: Vec<Shared<Entity>>,
     /// Relations.
-    pub relations: Vec<Shared<Relation>>,
+    pub relations: Relations,
     /// Events.
     pub events: Vec<Event>,
     /// Statements not yet turned into relations and events.
@@ -453,6 +454,70 @@ pub struct SceneGraph {
     pub next_mention: usize,
     /// Index of the previous step's graph this one refines.
     pub origin: usize,
+    /// Where each entity id sits in `entities`; not part of the graph's content.
+    pub lookup: EntityLookup,
+}
+
+/// Where each entity id sits in [`SceneGraph::entities`], so that finding an entity by
+/// id costs a hash rather than a scan (the passes ask for entities by id in every rule,
+/// and a long narrative has thousands). Every answer is checked against the vector: an
+/// entry left stale by a removal rebuilds the map, an id missing from it (renamed, or
+/// pushed without [`SceneGraph::push_entity`]) is found by a scan and added. Shared by
+/// the graphs cloned from one another until one of them changes it. Ids are unique in a
+/// graph (coreference gives a new entity the next free number), which is what makes an
+/// entry that names its own entity right.
+#[derive(Default)]
+pub struct EntityLookup(std::sync::Mutex<std::sync::Arc<HashMap<String, usize>>>);
+
+impl EntityLookup {
+    fn position(&self, entities: &[Shared<Entity>], id: &str) -> Option<usize> {
+        let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        match map.get(id) {
+            Some(&i) if entities.get(i).is_some_and(|e| e.id == id) => return Some(i),
+            Some(_) => {
+                *map = std::sync::Arc::new(Self::build(entities));
+                return map.get(id).copied();
+            }
+            None => {}
+        }
+        let i = entities.iter().position(|e| e.id == id)?;
+        std::sync::Arc::make_mut(&mut map).insert(id.to_string(), i);
+        Some(i)
+    }
+
+    fn build(entities: &[Shared<Entity>]) -> HashMap<String, usize> {
+        let mut m = HashMap::with_capacity(entities.len());
+        for (i, e) in entities.iter().enumerate() {
+            m.entry(e.id.clone()).or_insert(i);
+        }
+        m
+    }
+
+    fn pushed(&self, id: &str, i: usize) {
+        let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        std::sync::Arc::make_mut(&mut map)
+            .entry(id.to_string())
+            .or_insert(i);
+    }
+}
+
+impl Clone for EntityLookup {
+    fn clone(&self) -> EntityLookup {
+        let map = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        EntityLookup(std::sync::Mutex::new(map.clone()))
+    }
+}
+
+impl std::fmt::Debug for EntityLookup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("EntityLookup")
+    }
+}
+
+impl PartialEq for EntityLookup {
+    fn eq(&self, _: &EntityLookup) -> bool {
+        true
+    }
 }
 
 impl Default for SceneGraph {
@@ -460,7 +525,7 @@ impl Default for SceneGraph {
         SceneGraph {
             weight: 1.0,
             entities: Vec::new(),
-            relations: Vec::new(),
+            relations: Relations::default(),
             events: Vec::new(),
             claims: Vec::new(),
             explanation: Explanation::default(),
@@ -468,6 +533,7 @@ impl Default for SceneGraph {
             transition: Vec::new(),
             next_mention: 0,
             origin: 0,
+            lookup: EntityLookup::default(),
         }
     }
 }
@@ -487,16 +553,15 @@ pub fn id_stem(class_iri: &str) -> String {
 impl SceneGraph {
     /// The entity with `id`.
     pub fn entity(&self, id: &str) -> Option<&Entity> {
-        self.entities.iter().find(|e| e.id == id).map(|e| &**e)
+        let i = self.lookup.position(&self.entities, id)?;
+        Some(&self.entities[i])
     }
 
     /// The entity with `id`, mutable (this graph's own copy: entities are shared with
     /// the graphs it was cloned from until one changes).
     pub fn entity_mut(&mut self, id: &str) -> Option<&mut Entity> {
-        self.entities
-            .iter_mut()
-            .find(|e| e.id == id)
-            .map(Shared::make_mut)
+        let i = self.lookup.position(&self.entities, id)?;
+        Some(self.entities[i].make_mut())
     }
 
     /// The `i`-th entity, mutable (this graph's own copy, as [`SceneGraph::entity_mut`]).
@@ -506,6 +571,7 @@ impl SceneGraph {
 
     /// Adds an entity.
     pub fn push_entity(&mut self, e: Entity) {
+        self.lookup.pushed(&e.id, self.entities.len());
         self.entities.push(Shared::new(e));
     }
 
@@ -555,10 +621,7 @@ impl SceneGraph {
 
     /// The `in`/`on` relation placing `id`, if any.
     pub fn placement(&self, id: &str) -> Option<&Relation> {
-        self.relations
-            .iter()
-            .find(|r| r.subject == id && r.predicate.is_placement())
-            .map(|r| &**r)
+        self.relations.placement(id)
     }
 
     /// The chain of containers and supports above `id` (nearest first).
@@ -577,9 +640,7 @@ impl SceneGraph {
 
     /// Whether the graph holds `subject predicate object`.
     pub fn holds(&self, subject: &str, predicate: Predicate, object: &str) -> bool {
-        self.relations
-            .iter()
-            .any(|r| r.subject == subject && r.predicate == predicate && r.object == object)
+        self.relations.holds(subject, predicate, object)
     }
 
     /// Appends an explanation line.

@@ -13,6 +13,7 @@ pub mod graph_index;
 pub mod knowledge;
 pub mod passes;
 pub mod properties;
+pub mod relations;
 pub mod spatial;
 
 pub use graph::{Predicate, SceneGraph, Verdict};

@@ -7,6 +7,7 @@ use super::knowledge::{Knowledge, axiom_text, np, short};
 use crate::narrative;
 use crate::ontology::RestrictionKind;
 use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
 
 /// The state the passes share: K, the random source, the limits of the sampling tree.
 pub struct PassContext<'a> {
@@ -545,38 +546,29 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
             return Step::Again;
         }
         // Decomposition: parts and ingredients, of the entities whose class has any.
-        let ids: Vec<(&str, &str)> = g
+        let ids: Vec<(String, String)> = g
             .entities
             .iter()
             .filter(|e| !is_mention(&e.id) && cx.kb.entity_facts(e).decomposed)
-            .map(|e| (e.id.as_str(), e.class_iri.as_str()))
+            .map(|e| (e.id.clone(), e.class_iri.clone()))
             .collect();
         if ids.is_empty() {
             return Step::Done;
         }
-        // Parts and ingredients had, by whole: looked up, not scanned for per entity.
-        let mut had: std::collections::HashMap<(&str, Predicate), Vec<&str>> =
-            std::collections::HashMap::new();
-        for x in g
-            .relations
-            .iter()
-            .filter(|x| matches!(x.predicate, Predicate::HasPart | Predicate::HasIngredient))
-        {
-            had.entry((x.subject.as_str(), x.predicate))
-                .or_default()
-                .push(x.object.as_str());
-        }
+        // The entities present now, in order, each given all it lacks in one visit; the
+        // parts added (at the end of the list) get theirs in the next.
+        let mut parts = Decomposition::new(g);
         let (has_part, has_ingredient) = (np("hasPart"), np("hasIngredient"));
-        let mut wanted = None;
-        'entities: for &(id, class) in &ids {
+        let kb = &cx.kb;
+        for (id, class) in &ids {
             for (prop, pred) in [
                 (&has_part, Predicate::HasPart),
                 (&has_ingredient, Predicate::HasIngredient),
             ] {
-                if !cx.kb.has_restrictions(class, prop) {
+                if !kb.has_restrictions(class, prop) {
                     continue;
                 }
-                for r in cx.kb.restrictions(class, prop) {
+                for r in kb.restrictions(class, prop) {
                     let n = match r.kind {
                         RestrictionKind::Some => 1,
                         RestrictionKind::Exact(n) | RestrictionKind::Min(n) => n,
@@ -585,25 +577,80 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                     let Some(filler) = r.fillers.first() else {
                         continue;
                     };
-                    let have = had
-                        .get(&(id, pred))
-                        .into_iter()
-                        .flatten()
-                        .filter(|o| cx.kb.is_a(g.class_of(o), filler))
-                        .count() as u32;
-                    if have < n {
-                        wanted = Some((id.to_string(), pred, r));
-                        break 'entities;
+                    for _ in parts.count(kb, g, id, pred, filler)..n {
+                        add_part(g, cx, &mut parts, id, pred, r, filler);
                     }
                 }
             }
         }
-        drop((had, ids));
-        match wanted {
-            Some((id, pred, r)) => add_part(g, cx, &id, pred, r),
-            None => Step::Done,
-        }
+        if parts.added { Step::Again } else { Step::Done }
     })
+}
+
+/// The parts and ingredients each whole has, and the entities free to be an ingredient
+/// (by filler class, asked once per class), kept true while one visit adds parts.
+struct Decomposition {
+    had: HashMap<(String, Predicate), Vec<String>>,
+    ingredients: std::collections::HashSet<String>,
+    free: HashMap<String, Vec<String>>,
+    added: bool,
+}
+
+impl Decomposition {
+    fn new(g: &SceneGraph) -> Decomposition {
+        let mut had: HashMap<(String, Predicate), Vec<String>> = HashMap::new();
+        let mut ingredients = std::collections::HashSet::new();
+        for x in g
+            .relations
+            .iter()
+            .filter(|x| matches!(x.predicate, Predicate::HasPart | Predicate::HasIngredient))
+        {
+            had.entry((x.subject.clone(), x.predicate))
+                .or_default()
+                .push(x.object.clone());
+            if x.predicate == Predicate::HasIngredient {
+                ingredients.insert(x.object.clone());
+            }
+        }
+        Decomposition {
+            had,
+            ingredients,
+            free: HashMap::new(),
+            added: false,
+        }
+    }
+
+    /// How many of `whole`'s parts (or ingredients) are a `filler`.
+    fn count(
+        &self,
+        kb: &Knowledge,
+        g: &SceneGraph,
+        whole: &str,
+        pred: Predicate,
+        filler: &str,
+    ) -> u32 {
+        self.had
+            .get(&(whole.to_string(), pred))
+            .into_iter()
+            .flatten()
+            .filter(|o| kb.is_a(g.class_of(o), filler))
+            .count() as u32
+    }
+
+    /// The first entity (in graph order) of `filler`, no part and no ingredient yet.
+    fn free_ingredient(&mut self, kb: &Knowledge, g: &SceneGraph, filler: &str) -> Option<String> {
+        let free = self.free.entry(filler.to_string()).or_insert_with(|| {
+            g.entities
+                .iter()
+                .filter(|e| !is_mention(&e.id) && e.part_of.is_none())
+                .filter(|e| kb.is_a(&e.class_iri, filler))
+                .map(|e| e.id.clone())
+                .collect()
+        });
+        let taken = &self.ingredients;
+        free.retain(|id| !taken.contains(id));
+        free.first().cloned()
+    }
 }
 
 /// The part or ingredient `r` (`Mug ⊑ ∃hasPart.Handle`) requires of `id`: an unused
@@ -611,27 +658,15 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
 fn add_part(
     g: &mut SceneGraph,
     cx: &PassContext,
+    parts: &mut Decomposition,
     id: &str,
     pred: Predicate,
     r: &crate::ontology::Restriction,
-) -> Step {
-    let Some(filler) = r.fillers.first() else {
-        return Step::Done;
-    };
+    filler: &str,
+) {
     let ax = axiom_text(r);
     let reuse = (pred == Predicate::HasIngredient)
-        .then(|| {
-            g.entities
-                .iter()
-                .filter(|e| !is_mention(&e.id) && e.part_of.is_none())
-                .filter(|e| cx.kb.is_a(&e.class_iri, filler))
-                .find(|e| {
-                    !g.relations
-                        .iter()
-                        .any(|x| x.predicate == Predicate::HasIngredient && x.object == e.id)
-                })
-                .map(|e| e.id.clone())
-        })
+        .then(|| parts.free_ingredient(&cx.kb, g, filler))
         .flatten();
     let (part, how) = match reuse {
         Some(p) => (p, "the narrative's"),
@@ -663,7 +698,15 @@ fn add_part(
         "RefineConceptDefinition: {id} {} {how} {part} ({ax})",
         pred.name()
     ));
-    Step::Again
+    if pred == Predicate::HasIngredient {
+        parts.ingredients.insert(part.clone());
+    }
+    parts
+        .had
+        .entry((id.to_string(), pred))
+        .or_default()
+        .push(part);
+    parts.added = true;
 }
 
 const DEFINITE: [&str; 5] = ["the", "this", "that", "these", "those"];

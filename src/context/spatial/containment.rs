@@ -3,10 +3,12 @@
 //! placement (`placement_violation`, `unusual_containment`).
 
 use super::*;
+use crate::context::content_key::Shared;
 use crate::context::graph::*;
 use crate::context::knowledge::{Alternative, Knowledge, axiom_text, np, short};
-use crate::context::passes::{PassContext, Step};
+use crate::context::passes::{PassContext, Step, fork_each};
 use crate::ontology::{Restriction, RestrictionKind};
+use std::collections::{HashMap, VecDeque};
 
 /// Why `subject predicate object` goes against K, if it does.
 pub fn placement_violation(
@@ -17,7 +19,9 @@ pub fn placement_violation(
     object: &str,
 ) -> Option<String> {
     let (cs, co) = (g.class_of(subject), g.class_of(object));
-    let (ls, lo) = (kb.label(cs), kb.label(co));
+    // The labels are for the reason only: most placements break nothing.
+    let ls = || kb.label(cs);
+    let lo = || kb.label(co);
     let property = match predicate {
         Predicate::In => np("isIn"),
         _ => np("isOn"),
@@ -26,14 +30,17 @@ pub fn placement_violation(
         match r.kind {
             RestrictionKind::All if !kb.admits(&r.fillers, co) => {
                 return Some(format!(
-                    "a {ls} cannot be {} a {lo}: {}",
+                    "a {} cannot be {} a {}: {}",
+                    ls(),
                     predicate.name(),
+                    lo(),
                     axiom_text(r)
                 ));
             }
             RestrictionKind::Max(0) if kb.admits(&r.fillers, co) => {
                 return Some(format!(
-                    "a {ls} cannot be {} anything: {}",
+                    "a {} cannot be {} anything: {}",
+                    ls(),
                     predicate.name(),
                     axiom_text(r)
                 ));
@@ -45,7 +52,8 @@ pub fn placement_violation(
         Predicate::In => {
             if !kb.has_disposition(co, "Containment") {
                 return Some(format!(
-                    "a {lo} is not a container: K gives {} no disposition SOMA:Containment, so nothing can be in it",
+                    "a {} is not a container: K gives {} no disposition SOMA:Containment, so nothing can be in it",
+                    lo(),
                     short(co)
                 ));
             }
@@ -53,7 +61,12 @@ pub fn placement_violation(
             for r in kb.restrictions(co, &contain) {
                 match r.kind {
                     RestrictionKind::All if !kb.admits(&r.fillers, cs) => {
-                        return Some(format!("a {lo} cannot contain a {ls}: {}", axiom_text(r)));
+                        return Some(format!(
+                            "a {} cannot contain a {}: {}",
+                            lo(),
+                            ls(),
+                            axiom_text(r)
+                        ));
                     }
                     RestrictionKind::Max(n) if kb.admits(&r.fillers, cs) => {
                         let inside = g
@@ -65,7 +78,8 @@ pub fn placement_violation(
                             .count() as u32;
                         if inside + 1 > n {
                             return Some(format!(
-                                "a {lo} can contain at most {n} of {}: {}",
+                                "a {} can contain at most {n} of {}: {}",
+                                lo(),
                                 short(r.fillers.first().map(String::as_str).unwrap_or("")),
                                 axiom_text(r)
                             ));
@@ -78,7 +92,8 @@ pub fn placement_violation(
         _ => {
             if kb.has_disposition(co, "Pourable") {
                 return Some(format!(
-                    "a {lo} cannot support anything: it is pourable ({} ⊑ ∃hasDisposition.Pourable)",
+                    "a {} cannot support anything: it is pourable ({} ⊑ ∃hasDisposition.Pourable)",
+                    lo(),
                     short(co)
                 ));
             }
@@ -211,56 +226,58 @@ pub fn vessel_alternatives(kb: &Knowledge, fluid: &str) -> Vec<Alternative> {
 }
 
 pub(super) fn remove_placement(g: &mut SceneGraph, id: &str) -> Option<Shared<Relation>> {
-    let i = g
+    let at = g
         .relations
-        .iter()
-        .position(|r| r.subject == id && r.predicate.is_placement())?;
+        .of_subject(id)
+        .find(|r| r.predicate.is_placement())?
+        .as_ptr();
+    // Addresses, not ids: comparing pointers is what a long list can afford.
+    let i = g.relations.iter().position(|r| r.as_ptr() == at)?;
     Some(g.relations.remove(i))
 }
 
-/// The placement claim to apply next: the first `in` a vessel (fluids into vessels
-/// first: "on the table" then moves the vessel, not the fluid), else the first `in` or
-/// `on`. Asks K once per class: this runs once per claim applied.
-pub(super) fn first_placement_claim(kb: &Knowledge, g: &SceneGraph) -> Option<usize> {
+/// The placement claims between two entities, taken out of the graph in the order they
+/// are applied: the `in` a vessel first (fluids into vessels first: "on the table" then
+/// moves the vessel, not the fluid), then the other `in` and `on`, each in the order said.
+/// Asks K once per class.
+pub(super) fn take_placement_claims(kb: &Knowledge, g: &mut SceneGraph) -> VecDeque<Claim> {
     use std::sync::atomic::Ordering::Relaxed;
-    let mut best: Option<(u64, usize)> = None;
-    let mut vessel: Vec<(&str, bool)> = Vec::new();
-    for (i, c) in g.claims.iter().enumerate() {
-        let Some(p) = c.predicate.filter(|p| p.is_placement()) else {
-            continue;
-        };
-        if is_mention(&c.subject) || is_mention(&c.object) {
-            continue;
-        }
-        let order = match c.vessel_order.0.load(Relaxed) {
-            0 => {
-                let order = if p == Predicate::In {
-                    let class = g.class_of(&c.object);
-                    let v = match vessel.iter().find(|(k, _)| *k == class) {
-                        Some(&(_, v)) => v,
-                        None => {
-                            let v = is_vessel(kb, class);
-                            vessel.push((class, v));
-                            v
-                        }
-                    };
-                    if v { 0 } else { 1 }
-                } else {
-                    1
-                };
-                c.vessel_order.0.store(order + 1, Relaxed);
-                order
-            }
-            o => o - 1,
-        };
-        if best.is_none_or(|(o, _)| order < o) {
-            best = Some((order, i));
-            if order == 0 {
-                break;
-            }
-        }
+    let placing = |c: &Claim| {
+        c.predicate.is_some_and(|p| p.is_placement())
+            && !is_mention(&c.subject)
+            && !is_mention(&c.object)
+    };
+    if !g.claims.iter().any(|c| placing(c)) {
+        return VecDeque::new();
     }
-    best.map(|(_, i)| i)
+    let (taken, kept): (Vec<_>, Vec<_>) = std::mem::take(&mut g.claims)
+        .into_iter()
+        .partition(|c| placing(c));
+    g.claims = kept;
+    let mut vessel: HashMap<&str, bool> = HashMap::new();
+    let mut ordered: Vec<(u64, Claim)> = taken
+        .iter()
+        .map(|c| {
+            let order = match c.vessel_order.0.load(Relaxed) {
+                0 => {
+                    let order = if c.predicate == Some(Predicate::In) {
+                        let class = g.class_of(&c.object);
+                        let v = *vessel.entry(class).or_insert_with(|| is_vessel(kb, class));
+                        if v { 0 } else { 1 }
+                    } else {
+                        1
+                    };
+                    c.vessel_order.0.store(order + 1, Relaxed);
+                    order
+                }
+                o => o - 1,
+            };
+            (order, Claim::clone(c))
+        })
+        .collect();
+    // Stable: the order said within each kind.
+    ordered.sort_by_key(|(order, _)| *order);
+    ordered.into_iter().map(|(_, c)| c).collect()
 }
 
 /// `subject pred object` would close a loop of supports or containers when `object`
@@ -313,22 +330,34 @@ pub(super) fn break_placement_cycle(
     }
 }
 
-/// Index of the first claim of a predicate `want` accepts whose ends are both entities.
-pub(super) fn resolved_claim(g: &SceneGraph, want: impl Fn(Predicate) -> bool) -> Option<usize> {
-    g.claims.iter().position(|c| {
+/// The claims of a predicate `want` accepts whose ends are both entities, taken out of
+/// the graph in the order they were said (a pass that applies them in one visit scans
+/// the claims once, not once per claim).
+pub(super) fn take_resolved_claims(
+    g: &mut SceneGraph,
+    want: impl Fn(Predicate) -> bool,
+) -> Vec<Claim> {
+    let taken = |c: &Claim| {
         !is_mention(&c.subject) && !is_mention(&c.object) && c.predicate.is_some_and(&want)
-    })
+    };
+    if !g.claims.iter().any(|c| taken(c)) {
+        return Vec::new();
+    }
+    let (out, kept): (Vec<_>, Vec<_>) = std::mem::take(&mut g.claims)
+        .into_iter()
+        .partition(|c| taken(c));
+    g.claims = kept;
+    out.iter().map(|c| Claim::clone(c)).collect()
 }
 
-/// Takes claim `i` out of the graph. An entity in a spatial relation with itself is
-/// absurd: flagged, explained by `pass`, and `None`.
-pub(super) fn take_claim(
+/// A spatial claim taken out of its graph, with its predicate and quote; an entity in a
+/// spatial relation with itself is absurd: flagged, explained by `pass`, and `None`.
+pub(super) fn checked_claim(
     g: &mut SceneGraph,
     cx: &PassContext,
-    i: usize,
+    c: Claim,
     pass: &str,
 ) -> Option<(Claim, Predicate, String)> {
-    let c = Claim::clone(&g.claims.remove(i));
     let pred = c.predicate.expect("a spatial claim");
     let quote = cx.quote(c.statement);
     if c.subject == c.object {
@@ -355,18 +384,39 @@ pub(super) struct Placing {
     via: String,
 }
 
-pub(super) fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
-    let i = first_placement_claim(&cx.kb, g)?;
-    let Some((claim, pred, quote)) = take_claim(g, cx, i, "ResolveSpatialContainment") else {
-        return Some(Step::Again);
+/// The graph's placement claims applied in one visit, in the order
+/// [`take_placement_claims`] gives; a fork into several graphs ends the visit (the claims
+/// not yet applied go with each branch).
+pub(super) fn apply_placement_claims(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
+    let mut queue = take_placement_claims(&cx.kb, g);
+    if queue.is_empty() {
+        return None;
+    }
+    while let Some(claim) = queue.pop_front() {
+        if let Step::Fork(children) = apply_placement_claim(g, cx, claim, &mut queue) {
+            return Some(Step::Fork(children));
+        }
+    }
+    Some(Step::Again)
+}
+
+fn apply_placement_claim(
+    g: &mut SceneGraph,
+    cx: &mut PassContext,
+    claim: Claim,
+    queue: &mut VecDeque<Claim>,
+) -> Step {
+    let Some((claim, pred, quote)) = checked_claim(g, cx, claim, "ResolveSpatialContainment")
+    else {
+        return Step::Again;
     };
     let at = Some(claim.statement);
-    let p = match placed_entity(g, cx, i, claim, pred, quote) {
+    let p = match placed_entity(g, cx, claim, pred, quote, queue) {
         Ok(p) => p,
-        Err(step) => return Some(step),
+        Err(step) => return step,
     };
     if !admitted_by_k(g, &cx.kb, &p) {
-        return Some(Step::Again);
+        return Step::Again;
     }
     let (subject, object) = (&p.subject, &p.claim.object);
     if g.holds(subject, pred, object) {
@@ -381,11 +431,11 @@ pub(super) fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) ->
             r.inferred = false;
             r.why = format!("stated: {}{}", p.quote, p.via);
         }
-        return Some(Step::Again);
+        return Step::Again;
     }
     if let Some(old) = g.placement(subject).cloned() {
         match old.statement {
-            Some(s) if s.step == cx.step => return Some(placed_twice_in_one_step(g, cx, &p, &old)),
+            Some(s) if s.step == cx.step => return placed_twice_in_one_step(g, cx, &p, &old),
             Some(s) => {
                 remove_placement(g, subject);
                 g.explain(format!(
@@ -405,7 +455,7 @@ pub(super) fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) ->
         }
     }
     if let Some(step) = break_placement_cycle(g, cx, subject, pred, object, &p.quote) {
-        return Some(step);
+        return step;
     }
     g.relations.push(
         relation(
@@ -422,19 +472,20 @@ pub(super) fn apply_placement_claim(g: &mut SceneGraph, cx: &mut PassContext) ->
         pred.name(),
         p.via
     ));
-    Some(Step::Again)
+    Step::Again
 }
 
-/// What claim `i` (taken out of the graph) places: its subject, or for a fluid the
+/// What a claim (taken out of the graph) places: its subject, or for a fluid the
 /// vessel it is in. A fluid in no vessel yet forks over K's vessels first (the claim
-/// put back, to be applied to the vessel), or is implausible when K knows none.
+/// put back first in `queue`, to be applied to the vessel), or is implausible when K
+/// knows none.
 pub(super) fn placed_entity(
     g: &mut SceneGraph,
     cx: &mut PassContext,
-    i: usize,
     claim: Claim,
     pred: Predicate,
     quote: String,
+    queue: &mut VecDeque<Claim>,
 ) -> Result<Placing, Step> {
     let kb = &cx.kb;
     let mut p = Placing {
@@ -470,8 +521,17 @@ pub(super) fn placed_entity(
                 g.flag(Verdict::Implausible, reason, Some(p.claim.statement));
                 return Err(Step::Again);
             }
-            g.claims.insert(i, p.claim.clone().into());
-            Err(fork_vessel(g, cx, &subject, &alts))
+            // The claims still to apply go into the graph, so that each branch of a fork
+            // has them; when the fork changes the graph itself they come out again.
+            queue.push_front(p.claim.clone());
+            let back = g.claims.len();
+            g.claims.extend(queue.drain(..).map(Shared::new));
+            let mut empty = EmptyVessels::new(g);
+            let step = fork_vessel(g, cx, &subject, &alts, None, &mut empty);
+            if matches!(step, Step::Again) {
+                queue.extend(g.claims.drain(back..).map(|c| Claim::clone(&c)));
+            }
+            Err(step)
         }
     }
 }
@@ -576,63 +636,107 @@ pub(super) fn placed_twice_in_one_step(
     Step::Again
 }
 
+/// The narrative's vessels that hold nothing, by class, for the fluids given vessels in
+/// one visit of a graph: built once per class asked, and a vessel taken stops being
+/// empty.
+pub(super) struct EmptyVessels {
+    holding: std::collections::HashSet<String>,
+    of_class: HashMap<String, Vec<String>>,
+}
+
+impl EmptyVessels {
+    pub(super) fn new(g: &SceneGraph) -> EmptyVessels {
+        EmptyVessels {
+            holding: g
+                .relations
+                .iter()
+                .filter(|r| r.predicate == Predicate::In)
+                .map(|r| r.object.clone())
+                .collect(),
+            of_class: HashMap::new(),
+        }
+    }
+
+    /// The first entity (in graph order) of `class` that holds nothing.
+    fn first(&mut self, kb: &Knowledge, g: &SceneGraph, class: &str) -> Option<String> {
+        let candidates = self.of_class.entry(class.to_string()).or_insert_with(|| {
+            g.entities
+                .iter()
+                .filter(|e| !is_mention(&e.id) && kb.is_a(&e.class_iri, class))
+                .map(|e| e.id.clone())
+                .collect()
+        });
+        let holding = &self.holding;
+        candidates.retain(|id| !holding.contains(id));
+        candidates.first().cloned()
+    }
+}
+
+/// Forks `g` over the vessels `alts` a fluid can be in: in each branch the fluid is in a
+/// vessel of that class (the narrative's, when one of the class holds nothing, else an
+/// inferred one), and what placed the fluid before (`old`: in the fridge) places the
+/// vessel. `empty` is `g`'s empty vessels, kept true when the fork changes `g` itself.
 pub(super) fn fork_vessel(
-    g: &SceneGraph,
+    g: &mut SceneGraph,
     cx: &mut PassContext,
     fluid: &str,
     alts: &[Alternative],
+    old: Option<&Relation>,
+    empty: &mut EmptyVessels,
 ) -> Step {
     let w: Vec<f64> = alts.iter().map(|a| a.probability).collect();
     let branches = cx.branches(&w);
     let kb = &cx.kb;
-    let children = branches
-        .into_iter()
-        .map(|(b, factor)| {
-            let a = &alts[b];
-            let mut child = g.clone();
-            // Prefer a vessel of that class the narrative already has and that holds nothing.
-            let existing = child
-                .entities
-                .iter()
-                .filter(|e| !is_mention(&e.id) && kb.is_a(&e.class_iri, &a.class))
-                .find(|e| {
-                    !child
-                        .relations
-                        .iter()
-                        .any(|r| r.object == e.id && r.predicate == Predicate::In)
-                })
-                .map(|e| e.id.clone());
-            let (vessel, how) = match existing {
-                Some(v) => (v, "the narrative's"),
-                None => {
-                    let v = child.add_inferred(
-                        &a.class,
-                        format!(
-                            "the vessel of {fluid}: a fluid needs one ({}); {}",
-                            "Fluid ⊑ ∃isIn.DesignedContainer", a.axiom
-                        ),
-                    );
-                    child.entity_mut(&v).expect("added").inferred_for = Some(fluid.to_string());
-                    (v, "inferred")
-                }
-            };
-            remove_placement(&mut child, fluid);
-            child.relations.push(
-                relation(
-                    fluid,
-                    Predicate::In,
-                    &vessel,
-                    None,
-                    format!("a fluid needs a vessel; {}", a.axiom),
-                )
-                .into(),
-            );
-            child.explain(format!(
-                "ResolveSpatialContainment: {fluid} in {how} {vessel} ({}; branch p = {})",
-                a.axiom, a.probability
-            ));
-            (factor, child)
-        })
+    let existing: Vec<Option<String>> = branches
+        .iter()
+        .map(|&(b, _)| empty.first(kb, g, &alts[b].class))
         .collect();
-    Step::Fork(children)
+    let mut k = 0;
+    let mut used = None;
+    let step = fork_each(g, branches, |child, b| {
+        let a = &alts[b];
+        let (vessel, how) = match existing[k].clone() {
+            Some(v) => (v, "the narrative's"),
+            None => {
+                let v = child.add_inferred(
+                    &a.class,
+                    format!(
+                        "the vessel of {fluid}: a fluid needs one ({}); {}",
+                        "Fluid ⊑ ∃isIn.DesignedContainer", a.axiom
+                    ),
+                );
+                child.entity_mut(&v).expect("added").inferred_for = Some(fluid.to_string());
+                (v, "inferred")
+            }
+        };
+        k += 1;
+        remove_placement(child, fluid);
+        child.relations.push(
+            relation(
+                fluid,
+                Predicate::In,
+                &vessel,
+                None,
+                format!("a fluid needs a vessel; {}", a.axiom),
+            )
+            .into(),
+        );
+        child.explain(format!(
+            "ResolveSpatialContainment: {fluid} in {how} {vessel} ({}; branch p = {})",
+            a.axiom, a.probability
+        ));
+        if let Some(o) = old
+            && child.placement(&vessel).is_none()
+        {
+            let mut r = o.clone();
+            r.subject = vessel.clone();
+            r.why = format!("{}, through its vessel {vessel}", r.why);
+            child.relations.push(r.into());
+        }
+        used = Some(vessel);
+    });
+    if let (Step::Again, Some(v)) = (&step, used) {
+        empty.holding.insert(v);
+    }
+    step
 }

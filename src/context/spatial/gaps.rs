@@ -71,17 +71,17 @@ fn event_placement(
 }
 
 /// The first fluid that is in no vessel (and is no ingredient).
-pub(super) fn fluid_without_vessel(
+pub(super) fn fluids_without_vessel(
     kb: &Knowledge,
     g: &SceneGraph,
     ix: &GraphIndex,
-) -> Option<String> {
+) -> Vec<String> {
     if !g
         .entities
         .iter()
         .any(|e| !is_mention(&e.id) && kb.entity_facts(e).fluid)
     {
-        return None;
+        return Vec::new();
     }
     let in_vessel: std::collections::HashSet<&str, FastHash> = g
         .relations
@@ -92,44 +92,34 @@ pub(super) fn fluid_without_vessel(
     g.entities
         .iter()
         .filter(|e| !is_mention(&e.id) && kb.entity_facts(e).fluid)
-        .find(|e| !in_vessel.contains(e.id.as_str()) && !ix.is_ingredient(&e.id))
+        .filter(|e| !in_vessel.contains(e.id.as_str()) && !ix.is_ingredient(&e.id))
         .map(|e| e.id.clone())
+        .collect()
 }
 
+/// Every fluid of `fluids` a vessel (FillGap: a fluid needs one), in order, in one
+/// visit while each fork changes the graph itself (beyond the leaf cap); a fork into
+/// several graphs ends the visit, and each branch goes on with the fluids left.
 pub(super) fn give_fluids_vessels(
     g: &mut SceneGraph,
     cx: &mut PassContext,
-    fluid: String,
+    fluids: Vec<String>,
 ) -> Option<Step> {
-    let kb = &cx.kb;
-    let alts = vessel_alternatives(kb, g.class_of(&fluid));
-    if alts.is_empty() {
-        return None;
+    let mut empty = EmptyVessels::new(g);
+    let mut done = None;
+    for fluid in fluids {
+        let alts = vessel_alternatives(&cx.kb, g.class_of(&fluid));
+        if alts.is_empty() {
+            continue;
+        }
+        // What placed the fluid (in the fridge) now places its vessel.
+        let old = g.placement(&fluid).cloned();
+        match fork_vessel(g, cx, &fluid, &alts, old.as_ref(), &mut empty) {
+            Step::Again => done = Some(Step::Again),
+            step => return Some(step),
+        }
     }
-    // What placed the fluid (in the fridge) now places its vessel.
-    let old = g.placement(&fluid).cloned();
-    let Step::Fork(children) = fork_vessel(g, cx, &fluid, &alts) else {
-        unreachable!()
-    };
-    let children = children
-        .into_iter()
-        .map(|(p, mut child)| {
-            if let Some(o) = &old {
-                let vessel = child
-                    .placement(&fluid)
-                    .map(|r| r.object.clone())
-                    .expect("vessel");
-                if child.placement(&vessel).is_none() {
-                    let mut r = o.clone();
-                    r.subject = vessel.clone();
-                    r.why = format!("{}, through its vessel {vessel}", r.why);
-                    child.relations.push(r.into());
-                }
-            }
-            (p, child)
-        })
-        .collect();
-    Some(Step::Fork(children))
+    done
 }
 
 /// The container an unplaced product's making uses (a tool of the event producing it),

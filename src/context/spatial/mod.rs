@@ -63,7 +63,7 @@ pub fn resolve_spatial_containment(
     cx: &mut PassContext,
 ) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
-        if let Some(s) = apply_placement_claim(g, cx) {
+        if let Some(s) = apply_placement_claims(g, cx) {
             return s;
         }
         if let Some(s) = place_by_events(g, cx) {
@@ -80,12 +80,12 @@ pub fn resolve_spatial_containment(
         let (fluid, roots, support) = {
             let ix = GraphIndex::new(&cx.kb, g);
             (
-                fluid_without_vessel(&cx.kb, g, &ix),
+                fluids_without_vessel(&cx.kb, g, &ix),
                 unplaced_roots(&cx.kb, g, &ix),
                 support_needed(&cx.kb, g, &ix),
             )
         };
-        if let Some(s) = fluid.and_then(|f| give_fluids_vessels(g, cx, f)) {
+        if let Some(s) = give_fluids_vessels(g, cx, fluid) {
             return s;
         }
         if let Some(s) = give_rooms(g, cx, roots) {

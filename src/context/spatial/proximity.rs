@@ -10,42 +10,49 @@ use crate::context::passes::{PassContext, Step, drive, fork_draws};
 /// [`draw_proximity_degrees`]); a stated one replaces the near a direction implied.
 pub fn resolve_spatial_proximity(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
-        if let Some(i) = resolved_claim(g, |p| matches!(p, Predicate::Near | Predicate::Far)) {
-            let Some((c, pred, quote)) = take_claim(g, cx, i, "ResolveSpatialProximity") else {
-                return Step::Again;
-            };
-            let at = Some(c.statement);
-            let pair = |r: &Relation| {
-                (r.subject == c.subject && r.object == c.object)
-                    || (r.subject == c.object && r.object == c.subject)
-            };
-            let step = cx.step;
-            g.relations.retain(|r| {
-                !(matches!(r.predicate, Predicate::Near | Predicate::Far)
-                    && pair(r)
-                    && (r.statement.is_none_or(|s| s.step < step)))
-            });
-            if let Some(r) = g
-                .relations
-                .iter()
-                .find(|r| matches!(r.predicate, Predicate::Near | Predicate::Far) && pair(r))
-            {
-                if r.predicate != pred {
-                    let reason = format!(
-                        "{quote}: {} cannot be near and far from {} at once",
-                        c.subject, c.object
-                    );
-                    g.flag(Verdict::Contradictory, reason, at);
-                }
-                return Step::Again;
-            }
-            let mut r = relation(&c.subject, pred, &c.object, at, format!("stated: {quote}"));
-            r.degree = None;
-            g.relations.push(r.into());
-            return Step::Again;
+        let claims = take_resolved_claims(g, |p| matches!(p, Predicate::Near | Predicate::Far));
+        if claims.is_empty() {
+            return Step::Done;
         }
-        Step::Done
+        for c in claims {
+            apply_proximity_claim(g, cx, c);
+        }
+        Step::Again
     })
+}
+
+fn apply_proximity_claim(g: &mut SceneGraph, cx: &PassContext, c: Claim) {
+    let Some((c, pred, quote)) = checked_claim(g, cx, c, "ResolveSpatialProximity") else {
+        return;
+    };
+    let at = Some(c.statement);
+    let step = cx.step;
+    let (a, b) = (c.subject.as_str(), c.object.as_str());
+    let proximity_of_pair = |r: &Relation| {
+        matches!(r.predicate, Predicate::Near | Predicate::Far)
+            && ((r.subject == a && r.object == b) || (r.subject == b && r.object == a))
+    };
+    g.relations.remove_of_subjects(&[a, b], |r| {
+        proximity_of_pair(r) && r.statement.is_none_or(|s| s.step < step)
+    });
+    let said = [a, b]
+        .into_iter()
+        .flat_map(|x| g.relations.of_subject(x))
+        .find(|r| proximity_of_pair(r))
+        .map(|r| r.predicate);
+    if let Some(said) = said {
+        if said != pred {
+            let reason = format!(
+                "{quote}: {} cannot be near and far from {} at once",
+                c.subject, c.object
+            );
+            g.flag(Verdict::Contradictory, reason, at);
+        }
+        return;
+    }
+    let mut r = relation(&c.subject, pred, &c.object, at, format!("stated: {quote}"));
+    r.degree = None;
+    g.relations.push(r.into());
 }
 
 /// ResolveSpatialProximity's continuous part: the degrees of near and far not yet
