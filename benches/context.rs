@@ -116,7 +116,7 @@ fn length_curves(k: &WorldOntology) -> String {
     ];
     for (name, make) in series {
         let sizes: &[usize] = if name == "random" {
-            &[10, 30, 100, 300, 1000]
+            &[10, 30, 100, 300, 1000, 3000]
         } else {
             &[10, 100, 1000, 10_000, 20_000]
         };
