@@ -18,6 +18,29 @@ pub fn between_f32(rng: &mut impl RngCore, lo: f32, hi: f32) -> f32 {
     lo + (hi - lo) * unit_f32(rng)
 }
 
+/// Systematic resampling: how many of `n` draws each weight gets (one uniform offset, `n`
+/// evenly spaced pointers into the cumulative weights, so each gets within one of `n`
+/// times its share).
+pub fn systematic_counts(weights: &[f64], n: usize, rng: &mut impl RngCore) -> Vec<usize> {
+    let mut counts = vec![0usize; weights.len()];
+    if weights.is_empty() || n == 0 {
+        return counts;
+    }
+    let total: f64 = weights.iter().sum();
+    let offset = unit_f64(rng) / n as f64;
+    let (mut acc, mut j) = (0.0, 0);
+    for (i, w) in weights.iter().enumerate() {
+        acc += w / total;
+        while j < n && offset + j as f64 / n as f64 <= acc {
+            counts[i] += 1;
+            j += 1;
+        }
+    }
+    // Rounding may leave the last pointers past the sum: they fall on the last weight.
+    counts[weights.len() - 1] += n - j;
+    counts
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -620,3 +620,69 @@ fn the_gpu_edges_are_the_cpu_reference() {
     }
     assert_eq!(seen.len(), 5, "{seen:?}");
 }
+
+/// A fluid the narrative mentions needs a vessel it does not name: the graphs differ in
+/// which (one of the narrative's objects, or an imagined flask, glass, vial, box ...);
+/// fitted together, the data shows the flask standing where no named object is.
+#[test]
+fn the_data_decides_which_vessel_holds_a_fluid() {
+    use naivphys::context::Knowledge;
+    use naivphys::perception::dataset::load_models;
+    use naivphys::perception::emulations::{emulations_from_narrative, explain_emulations};
+    use naivphys::perception::evidence::Observation;
+    use naivphys::perception::fit::FitParams;
+    use naivphys::perception::perceive::{explanation_json, load_object_models};
+    use naivphys::render::geometry::GeometryKernels;
+    let d = dataset();
+    let k = ontology();
+    let kb = Knowledge::new(&k);
+    let eval = load_models(&d.root.join("models")).unwrap();
+    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let flask = models.iter().find(|m| m.class == "flask").unwrap().obj_id;
+    let im = d
+        .images
+        .iter()
+        .find(|im| im.scene_id == 3 && im.im_id == 0)
+        .unwrap();
+    assert!(im.gt.iter().any(|g| g.obj_id == flask));
+    let text = d.narratives[&3].replace(
+        "A flask is on the table.",
+        "A yellow fluid is on the table.",
+    );
+    assert!(!text.contains("flask"), "{text}");
+    let emulations = emulations_from_narrative(&text, &k, &models, 0).unwrap();
+    assert!(emulations.len() > 2, "{emulations:#?}");
+    let kernels = GeometryKernels::new(common::gpu());
+    let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+    let (ex, _) = explain_emulations(
+        common::gpu(),
+        &kernels,
+        &obs,
+        &emulations,
+        &models,
+        &FitParams::default(),
+        (3, 0),
+    )
+    .unwrap();
+    let json = explanation_json(&ex, &models, &obs);
+    let mut by = ex.emulations.clone();
+    by.sort_by(|a, b| b.posterior.total_cmp(&a.posterior));
+    eprintln!("{:#?}", &by[..3]);
+    assert!(by[0].summary.contains("flask_1 (imagined)"), "{by:#?}");
+    assert!(by[0].posterior > 0.5, "{by:#?}");
+    let named = ex
+        .emulations
+        .iter()
+        .find(|e| e.summary.contains("(the narrative's)"))
+        .unwrap();
+    assert!(named.posterior < 0.05 && named.prior > 0.1, "{named:#?}");
+    assert_eq!(by.iter().map(|e| e.draws).sum::<usize>(), 32);
+    let found = json["found"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["entity"] == "flask_1")
+        .unwrap_or_else(|| panic!("{json:#}"));
+    assert_eq!(found["obj_id"], flask, "{found:#}");
+    assert!(json["not_found"].as_array().unwrap().is_empty(), "{json:#}");
+}

@@ -577,18 +577,8 @@ pub fn carry_belief(
         return (leaves.to_vec(), None);
     }
     let total: f64 = leaves.iter().map(|g| g.weight).sum();
-    let offset = crate::random::unit_f64(rng) / n as f64;
-    let mut counts = vec![0usize; leaves.len()];
-    let (mut acc, mut j) = (0.0, 0);
-    for (i, g) in leaves.iter().enumerate() {
-        acc += g.weight / total;
-        while j < n && offset + j as f64 / n as f64 <= acc {
-            counts[i] += 1;
-            j += 1;
-        }
-    }
-    // Rounding may leave the last pointers past the sum: they fall on the last leaf.
-    counts[leaves.len() - 1] += n - j;
+    let weights: Vec<f64> = leaves.iter().map(|g| g.weight).collect();
+    let counts = crate::random::systematic_counts(&weights, n, rng);
     let mut kept_weight = 0.0;
     let mut carried = Vec::new();
     for (g, &c) in leaves.iter().zip(&counts) {

@@ -4,12 +4,13 @@
 use super::PerceptionError;
 use super::bop::{Estimate, results_csv};
 use super::dataset::{BopDataset, load_dataset, load_models};
+use super::emulations::{emulations_from_narrative, explain_emulations};
 use super::evaluate::Recalls;
 use super::evidence::{Observation, figure_ground_on_gpu};
 use super::fit::{FitParams, ObjectModel, evidence_map};
 use super::perceive::{
     evidence_image, explanation_json, explanation_markdown, load_object_models, overlay,
-    perceive_image, read_camera, recalls_by_condition, targets_from_narrative,
+    read_camera, recalls_by_condition,
 };
 use crate::context::Knowledge;
 use crate::ontology::WorldOntology;
@@ -85,12 +86,13 @@ fn perceive_into(
     out: &Path,
 ) -> Result<String, PerceptionError> {
     let (_, models) = fit_models(input.models, out, k)?;
-    let targets = targets_from_narrative(input.narrative.1, k, &models, params.seed)
+    let emulations = emulations_from_narrative(input.narrative.1, k, &models, params.seed)
         .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
     let cam = read_camera(input.camera)?;
     let obs = Observation::load(input.rgb, input.depth, &cam)?;
     let kernels = GeometryKernels::new(gpu);
-    let (ex, estimates) = perceive_image(gpu, &kernels, &obs, &targets, &models, params, (0, 0))?;
+    let (ex, estimates) =
+        explain_emulations(gpu, &kernels, &obs, &emulations, &models, params, (0, 0))?;
     let md = explanation_markdown(&ex, &models);
     let json = serde_json::to_string_pretty(&explanation_json(&ex, &models, &obs))?;
     write(
@@ -197,7 +199,7 @@ fn eval_into(
             ))
         })?;
         if let std::collections::btree_map::Entry::Vacant(slot) = targets_of.entry(im.scene_id) {
-            let t = targets_from_narrative(text, k, &fit, params.seed).map_err(|e| {
+            let t = emulations_from_narrative(text, k, &fit, params.seed).map_err(|e| {
                 PerceptionError::Input(format!(
                     "{}/test/{:06}/narrative.acdl: {e}",
                     dataset.display(),
@@ -207,7 +209,7 @@ fn eval_into(
             slot.insert(t);
         }
         let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera)?;
-        let (ex, est) = perceive_image(
+        let (ex, est) = explain_emulations(
             gpu,
             &kernels,
             &obs,

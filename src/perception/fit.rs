@@ -114,6 +114,9 @@ pub struct Target {
     /// The height range of its support's class in K (renderer world y: the floor of a
     /// z-up world is y = 0), used where depth cannot measure it.
     pub support_heights: Option<(f32, f32)>,
+    /// For an entity the imagination added, what it stands for ("the vessel of
+    /// fluid_1"): the graphs the narrative leaves open differ in what fills it.
+    pub stands_for: Option<String>,
 }
 
 /// Which evidence the score uses (the ablations of the issue's acceptance).
@@ -172,6 +175,8 @@ pub struct Fitted {
     /// P(model | data) of every model the class admits, fitted at this place, best
     /// first (see [`class_posterior`]).
     pub class_posterior: Vec<(usize, f64)>,
+    /// The log-likelihood ratio of each of those models at this place, best first.
+    pub model_llrs: Vec<(usize, f64)>,
     /// Hypotheses rendered and scored for it.
     pub hypotheses: usize,
 }
@@ -196,6 +201,9 @@ pub struct Explanation {
     pub not_found: Vec<NotFound>,
     /// Hypotheses rendered and scored in all.
     pub hypotheses: usize,
+    /// The emulations fitted (the graphs the narrative leaves open that differ in what
+    /// is to be seen), weighed by the data; empty when the targets came from one graph.
+    pub emulations: Vec<super::emulations::EmulationWeight>,
 }
 
 /// Fewest visible pixels, and least log-likelihood ratio, of a found entity.
@@ -1098,6 +1106,7 @@ pub fn explain_observation(
         found,
         not_found,
         hypotheses: total,
+        emulations: Vec::new(),
     })
 }
 
@@ -1215,6 +1224,7 @@ fn second_round(
         class_posterior: class_posterior(
             &fits.iter().map(|(c, f)| (*c, f.llr)).collect::<Vec<_>>(),
         ),
+        model_llrs: fits.iter().map(|(c, f)| (*c, f.llr)).collect(),
         hypotheses,
     };
     Ok((fitted, hypotheses))
@@ -1402,6 +1412,7 @@ mod tests {
             candidates: vec![0],
             placement: Placement::Resting,
             support_heights: None,
+            stands_for: None,
         };
         let (a, b) = (target("a"), target("b"));
         let order = vec![&a, &b];

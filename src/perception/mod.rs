@@ -5,14 +5,16 @@
 //! BOP-to-renderer conversions (`observation`), the project's models in BOP form
 //! (`models`); the observation's figure-ground split (`evidence`) and Gestalt edges
 //! (`edges`, on the GPU), the fit of the
-//! narrative's entities into it (`fit`, [`fit::explain_observation`]), one image to
-//! estimates and explanations (`perceive`) and the `perceive` and `eval` commands
-//! (`commands`).
+//! narrative's entities into it (`fit`, [`fit::explain_observation`]), the emulations a
+//! narrative leaves open weighed by the data (`emulations`,
+//! [`emulations::explain_emulations`]), one image to estimates and explanations
+//! (`perceive`) and the `perceive` and `eval` commands (`commands`).
 
 pub mod bop;
 pub mod commands;
 pub mod dataset;
 pub mod edges;
+pub mod emulations;
 pub mod error;
 pub mod evaluate;
 pub mod evidence;

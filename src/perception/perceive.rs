@@ -8,7 +8,7 @@ use super::evaluate::{EvalModel, Recalls, average_recall};
 use super::evidence::{Observation, figure_ground_on_gpu};
 use super::fit::{Explanation, FitParams, ObjectModel, Placement, Target, explain_observation};
 use super::observation::{bop_pose, mesh_from_model};
-use crate::context::{Knowledge, UnderstandingParams, understand_context};
+use crate::context::{Knowledge, SceneGraph, UnderstandingParams, understand_context};
 use crate::ontology::WorldOntology;
 use crate::render::GpuContext;
 use crate::render::geometry::GeometryKernels;
@@ -67,20 +67,15 @@ pub fn load_object_models(
 
 /// The movable entities of the narrative's most probable scene graph with the models
 /// their classes admit (the class's own, else its subclasses'); supports, agents, rooms
-/// and parts are not looked for.
+/// and parts are not looked for. (All the graphs the narrative leaves open:
+/// [`super::emulations::emulations_from_narrative`].)
 pub fn targets_from_narrative(
     text: &str,
     k: &WorldOntology,
     models: &[ObjectModel],
     seed: u64,
 ) -> Result<Vec<Target>, PerceptionError> {
-    let params = UnderstandingParams {
-        samples: 4,
-        seed,
-        ..Default::default()
-    };
-    let cu = understand_context(text, k, params)
-        .map_err(|d| PerceptionError::Narrative(crate::narrative::describe(&d, None)))?;
+    let cu = understand_for_perception(text, k, seed)?;
     let kb = Knowledge::new(cu.ontology());
     let step = cu
         .steps
@@ -93,6 +88,28 @@ pub fn targets_from_narrative(
         .ok_or(PerceptionError::Input(
             "the narrative gives no scene graph".into(),
         ))?;
+    Ok(targets_of_graph(&kb, g, models))
+}
+
+/// The narrative understood as perception reads it (M = 4, `seed`).
+pub fn understand_for_perception(
+    text: &str,
+    k: &WorldOntology,
+    seed: u64,
+) -> Result<crate::context::ContextUnderstanding, PerceptionError> {
+    let params = UnderstandingParams {
+        samples: 4,
+        seed,
+        ..Default::default()
+    };
+    understand_context(text, k, params)
+        .map_err(|d| PerceptionError::Narrative(crate::narrative::describe(&d, None)))
+}
+
+/// The entities of one scene graph to look for: the movable ones the narrative states,
+/// and the vessels imagined for its fluids (the data may show which); supports, agents,
+/// rooms, parts and fluids in a vessel are not looked for.
+pub fn targets_of_graph(kb: &Knowledge, g: &SceneGraph, models: &[ObjectModel]) -> Vec<Target> {
     let np = crate::context::knowledge::np;
     let mut out = Vec::new();
     // Classes the narrative names: one entity's vaguer word does not stand for a class
@@ -104,7 +121,11 @@ pub fn targets_from_narrative(
         .map(|e| e.class_iri.as_str())
         .collect();
     for e in &g.entities {
-        let skip = e.inferred
+        let vessel_of = e.inferred_for.as_ref().filter(|_| e.inferred);
+        // A fluid is seen through its vessel.
+        let in_vessel = kb.entity_facts(e).fluid && g.placement(&e.id).is_some();
+        let skip = (e.inferred && vessel_of.is_none())
+            || in_vessel
             || e.part_of.is_some()
             || kb.is_a(&e.class_iri, &np("Agent"))
             || kb.is_a(&e.class_iri, &np("Room"))
@@ -131,7 +152,7 @@ pub fn targets_from_narrative(
         } else {
             own
         };
-        let placement = if crate::context::spatial::held_by(&kb, g, &e.id).is_some() {
+        let placement = if crate::context::spatial::held_by(kb, g, &e.id).is_some() {
             Placement::Held
         } else {
             Placement::Resting
@@ -148,9 +169,10 @@ pub fn targets_from_narrative(
             candidates,
             placement,
             support_heights,
+            stands_for: vessel_of.map(|f| format!("the vessel of {f}")),
         });
     }
-    Ok(out)
+    out
 }
 
 /// One image perceived: its explanation and BOP estimates (score: the fit's
@@ -221,6 +243,10 @@ pub fn explanation_json(
         "found": found,
         "not_found": ex.not_found.iter().map(|n| serde_json::json!({"entity": n.entity, "reason": n.reason})).collect::<Vec<_>>(),
         "hypotheses": ex.hypotheses,
+        "emulations": ex.emulations.iter().map(|e| serde_json::json!({
+            "summary": e.summary, "prior": e.prior, "log_likelihood_ratio": e.llr,
+            "refinement_steps_that_improved": e.effort, "posterior": e.posterior,
+            "draws": e.draws})).collect::<Vec<_>>(),
     })
 }
 
@@ -265,6 +291,23 @@ pub fn explanation_markdown(ex: &Explanation, models: &[ObjectModel]) -> String 
     }
     for n in &ex.not_found {
         s += &format!("- **{}** not found: {}.\n", n.entity, n.reason);
+    }
+    if ex.emulations.len() > 1 {
+        let mut by: Vec<_> = ex.emulations.iter().collect();
+        by.sort_by(|a, b| b.posterior.total_cmp(&a.posterior));
+        s += "\n## The emulations the narrative leaves open\n\n| emulation | prior | log-likelihood ratio | effort | posterior | draws |\n|---|---|---|---|---|---|\n";
+        for e in &by {
+            s += &format!(
+                "| {} | {:.3} | {:.0} | {} | {:.3} | {} |\n",
+                e.summary, e.prior, e.llr, e.effort, e.posterior, e.draws
+            );
+        }
+        if let [a, b, ..] = by[..] {
+            s += &format!(
+                "\n{} rather than {}: the data earns it a log-likelihood ratio of {:.0} against {:.0} (priors {:.3} and {:.3}).\n",
+                a.summary, b.summary, a.llr, b.llr, a.prior, b.prior
+            );
+        }
     }
     s + &format!("\n{} hypotheses rendered and scored.\n", ex.hypotheses)
 }
