@@ -60,6 +60,7 @@ scenes:
 
 test: vulkan python-deps lint
 	$(CARGO) test --release
+	$(CARGO) run --release --example belief_loop
 	$(PYTHON) reference/check_reference.py
 
 bench: vulkan python-deps bench-deps

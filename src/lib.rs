@@ -15,3 +15,5 @@ pub mod physics;
 pub mod random;
 pub mod render;
 pub mod scene;
+
+pub use emulator::{Emulator, EmulatorConfig};

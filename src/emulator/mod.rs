@@ -1,8 +1,12 @@
 //! The system's pipelines across the variables, for the commands and for library users:
-//! `imagine` (C(t) from N(t) and K, then X from C) and `anticipate` (X(t+1) from X and
-//! U), each one function that returns a typed report; writing the report is separate.
+//! the belief loop of equations (1) ([`Emulator`], `belief`), and `imagine` (C(t) from
+//! N(t) and K, then X from C) and `anticipate` (X(t+1) from X and U) for the commands,
+//! each one function that returns a typed report; writing the report is separate.
 
+pub mod belief;
 pub mod imagine;
+
+pub use belief::{BeliefStep, Emulator, EmulatorConfig, ObservationInput, StepInput};
 
 pub use imagine::{
     AnticipationRequest, ImaginationReport, anticipate_observation, imagine_particles_for,
@@ -40,4 +44,7 @@ pub enum EmulatorError {
     /// The report could not be written as JSON.
     #[error(transparent)]
     Json(#[from] serde_json::Error),
+    /// The observation could not be explained.
+    #[error(transparent)]
+    Perception(#[from] crate::perception::PerceptionError),
 }

@@ -55,9 +55,7 @@ pub struct EmulationWeight {
     pub draws: usize,
 }
 
-/// The emulations of a narrative: its last step's leaves grouped by the targets they
-/// ask to be seen, priors summed, the most probable [`MAX_EMULATIONS`] kept and their
-/// priors normalised.
+/// The emulations of a narrative: its last step's leaves ([`emulations_of_graphs`]).
 pub fn emulations_from_narrative(
     text: &str,
     k: &WorldOntology,
@@ -65,10 +63,20 @@ pub fn emulations_from_narrative(
     seed: u64,
 ) -> Result<Vec<Emulation>, PerceptionError> {
     let cu = understand_for_perception(text, k, seed)?;
-    let kb = Knowledge::new(cu.ontology());
+    emulations_of_graphs(&Knowledge::new(cu.ontology()), cu.leaves(), models)
+}
+
+/// The emulations of weighted scene graphs (a step's leaves, or a belief's graphs):
+/// grouped by the targets they ask to be seen, priors summed, the most probable
+/// [`MAX_EMULATIONS`] kept and their priors normalised.
+pub fn emulations_of_graphs(
+    kb: &Knowledge,
+    graphs: &[SceneGraph],
+    models: &[ObjectModel],
+) -> Result<Vec<Emulation>, PerceptionError> {
     let mut groups: Vec<(String, Emulation, Vec<String>)> = Vec::new();
-    for g in cu.leaves() {
-        let targets = targets_of_graph(&kb, g, models);
+    for g in graphs {
+        let targets = targets_of_graph(kb, g, models);
         let key = format!(
             "{:?}",
             targets
@@ -81,7 +89,7 @@ pub fn emulations_from_narrative(
                 ))
                 .collect::<Vec<_>>()
         );
-        let summary = fluids_summary(&kb, g);
+        let summary = fluids_summary(kb, g);
         match groups.iter_mut().find(|(k, _, _)| *k == key) {
             Some((_, e, said)) => {
                 e.prior += g.weight;

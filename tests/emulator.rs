@@ -1,0 +1,97 @@
+//! The belief loop as a library: an Emulator configured once and stepped with narrative
+//! increments and actions (no observation here: tests/perception.rs explains images).
+
+use naivphys::emulator::StepInput;
+use naivphys::physics::events::EventKind;
+use naivphys::{Emulator, EmulatorConfig};
+
+fn k() -> naivphys::ontology::WorldOntology {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("ontology/naivphys.ofn");
+    naivphys::ontology::WorldOntology::load(&path, &[]).expect("the project ontology loads")
+}
+
+fn config() -> EmulatorConfig {
+    EmulatorConfig {
+        particles: 8,
+        seed: 3,
+        ..Default::default()
+    }
+}
+
+/// (event, subject, probability) of each anticipated event, in order.
+fn anticipated(e: &mut Emulator, program: &str, horizon: f32) -> Vec<(EventKind, String, f64)> {
+    e.anticipate(Some(program), horizon)
+        .expect("the program runs")
+        .iter()
+        .map(|a| (a.kind, a.subject.clone(), a.probability))
+        .collect()
+}
+
+#[test]
+fn the_belief_loop_anticipates_what_a_tilt_does_and_refines_the_context() {
+    let k = k();
+    let mut e = Emulator::new(&k, config());
+    let s = e
+        .step(StepInput {
+            narrative: Some("The spoon is in the red plastic bowl. The bowl is on the table."),
+            ..Default::default()
+        })
+        .unwrap();
+    assert_eq!(s.t, 0);
+    assert_eq!(s.particles, 8);
+    assert_eq!(e.belief().len(), 8);
+    let names: Vec<&str> = s.seconds.iter().map(|x| x.0).collect();
+    assert_eq!(names, ["context understanding", "imagination"]);
+    // Waiting, nothing happens in a settled world; tilted far, the spoon leaves the bowl.
+    let still = anticipated(&mut e, "wait 1", 1.0);
+    assert!(
+        !still
+            .iter()
+            .any(|(kind, who, _)| who == "spoon_1" && *kind == EventKind::LeavesContainer),
+        "{still:?}"
+    );
+    e.imagine();
+    let tilted = anticipated(&mut e, "tilt bowl_1 120 for 1 s; wait 1", 2.0);
+    let out = tilted
+        .iter()
+        .find(|(kind, who, _)| who == "spoon_1" && *kind == EventKind::LeavesContainer)
+        .unwrap_or_else(|| panic!("{tilted:?}"));
+    assert!(out.2 > 0.5, "{tilted:?}");
+    // The next increment refines the same context: the mug joins the spoon and the bowl.
+    let s = e
+        .step(StepInput {
+            narrative: Some("The mug is on the table."),
+            ..Default::default()
+        })
+        .unwrap();
+    assert_eq!(s.t, 1);
+    let g = &e.context().steps[1].graphs[0];
+    for id in ["spoon_1", "bowl_1", "mug_1"] {
+        assert!(g.entity(id).is_some(), "{id} in {:?}", g.entities);
+    }
+    assert_eq!(e.belief().len(), 8);
+    assert!(e.belief().iter().all(|p| p.graph.entity("mug_1").is_some()));
+}
+
+#[test]
+fn the_same_seed_gives_the_same_belief_and_a_bad_horizon_is_refused() {
+    let k = k();
+    let run = || {
+        let mut e = Emulator::new(&k, config());
+        e.understand_context("The spoon is in the red plastic bowl. The bowl is on the table.")
+            .unwrap();
+        e.imagine();
+        anticipated(&mut e, "tilt bowl_1 55 for 1 s; wait 1", 2.0)
+    };
+    assert_eq!(run(), run());
+    let mut e = Emulator::new(&k, config());
+    for h in [f32::NAN, -1.0, f32::INFINITY] {
+        let err = e.anticipate(None, h).unwrap_err().to_string();
+        assert!(err.contains("horizon"), "{err}");
+    }
+    let err = e
+        .understand_context("The spoon is in the the.")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("line 1"), "{err}");
+}
