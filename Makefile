@@ -90,6 +90,7 @@ lint:
 		{ echo "make lint needs rustfmt and clippy: rustup component add rustfmt clippy"; exit 1; }
 	$(CARGO) fmt --check
 	$(CARGO) clippy --release --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --quiet
 
 # Regenerates the perception test set (BOP format, path traced with Mitsuba 3) from the
 # project's models: 5 conditions x 3 scenes x 4 images at 320x240 (several minutes).

@@ -135,7 +135,7 @@ pub struct Entity {
     /// Resolved properties.
     pub properties: Properties,
     /// K's [`ClassFacts`](super::knowledge::ClassFacts) of `class_iri`, remembered for
-    /// the [`Knowledge`](super::knowledge::Knowledge) that answered them (the passes ask
+    /// the [`Knowledge`] that answered them (the passes ask
     /// them of every entity at every scan); not part of the graph's content. The
     /// passes never change an entity's class, so nothing has to forget them.
     pub facts: Memo,
@@ -143,7 +143,7 @@ pub struct Entity {
 
 /// An answer a pass remembers in a graph element (0: not asked yet), shared by the
 /// graphs that share the element; not part of the graph's content. An entity's holds
-/// the answering [`Knowledge`](super::knowledge::Knowledge)'s generation (upper 48 bits)
+/// the answering [`Knowledge`]'s generation (upper 48 bits)
 /// and the facts as bits.
 #[derive(Default)]
 pub struct Memo(pub std::sync::atomic::AtomicU64);

@@ -143,7 +143,7 @@ pub fn anticipate_observation(
 }
 
 impl ImaginationReport {
-    /// The report's JSON, with `particles` (the entries of [`write_particles`]).
+    /// The report's JSON, with `particles` (the entries `write_imagination` writes for the particles).
     pub fn to_json(&self, particles: Vec<Value>) -> Value {
         let mut v = json!({"narrative": self.narrative,
             "plausibility": {"verdict": self.plausibility.verdict.name(), "reasons": self.plausibility.reasons}});

@@ -55,7 +55,7 @@ pub struct AtlasLayout {
 
 impl AtlasLayout {
     /// The layout for `count` hypotheses of `roi`, at most `limit` per chunk, within the
-    /// device's largest 2D texture and [`MAX_ATLAS_PIXELS`].
+    /// device's largest 2D texture and `MAX_ATLAS_PIXELS`.
     pub fn new(
         gpu: &GpuContext,
         roi: Roi,
