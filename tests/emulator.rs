@@ -95,3 +95,37 @@ fn the_same_seed_gives_the_same_belief_and_a_bad_horizon_is_refused() {
         .to_string();
     assert!(err.contains("line 1"), "{err}");
 }
+
+/// Before: the spoon in the bowl on the table. After: the spoon is out of the bowl.
+/// Of waiting, a slight tilt and a steep one, the steep tilt explains it; an observation
+/// that nothing left the bowl is best explained by waiting.
+#[test]
+fn state_explanation_recovers_the_tilt_that_made_the_spoon_leave_the_bowl() {
+    use naivphys::emulator::ObservedChange;
+    let k = k();
+    let mut e = Emulator::new(&k, config());
+    e.understand_context("The spoon is in the red plastic bowl. The bowl is on the table.")
+        .unwrap();
+    e.imagine();
+    let candidates = [
+        "wait 2",
+        "tilt bowl_1 10 for 1 s; wait 1",
+        "tilt bowl_1 120 for 1 s; wait 1",
+    ];
+    let out = [ObservedChange {
+        kind: EventKind::LeavesContainer,
+        subject: "spoon_1".into(),
+    }];
+    let s = e.explain_state(&out, &candidates, 2.0).unwrap();
+    eprintln!("{}", s.text);
+    assert_eq!(s.actions[0].program, candidates[2], "{s:#?}");
+    assert!(s.actions[0].posterior > 0.6, "{s:#?}");
+    let total: f64 = s.actions.iter().map(|a| a.posterior).sum();
+    assert!((total - 1.0).abs() < 1e-12);
+    let wait = s.actions.iter().find(|a| a.program == "wait 2").unwrap();
+    assert_eq!(wait.agreeing, 0.0, "{s:#?}");
+    assert!(s.text.contains("spoon_1 leaves container") && s.text.contains("tilt bowl_1 120"));
+    // The belief itself is untouched: it still has its settled worlds.
+    assert_eq!(e.belief().len(), 8);
+    assert!(e.explain_state(&[], &candidates, 2.0).is_err());
+}

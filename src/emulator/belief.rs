@@ -86,7 +86,7 @@ pub struct BeliefStep {
 /// The belief over time: context C(t), its particle worlds X(t), what they anticipate.
 pub struct Emulator {
     config: EmulatorConfig,
-    context: ContextUnderstanding,
+    pub(super) context: ContextUnderstanding,
     belief: Vec<Particle>,
     anticipations: Vec<Anticipation>,
 }
@@ -122,6 +122,13 @@ impl Emulator {
     /// step, imagined and settled; it replaces the belief.
     pub fn imagine(&mut self) -> &[Particle] {
         let kb = Knowledge::new(self.context.ontology());
+        self.belief = self.imagined_worlds(&kb);
+        &self.belief
+    }
+
+    /// The last step's graphs imagined and settled, with a seed of the step (the same
+    /// worlds each time it is asked).
+    pub(super) fn imagined_worlds(&self, kb: &Knowledge) -> Vec<Particle> {
         let graphs = self
             .context
             .steps
@@ -129,8 +136,7 @@ impl Emulator {
             .map(|s| s.graphs.clone())
             .unwrap_or_default();
         let seed = self.config.seed ^ ((self.context.steps.len() as u64) << 40);
-        self.belief = particles::imagine_particles(&graphs, &kb, seed, self.config.settle_s);
-        &self.belief
+        particles::imagine_particles(&graphs, kb, seed, self.config.settle_s)
     }
 
     /// Transition and observation anticipation, X(t+1) ~ P(X(t+1) | U(t), X(t)): every

@@ -1,12 +1,15 @@
 //! The system's pipelines across the variables, for the commands and for library users:
-//! the belief loop of equations (1) ([`Emulator`], `belief`), and `imagine` (C(t) from
+//! the belief loop of equations (1) ([`Emulator`], `belief`) with state explanation
+//! (`state`), and `imagine` (C(t) from
 //! N(t) and K, then X from C) and `anticipate` (X(t+1) from X and U) for the commands,
 //! each one function that returns a typed report; writing the report is separate.
 
 pub mod belief;
 pub mod imagine;
+pub mod state;
 
 pub use belief::{BeliefStep, Emulator, EmulatorConfig, ObservationInput, StepInput};
+pub use state::{ActionExplanation, ObservedChange, StateExplanation};
 
 pub use imagine::{
     AnticipationRequest, ImaginationReport, anticipate_observation, imagine_particles_for,
