@@ -129,3 +129,65 @@ fn state_explanation_recovers_the_tilt_that_made_the_spoon_leave_the_bowl() {
     assert_eq!(e.belief().len(), 8);
     assert!(e.explain_state(&[], &candidates, 2.0).is_err());
 }
+
+/// K says milk is in a bottle (0.6), a carton (0.3) or a cup (0.1); six cartons seen
+/// move the probabilities to the Dirichlet means (10 x 0.3 + 6) / 16 and so on, the next
+/// step understands with them, and the saved ontology loads again with them.
+#[test]
+fn learning_moves_a_probability_toward_what_was_seen_and_the_saved_ontology_loads() {
+    use naivphys::context::Knowledge;
+    use naivphys::context::knowledge::np;
+    let k = k();
+    let (milk, is_in) = (np("Milk"), np("isIn"));
+    let carton = np("MilkCarton");
+    let p = |k: &naivphys::ontology::WorldOntology, filler: &str| {
+        Knowledge::new(k)
+            .probable_fillers(&milk, &is_in)
+            .iter()
+            .find(|a| a.class == filler)
+            .map(|a| a.probability)
+            .unwrap()
+    };
+    assert!((p(&k, &carton) - 0.3).abs() < 1e-9);
+    let mut e = Emulator::new(&k, config());
+    e.understand_context("The milk is on the table.").unwrap();
+    let updates = e
+        .learn_probabilities(&milk, &is_in, &[(&carton, 6)])
+        .unwrap();
+    let after = |axiom: &str| {
+        updates
+            .iter()
+            .find(|u| u.axiom.ends_with(axiom))
+            .unwrap()
+            .after
+    };
+    assert!(
+        (after("MilkCarton") - 9.0 / 16.0).abs() < 1e-4,
+        "{updates:#?}"
+    );
+    assert!((after("Bottle") - 6.0 / 16.0).abs() < 1e-4, "{updates:#?}");
+    assert!((after("Cup") - 1.0 / 16.0).abs() < 1e-4, "{updates:#?}");
+    assert!(
+        updates[0].why.contains("of 6 outcomes seen"),
+        "{updates:#?}"
+    );
+    // The emulator's K is the learnt one; more evidence counts with the first.
+    assert!((p(e.context().ontology(), &carton) - 0.5625).abs() < 1e-4);
+    e.learn_probabilities(&milk, &is_in, &[(&carton, 4)])
+        .unwrap();
+    assert!((p(e.context().ontology(), &carton) - 13.0 / 20.0).abs() < 1e-4);
+    // The next step forks the milk's vessel with the learnt weights.
+    e.understand_context("The bowl is on the table.").unwrap();
+    let dir = std::env::temp_dir().join(format!("naivphys-learn-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("learnt.ofn");
+    e.save_ontology(&path, "http://www.naivphys.org/ont/learnt.owl")
+        .unwrap();
+    let again = naivphys::ontology::WorldOntology::load(&path, &[]).unwrap();
+    assert!((p(&again, &carton) - 0.65).abs() < 1e-4);
+    assert!(
+        e.learn_probabilities(&milk, &is_in, &[(&np("Bowl"), 1)])
+            .is_err()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -159,6 +159,11 @@ impl ContextUnderstanding {
         &self.k
     }
 
+    /// K to change at run time (learning); the next step understands with it.
+    pub fn ontology_mut(&mut self) -> &mut WorldOntology {
+        &mut self.k
+    }
+
     /// Parses with definitions ("A pitcher is a glassy container.") added to K first.
     fn parse(&mut self, text: &str) -> Result<Vec<narrative::Statement>, Vec<Diagnostic>> {
         let mut applied = 0;

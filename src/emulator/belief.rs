@@ -89,6 +89,8 @@ pub struct Emulator {
     pub(super) context: ContextUnderstanding,
     belief: Vec<Particle>,
     anticipations: Vec<Anticipation>,
+    pub(super) experience:
+        std::collections::BTreeMap<(String, String), super::learning::Experience>,
 }
 
 impl Emulator {
@@ -104,6 +106,7 @@ impl Emulator {
             config,
             belief: Vec::new(),
             anticipations: Vec::new(),
+            experience: Default::default(),
         }
     }
 

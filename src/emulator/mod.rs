@@ -1,14 +1,16 @@
 //! The system's pipelines across the variables, for the commands and for library users:
 //! the belief loop of equations (1) ([`Emulator`], `belief`) with state explanation
-//! (`state`), and `imagine` (C(t) from
+//! (`state`) and learning (`learning`), and `imagine` (C(t) from
 //! N(t) and K, then X from C) and `anticipate` (X(t+1) from X and U) for the commands,
 //! each one function that returns a typed report; writing the report is separate.
 
 pub mod belief;
 pub mod imagine;
+pub mod learning;
 pub mod state;
 
 pub use belief::{BeliefStep, Emulator, EmulatorConfig, ObservationInput, StepInput};
+pub use learning::ProbabilityUpdate;
 pub use state::{ActionExplanation, ObservedChange, StateExplanation};
 
 pub use imagine::{
@@ -47,6 +49,9 @@ pub enum EmulatorError {
     /// The report could not be written as JSON.
     #[error(transparent)]
     Json(#[from] serde_json::Error),
+    /// The learnt ontology could not be written.
+    #[error(transparent)]
+    Save(#[from] crate::ontology::SaveError),
     /// The observation could not be explained.
     #[error(transparent)]
     Perception(#[from] crate::perception::PerceptionError),

@@ -182,6 +182,50 @@ impl WorldOntology {
         true
     }
 
+    /// Sets the annotation `annotation` of the axiom `class ⊑ ∃property.filler` to the
+    /// decimal `value` (replacing the one it had); answers follow. Returns false when K
+    /// has no such axiom.
+    pub fn set_some_values_annotation(
+        &mut self,
+        (class, property, filler): (&str, &str, &str),
+        annotation: &str,
+        value: f64,
+    ) -> bool {
+        let is_axiom = |c: &Component<RcStr>| match c {
+            Component::SubClassOf(SubClassOf {
+                sub: ClassExpression::Class(sub),
+                sup: ClassExpression::ObjectSomeValuesFrom { ope, bce },
+            }) => {
+                sub.0.as_ref() == class
+                    && property_name(ope) == property
+                    && matches!(&**bce, ClassExpression::Class(f) if f.0.as_ref() == filler)
+            }
+            _ => false,
+        };
+        let Some(i) = self
+            .components
+            .iter()
+            .position(|ac| is_axiom(&ac.component))
+        else {
+            return false;
+        };
+        let b = Build::<RcStr>::new_rc();
+        let mut ac = self.components[i].clone();
+        ac.ann.retain(|a| a.ap.0.as_ref() != annotation);
+        ac.ann.insert(Annotation {
+            ap: AnnotationProperty(b.iri(annotation)),
+            av: Literal::Datatype {
+                literal: format!("{value:.4}"),
+                datatype_iri: b.iri("http://www.w3.org/2001/XMLSchema#decimal"),
+            }
+            .into(),
+            ann: Default::default(),
+        });
+        self.components[i] = ac;
+        self.reindex();
+        true
+    }
+
     /// Retracts a component; returns whether it was there.
     pub fn retract(&mut self, component: &AnnotatedComponent<RcStr>) -> bool {
         let before = self.components.len();

@@ -1,0 +1,113 @@
+//! Learning, K(t+1) ~ P(K | K(t), experience): the probabilities K annotates on its
+//! alternatives (milk is in a bottle 0.6, a carton 0.3, a cup 0.1) move toward the
+//! outcomes observed across steps: the mean of a Dirichlet whose prior is K's first
+//! probabilities counted as [`PRIOR_STRENGTH`] observations. The updated K is the one
+//! the next step understands with, and it can be saved as OWL.
+
+use super::{Emulator, EmulatorError};
+use crate::context::Knowledge;
+use crate::context::knowledge::np;
+use std::path::Path;
+
+/// How many observations K's annotated probabilities count as.
+pub const PRIOR_STRENGTH: f64 = 10.0;
+
+/// One probability K changed, and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProbabilityUpdate {
+    /// The axiom (`Milk ⊑ ∃isIn.MilkCarton`).
+    pub axiom: String,
+    /// Its probability before and after.
+    pub before: f64,
+    /// After.
+    pub after: f64,
+    /// In words.
+    pub why: String,
+}
+
+/// What was seen of one class and property so far: K's first probabilities and the
+/// outcomes counted.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Experience {
+    prior: Vec<(String, f64)>,
+    counts: Vec<usize>,
+}
+
+impl Emulator {
+    /// Learning: `observed` outcomes (filler class IRI, times seen) of `class property`
+    /// (`np:Milk`, `np:isIn`) counted with everything seen before; every alternative K
+    /// annotates gets p = (N0 p0 + n_f) / (N0 + n), N0 = [`PRIOR_STRENGTH`], p0 its first
+    /// probability. An outcome K does not list is refused (K's alternatives are what can
+    /// be learnt here).
+    pub fn learn_probabilities(
+        &mut self,
+        class: &str,
+        property: &str,
+        observed: &[(&str, usize)],
+    ) -> Result<Vec<ProbabilityUpdate>, EmulatorError> {
+        let alternatives =
+            Knowledge::new(self.context.ontology()).probable_fillers(class, property);
+        if alternatives.is_empty() {
+            return Err(EmulatorError::Input(format!(
+                "K annotates no probabilities on {class} {property}: nothing to learn"
+            )));
+        }
+        let key = (class.to_string(), property.to_string());
+        let seen = self.experience.entry(key).or_insert_with(|| Experience {
+            prior: alternatives
+                .iter()
+                .map(|a| (a.class.clone(), a.probability))
+                .collect(),
+            counts: vec![0; alternatives.len()],
+        });
+        for (filler, n) in observed {
+            let Some(i) = seen.prior.iter().position(|(c, _)| c == filler) else {
+                return Err(EmulatorError::Input(format!(
+                    "{filler} is not one of K's alternatives for {class} {property}: {}",
+                    seen.prior
+                        .iter()
+                        .map(|(c, _)| c.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )));
+            };
+            seen.counts[i] += n;
+        }
+        let total: usize = seen.counts.iter().sum();
+        let seen = seen.clone();
+        let mut updates = Vec::new();
+        for ((filler, p0), &n) in seen.prior.iter().zip(&seen.counts) {
+            let before = alternatives
+                .iter()
+                .find(|a| &a.class == filler)
+                .map(|a| a.probability)
+                .unwrap_or(*p0);
+            let after = (PRIOR_STRENGTH * p0 + n as f64) / (PRIOR_STRENGTH + total as f64);
+            self.context.ontology_mut().set_some_values_annotation(
+                (class, property, filler),
+                &np("probability"),
+                after,
+            );
+            let axiom = format!(
+                "{} ⊑ ∃{}.{}",
+                crate::context::knowledge::short(class),
+                crate::context::knowledge::short(property),
+                crate::context::knowledge::short(filler)
+            );
+            updates.push(ProbabilityUpdate {
+                why: format!(
+                    "{axiom}: p {before:.3} -> {after:.3} ({n} of {total} outcomes seen; K's {p0:.2} counts as {PRIOR_STRENGTH} observations)"
+                ),
+                axiom,
+                before,
+                after,
+            });
+        }
+        Ok(updates)
+    }
+
+    /// K as learnt so far, written to `path` as one OWL functional-syntax document.
+    pub fn save_ontology(&self, path: &Path, ontology_iri: &str) -> Result<(), EmulatorError> {
+        Ok(self.context.ontology().save(path, ontology_iri)?)
+    }
+}
