@@ -686,3 +686,60 @@ fn the_data_decides_which_vessel_holds_a_fluid() {
     assert_eq!(found["obj_id"], flask, "{found:#}");
     assert!(json["not_found"].as_array().unwrap().is_empty(), "{json:#}");
 }
+
+/// The belief loop with an observation: the Emulator understands the scene's narrative,
+/// imagines it, and explains the image by the emulations of its own context.
+#[test]
+fn the_emulator_explains_an_observation_of_its_context() {
+    use naivphys::context::Knowledge;
+    use naivphys::emulator::{ObservationInput, StepInput};
+    use naivphys::perception::dataset::load_models;
+    use naivphys::perception::evidence::Observation;
+    use naivphys::perception::fit::FitParams;
+    use naivphys::perception::perceive::load_object_models;
+    use naivphys::{Emulator, EmulatorConfig};
+    let d = dataset();
+    let k = ontology();
+    let eval = load_models(&d.root.join("models")).unwrap();
+    let models = load_object_models(&d.root.join("models"), &eval, &Knowledge::new(&k)).unwrap();
+    let im = d
+        .images
+        .iter()
+        .find(|im| im.scene_id == 0 && im.im_id == 0)
+        .unwrap();
+    let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+    let mut e = Emulator::new(&k, EmulatorConfig::default());
+    let step = e
+        .step(StepInput {
+            narrative: Some(&d.narratives[&0]),
+            observation: Some(ObservationInput {
+                gpu: common::gpu(),
+                observation: &obs,
+                models: &models,
+                fit: FitParams::default(),
+            }),
+            ..Default::default()
+        })
+        .unwrap();
+    let names: Vec<&str> = step.seconds.iter().map(|x| x.0).collect();
+    assert_eq!(
+        names,
+        [
+            "context understanding",
+            "imagination",
+            "observation explanation"
+        ]
+    );
+    let ex = step.explanation.unwrap();
+    let found: Vec<u32> = ex.found.iter().map(|f| models[f.model].obj_id).collect();
+    let truth: Vec<u32> = im.gt.iter().map(|g| g.obj_id).collect();
+    let right = found.iter().filter(|o| truth.contains(o)).count();
+    assert!(right + 1 >= truth.len(), "found {found:?}, truth {truth:?}");
+    // Every entity found is one of the context's.
+    let g = &e.context().steps[0].graphs[0];
+    assert!(
+        ex.found.iter().all(|f| g.entity(&f.entity).is_some()),
+        "{:?}",
+        ex.found
+    );
+}
