@@ -714,6 +714,7 @@ fn the_emulator_explains_an_observation_of_its_context() {
             narrative: Some(&d.narratives[&0]),
             observation: Some(ObservationInput {
                 gpu: common::gpu(),
+                kernels: &naivphys::render::geometry::GeometryKernels::new(common::gpu()),
                 observation: &obs,
                 models: &models,
                 fit: FitParams::default(),

@@ -46,6 +46,8 @@ impl Default for EmulatorConfig {
 pub struct ObservationInput<'a> {
     /// The device the hypotheses are rendered on.
     pub gpu: &'a GpuContext,
+    /// Its geometry kernels, built once for every observation.
+    pub kernels: &'a GeometryKernels,
     /// The image and its camera.
     pub observation: &'a Observation,
     /// The models of the classes the narrative may name.
@@ -168,10 +170,9 @@ impl Emulator {
         let kb = Knowledge::new(self.context.ontology());
         let graphs = self.context.leaves();
         let emulations = emulations_of_graphs(&kb, graphs, z.models)?;
-        let kernels = GeometryKernels::new(z.gpu);
         let (ex, _) = explain_emulations(
             z.gpu,
-            &kernels,
+            z.kernels,
             z.observation,
             &emulations,
             z.models,

@@ -60,6 +60,8 @@ impl Emulator {
                 .collect(),
             counts: vec![0; alternatives.len()],
         });
+        // Every outcome checked before any is counted: a refusal changes nothing.
+        let mut index = Vec::with_capacity(observed.len());
         for (filler, n) in observed {
             let Some(i) = seen.prior.iter().position(|(c, _)| c == filler) else {
                 return Err(EmulatorError::Input(format!(
@@ -71,10 +73,12 @@ impl Emulator {
                         .join(", ")
                 )));
             };
+            index.push((i, *n));
+        }
+        for (i, n) in index {
             seen.counts[i] += n;
         }
         let total: usize = seen.counts.iter().sum();
-        let seen = seen.clone();
         let mut updates = Vec::new();
         for ((filler, p0), &n) in seen.prior.iter().zip(&seen.counts) {
             let before = alternatives
@@ -83,11 +87,6 @@ impl Emulator {
                 .map(|a| a.probability)
                 .unwrap_or(*p0);
             let after = (PRIOR_STRENGTH * p0 + n as f64) / (PRIOR_STRENGTH + total as f64);
-            self.context.ontology_mut().set_some_values_annotation(
-                (class, property, filler),
-                &np("probability"),
-                after,
-            );
             let axiom = format!(
                 "{} ⊑ ∃{}.{}",
                 crate::context::knowledge::short(class),
@@ -103,6 +102,17 @@ impl Emulator {
                 after,
             });
         }
+        let values: Vec<(&str, f64)> = seen
+            .prior
+            .iter()
+            .zip(&updates)
+            .map(|((filler, _), u)| (filler.as_str(), u.after))
+            .collect();
+        self.context.ontology_mut().set_some_values_annotations(
+            (class, property),
+            &np("probability"),
+            &values,
+        );
         Ok(updates)
     }
 

@@ -182,48 +182,50 @@ impl WorldOntology {
         true
     }
 
-    /// Sets the annotation `annotation` of the axiom `class ⊑ ∃property.filler` to the
-    /// decimal `value` (replacing the one it had); answers follow. Returns false when K
-    /// has no such axiom.
-    pub fn set_some_values_annotation(
+    /// Sets the annotation `annotation` of each axiom `class ⊑ ∃property.filler` of
+    /// `values` (filler, decimal) to its value (replacing the one it had), then indexes K
+    /// once; answers follow. Returns how many of the axioms K has.
+    pub fn set_some_values_annotations(
         &mut self,
-        (class, property, filler): (&str, &str, &str),
+        (class, property): (&str, &str),
         annotation: &str,
-        value: f64,
-    ) -> bool {
-        let is_axiom = |c: &Component<RcStr>| match c {
+        values: &[(&str, f64)],
+    ) -> usize {
+        let filler_of = |c: &Component<RcStr>| match c {
             Component::SubClassOf(SubClassOf {
                 sub: ClassExpression::Class(sub),
                 sup: ClassExpression::ObjectSomeValuesFrom { ope, bce },
-            }) => {
-                sub.0.as_ref() == class
-                    && property_name(ope) == property
-                    && matches!(&**bce, ClassExpression::Class(f) if f.0.as_ref() == filler)
-            }
-            _ => false,
-        };
-        let Some(i) = self
-            .components
-            .iter()
-            .position(|ac| is_axiom(&ac.component))
-        else {
-            return false;
+            }) if sub.0.as_ref() == class && property_name(ope) == property => match &**bce {
+                ClassExpression::Class(f) => Some(f.0.to_string()),
+                _ => None,
+            },
+            _ => None,
         };
         let b = Build::<RcStr>::new_rc();
-        let mut ac = self.components[i].clone();
-        ac.ann.retain(|a| a.ap.0.as_ref() != annotation);
-        ac.ann.insert(Annotation {
-            ap: AnnotationProperty(b.iri(annotation)),
-            av: Literal::Datatype {
-                literal: format!("{value:.4}"),
-                datatype_iri: b.iri("http://www.w3.org/2001/XMLSchema#decimal"),
-            }
-            .into(),
-            ann: Default::default(),
-        });
-        self.components[i] = ac;
-        self.reindex();
-        true
+        let mut set = 0;
+        for ac in &mut self.components {
+            let Some(filler) = filler_of(&ac.component) else {
+                continue;
+            };
+            let Some(&(_, value)) = values.iter().find(|(f, _)| *f == filler) else {
+                continue;
+            };
+            ac.ann.retain(|a| a.ap.0.as_ref() != annotation);
+            ac.ann.insert(Annotation {
+                ap: AnnotationProperty(b.iri(annotation)),
+                av: Literal::Datatype {
+                    literal: format!("{value:.4}"),
+                    datatype_iri: b.iri("http://www.w3.org/2001/XMLSchema#decimal"),
+                }
+                .into(),
+                ann: Default::default(),
+            });
+            set += 1;
+        }
+        if set > 0 {
+            self.reindex();
+        }
+        set
     }
 
     /// Retracts a component; returns whether it was there.

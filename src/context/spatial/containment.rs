@@ -242,21 +242,10 @@ pub(super) fn remove_placement(g: &mut SceneGraph, id: &str) -> Option<Shared<Re
 /// Asks K once per class.
 pub(super) fn take_placement_claims(kb: &Knowledge, g: &mut SceneGraph) -> VecDeque<Claim> {
     use std::sync::atomic::Ordering::Relaxed;
-    let placing = |c: &Claim| {
-        c.predicate.is_some_and(|p| p.is_placement())
-            && !is_mention(&c.subject)
-            && !is_mention(&c.object)
-    };
-    if !g.claims.iter().any(|c| placing(c)) {
-        return VecDeque::new();
-    }
-    let (taken, kept): (Vec<_>, Vec<_>) = std::mem::take(&mut g.claims)
-        .into_iter()
-        .partition(|c| placing(c));
-    g.claims = kept;
+    let taken = take_resolved_claims(g, Predicate::is_placement);
     let mut vessel: HashMap<&str, bool> = HashMap::new();
     let mut ordered: Vec<(u64, Claim)> = taken
-        .iter()
+        .into_iter()
         .map(|c| {
             let order = match c.vessel_order.0.load(Relaxed) {
                 0 => {
@@ -272,7 +261,7 @@ pub(super) fn take_placement_claims(kb: &Knowledge, g: &mut SceneGraph) -> VecDe
                 }
                 o => o - 1,
             };
-            (order, Claim::clone(c))
+            (order, c)
         })
         .collect();
     // Stable: the order said within each kind.
