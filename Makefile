@@ -12,7 +12,7 @@ REF_SPP := 1024
 REF_BG := 0.3,0.4,0.5
 REF_SCENES := kitchen_tabletop tabletop_opaque lab_bench glass_sphere
 
-.PHONY: demo test bench references scenes vulkan python-deps bench-deps lint dataset
+.PHONY: demo test bench references scenes vulkan browser python-deps bench-deps lint dataset
 
 # A Vulkan adapter is needed; without a GPU that is Mesa's lavapipe.
 vulkan:
@@ -23,6 +23,16 @@ vulkan:
 	else \
 		echo "no Vulkan driver found. Install Mesa's CPU driver lavapipe with:"; \
 		echo "    sudo apt-get install -y mesa-vulkan-drivers"; exit 1; \
+	fi
+
+# The demo report's test opens report.html in headless Chromium (Debian's package).
+browser:
+	@if command -v chromium >/dev/null; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "chromium not found: installing Debian's chromium for the report's headless test"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
+	else \
+		echo "the report's test needs Chromium: sudo apt-get install -y chromium"; exit 1; \
 	fi
 
 python-deps: $(VENV)/.installed
@@ -46,19 +56,15 @@ $(VENV)/.bench-installed: benches/requirements.txt
 	$(PYTHON) -m pip install -q --disable-pip-version-check -r benches/requirements.txt
 	@touch $@
 
-BREAKFAST := The robot prepares the breakfast. The spoon is in the red plastic bowl and the machine looks at the bowl. The mug is left to the bowl. A glass bottle is right to the bowl.
-
+# Both scenarios (breakfast; the sterility-testing lab) through every inference task,
+# with out/demo/report.html (about two and a half minutes on two cores with lavapipe).
 demo: vulkan
 	$(CARGO) run --release -- demo --out out/demo
-	$(CARGO) run --release -- understand --samples 1 --text "$(BREAKFAST)"
-	$(CARGO) run --release -- imagine --text "$(BREAKFAST)" --out out/demo/breakfast --particles 16 --spp 4 --seed 1
-	$(CARGO) run --release -- anticipate --text "$(BREAKFAST)" --out out/demo/breakfast_tilted --particles 16 --seed 1 --action "tilt bowl_1 55 for 1 s; wait 1"
-	@echo "renders written under out/demo/; the breakfast's belief view is out/demo/breakfast/belief.png"
 
 scenes:
 	$(CARGO) run --release -- scenes generate --out scenes
 
-test: vulkan python-deps lint
+test: vulkan browser python-deps lint
 	$(CARGO) test --release
 	$(CARGO) run --release --example belief_loop
 	$(PYTHON) reference/check_reference.py

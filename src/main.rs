@@ -61,21 +61,32 @@ enum Command {
         #[command(subcommand)]
         command: BenchCommand,
     },
-    /// Render every embedded scene (what `make demo` runs).
-    Demo {
-        /// Output folder; one sub-folder per scene.
-        #[arg(long, default_value = "out/demo")]
-        out: PathBuf,
-        /// Shading of opaque surfaces.
-        #[arg(long, value_enum, default_value = "lambert")]
-        shading: ShadingArg,
-        /// Samples per pixel (a square, up to 1024).
-        #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=1024))]
-        spp: u32,
-        /// Folder of the embedded scenes; missing files are generated there first.
-        #[arg(long, default_value = "scenes")]
-        scenes: PathBuf,
-    },
+    /// The two scenarios a newcomer runs first (breakfast; the sterility-testing lab)
+    /// through every inference task, written to --out with report.html (what `make
+    /// demo` runs).
+    Demo(DemoArgs),
+}
+
+#[derive(clap::Args)]
+struct DemoArgs {
+    /// Output folder: report.html, summary.json, learnt.ofn and images/.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+    /// Particles of each belief (1 to 256).
+    #[arg(long, default_value_t = 16, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=256))]
+    particles: usize,
+    /// Width of the views and observations (64 to 1280).
+    #[arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(64..=1280))]
+    width: u32,
+    /// Height of the views and observations (48 to 960).
+    #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(48..=960))]
+    height: u32,
+    /// Samples per pixel of the views (a square, up to 64).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=64))]
+    spp: u32,
+    /// Fit settings and the ontology K.
+    #[command(flatten)]
+    fit: FitArgs,
 }
 
 #[derive(clap::Args)]
@@ -823,44 +834,40 @@ fn run(cli: Cli) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Demo {
-            out,
-            shading,
-            spp,
-            scenes: dir,
-        } => {
-            let gpu = GpuContext::new()?;
-            let settings = RenderSettings {
-                spp,
-                shading: shading.into(),
-                background: Vec3::new(0.55, 0.65, 0.8),
-                ..Default::default()
-            };
-            settings.spp_side()?;
-            let scenes = demo_scenes::demo_scenes();
-            let bar = indicatif::ProgressBar::new(scenes.len() as u64);
-            naivphys::io::write_folder::<_, Failure>(&out, |staged| {
-                for (name, scene) in scenes {
-                    bar.set_message(name);
-                    let path = dir.join(name);
-                    if !path.exists() {
-                        naivphys::scene::gltf_write::write_gltf(&scene, &path)?;
-                    }
-                    let stem = name.trim_end_matches(".gltf");
-                    render_file(&gpu, &path, &staged.join(stem), None, &settings)?;
-                    bar.inc(1);
-                }
-                Ok(())
-            })?;
-            bar.finish_and_clear();
-            println!(
-                "wrote the embedded scenes' renders to {} (adapter: {})",
-                out.display(),
-                gpu.describe()
-            );
-            Ok(())
-        }
+        Command::Demo(a) => demo_command(a),
     }
+}
+
+fn demo_command(a: DemoArgs) -> Result<(), Failure> {
+    use naivphys::emulator::{demo, report};
+    let k = a.fit.ontology()?;
+    let config = demo::DemoConfig {
+        particles: a.particles,
+        width: a.width,
+        height: a.height,
+        spp: a.spp,
+        seed: a.fit.seed,
+        fit: a.fit.params(),
+    };
+    naivphys::render::RenderSettings {
+        spp: a.spp,
+        ..Default::default()
+    }
+    .spp_side()?;
+    let gpu = GpuContext::new()?;
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let run = naivphys::io::write_folder::<_, Failure>(&a.out, |staged| {
+        let run = demo::run_demo(&gpu, &k, &config, staged, &|what| {
+            bar.set_message(what.to_string())
+        })?;
+        report::write_report(&run, staged)?;
+        Ok(run)
+    })?;
+    bar.finish_and_clear();
+    print!("{}", report::summary_text(&run));
+    println!("report: {}", a.out.join("report.html").display());
+    Ok(())
 }
 
 /// Mesa prints "XDG_RUNTIME_DIR is invalid or not set" on every GPU command of a machine

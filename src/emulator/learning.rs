@@ -116,6 +116,59 @@ impl Emulator {
         Ok(updates)
     }
 
+    /// Learning from perception: every vessel an observation explanation found holding
+    /// one of the context's fluids (an entity the imagination inferred for it) is one
+    /// outcome of `fluid isIn` for [`Emulator::learn_probabilities`], counted as the
+    /// alternative K annotates that its fitted model's class is. Returns the updates and,
+    /// in words, each outcome that could not be counted (K annotates nothing for the
+    /// fluid's class, or the class found is none of its alternatives).
+    pub fn learn_from_explanation(
+        &mut self,
+        ex: &crate::perception::fit::Explanation,
+        models: &[crate::perception::fit::ObjectModel],
+    ) -> (Vec<ProbabilityUpdate>, Vec<String>) {
+        let is_in = np("isIn");
+        let mut outcomes: Vec<(String, String)> = Vec::new();
+        let mut notes = Vec::new();
+        {
+            let kb = Knowledge::new(self.context.ontology());
+            for f in &ex.found {
+                let fluid = self.context.leaves().iter().find_map(|g| {
+                    let vessel = g.entity(&f.entity)?;
+                    g.entity(vessel.inferred_for.as_deref()?).cloned()
+                });
+                let Some(fluid) = fluid else { continue };
+                let found = &models[f.model].iri;
+                let alternatives = kb.probable_fillers(&fluid.class_iri, &is_in);
+                match alternatives.iter().find(|a| kb.is_a(found, &a.class)) {
+                    Some(a) => outcomes.push((fluid.class_iri.clone(), a.class.clone())),
+                    None => notes.push(format!(
+                        "{} was seen in {} ({}): {}, so there is nothing to learn from it",
+                        fluid.id,
+                        f.entity,
+                        kb.label(found),
+                        if alternatives.is_empty() {
+                            format!(
+                                "K annotates no probabilities on {} isIn",
+                                crate::context::knowledge::short(&fluid.class_iri)
+                            )
+                        } else {
+                            "it is none of the alternatives K annotates".to_string()
+                        }
+                    )),
+                }
+            }
+        }
+        let mut updates = Vec::new();
+        for (class, filler) in outcomes {
+            match self.learn_probabilities(&class, &is_in, &[(&filler, 1)]) {
+                Ok(u) => updates.extend(u),
+                Err(e) => notes.push(e.to_string()),
+            }
+        }
+        (updates, notes)
+    }
+
     /// K as learnt so far, written to `path` as one OWL functional-syntax document.
     pub fn save_ontology(&self, path: &Path, ontology_iri: &str) -> Result<(), EmulatorError> {
         Ok(self.context.ontology().save(path, ontology_iri)?)

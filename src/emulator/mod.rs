@@ -5,8 +5,10 @@
 //! each one function that returns a typed report; writing the report is separate.
 
 pub mod belief;
+pub mod demo;
 pub mod imagine;
 pub mod learning;
+pub mod report;
 pub mod state;
 
 pub use belief::{BeliefStep, Emulator, EmulatorConfig, ObservationInput, StepInput};

@@ -25,5 +25,6 @@ pub mod models;
 pub mod observation;
 pub mod perceive;
 pub mod sensor;
+pub mod synthetic;
 
 pub use error::PerceptionError;

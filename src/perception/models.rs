@@ -42,6 +42,27 @@ pub struct ObjectModel {
     pub info: ModelInfo,
 }
 
+/// The models the fit searches over, straight from K (what `models export` writes and
+/// `load_object_models` reads back): glass where K's material is glass, symmetric about
+/// up where the shape has a continuous symmetry.
+pub fn fit_models(models: &[ObjectModel]) -> Vec<super::fit::ObjectModel> {
+    models
+        .iter()
+        .map(|m| {
+            super::fit::ObjectModel::new(
+                m.obj_id,
+                &m.label,
+                &m.class_iri,
+                m.material
+                    .as_deref()
+                    .is_some_and(|x| x.eq_ignore_ascii_case("glass")),
+                m.mesh.clone(),
+                !m.info.symmetries.continuous.is_empty(),
+            )
+        })
+        .collect()
+}
+
 /// Every movable class of K with a shape family and a size range, as a model.
 pub fn project_models(kb: &Knowledge) -> Vec<ObjectModel> {
     let mut classes: Vec<String> = kb.k.classes().map(str::to_string).collect();

@@ -71,7 +71,8 @@ pub fn linear_to_srgb(c: f32) -> f32 {
     }
 }
 
-fn png_bytes<P: image::Pixel<Subpixel = S> + image::PixelWithColorType, S: image::Primitive>(
+/// `img` encoded as PNG.
+pub fn png_bytes<P: image::Pixel<Subpixel = S> + image::PixelWithColorType, S: image::Primitive>(
     img: image::ImageBuffer<P, Vec<S>>,
 ) -> std::result::Result<Vec<u8>, RenderError>
 where
