@@ -91,7 +91,10 @@ fn the_report_has_every_task_and_shows_the_runs_numbers() {
     let mut numbers = 0;
     for (key, text) in &shown {
         let Some(v) = summary.get(key) else {
-            assert!(key.ends_with(".verdict"), "{key} is not in summary.json");
+            assert!(
+                key.ends_with(".verdict") || key.ends_with(".observed"),
+                "{key} is not in summary.json"
+            );
             continue;
         };
         let decimals = text.split('.').nth(1).map_or(0, str::len);
@@ -140,7 +143,10 @@ fn the_report_has_every_task_and_shows_the_runs_numbers() {
         "{stdout}\nhas not p = {state:.2}"
     );
     assert!(stdout.contains("is implausible") && stdout.contains("is absurd"));
-    // The steep tilt explains the spoon leaving the bowl.
+    // State explanation from images: the second observation shows the spoon out of the
+    // bowl, and the steep tilt (what the real world ran) explains it.
+    assert_eq!(get("breakfast.state.0.changes"), 1.0);
+    assert!(html.contains("data-key=\"breakfast.state.0.observed\">spoon_1 leaves container<"));
     assert!(state > 0.6, "{state}");
     assert!(html.contains("<code>tilt bowl_1 120 for 1 s; wait 1</code></td><td><span class=\"n\" data-key=\"breakfast.state.0.action.0.posterior\""));
     // Anticipation: the spoon leaves the bowl in some of the tilted worlds.

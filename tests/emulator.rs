@@ -191,3 +191,86 @@ fn learning_moves_a_probability_toward_what_was_seen_and_the_saved_ontology_load
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The changes two explanations show: the spoon the graph puts in the bowl has left it
+/// when it is seen farther from the bowl's axis than the bowl's radius; a small move
+/// inside the bowl is no change, a spoon not seen again is none either, and a bowl not
+/// seen again is taken where it was seen before.
+#[test]
+fn the_changes_between_two_explanations_are_what_left_its_container() {
+    use glam::{Affine3A, Vec3};
+    use naivphys::emulator::state::changes_between;
+    use naivphys::imagination::shapes::cuboid;
+    use naivphys::perception::fit::{Explanation, Fitted, ObjectModel};
+    let k = k();
+    let mut e = Emulator::new(&k, config());
+    e.understand_context("The spoon is in the bowl. The bowl is on the table.")
+        .unwrap();
+    let graph = e.context().leaves()[0].clone();
+    let models = vec![
+        ObjectModel::new(
+            1,
+            "bowl",
+            "bowl",
+            false,
+            cuboid(Vec3::new(0.16, 0.06, 0.16)),
+            true,
+        ),
+        ObjectModel::new(
+            2,
+            "spoon",
+            "spoon",
+            false,
+            cuboid(Vec3::new(0.15, 0.01, 0.02)),
+            false,
+        ),
+    ];
+    let fitted = |entity: &str, model: usize, at: Vec3| Fitted {
+        entity: entity.into(),
+        model,
+        world_from_object: Affine3A::from_translation(at),
+        llr: 100.0,
+        visible_pixels: 100,
+        effort: 0,
+        spread: (0.0, 0.0),
+        runner_up: None,
+        class_posterior: vec![(model, 1.0)],
+        model_llrs: vec![(model, 100.0)],
+        hypotheses: 1,
+    };
+    let seen = |found: Vec<Fitted>| Explanation {
+        support: (0.8, "depth".into()),
+        found,
+        not_found: Vec::new(),
+        hypotheses: 0,
+        emulations: Vec::new(),
+    };
+    let bowl = Vec3::new(0.1, 0.8, -0.3);
+    let before = seen(vec![
+        fitted("bowl_1", 0, bowl),
+        fitted("spoon_1", 1, bowl + Vec3::Y * 0.01),
+    ]);
+    let nudged = seen(vec![
+        fitted("bowl_1", 0, bowl),
+        fitted("spoon_1", 1, bowl + Vec3::new(0.03, 0.01, 0.0)),
+    ]);
+    assert!(changes_between(&graph, &before, &nudged, &models).is_empty());
+    let out = seen(vec![
+        fitted("bowl_1", 0, bowl),
+        fitted("spoon_1", 1, bowl + Vec3::new(0.0, -0.02, 0.2)),
+    ]);
+    let changes = changes_between(&graph, &before, &out, &models);
+    assert_eq!(changes.len(), 1, "{changes:?}");
+    assert_eq!(
+        (changes[0].kind, changes[0].subject.as_str()),
+        (EventKind::LeavesContainer, "spoon_1")
+    );
+    // The bowl out of view: where it was before.
+    let bowl_gone = seen(vec![fitted("spoon_1", 1, bowl + Vec3::new(0.2, 0.0, 0.0))]);
+    assert_eq!(
+        changes_between(&graph, &before, &bowl_gone, &models).len(),
+        1
+    );
+    let spoon_gone = seen(vec![fitted("bowl_1", 0, bowl)]);
+    assert!(changes_between(&graph, &before, &spoon_gone, &models).is_empty());
+}

@@ -13,7 +13,7 @@
 //! through the sensor model; the camera is the robot's, aimed at the narrative's objects.
 
 use super::learning::ProbabilityUpdate;
-use super::state::{ObservedChange, StateExplanation};
+use super::state::{ObservedChange, StateExplanation, changes_between};
 use super::{Emulator, EmulatorConfig, EmulatorError, ObservationInput};
 use crate::context::{
     Knowledge, Plausibility, SceneGraph, StepUnderstanding, UnderstandingParams, understand_context,
@@ -27,7 +27,7 @@ use crate::perception::fit::{Explanation, FitParams, NotFound, ObjectModel};
 use crate::perception::models::{fit_models, project_models};
 use crate::perception::sensor::DepthSensor;
 use crate::perception::synthetic::{SyntheticObservation, is_transparent, observe_scene};
-use crate::physics::events::{Anticipation, EventKind};
+use crate::physics::events::Anticipation;
 use crate::physics::particles::{self, Particle};
 use crate::render::geometry::GeometryKernels;
 use crate::render::image_files::{linear_to_srgb, png_bytes};
@@ -54,6 +54,9 @@ pub const STATE_CANDIDATES: [&str; 3] = [
     "tilt bowl_1 10 for 1 s; wait 1",
     "tilt bowl_1 120 for 1 s; wait 1",
 ];
+/// What really happens to the breakfast's world between two observations (the emulator
+/// is not told; it infers it among [`STATE_CANDIDATES`]).
+pub const WHAT_HAPPENED: &str = "tilt bowl_1 120 for 1 s; wait 1";
 /// The lab's narrative (the words).
 pub const LABORATORY: &str = "A robot is in the laboratory and this robot observes the table. A yellow fluid is right to the large rinse fluid bottle.";
 /// Metres from the observation camera to the centre of the objects it is aimed at.
@@ -202,13 +205,17 @@ pub struct ObservationRecord {
     pub seconds: f64,
 }
 
-/// State explanation.
+/// State explanation from two observations.
 #[derive(Clone, Debug)]
 pub struct StateRecord {
-    /// The change observed.
+    /// What really happened to the real world (the emulator is not told).
+    pub happened: String,
+    /// The observation after, explained.
+    pub after: ObservationRecord,
+    /// The changes the two explanations show.
     pub observed: Vec<ObservedChange>,
-    /// What explains it.
-    pub explanation: StateExplanation,
+    /// What explains them (`None` when the data shows no change).
+    pub explanation: Option<StateExplanation>,
     /// Seconds.
     pub seconds: f64,
 }
@@ -321,13 +328,8 @@ fn breakfast(s: &Stage, k: &WorldOntology) -> Result<ScenarioRun, EmulatorError>
     }
     run.imagination.push(imagine(s, &mut e, "breakfast_t0")?);
     (s.progress)("breakfast: explaining an observation");
-    run.observation.push(observe(
-        s,
-        &e,
-        None,
-        "breakfast_t0",
-        &DepthSensor::default(),
-    )?);
+    let before = observe_explained(s, &e, None, "breakfast_t0", &DepthSensor::default())?;
+    run.observation.push(before.record.clone());
     (s.progress)("breakfast: anticipating the tilt");
     let started = Instant::now();
     let horizon = 2.0;
@@ -341,32 +343,23 @@ fn breakfast(s: &Stage, k: &WorldOntology) -> Result<ScenarioRun, EmulatorError>
         seconds,
     });
     (s.progress)("breakfast: explaining what happened");
-    let observed = vec![ObservedChange {
-        kind: EventKind::LeavesContainer,
-        subject: "spoon_1".into(),
-    }];
-    let started = Instant::now();
-    let explanation = e.explain_state(&observed, &STATE_CANDIDATES, horizon)?;
-    run.state.push(StateRecord {
-        observed,
-        explanation,
-        seconds: started.elapsed().as_secs_f64(),
-    });
+    run.state
+        .push(explain_what_happened(s, &e, before, horizon)?);
     (s.progress)("breakfast: the milk's vessel, seen and learnt");
     run.understanding.push(understand(&mut e, BREAKFAST_MILK)?);
     run.imagination.push(imagine(s, &mut e, "breakfast_t1")?);
-    let (record, explanation, models) = observe_explained(
+    let milk = observe_explained(
         s,
         &e,
         Some("MilkCarton"),
         "breakfast_t1",
         &DepthSensor::default(),
     )?;
-    run.observation.push(record);
+    run.observation.push(milk.record);
     run.learning.push(learn(
         s,
         &mut e,
-        (&explanation, &models),
+        (&milk.explanation, &milk.models),
         "the vessel the observation of t = 1 found holding the milk",
         Some("learnt.ofn"),
     )?);
@@ -387,17 +380,69 @@ fn laboratory(s: &Stage, k: &WorldOntology) -> Result<ScenarioRun, EmulatorError
         glass_dropout: 1.0,
         ..Default::default()
     };
-    let (record, explanation, models) =
-        observe_explained(s, &e, None, "laboratory_t0", &no_depth_on_glass)?;
-    run.observation.push(record);
+    let seen = observe_explained(s, &e, None, "laboratory_t0", &no_depth_on_glass)?;
+    run.observation.push(seen.record);
     run.learning.push(learn(
         s,
         &mut e,
-        (&explanation, &models),
+        (&seen.explanation, &seen.models),
         "the vessel the observation found holding the yellow fluid",
         None,
     )?);
     Ok(run)
+}
+
+/// State explanation from images: the real world of the first observation is run under
+/// [`WHAT_HAPPENED`] (which the emulator is not told), seen again by the same camera and
+/// explained; the changes between the two explanations ([`changes_between`]) are what
+/// the candidates must explain.
+fn explain_what_happened(
+    s: &Stage,
+    e: &Emulator,
+    before: Seen,
+    horizon_s: f32,
+) -> Result<StateRecord, EmulatorError> {
+    let Seen {
+        explanation: first,
+        models,
+        mut real,
+        camera,
+        ..
+    } = before;
+    let kb = Knowledge::new(e.context().ontology());
+    let program = crate::imagination::actions::parse_program(WHAT_HAPPENED)?;
+    particles::run_particles(
+        std::slice::from_mut(&mut real),
+        &kb,
+        Some(&program),
+        horizon_s,
+    );
+    let seed = s.config.seed + TRUTH_SEED + 500;
+    let after = observe_world(
+        s,
+        e,
+        real,
+        camera,
+        ("breakfast_after", seed),
+        &DepthSensor::default(),
+    )?;
+    let started = Instant::now();
+    let graph = most_probable(e.context().leaves()).into_iter().next();
+    let observed = graph
+        .map(|g| changes_between(&g, &first, &after.explanation, &models))
+        .unwrap_or_default();
+    let explanation = if observed.is_empty() {
+        None
+    } else {
+        Some(e.explain_state(&observed, &STATE_CANDIDATES, horizon_s)?)
+    };
+    Ok(StateRecord {
+        happened: WHAT_HAPPENED.into(),
+        after: after.record,
+        observed,
+        explanation,
+        seconds: started.elapsed().as_secs_f64(),
+    })
 }
 
 fn scenario(name: &str, title: &str) -> ScenarioRun {
@@ -611,16 +656,6 @@ fn observation_camera(scene: &Scene, bodies: &[Body]) -> Result<Camera, Emulator
     })
 }
 
-fn observe(
-    s: &Stage,
-    e: &Emulator,
-    prefer: Option<&str>,
-    name: &str,
-    sensor: &DepthSensor,
-) -> Result<ObservationRecord, EmulatorError> {
-    Ok(observe_explained(s, e, prefer, name, sensor)?.0)
-}
-
 /// A synthetic observation of a real world made, explained by the emulator, and the
 /// explanation compared with that world.
 fn observe_explained(
@@ -629,11 +664,34 @@ fn observe_explained(
     prefer: Option<&str>,
     name: &str,
     sensor: &DepthSensor,
-) -> Result<(ObservationRecord, Explanation, Vec<ObjectModel>), EmulatorError> {
+) -> Result<Seen, EmulatorError> {
     let seed = s.config.seed + TRUTH_SEED + e.context().steps.len() as u64;
     let real = real_world(e, prefer, seed)?;
+    let camera = observation_camera(&real.world.scene.to_scene(), &real.world.scene.bodies)?;
+    observe_world(s, e, real, camera, (name, seed), sensor)
+}
+
+/// An observation explained, with what it needs to be read further.
+struct Seen {
+    record: ObservationRecord,
+    explanation: Explanation,
+    models: Vec<ObjectModel>,
+    /// The world it was made of, and the camera that saw it.
+    real: Particle,
+    camera: Camera,
+}
+
+/// `camera`'s synthetic observation of `real` (written as `name`'s images, the sensor
+/// drawing with `seed`) explained by the emulator and compared with `real`.
+fn observe_world(
+    s: &Stage,
+    e: &Emulator,
+    real: Particle,
+    camera: Camera,
+    (name, seed): (&str, u64),
+    sensor: &DepthSensor,
+) -> Result<Seen, EmulatorError> {
     let scene = real.world.scene.to_scene();
-    let camera = observation_camera(&scene, &real.world.scene.bodies)?;
     let settings = settings(s.config);
     let synthetic = observe_scene(s.gpu, &scene, &camera, &settings, sensor, seed)?;
     let obs = &synthetic.observation;
@@ -683,7 +741,13 @@ fn observe_explained(
         images,
         seconds,
     };
-    Ok((record, ex, models))
+    Ok(Seen {
+        record,
+        explanation: ex,
+        models,
+        real,
+        camera,
+    })
 }
 
 /// Depth as grey (near bright), black where the sensor had no return.

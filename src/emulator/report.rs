@@ -4,7 +4,7 @@
 //! `data-key` attributes name them (so a test can check the page says what the run did).
 
 use super::EmulatorError;
-use super::demo::{DemoRun, ScenarioRun, UnderstandingRecord, ViewsRecord};
+use super::demo::{DemoRun, ObservationRecord, ScenarioRun, UnderstandingRecord, ViewsRecord};
 use crate::context::SceneGraph;
 use crate::context::knowledge::short;
 use serde_json::{Map, Value, json};
@@ -126,10 +126,14 @@ pub fn summary_text(run: &DemoRun) -> String {
             );
         }
         for st in &sc.state {
+            let text = st
+                .explanation
+                .as_ref()
+                .map_or("the data shows no change", |x| x.text.as_str());
             let _ = writeln!(
                 s,
-                "  state explanation ({:.2} s): {}",
-                st.seconds, st.explanation.text
+                "  state explanation ({:.2} s; the world really ran '{}'): {text}",
+                st.seconds, st.happened
             );
         }
         for l in &sc.learning {
@@ -250,8 +254,9 @@ impl Page {
             td,th{border:1px solid #ccc;padding:3px 8px;text-align:left;vertical-align:top}\
             img{border:1px solid #999;margin:2px;image-rendering:pixelated}figure{display:inline-block;margin:4px}\
             figcaption{font-size:12px;color:#555}.narrative{font-style:italic;background:#f3f3f3;padding:.4em}\
-            svg.graph{border:1px solid #ddd;margin:4px;background:#fcfcfa}</style></head><body>");
+            svg.graph{border:1px solid #ddd;margin:4px;background:#fcfcfa}.glance img{width:216px}.glance figure{width:220px;vertical-align:top}</style></head><body>");
         self.push("<h1>naivphys: cognitive emulation, the demo</h1>");
+        self.glance(run);
         let total = self.seconds("total_s".into(), run.seconds);
         let c = &run.config;
         self.push(&format!(
@@ -264,7 +269,6 @@ impl Page {
             self.push(&format!("<li><a href=\"#{}\">{sec}</a></li>", anchor(sec)));
         }
         self.push("</ul>");
-        self.glance(run);
         for (i, sec) in SECTIONS.iter().enumerate() {
             self.push(&format!("<section id=\"{}\"><h2>{sec}</h2>", anchor(sec)));
             for sc in &run.scenarios {
@@ -301,6 +305,14 @@ impl Page {
                     escape(&o.images[2]),
                     escape(&sc.name),
                     o.t
+                ));
+            }
+            for st in &sc.state {
+                self.push(&format!(
+                    "<figure><img src=\"{}\" alt=\"after\"><figcaption>{}: seen again after the world ran <code>{}</code></figcaption></figure>",
+                    escape(&st.after.images[2]),
+                    escape(&sc.name),
+                    escape(&st.happened)
                 ));
             }
             for a in &sc.anticipation {
@@ -424,7 +436,12 @@ impl Page {
 
     fn observation(&mut self, sc: &ScenarioRun) {
         for (i, r) in sc.observation.iter().enumerate() {
-            let key = format!("{}.observation.{i}", sc.name);
+            self.observation_record(&format!("{}.observation.{i}", sc.name), r);
+        }
+    }
+
+    fn observation_record(&mut self, key: &str, r: &ObservationRecord) {
+        {
             let s = self.seconds(format!("{key}.seconds"), r.seconds);
             let hyp = self.number(format!("{key}.hypotheses"), r.hypotheses as f64, 0);
             let truth: Vec<String> = r
@@ -517,17 +534,29 @@ impl Page {
         for (i, r) in sc.state.iter().enumerate() {
             let key = format!("{}.state.{i}", sc.name);
             let s = self.seconds(format!("{key}.seconds"), r.seconds);
+            self.push(&format!(
+                "<p>Between the first observation and this one the real world ran <code>{}</code>; the emulator is not told, it sees the world again:</p>",
+                escape(&r.happened)
+            ));
+            self.observation_record(&format!("{key}.after"), &r.after);
             let observed: Vec<String> = r
                 .observed
                 .iter()
                 .map(|c| format!("{} {}", c.subject, c.kind.name().replace('_', " ")))
                 .collect();
+            let count = self.number(format!("{key}.changes"), r.observed.len() as f64, 0);
+            let Some(ex) = &r.explanation else {
+                self.push(&format!(
+                    "<p>The two explanations show {count} changes: there is nothing to explain ({s}).</p>"
+                ));
+                continue;
+            };
             self.push(&format!(
-                "<p>Observed after the step: {}. Each candidate run from the belief's worlds ({s}):</p>\
+                "<p>The two explanations show {count} change(s): <b data-key=\"{key}.observed\">{}</b>. Each candidate run from the belief's worlds ({s}):</p>\
                  <table><tr><th>program</th><th>P(U | Z)</th><th>share of runs showing it</th><th>when</th></tr>",
                 escape(&observed.join(", "))
             ));
-            for (j, a) in r.explanation.actions.iter().enumerate() {
+            for (j, a) in ex.actions.iter().enumerate() {
                 let p = self.number(format!("{key}.action.{j}.posterior"), a.posterior, 2);
                 self.push(&format!(
                     "<tr><td><code>{}</code></td><td>{p}</td><td>{:.2}</td><td>{}</td></tr>",
@@ -536,10 +565,7 @@ impl Page {
                     a.when.map(|t| format!("{t:.2} s")).unwrap_or("-".into())
                 ));
             }
-            self.push(&format!(
-                "</table><p><b>{}</b></p>",
-                escape(&r.explanation.text)
-            ));
+            self.push(&format!("</table><p><b>{}</b></p>", escape(&ex.text)));
         }
     }
 

@@ -3,10 +3,12 @@
 //! actions the robot might have taken explains it, and how it happened. Each candidate
 //! program is run from the same imagined worlds; P(Z | U) is the share of particles
 //! whose run shows every observed change, softened by a slack for what the simulation
-//! misses; the candidates' prior is uniform.
+//! misses; the candidates' prior is uniform. What was observed comes from two
+//! observation explanations, before and after ([`changes_between`]), or is named.
 
 use super::{Emulator, EmulatorError};
 use crate::imagination::actions;
+use crate::perception::fit::{Explanation, ObjectModel};
 use crate::physics::events::{EventKind, PhysicalEvent};
 use crate::physics::particles;
 
@@ -92,6 +94,48 @@ impl Emulator {
             text,
         })
     }
+}
+
+/// How far outside its container's rim a content's centre must be seen before it counts
+/// as having left (metres): the fit's position is good to about a centimetre.
+pub const LEFT_CONTAINER_MARGIN_M: f32 = 0.01;
+
+/// The changes two observation explanations show, read against the context's graph:
+/// an entity the graph puts `in` a container, seen in both, has left it when its centre
+/// is seen more than the container's radius (+ [`LEFT_CONTAINER_MARGIN_M`]) from the
+/// container's axis, horizontally; the container where the second observation sees it,
+/// else where the first did. An entity the second observation does not find is no change
+/// the data shows (it may be hidden).
+pub fn changes_between(
+    graph: &crate::context::SceneGraph,
+    before: &Explanation,
+    after: &Explanation,
+    models: &[ObjectModel],
+) -> Vec<ObservedChange> {
+    let seen = |ex: &Explanation, id: &str| ex.found.iter().find(|f| f.entity == id).cloned();
+    let mut out = Vec::new();
+    for r in graph.relations.iter() {
+        if r.predicate != crate::context::graph::Predicate::In {
+            continue;
+        }
+        let (Some(_), Some(content)) = (seen(before, &r.subject), seen(after, &r.subject)) else {
+            continue;
+        };
+        let Some(container) = seen(after, &r.object).or_else(|| seen(before, &r.object)) else {
+            continue;
+        };
+        let (lo, hi) = models[content.model].mesh.bounds();
+        let centre = content.world_from_object.transform_point3((lo + hi) * 0.5);
+        let axis = glam::Vec3::from(container.world_from_object.translation);
+        let off = glam::Vec2::new(centre.x - axis.x, centre.z - axis.z).length();
+        if off > models[container.model].radius + LEFT_CONTAINER_MARGIN_M {
+            out.push(ObservedChange {
+                kind: EventKind::LeavesContainer,
+                subject: r.subject.clone(),
+            });
+        }
+    }
+    out
 }
 
 /// When a run shows every observed change: the time of the first, else `None`.
