@@ -1006,6 +1006,31 @@ fn best_assignment(
     best.1
 }
 
+/// The order targets are explained in (each refined in the world of those before it):
+/// held first (the gripper's pose is known), then what the narrative states before what
+/// the imagination adds (an imagined vessel explains what the stated entities leave),
+/// each largest first; an imagined entity's candidates range from a vial to a tray, so
+/// its size is that of its smallest. Targets with no model are left out.
+pub fn explanation_order<'t>(targets: &'t [Target], models: &[ObjectModel]) -> Vec<&'t Target> {
+    let mut order: Vec<&Target> = targets
+        .iter()
+        .filter(|t| !t.candidates.is_empty())
+        .collect();
+    let size = |t: &Target| {
+        let held = (t.placement == Placement::Held) as u8;
+        let stated = t.stands_for.is_none() as u8;
+        let volume = t
+            .candidates
+            .iter()
+            .map(|&c| (models[c].radius * models[c].height * 1e6) as u64)
+            .min()
+            .unwrap_or(0);
+        (held, stated, volume)
+    };
+    order.sort_by_key(|t| std::cmp::Reverse(size(t)));
+    order
+}
+
 /// Explains the observation `obs` (with its figure-ground `ev`) by the entities
 /// `targets`, each one of its candidate `models`: every target is first fitted alone
 /// (its best few distinct explanations), the assignment of explanations to targets with
@@ -1021,16 +1046,7 @@ pub fn explain_observation(
     models: &[ObjectModel],
     params: &FitParams,
 ) -> Result<Explanation, PerceptionError> {
-    let mut order: Vec<&Target> = targets
-        .iter()
-        .filter(|t| !t.candidates.is_empty())
-        .collect();
-    let size = |t: &Target| {
-        let held = (t.placement == Placement::Held) as u8;
-        let m = &models[t.candidates[0]];
-        (held, (m.radius * m.height * 1e6) as u64)
-    };
-    order.sort_by_key(|t| std::cmp::Reverse(size(t)));
+    let order = explanation_order(targets, models);
     let use_support = ev.support_height;
     // One stage per target and model for the first round, reused across supports.
     let mut stages: Vec<Vec<PoseScorer>> = Vec::new();
@@ -1384,6 +1400,36 @@ fn support_from_objects(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn held_then_stated_then_imagined_targets_each_largest_first() {
+        let models = vec![cylinder(0.02), cylinder(0.05), cylinder(0.2)];
+        let target = |entity: &str, candidates: Vec<usize>, held: bool, imagined: bool| Target {
+            entity: entity.into(),
+            class: entity.into(),
+            candidates,
+            placement: if held {
+                Placement::Held
+            } else {
+                Placement::Resting
+            },
+            support_heights: None,
+            stands_for: imagined.then(|| format!("the vessel of {entity}")),
+        };
+        let targets = vec![
+            // An imagined vessel that may be a vial or a tray: as small as a vial.
+            target("vessel", vec![2, 0], false, true),
+            target("small", vec![0], false, false),
+            target("large", vec![2], false, false),
+            target("held", vec![0], true, false),
+            target("nothing", vec![], false, false),
+        ];
+        let order: Vec<&str> = explanation_order(&targets, &models)
+            .iter()
+            .map(|t| t.entity.as_str())
+            .collect();
+        assert_eq!(order, ["held", "large", "small", "vessel"]);
+    }
 
     fn cylinder(radius: f32) -> ObjectModel {
         let mesh = cuboid(Vec3::new(2.0 * radius, 0.1, 2.0 * radius));
