@@ -159,6 +159,12 @@ impl Emulator {
                 }
             }
         }
+        if outcomes.is_empty() && notes.is_empty() {
+            notes.push(
+                "the observation found no vessel holding one of the context's fluids: nothing to learn"
+                    .into(),
+            );
+        }
         let mut updates = Vec::new();
         for (class, filler) in outcomes {
             match self.learn_probabilities(&class, &is_in, &[(&filler, 1)]) {
