@@ -192,10 +192,11 @@ fn learning_moves_a_probability_toward_what_was_seen_and_the_saved_ontology_load
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The changes two explanations show: the spoon the graph puts in the bowl has left it
-/// when it is seen farther from the bowl's axis than the bowl's radius; a small move
-/// inside the bowl is no change, a spoon not seen again is none either, and a bowl not
-/// seen again is taken where it was seen before.
+/// The changes two explanations show: the spoon the graph puts in the bowl, seen in it
+/// first, has left it when it is then seen moved and farther from the bowl's axis than
+/// the bowl's radius; a small move inside the bowl is no change, a spoon not seen again
+/// is none either, a spoon first seen out of the bowl shows none, and a bowl not seen
+/// again is taken where it was seen before.
 #[test]
 fn the_changes_between_two_explanations_are_what_left_its_container() {
     use glam::{Affine3A, Vec3};
@@ -273,4 +274,11 @@ fn the_changes_between_two_explanations_are_what_left_its_container() {
     );
     let spoon_gone = seen(vec![fitted("bowl_1", 0, bowl)]);
     assert!(changes_between(&graph, &before, &spoon_gone, &models).is_empty());
+    // A spoon the first image already saw out of the bowl (the fit misplaced it) shows
+    // no change, wherever the second sees it.
+    let misplaced = seen(vec![
+        fitted("bowl_1", 0, bowl),
+        fitted("spoon_1", 1, bowl + Vec3::new(0.0, 0.0, 0.4)),
+    ]);
+    assert!(changes_between(&graph, &misplaced, &out, &models).is_empty());
 }

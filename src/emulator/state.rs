@@ -101,10 +101,11 @@ impl Emulator {
 pub const LEFT_CONTAINER_MARGIN_M: f32 = 0.01;
 
 /// The changes two observation explanations show, read against the context's graph:
-/// an entity the graph puts `in` a container, seen in both, has left it when its centre
-/// is seen more than the container's radius (+ [`LEFT_CONTAINER_MARGIN_M`]) from the
-/// container's axis, horizontally; the container where the second observation sees it,
-/// else where the first did. An entity the second observation does not find is no change
+/// an entity the graph puts `in` a container has left it when the first observation
+/// sees its centre within the container's radius (+ [`LEFT_CONTAINER_MARGIN_M`]) of the
+/// container's axis, horizontally, and the second sees it moved by more than that
+/// radius and outside it (the container where the second observation sees it, else
+/// where the first did). An entity the second observation does not find is no change
 /// the data shows (it may be hidden).
 pub fn changes_between(
     graph: &crate::context::SceneGraph,
@@ -118,17 +119,28 @@ pub fn changes_between(
         if r.predicate != crate::context::graph::Predicate::In {
             continue;
         }
-        let (Some(_), Some(content)) = (seen(before, &r.subject), seen(after, &r.subject)) else {
+        let (Some(was), Some(content)) = (seen(before, &r.subject), seen(after, &r.subject)) else {
             continue;
         };
         let Some(container) = seen(after, &r.object).or_else(|| seen(before, &r.object)) else {
             continue;
         };
-        let (lo, hi) = models[content.model].mesh.bounds();
-        let centre = content.world_from_object.transform_point3((lo + hi) * 0.5);
-        let axis = glam::Vec3::from(container.world_from_object.translation);
-        let off = glam::Vec2::new(centre.x - axis.x, centre.z - axis.z).length();
-        if off > models[container.model].radius + LEFT_CONTAINER_MARGIN_M {
+        let centre = |f: &crate::perception::fit::Fitted| {
+            let (lo, hi) = models[f.model].mesh.bounds();
+            f.world_from_object.transform_point3((lo + hi) * 0.5)
+        };
+        let (now, then) = (centre(&content), centre(&was));
+        let off = |p: glam::Vec3, c: &crate::perception::fit::Fitted| {
+            let axis = glam::Vec3::from(c.world_from_object.translation);
+            glam::Vec2::new(p.x - axis.x, p.z - axis.z).length()
+        };
+        let rim = models[container.model].radius + LEFT_CONTAINER_MARGIN_M;
+        // A change is one the data shows: the first image saw the content in its
+        // container (as the graph says), the second sees it out, and it moved. A content
+        // the fit misplaces in the first image (a thin spoon) shows no change at all.
+        let was_in = seen(before, &r.object).is_some_and(|c| off(then, &c) <= rim);
+        let moved = now.distance(then) > models[container.model].radius;
+        if was_in && moved && off(now, &container) > rim {
             out.push(ObservedChange {
                 kind: EventKind::LeavesContainer,
                 subject: r.subject.clone(),
