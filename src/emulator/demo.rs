@@ -625,7 +625,8 @@ fn real_world(e: &Emulator, prefer: Option<&str>, seed: u64) -> Result<Particle,
         })
         .or(sorted.first())
         .ok_or_else(|| EmulatorError::Input("nothing understood to observe".into()))?;
-    particles::imagine_particles(&[(*graph).clone()], &kb, seed, 3.0)
+    let settle_s = EmulatorConfig::default().settle_s;
+    particles::imagine_particles(&[(*graph).clone()], &kb, seed, settle_s)
         .pop()
         .ok_or_else(|| EmulatorError::Input("the real world could not be imagined".into()))
 }

@@ -4,7 +4,9 @@
 //! `data-key` attributes name them (so a test can check the page says what the run did).
 
 use super::EmulatorError;
-use super::demo::{DemoRun, ObservationRecord, ScenarioRun, UnderstandingRecord, ViewsRecord};
+use super::demo::{
+    DemoRun, FoundRecord, ObservationRecord, ScenarioRun, UnderstandingRecord, ViewsRecord,
+};
 use crate::context::SceneGraph;
 use crate::context::knowledge::short;
 use serde_json::{Map, Value, json};
@@ -82,48 +84,7 @@ pub fn summary_text(run: &DemoRun) -> String {
             );
         }
         for o in &sc.observation {
-            let found: Vec<String> = o
-                .found
-                .iter()
-                .map(|f| {
-                    let truth = match (&f.truth_class, f.position_error_cm) {
-                        (None, _) => " (nothing there in the real world)".to_string(),
-                        (Some(c), Some(e)) if *c == f.class => {
-                            format!(" ({e:.1} cm from the truth)")
-                        }
-                        (Some(c), e) => format!(
-                            " (wrong: the real one is a {c}{})",
-                            e.map(|e| format!(", {e:.1} cm away")).unwrap_or_default()
-                        ),
-                    };
-                    format!("{} as {}{truth}", f.entity, f.class)
-                })
-                .collect();
-            let _ = writeln!(
-                s,
-                "  observation explanation, t = {} ({:.2} s, {} of {} glass pixels with depth): found {}{}",
-                o.t,
-                o.seconds,
-                o.glass_pixels.1,
-                o.glass_pixels.0,
-                if found.is_empty() {
-                    "nothing".into()
-                } else {
-                    found.join(", ")
-                },
-                if o.not_found.is_empty() {
-                    String::new()
-                } else {
-                    format!(
-                        "; not found: {}",
-                        o.not_found
-                            .iter()
-                            .map(|n| n.entity.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    )
-                }
-            );
+            let _ = writeln!(s, "{}", observation_line(o));
         }
         for st in &sc.state {
             let text = st
@@ -147,6 +108,42 @@ pub fn summary_text(run: &DemoRun) -> String {
     }
     let _ = writeln!(s, "{:.1} s in all on {}", run.seconds, run.adapter);
     s
+}
+
+/// One observation explanation in the printed summary.
+fn observation_line(o: &ObservationRecord) -> String {
+    let found: Vec<String> = o.found.iter().map(found_phrase).collect();
+    let not_found: Vec<&str> = o.not_found.iter().map(|n| n.entity.as_str()).collect();
+    format!(
+        "  observation explanation, t = {} ({:.2} s, {} of {} glass pixels with depth): found {}{}",
+        o.t,
+        o.seconds,
+        o.glass_pixels.1,
+        o.glass_pixels.0,
+        if found.is_empty() {
+            "nothing".into()
+        } else {
+            found.join(", ")
+        },
+        if not_found.is_empty() {
+            String::new()
+        } else {
+            format!("; not found: {}", not_found.join(", "))
+        }
+    )
+}
+
+/// "cup_1 as cup (wrong: the real one is a carton, 3.8 cm away)".
+fn found_phrase(f: &FoundRecord) -> String {
+    let truth = match (&f.truth_class, f.position_error_cm) {
+        (None, _) => " (nothing there in the real world)".to_string(),
+        (Some(c), Some(e)) if *c == f.class => format!(" ({e:.1} cm from the truth)"),
+        (Some(c), e) => format!(
+            " (wrong: the real one is a {c}{})",
+            e.map(|e| format!(", {e:.1} cm away")).unwrap_or_default()
+        ),
+    };
+    format!("{} as {}{truth}", f.entity, f.class)
 }
 
 /// `s` safe inside HTML text and attributes.
