@@ -180,7 +180,14 @@ fn main() {
         "Machine: {cores} cores, adapter {}.\n\n(a) Geometry-only first hits, kitchen scene:\n\n| image | views | GPU rays/s | obvhs CPU rays/s ({cores} threads) | GPU / CPU |\n|---|---|---|---|---|\n",
         gpu.describe()
     );
-    for (size, views) in [((160, 120), 64), ((640, 480), 4)] {
+    // NAIVPHYS_BENCH_PARTS picks parts of the bench (default "abc": all three).
+    let parts = std::env::var("NAIVPHYS_BENCH_PARTS").unwrap_or("abc".into());
+    let sizes: &[((u32, u32), usize)] = if parts.contains('a') {
+        &[((160, 120), 64), ((640, 480), 4)]
+    } else {
+        &[]
+    };
+    for &(size, views) in sizes {
         let (g, c) = geometry_rays(&gpu, &kernels, &scene, views, size);
         report += &format!(
             "| {}x{} | {views} | {:.2} M | {:.2} M | {:.2} |\n",
@@ -197,6 +204,7 @@ fn main() {
         .ok()
         .map(|s| s.split(',').filter_map(|k| k.trim().parse().ok()).collect())
         .unwrap_or(vec![64, 256, 1024, 4096]);
+    let ks = if parts.contains('b') { ks } else { Vec::new() };
     let (w, h) = (160, 120);
     let mut ours = Vec::new();
     let mut runs = Vec::new();
@@ -243,57 +251,73 @@ fn main() {
                 },
             )
             .unwrap();
-            ours.push((r, walk.hypotheses_per_second));
+            // And splatting, the third way to draw them.
+            let splat = run_hypothesis_bench(
+                &gpu,
+                &scene,
+                &HypothesisBenchParams {
+                    method: HypothesisRender::Splat,
+                    ..r.params.clone()
+                },
+            )
+            .unwrap();
+            ours.push((r, walk.hypotheses_per_second, splat.hypotheses_per_second));
         }
     }
-    let job = open3d_job(&scene, "mug", w, h, &runs);
-    let job_path = root.join("target/bench-open3d-job.json");
-    naivphys::io::write_atomic(&job_path, job.to_string().as_bytes()).unwrap();
-    let python = std::env::var("NAIVPHYS_PYTHON").unwrap_or_else(|_| "python3".into());
-    let out = std::process::Command::new(&python)
-        .arg(root.join("benches/open3d_hypotheses.py"))
-        .arg(&job_path)
-        .output()
-        .expect("python with open3d (make bench installs it)");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let o3d: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    report += &format!(
-        "\n(b) Hypotheses of the mug rendered and scored per second, 160x120, against Open3D {} RaycastingScene + numpy (same hypotheses, same ROI); naivphys rasterising (the default) and walking the BVH:\n\n| K | region | pixels | raster hyp/s | walk hyp/s | Open3D hyp/s | raster / Open3D | walk / Open3D | best is hypothesis 0 (ours, Open3D) |\n|---|---|---|---|---|---|---|---|---|\n",
-        o3d["open3d"].as_str().unwrap_or("?")
-    );
-    for ((r, walk), o) in ours.iter().zip(o3d["runs"].as_array().unwrap()) {
-        let o_hps = r.params.k as f64 / o["seconds"].as_f64().unwrap();
-        report += &format!(
-            "| {} | {} | {}x{} | {:.0} | {:.0} | {:.0} | {:.2} | {:.2} | {}, {} |\n",
-            r.params.k,
-            if r.params.roi { "ROI" } else { "full" },
-            r.roi.width,
-            r.roi.height,
-            r.hypotheses_per_second,
-            walk,
-            o_hps,
-            r.hypotheses_per_second / o_hps,
-            walk / o_hps,
-            r.ranked[0].index == 0,
-            o["best"] == 0
+    if !runs.is_empty() {
+        let job = open3d_job(&scene, "mug", w, h, &runs);
+        let job_path = root.join("target/bench-open3d-job.json");
+        naivphys::io::write_atomic(&job_path, job.to_string().as_bytes()).unwrap();
+        let python = std::env::var("NAIVPHYS_PYTHON").unwrap_or_else(|_| "python3".into());
+        let out = std::process::Command::new(&python)
+            .arg(root.join("benches/open3d_hypotheses.py"))
+            .arg(&job_path)
+            .output()
+            .expect("python with open3d (make bench installs it)");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
         );
-    }
-    println!("{report}");
-
-    report += "\n(c) Instance scaling through the top-level BVH (boxes tiling the same screen area, 160x120, 16 views):\n\n| instances | GPU rays/s | cost per ray / 1 instance |\n|---|---|---|\n";
-    let mut one = 0.0;
-    for n in [1usize, 8, 64, 512] {
-        let (g, _) = geometry_rays(&gpu, &kernels, &instance_grid(n), 16, (160, 120));
-        if n == 1 {
-            one = g;
+        let o3d: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        report += &format!(
+            "\n(b) Hypotheses of the mug rendered and scored per second, 160x120, against Open3D {} RaycastingScene + numpy (same hypotheses, same ROI); naivphys rasterising (the default), walking the BVH and splatting:\n\n| K | region | pixels | raster hyp/s | walk hyp/s | splat hyp/s | Open3D hyp/s | raster / Open3D | walk / Open3D | splat / Open3D | best is hypothesis 0 (ours, Open3D) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+            o3d["open3d"].as_str().unwrap_or("?")
+        );
+        for ((r, walk, splat), o) in ours.iter().zip(o3d["runs"].as_array().unwrap()) {
+            let o_hps = r.params.k as f64 / o["seconds"].as_f64().unwrap();
+            report += &format!(
+                "| {} | {} | {}x{} | {:.0} | {:.0} | {:.0} | {:.0} | {:.2} | {:.2} | {:.2} | {}, {} |\n",
+                r.params.k,
+                if r.params.roi { "ROI" } else { "full" },
+                r.roi.width,
+                r.roi.height,
+                r.hypotheses_per_second,
+                walk,
+                splat,
+                o_hps,
+                r.hypotheses_per_second / o_hps,
+                walk / o_hps,
+                splat / o_hps,
+                r.ranked[0].index == 0,
+                o["best"] == 0
+            );
         }
-        report += &format!("| {n} | {:.2} M | {:.2} |\n", g / 1e6, one / g);
+        println!("{report}");
     }
-    println!("\n{report}");
+
+    if parts.contains('c') {
+        report += "\n(c) Instance scaling through the top-level BVH (boxes tiling the same screen area, 160x120, 16 views):\n\n| instances | GPU rays/s | cost per ray / 1 instance |\n|---|---|---|\n";
+        let mut one = 0.0;
+        for n in [1usize, 8, 64, 512] {
+            let (g, _) = geometry_rays(&gpu, &kernels, &instance_grid(n), 16, (160, 120));
+            if n == 1 {
+                one = g;
+            }
+            report += &format!("| {n} | {:.2} M | {:.2} |\n", g / 1e6, one / g);
+        }
+        println!("\n{report}");
+    }
     let path = root.join("target/bench-hypotheses.md");
     naivphys::io::write_atomic(&path, report.as_bytes()).unwrap();
     println!("written to {}", path.display());

@@ -40,58 +40,109 @@ fn clear_splat(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) 
     atomicStore(&hit_id[out], NO_HIT);
 }
 
-// Rows of the inverse of an affine map given by its rows.
-fn inverse_rows(r0: vec4f, r1: vec4f, r2: vec4f) -> array<vec4f, 3> {
-    let c0 = vec3f(r0.x, r1.x, r2.x);
-    let c1 = vec3f(r0.y, r1.y, r2.y);
-    let c2 = vec3f(r0.z, r1.z, r2.z);
-    let t = vec3f(r0.w, r1.w, r2.w);
+// An affine map by its rows. A struct, not an array: private arrays become per-lane
+// gathers and scatters on SIMD drivers (they cost most of a splat on lavapipe).
+struct Rows {
+    r0: vec4f,
+    r1: vec4f,
+    r2: vec4f,
+}
+
+// The inverse of an affine map.
+fn inverse_rows(m: Rows) -> Rows {
+    let c0 = vec3f(m.r0.x, m.r1.x, m.r2.x);
+    let c1 = vec3f(m.r0.y, m.r1.y, m.r2.y);
+    let c2 = vec3f(m.r0.z, m.r1.z, m.r2.z);
+    let t = vec3f(m.r0.w, m.r1.w, m.r2.w);
     let x = cross(c1, c2);
     let inv_det = 1.0 / dot(c0, x);
     let i0 = x * inv_det;
     let i1 = cross(c2, c0) * inv_det;
     let i2 = cross(c0, c1) * inv_det;
-    return array<vec4f, 3>(vec4f(i0, -dot(i0, t)), vec4f(i1, -dot(i1, t)), vec4f(i2, -dot(i2, t)));
+    return Rows(vec4f(i0, -dot(i0, t)), vec4f(i1, -dot(i1, t)), vec4f(i2, -dot(i2, t)));
 }
 
-fn apply_rows(m: array<vec4f, 3>, p: vec3f) -> vec3f {
+// a * b for affine maps by rows.
+fn compose_rows(a: Rows, b: Rows) -> Rows {
+    let c0 = vec4f(b.r0.x, b.r1.x, b.r2.x, 0.0);
+    let c1 = vec4f(b.r0.y, b.r1.y, b.r2.y, 0.0);
+    let c2 = vec4f(b.r0.z, b.r1.z, b.r2.z, 0.0);
+    let c3 = vec4f(b.r0.w, b.r1.w, b.r2.w, 1.0);
+    return Rows(
+        vec4f(dot(a.r0, c0), dot(a.r0, c1), dot(a.r0, c2), dot(a.r0, c3)),
+        vec4f(dot(a.r1, c0), dot(a.r1, c1), dot(a.r1, c2), dot(a.r1, c3)),
+        vec4f(dot(a.r2, c0), dot(a.r2, c1), dot(a.r2, c2), dot(a.r2, c3)));
+}
+
+fn apply_rows(m: Rows, p: vec3f) -> vec3f {
     let q = vec4f(p, 1.0);
-    return vec3f(dot(m[0], q), dot(m[1], q), dot(m[2], q));
+    return vec3f(dot(m.r0, q), dot(m.r1, q), dot(m.r2, q));
 }
 
-// Target pixel range (inclusive, may be empty) whose centres the triangle may cover;
-// everything when a vertex is at or behind the camera.
-fn covered_range(view: View, camera_from_object: array<vec4f, 3>, tri: Triangle) -> vec4i {
-    let k = view.intrinsics;
-    var lo = vec2f(3.4e38);
-    var hi = vec2f(-3.4e38);
-    let verts = array<vec3f, 3>(tri.v0, tri.v0 + tri.e1, tri.v0 + tri.e2);
-    for (var v = 0u; v < 3u; v++) {
-        let c = apply_rows(camera_from_object, verts[v]);
-        if c.z <= 1e-6 {
-            return vec4i(0, 0, i32(frame.roi_width) - 1, i32(frame.roi_height) - 1);
-        }
-        let p = vec2f(k.x * c.x / c.z + k.z, k.y * c.y / c.z + k.w);
-        lo = min(lo, p);
-        hi = max(hi, p);
+// A triangle's vertices projected to image pixel coordinates (pixel (x, y) has its
+// centre at x + 0.5), and whether all three lie in front of the camera (otherwise the
+// projection says nothing and every target pixel is a candidate).
+struct Projected {
+    p0: vec2f,
+    p1: vec2f,
+    p2: vec2f,
+    in_front: bool,
+}
+
+fn project_point(k: vec4f, camera_from_object: Rows, v: vec3f) -> vec3f {
+    let c = apply_rows(camera_from_object, v);
+    return vec3f(k.x * c.x / c.z + k.z, k.y * c.y / c.z + k.w, c.z);
+}
+
+fn project_triangle(view: View, camera_from_object: Rows, tri: Triangle) -> Projected {
+    let a = project_point(view.intrinsics, camera_from_object, tri.v0);
+    let b = project_point(view.intrinsics, camera_from_object, tri.v0 + tri.e1);
+    let c = project_point(view.intrinsics, camera_from_object, tri.v0 + tri.e2);
+    return Projected(a.xy, b.xy, c.xy, min(a.z, min(b.z, c.z)) > 1e-6);
+}
+
+// Target pixel range (inclusive, may be empty) whose centres the projected triangle may
+// cover; everything when a vertex is at or behind the camera.
+fn covered_range(t: Projected) -> vec4i {
+    if !t.in_front {
+        return vec4i(0, 0, i32(frame.roi_width) - 1, i32(frame.roi_height) - 1);
     }
-    // Pixel (x, y) has its centre at x + 0.5; target pixel i shows x = roi_x + i step + step / 2.
+    let lo = min(t.p0, min(t.p1, t.p2));
+    let hi = max(t.p0, max(t.p1, t.p2));
+    // Target pixel i shows the centre of image pixel roi_x + i step + step / 2.
     let origin = vec2f(f32(frame.roi_x + frame.step / 2u), f32(frame.roi_y + frame.step / 2u)) + 0.5;
     let s = f32(frame.step);
-    // One pixel of slack each side: projection and ray test round differently.
-    let a = floor((lo - origin) / s) - 1.0;
-    let b = ceil((hi - origin) / s) + 1.0;
+    // A hundredth of a pixel of slack: projection and ray test round differently.
+    let a = ceil((lo - origin) / s - 0.01);
+    let b = floor((hi - origin) / s + 0.01);
     let size = vec2f(f32(frame.roi_width), f32(frame.roi_height));
     let a_c = clamp(a, vec2f(0.0), size);
     let b_c = clamp(b, vec2f(-1.0), size - 1.0);
     return vec4i(vec2i(a_c), vec2i(b_c));
 }
 
+// Signed distance (pixels) of q from the line a -> b, positive on its left.
+fn edge_distance(a: vec2f, b: vec2f, q: vec2f) -> f32 {
+    let e = b - a;
+    let d = q - a;
+    return (e.x * d.y - e.y * d.x) / max(length(e), 1e-12);
+}
+
+// Whether the pixel centre q may be covered: inside, or within a hundredth of a pixel
+// of the outline, in either winding, so that only the ray test decides on an edge.
+fn may_cover(t: Projected, q: vec2f) -> bool {
+    if !t.in_front {
+        return true;
+    }
+    let d = vec3f(edge_distance(t.p0, t.p1, q), edge_distance(t.p1, t.p2, q), edge_distance(t.p2, t.p0, q));
+    return all(d >= vec3f(-0.01)) || all(d <= vec3f(0.01));
+}
+
 // Splats triangle x of every moved instance of hypothesis first_image + wid.y; pass 0
 // writes depths, pass 1 the id of the triangle whose depth won.
 fn splat(x: u32, n: u32, id_pass: bool) {
     let view = views[0];
-    let camera_from_world = inverse_rows(view.world_from_camera_0, view.world_from_camera_1, view.world_from_camera_2);
+    let camera_from_world = inverse_rows(Rows(view.world_from_camera_0, view.world_from_camera_1, view.world_from_camera_2));
     let first = (frame.first_image + n) * frame.moved_count;
     for (var m = 0u; m < frame.moved_count; m++) {
         let inst = moved[first + m];
@@ -100,22 +151,17 @@ fn splat(x: u32, n: u32, id_pass: bool) {
             continue;
         }
         let tri = triangles[mesh.tri_offset + x];
-        let world_from_object = inverse_rows(inst.object_from_world_0, inst.object_from_world_1, inst.object_from_world_2);
-        // camera_from_object = camera_from_world * world_from_object, row by row.
-        var camera_from_object: array<vec4f, 3>;
-        for (var r = 0u; r < 3u; r++) {
-            let c = camera_from_world[r];
-            camera_from_object[r] = vec4f(
-                c.x * world_from_object[0].xyz.x + c.y * world_from_object[1].xyz.x + c.z * world_from_object[2].xyz.x,
-                c.x * world_from_object[0].xyz.y + c.y * world_from_object[1].xyz.y + c.z * world_from_object[2].xyz.y,
-                c.x * world_from_object[0].xyz.z + c.y * world_from_object[1].xyz.z + c.z * world_from_object[2].xyz.z,
-                c.x * world_from_object[0].w + c.y * world_from_object[1].w + c.z * world_from_object[2].w + c.w);
-        }
-        let range = covered_range(view, camera_from_object, tri);
+        let world_from_object = inverse_rows(Rows(inst.object_from_world_0, inst.object_from_world_1, inst.object_from_world_2));
+        let camera_from_object = compose_rows(camera_from_world, world_from_object);
+        let projected = project_triangle(view, camera_from_object, tri);
+        let range = covered_range(projected);
         let id = (m << TRIANGLE_BITS) | x;
         for (var j = range.y; j <= range.w; j++) {
             for (var i = range.x; i <= range.z; i++) {
                 let px = image_pixel(frame, u32(i), u32(j));
+                if !may_cover(projected, vec2f(px) + 0.5) {
+                    continue;
+                }
                 let ray = camera_ray(view, vec2f(px) + 0.5);
                 let local = Ray(object_point(inst, ray.origin), object_vector(inst, ray.dir));
                 let h = intersect_triangle(local, tri.v0, tri.e1, tri.e2, depth_limit(px.y * frame.width + px.x));

@@ -250,8 +250,8 @@ impl HypothesisStage {
     }
 
     /// How hypotheses are rendered (default: rasterised). Measured on lavapipe (kitchen
-    /// mug, K = 1024, 160x120): splatting 226-281 hypotheses/s full frame against 185-194
-    /// for the walk, but 437-518 against 1309-1659 with the ROI.
+    /// mug, K = 1024, 160x120, 2026-12-18): raster 636, splat 635, walk 270 hypotheses/s
+    /// full frame; 2491, 1933 and 1882 with the ROI.
     pub fn set_render(&mut self, method: HypothesisRender) {
         if method != self.method {
             self.method = method;
