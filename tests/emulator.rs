@@ -282,3 +282,96 @@ fn the_changes_between_two_explanations_are_what_left_its_container() {
     ]);
     assert!(changes_between(&graph, &misplaced, &out, &models).is_empty());
 }
+
+/// Learning from an explanation: the vessel the imagination inferred for the milk, seen
+/// as a milk carton, is one outcome of `Milk isIn`; seen as a class K does not annotate
+/// for milk it teaches nothing and says why; an observation that found no such vessel
+/// says there is nothing to learn.
+#[test]
+fn learning_from_an_explanation_counts_the_class_seen_for_the_fluids_vessel() {
+    use glam::{Affine3A, Vec3};
+    use naivphys::context::Knowledge;
+    use naivphys::context::knowledge::np;
+    use naivphys::imagination::shapes::cuboid;
+    use naivphys::perception::fit::{Explanation, Fitted, ObjectModel};
+    let k = k();
+    let (milk, is_in, carton) = (np("Milk"), np("isIn"), np("MilkCarton"));
+    let mut e = Emulator::new(&k, config());
+    e.understand_context("The milk is on the table.").unwrap();
+    let leaf = &e.context().leaves()[0];
+    let milk_id = leaf
+        .entities
+        .iter()
+        .find(|x| x.class_iri == milk)
+        .map(|x| x.id.clone())
+        .expect("the milk is an entity");
+    let vessel = leaf
+        .entities
+        .iter()
+        .find(|x| x.inferred_for.as_deref() == Some(milk_id.as_str()))
+        .map(|x| x.id.clone())
+        .expect("the imagination infers a vessel for the milk");
+    let model = |obj_id: u32, iri: &str| {
+        ObjectModel::new(
+            obj_id,
+            iri,
+            iri,
+            false,
+            cuboid(Vec3::new(0.07, 0.2, 0.07)),
+            false,
+        )
+    };
+    let models = vec![model(1, &carton), model(2, &np("Bowl"))];
+    let seen = |found: Vec<(&str, usize)>| Explanation {
+        support: (0.8, "depth".into()),
+        found: found
+            .into_iter()
+            .map(|(entity, model)| Fitted {
+                entity: entity.into(),
+                model,
+                world_from_object: Affine3A::IDENTITY,
+                llr: 100.0,
+                visible_pixels: 100,
+                effort: 0,
+                spread: (0.0, 0.0),
+                runner_up: None,
+                class_posterior: vec![(model, 1.0)],
+                model_llrs: vec![(model, 100.0)],
+                hypotheses: 1,
+            })
+            .collect(),
+        not_found: Vec::new(),
+        hypotheses: 0,
+        emulations: Vec::new(),
+    };
+    let p = |e: &Emulator| {
+        Knowledge::new(e.context().ontology())
+            .probable_fillers(&milk, &is_in)
+            .iter()
+            .find(|a| a.class == carton)
+            .map(|a| a.probability)
+            .unwrap()
+    };
+    // K's 0.3 counts as ten outcomes, three of them cartons: one more carton of eleven.
+    let (updates, notes) = e.learn_from_explanation(&seen(vec![(&vessel, 0)]), &models);
+    assert!(notes.is_empty(), "{notes:?}");
+    assert!(
+        updates.iter().any(|u| u.axiom.ends_with("MilkCarton")),
+        "{updates:#?}"
+    );
+    assert!((p(&e) - 4.0 / 11.0).abs() < 1e-4, "{}", p(&e));
+    // A bowl is none of milk's annotated vessels: nothing learnt, and the reason.
+    let (updates, notes) = e.learn_from_explanation(&seen(vec![(&vessel, 1)]), &models);
+    assert!(updates.is_empty(), "{updates:#?}");
+    assert_eq!(notes.len(), 1, "{notes:?}");
+    assert!(
+        notes[0].contains(&milk_id) && notes[0].contains("none of the alternatives"),
+        "{notes:?}"
+    );
+    assert!((p(&e) - 4.0 / 11.0).abs() < 1e-4);
+    // Nothing found that holds a fluid of the context.
+    let (updates, notes) = e.learn_from_explanation(&seen(Vec::new()), &models);
+    assert!(updates.is_empty());
+    assert_eq!(notes.len(), 1, "{notes:?}");
+    assert!(notes[0].contains("nothing to learn"), "{notes:?}");
+}
