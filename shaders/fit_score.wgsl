@@ -11,6 +11,7 @@ struct FitPixel {
     observed: f32,       // observed depth, metres; 0: no return; < 0: no depth image
     background_ll: f32,  // log P(observed | the explained world without the object)
     behind: f32,         // depth of what a transparent object would show through
+    glass_front: f32,    // depth of explained glass the hypotheses see through; 0: none
     colour: f32,         // colour evidence where the explained world shows the support
     outline: f32,        // edge evidence for an outline pixel here
 }
@@ -90,7 +91,11 @@ fn pixel_score(t: vec3u) -> vec2f {
             let agree = p.observed > 0.0 && abs(p.observed - d) < 3.0 * s + 0.005;
             return vec2f(select(-1.0, 1.0, agree), 1.0);
         }
-        let ll = pixel_log_likelihood(p.observed, d, fit.moved_glass != 0u, p.behind);
+        var ll = pixel_log_likelihood(p.observed, d, fit.moved_glass != 0u, p.behind);
+        if p.glass_front > 0.0 && d > p.glass_front {
+            // Behind explained glass: the sensor sees the glass, or through it.
+            ll = pixel_log_likelihood(p.observed, p.glass_front, true, select(d, p.behind, fit.moved_glass != 0u));
+        }
         llr = clamp(ll - p.background_ll, -fit.llr_clamp, fit.llr_clamp);
     } else if fit.depth_only != 0u {
         return vec2f(0.0, 1.0);
@@ -100,7 +105,10 @@ fn pixel_score(t: vec3u) -> vec2f {
     let j = i32(t.y);
     let inner = is_moved(t.z, i - 1, j) && is_moved(t.z, i + 1, j) && is_moved(t.z, i, j - 1) && is_moved(t.z, i, j + 1);
     if !inner {
-        llr += p.outline;
+        // Behind explained glass the edges are the glass's: explained, they support no
+        // other outline (their absence still counts against it).
+        let behind_glass = p.glass_front > 0.0 && d > p.glass_front;
+        llr += select(p.outline, min(p.outline, 0.0), behind_glass);
     }
     return vec2f(llr, 1.0);
 }

@@ -255,6 +255,28 @@ fn ontology() -> naivphys::ontology::WorldOntology {
         .unwrap()
 }
 
+/// What the scoring tests share: the dataset, its object models as the fit sees them,
+/// the kernels and each scene's condition.
+fn scoring_setup() -> (
+    BopDataset,
+    Vec<naivphys::perception::fit::ObjectModel>,
+    naivphys::render::geometry::GeometryKernels,
+    serde_json::Value,
+) {
+    use naivphys::perception::dataset::load_models;
+    use naivphys::perception::perceive::load_object_models;
+    let d = dataset();
+    let k = ontology();
+    let kb = naivphys::context::Knowledge::new(&k);
+    let eval = load_models(&d.root.join("models")).unwrap();
+    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let kernels = naivphys::render::geometry::GeometryKernels::new(common::gpu());
+    let conditions =
+        serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
+            .unwrap();
+    (d, models, kernels, conditions)
+}
+
 /// The headline check at reduced size (the first image of each of the 15 scenes;
 /// `make bench` runs all 60): `naivphys eval`'s recalls on the Mitsuba test set.
 #[test]
@@ -385,23 +407,11 @@ fn depth_agreement_alone_does_worse_on_glass() {
 #[test]
 fn the_gpu_fit_score_is_the_cpu_reference() {
     use glam::Vec3;
-    use naivphys::context::Knowledge;
-    use naivphys::perception::dataset::load_models;
     use naivphys::perception::evidence::{Observation, figure_ground};
     use naivphys::perception::fit::{PoseScorer, Scoring};
     use naivphys::perception::observation::world_from_model;
-    use naivphys::perception::perceive::load_object_models;
-    use naivphys::render::geometry::GeometryKernels;
     use naivphys::render::hypotheses::perturbed_poses;
-    let d = dataset();
-    let k = ontology();
-    let kb = Knowledge::new(&k);
-    let eval = load_models(&d.root.join("models")).unwrap();
-    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
-    let kernels = GeometryKernels::new(common::gpu());
-    let conditions: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
-            .unwrap();
+    let (d, models, kernels, conditions) = scoring_setup();
     let mut checked = (0, 0, 0);
     for condition in ["transparent", "rgb_only", "occlusion"] {
         let im = d
@@ -461,6 +471,85 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
     }
     eprintln!("{checked:?} (hypotheses, glass objects, objects)");
     assert!(checked.1 > 0, "a glass object was scored");
+}
+
+/// Explained glass hides nothing behind it from the hypotheses, as it hides nothing from
+/// the sensor: with a glass object of the transparent set explained, every other
+/// object's true pose (and the object moved behind the glass) shows as many pixels as
+/// with nothing explained, and the GPU score stays the CPU reference's (which predicts
+/// the glass in front of an opaque object behind it).
+#[test]
+fn explained_glass_hides_nothing_from_the_hypotheses() {
+    use glam::Vec3;
+    use naivphys::perception::evidence::{Observation, figure_ground};
+    use naivphys::perception::fit::{PoseScorer, Scoring};
+    use naivphys::perception::observation::world_from_model;
+    use naivphys::render::hypotheses::perturbed_poses;
+    let (d, models, kernels, conditions) = scoring_setup();
+    let model_of = |id: u32| models.iter().find(|m| m.obj_id == id).unwrap();
+    let (mut pairs, mut hidden_before) = (0, 0);
+    for im in d
+        .images
+        .iter()
+        .filter(|im| conditions[im.scene_id.to_string()] == "transparent")
+        .take(4)
+    {
+        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+        let ev = figure_ground(&obs);
+        let support = ev.support_height;
+        for glass in im.gt.iter().filter(|g| model_of(g.obj_id).glass) {
+            let placed = [(
+                model_of(glass.obj_id),
+                world_from_model(&obs.camera, &glass.pose),
+            )];
+            for g in im.gt.iter().filter(|g| g.obj_id != glass.obj_id) {
+                let m = model_of(g.obj_id);
+                let truth = world_from_model(&obs.camera, &g.pose);
+                let centre = truth.transform_point3(Vec3::new(0.0, 0.5 * m.height, 0.0));
+                let (mut poses, _) = perturbed_poses(&[truth], centre, 8, 0.02, 0.2, 3);
+                // And the object moved 12 cm behind the glass, as the camera sees it.
+                let eye = Vec3::from(obs.camera.world_from_camera.translation);
+                let at = Vec3::from(placed[0].1.translation);
+                let away = ((at - eye) * Vec3::new(1.0, 0.0, 1.0)).normalize();
+                let shift = at + 0.12 * away - Vec3::from(truth.translation);
+                poses.push(
+                    glam::Affine3A::from_translation(shift * Vec3::new(1.0, 0.0, 1.0)) * truth,
+                );
+                let mut alone =
+                    PoseScorer::new(common::gpu(), &kernels, &obs, support, &[], m).unwrap();
+                let mut with_glass =
+                    PoseScorer::new(common::gpu(), &kernels, &obs, support, &placed, m).unwrap();
+                let a = alone.score(&obs, &ev, Scoring::Full, &poses).unwrap();
+                let b = with_glass.score(&obs, &ev, Scoring::Full, &poses).unwrap();
+                let cpu = with_glass
+                    .score_on_cpu(&obs, &ev, Scoring::Full, &poses)
+                    .unwrap();
+                for n in 0..poses.len() {
+                    assert_eq!(
+                        a[n].1, b[n].1,
+                        "image {}/{} obj {} pose {n}: visible pixels alone and with glass obj {} explained",
+                        im.scene_id, im.im_id, g.obj_id, glass.obj_id
+                    );
+                    assert!(
+                        (b[n].0 - cpu[n].0).abs()
+                            <= 1e-3 * (1.0 + cpu[n].0.abs()) + 1e-4 * cpu[n].1 as f64,
+                        "obj {} pose {n}: GPU {} CPU {}",
+                        g.obj_id,
+                        b[n].0,
+                        cpu[n].0
+                    );
+                }
+                // Where the glass stands in front, the explanation changes the score.
+                hidden_before += ((a[0].0 - b[0].0).abs() > 1.0 && a[0].1 > 0) as usize;
+                pairs += 1;
+            }
+        }
+    }
+    eprintln!("{pairs} pairs, {hidden_before} with the glass in front");
+    assert!(
+        pairs > 0 && hidden_before > 0,
+        "{pairs} pairs, {hidden_before} behind glass"
+    );
 }
 
 /// A vaguer word leaves the model open: "a rinse fluid bottle" with no model of its

@@ -231,6 +231,8 @@ pub struct PoseScorer<'a> {
     moved_glass: bool,
     /// The explained world's first surface per pixel (no moving entity).
     background: GeometryImage,
+    /// Per pixel, the depth of the explained world's first surface that is not glass.
+    behind_glass: Vec<f32>,
     /// Per node + 1 of the scene, whether it is glass.
     node_glass: Vec<bool>,
     /// glTF node + 1 of the support (0 when there is none).
@@ -264,9 +266,13 @@ impl<'a> PoseScorer<'a> {
                 + 1;
             node_glass.push(false);
         }
+        let mut placed_glass = Vec::new();
         for (n, (m, pose)) in placed.iter().enumerate() {
-            scene.add_part(&format!("placed{n}"), m.mesh.clone(), material(m), *pose);
+            let i = scene.add_part(&format!("placed{n}"), m.mesh.clone(), material(m), *pose);
             node_glass.push(m.glass);
+            if m.glass {
+                placed_glass.push(i);
+            }
         }
         let moved = scene.add_part(
             "moving",
@@ -279,17 +285,31 @@ impl<'a> PoseScorer<'a> {
         let bounds: Vec<_> = scene.meshes.iter().map(|m| m.bounds()).collect();
         let particle = ParticleScene::from_scene(&scene, &obs.camera);
         let size = (obs.width as u32, obs.height as u32);
+        // The hypotheses see through explained glass, as the sensor does: glass placed
+        // before hides nothing that stands behind it (the pixel's likelihood then
+        // predicts glass in front of the moving object, `glass_front`).
+        let mut see_through = particle.clone();
+        for &i in &placed_glass {
+            see_through.visible[i] = false;
+        }
         let stage = HypothesisStage::new(
             gpu,
             kernels,
             &library,
             &bounds,
-            &particle,
+            &see_through,
             &[moved],
             size,
             0.01,
         )?;
-        let background = stage.static_layer().read(gpu)?.remove(0);
+        let behind_glass = stage.static_layer().read(gpu)?.remove(0);
+        let background = if placed_glass.is_empty() {
+            behind_glass.clone()
+        } else {
+            let mut fixed = particle.clone();
+            fixed.visible[moved] = false;
+            geometry_image(gpu, kernels, &library, &bounds, &fixed, size)?
+        };
         Ok(PoseScorer {
             gpu,
             kernels,
@@ -297,6 +317,7 @@ impl<'a> PoseScorer<'a> {
             moved_node: scene.instances[moved].node + 1,
             moved_glass: moving.glass,
             background,
+            behind_glass: behind_glass.depth,
             node_glass,
             support_node,
             inputs: None,
@@ -436,7 +457,15 @@ impl<'a> PoseScorer<'a> {
                 let outline =
                     !(mine(a - 1, b) && mine(a + 1, b) && mine(a, b - 1) && mine(a, b + 1));
                 let edge = if outline && scoring == Scoring::Full {
-                    self.outline_llr(ev.edge_distance[s])
+                    let e = self.outline_llr(ev.edge_distance[s]);
+                    let front = self.glass_front(s);
+                    // Behind explained glass the edges are the glass's: explained, they
+                    // support no other outline (their absence still counts against it).
+                    if front > 0.0 && img.depth[t] > front {
+                        e.min(0.0)
+                    } else {
+                        e
+                    }
                 } else {
                     0.0
                 };
@@ -492,6 +521,7 @@ impl<'a> PoseScorer<'a> {
                     observed: observed.map(|o| o as f32).unwrap_or(-1.0),
                     background_ll: background_ll as f32,
                     behind: behind as f32,
+                    glass_front: if full { self.glass_front(s) } else { 0.0 },
                     colour: if full { self.colour_llr(ev, s) } else { 0.0 },
                     outline: if full {
                         self.outline_llr(ev.edge_distance[s])
@@ -552,7 +582,11 @@ impl<'a> PoseScorer<'a> {
             let p = PixelPrediction {
                 depth: bg_depth,
                 transparent,
-                depth_behind: bg_depth,
+                depth_behind: if transparent {
+                    self.behind_glass[s] as f64
+                } else {
+                    bg_depth
+                },
             };
             (model.log_likelihood(o, &p), bg_depth)
         } else {
@@ -562,6 +596,16 @@ impl<'a> PoseScorer<'a> {
                 depth_behind: 0.0,
             };
             (model.log_likelihood(o, &p), o.max(0.0))
+        }
+    }
+
+    /// Depth of the explained glass the explained world shows first at pixel s (0: none).
+    fn glass_front(&self, s: usize) -> f32 {
+        let id = self.background.instance[s] as usize;
+        if id != 0 && self.node_glass.get(id).copied().unwrap_or(false) {
+            self.background.depth[s]
+        } else {
+            0.0
         }
     }
 
@@ -604,20 +648,52 @@ impl<'a> PoseScorer<'a> {
             }
             let model = PixelModel::default();
             let (ll_bg, behind) = self.background_likelihood(&model, ev, s, o);
-            let ll = model.log_likelihood(
-                o,
-                &PixelPrediction {
+            let front = self.glass_front(s);
+            let prediction = if front > 0.0 && d > front {
+                // Behind explained glass: the sensor sees the glass, or through it.
+                PixelPrediction {
+                    depth: front as f64,
+                    transparent: true,
+                    depth_behind: if self.moved_glass { behind } else { d as f64 },
+                }
+            } else {
+                PixelPrediction {
                     depth: d as f64,
                     transparent: self.moved_glass,
                     depth_behind: behind,
-                },
-            );
+                }
+            };
+            let ll = model.log_likelihood(o, &prediction);
             llr += ((ll - ll_bg) as f32).clamp(-PIXEL_LLR_CLAMP, PIXEL_LLR_CLAMP);
         } else if scoring == Scoring::DepthOnly {
             return 0.0;
         }
         llr + self.colour_llr(ev, s)
     }
+}
+
+/// One geometry image (depth, instance, normal) of `particle`, full frame.
+fn geometry_image(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    library: &crate::render::mesh_library::GpuMeshLibrary,
+    bounds: &[(Vec3, Vec3)],
+    particle: &ParticleScene,
+    (w, h): (u32, u32),
+) -> Result<GeometryImage, PerceptionError> {
+    let batch = crate::render::GeometryBatch::new(
+        gpu,
+        kernels,
+        library,
+        bounds,
+        std::slice::from_ref(particle),
+        (w, h),
+        Roi::full(w, h),
+    )?;
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    batch.record(kernels, &mut enc);
+    gpu.queue.submit([enc.finish()]);
+    Ok(batch.targets[0].read(gpu)?.remove(0))
 }
 
 fn material(m: &ObjectModel) -> Material {
@@ -800,14 +876,7 @@ fn fit_model(
     params: &FitParams,
     seed: u64,
 ) -> Result<ModelFit, PerceptionError> {
-    let collides = |p: &PoseParams| {
-        placement == Placement::Resting
-            && placed.iter().any(|(q, pose)| {
-                let c = Vec3::from(pose.translation);
-                Vec2::new(c.x - p.position.x, c.z - p.position.z).length()
-                    < 0.6 * (q.radius + m.radius)
-            })
-    };
+    let collides = |p: &PoseParams| overlaps_placed(m, p, placement, placed);
     let mut rendered = 0;
     let mut evaluate = |stage: &mut PoseScorer,
                         hyps: &[PoseParams]|
@@ -1114,6 +1183,17 @@ pub fn explain_observation(
         let (fitted, hypotheses) =
             second_round(gpu, kernels, &world, t, options[n][pick], models, params, n)?;
         total += hypotheses;
+        let Some(fitted) = fitted else {
+            not_found.push(NotFound {
+                entity: t.entity.clone(),
+                reason: format!(
+                    "no figure where the graph expects the {}: seen among what was explained before it, no place for it explains the data better than the world without it (alone it had a log-likelihood ratio of {:.1})",
+                    t.class,
+                    options[n][pick].1.llr
+                ),
+            });
+            continue;
+        };
         placed.push((fitted.model, fitted.world_from_object));
         found.push(fitted);
     }
@@ -1169,7 +1249,9 @@ struct ExplainedWorld<'a> {
 /// The second round of target number `n`: the place the assignment chose for it,
 /// refined in the world of what was explained before it, all headings again (what hides
 /// part of it is known now), for the chosen model and, at the same place, every other
-/// model its class admits (a large or a medium bottle); the best explanation wins.
+/// model its class admits (a large or a medium bottle); the best explanation wins, and
+/// none when no model finds a place there that explains the data (what seemed a figure
+/// in the empty world was what the objects explained since show).
 #[allow(clippy::too_many_arguments)]
 fn second_round(
     gpu: &GpuContext,
@@ -1180,7 +1262,7 @@ fn second_round(
     models: &[ObjectModel],
     params: &FitParams,
     n: usize,
-) -> Result<(Fitted, usize), PerceptionError> {
+) -> Result<(Option<Fitted>, usize), PerceptionError> {
     let again = FitParams {
         refine_steps: params.refine_steps.min(2),
         ..*params
@@ -1219,13 +1301,22 @@ fn second_round(
         hypotheses += f.hypotheses;
         match f.options.first() {
             Some(o) => fits.push((c, *o)),
-            None if c == chosen => fits.push((c, first)),
+            // The chosen model found no place in the world explained so far. Where its
+            // first-round place overlaps none of the objects explained since, an
+            // imprecise earlier explanation (RGB only: depth unknown) may be what hides
+            // it, and the first round's evidence stands; where it overlaps one, that
+            // object explains what seemed this one.
+            None if c == chosen && !overlaps_placed(m, &first.pose, t.placement, world.placed) => {
+                fits.push((c, first))
+            }
             None => {}
         }
     }
     // Stable: the first round's choice wins a tie.
     fits.sort_by(|a, b| b.1.llr.total_cmp(&a.1.llr));
-    let (model, o) = fits[0];
+    let Some(&(model, o)) = fits.first() else {
+        return Ok((None, hypotheses));
+    };
     let m = &models[model];
     let world_from_object = o.pose.pose(m, t.placement, world.support);
     let fitted = Fitted {
@@ -1243,7 +1334,23 @@ fn second_round(
         model_llrs: fits.iter().map(|(c, f)| (*c, f.llr)).collect(),
         hypotheses,
     };
-    Ok((fitted, hypotheses))
+    Ok((Some(fitted), hypotheses))
+}
+
+/// Whether a resting model at `pose` stands closer to an explained one than the fit lets
+/// two resting objects stand (the clash rule of the assignment and the refinement).
+fn overlaps_placed(
+    m: &ObjectModel,
+    pose: &PoseParams,
+    placement: Placement,
+    placed: &[(&ObjectModel, Affine3A)],
+) -> bool {
+    placement == Placement::Resting
+        && placed.iter().any(|(q, at)| {
+            let c = Vec3::from(at.translation);
+            Vec2::new(c.x - pose.position.x, c.z - pose.position.z).length()
+                < 0.6 * (q.radius + m.radius)
+        })
 }
 
 /// Log-likelihood ratios are divided by this before they become probabilities: the

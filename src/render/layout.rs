@@ -209,6 +209,8 @@ pub struct GpuFitPixel {
     pub background_ll: f32,
     /// Depth of what a transparent object would show through, metres.
     pub behind: f32,
+    /// Depth of explained glass in front of whatever stands behind it, metres; 0: none.
+    pub glass_front: f32,
     /// Colour evidence, added where the moving object covers the pixel.
     pub colour: f32,
     /// Edge evidence, added where the moving object's outline passes.
