@@ -241,27 +241,21 @@ fn main() {
                 0,
             );
             runs.push((poses, r.roi));
-            // The BVH walk over the same hypotheses, for the rasteriser's ratio.
-            let walk = run_hypothesis_bench(
-                &gpu,
-                &scene,
-                &HypothesisBenchParams {
-                    method: HypothesisRender::Walk,
+            // The same hypotheses walked through the BVH and splatted, for the ratios.
+            let drawn_by = |method| {
+                let params = HypothesisBenchParams {
+                    method,
                     ..r.params.clone()
-                },
-            )
-            .unwrap();
-            // And splatting, the third way to draw them.
-            let splat = run_hypothesis_bench(
-                &gpu,
-                &scene,
-                &HypothesisBenchParams {
-                    method: HypothesisRender::Splat,
-                    ..r.params.clone()
-                },
-            )
-            .unwrap();
-            ours.push((r, walk.hypotheses_per_second, splat.hypotheses_per_second));
+                };
+                run_hypothesis_bench(&gpu, &scene, &params)
+                    .unwrap()
+                    .hypotheses_per_second
+            };
+            let (walk, splat) = (
+                drawn_by(HypothesisRender::Walk),
+                drawn_by(HypothesisRender::Splat),
+            );
+            ours.push((r, walk, splat));
         }
     }
     if !runs.is_empty() {

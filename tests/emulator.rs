@@ -27,6 +27,34 @@ fn anticipated(e: &mut Emulator, program: &str, horizon: f32) -> Vec<(EventKind,
         .collect()
 }
 
+/// A confident fit of `entity` as `model` at `at` (what the explanation tests feed in).
+fn fitted(entity: &str, model: usize, at: glam::Vec3) -> naivphys::perception::fit::Fitted {
+    naivphys::perception::fit::Fitted {
+        entity: entity.into(),
+        model,
+        world_from_object: glam::Affine3A::from_translation(at),
+        llr: 100.0,
+        visible_pixels: 100,
+        effort: 0,
+        spread: (0.0, 0.0),
+        runner_up: None,
+        class_posterior: vec![(model, 1.0)],
+        model_llrs: vec![(model, 100.0)],
+        hypotheses: 1,
+    }
+}
+
+/// An explanation that found `found` on a support at 0.8 m.
+fn seen(found: Vec<naivphys::perception::fit::Fitted>) -> naivphys::perception::fit::Explanation {
+    naivphys::perception::fit::Explanation {
+        support: (0.8, "depth".into()),
+        found,
+        not_found: Vec::new(),
+        hypotheses: 0,
+        emulations: Vec::new(),
+    }
+}
+
 #[test]
 fn the_belief_loop_anticipates_what_a_tilt_does_and_refines_the_context() {
     let k = k();
@@ -199,10 +227,10 @@ fn learning_moves_a_probability_toward_what_was_seen_and_the_saved_ontology_load
 /// again is taken where it was seen before.
 #[test]
 fn the_changes_between_two_explanations_are_what_left_its_container() {
-    use glam::{Affine3A, Vec3};
+    use glam::Vec3;
     use naivphys::emulator::state::changes_between;
     use naivphys::imagination::shapes::cuboid;
-    use naivphys::perception::fit::{Explanation, Fitted, ObjectModel};
+    use naivphys::perception::fit::ObjectModel;
     let k = k();
     let mut e = Emulator::new(&k, config());
     e.understand_context("The spoon is in the bowl. The bowl is on the table.")
@@ -226,26 +254,6 @@ fn the_changes_between_two_explanations_are_what_left_its_container() {
             false,
         ),
     ];
-    let fitted = |entity: &str, model: usize, at: Vec3| Fitted {
-        entity: entity.into(),
-        model,
-        world_from_object: Affine3A::from_translation(at),
-        llr: 100.0,
-        visible_pixels: 100,
-        effort: 0,
-        spread: (0.0, 0.0),
-        runner_up: None,
-        class_posterior: vec![(model, 1.0)],
-        model_llrs: vec![(model, 100.0)],
-        hypotheses: 1,
-    };
-    let seen = |found: Vec<Fitted>| Explanation {
-        support: (0.8, "depth".into()),
-        found,
-        not_found: Vec::new(),
-        hypotheses: 0,
-        emulations: Vec::new(),
-    };
     let bowl = Vec3::new(0.1, 0.8, -0.3);
     let before = seen(vec![
         fitted("bowl_1", 0, bowl),
@@ -289,11 +297,11 @@ fn the_changes_between_two_explanations_are_what_left_its_container() {
 /// says there is nothing to learn.
 #[test]
 fn learning_from_an_explanation_counts_the_class_seen_for_the_fluids_vessel() {
-    use glam::{Affine3A, Vec3};
+    use glam::Vec3;
     use naivphys::context::Knowledge;
     use naivphys::context::knowledge::np;
     use naivphys::imagination::shapes::cuboid;
-    use naivphys::perception::fit::{Explanation, Fitted, ObjectModel};
+    use naivphys::perception::fit::ObjectModel;
     let k = k();
     let (milk, is_in, carton) = (np("Milk"), np("isIn"), np("MilkCarton"));
     let mut e = Emulator::new(&k, config());
@@ -322,27 +330,13 @@ fn learning_from_an_explanation_counts_the_class_seen_for_the_fluids_vessel() {
         )
     };
     let models = vec![model(1, &carton), model(2, &np("Bowl"))];
-    let seen = |found: Vec<(&str, usize)>| Explanation {
-        support: (0.8, "depth".into()),
-        found: found
-            .into_iter()
-            .map(|(entity, model)| Fitted {
-                entity: entity.into(),
-                model,
-                world_from_object: Affine3A::IDENTITY,
-                llr: 100.0,
-                visible_pixels: 100,
-                effort: 0,
-                spread: (0.0, 0.0),
-                runner_up: None,
-                class_posterior: vec![(model, 1.0)],
-                model_llrs: vec![(model, 100.0)],
-                hypotheses: 1,
-            })
-            .collect(),
-        not_found: Vec::new(),
-        hypotheses: 0,
-        emulations: Vec::new(),
+    let seen = |found: Vec<(&str, usize)>| {
+        seen(
+            found
+                .into_iter()
+                .map(|(entity, model)| fitted(entity, model, Vec3::ZERO))
+                .collect(),
+        )
     };
     let p = |e: &Emulator| {
         Knowledge::new(e.context().ontology())
