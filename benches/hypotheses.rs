@@ -46,7 +46,7 @@ fn geometry_rays(
 ) -> (f64, f64) {
     let particle = ParticleScene::from_scene(scene, &scene.cameras[0]);
     let library = MeshLibrary::build(&scene.meshes, &scene.textures);
-    let gpu_library = library.upload(gpu);
+    let gpu_library = library.upload(gpu).unwrap();
     let b = bounds(scene);
     let batch = GeometryBatch::new(
         gpu,

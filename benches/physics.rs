@@ -86,7 +86,7 @@ fn main() {
         let t = Instant::now();
         let scenes: Vec<_> = worlds.iter().map(|w| w.scene.to_scene()).collect();
         let (library, batch) = naivphys::render::particles::merge_scenes(&scenes).unwrap();
-        let renderer = SceneRenderer::new(&gpu, &library);
+        let renderer = SceneRenderer::new(&gpu, &library).unwrap();
         let settings = RenderSettings {
             width: 160,
             height: 120,

@@ -70,7 +70,7 @@ fn mae(a: &[[f32; 3]], b: &[f32]) -> f64 {
 fn main() {
     let gpu = GpuContext::new().unwrap_or_else(|e| panic!("{e}"));
     let scene = kitchen_tabletop();
-    let renderer = SceneRenderer::with_ray_counters(&gpu, &scene);
+    let renderer = SceneRenderer::with_ray_counters(&gpu, &scene).unwrap();
     let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
     let batch = |k: usize| vec![particle.clone(); k];
     // Warm-up: the first dispatch of a pipeline compiles the shader on lavapipe.

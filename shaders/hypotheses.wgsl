@@ -25,7 +25,7 @@ fn intersect_moved(ray: Ray, inv_dir: vec3f, i: u32, best: ptr<function, Hit>) {
 }
 
 fn moved_normal(h: Hit) -> vec3f {
-    let tri = triangles[h.triangle];
+    let tri = library_triangle(h.triangle);
     return world_normal(moved[h.instance], cross(tri.e1, tri.e2));
 }
 

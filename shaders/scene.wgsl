@@ -60,12 +60,32 @@ struct View {
     tlas_count: u32,       // 0: nothing visible
 }
 
-@group(0) @binding(1) var<storage, read> nodes: array<BvhNode>;
-@group(0) @binding(2) var<storage, read> triangles: array<Triangle>;
+// Nodes (2 texels each) and triangles (3 texels each) are texel textures 4096 wide
+// (`render/mesh_library.rs`, TexelTexture): lavapipe gathers a texel for all lanes at
+// once but loads a storage buffer lane by lane.
+@group(0) @binding(1) var node_texels: texture_2d<u32>;
+@group(0) @binding(2) var triangle_texels: texture_2d<u32>;
 @group(0) @binding(3) var<storage, read> meshes: array<MeshRecord>;
 @group(0) @binding(4) var<storage, read> instances: array<Instance>;
 @group(0) @binding(5) var<storage, read> tlas_nodes: array<BvhNode>;
 @group(0) @binding(6) var<storage, read> views: array<View>;
+
+fn library_texel(t: texture_2d<u32>, i: u32) -> vec4u {
+    return textureLoad(t, vec2u(i & 4095u, i >> 12u), 0);
+}
+
+fn bvh_node(i: u32) -> BvhNode {
+    let a = library_texel(node_texels, 2u * i);
+    let b = library_texel(node_texels, 2u * i + 1u);
+    return BvhNode(bitcast<vec3f>(a.xyz), a.w, bitcast<vec3f>(b.xyz), b.w);
+}
+
+fn library_triangle(i: u32) -> Triangle {
+    let a = library_texel(triangle_texels, 3u * i);
+    let b = library_texel(triangle_texels, 3u * i + 1u);
+    let c = library_texel(triangle_texels, 3u * i + 2u);
+    return Triangle(bitcast<vec3f>(a.xyz), a.w, bitcast<vec3f>(b.xyz), b.w, bitcast<vec3f>(c.xyz), c.w);
+}
 
 const NO_HIT: u32 = 0xffffffffu;
 const INSTANCE_VISIBLE: u32 = 1u;
@@ -119,12 +139,12 @@ fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, 
         if i >= mesh.node_count {
             break;
         }
-        let node = nodes[mesh.node_offset + i];
+        let node = bvh_node(mesh.node_offset + i);
         let enter = intersect_aabb(ray.origin, inv_dir, node.lo, node.hi, (*best).t) >= 0.0;
         if enter && node.prim_count > 0u {
             for (var k = 0u; k < node.prim_count; k++) {
                 let tri_index = mesh.tri_offset + node.first_index + k;
-                let tri = triangles[tri_index];
+                let tri = library_triangle(tri_index);
                 let h = intersect_triangle(ray, tri.v0, tri.e1, tri.e2, (*best).t);
                 if h.x > 0.0 {
                     *best = Hit(h.x, h.y, h.z, instance, tri_index);
@@ -137,13 +157,21 @@ fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, 
     }
 }
 
-// Ray against one instance: world box cull, then its mesh in object space.
+// Ray against one instance: world box cull, then its mesh in object space. Fields are
+// read one by one, the box first: lavapipe loads storage buffers a word per lane, and
+// most instances a ray meets are culled by their box.
 fn intersect_instance(ray: Ray, inv_dir: vec3f, i: u32, skip_dielectrics: bool, best: ptr<function, Hit>) {
-    let inst = instances[i];
-    let skipped = (inst.flags & INSTANCE_VISIBLE) == 0u || (skip_dielectrics && (inst.flags & INSTANCE_DIELECTRIC) != 0u);
-    if !skipped && intersect_aabb(ray.origin, inv_dir, inst.world_lo, inst.world_hi, (*best).t) >= 0.0 {
-        let local = Ray(object_point(inst, ray.origin), object_vector(inst, ray.dir));
-        traverse_mesh(local, meshes[inst.mesh], i, best);
+    let flags = instances[i].flags;
+    let skipped = (flags & INSTANCE_VISIBLE) == 0u || (skip_dielectrics && (flags & INSTANCE_DIELECTRIC) != 0u);
+    if !skipped && intersect_aabb(ray.origin, inv_dir, instances[i].world_lo, instances[i].world_hi, (*best).t) >= 0.0 {
+        let r0 = instances[i].object_from_world_0;
+        let r1 = instances[i].object_from_world_1;
+        let r2 = instances[i].object_from_world_2;
+        let o = vec4f(ray.origin, 1.0);
+        let local = Ray(vec3f(dot(r0, o), dot(r1, o), dot(r2, o)), vec3f(dot(r0.xyz, ray.dir), dot(r1.xyz, ray.dir), dot(r2.xyz, ray.dir)));
+        let m = instances[i].mesh;
+        let mesh = MeshRecord(meshes[m].node_offset, meshes[m].tri_offset, meshes[m].node_count, 0u);
+        traverse_mesh(local, mesh, i, best);
     }
 }
 
@@ -170,6 +198,6 @@ fn intersect_view(view: View, ray: Ray, t_max: f32, skip_dielectrics: bool) -> H
 }
 
 fn geometric_normal(h: Hit) -> vec3f {
-    let tri = triangles[h.triangle];
+    let tri = library_triangle(h.triangle);
     return world_normal(instances[h.instance], cross(tri.e1, tri.e2));
 }

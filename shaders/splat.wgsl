@@ -150,7 +150,7 @@ fn splat(x: u32, n: u32, id_pass: bool) {
         if x >= mesh.tri_count || (inst.flags & INSTANCE_VISIBLE) == 0u {
             continue;
         }
-        let tri = triangles[mesh.tri_offset + x];
+        let tri = library_triangle(mesh.tri_offset + x);
         let world_from_object = inverse_rows(Rows(inst.object_from_world_0, inst.object_from_world_1, inst.object_from_world_2));
         let camera_from_object = compose_rows(camera_from_world, world_from_object);
         let projected = project_triangle(view, camera_from_object, tri);
@@ -213,7 +213,7 @@ fn compose_splat(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id
         normal_out[out] = static_normal[s];
     } else {
         let inst = moved[(frame.first_image + t.z) * frame.moved_count + (id >> TRIANGLE_BITS)];
-        let tri = triangles[meshes[inst.mesh].tri_offset + (id & ((1u << TRIANGLE_BITS) - 1u))];
+        let tri = library_triangle(meshes[inst.mesh].tri_offset + (id & ((1u << TRIANGLE_BITS) - 1u)));
         atomicStore(&hit_id[out], inst.output_id);
         normal_out[out] = pack_normal(world_normal(inst, cross(tri.e1, tri.e2)));
     }

@@ -58,7 +58,7 @@ const MIN_THROUGHPUT: f32 = 1e-3;
 var<private> secondary_rays: u32;
 
 fn unpack_uv(h: Hit) -> vec2f {
-    let tri = triangles[h.triangle];
+    let tri = library_triangle(h.triangle);
     let w = 1.0 - h.u - h.v;
     return unpack2x16float(tri.uv0) * w + unpack2x16float(tri.uv1) * h.u + unpack2x16float(tri.uv2) * h.v;
 }

@@ -500,7 +500,7 @@ fn render_file(
     let cam = scene
         .camera(camera)
         .map_err(|e| format!("{}: {e}", path.display()))?;
-    let renderer = SceneRenderer::new(gpu, &scene);
+    let renderer = SceneRenderer::new(gpu, &scene)?;
     let particle = ParticleScene::from_scene(&scene, cam);
     let output = renderer.render_batch(gpu, std::slice::from_ref(&particle), settings)?;
     let images = output.read_all(gpu)?;

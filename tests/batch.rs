@@ -27,7 +27,7 @@ fn particle(scene: &Scene, k: usize) -> ParticleScene {
 fn check_batch(k_count: usize, width: u32, height: u32, probes: &[usize]) {
     let gpu = common::gpu();
     let scene = kitchen_tabletop();
-    let renderer = SceneRenderer::with_ray_counters(gpu, &scene);
+    let renderer = SceneRenderer::with_ray_counters(gpu, &scene).unwrap();
     let settings = RenderSettings {
         width,
         height,

@@ -27,7 +27,9 @@ fn render_geometry(
     roi: Roi,
 ) -> Vec<GeometryImage> {
     let gpu = common::gpu();
-    let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures)
+        .upload(gpu)
+        .unwrap();
     GeometryBatch::new(gpu, kernels, &library, &bounds(scene), particles, size, roi)
         .unwrap()
         .render_and_read(gpu, kernels)
@@ -151,7 +153,7 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
     let (m, base, centre) = mug(&scene);
     let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
     let host_library = MeshLibrary::build(&scene.meshes, &scene.textures);
-    let library = host_library.upload(gpu);
+    let library = host_library.upload(gpu).unwrap();
     let b = bounds(&scene);
     let mut stage =
         HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), 0.01).unwrap();
@@ -173,7 +175,7 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
     ] {
         stage.set_render(method);
         if ordered {
-            stage.order_for_camera(gpu, &host_library);
+            stage.order_for_camera(gpu, &host_library).unwrap();
         }
         stage
             .set_hypotheses(gpu, &kernels, &poses, None, roi)
@@ -237,7 +239,9 @@ fn the_true_pose_scores_best_and_the_reduction_counts_what_the_host_counts() {
     let (w, h) = (160, 120);
     let (m, base, centre) = mug(&scene);
     let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
-    let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures)
+        .upload(gpu)
+        .unwrap();
     let b = bounds(&scene);
     let observation = render_geometry(
         &kernels,
@@ -322,7 +326,9 @@ fn hypotheses_beyond_one_binding_are_chunked_and_poses_update_in_place() {
     let scene = kitchen_tabletop();
     let (m, base, centre) = mug(&scene);
     let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
-    let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures)
+        .upload(gpu)
+        .unwrap();
     let b = bounds(&scene);
     // Full frames of 640 x 480 so that few hypotheses fill a storage binding.
     let (w, h) = (640, 480);

@@ -333,7 +333,7 @@ fn particles_export_as_gltf_with_one_node_per_entity_and_render_with_a_belief_vi
     };
     let (library, batch) = naivphys::render::particles::merge_scenes(&scenes).unwrap();
     let gpu = common::gpu();
-    let renderer = naivphys::render::SceneRenderer::new(gpu, &library);
+    let renderer = naivphys::render::SceneRenderer::new(gpu, &library).unwrap();
     let images = renderer
         .render_batch(gpu, &batch, &settings)
         .unwrap()

@@ -183,7 +183,9 @@ fn the_renderer_sees_the_ground_truth_where_mitsuba_did() {
                 world_from_model(&camera, &g.pose),
             );
         }
-        let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+        let library = MeshLibrary::build(&scene.meshes, &scene.textures)
+            .upload(gpu)
+            .unwrap();
         let bounds: Vec<_> = scene.meshes.iter().map(|m| m.bounds()).collect();
         let particle = ParticleScene::from_scene(&scene, &camera);
         let (w32, h32) = (w as u32, h as u32);

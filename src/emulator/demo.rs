@@ -564,7 +564,7 @@ fn views(s: &Stage, ps: &[Particle], name: &str) -> Result<ViewsRecord, Emulator
     let settings = settings(s.config);
     let scenes: Vec<Scene> = ps.iter().map(|p| p.world.scene.to_scene()).collect();
     let (library, batch) = merge_scenes(&scenes)?;
-    let images = SceneRenderer::new(s.gpu, &library)
+    let images = SceneRenderer::new(s.gpu, &library)?
         .render_batch(s.gpu, &batch, &settings)?
         .read_all(s.gpu)?;
     let mut record = ViewsRecord {

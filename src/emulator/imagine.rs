@@ -218,7 +218,7 @@ fn render_particle_views(
 ) -> Result<(), EmulatorError> {
     let gpu = GpuContext::new().map_err(crate::render::RenderError::from)?;
     let (library, batch) = crate::render::particles::merge_scenes(scenes)?;
-    let renderer = SceneRenderer::new(&gpu, &library);
+    let renderer = SceneRenderer::new(&gpu, &library)?;
     let images = renderer
         .render_batch(&gpu, &batch, settings)?
         .read_all(&gpu)?;

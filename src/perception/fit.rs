@@ -281,7 +281,7 @@ impl<'a> PoseScorer<'a> {
             Affine3A::IDENTITY,
         );
         node_glass.push(moving.glass);
-        let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+        let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu)?;
         let bounds: Vec<_> = scene.meshes.iter().map(|m| m.bounds()).collect();
         let particle = ParticleScene::from_scene(&scene, &obs.camera);
         let size = (obs.width as u32, obs.height as u32);

@@ -55,7 +55,7 @@ pub fn observe_scene(
         visible: transparent.iter().map(|t| !t).collect(),
         ..seen.clone()
     };
-    let renderer = SceneRenderer::new(gpu, scene);
+    let renderer = SceneRenderer::new(gpu, scene)?;
     let images = renderer
         .render_batch(gpu, &[seen, behind], settings)?
         .read_all(gpu)?;

@@ -8,7 +8,7 @@ use super::RenderError;
 use super::batch::{ParticleScene, pack_scenes};
 use super::gpu::GpuContext;
 use super::layout::GpuTargetFrame;
-use super::mesh_library::GpuMeshLibrary;
+use super::mesh_library::{GpuMeshLibrary, TexelTexture};
 use super::tracer::{read_buffer, storage_entry};
 use glam::Vec3;
 use wgpu::util::DeviceExt;
@@ -201,7 +201,13 @@ fn kernel_with_uniform<U>(
     entry_points: &[&str],
 ) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
     let mut layout_entries = vec![uniform_entry(std::mem::size_of::<U>())];
-    layout_entries.extend(entries.iter().map(|&(b, ro)| storage_entry(b, ro)));
+    layout_entries.extend(entries.iter().map(|&(b, ro)| {
+        if LIBRARY_TEXTURES.contains(&b) {
+            TexelTexture::layout_entry(b)
+        } else {
+            storage_entry(b, ro)
+        }
+    }));
     let layout = gpu
         .device
         .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -253,6 +259,10 @@ pub(crate) const EDGE_ENTRY_POINTS: [&str; 6] = [
     "jump_flood",
     "distance_to_edge",
 ];
+
+/// The library's nodes and triangles: texel textures at these bindings of every
+/// geometry kernel (`shaders/scene.wgsl`).
+pub(crate) const LIBRARY_TEXTURES: [u32; 2] = [1, 2];
 
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
 const SCENE_BINDINGS: [(u32, bool); 6] = [
@@ -348,13 +358,32 @@ pub(crate) fn bind(
     label: &str,
     buffers: &[(u32, &wgpu::Buffer)],
 ) -> wgpu::BindGroup {
-    let entries: Vec<_> = buffers
+    bind_with_library(gpu, layout, label, None, buffers)
+}
+
+/// [`bind`] with the library's node and triangle textures at [`LIBRARY_TEXTURES`].
+pub(crate) fn bind_with_library(
+    gpu: &GpuContext,
+    layout: &wgpu::BindGroupLayout,
+    label: &str,
+    library: Option<(&TexelTexture, &TexelTexture)>,
+    buffers: &[(u32, &wgpu::Buffer)],
+) -> wgpu::BindGroup {
+    let mut entries: Vec<_> = buffers
         .iter()
         .map(|&(binding, b)| wgpu::BindGroupEntry {
             binding,
             resource: b.as_entire_binding(),
         })
         .collect();
+    if let Some((nodes, triangles)) = library {
+        for (binding, t) in LIBRARY_TEXTURES.into_iter().zip([nodes, triangles]) {
+            entries.push(wgpu::BindGroupEntry {
+                binding,
+                resource: wgpu::BindingResource::TextureView(&t.view),
+            });
+        }
+    }
     gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some(label),
         layout,
@@ -550,14 +579,13 @@ impl GeometryBatch {
                     contents: bytemuck::bytes_of(&frame),
                     usage: wgpu::BufferUsages::UNIFORM,
                 });
-            binds.push(bind(
+            binds.push(bind_with_library(
                 gpu,
                 &kernels.geometry.1,
                 "render_geometry",
+                Some((&library.nodes, &library.triangles)),
                 &[
                     (0, &uniform),
-                    (1, &library.nodes),
-                    (2, &library.triangles),
                     (3, &library.meshes),
                     (4, &instances),
                     (5, &tlas),

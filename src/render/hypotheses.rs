@@ -12,20 +12,19 @@
 use super::RenderError;
 use super::batch::{ParticleScene, gpu_instance};
 use super::geometry::{
-    GeometryBatch, GeometryKernels, GeometryTargets, Roi, bind, images_per_dispatch, target_frame,
-    tile_groups,
+    GeometryBatch, GeometryKernels, GeometryTargets, Roi, bind, bind_with_library,
+    images_per_dispatch, target_frame, tile_groups,
 };
 use super::gpu::GpuContext;
 
 use super::layout::{GpuHypothesisScore, GpuInstance, GpuRasterPose, GpuTargetFrame};
-use super::mesh_library::{GpuMeshLibrary, MeshLibrary, RasterRange, binary_nodes};
+use super::mesh_library::{GpuMeshLibrary, MeshLibrary, RasterRange, TexelTexture, binary_nodes};
 use super::raster::{AtlasLayout, RasterAtlas, bind_with_textures, raster_poses};
 use super::threaded::thread_bvh_for_eye;
 use super::tracer::read_buffer;
 use crate::scene::{Camera, Material};
 use glam::{Affine3A, Vec2, Vec3};
 use std::mem::size_of;
-use wgpu::util::DeviceExt;
 
 /// Counters per hypothesis in the score kernel (WGSL `COUNTS`).
 const COUNTS: u64 = 8;
@@ -122,8 +121,9 @@ pub struct HypothesisStage {
     moved: Vec<(crate::scene::Instance, u32, bool)>,
     mesh_bounds: Vec<(Vec3, Vec3)>,
     observed: wgpu::Buffer,
-    /// The library's nodes, triangles and mesh records (wgpu buffers are shared handles).
-    library: [wgpu::Buffer; 3],
+    /// The library's node and triangle textures and mesh records (wgpu resources are
+    /// shared handles).
+    library: (TexelTexture, TexelTexture, wgpu::Buffer),
     /// The library's raster vertex and index buffers and each mesh's range in them.
     raster_mesh: (wgpu::Buffer, wgpu::Buffer, Vec<RasterRange>),
     /// Triangles per mesh (the splat kernels' grid).
@@ -199,11 +199,11 @@ impl HypothesisStage {
             moved: moved_records,
             mesh_bounds: mesh_bounds.to_vec(),
             observed,
-            library: [
+            library: (
                 library.nodes.clone(),
                 library.triangles.clone(),
                 library.meshes.clone(),
-            ],
+            ),
             raster_mesh: (
                 library.raster_vertices.clone(),
                 library.raster_indices.clone(),
@@ -221,8 +221,12 @@ impl HypothesisStage {
 
     /// Rewalks the moved instances' mesh BVHs near child first for the stage's camera
     /// (its position in each mesh's frame at the base pose; hypotheses move little), in a
-    /// node buffer of the stage's own. `library` is the host side of the uploaded one.
-    pub fn order_for_camera(&mut self, gpu: &GpuContext, library: &MeshLibrary) {
+    /// node texture of the stage's own. `library` is the host side of the uploaded one.
+    pub fn order_for_camera(
+        &mut self,
+        gpu: &GpuContext,
+        library: &MeshLibrary,
+    ) -> Result<(), RenderError> {
         let mut nodes = library.nodes.clone();
         let eye_world = self.camera.world_from_camera.translation;
         for (inst, _, _) in &self.moved {
@@ -239,14 +243,13 @@ impl HypothesisStage {
             let at = mesh.node_offset as usize;
             nodes[at..at + ordered.len()].copy_from_slice(&ordered);
         }
-        self.library[0] = gpu
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("bvh nodes ordered for the stage's camera"),
-                contents: bytemuck::cast_slice(&nodes),
-                usage: wgpu::BufferUsages::STORAGE,
-            });
+        self.library.0 = TexelTexture::new(
+            gpu,
+            "bvh nodes ordered for the stage's camera",
+            bytemuck::cast_slice(&nodes),
+        )?;
         self.buffers = None;
+        Ok(())
     }
 
     /// How hypotheses are rendered (default: rasterised). Measured on lavapipe (kitchen
@@ -519,15 +522,14 @@ impl HypothesisStage {
         let targets = GeometryTargets::new(gpu, frame, "hypothesis");
         let u = gpu.uniform("hypothesis frame", &frame);
         let fixed = self.static_layer();
-        let render = bind(
+        let render = bind_with_library(
             gpu,
             &kernels.hypotheses.1,
             "render_hypotheses",
+            Some((&self.library.0, &self.library.1)),
             &[
                 (0, &u),
-                (1, &self.library[0]),
-                (2, &self.library[1]),
-                (3, &self.library[2]),
+                (3, &self.library.2),
                 (4, &self.static_layer.instances),
                 (5, &self.static_layer.tlas),
                 (6, &self.static_layer.views),

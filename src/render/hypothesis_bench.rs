@@ -178,7 +178,7 @@ pub fn run_hypothesis_bench(
     let (w, h) = (params.width, params.height);
     let kernels = GeometryKernels::new(gpu);
     let library = MeshLibrary::build(&scene.meshes, &scene.textures);
-    let gpu_library = library.upload(gpu);
+    let gpu_library = library.upload(gpu)?;
     let bounds: Vec<(Vec3, Vec3)> = scene.meshes.iter().map(|m| m.bounds()).collect();
     let particle = ParticleScene::from_scene(scene, camera);
 
@@ -203,7 +203,7 @@ pub fn run_hypothesis_bench(
         0.01,
     )?;
     stage.set_observation(gpu, &observation[0].depth)?;
-    stage.order_for_camera(gpu, &library);
+    stage.order_for_camera(gpu, &library)?;
     stage.set_render(params.method);
 
     let base: Vec<Affine3A> = moved

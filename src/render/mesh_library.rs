@@ -1,7 +1,10 @@
 //! The mesh library shared by every particle scene of a batch: one obvhs BVH2 per mesh,
 //! built once and uploaded once in threaded form (`threaded.rs`), triangles stored in
 //! BVH leaf order so that a leaf's `first_index` indexes the mesh's triangles directly.
+//! Nodes and triangles are uploaded as texel textures ([`TexelTexture`]), the rest as
+//! storage buffers.
 
+use super::error::RenderError;
 use super::gpu::GpuContext;
 use super::layout::{GpuBvhNode, GpuMesh, GpuTriangle};
 use super::threaded::thread_bvh;
@@ -175,8 +178,9 @@ impl MeshLibrary {
         lib
     }
 
-    /// Uploads the library once; batches then reference it.
-    pub fn upload(&self, gpu: &GpuContext) -> GpuMeshLibrary {
+    /// Uploads the library once; batches then reference it. Refused when its nodes or
+    /// triangles exceed the texel textures the device allows.
+    pub fn upload(&self, gpu: &GpuContext) -> Result<GpuMeshLibrary, RenderError> {
         let make = |label: &str, bytes: &[u8]| {
             gpu.device
                 .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -194,9 +198,9 @@ impl MeshLibrary {
                     usage,
                 })
         };
-        GpuMeshLibrary {
-            nodes: make("bvh nodes", bytemuck::cast_slice(&self.nodes)),
-            triangles: make("triangles", bytemuck::cast_slice(&self.triangles)),
+        Ok(GpuMeshLibrary {
+            nodes: TexelTexture::new(gpu, "bvh nodes", bytemuck::cast_slice(&self.nodes))?,
+            triangles: TexelTexture::new(gpu, "triangles", bytemuck::cast_slice(&self.triangles))?,
             meshes: make("mesh records", bytemuck::cast_slice(&self.meshes)),
             texels: make("texels", bytemuck::cast_slice(&self.texels)),
             mesh_count: self.meshes.len(),
@@ -212,16 +216,92 @@ impl MeshLibrary {
                 wgpu::BufferUsages::INDEX,
             ),
             raster_ranges: self.raster_ranges.clone(),
+        })
+    }
+}
+
+/// Records of whole 16-byte texels (a BVH node is 2, a triangle 3) in an `Rgba32Uint`
+/// texture [`TEXEL_ROW`] texels wide, record after record, row after row
+/// (`library_texel` in `shaders/scene.wgsl`). The walk reads nodes and triangles so:
+/// lavapipe fetches a texel for all lanes with vector gathers but loads from a storage
+/// buffer lane by lane, component by component (a flat walk of the kitchen scene: 1.9 M
+/// rays/s from storage, 4.0-5.9 M from textures, the same hits).
+#[derive(Clone, Debug)]
+pub struct TexelTexture {
+    /// The texture.
+    pub texture: wgpu::Texture,
+    /// Its one view, as bound.
+    pub view: wgpu::TextureView,
+    /// Texels holding records.
+    pub texels: u32,
+}
+
+/// Width of a [`TexelTexture`] in texels (every Vulkan device allows 2D images this wide).
+pub const TEXEL_ROW: u32 = 4096;
+
+impl TexelTexture {
+    /// `words` (a whole number of texels, 4 words each) in a texture of as many rows as
+    /// they need (at least one); refused when that exceeds the device's 2D size.
+    pub fn new(gpu: &GpuContext, label: &str, words: &[u32]) -> Result<TexelTexture, RenderError> {
+        let texels = words.len().div_ceil(4) as u64;
+        let rows = texels.div_ceil(TEXEL_ROW as u64).max(1);
+        let max = gpu.limits.max_texture_dimension_2d as u64;
+        if rows > max || TEXEL_ROW as u64 > max {
+            return Err(RenderError::Input(format!(
+                "the {label} need {texels} texels ({rows} rows of {TEXEL_ROW}); this device ({}) allows {max} x {max}: use fewer or simpler meshes",
+                gpu.info.name
+            )));
+        }
+        let mut data = vec![0u32; (rows * TEXEL_ROW as u64 * 4) as usize];
+        data[..words.len()].copy_from_slice(words);
+        let texture = gpu.device.create_texture_with_data(
+            &gpu.queue,
+            &wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width: TEXEL_ROW,
+                    height: rows as u32,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba32Uint,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            bytemuck::cast_slice(&data),
+        );
+        let view = texture.create_view(&Default::default());
+        Ok(TexelTexture {
+            texture,
+            view,
+            texels: texels as u32,
+        })
+    }
+
+    /// The layout entry of a texel texture at `binding` (compute stage).
+    pub fn layout_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+        wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Uint,
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
         }
     }
 }
 
 /// The uploaded mesh library.
 pub struct GpuMeshLibrary {
-    /// BVH nodes.
-    pub nodes: wgpu::Buffer,
-    /// Triangles.
-    pub triangles: wgpu::Buffer,
+    /// BVH nodes (2 texels each).
+    pub nodes: TexelTexture,
+    /// Triangles (3 texels each).
+    pub triangles: TexelTexture,
     /// Mesh records.
     pub meshes: wgpu::Buffer,
     /// Textures.

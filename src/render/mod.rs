@@ -40,24 +40,32 @@ pub struct SceneRenderer {
 }
 
 impl SceneRenderer {
-    /// Builds BVHs for `scene`'s meshes and uploads them.
-    pub fn new(gpu: &GpuContext, scene: &Scene) -> SceneRenderer {
+    /// Builds BVHs for `scene`'s meshes and uploads them (refused when they exceed the
+    /// device's textures).
+    pub fn new(gpu: &GpuContext, scene: &Scene) -> Result<SceneRenderer, RenderError> {
         Self::with_tracer(gpu, scene, Tracer::new(gpu))
     }
 
     /// As [`SceneRenderer::new`], with the tracer's ray counters on.
-    pub fn with_ray_counters(gpu: &GpuContext, scene: &Scene) -> SceneRenderer {
+    pub fn with_ray_counters(
+        gpu: &GpuContext,
+        scene: &Scene,
+    ) -> Result<SceneRenderer, RenderError> {
         Self::with_tracer(gpu, scene, Tracer::with_ray_counters(gpu))
     }
 
-    fn with_tracer(gpu: &GpuContext, scene: &Scene, tracer: Tracer) -> SceneRenderer {
-        let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu);
+    fn with_tracer(
+        gpu: &GpuContext,
+        scene: &Scene,
+        tracer: Tracer,
+    ) -> Result<SceneRenderer, RenderError> {
+        let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu)?;
         let mesh_bounds = scene.meshes.iter().map(|m| m.bounds()).collect();
-        SceneRenderer {
+        Ok(SceneRenderer {
             tracer,
             library,
             mesh_bounds,
-        }
+        })
     }
 
     /// Renders a batch of particle scenes over this library in one dispatch per chunk.

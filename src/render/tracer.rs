@@ -4,9 +4,10 @@
 
 use super::RenderError;
 use super::batch::{ParticleScene, RenderSettings, Shading, pack_scenes};
+use super::geometry::LIBRARY_TEXTURES;
 use super::gpu::GpuContext;
 use super::layout::{GpuFrame, GpuPixel};
-use super::mesh_library::GpuMeshLibrary;
+use super::mesh_library::{GpuMeshLibrary, TexelTexture};
 use wgpu::util::DeviceExt;
 
 /// WGSL source of the tracer: the shared math files, then the kernel.
@@ -163,10 +164,9 @@ impl Tracer {
         );
         self.bind_group(
             gpu,
+            library,
             &[
                 &frame_buf,
-                &library.nodes,
-                &library.triangles,
                 &library.meshes,
                 &instances,
                 &tlas,
@@ -179,14 +179,21 @@ impl Tracer {
         )
     }
 
-    /// The tracer's bind group over `buffers` in binding order; binding 0 (the frames) is
-    /// bound one frame wide, at a dynamic offset per sample pass.
-    fn bind_group(&self, gpu: &GpuContext, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
-        let entries: Vec<_> = buffers
+    /// The tracer's bind group: the library's textures at [`LIBRARY_TEXTURES`], `buffers`
+    /// at the other bindings in order; binding 0 (the frames) is bound one frame wide, at
+    /// a dynamic offset per sample pass.
+    fn bind_group(
+        &self,
+        gpu: &GpuContext,
+        library: &GpuMeshLibrary,
+        buffers: &[&wgpu::Buffer],
+    ) -> wgpu::BindGroup {
+        let numbers = (0u32..).filter(|b| !LIBRARY_TEXTURES.contains(b));
+        let mut entries: Vec<_> = buffers
             .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
+            .zip(numbers)
+            .map(|(b, i)| wgpu::BindGroupEntry {
+                binding: i,
                 resource: if i == 0 {
                     wgpu::BindingResource::Buffer(wgpu::BufferBinding {
                         buffer: b,
@@ -198,6 +205,15 @@ impl Tracer {
                 },
             })
             .collect();
+        for (binding, t) in LIBRARY_TEXTURES
+            .into_iter()
+            .zip([&library.nodes, &library.triangles])
+        {
+            entries.push(wgpu::BindGroupEntry {
+                binding,
+                resource: wgpu::BindingResource::TextureView(&t.view),
+            });
+        }
         gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("tracer"),
             layout: &self.layout,
@@ -232,7 +248,13 @@ impl Tracer {
             },
             count: None,
         }];
-        entries.extend((1..=8).map(|b| storage_entry(b, true)));
+        entries.extend((1..=8).map(|b| {
+            if LIBRARY_TEXTURES.contains(&b) {
+                TexelTexture::layout_entry(b)
+            } else {
+                storage_entry(b, true)
+            }
+        }));
         entries.push(storage_entry(9, false));
         entries.push(storage_entry(10, false));
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {

@@ -20,7 +20,7 @@ pub fn root() -> PathBuf {
 /// Renders one view of `scene` through its first camera.
 pub fn render_one(scene: &Scene, settings: &RenderSettings) -> SceneImages {
     let gpu = gpu();
-    let renderer = SceneRenderer::new(gpu, scene);
+    let renderer = SceneRenderer::new(gpu, scene).unwrap();
     let particle = ParticleScene::from_scene(scene, &scene.cameras[0]);
     let out = renderer
         .render_batch(gpu, &[particle], settings)
