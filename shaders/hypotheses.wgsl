@@ -16,17 +16,23 @@
 @group(0) @binding(13) var<storage, read> moved: array<Instance>;
 
 // Ray against one moved instance (same walk as intersect_instance, other record buffer).
+// Fields are read one by one, the box first: lavapipe loads a storage buffer word by
+// word, lane by lane, and a box culls most of the ROI's rays.
 fn intersect_moved(ray: Ray, inv_dir: vec3f, i: u32, best: ptr<function, Hit>) {
-    let inst = moved[i];
-    if (inst.flags & INSTANCE_VISIBLE) != 0u && intersect_aabb(ray.origin, inv_dir, inst.world_lo, inst.world_hi, (*best).t) >= 0.0 {
-        let local = Ray(object_point(inst, ray.origin), object_vector(inst, ray.dir));
-        traverse_mesh(local, meshes[inst.mesh], i, best);
+    if (moved[i].flags & INSTANCE_VISIBLE) != 0u && intersect_aabb(ray.origin, inv_dir, moved[i].world_lo, moved[i].world_hi, (*best).t) >= 0.0 {
+        let local = object_ray(moved_rows(i), ray);
+        let m = moved[i].mesh;
+        traverse_mesh(local, MeshRecord(meshes[m].node_offset, meshes[m].tri_offset, meshes[m].node_count, 0u), i, best);
     }
+}
+
+fn moved_rows(i: u32) -> Rows {
+    return Rows(moved[i].object_from_world_0, moved[i].object_from_world_1, moved[i].object_from_world_2);
 }
 
 fn moved_normal(h: Hit) -> vec3f {
     let tri = library_triangle(h.triangle);
-    return world_normal(moved[h.instance], cross(tri.e1, tri.e2));
+    return world_normal(moved_rows(h.instance), cross(tri.e1, tri.e2));
 }
 
 @compute @workgroup_size(8, 8)

@@ -24,7 +24,7 @@ fn render_geometry(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_
         normal_out[out] = 0u;
     } else {
         depth_out[out] = h.t;
-        instance_out[out] = instances[h.instance].output_id;
+        instance_out[out] = instance_output_id(h.instance);
         normal_out[out] = pack_normal(geometric_normal(h));
     }
 }

@@ -60,24 +60,46 @@ struct View {
     tlas_count: u32,       // 0: nothing visible
 }
 
-// Nodes (2 texels each) and triangles (3 texels each) are texel textures 4096 wide
-// (`render/mesh_library.rs`, TexelTexture): lavapipe gathers a texel for all lanes at
-// once but loads a storage buffer lane by lane.
+// Nodes (2 texels each), triangles (3), instances (6) and top-level nodes (2) are texel
+// textures 4096 wide (`render/mesh_library.rs`, TexelTexture): lavapipe gathers a texel
+// for all lanes at once but loads a storage buffer lane by lane.
 @group(0) @binding(1) var node_texels: texture_2d<u32>;
 @group(0) @binding(2) var triangle_texels: texture_2d<u32>;
 @group(0) @binding(3) var<storage, read> meshes: array<MeshRecord>;
-@group(0) @binding(4) var<storage, read> instances: array<Instance>;
-@group(0) @binding(5) var<storage, read> tlas_nodes: array<BvhNode>;
+@group(0) @binding(4) var instance_texels: texture_2d<u32>;
+@group(0) @binding(5) var tlas_texels: texture_2d<u32>;
 @group(0) @binding(6) var<storage, read> views: array<View>;
 
 fn library_texel(t: texture_2d<u32>, i: u32) -> vec4u {
     return textureLoad(t, vec2u(i & 4095u, i >> 12u), 0);
 }
 
-fn bvh_node(i: u32) -> BvhNode {
-    let a = library_texel(node_texels, 2u * i);
-    let b = library_texel(node_texels, 2u * i + 1u);
+fn texel_node(t: texture_2d<u32>, i: u32) -> BvhNode {
+    let a = library_texel(t, 2u * i);
+    let b = library_texel(t, 2u * i + 1u);
     return BvhNode(bitcast<vec3f>(a.xyz), a.w, bitcast<vec3f>(b.xyz), b.w);
+}
+
+fn bvh_node(i: u32) -> BvhNode {
+    return texel_node(node_texels, i);
+}
+
+// Texel k of instance i: 0..2 the rows of object_from_world, 3 (world_lo, mesh),
+// 4 (world_hi, material), 5 (output_id, flags, pad, pad).
+fn instance_texel(i: u32, k: u32) -> vec4u {
+    return library_texel(instance_texels, 6u * i + k);
+}
+
+fn scene_instance(i: u32) -> Instance {
+    let lo = instance_texel(i, 3u);
+    let hi = instance_texel(i, 4u);
+    let ids = instance_texel(i, 5u);
+    return Instance(bitcast<vec4f>(instance_texel(i, 0u)), bitcast<vec4f>(instance_texel(i, 1u)), bitcast<vec4f>(instance_texel(i, 2u)),
+        bitcast<vec3f>(lo.xyz), lo.w, bitcast<vec3f>(hi.xyz), hi.w, ids.x, ids.y, ids.z, ids.w);
+}
+
+fn instance_output_id(i: u32) -> u32 {
+    return instance_texel(i, 5u).x;
 }
 
 fn library_triangle(i: u32) -> Triangle {
@@ -99,18 +121,32 @@ struct Hit {
     triangle: u32,
 }
 
-fn object_point(inst: Instance, p: vec3f) -> vec3f {
-    let q = vec4f(p, 1.0);
-    return vec3f(dot(inst.object_from_world_0, q), dot(inst.object_from_world_1, q), dot(inst.object_from_world_2, q));
+// An affine map by its rows (an instance's object_from_world). A struct, not an array:
+// private arrays become per-lane gathers and scatters on SIMD drivers.
+struct Rows {
+    r0: vec4f,
+    r1: vec4f,
+    r2: vec4f,
 }
 
-fn object_vector(inst: Instance, d: vec3f) -> vec3f {
-    return vec3f(dot(inst.object_from_world_0.xyz, d), dot(inst.object_from_world_1.xyz, d), dot(inst.object_from_world_2.xyz, d));
+fn apply_rows(m: Rows, p: vec3f) -> vec3f {
+    let q = vec4f(p, 1.0);
+    return vec3f(dot(m.r0, q), dot(m.r1, q), dot(m.r2, q));
+}
+
+fn object_ray(object_from_world: Rows, ray: Ray) -> Ray {
+    let m = object_from_world;
+    return Ray(apply_rows(m, ray.origin), vec3f(dot(m.r0.xyz, ray.dir), dot(m.r1.xyz, ray.dir), dot(m.r2.xyz, ray.dir)));
 }
 
 // Normals map by the transpose of object_from_world's linear part.
-fn world_normal(inst: Instance, n: vec3f) -> vec3f {
-    return normalize(inst.object_from_world_0.xyz * n.x + inst.object_from_world_1.xyz * n.y + inst.object_from_world_2.xyz * n.z);
+fn world_normal(object_from_world: Rows, n: vec3f) -> vec3f {
+    let m = object_from_world;
+    return normalize(m.r0.xyz * n.x + m.r1.xyz * n.y + m.r2.xyz * n.z);
+}
+
+fn instance_rows(i: u32) -> Rows {
+    return Rows(bitcast<vec4f>(instance_texel(i, 0u)), bitcast<vec4f>(instance_texel(i, 1u)), bitcast<vec4f>(instance_texel(i, 2u)));
 }
 
 fn safe_inverse(d: vec3f) -> vec3f {
@@ -157,19 +193,15 @@ fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, 
     }
 }
 
-// Ray against one instance: world box cull, then its mesh in object space. Fields are
-// read one by one, the box first: lavapipe loads storage buffers a word per lane, and
-// most instances a ray meets are culled by their box.
+// Ray against one instance: world box cull, then its mesh in object space. The texels
+// are fetched as needed, the box first: most instances a ray meets are culled by it.
 fn intersect_instance(ray: Ray, inv_dir: vec3f, i: u32, skip_dielectrics: bool, best: ptr<function, Hit>) {
-    let flags = instances[i].flags;
+    let flags = instance_texel(i, 5u).y;
     let skipped = (flags & INSTANCE_VISIBLE) == 0u || (skip_dielectrics && (flags & INSTANCE_DIELECTRIC) != 0u);
-    if !skipped && intersect_aabb(ray.origin, inv_dir, instances[i].world_lo, instances[i].world_hi, (*best).t) >= 0.0 {
-        let r0 = instances[i].object_from_world_0;
-        let r1 = instances[i].object_from_world_1;
-        let r2 = instances[i].object_from_world_2;
-        let o = vec4f(ray.origin, 1.0);
-        let local = Ray(vec3f(dot(r0, o), dot(r1, o), dot(r2, o)), vec3f(dot(r0.xyz, ray.dir), dot(r1.xyz, ray.dir), dot(r2.xyz, ray.dir)));
-        let m = instances[i].mesh;
+    let lo = instance_texel(i, 3u);
+    if !skipped && intersect_aabb(ray.origin, inv_dir, bitcast<vec3f>(lo.xyz), bitcast<vec3f>(instance_texel(i, 4u).xyz), (*best).t) >= 0.0 {
+        let local = object_ray(instance_rows(i), ray);
+        let m = lo.w;
         let mesh = MeshRecord(meshes[m].node_offset, meshes[m].tri_offset, meshes[m].node_count, 0u);
         traverse_mesh(local, mesh, i, best);
     }
@@ -185,7 +217,7 @@ fn intersect_view(view: View, ray: Ray, t_max: f32, skip_dielectrics: bool) -> H
         if i >= view.tlas_count {
             break;
         }
-        let node = tlas_nodes[view.tlas_offset + i];
+        let node = texel_node(tlas_texels, view.tlas_offset + i);
         let enter = intersect_aabb(ray.origin, inv_dir, node.lo, node.hi, best.t) >= 0.0;
         if enter && node.prim_count > 0u {
             for (var k = 0u; k < node.prim_count; k++) {
@@ -199,5 +231,5 @@ fn intersect_view(view: View, ray: Ray, t_max: f32, skip_dielectrics: bool) -> H
 
 fn geometric_normal(h: Hit) -> vec3f {
     let tri = library_triangle(h.triangle);
-    return world_normal(instances[h.instance], cross(tri.e1, tri.e2));
+    return world_normal(instance_rows(h.instance), cross(tri.e1, tri.e2));
 }

@@ -40,12 +40,8 @@ fn clear_splat(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) 
     atomicStore(&hit_id[out], NO_HIT);
 }
 
-// An affine map by its rows. A struct, not an array: private arrays become per-lane
-// gathers and scatters on SIMD drivers (they cost most of a splat on lavapipe).
-struct Rows {
-    r0: vec4f,
-    r1: vec4f,
-    r2: vec4f,
+fn moved_rows(k: u32) -> Rows {
+    return Rows(moved[k].object_from_world_0, moved[k].object_from_world_1, moved[k].object_from_world_2);
 }
 
 // The inverse of an affine map.
@@ -74,10 +70,6 @@ fn compose_rows(a: Rows, b: Rows) -> Rows {
         vec4f(dot(a.r2, c0), dot(a.r2, c1), dot(a.r2, c2), dot(a.r2, c3)));
 }
 
-fn apply_rows(m: Rows, p: vec3f) -> vec3f {
-    let q = vec4f(p, 1.0);
-    return vec3f(dot(m.r0, q), dot(m.r1, q), dot(m.r2, q));
-}
 
 // A triangle's vertices projected to image pixel coordinates (pixel (x, y) has its
 // centre at x + 0.5), and whether all three lie in front of the camera (otherwise the
@@ -145,13 +137,15 @@ fn splat(x: u32, n: u32, id_pass: bool) {
     let camera_from_world = inverse_rows(Rows(view.world_from_camera_0, view.world_from_camera_1, view.world_from_camera_2));
     let first = (frame.first_image + n) * frame.moved_count;
     for (var m = 0u; m < frame.moved_count; m++) {
-        let inst = moved[first + m];
-        let mesh = meshes[inst.mesh];
-        if x >= mesh.tri_count || (inst.flags & INSTANCE_VISIBLE) == 0u {
+        // Fields one by one: lavapipe loads a storage buffer word by word, lane by lane.
+        let k = first + m;
+        let mesh_index = moved[k].mesh;
+        if x >= meshes[mesh_index].tri_count || (moved[k].flags & INSTANCE_VISIBLE) == 0u {
             continue;
         }
-        let tri = library_triangle(mesh.tri_offset + x);
-        let world_from_object = inverse_rows(Rows(inst.object_from_world_0, inst.object_from_world_1, inst.object_from_world_2));
+        let tri = library_triangle(meshes[mesh_index].tri_offset + x);
+        let object_from_world = moved_rows(k);
+        let world_from_object = inverse_rows(object_from_world);
         let camera_from_object = compose_rows(camera_from_world, world_from_object);
         let projected = project_triangle(view, camera_from_object, tri);
         let range = covered_range(projected);
@@ -163,7 +157,7 @@ fn splat(x: u32, n: u32, id_pass: bool) {
                     continue;
                 }
                 let ray = camera_ray(view, vec2f(px) + 0.5);
-                let local = Ray(object_point(inst, ray.origin), object_vector(inst, ray.dir));
+                let local = object_ray(object_from_world, ray);
                 let h = intersect_triangle(local, tri.v0, tri.e1, tri.e2, depth_limit(px.y * frame.width + px.x));
                 if h.x > 0.0 {
                     let out = target_index(frame, n, u32(i), u32(j));
@@ -212,9 +206,10 @@ fn compose_splat(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id
         atomicStore(&hit_id[out], static_instance[s]);
         normal_out[out] = static_normal[s];
     } else {
-        let inst = moved[(frame.first_image + t.z) * frame.moved_count + (id >> TRIANGLE_BITS)];
-        let tri = library_triangle(meshes[inst.mesh].tri_offset + (id & ((1u << TRIANGLE_BITS) - 1u)));
-        atomicStore(&hit_id[out], inst.output_id);
-        normal_out[out] = pack_normal(world_normal(inst, cross(tri.e1, tri.e2)));
+        let k = (frame.first_image + t.z) * frame.moved_count + (id >> TRIANGLE_BITS);
+        let tri = library_triangle(meshes[moved[k].mesh].tri_offset + (id & ((1u << TRIANGLE_BITS) - 1u)));
+        atomicStore(&hit_id[out], moved[k].output_id);
+        let object_from_world = moved_rows(k);
+        normal_out[out] = pack_normal(world_normal(object_from_world, cross(tri.e1, tri.e2)));
     }
 }

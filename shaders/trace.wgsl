@@ -135,7 +135,7 @@ fn radiance(view: View, ray: Ray, first: Hit) -> vec3f {
         if h.instance == NO_HIT {
             l += cur.throughput * frame.background.rgb;
         } else {
-            let inst = instances[h.instance];
+            let inst = scene_instance(h.instance);
             let mat = materials[inst.material];
             let p = cur.origin + cur.dir * h.t;
             let d = normalize(cur.dir);
@@ -236,7 +236,7 @@ fn render_batch(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_ind
             pixels[index].normal_id = vec4f(0.0, 0.0, 0.0, bitcast<f32>(0u));
             if aov.instance != NO_HIT {
                 depth = aov.t;
-                pixels[index].normal_id = vec4f(geometric_normal(aov), bitcast<f32>(instances[aov.instance].output_id));
+                pixels[index].normal_id = vec4f(geometric_normal(aov), bitcast<f32>(instance_output_id(aov.instance)));
             }
             if n == 1u {
                 l = radiance(view, centre, aov);

@@ -202,7 +202,7 @@ fn kernel_with_uniform<U>(
 ) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
     let mut layout_entries = vec![uniform_entry(std::mem::size_of::<U>())];
     layout_entries.extend(entries.iter().map(|&(b, ro)| {
-        if LIBRARY_TEXTURES.contains(&b) {
+        if SCENE_TEXELS.contains(&b) {
             TexelTexture::layout_entry(b)
         } else {
             storage_entry(b, ro)
@@ -260,9 +260,9 @@ pub(crate) const EDGE_ENTRY_POINTS: [&str; 6] = [
     "distance_to_edge",
 ];
 
-/// The library's nodes and triangles: texel textures at these bindings of every
-/// geometry kernel (`shaders/scene.wgsl`).
-pub(crate) const LIBRARY_TEXTURES: [u32; 2] = [1, 2];
+/// The library's nodes and triangles (1, 2), the views' instances and top-level BVHs (4,
+/// 5): texel textures at these bindings of every kernel that traces (`shaders/scene.wgsl`).
+pub(crate) const SCENE_TEXELS: [u32; 4] = [1, 2, 4, 5];
 
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
 const SCENE_BINDINGS: [(u32, bool); 6] = [
@@ -358,15 +358,15 @@ pub(crate) fn bind(
     label: &str,
     buffers: &[(u32, &wgpu::Buffer)],
 ) -> wgpu::BindGroup {
-    bind_with_library(gpu, layout, label, None, buffers)
+    bind_texels(gpu, layout, label, &[], buffers)
 }
 
-/// [`bind`] with the library's node and triangle textures at [`LIBRARY_TEXTURES`].
-pub(crate) fn bind_with_library(
+/// [`bind`] with `(binding, texel texture)` pairs besides the buffers.
+pub(crate) fn bind_texels(
     gpu: &GpuContext,
     layout: &wgpu::BindGroupLayout,
     label: &str,
-    library: Option<(&TexelTexture, &TexelTexture)>,
+    texels: &[(u32, &TexelTexture)],
     buffers: &[(u32, &wgpu::Buffer)],
 ) -> wgpu::BindGroup {
     let mut entries: Vec<_> = buffers
@@ -376,14 +376,10 @@ pub(crate) fn bind_with_library(
             resource: b.as_entire_binding(),
         })
         .collect();
-    if let Some((nodes, triangles)) = library {
-        for (binding, t) in LIBRARY_TEXTURES.into_iter().zip([nodes, triangles]) {
-            entries.push(wgpu::BindGroupEntry {
-                binding,
-                resource: wgpu::BindingResource::TextureView(&t.view),
-            });
-        }
-    }
+    entries.extend(texels.iter().map(|&(binding, t)| wgpu::BindGroupEntry {
+        binding,
+        resource: wgpu::BindingResource::TextureView(&t.view),
+    }));
     gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some(label),
         layout,
@@ -536,10 +532,10 @@ pub struct GeometryBatch {
     pub targets: Vec<GeometryTargets>,
     /// The packed views (binding 6).
     pub(crate) views: wgpu::Buffer,
-    /// Their instances (binding 4), in each view's TLAS leaf order.
-    pub(crate) instances: wgpu::Buffer,
-    /// Their top-level BVHs (binding 5).
-    pub(crate) tlas: wgpu::Buffer,
+    /// Their instances (binding 4, 6 texels each), in each view's TLAS leaf order.
+    pub(crate) instances: TexelTexture,
+    /// Their top-level BVHs (binding 5, 2 texels per node).
+    pub(crate) tlas: TexelTexture,
     binds: Vec<wgpu::BindGroup>,
 }
 
@@ -562,8 +558,9 @@ impl GeometryBatch {
         }
         let packed = pack_scenes(scenes, mesh_bounds, width, height)?;
         let views = storage_init(gpu, "views", bytemuck::cast_slice(&packed.views));
-        let instances = storage_init(gpu, "instances", bytemuck::cast_slice(&packed.instances));
-        let tlas = storage_init(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas));
+        let instances =
+            TexelTexture::new(gpu, "instances", bytemuck::cast_slice(&packed.instances))?;
+        let tlas = TexelTexture::new(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas))?;
         let per = images_per_dispatch(gpu, roi)?;
         let mut targets = Vec::new();
         let mut binds = Vec::new();
@@ -579,16 +576,19 @@ impl GeometryBatch {
                     contents: bytemuck::bytes_of(&frame),
                     usage: wgpu::BufferUsages::UNIFORM,
                 });
-            binds.push(bind_with_library(
+            binds.push(bind_texels(
                 gpu,
                 &kernels.geometry.1,
                 "render_geometry",
-                Some((&library.nodes, &library.triangles)),
+                &[
+                    (1, &library.nodes),
+                    (2, &library.triangles),
+                    (4, &instances),
+                    (5, &tlas),
+                ],
                 &[
                     (0, &uniform),
                     (3, &library.meshes),
-                    (4, &instances),
-                    (5, &tlas),
                     (6, &views),
                     (7, &t.depth),
                     (8, &t.instance),

@@ -12,8 +12,8 @@
 use super::RenderError;
 use super::batch::{ParticleScene, gpu_instance};
 use super::geometry::{
-    GeometryBatch, GeometryKernels, GeometryTargets, Roi, bind, bind_with_library,
-    images_per_dispatch, target_frame, tile_groups,
+    GeometryBatch, GeometryKernels, GeometryTargets, Roi, bind, bind_texels, images_per_dispatch,
+    target_frame, tile_groups,
 };
 use super::gpu::GpuContext;
 
@@ -253,8 +253,8 @@ impl HypothesisStage {
     }
 
     /// How hypotheses are rendered (default: rasterised). Measured on lavapipe (kitchen
-    /// mug, K = 1024, 160x120, 2026-12-18): raster 636, splat 635, walk 270 hypotheses/s
-    /// full frame; 2491, 1933 and 1882 with the ROI.
+    /// mug, K = 1024, 160x120, 2026-12-18 19:37): raster 677, splat 640, walk 344
+    /// hypotheses/s full frame; 2501, 2003 and 2610 with the ROI.
     pub fn set_render(&mut self, method: HypothesisRender) {
         if method != self.method {
             self.method = method;
@@ -522,16 +522,19 @@ impl HypothesisStage {
         let targets = GeometryTargets::new(gpu, frame, "hypothesis");
         let u = gpu.uniform("hypothesis frame", &frame);
         let fixed = self.static_layer();
-        let render = bind_with_library(
+        let render = bind_texels(
             gpu,
             &kernels.hypotheses.1,
             "render_hypotheses",
-            Some((&self.library.0, &self.library.1)),
+            &[
+                (1, &self.library.0),
+                (2, &self.library.1),
+                (4, &self.static_layer.instances),
+                (5, &self.static_layer.tlas),
+            ],
             &[
                 (0, &u),
                 (3, &self.library.2),
-                (4, &self.static_layer.instances),
-                (5, &self.static_layer.tlas),
                 (6, &self.static_layer.views),
                 (7, &targets.depth),
                 (8, &targets.instance),

@@ -4,7 +4,7 @@
 
 use super::RenderError;
 use super::batch::{ParticleScene, RenderSettings, Shading, pack_scenes};
-use super::geometry::LIBRARY_TEXTURES;
+use super::geometry::SCENE_TEXELS;
 use super::gpu::GpuContext;
 use super::layout::{GpuFrame, GpuPixel};
 use super::mesh_library::{GpuMeshLibrary, TexelTexture};
@@ -135,7 +135,7 @@ impl Tracer {
         frames: &[u8],
         pixels: &wgpu::Buffer,
         counts: &wgpu::Buffer,
-    ) -> wgpu::BindGroup {
+    ) -> Result<wgpu::BindGroup, RenderError> {
         let init = |label: &str, bytes: &[u8], usage| {
             gpu.device
                 .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -151,44 +151,35 @@ impl Tracer {
             bytemuck::cast_slice(&nonempty(packed.materials)),
             storage,
         );
-        let instances = init(
-            "instances",
-            bytemuck::cast_slice(&nonempty(packed.instances)),
-            storage,
-        );
+        let instances =
+            TexelTexture::new(gpu, "instances", bytemuck::cast_slice(&packed.instances))?;
         let views = init("views", bytemuck::cast_slice(&packed.views), storage);
-        let tlas = init(
-            "top-level BVHs",
-            bytemuck::cast_slice(&nonempty(packed.tlas)),
-            storage,
-        );
-        self.bind_group(
+        let tlas = TexelTexture::new(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas))?;
+        Ok(self.bind_group(
             gpu,
-            library,
+            [&library.nodes, &library.triangles, &instances, &tlas],
             &[
                 &frame_buf,
                 &library.meshes,
-                &instances,
-                &tlas,
                 &views,
                 &library.texels,
                 &materials,
                 pixels,
                 counts,
             ],
-        )
+        ))
     }
 
-    /// The tracer's bind group: the library's textures at [`LIBRARY_TEXTURES`], `buffers`
-    /// at the other bindings in order; binding 0 (the frames) is bound one frame wide, at
-    /// a dynamic offset per sample pass.
+    /// The tracer's bind group: `texels` at [`SCENE_TEXELS`], `buffers` at the other
+    /// bindings in order; binding 0 (the frames) is bound one frame wide, at a dynamic
+    /// offset per sample pass.
     fn bind_group(
         &self,
         gpu: &GpuContext,
-        library: &GpuMeshLibrary,
+        texels: [&TexelTexture; 4],
         buffers: &[&wgpu::Buffer],
     ) -> wgpu::BindGroup {
-        let numbers = (0u32..).filter(|b| !LIBRARY_TEXTURES.contains(b));
+        let numbers = (0u32..).filter(|b| !SCENE_TEXELS.contains(b));
         let mut entries: Vec<_> = buffers
             .iter()
             .zip(numbers)
@@ -205,10 +196,7 @@ impl Tracer {
                 },
             })
             .collect();
-        for (binding, t) in LIBRARY_TEXTURES
-            .into_iter()
-            .zip([&library.nodes, &library.triangles])
-        {
+        for (binding, t) in SCENE_TEXELS.into_iter().zip(texels) {
             entries.push(wgpu::BindGroupEntry {
                 binding,
                 resource: wgpu::BindingResource::TextureView(&t.view),
@@ -249,7 +237,7 @@ impl Tracer {
             count: None,
         }];
         entries.extend((1..=8).map(|b| {
-            if LIBRARY_TEXTURES.contains(&b) {
+            if SCENE_TEXELS.contains(&b) {
                 TexelTexture::layout_entry(b)
             } else {
                 storage_entry(b, true)
@@ -343,7 +331,7 @@ impl Tracer {
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             });
-            let bind = self.chunk_bind_group(gpu, library, packed, &frames, &pixels, &counts);
+            let bind = self.chunk_bind_group(gpu, library, packed, &frames, &pixels, &counts)?;
             {
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("render_batch"),
