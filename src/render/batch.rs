@@ -241,7 +241,12 @@ pub fn pack_scenes(
         packed
             .instances
             .extend(tlas.order.iter().map(|&i| records[i as usize]));
-        packed.tlas.extend(super::threaded::thread_bvh(&tlas.nodes));
+        // Near child first for the view's eye: a primary ray's first hit then culls the
+        // boxes behind it.
+        let eye = s.camera.world_from_camera.translation.into();
+        packed
+            .tlas
+            .extend(super::threaded::thread_bvh_for_eye(&tlas.nodes, eye));
         packed.views.push(gpu_view(
             &s.camera,
             width,

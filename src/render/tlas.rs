@@ -1,9 +1,10 @@
-//! The top-level BVH of a view: a median-split binary tree over its instances' world
-//! boxes, built on the host whenever poses change (a few microseconds for tens of
-//! instances). Nodes use the mesh BVH's layout ([`GpuBvhNode`]): an inner node's children
-//! are `first_index` and `first_index + 1`, a leaf covers instances
-//! `order[first_index .. first_index + prim_count]`. Median splits keep the depth at
-//! ceil(log2 n), well inside the traversal stack of 32.
+//! The top-level BVH of a view: a binary tree over its instances' world boxes split by
+//! the surface area heuristic, built on the host whenever poses change (a few
+//! microseconds for tens of instances). Nodes use the mesh BVH's layout
+//! ([`GpuBvhNode`]): an inner node's children are `first_index` and `first_index + 1`, a
+//! leaf covers instances `order[first_index .. first_index + prim_count]`. The GPU walks
+//! it threaded (no stack), near child first for the view's eye (`render/batch.rs`), so
+//! its depth bounds nothing; equal boxes still split evenly.
 
 use super::layout::GpuBvhNode;
 use glam::Vec3;
@@ -18,6 +19,45 @@ pub struct Tlas {
     pub nodes: Vec<GpuBvhNode>,
     /// Instance indices (into the boxes given to [`Tlas::build`]) in leaf order.
     pub order: Vec<u32>,
+}
+
+/// Surface area of a box (half of it: only ratios matter).
+fn half_area(lo: Vec3, hi: Vec3) -> f32 {
+    let d = (hi - lo).max(Vec3::ZERO);
+    d.x * d.y + d.y * d.z + d.z * d.x
+}
+
+/// Sorts `range` along the axis of its best split and returns the split's position: the
+/// surface area heuristic over every position of the three sorts by box centre (a
+/// median split let one large instance, a floor, stretch the boxes of half the tree, so
+/// every ray entered them).
+fn sah_split(range: &mut [u32], boxes: &[(Vec3, Vec3)]) -> usize {
+    let n = range.len();
+    let centre = |i: u32| boxes[i as usize].0 + boxes[i as usize].1;
+    let grow =
+        |(lo, hi): (Vec3, Vec3), i: u32| (lo.min(boxes[i as usize].0), hi.max(boxes[i as usize].1));
+    let empty = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+    let mut best: Option<(f32, usize, usize)> = None;
+    let mut suffix = vec![0.0f32; n];
+    for axis in 0..3 {
+        range.sort_by(|&a, &b| centre(a)[axis].total_cmp(&centre(b)[axis]).then(a.cmp(&b)));
+        let mut acc = empty;
+        for k in (1..n).rev() {
+            acc = grow(acc, range[k]);
+            suffix[k] = half_area(acc.0, acc.1) * (n - k) as f32;
+        }
+        let mut acc = empty;
+        for k in 1..n {
+            acc = grow(acc, range[k - 1]);
+            let cost = half_area(acc.0, acc.1) * k as f32 + suffix[k];
+            if best.is_none_or(|b| cost < b.0) {
+                best = Some((cost, axis, k));
+            }
+        }
+    }
+    let (_, axis, k) = best.expect("a range to split has two instances or more");
+    range.sort_by(|&a, &b| centre(a)[axis].total_cmp(&centre(b)[axis]).then(a.cmp(&b)));
+    k
 }
 
 impl Tlas {
@@ -49,21 +89,7 @@ impl Tlas {
                 };
                 continue;
             }
-            let centre = |i: u32| boxes[i as usize].0 + boxes[i as usize].1;
-            let (clo, chi) = range.iter().fold(
-                (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-                |(lo, hi), &i| (lo.min(centre(i)), hi.max(centre(i))),
-            );
-            let extent = chi - clo;
-            let axis = if extent.x >= extent.y && extent.x >= extent.z {
-                0
-            } else if extent.y >= extent.z {
-                1
-            } else {
-                2
-            };
-            range.sort_by(|&a, &b| centre(a)[axis].total_cmp(&centre(b)[axis]).then(a.cmp(&b)));
-            let half = count / 2;
+            let half = sah_split(range, boxes);
             let children = tlas.nodes.len();
             tlas.nodes.push(GpuBvhNode::default());
             tlas.nodes.push(GpuBvhNode::default());
