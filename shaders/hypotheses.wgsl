@@ -22,7 +22,7 @@ fn intersect_moved(ray: Ray, inv_dir: vec3f, i: u32, best: ptr<function, Hit>) {
     if (moved[i].flags & INSTANCE_VISIBLE) != 0u && intersect_aabb(ray.origin, inv_dir, moved[i].world_lo, moved[i].world_hi, (*best).t) >= 0.0 {
         let local = object_ray(moved_rows(i), ray);
         let m = moved[i].mesh;
-        traverse_mesh(local, MeshRecord(meshes[m].node_offset, meshes[m].tri_offset, meshes[m].node_count, 0u), i, best);
+        traverse_mesh(local, mesh_record(m), i, best);
     }
 }
 
@@ -44,7 +44,7 @@ fn render_hypotheses(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocatio
     let px = image_pixel(frame, t.x, t.y);
     let s = px.y * frame.width + px.x;
     let fixed_depth = static_depth[s];
-    let ray = camera_ray(views[0], vec2f(px) + 0.5);
+    let ray = camera_ray(scene_view(0), vec2f(px) + 0.5);
     let inv_dir = safe_inverse(ray.dir);
     var best = Hit(select(3.4e38, fixed_depth, fixed_depth > 0.0), 0.0, 0.0, NO_HIT, 0u);
     let first = (frame.first_image + t.z) * frame.moved_count;

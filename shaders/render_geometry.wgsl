@@ -1,6 +1,6 @@
 // render_geometry: first hit only (depth, instance, normal) of every view's ROI, no
 // shading. Concatenated after geometry.wgsl, scene.wgsl and targets.wgsl. Image n of
-// a dispatch is views[first_image + n].
+// a dispatch is scene_view(first_image + n).
 
 @group(0) @binding(0) var<uniform> frame: TargetFrame;
 @group(0) @binding(7) var<storage, read_write> depth_out: array<f32>;
@@ -13,7 +13,7 @@ fn render_geometry(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_
     if t.x >= frame.roi_width || t.y >= frame.roi_height || t.z >= frame.image_count {
         return;
     }
-    let view = views[frame.first_image + t.z];
+    let view = scene_view(frame.first_image + t.z);
     let px = image_pixel(frame, t.x, t.y);
     let ray = camera_ray(view, vec2f(px) + 0.5);
     let h = intersect_view(view, ray, 3.4e38, false);

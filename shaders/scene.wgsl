@@ -60,15 +60,15 @@ struct View {
     tlas_count: u32,       // 0: nothing visible
 }
 
-// Nodes (2 texels each), triangles (3), instances (6) and top-level nodes (2) are texel
-// textures 4096 wide (`render/mesh_library.rs`, TexelTexture): lavapipe gathers a texel
+// Nodes (2 texels each), triangles (3), mesh records (1), instances (6), top-level nodes
+// (2) and views (5) are texel textures 4096 wide (`render/mesh_library.rs`, TexelTexture): lavapipe gathers a texel
 // for all lanes at once but loads a storage buffer lane by lane.
 @group(0) @binding(1) var node_texels: texture_2d<u32>;
 @group(0) @binding(2) var triangle_texels: texture_2d<u32>;
-@group(0) @binding(3) var<storage, read> meshes: array<MeshRecord>;
+@group(0) @binding(3) var mesh_texels: texture_2d<u32>;
 @group(0) @binding(4) var instance_texels: texture_2d<u32>;
 @group(0) @binding(5) var tlas_texels: texture_2d<u32>;
-@group(0) @binding(6) var<storage, read> views: array<View>;
+@group(0) @binding(6) var view_texels: texture_2d<u32>;
 
 fn library_texel(t: texture_2d<u32>, i: u32) -> vec4u {
     return textureLoad(t, vec2u(i & 4095u, i >> 12u), 0);
@@ -96,6 +96,18 @@ fn scene_instance(i: u32) -> Instance {
     let ids = instance_texel(i, 5u);
     return Instance(bitcast<vec4f>(instance_texel(i, 0u)), bitcast<vec4f>(instance_texel(i, 1u)), bitcast<vec4f>(instance_texel(i, 2u)),
         bitcast<vec3f>(lo.xyz), lo.w, bitcast<vec3f>(hi.xyz), hi.w, ids.x, ids.y, ids.z, ids.w);
+}
+
+fn mesh_record(m: u32) -> MeshRecord {
+    let r = library_texel(mesh_texels, m);
+    return MeshRecord(r.x, r.y, r.z, r.w);
+}
+
+fn scene_view(i: u32) -> View {
+    let ids = library_texel(view_texels, 5u * i + 4u);
+    return View(bitcast<vec4f>(library_texel(view_texels, 5u * i)), bitcast<vec4f>(library_texel(view_texels, 5u * i + 1u)),
+        bitcast<vec4f>(library_texel(view_texels, 5u * i + 2u)), bitcast<vec4f>(library_texel(view_texels, 5u * i + 3u)),
+        ids.x, ids.y, ids.z, ids.w);
 }
 
 fn instance_output_id(i: u32) -> u32 {
@@ -202,8 +214,7 @@ fn intersect_instance(ray: Ray, inv_dir: vec3f, i: u32, skip_dielectrics: bool, 
     if !skipped && intersect_aabb(ray.origin, inv_dir, bitcast<vec3f>(lo.xyz), bitcast<vec3f>(instance_texel(i, 4u).xyz), (*best).t) >= 0.0 {
         let local = object_ray(instance_rows(i), ray);
         let m = lo.w;
-        let mesh = MeshRecord(meshes[m].node_offset, meshes[m].tri_offset, meshes[m].node_count, 0u);
-        traverse_mesh(local, mesh, i, best);
+        traverse_mesh(local, mesh_record(m), i, best);
     }
 }
 

@@ -133,17 +133,18 @@ fn may_cover(t: Projected, q: vec2f) -> bool {
 // Splats triangle x of every moved instance of hypothesis first_image + wid.y; pass 0
 // writes depths, pass 1 the id of the triangle whose depth won.
 fn splat(x: u32, n: u32, id_pass: bool) {
-    let view = views[0];
+    let view = scene_view(0);
     let camera_from_world = inverse_rows(Rows(view.world_from_camera_0, view.world_from_camera_1, view.world_from_camera_2));
     let first = (frame.first_image + n) * frame.moved_count;
     for (var m = 0u; m < frame.moved_count; m++) {
         // Fields one by one: lavapipe loads a storage buffer word by word, lane by lane.
         let k = first + m;
         let mesh_index = moved[k].mesh;
-        if x >= meshes[mesh_index].tri_count || (moved[k].flags & INSTANCE_VISIBLE) == 0u {
+        let mesh = mesh_record(mesh_index);
+        if x >= mesh.tri_count || (moved[k].flags & INSTANCE_VISIBLE) == 0u {
             continue;
         }
-        let tri = library_triangle(meshes[mesh_index].tri_offset + x);
+        let tri = library_triangle(mesh.tri_offset + x);
         let object_from_world = moved_rows(k);
         let world_from_object = inverse_rows(object_from_world);
         let camera_from_object = compose_rows(camera_from_world, world_from_object);
@@ -207,7 +208,7 @@ fn compose_splat(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id
         normal_out[out] = static_normal[s];
     } else {
         let k = (frame.first_image + t.z) * frame.moved_count + (id >> TRIANGLE_BITS);
-        let tri = library_triangle(meshes[moved[k].mesh].tri_offset + (id & ((1u << TRIANGLE_BITS) - 1u)));
+        let tri = library_triangle(mesh_record(moved[k].mesh).tri_offset + (id & ((1u << TRIANGLE_BITS) - 1u)));
         atomicStore(&hit_id[out], moved[k].output_id);
         let object_from_world = moved_rows(k);
         normal_out[out] = pack_normal(world_normal(object_from_world, cross(tri.e1, tri.e2)));

@@ -222,7 +222,7 @@ fn render_batch(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_ind
         let pixel = index % frame.pixels_per_scene;
         let x = pixel % frame.width;
         let y = pixel / frame.width;
-        let view = views[scene];
+        let view = scene_view(scene);
         let n = frame.spp_side;
         let s = frame.sample_index;
         var primaries = 1u;

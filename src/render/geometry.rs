@@ -260,9 +260,10 @@ pub(crate) const EDGE_ENTRY_POINTS: [&str; 6] = [
     "distance_to_edge",
 ];
 
-/// The library's nodes and triangles (1, 2), the views' instances and top-level BVHs (4,
-/// 5): texel textures at these bindings of every kernel that traces (`shaders/scene.wgsl`).
-pub(crate) const SCENE_TEXELS: [u32; 4] = [1, 2, 4, 5];
+/// The library's nodes, triangles and mesh records (1, 2, 3), the views' instances,
+/// top-level BVHs and views (4, 5, 6): texel textures at these bindings of every kernel
+/// that traces (`shaders/scene.wgsl`).
+pub(crate) const SCENE_TEXELS: [u32; 6] = [1, 2, 3, 4, 5, 6];
 
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
 const SCENE_BINDINGS: [(u32, bool); 6] = [
@@ -385,17 +386,6 @@ pub(crate) fn bind_texels(
         layout,
         entries: &entries,
     })
-}
-
-/// A storage buffer holding `bytes` (256 zero bytes when empty: a binding may not be
-/// empty, and must hold at least one of the largest records a kernel declares).
-pub(crate) fn storage_init(gpu: &GpuContext, label: &str, bytes: &[u8]) -> wgpu::Buffer {
-    gpu.device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(label),
-            contents: if bytes.is_empty() { &[0u8; 256] } else { bytes },
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-        })
 }
 
 /// Typed targets of consecutive images of one ROI, on the GPU.
@@ -530,8 +520,8 @@ pub struct GeometryBatch {
     pub roi: Roi,
     /// The targets, one per chunk of views, in view order.
     pub targets: Vec<GeometryTargets>,
-    /// The packed views (binding 6).
-    pub(crate) views: wgpu::Buffer,
+    /// The packed views (binding 6, 5 texels each).
+    pub(crate) views: TexelTexture,
     /// Their instances (binding 4, 6 texels each), in each view's TLAS leaf order.
     pub(crate) instances: TexelTexture,
     /// Their top-level BVHs (binding 5, 2 texels per node).
@@ -557,7 +547,7 @@ impl GeometryBatch {
             ));
         }
         let packed = pack_scenes(scenes, mesh_bounds, width, height)?;
-        let views = storage_init(gpu, "views", bytemuck::cast_slice(&packed.views));
+        let views = TexelTexture::new(gpu, "views", bytemuck::cast_slice(&packed.views))?;
         let instances =
             TexelTexture::new(gpu, "instances", bytemuck::cast_slice(&packed.instances))?;
         let tlas = TexelTexture::new(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas))?;
@@ -583,13 +573,13 @@ impl GeometryBatch {
                 &[
                     (1, &library.nodes),
                     (2, &library.triangles),
+                    (3, &library.meshes),
                     (4, &instances),
                     (5, &tlas),
+                    (6, &views),
                 ],
                 &[
                     (0, &uniform),
-                    (3, &library.meshes),
-                    (6, &views),
                     (7, &t.depth),
                     (8, &t.instance),
                     (9, &t.normal),

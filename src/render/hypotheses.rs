@@ -123,7 +123,7 @@ pub struct HypothesisStage {
     observed: wgpu::Buffer,
     /// The library's node and triangle textures and mesh records (wgpu resources are
     /// shared handles).
-    library: (TexelTexture, TexelTexture, wgpu::Buffer),
+    library: (TexelTexture, TexelTexture, TexelTexture),
     /// The library's raster vertex and index buffers and each mesh's range in them.
     raster_mesh: (wgpu::Buffer, wgpu::Buffer, Vec<RasterRange>),
     /// Triangles per mesh (the splat kernels' grid).
@@ -253,8 +253,8 @@ impl HypothesisStage {
     }
 
     /// How hypotheses are rendered (default: rasterised). Measured on lavapipe (kitchen
-    /// mug, K = 1024, 160x120, 2026-12-18 19:37): raster 677, splat 640, walk 344
-    /// hypotheses/s full frame; 2501, 2003 and 2610 with the ROI.
+    /// mug, K = 1024, 160x120, 2026-12-18 20:26): raster 691, splat 694, walk 495
+    /// hypotheses/s full frame; 2814, 2714 and 3347 with the ROI.
     pub fn set_render(&mut self, method: HypothesisRender) {
         if method != self.method {
             self.method = method;
@@ -529,13 +529,13 @@ impl HypothesisStage {
             &[
                 (1, &self.library.0),
                 (2, &self.library.1),
+                (3, &self.library.2),
                 (4, &self.static_layer.instances),
                 (5, &self.static_layer.tlas),
+                (6, &self.static_layer.views),
             ],
             &[
                 (0, &u),
-                (3, &self.library.2),
-                (6, &self.static_layer.views),
                 (7, &targets.depth),
                 (8, &targets.instance),
                 (9, &targets.normal),

@@ -201,7 +201,7 @@ impl MeshLibrary {
         Ok(GpuMeshLibrary {
             nodes: TexelTexture::new(gpu, "bvh nodes", bytemuck::cast_slice(&self.nodes))?,
             triangles: TexelTexture::new(gpu, "triangles", bytemuck::cast_slice(&self.triangles))?,
-            meshes: make("mesh records", bytemuck::cast_slice(&self.meshes)),
+            meshes: TexelTexture::new(gpu, "mesh records", bytemuck::cast_slice(&self.meshes))?,
             texels: make("texels", bytemuck::cast_slice(&self.texels)),
             mesh_count: self.meshes.len(),
             records: self.meshes.clone(),
@@ -302,8 +302,8 @@ pub struct GpuMeshLibrary {
     pub nodes: TexelTexture,
     /// Triangles (3 texels each).
     pub triangles: TexelTexture,
-    /// Mesh records.
-    pub meshes: wgpu::Buffer,
+    /// Mesh records (1 texel each).
+    pub meshes: TexelTexture,
     /// Textures.
     pub texels: wgpu::Buffer,
     /// Number of meshes.

@@ -153,20 +153,19 @@ impl Tracer {
         );
         let instances =
             TexelTexture::new(gpu, "instances", bytemuck::cast_slice(&packed.instances))?;
-        let views = init("views", bytemuck::cast_slice(&packed.views), storage);
+        let views = TexelTexture::new(gpu, "views", bytemuck::cast_slice(&packed.views))?;
         let tlas = TexelTexture::new(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas))?;
         Ok(self.bind_group(
             gpu,
-            [&library.nodes, &library.triangles, &instances, &tlas],
-            &[
-                &frame_buf,
+            [
+                &library.nodes,
+                &library.triangles,
                 &library.meshes,
+                &instances,
+                &tlas,
                 &views,
-                &library.texels,
-                &materials,
-                pixels,
-                counts,
             ],
+            &[&frame_buf, &library.texels, &materials, pixels, counts],
         ))
     }
 
@@ -176,7 +175,7 @@ impl Tracer {
     fn bind_group(
         &self,
         gpu: &GpuContext,
-        texels: [&TexelTexture; 4],
+        texels: [&TexelTexture; 6],
         buffers: &[&wgpu::Buffer],
     ) -> wgpu::BindGroup {
         let numbers = (0u32..).filter(|b| !SCENE_TEXELS.contains(b));
