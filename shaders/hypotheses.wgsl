@@ -4,7 +4,7 @@
 // traces only its moved instances, no farther than the static layer's depth there.
 // Concatenated after geometry.wgsl, scene.wgsl and targets.wgsl. Image n of a dispatch
 // is hypothesis first_image + n; its moved instances are
-// moved[(first_image + n) * moved_count ..][.. moved_count].
+// records (first_image + n) * moved_count .. + moved_count of moved_texels.
 
 @group(0) @binding(0) var<uniform> frame: TargetFrame;
 @group(0) @binding(7) var<storage, read_write> depth_out: array<f32>;
@@ -13,26 +13,21 @@
 @group(0) @binding(10) var<storage, read> static_depth: array<f32>;
 @group(0) @binding(11) var<storage, read> static_instance: array<u32>;
 @group(0) @binding(12) var<storage, read> static_normal: array<u32>;
-@group(0) @binding(13) var<storage, read> moved: array<Instance>;
+@group(0) @binding(13) var moved_texels: texture_2d<u32>;
 
-// Ray against one moved instance (same walk as intersect_instance, other record buffer).
-// Fields are read one by one, the box first: lavapipe loads a storage buffer word by
-// word, lane by lane, and a box culls most of the ROI's rays.
+// Ray against one moved instance (same walk as intersect_instance, other records), its
+// box first: a box culls most of the ROI's rays.
 fn intersect_moved(ray: Ray, inv_dir: vec3f, i: u32, best: ptr<function, Hit>) {
-    if (moved[i].flags & INSTANCE_VISIBLE) != 0u && intersect_aabb(ray.origin, inv_dir, moved[i].world_lo, moved[i].world_hi, (*best).t) >= 0.0 {
-        let local = object_ray(moved_rows(i), ray);
-        let m = moved[i].mesh;
-        traverse_mesh(local, mesh_record(m), i, best);
+    let lo = record_texel(moved_texels, i, 3u);
+    let visible = (record_texel(moved_texels, i, 5u).y & INSTANCE_VISIBLE) != 0u;
+    if visible && intersect_aabb(ray.origin, inv_dir, bitcast<vec3f>(lo.xyz), bitcast<vec3f>(record_texel(moved_texels, i, 4u).xyz), (*best).t) >= 0.0 {
+        traverse_mesh(object_ray(record_rows(moved_texels, i), ray), mesh_record(lo.w), i, best);
     }
-}
-
-fn moved_rows(i: u32) -> Rows {
-    return Rows(moved[i].object_from_world_0, moved[i].object_from_world_1, moved[i].object_from_world_2);
 }
 
 fn moved_normal(h: Hit) -> vec3f {
     let tri = library_triangle(h.triangle);
-    return world_normal(moved_rows(h.instance), cross(tri.e1, tri.e2));
+    return world_normal(record_rows(moved_texels, h.instance), cross(tri.e1, tri.e2));
 }
 
 @compute @workgroup_size(8, 8)
@@ -58,7 +53,7 @@ fn render_hypotheses(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocatio
         normal_out[out] = static_normal[s];
     } else {
         depth_out[out] = best.t;
-        instance_out[out] = moved[best.instance].output_id;
+        instance_out[out] = record_texel(moved_texels, best.instance, 5u).x;
         normal_out[out] = pack_normal(moved_normal(best));
     }
 }

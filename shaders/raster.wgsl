@@ -27,7 +27,7 @@ struct RasterPose {
 @group(0) @binding(10) var<storage, read> static_depth: array<f32>;
 @group(0) @binding(11) var<storage, read> static_instance: array<u32>;
 @group(0) @binding(12) var<storage, read> static_normal: array<u32>;
-@group(0) @binding(13) var<storage, read> moved: array<Instance>;
+@group(0) @binding(13) var moved_texels: texture_2d<u32>;
 @group(0) @binding(17) var<storage, read> raster_poses: array<RasterPose>;
 @group(0) @binding(18) var atlas_depth: texture_2d<f32>;
 @group(0) @binding(19) var atlas_moved: texture_2d<u32>;
@@ -57,7 +57,7 @@ fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> Rast
     let pose = raster_poses[g];
     var out: RasterVertex;
     out.pose = g;
-    if (moved[g].flags & INSTANCE_VISIBLE) == 0u {
+    if (record_texel(moved_texels, g, 5u).y & INSTANCE_VISIBLE) == 0u {
         // Behind the camera: clipped.
         out.clip = vec4f(0.0, 0.0, -1.0, 1.0);
         return out;
@@ -101,7 +101,7 @@ fn compose_raster(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_i
     let fixed = static_depth[s];
     if d > 0.0 && (fixed <= 0.0 || d < fixed) {
         depth_out[out] = d;
-        instance_out[out] = moved[first + textureLoad(atlas_moved, at, 0).x].output_id;
+        instance_out[out] = record_texel(moved_texels, first + textureLoad(atlas_moved, at, 0).x, 5u).x;
         normal_out[out] = textureLoad(atlas_normal, at, 0).x;
     } else {
         depth_out[out] = fixed;

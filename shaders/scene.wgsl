@@ -84,10 +84,18 @@ fn bvh_node(i: u32) -> BvhNode {
     return texel_node(node_texels, i);
 }
 
-// Texel k of instance i: 0..2 the rows of object_from_world, 3 (world_lo, mesh),
-// 4 (world_hi, material), 5 (output_id, flags, pad, pad).
+// Texel k of instance record i of `t`: 0..2 the rows of object_from_world, 3 (world_lo,
+// mesh), 4 (world_hi, material), 5 (output_id, flags, pad, pad).
+fn record_texel(t: texture_2d<u32>, i: u32, k: u32) -> vec4u {
+    return library_texel(t, 6u * i + k);
+}
+
+fn record_rows(t: texture_2d<u32>, i: u32) -> Rows {
+    return Rows(bitcast<vec4f>(record_texel(t, i, 0u)), bitcast<vec4f>(record_texel(t, i, 1u)), bitcast<vec4f>(record_texel(t, i, 2u)));
+}
+
 fn instance_texel(i: u32, k: u32) -> vec4u {
-    return library_texel(instance_texels, 6u * i + k);
+    return record_texel(instance_texels, i, k);
 }
 
 fn scene_instance(i: u32) -> Instance {
@@ -158,7 +166,7 @@ fn world_normal(object_from_world: Rows, n: vec3f) -> vec3f {
 }
 
 fn instance_rows(i: u32) -> Rows {
-    return Rows(bitcast<vec4f>(instance_texel(i, 0u)), bitcast<vec4f>(instance_texel(i, 1u)), bitcast<vec4f>(instance_texel(i, 2u)));
+    return record_rows(instance_texels, i);
 }
 
 fn safe_inverse(d: vec3f) -> vec3f {

@@ -16,7 +16,7 @@
 @group(0) @binding(10) var<storage, read> static_depth: array<f32>;
 @group(0) @binding(11) var<storage, read> static_instance: array<u32>;
 @group(0) @binding(12) var<storage, read> static_normal: array<u32>;
-@group(0) @binding(13) var<storage, read> moved: array<Instance>;
+@group(0) @binding(13) var moved_texels: texture_2d<u32>;
 
 const FAR: f32 = 3.4e38;
 // Triangle ids carry the moved instance in their top byte.
@@ -38,10 +38,6 @@ fn clear_splat(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) 
     let out = target_index(frame, t.z, t.x, t.y);
     atomicStore(&depth_bits[out], bitcast<u32>(depth_limit(px.y * frame.width + px.x)));
     atomicStore(&hit_id[out], NO_HIT);
-}
-
-fn moved_rows(k: u32) -> Rows {
-    return Rows(moved[k].object_from_world_0, moved[k].object_from_world_1, moved[k].object_from_world_2);
 }
 
 // The inverse of an affine map.
@@ -137,15 +133,13 @@ fn splat(x: u32, n: u32, id_pass: bool) {
     let camera_from_world = inverse_rows(Rows(view.world_from_camera_0, view.world_from_camera_1, view.world_from_camera_2));
     let first = (frame.first_image + n) * frame.moved_count;
     for (var m = 0u; m < frame.moved_count; m++) {
-        // Fields one by one: lavapipe loads a storage buffer word by word, lane by lane.
         let k = first + m;
-        let mesh_index = moved[k].mesh;
-        let mesh = mesh_record(mesh_index);
-        if x >= mesh.tri_count || (moved[k].flags & INSTANCE_VISIBLE) == 0u {
+        let mesh = mesh_record(record_texel(moved_texels, k, 3u).w);
+        if x >= mesh.tri_count || (record_texel(moved_texels, k, 5u).y & INSTANCE_VISIBLE) == 0u {
             continue;
         }
         let tri = library_triangle(mesh.tri_offset + x);
-        let object_from_world = moved_rows(k);
+        let object_from_world = record_rows(moved_texels, k);
         let world_from_object = inverse_rows(object_from_world);
         let camera_from_object = compose_rows(camera_from_world, world_from_object);
         let projected = project_triangle(view, camera_from_object, tri);
@@ -208,9 +202,9 @@ fn compose_splat(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id
         normal_out[out] = static_normal[s];
     } else {
         let k = (frame.first_image + t.z) * frame.moved_count + (id >> TRIANGLE_BITS);
-        let tri = library_triangle(mesh_record(moved[k].mesh).tri_offset + (id & ((1u << TRIANGLE_BITS) - 1u)));
-        atomicStore(&hit_id[out], moved[k].output_id);
-        let object_from_world = moved_rows(k);
+        let tri = library_triangle(mesh_record(record_texel(moved_texels, k, 3u).w).tri_offset + (id & ((1u << TRIANGLE_BITS) - 1u)));
+        atomicStore(&hit_id[out], record_texel(moved_texels, k, 5u).x);
+        let object_from_world = record_rows(moved_texels, k);
         normal_out[out] = pack_normal(world_normal(object_from_world, cross(tri.e1, tri.e2)));
     }
 }

@@ -202,7 +202,7 @@ fn kernel_with_uniform<U>(
 ) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
     let mut layout_entries = vec![uniform_entry(std::mem::size_of::<U>())];
     layout_entries.extend(entries.iter().map(|&(b, ro)| {
-        if SCENE_TEXELS.contains(&b) {
+        if SCENE_TEXELS.contains(&b) || b == MOVED_TEXELS {
             TexelTexture::layout_entry(b)
         } else {
             storage_entry(b, ro)
@@ -264,6 +264,10 @@ pub(crate) const EDGE_ENTRY_POINTS: [&str; 6] = [
 /// top-level BVHs and views (4, 5, 6): texel textures at these bindings of every kernel
 /// that traces (`shaders/scene.wgsl`).
 pub(crate) const SCENE_TEXELS: [u32; 6] = [1, 2, 3, 4, 5, 6];
+
+/// A hypothesis stage's moved instances (6 texels each, rewritten every step): a texel
+/// texture at this binding of the hypothesis kernels.
+pub(crate) const MOVED_TEXELS: u32 = 13;
 
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
 const SCENE_BINDINGS: [(u32, bool); 6] = [

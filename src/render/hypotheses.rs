@@ -4,8 +4,8 @@
 //!
 //! Everything that does not change between hypotheses is uploaded once: the mesh
 //! library, the view and, as the static layer, a full-frame render of the scene without
-//! the moved instances. A hypothesis is K x M instance records (`queue.write_buffer`,
-//! in place while K and the ROI stay), so a refinement step costs one small upload. Its
+//! the moved instances. A hypothesis is K x M instance records (a texel texture written
+//! with `queue.write_texture`, in place while K and the ROI stay), so a refinement step costs one small upload. Its
 //! pixels trace only the moved instances, no farther than the static layer, inside one
 //! region of interest shared by the batch: scores over the same pixels are comparable.
 
@@ -89,7 +89,7 @@ struct HypothesisBuffers {
     /// Most triangles of a mesh any hypothesis moves.
     max_triangles: u32,
     roi: Roi,
-    moved: wgpu::Buffer,
+    moved: TexelTexture,
     chunks: Vec<Chunk>,
     counts: wgpu::Buffer,
     finish: wgpu::BindGroup,
@@ -101,7 +101,7 @@ struct HypothesisBuffers {
 
 /// The buffers every chunk of one allocation binds.
 struct ChunkInputs<'a> {
-    moved: &'a wgpu::Buffer,
+    moved: &'a TexelTexture,
     counts: &'a wgpu::Buffer,
     scores: &'a wgpu::Buffer,
     raster: Option<&'a RasterBuffers>,
@@ -253,8 +253,8 @@ impl HypothesisStage {
     }
 
     /// How hypotheses are rendered (default: rasterised). Measured on lavapipe (kitchen
-    /// mug, K = 1024, 160x120, 2026-12-18 20:26): raster 691, splat 694, walk 495
-    /// hypotheses/s full frame; 2814, 2714 and 3347 with the ROI.
+    /// mug, K = 1024, 160x120, 2026-12-18 20:47): raster 683, splat 714, walk 563
+    /// hypotheses/s full frame; 3100, 3330 and 3964 with the ROI.
     pub fn set_render(&mut self, method: HypothesisRender) {
         if method != self.method {
             self.method = method;
@@ -383,11 +383,8 @@ impl HypothesisStage {
             .unwrap_or(0);
         let b = self.buffers.as_mut().expect("allocated above");
         b.max_triangles = max_triangles;
-        gpu.queue.write_buffer(
-            &b.moved,
-            0,
-            bytemuck::cast_slice::<GpuInstance, u8>(&records),
-        );
+        b.moved
+            .write(gpu, bytemuck::cast_slice::<GpuInstance, u32>(&records));
         if let Some(r) = &mut b.raster {
             r.runs.clear();
             for slot in 0..m {
@@ -425,11 +422,11 @@ impl HypothesisStage {
         use wgpu::BufferUsages as U;
         let m = self.moved.len() as u64;
         let n = count as u64;
-        let moved = gpu.buffer(
+        let moved = TexelTexture::writable(
+            gpu,
             "moved instances",
-            n * m * size_of::<GpuInstance>() as u64,
-            U::STORAGE | U::COPY_DST,
-        );
+            n * m * (size_of::<GpuInstance>() / 16) as u64,
+        )?;
         let counts = gpu.buffer("score counts", n * COUNTS * 4, U::STORAGE | U::COPY_DST);
         let score_bytes = n * size_of::<GpuHypothesisScore>() as u64;
         let scores = gpu.buffer("scores", score_bytes, U::STORAGE | U::COPY_SRC);
@@ -533,6 +530,7 @@ impl HypothesisStage {
                 (4, &self.static_layer.instances),
                 (5, &self.static_layer.tlas),
                 (6, &self.static_layer.views),
+                (13, shared.moved),
             ],
             &[
                 (0, &u),
@@ -542,16 +540,16 @@ impl HypothesisStage {
                 (10, &fixed.depth),
                 (11, &fixed.instance),
                 (12, &fixed.normal),
-                (13, shared.moved),
             ],
         );
         let score = self.score_group(gpu, kernels, "score_hypotheses", &u, &targets.depth, shared);
         let raster = shared.raster.zip(kernels.raster.as_ref()).map(|(r, k)| {
-            let draw = bind(
+            let draw = bind_with_textures(
                 gpu,
                 &k.draw.get_bind_group_layout(0),
                 "raster_hypotheses",
-                &[(0, &u), (13, shared.moved), (17, &r.poses)],
+                &[(0, &u), (17, &r.poses)],
+                &[(13, &shared.moved.view)],
             );
             let compose = bind_with_textures(
                 gpu,
@@ -565,10 +563,10 @@ impl HypothesisStage {
                     (10, &fixed.depth),
                     (11, &fixed.instance),
                     (12, &fixed.normal),
-                    (13, shared.moved),
                     (17, &r.poses),
                 ],
                 &[
+                    (13, &shared.moved.view),
                     (18, &r.atlas.depth),
                     (19, &r.atlas.moved),
                     (20, &r.atlas.normal),

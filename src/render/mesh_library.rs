@@ -244,41 +244,80 @@ impl TexelTexture {
     /// they need (at least one); refused when that exceeds the device's 2D size.
     pub fn new(gpu: &GpuContext, label: &str, words: &[u32]) -> Result<TexelTexture, RenderError> {
         let texels = words.len().div_ceil(4) as u64;
+        let t = Self::allocate(gpu, label, texels, "use fewer or simpler meshes")?;
+        t.write(gpu, words);
+        Ok(t)
+    }
+
+    /// A zeroed texture for `texels` records' texels, rewritten with [`TexelTexture::write`].
+    pub fn writable(
+        gpu: &GpuContext,
+        label: &str,
+        texels: u64,
+    ) -> Result<TexelTexture, RenderError> {
+        Self::allocate(gpu, label, texels, "use fewer hypotheses per step")
+    }
+
+    fn allocate(
+        gpu: &GpuContext,
+        label: &str,
+        texels: u64,
+        hint: &str,
+    ) -> Result<TexelTexture, RenderError> {
         let rows = texels.div_ceil(TEXEL_ROW as u64).max(1);
         let max = gpu.limits.max_texture_dimension_2d as u64;
         if rows > max || TEXEL_ROW as u64 > max {
             return Err(RenderError::Input(format!(
-                "the {label} need {texels} texels ({rows} rows of {TEXEL_ROW}); this device ({}) allows {max} x {max}: use fewer or simpler meshes",
+                "the {label} need {texels} texels ({rows} rows of {TEXEL_ROW}); this device ({}) allows {max} x {max}: {hint}",
                 gpu.info.name
             )));
         }
-        let mut data = vec![0u32; (rows * TEXEL_ROW as u64 * 4) as usize];
-        data[..words.len()].copy_from_slice(words);
-        let texture = gpu.device.create_texture_with_data(
-            &gpu.queue,
-            &wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d {
-                    width: TEXEL_ROW,
-                    height: rows as u32,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba32Uint,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
+        let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: TEXEL_ROW,
+                height: rows as u32,
+                depth_or_array_layers: 1,
             },
-            wgpu::util::TextureDataOrder::LayerMajor,
-            bytemuck::cast_slice(&data),
-        );
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba32Uint,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
         let view = texture.create_view(&Default::default());
         Ok(TexelTexture {
             texture,
             view,
             texels: texels as u32,
         })
+    }
+
+    /// Writes `words` (whole texels, at most the texture's) from texel 0, in whole rows.
+    pub fn write(&self, gpu: &GpuContext, words: &[u32]) {
+        let rows = (words.len().div_ceil(4) as u32).div_ceil(TEXEL_ROW).max(1);
+        let mut data = vec![0u32; (rows * TEXEL_ROW * 4) as usize];
+        data[..words.len()].copy_from_slice(words);
+        gpu.queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            bytemuck::cast_slice(&data),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(TEXEL_ROW * 16),
+                rows_per_image: Some(rows),
+            },
+            wgpu::Extent3d {
+                width: TEXEL_ROW,
+                height: rows,
+                depth_or_array_layers: 1,
+            },
+        );
     }
 
     /// The layout entry of a texel texture at `binding` (compute stage).
