@@ -9,6 +9,7 @@ use super::batch::{ParticleScene, pack_scenes};
 use super::gpu::GpuContext;
 use super::layout::GpuTargetFrame;
 use super::mesh_library::{GpuMeshLibrary, TexelTexture};
+use super::raster::bind_with_textures;
 use super::tracer::{read_buffer, storage_entry};
 use glam::Vec3;
 use wgpu::util::DeviceExt;
@@ -363,7 +364,7 @@ pub(crate) fn bind(
     label: &str,
     buffers: &[(u32, &wgpu::Buffer)],
 ) -> wgpu::BindGroup {
-    bind_texels(gpu, layout, label, &[], buffers)
+    bind_with_textures(gpu, layout, label, buffers, &[])
 }
 
 /// [`bind`] with `(binding, texel texture)` pairs besides the buffers.
@@ -374,22 +375,8 @@ pub(crate) fn bind_texels(
     texels: &[(u32, &TexelTexture)],
     buffers: &[(u32, &wgpu::Buffer)],
 ) -> wgpu::BindGroup {
-    let mut entries: Vec<_> = buffers
-        .iter()
-        .map(|&(binding, b)| wgpu::BindGroupEntry {
-            binding,
-            resource: b.as_entire_binding(),
-        })
-        .collect();
-    entries.extend(texels.iter().map(|&(binding, t)| wgpu::BindGroupEntry {
-        binding,
-        resource: wgpu::BindingResource::TextureView(&t.view),
-    }));
-    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout,
-        entries: &entries,
-    })
+    let views: Vec<(u32, &wgpu::TextureView)> = texels.iter().map(|&(b, t)| (b, &t.view)).collect();
+    bind_with_textures(gpu, layout, label, buffers, &views)
 }
 
 /// Typed targets of consecutive images of one ROI, on the GPU.
