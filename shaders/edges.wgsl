@@ -10,7 +10,7 @@ struct EdgeParams {
     width: u32,
     height: u32,
     jump: u32,         // jump flooding's step this pass, pixels
-    pad: u32,
+    by_similarity: u32, // regions: 1 joins alike neighbours only, 0 any neighbours
     high: f32,         // colour gradient of a sure edge
     low: f32,          // colour gradient a sure edge continues through
     depth_step: f32,   // a depth step between neighbours that is an edge, metres

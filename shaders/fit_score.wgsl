@@ -14,6 +14,7 @@ struct FitPixel {
     glass_front: f32,    // depth of explained glass the hypotheses see through; 0: none
     colour: f32,         // colour evidence where the explained world shows the support
     outline: f32,        // edge evidence for an outline pixel here
+    attention: f32,      // the weight of this pixel's evidence (perception::attention)
 }
 
 struct FitConstants {
@@ -110,7 +111,7 @@ fn pixel_score(t: vec3u) -> vec2f {
         let behind_glass = p.glass_front > 0.0 && d > p.glass_front;
         llr += select(p.outline, min(p.outline, 0.0), behind_glass);
     }
-    return vec2f(llr, 1.0);
+    return vec2f(llr * p.attention, 1.0);
 }
 
 // One invocation per target row (of all images of the dispatch): a serial sum along the

@@ -104,6 +104,11 @@ struct FitArgs {
     /// depth-only (depth agreement alone, the ablation).
     #[arg(long, default_value = "full", value_parser = ["full", "depth-only"])]
     scoring: String,
+    /// Weigh every pixel's evidence alike (the ablation of the sensor model's attention:
+    /// full on the narrative's attended entities and where two entities' places overlap,
+    /// half elsewhere).
+    #[arg(long)]
+    no_attention: bool,
     /// The world ontology K.
     #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
     ontology: PathBuf,
@@ -121,6 +126,7 @@ impl FitArgs {
             } else {
                 Scoring::Full
             },
+            attention: !self.no_attention,
         }
     }
 

@@ -52,6 +52,7 @@ fn seen(found: Vec<naivphys::perception::fit::Fitted>) -> naivphys::perception::
         not_found: Vec::new(),
         hypotheses: 0,
         emulations: Vec::new(),
+        attention: Vec::new(),
     }
 }
 

@@ -467,6 +467,43 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
                 );
                 checked.0 += poses.len();
             }
+            // Attention weighs each pixel's evidence: at 0.5 everywhere every score
+            // halves; with the left half at 0.5 the GPU still gives the CPU's scores.
+            let n = obs.width * obs.height;
+            let full = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
+            scorer.set_attention(Some(&vec![0.5; n]));
+            let half = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
+            for (a, b) in full.iter().zip(&half) {
+                assert_eq!(a.1, b.1);
+                assert!(
+                    (b.0 - 0.5 * a.0).abs() <= 1e-3 * (1.0 + a.0.abs()),
+                    "{a:?} {b:?}"
+                );
+            }
+            let split: Vec<f32> = (0..n)
+                .map(|s| {
+                    if s % obs.width < obs.width / 2 {
+                        0.5
+                    } else {
+                        1.0
+                    }
+                })
+                .collect();
+            scorer.set_attention(Some(&split));
+            let gpu = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
+            let cpu = scorer
+                .score_on_cpu(&obs, &ev, Scoring::Full, &poses)
+                .unwrap();
+            for (a, b) in gpu.iter().zip(&cpu) {
+                assert!(
+                    (a.0 - b.0).abs() <= 1e-3 * (1.0 + b.0.abs()) + 1e-4 * b.1 as f64,
+                    "{condition} obj {} with attention: GPU {} CPU {}",
+                    g.obj_id,
+                    a.0,
+                    b.0
+                );
+            }
+            scorer.set_attention(None);
             checked.1 += m.glass as usize;
             checked.2 += 1;
         }
@@ -613,6 +650,25 @@ fn the_data_decides_what_a_vaguer_word_names() {
         (3, 0),
     )
     .unwrap();
+    // The robot observes the table: everything rests on what it looks at, and the
+    // second round weighed the evidence fully on the table's region and the figure on
+    // it, at half beyond (the wall behind it).
+    use naivphys::perception::attention::{ATTENTION_FLOOR, Attended};
+    assert!(targets.iter().all(|t| t.attended == Attended::OnLooked));
+    assert_eq!(ex.attention.len(), obs.width * obs.height);
+    for f in &ex.found {
+        let centre = obs
+            .project(glam::Vec3::from(f.world_from_object.translation))
+            .unwrap();
+        let s = centre.y.round() as usize * obs.width + centre.x.round() as usize;
+        assert_eq!(ex.attention[s], 1.0, "{}", f.entity);
+    }
+    let floor = ex
+        .attention
+        .iter()
+        .filter(|&&a| a == ATTENTION_FLOOR)
+        .count();
+    assert!(floor * 20 > ex.attention.len(), "{floor}");
     let json = explanation_json(&ex, &models, &obs);
     let found = json["found"]
         .as_array()
@@ -708,6 +764,132 @@ fn the_gpu_edges_are_the_cpu_reference() {
         let on_gpu = figure_ground_on_gpu(common::gpu(), &kernels, &obs).unwrap();
         assert_eq!(on_gpu.edge_distance, gpu.distance, "{condition}");
         assert_eq!(on_gpu.figure, ev.figure);
+    }
+    assert_eq!(seen.len(), 5, "{seen:?}");
+}
+
+/// The narrative's attention: what the robot holds while it looks, what rests on or in
+/// what it looks at, what stands elsewhere, and nothing stated without a word of
+/// looking.
+#[test]
+fn the_narrative_attends_to_what_the_robot_looks_at() {
+    use naivphys::context::Knowledge;
+    use naivphys::perception::dataset::load_models;
+    use naivphys::perception::perceive::{load_object_models, targets_from_narrative};
+    let d = dataset();
+    let k = ontology();
+    let kb = Knowledge::new(&k);
+    let eval = load_models(&d.root.join("models")).unwrap();
+    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    use naivphys::perception::attention::Attended;
+    let attended = |text: &str| -> Vec<(String, Attended)> {
+        let mut t: Vec<(String, Attended)> = targets_from_narrative(text, &k, &models, 0)
+            .unwrap()
+            .into_iter()
+            .map(|t| (t.class, t.attended))
+            .collect();
+        t.sort_by(|a, b| a.0.cmp(&b.0));
+        t
+    };
+    let pair = |c: &str, a: Attended| (c.to_string(), a);
+    assert_eq!(
+        attended(
+            "The robot looks at the tray. A cup is on the tray. A mug is on the table. The robot holds the beaker."
+        ),
+        vec![
+            pair("beaker", Attended::Looked),
+            pair("cup", Attended::OnLooked),
+            pair("mug", Attended::Elsewhere)
+        ]
+    );
+    assert_eq!(
+        attended("A cup is on the table. A mug is on the table."),
+        vec![
+            pair("cup", Attended::Unstated),
+            pair("mug", Attended::Unstated)
+        ]
+    );
+}
+
+/// The grouping kernels (the ground's parts for closure, the figure's parts and its
+/// regions by proximity and similarity) give the CPU twins' bits on one image of each
+/// condition, with the figure thinned to a sieve so that closure has holes to fill.
+#[test]
+fn the_gpu_regions_are_the_cpu_reference() {
+    use naivphys::perception::edges::{EdgeInputs, colour_gradient};
+    use naivphys::perception::evidence::{
+        EDGE_DISTANCE_CAP, Observation, box_blur, edge_threshold, figure_ground,
+    };
+    use naivphys::perception::regions::{regions_on_cpu, regions_on_gpu};
+    use naivphys::render::geometry::GeometryKernels;
+    let d = dataset();
+    let kernels = GeometryKernels::new(common::gpu());
+    let conditions: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
+            .unwrap();
+    let mut seen = std::collections::BTreeSet::new();
+    for im in &d.images {
+        let condition = conditions[im.scene_id.to_string()].as_str().unwrap();
+        if !seen.insert(condition) {
+            continue;
+        }
+        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+        let ev = figure_ground(&obs);
+        let (w, h) = (obs.width, obs.height);
+        let blurred = box_blur(&obs.rgb, w, h, 2);
+        // Every 7th pixel of the figure dropped: pinholes closure must fill.
+        let sieve: Vec<bool> = (0..w * h).map(|i| ev.figure[i] && i % 7 != 3).collect();
+        let inp = EdgeInputs {
+            width: w,
+            height: h,
+            blurred: &blurred,
+            figure: &sieve,
+            depth: obs.depth.as_deref(),
+            high: edge_threshold(&colour_gradient(&blurred, w, h), &ev.ground),
+            depth_step: 0.02,
+            cap: EDGE_DISTANCE_CAP,
+        };
+        let cpu = regions_on_cpu(&inp);
+        let gpu = regions_on_gpu(common::gpu(), &kernels, &inp).unwrap();
+        assert_eq!(gpu.closed, cpu.closed, "{condition}: closure");
+        let differ = (0..w * h)
+            .filter(|&i| gpu.labels[i] != cpu.labels[i])
+            .count();
+        assert_eq!(differ, 0, "{condition}: region labels");
+        assert_eq!(gpu.objects, cpu.objects, "{condition}: connected parts");
+        // A pinhole the sieve made inside the figure (all eight neighbours figure) is
+        // enclosed: closure fills every one.
+        let enclosed: Vec<usize> = (w + 1..w * h - w - 1)
+            .filter(|&i| !sieve[i] && ev.figure[i] && i % w > 0 && i % w + 1 < w)
+            .filter(|&i| {
+                [
+                    i - w - 1,
+                    i - w,
+                    i - w + 1,
+                    i - 1,
+                    i + 1,
+                    i + w - 1,
+                    i + w,
+                    i + w + 1,
+                ]
+                .iter()
+                .all(|&j| sieve[j])
+            })
+            .collect();
+        let filled = enclosed.iter().filter(|&&i| cpu.closed[i]).count();
+        let regions = cpu.members().len();
+        let parts = naivphys::perception::regions::members(&cpu.objects).len();
+        eprintln!(
+            "{condition}: {regions} regions in {parts} parts, closure filled {filled} of {} enclosed pinholes",
+            enclosed.len()
+        );
+        assert!(
+            enclosed.len() > 50,
+            "{condition}: {} pinholes",
+            enclosed.len()
+        );
+        assert_eq!(filled, enclosed.len(), "{condition}");
+        assert!(regions >= 2, "{condition}: {regions} regions");
     }
     assert_eq!(seen.len(), 5, "{seen:?}");
 }

@@ -221,7 +221,8 @@ fn geometry_stage_structs_match_wgsl_layouts() {
             ("background_ll", background_ll),
             ("behind", behind),
             ("colour", colour),
-            ("outline", outline)
+            ("outline", outline),
+            ("attention", attention)
         ]
     );
     check_layout!(
@@ -246,6 +247,7 @@ fn geometry_stage_structs_match_wgsl_layouts() {
         [
             ("width", width),
             ("jump", jump),
+            ("by_similarity", by_similarity),
             ("high", high),
             ("low", low),
             ("depth_step", depth_step),

@@ -266,6 +266,7 @@ fn write_eval_files(
         "seconds_per_image": summary.seconds_per_image,
         "images": summary.images,
         "scoring": format!("{:?}", params.scoring),
+        "attention": params.attention,
     });
     write(
         &out.join("results.csv"),

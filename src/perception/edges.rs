@@ -218,7 +218,11 @@ fn storage(
 
 /// Jump flooding packs a pixel's coordinates into 16 bits each, and the colour must fit
 /// one storage binding.
-fn check_edge_image(gpu: &GpuContext, w: usize, h: usize) -> Result<(), PerceptionError> {
+pub(super) fn check_edge_image(
+    gpu: &GpuContext,
+    w: usize,
+    h: usize,
+) -> Result<(), PerceptionError> {
     if w == 0 || h == 0 || w > 0xffff || h > 0xffff {
         return Err(PerceptionError::Input(format!(
             "the edge kernels take images of 1 to 65535 pixels a side, not {w} x {h}"
@@ -238,17 +242,17 @@ fn check_edge_image(gpu: &GpuContext, w: usize, h: usize) -> Result<(), Percepti
 
 /// The edge kernels' storage: inputs, the gradient, two ping-pong buffers (`a`, `b`)
 /// and the distance map.
-struct EdgeBuffers {
+pub(super) struct EdgeBuffers {
     colour: wgpu::Buffer,
     depth: wgpu::Buffer,
     gradient: wgpu::Buffer,
-    a: wgpu::Buffer,
-    b: wgpu::Buffer,
+    pub(super) a: wgpu::Buffer,
+    pub(super) b: wgpu::Buffer,
     distance: wgpu::Buffer,
 }
 
 impl EdgeBuffers {
-    fn upload(gpu: &GpuContext, inp: &EdgeInputs) -> EdgeBuffers {
+    pub(super) fn upload(gpu: &GpuContext, inp: &EdgeInputs) -> EdgeBuffers {
         use wgpu::BufferUsages as U;
         let n = inp.width * inp.height;
         let colour: Vec<[f32; 4]> = (0..n)
@@ -276,14 +280,14 @@ impl EdgeBuffers {
             ),
             depth: storage(gpu, "edge depth", bytemuck::cast_slice(&depth), U::empty()),
             gradient: zeroed("edge gradient", 2, U::empty()),
-            a: zeroed("edge ping", 1, U::COPY_SRC),
+            a: zeroed("edge ping", 1, U::COPY_SRC | U::COPY_DST),
             b: zeroed("edge pong", 1, U::COPY_SRC),
             distance: zeroed("edge distance", 1, U::COPY_SRC),
         }
     }
 
     /// A pass's bind group: it reads `a` and writes `b` (`a_to_b`), or the other way.
-    fn group(
+    pub(super) fn group(
         &self,
         gpu: &GpuContext,
         layout: &wgpu::BindGroupLayout,
@@ -312,12 +316,17 @@ impl EdgeBuffers {
     }
 }
 
-fn edge_params(gpu: &GpuContext, inp: &EdgeInputs, jump: u32) -> wgpu::Buffer {
+pub(super) fn edge_params(
+    gpu: &GpuContext,
+    inp: &EdgeInputs,
+    jump: u32,
+    by_similarity: bool,
+) -> wgpu::Buffer {
     let p = GpuEdgeParams {
         width: inp.width as u32,
         height: inp.height as u32,
         jump,
-        pad: 0,
+        by_similarity: by_similarity as u32,
         high: inp.high,
         low: 0.5 * inp.high,
         depth_step: inp.depth_step,
@@ -332,7 +341,7 @@ fn edge_params(gpu: &GpuContext, inp: &EdgeInputs, jump: u32) -> wgpu::Buffer {
 }
 
 /// One compute pass of `steps` (kernel name, bind group), each over the whole image.
-fn record_passes(
+pub(super) fn record_passes(
     encoder: &mut wgpu::CommandEncoder,
     kernels: &GeometryKernels,
     steps: &[(&str, &wgpu::BindGroup)],
@@ -385,7 +394,7 @@ pub fn edges_on_gpu(
         readback("edge states readback"),
         readback("edge distance readback"),
     );
-    let fixed = edge_params(gpu, inp, 1);
+    let fixed = edge_params(gpu, inp, 1, false);
     let (ab, ba) = (
         bufs.group(gpu, layout, &fixed, true),
         bufs.group(gpu, layout, &fixed, false),
@@ -401,7 +410,10 @@ pub fn edges_on_gpu(
     record_passes(&mut encoder, kernels, &steps, size);
     encoder.copy_buffer_to_buffer(&bufs.b, 0, &states_out, 0, n as u64 * 4);
     // Seeds into a, then each jump flips; the last result is read by the distance.
-    let jump_params: Vec<wgpu::Buffer> = JUMPS.iter().map(|&j| edge_params(gpu, inp, j)).collect();
+    let jump_params: Vec<wgpu::Buffer> = JUMPS
+        .iter()
+        .map(|&j| edge_params(gpu, inp, j, false))
+        .collect();
     let jump_groups: Vec<wgpu::BindGroup> = jump_params
         .iter()
         .enumerate()

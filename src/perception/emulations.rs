@@ -339,6 +339,7 @@ mod tests {
             placement: Placement::Resting,
             support_heights: None,
             stands_for: stands_for.map(str::to_string),
+            attended: crate::perception::attention::Attended::Unstated,
         }
     }
 
@@ -392,6 +393,7 @@ mod tests {
             not_found: Vec::new(),
             hypotheses: 0,
             emulations: Vec::new(),
+            attention: Vec::new(),
         };
         let w = weigh_emulations(&emulations, &ex, 0, 1000);
         // By hand: log w = ln prior + (llr - 2 effort) / 25.

@@ -11,6 +11,7 @@ use super::bop::BopCamera;
 use super::edges::{EdgeInputs, EdgeMaps, colour_gradient, edges_on_cpu, edges_on_gpu};
 use super::metrics::PinholeK;
 use super::observation::camera_of;
+use super::regions::{Regions, regions_on_cpu, regions_on_gpu};
 use crate::render::GpuContext;
 use crate::render::geometry::GeometryKernels;
 use crate::scene::Camera;
@@ -450,9 +451,11 @@ const MIN_BLOB: usize = 30;
 /// figure-ground split): depth gives the plane, the plane's pixels give the support's
 /// colour, the colour test and depth give the figure.
 pub fn figure_ground(obs: &Observation) -> Evidence {
-    let Ok(ev) = figure_ground_with(obs, |inp| {
-        Ok::<_, std::convert::Infallible>(edges_on_cpu(inp))
-    });
+    let Ok(ev) = figure_ground_with(
+        obs,
+        |inp| Ok::<_, std::convert::Infallible>(regions_on_cpu(inp)),
+        |inp| Ok(edges_on_cpu(inp)),
+    );
     ev
 }
 
@@ -462,7 +465,11 @@ pub fn figure_ground_on_gpu(
     kernels: &GeometryKernels,
     obs: &Observation,
 ) -> Result<Evidence, PerceptionError> {
-    figure_ground_with(obs, |inp| edges_on_gpu(gpu, kernels, inp))
+    figure_ground_with(
+        obs,
+        |inp| regions_on_gpu(gpu, kernels, inp),
+        |inp| edges_on_gpu(gpu, kernels, inp),
+    )
 }
 
 /// The support surface's pixels, one connected region: at the support's height where
@@ -517,6 +524,7 @@ fn support_region(ground: &[bool], w: usize, h: usize) -> Vec<bool> {
 
 fn figure_ground_with<E>(
     obs: &Observation,
+    region_stage: impl FnOnce(&EdgeInputs) -> Result<Regions, E>,
     edge_stage: impl FnOnce(&EdgeInputs) -> Result<EdgeMaps, E>,
 ) -> Result<Evidence, E> {
     let (w, h) = (obs.width, obs.height);
@@ -556,25 +564,30 @@ fn figure_ground_with<E>(
             }
         })
         .collect();
-    let figure = figure_mask(obs, support_height, &ground, &support, &colour_llr);
-    let mut blobs: Vec<Blob> = components(&figure, w, true)
+    let seen_figure = figure_mask(obs, support_height, &ground, &support, &colour_llr);
+    let high = edge_threshold(&colour_gradient(&blurred, w, h), &ground);
+    let inputs = |figure| EdgeInputs {
+        width: w,
+        height: h,
+        blurred: &blurred,
+        figure,
+        depth: obs.depth.as_deref(),
+        high,
+        depth_step: DEPTH_EDGE,
+        cap: EDGE_DISTANCE_CAP,
+    };
+    // Gestalt grouping: the figure closed, grouped into regions by proximity and
+    // similarity; the regions that stand out are the figure, and its blobs.
+    let regions = region_stage(&inputs(&seen_figure))?;
+    let figure = regions.standing_out(MIN_BLOB);
+    let mut blobs: Vec<Blob> = regions
+        .members()
         .into_iter()
         .filter(|c| c.len() >= MIN_BLOB)
         .map(|c| blob_of(obs, &c))
         .collect();
     blobs.sort_by_key(|b| std::cmp::Reverse(b.pixels));
-    let high = edge_threshold(&colour_gradient(&blurred, w, h), &ground);
-    let edge_distance = edge_stage(&EdgeInputs {
-        width: w,
-        height: h,
-        blurred: &blurred,
-        figure: &figure,
-        depth: obs.depth.as_deref(),
-        high,
-        depth_step: DEPTH_EDGE,
-        cap: EDGE_DISTANCE_CAP,
-    })?
-    .distance;
+    let edge_distance = edge_stage(&inputs(&figure))?.distance;
     Ok(Evidence {
         edge_distance,
         support_height,

@@ -12,6 +12,7 @@
 //! joining the explained world the next is rendered into (explaining away, occlusion).
 
 use super::PerceptionError;
+use super::attention::{Attended, Particle, attention_map};
 use super::evidence::{Evidence, Observation};
 use super::fit_score::{FitScoreInputs, render_and_score};
 use super::sensor::{PixelModel, PixelPrediction};
@@ -117,6 +118,8 @@ pub struct Target {
     /// For an entity the imagination added, what it stands for ("the vessel of
     /// fluid_1"): the graphs the narrative leaves open differ in what fills it.
     pub stands_for: Option<String>,
+    /// What the narrative's observing events say of it ([`super::attention`]).
+    pub attended: Attended,
 }
 
 /// Which evidence the score uses (the ablations of the issue's acceptance).
@@ -140,6 +143,9 @@ pub struct FitParams {
     pub refine_steps: usize,
     /// Which evidence the score uses.
     pub scoring: Scoring,
+    /// Whether the second round weighs each pixel's evidence by the attention
+    /// ([`super::attention`]); false: every pixel alike (the ablation).
+    pub attention: bool,
 }
 
 impl Default for FitParams {
@@ -149,6 +155,7 @@ impl Default for FitParams {
             refine_hypotheses: 32,
             refine_steps: 3,
             scoring: Scoring::Full,
+            attention: true,
         }
     }
 }
@@ -204,6 +211,9 @@ pub struct Explanation {
     /// The emulations fitted (the graphs the narrative leaves open that differ in what
     /// is to be seen), weighed by the data; empty when the targets came from one graph.
     pub emulations: Vec<super::emulations::EmulationWeight>,
+    /// Per image pixel, the attention the second round weighed its evidence by
+    /// ([`super::attention::attention_map`]); empty where none was drawn.
+    pub attention: Vec<f32>,
 }
 
 /// Fewest visible pixels, and least log-likelihood ratio, of a found entity.
@@ -239,6 +249,8 @@ pub struct PoseScorer<'a> {
     support_node: u32,
     /// The GPU score's per-pixel evidence, prepared for one scoring.
     inputs: Option<(Scoring, FitScoreInputs)>,
+    /// Per image pixel, the attention its evidence is weighed by (None: 1 everywhere).
+    attention: Option<Vec<f32>>,
 }
 
 impl<'a> PoseScorer<'a> {
@@ -321,7 +333,18 @@ impl<'a> PoseScorer<'a> {
             node_glass,
             support_node,
             inputs: None,
+            attention: None,
         })
+    }
+
+    /// Weighs each image pixel's evidence by `attention` (full frame; None: 1).
+    pub fn set_attention(&mut self, attention: Option<&[f32]>) {
+        self.attention = attention.map(<[f32]>::to_vec);
+        self.inputs = None;
+    }
+
+    fn attention_at(&self, s: usize) -> f32 {
+        self.attention.as_ref().map_or(1.0, |a| a[s])
     }
 
     /// (log-likelihood ratio, visible pixels) of each pose, in order, scored on the GPU.
@@ -469,7 +492,12 @@ impl<'a> PoseScorer<'a> {
                 } else {
                     0.0
                 };
-                f(s, term, edge);
+                let a = if scoring == Scoring::Full {
+                    self.attention_at(s)
+                } else {
+                    1.0
+                };
+                f(s, term * a, edge * a);
             }
         }
     }
@@ -483,21 +511,51 @@ impl<'a> PoseScorer<'a> {
         scoring: Scoring,
         pose: Affine3A,
     ) -> Result<Vec<f32>, PerceptionError> {
+        let (images, roi) = self.render_one(pose)?;
+        let mut out = vec![0.0; obs.width * obs.height];
+        for img in &images {
+            self.for_each_pixel_term(obs, ev, scoring, img, roi, |s, term, edge| {
+                out[s] = term + edge;
+            });
+        }
+        Ok(out)
+    }
+
+    /// The image pixels the moving object at `pose` is seen at, full frame.
+    pub fn silhouette(
+        &mut self,
+        obs: &Observation,
+        pose: Affine3A,
+    ) -> Result<Vec<bool>, PerceptionError> {
+        let (images, roi) = self.render_one(pose)?;
+        let (w, h) = (obs.width as u32, obs.height as u32);
+        let mut out = vec![false; obs.width * obs.height];
+        for img in &images {
+            for j in 0..img.height {
+                for i in 0..img.width {
+                    if img.instance[(j * img.width + i) as usize] == self.moved_node {
+                        let (x, y) = roi.image_pixel(i, j, w, h);
+                        out[(y * w + x) as usize] = true;
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The targets of one hypothesis at `pose`, over its fitted region of interest.
+    fn render_one(&mut self, pose: Affine3A) -> Result<(Vec<GeometryImage>, Roi), PerceptionError> {
         let roi = self.stage.fitted_roi(&[pose], 2, 1);
         self.stage
             .set_hypotheses(self.gpu, self.kernels, &[pose], None, roi)?;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.stage.record_render(self.kernels, &mut enc)?;
         self.gpu.queue.submit([enc.finish()]);
-        let mut out = vec![0.0; obs.width * obs.height];
+        let mut images = Vec::new();
         for t in self.stage.targets() {
-            for img in t.read(self.gpu)? {
-                self.for_each_pixel_term(obs, ev, scoring, &img, roi, |s, term, edge| {
-                    out[s] = term + edge;
-                });
-            }
+            images.extend(t.read(self.gpu)?);
         }
-        Ok(out)
+        Ok((images, roi))
     }
 
     /// The hypothesis-free part of the score per image pixel, and the constants, for
@@ -528,6 +586,7 @@ impl<'a> PoseScorer<'a> {
                     } else {
                         0.0
                     },
+                    attention: if full { self.attention_at(s) } else { 1.0 },
                 }
             })
             .collect();
@@ -1145,6 +1204,11 @@ pub fn explain_observation(
     let first = first_round(&mut stages, obs, ev, &order, models, support, params)?;
     total += first.hypotheses;
     let options = first.options;
+    let attention = if params.attention {
+        first_round_attention(&mut stages, obs, ev, &order, &options, models, support)?
+    } else {
+        Vec::new()
+    };
     let chosen = best_assignment(&order, &options, models, support);
     let mut placed: Vec<(usize, Affine3A)> = Vec::new();
     let mut found = Vec::new();
@@ -1179,6 +1243,7 @@ pub fn explain_observation(
             support,
             use_support,
             placed: &placed_models,
+            attention: &attention,
         };
         let (fitted, hypotheses) =
             second_round(gpu, kernels, &world, t, options[n][pick], models, params, n)?;
@@ -1203,7 +1268,55 @@ pub fn explain_observation(
         not_found,
         hypotheses: total,
         emulations: Vec::new(),
+        attention,
     })
+}
+
+/// The attention of the second round, from the first round's particles (every
+/// target's distinct places, their silhouettes rendered by the target's own scorers) and
+/// the support's region where the robot looks at it; empty (every pixel alike) when the
+/// narrative says nothing of looking.
+fn first_round_attention(
+    stages: &mut [Vec<PoseScorer>],
+    obs: &Observation,
+    ev: &Evidence,
+    order: &[&Target],
+    options: &[TargetOptions],
+    models: &[ObjectModel],
+    support: f32,
+) -> Result<Vec<f32>, PerceptionError> {
+    if order.iter().all(|t| t.attended == Attended::Unstated) {
+        return Ok(Vec::new());
+    }
+    let looked_region: Option<Vec<bool>> = order
+        .iter()
+        .any(|t| t.attended == Attended::OnLooked)
+        .then(|| {
+            (0..ev.support.len())
+                .map(|i| ev.support[i] || ev.figure[i])
+                .collect()
+        });
+    let mut particles = Vec::new();
+    for (n, t) in order.iter().enumerate() {
+        for (c, o) in &options[n] {
+            let k = t
+                .candidates
+                .iter()
+                .position(|x| x == c)
+                .expect("a candidate");
+            let pose = o.pose.pose(&models[*c], t.placement, support);
+            particles.push(Particle {
+                target: n,
+                looked: t.attended == Attended::Looked,
+                covers: stages[n][k].silhouette(obs, pose)?,
+            });
+        }
+    }
+    Ok(attention_map(
+        obs.width * obs.height,
+        looked_region.as_deref(),
+        &particles,
+    ))
 }
 
 /// Per image pixel, the log-likelihood ratio the explanation's objects earn there, each
@@ -1223,6 +1336,7 @@ pub fn evidence_map(
     for f in &ex.found {
         let m = &models[f.model];
         let mut scorer = PoseScorer::new(gpu, kernels, obs, ev.support_height, &placed, m)?;
+        scorer.set_attention((!ex.attention.is_empty()).then_some(&ex.attention[..]));
         let pixels = scorer.pixel_evidence(obs, ev, scoring, f.world_from_object)?;
         for (a, b) in map.iter_mut().zip(pixels) {
             if b != 0.0 {
@@ -1244,6 +1358,8 @@ struct ExplainedWorld<'a> {
     use_support: Option<f32>,
     /// The entities explained before this one.
     placed: &'a [(&'a ObjectModel, Affine3A)],
+    /// Per image pixel, the attention the evidence is weighed by (empty: 1).
+    attention: &'a [f32],
 }
 
 /// The second round of target number `n`: the place the assignment chose for it,
@@ -1275,6 +1391,7 @@ fn second_round(
         let m = &models[c];
         let mut stage =
             PoseScorer::new(gpu, kernels, world.obs, world.use_support, world.placed, m)?;
+        stage.set_attention((!world.attention.is_empty()).then_some(world.attention));
         let seed = params.seed ^ 0x5eed ^ ((n as u64) << 32) ^ ((k as u64) << 16);
         let starts: Vec<PoseParams> = if m.symmetric_about_up {
             vec![first.pose]
@@ -1522,6 +1639,7 @@ mod tests {
             },
             support_heights: None,
             stands_for: imagined.then(|| format!("the vessel of {entity}")),
+            attended: Attended::Unstated,
         };
         let targets = vec![
             // An imagined vessel that may be a vial or a tray: as small as a vial.
@@ -1566,6 +1684,7 @@ mod tests {
             placement: Placement::Resting,
             support_heights: None,
             stands_for: None,
+            attended: Attended::Unstated,
         };
         let (a, b) = (target("a"), target("b"));
         let order = vec![&a, &b];

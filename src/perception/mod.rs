@@ -4,12 +4,14 @@
 //! pose errors (`metrics`), average recall (`evaluate`), datasets on disk (`dataset`),
 //! BOP-to-renderer conversions (`observation`), the project's models in BOP form
 //! (`models`); the observation's figure-ground split (`evidence`) and Gestalt edges
-//! (`edges`, on the GPU), the fit of the
+//! (`edges`, on the GPU) after its grouping into regions with closure (`regions`, on the
+//! GPU), the fit of the
 //! narrative's entities into it (`fit`, [`fit::explain_observation`]), the emulations a
 //! narrative leaves open weighed by the data (`emulations`,
 //! [`emulations::explain_emulations`]), one image to estimates and explanations
 //! (`perceive`) and the `perceive` and `eval` commands (`commands`).
 
+pub mod attention;
 pub mod bop;
 pub mod commands;
 pub mod dataset;
@@ -24,6 +26,7 @@ pub mod metrics;
 pub mod models;
 pub mod observation;
 pub mod perceive;
+pub mod regions;
 pub mod sensor;
 pub mod synthetic;
 

@@ -3,6 +3,7 @@
 //! explanation, and a whole dataset evaluated.
 
 use super::PerceptionError;
+use super::attention::Attended;
 use super::bop::{BopCamera, Estimate, read_json};
 use super::evaluate::{EvalModel, Recalls, average_recall};
 use super::evidence::{Observation, figure_ground_on_gpu};
@@ -120,6 +121,7 @@ pub fn targets_of_graph(kb: &Knowledge, g: &SceneGraph, models: &[ObjectModel]) 
         .filter(|e| !e.inferred)
         .map(|e| e.class_iri.as_str())
         .collect();
+    let attended = attended_entities(kb, g);
     for e in &g.entities {
         let vessel_of = e.inferred_for.as_ref().filter(|_| e.inferred);
         // A fluid is seen through its vessel.
@@ -170,9 +172,45 @@ pub fn targets_of_graph(kb: &Knowledge, g: &SceneGraph, models: &[ObjectModel]) 
             placement,
             support_heights,
             stands_for: vessel_of.map(|f| format!("the vessel of {f}")),
+            attended: match &attended {
+                None => Attended::Unstated,
+                Some(a) if a.contains(&e.id) => Attended::Looked,
+                Some(a) if g.ancestors(&e.id).iter().any(|p| a.contains(p)) => Attended::OnLooked,
+                Some(_) => Attended::Elsewhere,
+            },
         });
     }
     out
+}
+
+/// What the robot looks at: the objects of the narrative's observing events and what
+/// their agents hold; None when it says nothing of looking.
+fn attended_entities(kb: &Knowledge, g: &SceneGraph) -> Option<Vec<String>> {
+    let np = crate::context::knowledge::np;
+    let looking: Vec<_> = g
+        .events
+        .iter()
+        .filter(|ev| kb.is_a(&ev.class_iri, &np("Observing")))
+        .collect();
+    if looking.is_empty() {
+        return None;
+    }
+    let agents: Vec<&String> = looking
+        .iter()
+        .filter_map(|ev| ev.participants.get("agent"))
+        .collect();
+    let mut out: Vec<String> = looking
+        .iter()
+        .filter_map(|ev| ev.participants.get("object").cloned())
+        .collect();
+    out.extend(g.entities.iter().filter_map(|e| {
+        let holder = crate::context::spatial::held_by(kb, g, &e.id)?;
+        agents
+            .iter()
+            .any(|a| a.as_str() == holder)
+            .then(|| e.id.clone())
+    }));
+    Some(out)
 }
 
 /// One image perceived: its explanation and BOP estimates (score: the fit's

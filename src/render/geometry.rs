@@ -25,7 +25,12 @@ pub fn geometry_source(kernel: &str) -> String {
         "splat" => include_str!("../../shaders/splat.wgsl"),
         "raster" => include_str!("../../shaders/raster.wgsl"),
         "fit_score" => include_str!("../../shaders/fit_score.wgsl"),
-        "edges" => include_str!("../../shaders/edges.wgsl"),
+        // The grouping kernels share the edge kernels' bindings and helpers.
+        "edges" => concat!(
+            include_str!("../../shaders/edges.wgsl"),
+            "\n",
+            include_str!("../../shaders/regions.wgsl")
+        ),
         _ => include_str!("../../shaders/score.wgsl"),
     };
     [
@@ -167,8 +172,9 @@ pub struct GeometryKernels {
         wgpu::ComputePipeline,
         wgpu::BindGroupLayout,
     ),
-    /// Perception's observation edges: colour_gradient, classify_edges, grow_edges,
-    /// seed_edges, jump_flood, distance_to_edge and their shared layout.
+    /// Perception's observation grouping and edges (seed_ground, seed_regions,
+    /// join_regions; colour_gradient, classify_edges, grow_edges,
+    /// seed_edges, jump_flood, distance_to_edge) and their shared layout.
     pub(crate) edges: (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout),
 }
 
@@ -252,7 +258,10 @@ fn kernel_with_layout(
 }
 
 /// The edge kernels' entry points, in the order they run (`GeometryKernels::edges`).
-pub(crate) const EDGE_ENTRY_POINTS: [&str; 6] = [
+pub(crate) const EDGE_ENTRY_POINTS: [&str; 9] = [
+    "seed_ground",
+    "seed_regions",
+    "join_regions",
     "colour_gradient",
     "classify_edges",
     "grow_edges",

@@ -215,6 +215,8 @@ pub struct GpuFitPixel {
     pub colour: f32,
     /// Edge evidence, added where the moving object's outline passes.
     pub outline: f32,
+    /// The attention the pixel's evidence is weighed by (`perception::attention`).
+    pub attention: f32,
 }
 
 /// WGSL `FitConstants` (`shaders/fit_score.wgsl`): the moving object and the sensor
@@ -284,8 +286,8 @@ pub struct GpuEdgeParams {
     pub height: u32,
     /// Jump flooding's step of this pass, pixels.
     pub jump: u32,
-    /// Padding.
-    pub pad: u32,
+    /// The region kernels: 1 joins alike neighbours only, 0 any neighbours.
+    pub by_similarity: u32,
     /// Colour gradient of a sure edge.
     pub high: f32,
     /// Colour gradient a sure edge continues through.
