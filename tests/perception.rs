@@ -697,28 +697,41 @@ fn the_data_decides_what_a_vaguer_word_names() {
     );
 }
 
+/// The first image of each of the dataset's five conditions, loaded.
+fn first_image_of_each_condition() -> Vec<(String, naivphys::perception::evidence::Observation)> {
+    let d = dataset();
+    let conditions: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
+            .unwrap();
+    let mut out: Vec<(String, naivphys::perception::evidence::Observation)> = Vec::new();
+    for im in &d.images {
+        let condition = conditions[im.scene_id.to_string()].as_str().unwrap();
+        if out.iter().all(|(c, _)| c != condition) {
+            let obs = naivphys::perception::evidence::Observation::load(
+                &im.rgb,
+                im.depth.as_deref(),
+                &im.camera,
+            )
+            .unwrap();
+            out.push((condition.to_string(), obs));
+        }
+    }
+    assert_eq!(out.len(), 5);
+    out
+}
+
 #[test]
 fn the_gpu_edges_are_the_cpu_reference() {
     use naivphys::perception::edges::{
         EDGE_SURE, EdgeInputs, colour_gradient, edges_on_cpu, edges_on_gpu,
     };
     use naivphys::perception::evidence::{
-        EDGE_DISTANCE_CAP, Observation, box_blur, edge_threshold, figure_ground,
-        figure_ground_on_gpu,
+        EDGE_DISTANCE_CAP, box_blur, edge_threshold, figure_ground, figure_ground_on_gpu,
     };
     use naivphys::render::geometry::GeometryKernels;
-    let d = dataset();
     let kernels = GeometryKernels::new(common::gpu());
-    let conditions: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
-            .unwrap();
-    let mut seen = std::collections::BTreeSet::new();
-    for im in &d.images {
-        let condition = conditions[im.scene_id.to_string()].as_str().unwrap();
-        if !seen.insert(condition) {
-            continue;
-        }
-        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+    for (condition, obs) in first_image_of_each_condition() {
+        let condition = condition.as_str();
         let ev = figure_ground(&obs);
         let (w, h) = (obs.width, obs.height);
         let blurred = box_blur(&obs.rgb, w, h, 2);
@@ -765,7 +778,6 @@ fn the_gpu_edges_are_the_cpu_reference() {
         assert_eq!(on_gpu.edge_distance, gpu.distance, "{condition}");
         assert_eq!(on_gpu.figure, ev.figure);
     }
-    assert_eq!(seen.len(), 5, "{seen:?}");
 }
 
 /// The narrative's attention: what the robot holds while it looks, what rests on or in
@@ -818,22 +830,13 @@ fn the_narrative_attends_to_what_the_robot_looks_at() {
 fn the_gpu_regions_are_the_cpu_reference() {
     use naivphys::perception::edges::{EdgeInputs, colour_gradient};
     use naivphys::perception::evidence::{
-        EDGE_DISTANCE_CAP, Observation, box_blur, edge_threshold, figure_ground,
+        EDGE_DISTANCE_CAP, box_blur, edge_threshold, figure_ground,
     };
     use naivphys::perception::regions::{regions_on_cpu, regions_on_gpu};
     use naivphys::render::geometry::GeometryKernels;
-    let d = dataset();
     let kernels = GeometryKernels::new(common::gpu());
-    let conditions: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
-            .unwrap();
-    let mut seen = std::collections::BTreeSet::new();
-    for im in &d.images {
-        let condition = conditions[im.scene_id.to_string()].as_str().unwrap();
-        if !seen.insert(condition) {
-            continue;
-        }
-        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+    for (condition, obs) in first_image_of_each_condition() {
+        let condition = condition.as_str();
         let ev = figure_ground(&obs);
         let (w, h) = (obs.width, obs.height);
         let blurred = box_blur(&obs.rgb, w, h, 2);
@@ -891,7 +894,6 @@ fn the_gpu_regions_are_the_cpu_reference() {
         assert_eq!(filled, enclosed.len(), "{condition}");
         assert!(regions >= 2, "{condition}: {regions} regions");
     }
-    assert_eq!(seen.len(), 5, "{seen:?}");
 }
 
 /// A fluid the narrative mentions needs a vessel it does not name: the graphs differ in
