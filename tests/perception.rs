@@ -16,6 +16,16 @@ fn dataset() -> BopDataset {
     load_dataset(&root).unwrap()
 }
 
+/// The dataset's object models as the fit reads them.
+fn dataset_models(
+    d: &BopDataset,
+    k: &naivphys::ontology::WorldOntology,
+) -> Vec<naivphys::perception::fit::ObjectModel> {
+    let kb = naivphys::context::Knowledge::new(k);
+    let eval = naivphys::perception::dataset::load_models(&d.root.join("models")).unwrap();
+    naivphys::perception::perceive::load_object_models(&d.root.join("models"), &eval, &kb).unwrap()
+}
+
 fn is_glass(d: &BopDataset, obj: u32) -> bool {
     d.classes.as_ref().unwrap()[obj.to_string()]["material"] == "glass"
 }
@@ -265,13 +275,9 @@ fn scoring_setup() -> (
     naivphys::render::geometry::GeometryKernels,
     serde_json::Value,
 ) {
-    use naivphys::perception::dataset::load_models;
-    use naivphys::perception::perceive::load_object_models;
     let d = dataset();
     let k = ontology();
-    let kb = naivphys::context::Knowledge::new(&k);
-    let eval = load_models(&d.root.join("models")).unwrap();
-    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let models = dataset_models(&d, &k);
     let kernels = naivphys::render::geometry::GeometryKernels::new(common::gpu());
     let conditions =
         serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
@@ -309,19 +315,13 @@ fn eval_recognises_and_poses_the_test_sets_objects() {
 /// observation finds poses that score near zero against this image's ground truth.
 #[test]
 fn a_shuffled_observation_explains_nothing() {
-    use naivphys::context::Knowledge;
-    use naivphys::perception::dataset::load_models;
     use naivphys::perception::evidence::Observation;
     use naivphys::perception::fit::FitParams;
-    use naivphys::perception::perceive::{
-        load_object_models, perceive_image, targets_from_narrative,
-    };
+    use naivphys::perception::perceive::{perceive_image, targets_from_narrative};
     use naivphys::render::geometry::GeometryKernels;
     let d = dataset();
     let k = ontology();
-    let kb = Knowledge::new(&k);
-    let eval = load_models(&d.root.join("models")).unwrap();
-    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let models = dataset_models(&d, &k);
     let kernels = GeometryKernels::new(common::gpu());
     let firsts: Vec<_> = d
         .images
@@ -471,7 +471,7 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
             // halves; with the left half at 0.5 the GPU still gives the CPU's scores.
             let n = obs.width * obs.height;
             let full = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
-            scorer.set_attention(Some(&vec![0.5; n]));
+            scorer.set_attention(&vec![0.5; n]);
             let half = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
             for (a, b) in full.iter().zip(&half) {
                 assert_eq!(a.1, b.1);
@@ -489,7 +489,7 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
                     }
                 })
                 .collect();
-            scorer.set_attention(Some(&split));
+            scorer.set_attention(&split);
             let gpu = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
             let cpu = scorer
                 .score_on_cpu(&obs, &ev, Scoring::Full, &poses)
@@ -503,7 +503,7 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
                     b.0
                 );
             }
-            scorer.set_attention(None);
+            scorer.set_attention(&[]);
             checked.1 += m.glass as usize;
             checked.2 += 1;
         }
@@ -597,19 +597,15 @@ fn explained_glass_hides_nothing_from_the_hypotheses() {
 /// explanation says why the large one lost.
 #[test]
 fn the_data_decides_what_a_vaguer_word_names() {
-    use naivphys::context::Knowledge;
-    use naivphys::perception::dataset::load_models;
     use naivphys::perception::evidence::Observation;
     use naivphys::perception::fit::FitParams;
     use naivphys::perception::perceive::{
-        explanation_json, load_object_models, perceive_image, targets_from_narrative,
+        explanation_json, perceive_image, targets_from_narrative,
     };
     use naivphys::render::geometry::GeometryKernels;
     let d = dataset();
     let k = ontology();
-    let kb = Knowledge::new(&k);
-    let eval = load_models(&d.root.join("models")).unwrap();
-    let mut models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let mut models = dataset_models(&d, &k);
     let generic = models
         .iter()
         .position(|m| m.class == "rinse fluid bottle")
@@ -785,14 +781,10 @@ fn the_gpu_edges_are_the_cpu_reference() {
 /// looking.
 #[test]
 fn the_narrative_attends_to_what_the_robot_looks_at() {
-    use naivphys::context::Knowledge;
-    use naivphys::perception::dataset::load_models;
-    use naivphys::perception::perceive::{load_object_models, targets_from_narrative};
+    use naivphys::perception::perceive::targets_from_narrative;
     let d = dataset();
     let k = ontology();
-    let kb = Knowledge::new(&k);
-    let eval = load_models(&d.root.join("models")).unwrap();
-    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let models = dataset_models(&d, &k);
     use naivphys::perception::attention::Attended;
     let attended = |text: &str| -> Vec<(String, Attended)> {
         let mut t: Vec<(String, Attended)> = targets_from_narrative(text, &k, &models, 0)
@@ -901,18 +893,14 @@ fn the_gpu_regions_are_the_cpu_reference() {
 /// fitted together, the data shows the flask standing where no named object is.
 #[test]
 fn the_data_decides_which_vessel_holds_a_fluid() {
-    use naivphys::context::Knowledge;
-    use naivphys::perception::dataset::load_models;
     use naivphys::perception::emulations::{emulations_from_narrative, explain_emulations};
     use naivphys::perception::evidence::Observation;
     use naivphys::perception::fit::FitParams;
-    use naivphys::perception::perceive::{explanation_json, load_object_models};
+    use naivphys::perception::perceive::explanation_json;
     use naivphys::render::geometry::GeometryKernels;
     let d = dataset();
     let k = ontology();
-    let kb = Knowledge::new(&k);
-    let eval = load_models(&d.root.join("models")).unwrap();
-    let models = load_object_models(&d.root.join("models"), &eval, &kb).unwrap();
+    let models = dataset_models(&d, &k);
     let flask = models.iter().find(|m| m.class == "flask").unwrap().obj_id;
     let im = d
         .images
@@ -966,17 +954,15 @@ fn the_data_decides_which_vessel_holds_a_fluid() {
 /// imagines it, and explains the image by the emulations of its own context.
 #[test]
 fn the_emulator_explains_an_observation_of_its_context() {
-    use naivphys::context::Knowledge;
     use naivphys::emulator::{ObservationInput, StepInput};
-    use naivphys::perception::dataset::load_models;
+
     use naivphys::perception::evidence::Observation;
     use naivphys::perception::fit::FitParams;
-    use naivphys::perception::perceive::load_object_models;
+
     use naivphys::{Emulator, EmulatorConfig};
     let d = dataset();
     let k = ontology();
-    let eval = load_models(&d.root.join("models")).unwrap();
-    let models = load_object_models(&d.root.join("models"), &eval, &Knowledge::new(&k)).unwrap();
+    let models = dataset_models(&d, &k);
     let im = d
         .images
         .iter()

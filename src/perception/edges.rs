@@ -383,12 +383,11 @@ pub fn edges_on_gpu(
     let bufs = EdgeBuffers::upload(gpu, inp);
     let layout = &kernels.edges.1;
     let readback = |label: &str| {
-        gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size: n as u64 * 4,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
+        gpu.buffer(
+            label,
+            n as u64 * 4,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        )
     };
     let (states_out, distance_out) = (
         readback("edge states readback"),

@@ -337,9 +337,10 @@ impl<'a> PoseScorer<'a> {
         })
     }
 
-    /// Weighs each image pixel's evidence by `attention` (full frame; None: 1).
-    pub fn set_attention(&mut self, attention: Option<&[f32]>) {
-        self.attention = attention.map(<[f32]>::to_vec);
+    /// Weighs each image pixel's evidence by `attention` (full frame; empty: every
+    /// pixel alike).
+    pub fn set_attention(&mut self, attention: &[f32]) {
+        self.attention = (!attention.is_empty()).then(|| attention.to_vec());
         self.inputs = None;
     }
 
@@ -385,15 +386,7 @@ impl<'a> PoseScorer<'a> {
         poses: &[Affine3A],
     ) -> Result<Vec<(f64, usize)>, PerceptionError> {
         self.score_grouped(obs, poses, |me, batch, roi| {
-            me.stage
-                .set_hypotheses(me.gpu, me.kernels, batch, None, roi)?;
-            let mut enc = me.gpu.device.create_command_encoder(&Default::default());
-            me.stage.record_render(me.kernels, &mut enc)?;
-            me.gpu.queue.submit([enc.finish()]);
-            let mut images = Vec::new();
-            for t in me.stage.targets() {
-                images.extend(t.read(me.gpu)?);
-            }
+            let images = me.render_in(batch, roi)?;
             let me = &*me;
             Ok(images
                 .par_iter()
@@ -511,7 +504,7 @@ impl<'a> PoseScorer<'a> {
         scoring: Scoring,
         pose: Affine3A,
     ) -> Result<Vec<f32>, PerceptionError> {
-        let (images, roi) = self.render_one(pose)?;
+        let (images, roi) = self.render_poses(&[pose])?;
         let mut out = vec![0.0; obs.width * obs.height];
         for img in &images {
             self.for_each_pixel_term(obs, ev, scoring, img, roi, |s, term, edge| {
@@ -521,33 +514,51 @@ impl<'a> PoseScorer<'a> {
         Ok(out)
     }
 
-    /// The image pixels the moving object at `pose` is seen at, full frame.
-    pub fn silhouette(
+    /// Per pose, the image pixels the moving object is seen at, full frame: all poses
+    /// rendered in one submission.
+    pub fn silhouettes(
         &mut self,
         obs: &Observation,
-        pose: Affine3A,
-    ) -> Result<Vec<bool>, PerceptionError> {
-        let (images, roi) = self.render_one(pose)?;
+        poses: &[Affine3A],
+    ) -> Result<Vec<Vec<bool>>, PerceptionError> {
+        let (images, roi) = self.render_poses(poses)?;
         let (w, h) = (obs.width as u32, obs.height as u32);
-        let mut out = vec![false; obs.width * obs.height];
-        for img in &images {
-            for j in 0..img.height {
-                for i in 0..img.width {
-                    if img.instance[(j * img.width + i) as usize] == self.moved_node {
-                        let (x, y) = roi.image_pixel(i, j, w, h);
-                        out[(y * w + x) as usize] = true;
+        Ok(images
+            .iter()
+            .map(|img| {
+                let mut out = vec![false; obs.width * obs.height];
+                for j in 0..img.height {
+                    for i in 0..img.width {
+                        if img.instance[(j * img.width + i) as usize] == self.moved_node {
+                            let (x, y) = roi.image_pixel(i, j, w, h);
+                            out[(y * w + x) as usize] = true;
+                        }
                     }
                 }
-            }
-        }
-        Ok(out)
+                out
+            })
+            .collect())
     }
 
-    /// The targets of one hypothesis at `pose`, over its fitted region of interest.
-    fn render_one(&mut self, pose: Affine3A) -> Result<(Vec<GeometryImage>, Roi), PerceptionError> {
-        let roi = self.stage.fitted_roi(&[pose], 2, 1);
+    /// The targets of `poses`, one image per pose in order, over their fitted region of
+    /// interest, rendered in one submission.
+    fn render_poses(
+        &mut self,
+        poses: &[Affine3A],
+    ) -> Result<(Vec<GeometryImage>, Roi), PerceptionError> {
+        let roi = self.stage.fitted_roi(poses, 2, 1);
+        Ok((self.render_in(poses, roi)?, roi))
+    }
+
+    /// The targets of `poses` over `roi`, one image per pose in order, rendered in one
+    /// submission and read back.
+    fn render_in(
+        &mut self,
+        poses: &[Affine3A],
+        roi: Roi,
+    ) -> Result<Vec<GeometryImage>, PerceptionError> {
         self.stage
-            .set_hypotheses(self.gpu, self.kernels, &[pose], None, roi)?;
+            .set_hypotheses(self.gpu, self.kernels, poses, None, roi)?;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.stage.record_render(self.kernels, &mut enc)?;
         self.gpu.queue.submit([enc.finish()]);
@@ -555,7 +566,7 @@ impl<'a> PoseScorer<'a> {
         for t in self.stage.targets() {
             images.extend(t.read(self.gpu)?);
         }
-        Ok((images, roi))
+        Ok(images)
     }
 
     /// The hypothesis-free part of the score per image pixel, and the constants, for
@@ -1175,23 +1186,7 @@ pub fn explain_observation(
     params: &FitParams,
 ) -> Result<Explanation, PerceptionError> {
     let order = explanation_order(targets, models);
-    let use_support = ev.support_height;
-    // One stage per target and model for the first round, reused across supports.
-    let mut stages: Vec<Vec<PoseScorer>> = Vec::new();
-    for t in &order {
-        let mut row = Vec::new();
-        for &c in &t.candidates {
-            row.push(PoseScorer::new(
-                gpu,
-                kernels,
-                obs,
-                use_support,
-                &[],
-                &models[c],
-            )?);
-        }
-        stages.push(row);
-    }
+    let mut stages = first_round_scorers(gpu, kernels, obs, ev, &order, models)?;
     let mut total = 0;
     let (support, how) = match ev.support_height {
         Some(y) => (y, "the depth's dominant horizontal plane".to_string()),
@@ -1210,8 +1205,6 @@ pub fn explain_observation(
         Vec::new()
     };
     let chosen = best_assignment(&order, &options, models, support);
-    let mut placed: Vec<(usize, Affine3A)> = Vec::new();
-    let mut found = Vec::new();
     let mut not_found: Vec<NotFound> = targets
         .iter()
         .filter(|t| t.candidates.is_empty())
@@ -1220,6 +1213,69 @@ pub fn explain_observation(
             reason: format!("no model of the class '{}' to look for", t.class),
         })
         .collect();
+    let nothing_placed = ExplainedWorld {
+        obs,
+        ev,
+        support,
+        placed: &[],
+        attention: &attention,
+    };
+    let (found, hypotheses) = second_rounds(
+        (gpu, kernels),
+        &nothing_placed,
+        &order,
+        (&options, &chosen),
+        models,
+        params,
+        &mut not_found,
+    )?;
+    Ok(Explanation {
+        support: (support, how),
+        found,
+        not_found,
+        hypotheses: total + hypotheses,
+        emulations: Vec::new(),
+        attention,
+    })
+}
+
+/// One scorer per target and model for the first round (nothing explained yet), reused
+/// across the support heights tried without depth.
+fn first_round_scorers<'a>(
+    gpu: &'a GpuContext,
+    kernels: &'a GeometryKernels,
+    obs: &Observation,
+    ev: &Evidence,
+    order: &[&Target],
+    models: &[ObjectModel],
+) -> Result<Vec<Vec<PoseScorer<'a>>>, PerceptionError> {
+    order
+        .iter()
+        .map(|t| {
+            t.candidates
+                .iter()
+                .map(|&c| PoseScorer::new(gpu, kernels, obs, ev.support_height, &[], &models[c]))
+                .collect()
+        })
+        .collect()
+}
+
+/// The second rounds of the targets in `order`, each at the place the assignment
+/// `chosen` gave it among its first-round `options`, in `world` with those found before
+/// it placed: what was found and the hypotheses it cost; what was not goes to `not_found`
+/// with the reason.
+fn second_rounds(
+    (gpu, kernels): (&GpuContext, &GeometryKernels),
+    world: &ExplainedWorld,
+    order: &[&Target],
+    (options, chosen): (&[TargetOptions], &[Option<usize>]),
+    models: &[ObjectModel],
+    params: &FitParams,
+    not_found: &mut Vec<NotFound>,
+) -> Result<(Vec<Fitted>, usize), PerceptionError> {
+    let mut placed: Vec<(usize, Affine3A)> = Vec::new();
+    let mut found = Vec::new();
+    let mut total = 0;
     for (n, t) in order.iter().enumerate() {
         let Some(pick) = chosen[n] else {
             let best = options[n]
@@ -1238,12 +1294,8 @@ pub fn explain_observation(
         let placed_models: Vec<(&ObjectModel, Affine3A)> =
             placed.iter().map(|&(i, p)| (&models[i], p)).collect();
         let world = ExplainedWorld {
-            obs,
-            ev,
-            support,
-            use_support,
             placed: &placed_models,
-            attention: &attention,
+            ..*world
         };
         let (fitted, hypotheses) =
             second_round(gpu, kernels, &world, t, options[n][pick], models, params, n)?;
@@ -1262,18 +1314,12 @@ pub fn explain_observation(
         placed.push((fitted.model, fitted.world_from_object));
         found.push(fitted);
     }
-    Ok(Explanation {
-        support: (support, how),
-        found,
-        not_found,
-        hypotheses: total,
-        emulations: Vec::new(),
-        attention,
-    })
+    Ok((found, total))
 }
 
 /// The attention of the second round, from the first round's particles (every
-/// target's distinct places, their silhouettes rendered by the target's own scorers) and
+/// target's distinct places, their silhouettes rendered by the target's own scorers, one
+/// submission per model) and
 /// the support's region where the robot looks at it; empty (every pixel alike) when the
 /// narrative says nothing of looking.
 fn first_round_attention(
@@ -1298,18 +1344,23 @@ fn first_round_attention(
         });
     let mut particles = Vec::new();
     for (n, t) in order.iter().enumerate() {
-        for (c, o) in &options[n] {
-            let k = t
-                .candidates
+        // One submission per model of the target: its places' silhouettes together.
+        for (k, &c) in t.candidates.iter().enumerate() {
+            let poses: Vec<Affine3A> = options[n]
                 .iter()
-                .position(|x| x == c)
-                .expect("a candidate");
-            let pose = o.pose.pose(&models[*c], t.placement, support);
-            particles.push(Particle {
-                target: n,
-                looked: t.attended == Attended::Looked,
-                covers: stages[n][k].silhouette(obs, pose)?,
-            });
+                .filter(|(m, _)| *m == c)
+                .map(|(_, o)| o.pose.pose(&models[c], t.placement, support))
+                .collect();
+            if poses.is_empty() {
+                continue;
+            }
+            for covers in stages[n][k].silhouettes(obs, &poses)? {
+                particles.push(Particle {
+                    target: n,
+                    looked: t.attended == Attended::Looked,
+                    covers,
+                });
+            }
         }
     }
     Ok(attention_map(
@@ -1336,7 +1387,7 @@ pub fn evidence_map(
     for f in &ex.found {
         let m = &models[f.model];
         let mut scorer = PoseScorer::new(gpu, kernels, obs, ev.support_height, &placed, m)?;
-        scorer.set_attention((!ex.attention.is_empty()).then_some(&ex.attention[..]));
+        scorer.set_attention(&ex.attention);
         let pixels = scorer.pixel_evidence(obs, ev, scoring, f.world_from_object)?;
         for (a, b) in map.iter_mut().zip(pixels) {
             if b != 0.0 {
@@ -1349,13 +1400,12 @@ pub fn evidence_map(
 }
 
 /// What a target of the second round is fitted into.
+#[derive(Clone, Copy)]
 struct ExplainedWorld<'a> {
     obs: &'a Observation,
     ev: &'a Evidence,
     /// The support's height.
     support: f32,
-    /// The support as the scorers render it (none where depth did not measure it).
-    use_support: Option<f32>,
     /// The entities explained before this one.
     placed: &'a [(&'a ObjectModel, Affine3A)],
     /// Per image pixel, the attention the evidence is weighed by (empty: 1).
@@ -1389,9 +1439,16 @@ fn second_round(
     let mut hypotheses = 0;
     for (k, c) in alternatives.enumerate() {
         let m = &models[c];
-        let mut stage =
-            PoseScorer::new(gpu, kernels, world.obs, world.use_support, world.placed, m)?;
-        stage.set_attention((!world.attention.is_empty()).then_some(world.attention));
+        // The support is rendered only where depth measured it.
+        let mut stage = PoseScorer::new(
+            gpu,
+            kernels,
+            world.obs,
+            world.ev.support_height,
+            world.placed,
+            m,
+        )?;
+        stage.set_attention(world.attention);
         let seed = params.seed ^ 0x5eed ^ ((n as u64) << 32) ^ ((k as u64) << 16);
         let starts: Vec<PoseParams> = if m.symmetric_about_up {
             vec![first.pose]

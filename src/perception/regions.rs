@@ -19,9 +19,10 @@ use crate::render::tracer::read_buffer;
 pub const NO_REGION: u32 = u32::MAX;
 
 /// Join passes per submission; the labels are read back after each until they hold
-/// still (an even number, so each submission ends in the same buffer). Most labellings
-/// hold still within 8 to 20 passes, so short submissions waste fewer passes on the
-/// last, confirming one (4 against 16: about 0.6x the time here).
+/// still (an even number, so each submission ends in the same buffer). On the dataset's
+/// images most labellings hold still within 8 passes and the slowest within about 30, so
+/// short submissions waste fewer passes on the last, confirming one (4 against 16: about
+/// 0.6x the time here).
 const JOIN_PASSES: usize = 4;
 
 /// The largest hole closure fills, pixels: a part of the ground smaller than the
@@ -194,14 +195,14 @@ pub fn regions_on_gpu(
             .collect();
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         record_passes(&mut encoder, kernels, &[(seed, &ab)], size);
+        let out = gpu.buffer(
+            "region labels readback",
+            n as u64 * 4,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        );
         let mut labels: Option<Vec<u32>> = None;
         loop {
             record_passes(&mut encoder, kernels, &joins, size);
-            let out = gpu.buffer(
-                "region labels readback",
-                n as u64 * 4,
-                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            );
             encoder.copy_buffer_to_buffer(&bufs.b, 0, &out, 0, n as u64 * 4);
             gpu.queue.submit([encoder.finish()]);
             let now: Vec<u32> = read_buffer(gpu, &out)?.into_iter().take(n).collect();
