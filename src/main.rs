@@ -10,6 +10,31 @@ use naivphys::scene::gltf_load::load_gltf;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// `println!` that ends the program quietly when standard output is closed early (a
+/// pager or `head` that has read enough) instead of panicking, and with a clear error
+/// when it cannot be written for another reason.
+macro_rules! say {
+    () => { write_out(format_args!("\n")) };
+    ($($t:tt)*) => { write_out(format_args!("{}\n", format_args!($($t)*))) };
+}
+
+/// `print!` with the same handling as [`say!`].
+macro_rules! say_part {
+    ($($t:tt)*) => { write_out(format_args!($($t)*)) };
+}
+
+fn write_out(text: std::fmt::Arguments) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(text).and_then(|()| out.flush()) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: cannot write to standard output: {e}");
+        std::process::exit(1);
+    }
+}
+
 #[derive(Parser)]
 #[command(
     name = "naivphys",
@@ -268,9 +293,9 @@ fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), Failure> {
     )
     .map_err(|e| format!("{}: {e}", a.scene.display()))?;
     if a.json {
-        println!("{}", report.to_json());
+        say!("{}", report.to_json());
     } else {
-        print!("{}", report.to_text());
+        say_part!("{}", report.to_text());
     }
     Ok(())
 }
@@ -571,13 +596,13 @@ fn understand_command(a: UnderstandArgs) -> Result<(), Failure> {
     let kb = Knowledge::new(cu.ontology());
     if a.json {
         let steps: Vec<_> = cu.steps.iter().map(|s| s.to_json(&kb)).collect();
-        println!(
+        say!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({"steps": steps}))?
         );
     } else {
         for s in &cu.steps {
-            print!("{}", s.to_text(&kb));
+            say_part!("{}", s.to_text(&kb));
         }
     }
     Ok(())
@@ -623,7 +648,7 @@ fn imagine_command(
     bar.finish_and_clear();
     let report = report?;
     for x in &report.anticipations {
-        println!("{}", x.sentence());
+        say!("{}", x.sentence());
     }
     let file = if anticipate.is_some() {
         "events.json"
@@ -631,13 +656,13 @@ fn imagine_command(
         "particles.json"
     };
     write_imagination(&report, &a.out, file, (!a.no_render).then_some(&settings))?;
-    println!(
+    say!(
         "{} particles: {}",
         report.particles.len(),
         a.out.join("particles").display()
     );
     if !a.no_render {
-        println!("views and belief view: {}", a.out.display());
+        say!("views and belief view: {}", a.out.display());
     }
     Ok(())
 }
@@ -674,13 +699,13 @@ fn parse_command(a: ParseArgs) -> Result<(), Failure> {
             .iter()
             .map(|d| serde_json::json!({"line": d.line, "column": d.column, "message": d.message, "expected": d.expected, "suggestions": d.suggestions, "context": d.context}))
             .collect();
-        println!(
+        say!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({"statements": st, "errors": errors}))?
         );
     } else {
         for (t, s) in &statements {
-            println!(
+            say!(
                 "{}{}",
                 if *t > 0 {
                     format!("[t = {t}] ")
@@ -690,7 +715,7 @@ fn parse_command(a: ParseArgs) -> Result<(), Failure> {
                 s.text
             );
             for (a, b, c) in s.triples() {
-                println!("  ({a}, {b}, {c})");
+                say!("  ({a}, {b}, {c})");
             }
         }
         for d in &diagnostics {
@@ -713,7 +738,7 @@ fn models_export_command(dir: &std::path::Path, ontology: &std::path::Path) -> R
         naivphys::perception::models::project_models(&naivphys::context::Knowledge::new(&k));
     let written = naivphys::perception::models::export_models(&models, dir)?;
     for m in &models {
-        println!(
+        say!(
             "obj {:>2}: {} ({} vertices, diameter {:.1} mm{})",
             m.obj_id,
             m.label,
@@ -726,7 +751,7 @@ fn models_export_command(dir: &std::path::Path, ontology: &std::path::Path) -> R
             }
         );
     }
-    println!("wrote {} files to {}", written.len(), dir.display());
+    say!("wrote {} files to {}", written.len(), dir.display());
     Ok(())
 }
 
@@ -751,7 +776,7 @@ fn perceive_command(a: PerceiveArgs) -> Result<(), Failure> {
         },
         &a.fit.params(),
     )?;
-    print!("{md}");
+    say_part!("{md}");
     Ok(())
 }
 
@@ -767,19 +792,24 @@ fn eval_command(a: EvalArgs) -> Result<(), Failure> {
         a.images_per_scene,
         &a.fit.params(),
     )?;
-    println!(
+    say!(
         "{} images, {:.2} s per image\ncondition        AR     VSD    MSSD   MSPD   recognition",
-        s.images, s.seconds_per_image
+        s.images,
+        s.seconds_per_image
     );
     for (c, r) in
         std::iter::once(("overall".to_string(), s.overall.clone())).chain(s.by_condition.clone())
     {
-        println!(
+        say!(
             "{c:<16} {:.3}  {:.3}  {:.3}  {:.3}  {:.3}",
-            r.ar, r.ar_vsd, r.ar_mssd, r.ar_mspd, r.recognition
+            r.ar,
+            r.ar_vsd,
+            r.ar_mssd,
+            r.ar_mspd,
+            r.recognition
         );
     }
-    println!("metrics, results and report: {}", a.out.display());
+    say!("metrics, results and report: {}", a.out.display());
     Ok(())
 }
 
@@ -806,7 +836,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             naivphys::io::write_folder::<_, Failure>(&a.out, |out| {
                 render_file(&gpu, &a.scene, out, a.camera.as_deref(), &settings)
             })?;
-            println!("wrote {} (adapter: {})", a.out.display(), gpu.describe());
+            say!("wrote {} (adapter: {})", a.out.display(), gpu.describe());
             Ok(())
         }
         Command::Bench {
@@ -836,7 +866,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             command: ScenesCommand::Generate { out },
         } => {
             for p in demo_scenes::generate(&out)? {
-                println!("wrote {}", p.display());
+                say!("wrote {}", p.display());
             }
             Ok(())
         }
@@ -871,8 +901,8 @@ fn demo_command(a: DemoArgs) -> Result<(), Failure> {
         Ok(run)
     })?;
     bar.finish_and_clear();
-    print!("{}", report::summary_text(&run));
-    println!("report: {}", a.out.join("report.html").display());
+    say_part!("{}", report::summary_text(&run));
+    say!("report: {}", a.out.join("report.html").display());
     Ok(())
 }
 

@@ -1126,3 +1126,26 @@ fn a_failed_command_leaves_its_output_folder_as_it_was() {
     }
     assert_eq!(listing(&out).len(), 6, "{:?}", listing(&out));
 }
+
+#[test]
+fn output_closed_early_ends_the_command_quietly() {
+    // A reader that stops early (`| head`): the command must not panic on the closed
+    // pipe. The text is long enough to fill the pipe's buffer before it is read.
+    let text = "The spoon is in the bowl. The bowl is on the table. ".repeat(200);
+    for args in [
+        vec!["understand", "--text", text.as_str()],
+        vec!["parse", "--text", text.as_str()],
+    ] {
+        let mut child = naivphys()
+            .args(&args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{}: {stderr}", args[0]);
+        assert!(!stderr.contains("panicked"), "{}: {stderr}", args[0]);
+    }
+}

@@ -298,15 +298,15 @@ fn saved_ontology_reads_back_unchanged() {
 #[test]
 fn an_individual_in_two_disjoint_classes_is_reported() {
     use horned_owl::model::{
-        Build, Class, ClassAssertion, ClassExpression, Component, Individual, NamedIndividual,
-        RcStr,
+        ArcStr, Build, Class, ClassAssertion, ClassExpression, Component, Individual,
+        NamedIndividual,
     };
     let mut k = load("naivphys-kitchen.ofn");
     assert!(
         k.inconsistencies().is_empty(),
         "the project ontology is consistent"
     );
-    let b = Build::<RcStr>::new();
+    let b = Build::<ArcStr>::new();
     let assert_type = |class: &str| {
         Component::ClassAssertion(ClassAssertion {
             ce: ClassExpression::Class(Class(b.iri(class))),

@@ -12,7 +12,7 @@ use std::collections::{HashMap, HashSet};
 pub struct GraphIndex<'g> {
     graph: &'g SceneGraph,
     // Built on the first class lookup: most applications only ask where things are.
-    entities: std::cell::OnceCell<HashMap<&'g str, &'g Entity, FastHash>>,
+    entities: std::sync::OnceLock<HashMap<&'g str, &'g Entity, FastHash>>,
     rooms: HashSet<&'g str, FastHash>,
     placement: HashMap<&'g str, &'g Relation, FastHash>,
     ingredients: HashSet<&'g str, FastHash>,
@@ -56,7 +56,7 @@ impl<'g> GraphIndex<'g> {
         }
         GraphIndex {
             graph: g,
-            entities: std::cell::OnceCell::new(),
+            entities: std::sync::OnceLock::new(),
             rooms: g
                 .entities
                 .iter()

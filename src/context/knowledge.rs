@@ -155,6 +155,15 @@ impl<'a> Knowledge<'a> {
         }
     }
 
+    /// The same K answering with the same generation (an entity's remembered facts
+    /// stay valid between the two) and memos of its own, for another thread.
+    pub fn sibling(&self) -> Knowledge<'a> {
+        Knowledge {
+            generation: self.generation,
+            ..Knowledge::new(self.k)
+        }
+    }
+
     /// `sub ⊑ sup`.
     pub fn is_a(&self, sub: &str, sup: &str) -> bool {
         remembered(&self.is_a, sub, sup, || self.k.is_subclass_of(sub, sup))

@@ -287,22 +287,31 @@ impl ContextUnderstanding {
             .collect();
         // The placement relations of each previous graph, by address: `before` keeps
         // them, so a leaf's placement at another address is new or changed.
-        let before_placements: Vec<HashSet<*const graph::Relation, FastHash>> = before
+        let before_placements: Vec<HashSet<usize, FastHash>> = before
             .iter()
             .map(|g| {
                 g.relations
                     .iter()
                     .filter(|r| r.predicate.is_placement())
-                    .map(|r| r.as_ptr())
+                    .map(|r| r.as_ptr() as usize)
                     .collect()
             })
             .collect();
+        // The check reads K and changes nothing but each leaf's own factors: the leaves
+        // in parallel, in runs, one Knowledge (same K, same generation) per run.
+        if t > 0 {
+            use rayon::prelude::*;
+            let run = graphs.len().div_ceil(rayon::current_num_threads()).max(1);
+            let kbs: Vec<Knowledge> = graphs.chunks(run).map(|_| cx.kb.sibling()).collect();
+            graphs.par_chunks_mut(run).zip(kbs).for_each(|(run, kb)| {
+                for g in run {
+                    let o = g.origin;
+                    let was = (&before[o], &before_ix[o], &before_placements[o]);
+                    transition_check(&kb, g, was, t);
+                }
+            });
+        }
         for g in &mut graphs {
-            if t > 0 {
-                let o = g.origin;
-                let was = (&before[o], &before_ix[o], &before_placements[o]);
-                transition_check(&cx.kb, g, was, t);
-            }
             let f: f64 = g.transition.iter().map(|x| x.0).product();
             g.weight *= f;
         }
@@ -339,8 +348,13 @@ impl ContextUnderstanding {
         let n = merged.len();
         let sampled = weighted_graph_sampling(&merged, self.params.samples, &mut self.rng);
         let (carried, note) = carry_belief(&merged, self.params.carried, &mut self.rng);
-        self.carried = carried;
-        self.previous = merged;
+        // The previous step's graphs are dropped in parallel: freeing thousands of
+        // entities and relations took a twentieth of a long run on one thread.
+        let old = (
+            std::mem::replace(&mut self.carried, carried),
+            std::mem::replace(&mut self.previous, merged),
+        );
+        drop_in_parallel(old.0.into_iter().chain(old.1).collect());
         StepUnderstanding {
             t,
             narrative: text.trim().to_string(),
@@ -481,27 +495,27 @@ fn transition_check(
     was: (
         &SceneGraph,
         &graph_index::GraphIndex,
-        &HashSet<*const graph::Relation, FastHash>,
+        &HashSet<usize, FastHash>,
     ),
     t: usize,
 ) {
     let (before, bix, kept) = was;
     let mut jumped: Vec<(String, String, String)> = Vec::new();
     {
-        let now: HashSet<*const graph::Relation, FastHash> = g
+        let now: HashSet<usize, FastHash> = g
             .relations
             .iter()
             .filter(|r| r.predicate.is_placement())
-            .map(|r| r.as_ptr())
+            .map(|r| r.as_ptr() as usize)
             .collect();
         let added = g
             .relations
             .iter()
-            .filter(|r| r.predicate.is_placement() && !kept.contains(&r.as_ptr()));
+            .filter(|r| r.predicate.is_placement() && !kept.contains(&(r.as_ptr() as usize)));
         let gone = before
             .relations
             .iter()
-            .filter(|r| r.predicate.is_placement() && !now.contains(&r.as_ptr()));
+            .filter(|r| r.predicate.is_placement() && !now.contains(&(r.as_ptr() as usize)));
         let mut candidates: Vec<&str> = added.chain(gone).map(|r| r.subject.as_str()).collect();
         candidates.sort_unstable();
         candidates.dedup();
@@ -544,20 +558,33 @@ fn transition_check(
     }
 }
 
+/// Drops `graphs`, spread over the threads.
+fn drop_in_parallel(graphs: Vec<SceneGraph>) {
+    use rayon::prelude::*;
+    graphs.into_par_iter().for_each(drop);
+}
+
 /// NormalizeGraphWeight (line 23): equal leaves merged (weights added), weights summing to 1.
 pub fn normalize_graph_weight(leaves: Vec<SceneGraph>) -> Vec<SceneGraph> {
+    use rayon::prelude::*;
+    // The keys in parallel first (each graph's elements remember theirs).
+    let keys: Vec<u64> = leaves.par_iter().map(SceneGraph::content_key).collect();
     let mut merged: Vec<SceneGraph> = Vec::new();
     let mut index: BTreeMap<u64, usize> = BTreeMap::new();
-    for g in leaves {
-        let key = g.content_key();
+    let mut duplicates = Vec::new();
+    for (g, key) in leaves.into_iter().zip(keys) {
         match index.get(&key) {
-            Some(&i) => merged[i].weight += g.weight,
+            Some(&i) => {
+                merged[i].weight += g.weight;
+                duplicates.push(g);
+            }
             None => {
                 index.insert(key, merged.len());
                 merged.push(g);
             }
         }
     }
+    drop_in_parallel(duplicates);
     let total: f64 = merged.iter().map(|g| g.weight).sum();
     if total > 0.0 {
         for g in &mut merged {

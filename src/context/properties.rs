@@ -479,15 +479,17 @@ fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
 /// step said before.
 pub fn resolve_object_properties(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
-        if let Some(i) = g
-            .entities
-            .iter()
-            .position(|e| !is_mention(&e.id) && !e.stated.is_empty())
-        {
-            apply_stated(g, i, cx);
-            return Step::Again;
+        // Every entity with stated attributes in one visit, in order: applying one
+        // changes no other's (a visit per entity rescanned the graph from its start).
+        let mut applied = false;
+        for i in 0..g.entities.len() {
+            let e = &g.entities[i];
+            if !is_mention(&e.id) && !e.stated.is_empty() {
+                apply_stated(g, i, cx);
+                applied = true;
+            }
         }
-        Step::Done
+        if applied { Step::Again } else { Step::Done }
     })
 }
 

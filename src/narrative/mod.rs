@@ -83,8 +83,8 @@ pub fn describe(diagnostics: &[Diagnostic], source: Option<&str>) -> String {
 
 use crate::ontology::WorldOntology;
 use horned_owl::model::{
-    AnnotatedComponent, Build, Class, ClassExpression, Component, ObjectProperty,
-    ObjectPropertyExpression, RcStr, SubClassOf,
+    AnnotatedComponent, ArcStr, Build, Class, ClassExpression, Component, ObjectProperty,
+    ObjectPropertyExpression, SubClassOf,
 };
 
 const NP: &str = "http://www.naivphys.org/ont/naivphys.owl#";
@@ -108,11 +108,11 @@ pub fn new_class_iri(noun: &str) -> String {
 /// asserts: the subject class (declared and labelled when new) is a subclass of the
 /// object's class and has the object's materials and colours; `None` when the
 /// statement is no definition.
-pub fn definition_components(statement: &Statement) -> Option<Vec<AnnotatedComponent<RcStr>>> {
+pub fn definition_components(statement: &Statement) -> Option<Vec<AnnotatedComponent<ArcStr>>> {
     let Predicate::Definition(object) = &statement.predicate else {
         return None;
     };
-    let b = Build::<RcStr>::new();
+    let b = Build::<ArcStr>::new();
     let (class, mut out) = if statement.subject.class_iri.is_empty() {
         let iri = new_class_iri(&statement.subject.noun);
         let def = WorldOntology::class_definition(

@@ -3,7 +3,7 @@
 //! `Import(...)` through an OASIS `catalog-v001.xml` beside the importing file or by file
 //! name in a search path.
 
-use horned_owl::model::{Build, Component, RcStr};
+use horned_owl::model::{ArcStr, Build, Component};
 use horned_owl::ontology::set::SetOntology;
 use std::collections::{BTreeMap, HashSet};
 use std::io::BufReader;
@@ -26,7 +26,7 @@ pub struct OntologyDocument {
     /// The ontology IRI, if the document names one.
     pub iri: Option<String>,
     /// Its axioms and annotations.
-    pub ontology: SetOntology<RcStr>,
+    pub ontology: SetOntology<ArcStr>,
     /// IRIs of `Import(...)` components.
     pub imports: Vec<String>,
 }
@@ -37,13 +37,16 @@ fn is_functional_syntax(text: &str) -> bool {
 }
 
 /// Reads one file, functional syntax or RDF/XML (told apart by their first tokens).
-pub fn read_document(path: &Path, build: &Build<RcStr>) -> Result<OntologyDocument, OntologyError> {
+pub fn read_document(
+    path: &Path,
+    build: &Build<ArcStr>,
+) -> Result<OntologyDocument, OntologyError> {
     let err = |what: String| OntologyError {
         file: path.to_path_buf(),
         what,
     };
     let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
-    let ontology: SetOntology<RcStr> = if is_functional_syntax(&text) {
+    let ontology: SetOntology<ArcStr> = if is_functional_syntax(&text) {
         let config = horned_owl::io::ParserConfiguration::new(build);
         horned_owl::io::ofn::reader::read(&mut BufReader::new(text.as_bytes()), config)
             .map_err(|e| err(format!("not valid OWL functional syntax: {e}")))?
@@ -54,8 +57,8 @@ pub fn read_document(path: &Path, build: &Build<RcStr>) -> Result<OntologyDocume
         );
         let (rdf, _incomplete): (
             horned_owl::io::rdf::reader::ConcreteRDFOntology<
-                RcStr,
-                horned_owl::model::RcAnnotatedComponent,
+                ArcStr,
+                horned_owl::model::ArcAnnotatedComponent,
             >,
             _,
         ) = horned_owl::io::rdf::reader::read(&mut BufReader::new(text.as_bytes()), config)
@@ -120,7 +123,7 @@ fn resolve_import(iri: &str, importer: &Path, search_path: &[PathBuf]) -> Option
 pub fn read_import_closure(
     path: &Path,
     search_path: &[PathBuf],
-    build: &Build<RcStr>,
+    build: &Build<ArcStr>,
 ) -> Result<Vec<OntologyDocument>, OntologyError> {
     let mut seen = HashSet::new();
     let mut out = Vec::new();

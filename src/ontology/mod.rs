@@ -9,8 +9,8 @@ pub mod load;
 
 use horned_owl::model::{
     AnnotatedComponent, Annotation, AnnotationAssertion, AnnotationProperty, AnnotationSubject,
-    AnnotationValue, Build, Class, ClassExpression, Component, DeclareClass, Literal,
-    ObjectPropertyExpression, OntologyID, RcStr, SubClassOf,
+    AnnotationValue, ArcStr, Build, Class, ClassExpression, Component, DeclareClass, Literal,
+    ObjectPropertyExpression, OntologyID, SubClassOf,
 };
 use load::{OntologyDocument, OntologyError, read_import_closure};
 use std::collections::{BTreeMap, BTreeSet};
@@ -71,7 +71,7 @@ pub struct WorldOntology {
     /// The documents it was read from: (path, ontology IRI).
     pub documents: Vec<(PathBuf, Option<String>)>,
     /// Every component of every document, plus run-time changes: the source of the indexes.
-    components: Vec<AnnotatedComponent<RcStr>>,
+    components: Vec<AnnotatedComponent<ArcStr>>,
     classes: BTreeSet<String>,
     object_properties: BTreeSet<String>,
     domains: BTreeMap<String, BTreeSet<String>>,
@@ -88,7 +88,7 @@ pub struct WorldOntology {
     annotations: BTreeMap<String, Vec<(String, String)>>,
 }
 
-fn annotation_text(v: &AnnotationValue<RcStr>) -> String {
+fn annotation_text(v: &AnnotationValue<ArcStr>) -> String {
     match v {
         AnnotationValue::Literal(l) => l.literal().clone(),
         AnnotationValue::IRI(i) => i.to_string(),
@@ -96,7 +96,7 @@ fn annotation_text(v: &AnnotationValue<RcStr>) -> String {
     }
 }
 
-fn property_name(ope: &ObjectPropertyExpression<RcStr>) -> String {
+fn property_name(ope: &ObjectPropertyExpression<ArcStr>) -> String {
     match ope {
         ObjectPropertyExpression::ObjectProperty(p) => p.0.to_string(),
         ObjectPropertyExpression::InverseObjectProperty(p) => format!("inverse({})", &*p.0),
@@ -104,7 +104,7 @@ fn property_name(ope: &ObjectPropertyExpression<RcStr>) -> String {
 }
 
 /// Named classes of a filler: a class, or a union of classes.
-fn fillers(ce: &ClassExpression<RcStr>) -> Vec<String> {
+fn fillers(ce: &ClassExpression<ArcStr>) -> Vec<String> {
     match ce {
         ClassExpression::Class(c) => vec![c.0.to_string()],
         ClassExpression::ObjectUnionOf(v) => v.iter().flat_map(fillers).collect(),
@@ -173,7 +173,7 @@ impl WorldOntology {
 
     /// Adds a component (axiom, declaration, annotation) at run time; answers follow.
     /// Returns false when it was already there.
-    pub fn add(&mut self, component: AnnotatedComponent<RcStr>) -> bool {
+    pub fn add(&mut self, component: AnnotatedComponent<ArcStr>) -> bool {
         if self.components.contains(&component) {
             return false;
         }
@@ -191,7 +191,7 @@ impl WorldOntology {
         annotation: &str,
         values: &[(&str, f64)],
     ) -> usize {
-        let filler_of = |c: &Component<RcStr>| match c {
+        let filler_of = |c: &Component<ArcStr>| match c {
             Component::SubClassOf(SubClassOf {
                 sub: ClassExpression::Class(sub),
                 sup: ClassExpression::ObjectSomeValuesFrom { ope, bce },
@@ -201,7 +201,7 @@ impl WorldOntology {
             },
             _ => None,
         };
-        let b = Build::<RcStr>::new_rc();
+        let b = Build::<ArcStr>::new_arc();
         let mut set = 0;
         for ac in &mut self.components {
             let Some(filler) = filler_of(&ac.component) else {
@@ -229,7 +229,7 @@ impl WorldOntology {
     }
 
     /// Retracts a component; returns whether it was there.
-    pub fn retract(&mut self, component: &AnnotatedComponent<RcStr>) -> bool {
+    pub fn retract(&mut self, component: &AnnotatedComponent<ArcStr>) -> bool {
         let before = self.components.len();
         self.components.retain(|c| c != component);
         let removed = self.components.len() != before;
@@ -244,8 +244,8 @@ impl WorldOntology {
         class: &str,
         label: Option<&str>,
         superclass: Option<&str>,
-    ) -> Vec<AnnotatedComponent<RcStr>> {
-        let b = Build::<RcStr>::new();
+    ) -> Vec<AnnotatedComponent<ArcStr>> {
+        let b = Build::<ArcStr>::new();
         let c = || Class(b.iri(class));
         let mut out = vec![AnnotatedComponent::from(Component::DeclareClass(
             DeclareClass(c()),
@@ -281,12 +281,12 @@ impl WorldOntology {
     /// (the documents' own ids and imports are left out: their content is inside).
     pub fn to_functional_syntax(&self, ontology_iri: &str) -> Result<String, SaveError> {
         use horned_owl::ontology::component_mapped::ComponentMappedOntology;
-        let b = Build::<RcStr>::new();
+        let b = Build::<ArcStr>::new();
         let id = OntologyID {
             iri: Some(b.iri(ontology_iri)),
             viri: None,
         };
-        let ont: ComponentMappedOntology<RcStr, AnnotatedComponent<RcStr>> =
+        let ont: ComponentMappedOntology<ArcStr, AnnotatedComponent<ArcStr>> =
             std::iter::once(AnnotatedComponent::from(Component::OntologyID(id)))
                 .chain(self.axioms().into_iter().cloned())
                 .collect();
@@ -315,7 +315,7 @@ impl WorldOntology {
     }
 
     /// The axioms and annotations (ids, imports and document IRIs left out), for comparisons.
-    pub fn axioms(&self) -> std::collections::BTreeSet<&AnnotatedComponent<RcStr>> {
+    pub fn axioms(&self) -> std::collections::BTreeSet<&AnnotatedComponent<ArcStr>> {
         self.components
             .iter()
             .filter(|c| {
@@ -327,7 +327,7 @@ impl WorldOntology {
             .collect()
     }
 
-    fn add_component(&mut self, c: &Component<RcStr>, notes: &[(String, String)]) {
+    fn add_component(&mut self, c: &Component<ArcStr>, notes: &[(String, String)]) {
         match c {
             Component::DeclareClass(d) => {
                 self.classes.insert(d.0.0.to_string());
@@ -398,11 +398,11 @@ impl WorldOntology {
     fn add_definition(
         &mut self,
         class: &str,
-        ce: &ClassExpression<RcStr>,
+        ce: &ClassExpression<ArcStr>,
         notes: &[(String, String)],
     ) {
         let mut restrict =
-            |kind: RestrictionKind, ope: &ObjectPropertyExpression<RcStr>, fill: Vec<String>| {
+            |kind: RestrictionKind, ope: &ObjectPropertyExpression<ArcStr>, fill: Vec<String>| {
                 self.restrictions.push(Restriction {
                     class: class.to_string(),
                     property: property_name(ope),

@@ -261,6 +261,16 @@ pub(super) fn unplaced_roots(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) ->
         .collect()
 }
 
+/// "a, b, c, d and 7 more": a reason that names the first few of many entities (a long
+/// narrative's reason listed thousands, each with its axiom, in every graph).
+fn few_of(ids: &[&str]) -> String {
+    const NAMED: usize = 4;
+    match ids.len() {
+        n if n <= NAMED => ids.join(", "),
+        n => format!("{} and {} more", ids[..NAMED].join(", "), n - NAMED),
+    }
+}
+
 pub(super) fn give_rooms(
     g: &mut SceneGraph,
     cx: &mut PassContext,
@@ -301,12 +311,17 @@ pub(super) fn give_rooms(
             if r.kind != RestrictionKind::Some {
                 continue;
             }
-            for e in &g.entities {
-                if kb.admits(&r.fillers, &e.class_iri) {
-                    score += 1;
-                    why.push(format!("{} ({})", e.id, axiom_text(r)));
-                }
+            let admitted: Vec<&str> = g
+                .entities
+                .iter()
+                .filter(|e| kb.admits(&r.fillers, &e.class_iri))
+                .map(|e| e.id.as_str())
+                .collect();
+            if admitted.is_empty() {
+                continue;
             }
+            score += admitted.len();
+            why.push(format!("{} ({})", few_of(&admitted), axiom_text(r)));
         }
         if score > 0 {
             best.push((rc, score, why.join(", ")));
