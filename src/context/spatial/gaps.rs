@@ -70,29 +70,23 @@ fn event_placement(
     None
 }
 
-/// The first fluid that is in no vessel (and is no ingredient).
+/// The fluids that are in no vessel (and are no ingredient), in order. Each fluid's own
+/// relations are asked (an index lookup in a long graph), not every relation of the
+/// graph for every application.
 pub(super) fn fluids_without_vessel(
     kb: &Knowledge,
     g: &SceneGraph,
     ix: &GraphIndex,
 ) -> Vec<String> {
-    if !g
-        .entities
-        .iter()
-        .any(|e| !is_mention(&e.id) && kb.entity_facts(e).fluid)
-    {
-        return Vec::new();
-    }
-    let in_vessel: std::collections::HashSet<&str, FastHash> = g
-        .relations
-        .iter()
-        .filter(|r| r.predicate == Predicate::In && is_vessel(kb, ix.class_of(&r.object)))
-        .map(|r| r.subject.as_str())
-        .collect();
+    let in_vessel = |id: &str| {
+        g.relations
+            .of_subject(id)
+            .any(|r| r.predicate == Predicate::In && is_vessel(kb, g.class_of(&r.object)))
+    };
     g.entities
         .iter()
         .filter(|e| !is_mention(&e.id) && kb.entity_facts(e).fluid)
-        .filter(|e| !in_vessel.contains(e.id.as_str()) && !ix.is_ingredient(&e.id))
+        .filter(|e| !ix.is_ingredient(&e.id) && !in_vessel(&e.id))
         .map(|e| e.id.clone())
         .collect()
 }
