@@ -1251,3 +1251,19 @@ fn a_direction_said_again_holds_once_and_implies_near_unless_far_is_said() {
         assert!(g.relations.iter().all(|r| r.degree.is_some()), "{text}");
     }
 }
+
+#[test]
+fn a_settled_element_is_asked_again_once_it_changes() {
+    use naivphys::context::graph::Shared;
+    let mut a = Shared::new(vec![1u32]);
+    a.mark_settled(7);
+    let b = a.clone();
+    assert!(a.settled_in(7) && b.settled_in(7));
+    assert!(
+        !a.settled_in(8),
+        "another Knowledge's generation asks again"
+    );
+    a.make_mut().push(2);
+    assert!(!a.settled_in(7), "a changed element is asked again");
+    assert!(b.settled_in(7), "the other holder's copy did not change");
+}

@@ -57,6 +57,10 @@ pub struct Shared<T> {
     value: Arc<T>,
     // 0: not computed yet.
     key: AtomicU64,
+    // The generation of the Knowledge that found nothing left to fill in the element
+    // (0: none): a pass that rescans every entity at every application skips those
+    // that K has nothing more for, until one changes.
+    settled: AtomicU64,
 }
 
 impl<T> Shared<T> {
@@ -65,7 +69,19 @@ impl<T> Shared<T> {
         Shared {
             value: Arc::new(value),
             key: AtomicU64::new(0),
+            settled: AtomicU64::new(0),
         }
+    }
+
+    /// Whether the Knowledge of `generation` found nothing left to fill in this element
+    /// since it last changed.
+    pub fn settled_in(&self, generation: u64) -> bool {
+        self.settled.load(Relaxed) == generation
+    }
+
+    /// Remembers that the Knowledge of `generation` found nothing left to fill in.
+    pub fn mark_settled(&self, generation: u64) {
+        self.settled.store(generation, Relaxed);
     }
 }
 
@@ -82,6 +98,7 @@ impl<T: Clone> Shared<T> {
     /// The element to change: this holder's own copy, its cached key forgotten.
     pub fn make_mut(&mut self) -> &mut T {
         *self.key.get_mut() = 0;
+        *self.settled.get_mut() = 0;
         Arc::make_mut(&mut self.value)
     }
 }
@@ -104,6 +121,7 @@ impl<T> Clone for Shared<T> {
         Shared {
             value: self.value.clone(),
             key: AtomicU64::new(self.key.load(Relaxed)),
+            settled: AtomicU64::new(self.settled.load(Relaxed)),
         }
     }
 }

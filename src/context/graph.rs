@@ -9,6 +9,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
 pub use super::content_key::Shared;
+use super::content_key::{FastHash, KeyHasher};
 
 /// Where a statement is: time step and index within the step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -465,30 +466,47 @@ pub struct SceneGraph {
 /// pushed without [`SceneGraph::push_entity`]) is found by a scan and added. Shared by
 /// the graphs cloned from one another until one of them changes it. Ids are unique in a
 /// graph (coreference gives a new entity the next free number), which is what makes an
-/// entry that names its own entity right.
+/// entry that names its own entity right. Keyed by the id's 64-bit hash, not the id: a
+/// graph that adds an entity copies a shared map, and copying ids was most of that.
 #[derive(Default)]
-pub struct EntityLookup(std::sync::Mutex<std::sync::Arc<HashMap<String, usize>>>);
+pub struct EntityLookup(std::sync::Mutex<std::sync::Arc<IdPositions>>);
+
+type IdPositions = HashMap<u64, usize, FastHash>;
+
+fn id_key(id: &str) -> u64 {
+    use std::hash::Hasher;
+    let mut h = KeyHasher::default();
+    h.write(id.as_bytes());
+    h.finish()
+}
 
 impl EntityLookup {
     fn position(&self, entities: &[Shared<Entity>], id: &str) -> Option<usize> {
+        let key = id_key(id);
         let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
-        match map.get(id) {
-            Some(&i) if entities.get(i).is_some_and(|e| e.id == id) => return Some(i),
+        let names = |i: usize| entities.get(i).is_some_and(|e| e.id == id);
+        match map.get(&key) {
+            Some(&i) if names(i) => return Some(i),
             Some(_) => {
                 *map = std::sync::Arc::new(Self::build(entities));
-                return map.get(id).copied();
+                match map.get(&key) {
+                    Some(&i) if names(i) => return Some(i),
+                    // Another id with the same hash (never seen, but possible): a scan.
+                    Some(_) => return entities.iter().position(|e| e.id == id),
+                    None => {}
+                }
             }
             None => {}
         }
         let i = entities.iter().position(|e| e.id == id)?;
-        std::sync::Arc::make_mut(&mut map).insert(id.to_string(), i);
+        std::sync::Arc::make_mut(&mut map).insert(key, i);
         Some(i)
     }
 
-    fn build(entities: &[Shared<Entity>]) -> HashMap<String, usize> {
-        let mut m = HashMap::with_capacity(entities.len());
+    fn build(entities: &[Shared<Entity>]) -> IdPositions {
+        let mut m = HashMap::with_capacity_and_hasher(entities.len(), FastHash::default());
         for (i, e) in entities.iter().enumerate() {
-            m.entry(e.id.clone()).or_insert(i);
+            m.entry(id_key(&e.id)).or_insert(i);
         }
         m
     }
@@ -496,7 +514,7 @@ impl EntityLookup {
     fn pushed(&self, id: &str, i: usize) {
         let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
         std::sync::Arc::make_mut(&mut map)
-            .entry(id.to_string())
+            .entry(id_key(id))
             .or_insert(i);
     }
 }

@@ -111,6 +111,11 @@ pub struct Knowledge<'a> {
     /// The ontology.
     pub k: &'a WorldOntology,
     is_a: Memo<bool>,
+    disjoint: Memo<bool>,
+    triples: Memo<Option<([f64; 3], String)>>,
+    numbers: Memo<Option<(f64, String)>>,
+    texts: Memo<String>,
+    subclass_lists: Memo<Vec<String>>,
     flags: Memo<bool>,
     dispositions: Memo<bool>,
     class_facts: RefCell<HashMap<String, ClassFacts, FastHash>>,
@@ -147,6 +152,11 @@ impl<'a> Knowledge<'a> {
             k,
             generation: GENERATION.fetch_add(1, Relaxed),
             is_a: RefCell::default(),
+            disjoint: RefCell::default(),
+            triples: RefCell::default(),
+            numbers: RefCell::default(),
+            texts: RefCell::default(),
+            subclass_lists: RefCell::default(),
             flags: RefCell::default(),
             dispositions: RefCell::default(),
             class_facts: RefCell::default(),
@@ -164,9 +174,21 @@ impl<'a> Knowledge<'a> {
         }
     }
 
+    /// This instance's generation (never 0): answers remembered with it in graph
+    /// elements are its own.
+    pub fn generation(&self) -> u64 {
+        self.generation
+    }
+
     /// `sub ⊑ sup`.
     pub fn is_a(&self, sub: &str, sup: &str) -> bool {
         remembered(&self.is_a, sub, sup, || self.k.is_subclass_of(sub, sup))
+    }
+
+    /// Whether K says no individual is both an `a` and a `b` (through their classes'
+    /// disjointness axioms; coreference asks it for every candidate of every mention).
+    pub fn are_disjoint(&self, a: &str, b: &str) -> bool {
+        remembered(&self.disjoint, a, b, || self.k.are_disjoint(a, b))
     }
 
     /// The first label of `iri`, or its local name.
@@ -224,18 +246,29 @@ impl<'a> Knowledge<'a> {
 
     /// A numeric triple annotation ("0.10 0.04 0.10").
     pub fn triple(&self, class: &str, property: &str) -> Option<([f64; 3], String)> {
-        let (v, from) = self.inherited(class, property)?;
-        let n: Vec<f64> = v
-            .split_whitespace()
-            .filter_map(|x| x.parse().ok())
-            .collect();
-        (n.len() == 3).then(|| ([n[0], n[1], n[2]], from))
+        remembered(&self.triples, class, property, || {
+            let (v, from) = self.inherited(class, property)?;
+            let n: Vec<f64> = v
+                .split_whitespace()
+                .filter_map(|x| x.parse().ok())
+                .collect();
+            (n.len() == 3).then(|| ([n[0], n[1], n[2]], from))
+        })
     }
 
     /// A numeric annotation.
     pub fn number(&self, class: &str, property: &str) -> Option<(f64, String)> {
-        let (v, from) = self.inherited(class, property)?;
-        v.trim().parse().ok().map(|x| (x, from))
+        remembered(&self.numbers, class, property, || {
+            let (v, from) = self.inherited(class, property)?;
+            v.trim().parse().ok().map(|x| (x, from))
+        })
+    }
+
+    /// A text made from what K says of `class` (a reason quoting K's values), made once
+    /// per class and `what` (every drawn size of a class gives the same reason, and
+    /// formatting it was a twentieth of a long narrative).
+    pub fn text_of(&self, class: &str, what: &str, make: impl FnOnce() -> String) -> String {
+        remembered(&self.texts, class, what, make)
     }
 
     /// Whether the inherited annotation `property` is "true".
@@ -308,11 +341,17 @@ impl<'a> Knowledge<'a> {
     }
 
     /// The [`ClassFacts`] of entity `e`'s class, remembered in the entity.
+    #[inline]
     pub fn entity_facts(&self, e: &Entity) -> ClassFacts {
         let memo = e.facts.0.load(Relaxed);
         if memo >> 16 == self.generation {
             return ClassFacts::from_bits(memo as u16);
         }
+        self.entity_facts_asked(e)
+    }
+
+    #[cold]
+    fn entity_facts_asked(&self, e: &Entity) -> ClassFacts {
         let f = self.facts(&e.class_iri);
         e.facts
             .0
@@ -365,22 +404,28 @@ impl<'a> Knowledge<'a> {
     /// Named classes that have a shape family, are subclasses of `sup` and not `Furniture`:
     /// the imaginable kinds of a general class.
     pub fn imaginable_subclasses(&self, sup: &str) -> Vec<String> {
-        self.k
-            .classes()
-            .filter(|c| *c != sup && self.is_a(c, sup))
-            .filter(|c| !self.k.annotation_values(c, &np("shapeFamily")).is_empty())
-            .filter(|c| !self.is_a(c, &np("Furniture")))
-            .map(str::to_string)
-            .collect()
+        remembered(&self.subclass_lists, sup, "imaginable", || {
+            let furniture = np("Furniture");
+            let shape = np("shapeFamily");
+            self.subclasses(sup)
+                .into_iter()
+                .filter(|c| !self.k.annotation_values(c, &shape).is_empty())
+                .filter(|c| !self.is_a(c, &furniture))
+                .collect()
+        })
     }
 
-    /// Every named subclass of `sup` (transitively), without `sup`.
+    /// Every named subclass of `sup` (transitively), without `sup`. Remembered: the
+    /// defaults ask for every material and colour at every open choice, and each ask
+    /// walked every class of K.
     pub fn subclasses(&self, sup: &str) -> Vec<String> {
-        self.k
-            .classes()
-            .filter(|c| *c != sup && self.is_a(c, sup))
-            .map(str::to_string)
-            .collect()
+        remembered(&self.subclass_lists, sup, "all", || {
+            self.k
+                .classes()
+                .filter(|c| *c != sup && self.is_a(c, sup))
+                .map(str::to_string)
+                .collect()
+        })
     }
 
     /// An aggregate (a breakfast): a class whose members have ingredients; it is imagined

@@ -729,9 +729,7 @@ fn attributes_fit(kb: &Knowledge, e: &Entity, attrs: &[StatedAttribute]) -> bool
                     .map(|v| v.value.as_str()),
             )
             .collect();
-        known
-            .iter()
-            .all(|k| *k == iri || !kb.k.are_disjoint(k, iri))
+        known.iter().all(|k| *k == iri || !kb.are_disjoint(k, iri))
     })
 }
 

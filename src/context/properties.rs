@@ -183,10 +183,14 @@ fn discrete_defaults(g: &mut SceneGraph, cx: &mut PassContext) -> Option<Step> {
                 swept |= part_like_whole(g, i);
                 continue;
             }
+            if g.entities[i].settled_in(cx.kb.generation()) {
+                continue;
+            }
             loop {
                 match entity_defaults(g, i, cx) {
                     Defaults::Applied => swept = true,
-                    Defaults::Settled => {}
+                    // Settled depends on the entity and K only (nothing was changed).
+                    Defaults::Settled => g.entities[i].mark_settled(cx.kb.generation()),
                     // One branch drawn (beyond the leaf cap): this graph took it; the
                     // same entity may still lack another property.
                     Defaults::Open(Step::Again) => {
@@ -435,14 +439,18 @@ fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
             let u = cx.uniform();
             t = Some(u);
             let v = [0, 1, 2].map(|k| lo[k] + u * (hi[k] - lo[k]));
-            let narrowed = word
-                .as_ref()
-                .map(|w| format!(", {}", short(w)))
-                .unwrap_or_default();
+            let what = format!("size {}", word.as_deref().unwrap_or(""));
+            let why = cx.kb.text_of(&class, &what, || {
+                let narrowed = word
+                    .as_ref()
+                    .map(|w| format!(", {}", short(w)))
+                    .unwrap_or_default();
+                format!("drawn in np:sizeMin/MaxMetres of {from}{narrowed}: {lo:?}..{hi:?}")
+            });
             g.entity_at_mut(i).properties.size_m = Some(Valued {
                 value: v,
                 stated: None,
-                why: format!("drawn in np:sizeMin/MaxMetres of {from}{narrowed}: {lo:?}..{hi:?}"),
+                why,
             });
         }
         if g.entities[i].properties.mass_kg.is_none()
@@ -454,13 +462,16 @@ fn draw_continuous(g: &mut SceneGraph, cx: &mut PassContext) {
             // Heavier with size: the size fraction, jittered.
             let base = t.unwrap_or_else(|| cx.uniform());
             let f = (base + cx.between(-0.15, 0.15)).clamp(0.0, 1.0);
+            let why = cx.kb.text_of(&class, "mass", || {
+                format!(
+                    "drawn in np:massMin/MaxKg of {}: {lo}..{hi} kg, growing with size",
+                    short(&from)
+                )
+            });
             g.entity_at_mut(i).properties.mass_kg = Some(Valued {
                 value: lo + f * (hi - lo),
                 stated: None,
-                why: format!(
-                    "drawn in np:massMin/MaxKg of {}: {lo}..{hi} kg, growing with size",
-                    short(&from)
-                ),
+                why,
             });
         }
         if g.entities[i].properties.fill_fraction.is_none() && cx.kb.is_a(&class, &np("Fluid")) {

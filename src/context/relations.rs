@@ -2,9 +2,10 @@
 //! rules that ask where an entity is placed or whether a triple holds cost a hash and a
 //! few comparisons, not a scan of every relation (a long narrative has thousands).
 
-use super::content_key::Shared;
+use super::content_key::{FastHash, KeyHasher, Shared};
 use super::graph::{Predicate, Relation};
 use std::collections::HashMap;
+use std::hash::Hasher;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 use std::sync::{Arc, OnceLock};
 
@@ -35,14 +36,24 @@ impl Clone for Relations {
     }
 }
 
-/// Each subject's relations, in list order.
-type BySubject = HashMap<String, Vec<Shared<Relation>>>;
+/// Each subject's relations, in list order, under the subject's 64-bit hash (readers
+/// compare the subject too): building the index allocated and freed a copy of every
+/// subject's id, a tenth of a long run.
+type BySubject = HashMap<u64, Vec<Shared<Relation>>, FastHash>;
+
+fn subject_key(id: &str) -> u64 {
+    let mut h = KeyHasher::default();
+    h.write(id.as_bytes());
+    h.finish()
+}
 
 impl Relations {
     /// Appends `r`.
     pub fn push(&mut self, r: Shared<Relation>) {
         if let Some(ix) = self.own_index() {
-            ix.entry(r.subject.clone()).or_default().push(r.clone());
+            ix.entry(subject_key(&r.subject))
+                .or_default()
+                .push(r.clone());
         }
         self.list.push(r);
     }
@@ -67,13 +78,13 @@ impl Relations {
     pub fn remove(&mut self, i: usize) -> Shared<Relation> {
         let r = self.list.remove(i);
         if let Some(ix) = self.own_index()
-            && let Some(own) = ix.get_mut(r.subject.as_str())
+            && let Some(own) = ix.get_mut(&subject_key(&r.subject))
         {
             if let Some(k) = own.iter().position(|x| x.as_ptr() == r.as_ptr()) {
                 own.remove(k);
             }
             if own.is_empty() {
-                ix.remove(r.subject.as_str());
+                ix.remove(&subject_key(&r.subject));
             }
         }
         r
@@ -93,10 +104,11 @@ impl Relations {
         }
         if let Some(ix) = self.own_index() {
             for id in ids {
-                if let Some(own) = ix.get_mut(*id) {
+                let key = subject_key(id);
+                if let Some(own) = ix.get_mut(&key) {
                     own.retain(|r| !doomed.contains(&r.as_ptr()));
                     if own.is_empty() {
-                        ix.remove(*id);
+                        ix.remove(&key);
                     }
                 }
             }
@@ -124,10 +136,11 @@ impl Relations {
         }
         OfSubject::Indexed(
             self.index()
-                .get(id)
+                .get(&subject_key(id))
                 .map(Vec::as_slice)
                 .unwrap_or(&[])
                 .iter(),
+            id,
         )
     }
 
@@ -146,9 +159,11 @@ impl Relations {
 
     fn index(&self) -> &BySubject {
         self.by_subject.get_or_init(|| {
-            let mut ix = BySubject::new();
+            let mut ix = BySubject::default();
             for r in &self.list {
-                ix.entry(r.subject.clone()).or_default().push(r.clone());
+                ix.entry(subject_key(&r.subject))
+                    .or_default()
+                    .push(r.clone());
             }
             Arc::new(ix)
         })
@@ -157,8 +172,8 @@ impl Relations {
 
 /// The relations of one subject, in list order: from the index, or by a scan.
 pub enum OfSubject<'a, 'b> {
-    /// From the index.
-    Indexed(std::slice::Iter<'a, Shared<Relation>>),
+    /// From the index (the subjects that share its hash compared).
+    Indexed(std::slice::Iter<'a, Shared<Relation>>, &'b str),
     /// Scanning the list for the subject.
     Scan(std::slice::Iter<'a, Shared<Relation>>, &'b str),
 }
@@ -167,8 +182,7 @@ impl<'a> Iterator for OfSubject<'a, '_> {
     type Item = &'a Shared<Relation>;
     fn next(&mut self) -> Option<&'a Shared<Relation>> {
         match self {
-            OfSubject::Indexed(it) => it.next(),
-            OfSubject::Scan(it, id) => it.find(|r| r.subject == *id),
+            OfSubject::Indexed(it, id) | OfSubject::Scan(it, id) => it.find(|r| r.subject == *id),
         }
     }
 }

@@ -73,6 +73,10 @@ pub struct WorldOntology {
     /// Every component of every document, plus run-time changes: the source of the indexes.
     components: Vec<AnnotatedComponent<ArcStr>>,
     classes: BTreeSet<String>,
+    /// The first class (in IRI order) of each local name: `class_named` is asked for
+    /// every default of every entity, and a scan of every class was a twentieth of a
+    /// long narrative.
+    classes_by_name: BTreeMap<String, String>,
     object_properties: BTreeSet<String>,
     domains: BTreeMap<String, BTreeSet<String>>,
     ranges: BTreeMap<String, BTreeSet<String>>,
@@ -330,7 +334,20 @@ impl WorldOntology {
     fn add_component(&mut self, c: &Component<ArcStr>, notes: &[(String, String)]) {
         match c {
             Component::DeclareClass(d) => {
-                self.classes.insert(d.0.0.to_string());
+                let iri = d.0.0.to_string();
+                let name = iri
+                    .rsplit(['#', '/'])
+                    .next()
+                    .unwrap_or_default()
+                    .to_string();
+                let first = self
+                    .classes_by_name
+                    .entry(name)
+                    .or_insert_with(|| iri.clone());
+                if iri < *first {
+                    *first = iri.clone();
+                }
+                self.classes.insert(iri);
             }
             Component::DeclareObjectProperty(d) => {
                 self.object_properties.insert(d.0.0.to_string());
@@ -462,8 +479,7 @@ impl WorldOntology {
 
     /// The IRI of the class whose IRI ends in `#name` or `/name`.
     pub fn class_named(&self, name: &str) -> Option<&str> {
-        self.classes()
-            .find(|c| c.rsplit(['#', '/']).next() == Some(name))
+        self.classes_by_name.get(name).map(String::as_str)
     }
 
     /// All named superclasses of `class`, transitively (equivalences included), not itself.
