@@ -1,11 +1,12 @@
 //! The questions the context passes ask K, answered from [`WorldOntology`] and phrased so
 //! that the answer can be quoted in an explanation.
 
-use super::content_key::FastHash;
+use super::content_key::{FastHash, KeyHasher};
 use super::graph::Entity;
 use crate::ontology::{Restriction, RestrictionKind, WorldOntology};
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::hash::Hasher;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 
 /// `np:` namespace.
@@ -42,10 +43,21 @@ pub struct Alternative {
     pub axiom: String,
 }
 
-/// Answers already looked up: class → property → answer. The passes ask the same few
-/// questions of every entity of every graph at every repetition; K does not change while
-/// a `Knowledge` lives, so each is answered once.
-type Memo<T> = RefCell<HashMap<String, HashMap<String, T, FastHash>, FastHash>>;
+/// Answers already looked up: (class, property) → answer, under the two texts' 64-bit
+/// hashes (two strings hashed once, one probe; two maps keyed by copies of the texts
+/// cost more than the answers). The passes ask the same few questions of every entity
+/// of every graph at every repetition; K does not change while a `Knowledge` lives, so
+/// each is answered once.
+type Memo<T> = RefCell<HashMap<(u64, u64), T, FastHash>>;
+
+fn memo_key(class: &str, property: &str) -> (u64, u64) {
+    let text = |s: &str| {
+        let mut h = KeyHasher::default();
+        h.write(s.as_bytes());
+        h.finish()
+    };
+    (text(class), text(property))
+}
 
 /// What the passes ask of an entity's class at every scan, answered together: one
 /// lookup per entity instead of one per question.
@@ -130,14 +142,12 @@ fn remembered<T: Clone>(
     property: &str,
     answer: impl FnOnce() -> T,
 ) -> T {
-    if let Some(v) = memo.borrow().get(class).and_then(|m| m.get(property)) {
+    let key = memo_key(class, property);
+    if let Some(v) = memo.borrow().get(&key) {
         return v.clone();
     }
     let v = answer();
-    memo.borrow_mut()
-        .entry(class.to_string())
-        .or_default()
-        .insert(property.to_string(), v.clone());
+    memo.borrow_mut().insert(key, v.clone());
     v
 }
 
@@ -281,25 +291,21 @@ impl<'a> Knowledge<'a> {
 
     /// Restrictions of `class` (inherited) on `property` (an IRI).
     pub fn restrictions(&self, class: &str, property: &str) -> Vec<&'a Restriction> {
-        self.remember_restrictions(class, property);
-        self.restrictions.borrow()[class][property].clone()
+        let key = self.remember_restrictions(class, property);
+        self.restrictions.borrow()[&key].clone()
     }
 
     /// Whether `class` (inherited) has a restriction on `property` (an IRI); as
     /// `!restrictions(..).is_empty()`, without copying them.
     pub fn has_restrictions(&self, class: &str, property: &str) -> bool {
-        self.remember_restrictions(class, property);
-        !self.restrictions.borrow()[class][property].is_empty()
+        let key = self.remember_restrictions(class, property);
+        !self.restrictions.borrow()[&key].is_empty()
     }
 
-    fn remember_restrictions(&self, class: &str, property: &str) {
-        if self
-            .restrictions
-            .borrow()
-            .get(class)
-            .is_some_and(|m| m.contains_key(property))
-        {
-            return;
+    fn remember_restrictions(&self, class: &str, property: &str) -> (u64, u64) {
+        let key = memo_key(class, property);
+        if self.restrictions.borrow().contains_key(&key) {
+            return key;
         }
         let found: Vec<&'a Restriction> = self
             .k
@@ -307,11 +313,8 @@ impl<'a> Knowledge<'a> {
             .into_iter()
             .filter(|r| r.property == property)
             .collect();
-        self.restrictions
-            .borrow_mut()
-            .entry(class.to_string())
-            .or_default()
-            .insert(property.to_string(), found);
+        self.restrictions.borrow_mut().insert(key, found);
+        key
     }
 
     /// The [`ClassFacts`] of `class`.

@@ -7,7 +7,9 @@ use super::knowledge::{Knowledge, axiom_text, np, short};
 use crate::narrative;
 use crate::ontology::RestrictionKind;
 use rand_chacha::ChaCha8Rng;
-use std::collections::HashMap;
+// The passes' maps hash with the fixed fast hasher: SipHash cost more than the lookups.
+type HashMap<K, V> = std::collections::HashMap<K, V, crate::context::content_key::FastHash>;
+type HashSet<K> = std::collections::HashSet<K, crate::context::content_key::FastHash>;
 
 /// The state the passes share: K, the random source, the limits of the sampling tree.
 pub struct PassContext<'a> {
@@ -591,15 +593,15 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
 /// (by filler class, asked once per class), kept true while one visit adds parts.
 struct Decomposition {
     had: HashMap<(String, Predicate), Vec<String>>,
-    ingredients: std::collections::HashSet<String>,
+    ingredients: HashSet<String>,
     free: HashMap<String, Vec<String>>,
     added: bool,
 }
 
 impl Decomposition {
     fn new(g: &SceneGraph) -> Decomposition {
-        let mut had: HashMap<(String, Predicate), Vec<String>> = HashMap::new();
-        let mut ingredients = std::collections::HashSet::new();
+        let mut had: HashMap<(String, Predicate), Vec<String>> = HashMap::default();
+        let mut ingredients = HashSet::default();
         for x in g
             .relations
             .iter()
@@ -615,7 +617,7 @@ impl Decomposition {
         Decomposition {
             had,
             ingredients,
-            free: HashMap::new(),
+            free: HashMap::default(),
             added: false,
         }
     }
@@ -744,12 +746,12 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
         // Every mention in one application, in order, each against the entities known
         // before it; claims and events are renamed once at the end (one rescan per
         // statement made understanding quadratic in the narrative's length).
-        let mut renamed: std::collections::HashMap<String, String> = Default::default();
+        let mut renamed: HashMap<String, String> = Default::default();
         // Mentions merged into a known entity, by index (increasing).
         let mut merged: Vec<usize> = Vec::new();
         // Entities a definite mention may refer to, in order of appearance.
         let mut known: Vec<usize> = Vec::new();
-        let mut next_id: std::collections::HashMap<String, usize> = Default::default();
+        let mut next_id: HashMap<String, usize> = Default::default();
         for i in 0..g.entities.len() {
             let Some(mention) = g.entities[i].mention.clone() else {
                 if g.entities[i].part_of.is_none() {
@@ -822,11 +824,7 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
 
 /// The mentions at `merged` (indices, increasing) dropped for the entities they refer
 /// to, and every claim and event renamed by `renamed` (mention id to entity id).
-fn merge_mentions(
-    g: &mut SceneGraph,
-    merged: &[usize],
-    renamed: &std::collections::HashMap<String, String>,
-) {
+fn merge_mentions(g: &mut SceneGraph, merged: &[usize], renamed: &HashMap<String, String>) {
     let mut k = 0;
     g.entities.retain(|_| {
         k += 1;

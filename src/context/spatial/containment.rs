@@ -8,7 +8,10 @@ use crate::context::graph::*;
 use crate::context::knowledge::{Alternative, Knowledge, axiom_text, np, short};
 use crate::context::passes::{PassContext, Step, fork_each};
 use crate::ontology::{Restriction, RestrictionKind};
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
+// The passes' maps hash with the fixed fast hasher: SipHash cost more than the lookups.
+type HashMap<K, V> = std::collections::HashMap<K, V, crate::context::content_key::FastHash>;
+type HashSet<K> = std::collections::HashSet<K, crate::context::content_key::FastHash>;
 
 /// Why `subject predicate object` goes against K, if it does.
 pub fn placement_violation(
@@ -243,7 +246,7 @@ pub(super) fn remove_placement(g: &mut SceneGraph, id: &str) -> Option<Shared<Re
 pub(super) fn take_placement_claims(kb: &Knowledge, g: &mut SceneGraph) -> VecDeque<Claim> {
     use std::sync::atomic::Ordering::Relaxed;
     let taken = take_resolved_claims(g, Predicate::is_placement);
-    let mut vessel: HashMap<&str, bool> = HashMap::new();
+    let mut vessel: HashMap<&str, bool> = HashMap::default();
     let mut ordered: Vec<(u64, Claim)> = taken
         .into_iter()
         .map(|c| {
@@ -629,7 +632,7 @@ pub(super) fn placed_twice_in_one_step(
 /// one visit of a graph: built once per class asked, and a vessel taken stops being
 /// empty.
 pub(super) struct EmptyVessels {
-    holding: std::collections::HashSet<String>,
+    holding: HashSet<String>,
     of_class: HashMap<String, Vec<String>>,
 }
 
@@ -642,7 +645,7 @@ impl EmptyVessels {
                 .filter(|r| r.predicate == Predicate::In)
                 .map(|r| r.object.clone())
                 .collect(),
-            of_class: HashMap::new(),
+            of_class: HashMap::default(),
         }
     }
 

@@ -5,7 +5,9 @@ use super::*;
 use crate::context::graph::*;
 use crate::context::knowledge::np;
 use crate::context::passes::{PassContext, Step, drive};
-use std::collections::{HashMap, HashSet};
+// The passes' maps hash with the fixed fast hasher: SipHash cost more than the lookups.
+type HashMap<K, V> = std::collections::HashMap<K, V, crate::context::content_key::FastHash>;
+type HashSet<K> = std::collections::HashSet<K, crate::context::content_key::FastHash>;
 
 /// (axis, sign) of a direction: x for left/right, depth for front/behind; sign +1 when
 /// the subject has the smaller coordinate.
@@ -249,7 +251,7 @@ impl DirectionIndex {
             }
         };
         let mut stack = vec![a];
-        let mut seen = HashSet::new();
+        let mut seen = HashSet::default();
         while let Some(x) = stack.pop() {
             if !seen.insert(x) {
                 continue;
@@ -268,10 +270,10 @@ impl DirectionIndex {
 impl DirectionMaps {
     fn new(g: &SceneGraph, step: usize) -> DirectionMaps {
         let mut maps = DirectionMaps {
-            after: [HashMap::new(), HashMap::new()],
-            holding: HashSet::new(),
-            proximity: HashSet::new(),
-            earlier: HashSet::new(),
+            after: [HashMap::default(), HashMap::default()],
+            holding: HashSet::default(),
+            proximity: HashSet::default(),
+            earlier: HashSet::default(),
         };
         for r in g.relations.iter() {
             maps.add(r);
