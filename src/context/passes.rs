@@ -547,7 +547,11 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         if refine_event_class(g, &cx.kb) {
             return Step::Again;
         }
-        // Decomposition: parts and ingredients, of the entities whose class has any.
+        // Decomposition: parts and ingredients, of the entities whose class has any;
+        // first asked without copying anything (most applications find none missing).
+        if decomposition_complete(g, &cx.kb) {
+            return Step::Done;
+        }
         let ids: Vec<(String, String)> = g
             .entities
             .iter()
@@ -571,12 +575,7 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                     continue;
                 }
                 for r in kb.restrictions(class, prop) {
-                    let n = match r.kind {
-                        RestrictionKind::Some => 1,
-                        RestrictionKind::Exact(n) | RestrictionKind::Min(n) => n,
-                        _ => continue,
-                    };
-                    let Some(filler) = r.fillers.first() else {
+                    let (Some(n), Some(filler)) = (required_count(r), r.fillers.first()) else {
                         continue;
                     };
                     for _ in parts.count(kb, g, id, pred, filler)..n {
@@ -587,6 +586,63 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
         }
         if parts.added { Step::Again } else { Step::Done }
     })
+}
+
+/// The restriction counts of a decomposition (how many parts or ingredients of its
+/// filler `r` asks for), `None` for a kind that asks for none.
+fn required_count(r: &crate::ontology::Restriction) -> Option<u32> {
+    match r.kind {
+        RestrictionKind::Some => Some(1),
+        RestrictionKind::Exact(n) | RestrictionKind::Min(n) => Some(n),
+        _ => None,
+    }
+}
+
+/// Whether every decomposed entity already has every part and ingredient its class
+/// asks for: the question [`refine_concept_definition`] answers by adding what is
+/// missing, asked first on the graph as it is.
+fn decomposition_complete(g: &SceneGraph, kb: &Knowledge) -> bool {
+    let (has_part, has_ingredient) = (np("hasPart"), np("hasIngredient"));
+    let mut had: HashMap<(&str, Predicate), Vec<&str>> = HashMap::default();
+    let mut indexed = false;
+    for e in g.entities.iter() {
+        if is_mention(&e.id) || !kb.entity_facts(e).decomposed {
+            continue;
+        }
+        if !indexed {
+            for x in g.relations.iter() {
+                if matches!(x.predicate, Predicate::HasPart | Predicate::HasIngredient) {
+                    had.entry((x.subject.as_str(), x.predicate))
+                        .or_default()
+                        .push(x.object.as_str());
+                }
+            }
+            indexed = true;
+        }
+        for (prop, pred) in [
+            (&has_part, Predicate::HasPart),
+            (&has_ingredient, Predicate::HasIngredient),
+        ] {
+            if !kb.has_restrictions(&e.class_iri, prop) {
+                continue;
+            }
+            for r in kb.restrictions(&e.class_iri, prop) {
+                let (Some(n), Some(filler)) = (required_count(r), r.fillers.first()) else {
+                    continue;
+                };
+                let have = had
+                    .get(&(e.id.as_str(), pred))
+                    .into_iter()
+                    .flatten()
+                    .filter(|o| kb.is_a(g.class_of(o), filler))
+                    .count() as u32;
+                if have < n {
+                    return false;
+                }
+            }
+        }
+    }
+    true
 }
 
 /// The parts and ingredients each whole has, and the entities free to be an ingredient
