@@ -155,6 +155,20 @@ impl<T: ContentKey> ContentKey for Shared<T> {
 /// ids and IRIs, not adversarial input, and SipHash cost more than the lookups.
 pub type FastHash = std::hash::BuildHasherDefault<KeyHasher>;
 
+/// A map hashed with [`FastHash`].
+pub type FastMap<K, V> = std::collections::HashMap<K, V, FastHash>;
+
+/// A set hashed with [`FastHash`].
+pub type FastSet<K> = std::collections::HashSet<K, FastHash>;
+
+/// A text's 64-bit key: indexes keyed by it hold no copies of the ids and IRIs they
+/// index (copying them was most of building and forking those indexes).
+pub fn text_key(s: &str) -> u64 {
+    let mut h = KeyHasher::default();
+    h.write(s.as_bytes());
+    h.finish()
+}
+
 /// What enters a graph's key.
 pub trait ContentKey {
     /// Feeds the value into `h`.

@@ -9,7 +9,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
 pub use super::content_key::Shared;
-use super::content_key::{FastHash, KeyHasher};
+use super::content_key::{FastHash, text_key as id_key};
 
 /// Where a statement is: time step and index within the step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -472,13 +472,6 @@ pub struct SceneGraph {
 pub struct EntityLookup(std::sync::Mutex<std::sync::Arc<IdPositions>>);
 
 type IdPositions = HashMap<u64, usize, FastHash>;
-
-fn id_key(id: &str) -> u64 {
-    use std::hash::Hasher;
-    let mut h = KeyHasher::default();
-    h.write(id.as_bytes());
-    h.finish()
-}
 
 impl EntityLookup {
     fn position(&self, entities: &[Shared<Entity>], id: &str) -> Option<usize> {

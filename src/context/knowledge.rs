@@ -1,12 +1,11 @@
 //! The questions the context passes ask K, answered from [`WorldOntology`] and phrased so
 //! that the answer can be quoted in an explanation.
 
-use super::content_key::{FastHash, KeyHasher};
+use super::content_key::{FastHash, text_key};
 use super::graph::Entity;
 use crate::ontology::{Restriction, RestrictionKind, WorldOntology};
 use std::cell::RefCell;
 use std::collections::HashMap;
-use std::hash::Hasher;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 
 /// `np:` namespace.
@@ -51,12 +50,7 @@ pub struct Alternative {
 type Memo<T> = RefCell<HashMap<(u64, u64), T, FastHash>>;
 
 fn memo_key(class: &str, property: &str) -> (u64, u64) {
-    let text = |s: &str| {
-        let mut h = KeyHasher::default();
-        h.write(s.as_bytes());
-        h.finish()
-    };
-    (text(class), text(property))
+    (text_key(class), text_key(property))
 }
 
 /// What the passes ask of an entity's class at every scan, answered together: one

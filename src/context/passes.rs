@@ -7,9 +7,9 @@ use super::knowledge::{Knowledge, axiom_text, np, short};
 use crate::narrative;
 use crate::ontology::RestrictionKind;
 use rand_chacha::ChaCha8Rng;
+use std::ops::ControlFlow;
 // The passes' maps hash with the fixed fast hasher: SipHash cost more than the lookups.
-type HashMap<K, V> = std::collections::HashMap<K, V, crate::context::content_key::FastHash>;
-type HashSet<K> = std::collections::HashSet<K, crate::context::content_key::FastHash>;
+use crate::context::content_key::{FastMap as HashMap, FastSet as HashSet};
 
 /// The state the passes share: K, the random source, the limits of the sampling tree.
 pub struct PassContext<'a> {
@@ -558,51 +558,64 @@ pub fn refine_concept_definition(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
             .filter(|e| !is_mention(&e.id) && cx.kb.entity_facts(e).decomposed)
             .map(|e| (e.id.clone(), e.class_iri.clone()))
             .collect();
-        if ids.is_empty() {
-            return Step::Done;
-        }
         // The entities present now, in order, each given all it lacks in one visit; the
         // parts added (at the end of the list) get theirs in the next.
         let mut parts = Decomposition::new(g);
-        let (has_part, has_ingredient) = (np("hasPart"), np("hasIngredient"));
-        let kb = &cx.kb;
+        let props = part_properties();
         for (id, class) in &ids {
-            for (prop, pred) in [
-                (&has_part, Predicate::HasPart),
-                (&has_ingredient, Predicate::HasIngredient),
-            ] {
-                if !kb.has_restrictions(class, prop) {
-                    continue;
+            let _ = each_required_part(&cx.kb, &props, class, |pred, n, r| {
+                let filler = &r.fillers[0];
+                for _ in parts.count(&cx.kb, g, id, pred, filler)..n {
+                    add_part(g, cx, &mut parts, id, pred, r, filler);
                 }
-                for r in kb.restrictions(class, prop) {
-                    let (Some(n), Some(filler)) = (required_count(r), r.fillers.first()) else {
-                        continue;
-                    };
-                    for _ in parts.count(kb, g, id, pred, filler)..n {
-                        add_part(g, cx, &mut parts, id, pred, r, filler);
-                    }
-                }
-            }
+                ControlFlow::Continue(())
+            });
         }
         if parts.added { Step::Again } else { Step::Done }
     })
 }
 
-/// The restriction counts of a decomposition (how many parts or ingredients of its
-/// filler `r` asks for), `None` for a kind that asks for none.
-fn required_count(r: &crate::ontology::Restriction) -> Option<u32> {
-    match r.kind {
-        RestrictionKind::Some => Some(1),
-        RestrictionKind::Exact(n) | RestrictionKind::Min(n) => Some(n),
-        _ => None,
+/// The decomposing properties, with the relation each gives.
+type PartProperties = [(String, Predicate); 2];
+
+fn part_properties() -> PartProperties {
+    [
+        (np("hasPart"), Predicate::HasPart),
+        (np("hasIngredient"), Predicate::HasIngredient),
+    ]
+}
+
+/// The parts and ingredients `class` asks for, each restriction with how many of its
+/// first filler it asks for, calling `f` until it breaks.
+fn each_required_part<'a>(
+    kb: &Knowledge<'a>,
+    props: &PartProperties,
+    class: &str,
+    mut f: impl FnMut(Predicate, u32, &'a crate::ontology::Restriction) -> ControlFlow<()>,
+) -> ControlFlow<()> {
+    for (prop, pred) in props {
+        if !kb.has_restrictions(class, prop) {
+            continue;
+        }
+        for r in kb.restrictions(class, prop) {
+            let n = match r.kind {
+                RestrictionKind::Some => 1,
+                RestrictionKind::Exact(n) | RestrictionKind::Min(n) => n,
+                _ => continue,
+            };
+            if !r.fillers.is_empty() {
+                f(*pred, n, r)?;
+            }
+        }
     }
+    ControlFlow::Continue(())
 }
 
 /// Whether every decomposed entity already has every part and ingredient its class
 /// asks for: the question [`refine_concept_definition`] answers by adding what is
 /// missing, asked first on the graph as it is.
 fn decomposition_complete(g: &SceneGraph, kb: &Knowledge) -> bool {
-    let (has_part, has_ingredient) = (np("hasPart"), np("hasIngredient"));
+    let props = part_properties();
     let mut had: HashMap<(&str, Predicate), Vec<&str>> = HashMap::default();
     let mut indexed = false;
     for e in g.entities.iter() {
@@ -619,27 +632,21 @@ fn decomposition_complete(g: &SceneGraph, kb: &Knowledge) -> bool {
             }
             indexed = true;
         }
-        for (prop, pred) in [
-            (&has_part, Predicate::HasPart),
-            (&has_ingredient, Predicate::HasIngredient),
-        ] {
-            if !kb.has_restrictions(&e.class_iri, prop) {
-                continue;
+        let complete = each_required_part(kb, &props, &e.class_iri, |pred, n, r| {
+            let have = had
+                .get(&(e.id.as_str(), pred))
+                .into_iter()
+                .flatten()
+                .filter(|o| kb.is_a(g.class_of(o), &r.fillers[0]))
+                .count() as u32;
+            if have < n {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
             }
-            for r in kb.restrictions(&e.class_iri, prop) {
-                let (Some(n), Some(filler)) = (required_count(r), r.fillers.first()) else {
-                    continue;
-                };
-                let have = had
-                    .get(&(e.id.as_str(), pred))
-                    .into_iter()
-                    .flatten()
-                    .filter(|o| kb.is_a(g.class_of(o), filler))
-                    .count() as u32;
-                if have < n {
-                    return false;
-                }
-            }
+        });
+        if complete.is_break() {
+            return false;
         }
     }
     true

@@ -2,10 +2,9 @@
 //! rules that ask where an entity is placed or whether a triple holds cost a hash and a
 //! few comparisons, not a scan of every relation (a long narrative has thousands).
 
-use super::content_key::{FastHash, KeyHasher, Shared};
+use super::content_key::{FastHash, Shared, text_key as subject_key};
 use super::graph::{Predicate, Relation};
 use std::collections::HashMap;
-use std::hash::Hasher;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 use std::sync::{Arc, OnceLock};
 
@@ -40,12 +39,6 @@ impl Clone for Relations {
 /// compare the subject too): building the index allocated and freed a copy of every
 /// subject's id, a tenth of a long run.
 type BySubject = HashMap<u64, Vec<Shared<Relation>>, FastHash>;
-
-fn subject_key(id: &str) -> u64 {
-    let mut h = KeyHasher::default();
-    h.write(id.as_bytes());
-    h.finish()
-}
 
 impl Relations {
     /// Appends `r`.

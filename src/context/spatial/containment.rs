@@ -10,8 +10,7 @@ use crate::context::passes::{PassContext, Step, fork_each};
 use crate::ontology::{Restriction, RestrictionKind};
 use std::collections::VecDeque;
 // The passes' maps hash with the fixed fast hasher: SipHash cost more than the lookups.
-type HashMap<K, V> = std::collections::HashMap<K, V, crate::context::content_key::FastHash>;
-type HashSet<K> = std::collections::HashSet<K, crate::context::content_key::FastHash>;
+use crate::context::content_key::{FastMap as HashMap, FastSet as HashSet};
 
 /// Why `subject predicate object` goes against K, if it does.
 pub fn placement_violation(

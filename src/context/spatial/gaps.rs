@@ -265,6 +265,54 @@ fn few_of(ids: &[&str]) -> String {
     }
 }
 
+/// The room classes an inferred room may be, with the reason: those whose ∃canContain
+/// fillers admit the most entities (tied ones alike), else every room class of K.
+fn room_candidates(kb: &Knowledge, g: &SceneGraph) -> Vec<(String, String)> {
+    let room_class = np("Room");
+    let mut best: Vec<(String, usize, String)> = Vec::new();
+    for rc in kb.subclasses(&room_class) {
+        let mut score = 0;
+        let mut why = Vec::new();
+        for r in kb.restrictions(&rc, &np("canContain")) {
+            if r.kind != RestrictionKind::Some {
+                continue;
+            }
+            let admitted: Vec<&str> = g
+                .entities
+                .iter()
+                .filter(|e| kb.admits(&r.fillers, &e.class_iri))
+                .map(|e| e.id.as_str())
+                .collect();
+            if admitted.is_empty() {
+                continue;
+            }
+            score += admitted.len();
+            why.push(format!("{} ({})", few_of(&admitted), axiom_text(r)));
+        }
+        if score > 0 {
+            best.push((rc, score, why.join(", ")));
+        }
+    }
+    let top = best.iter().map(|b| b.1).max().unwrap_or(0);
+    let cands: Vec<(String, String)> = best
+        .into_iter()
+        .filter(|b| b.1 == top)
+        .map(|b| (b.0, format!("it can contain {}", b.2)))
+        .collect();
+    if !cands.is_empty() {
+        return cands;
+    }
+    kb.subclasses(&room_class)
+        .into_iter()
+        .map(|c| {
+            (
+                c,
+                "no entity points to a room: uniform over K's rooms".to_string(),
+            )
+        })
+        .collect()
+}
+
 pub(super) fn give_rooms(
     g: &mut SceneGraph,
     cx: &mut PassContext,
@@ -295,50 +343,7 @@ pub(super) fn give_rooms(
         }
         return Some(Step::Again);
     }
-    // No room known: the room classes whose ∃canContain fillers cover the most entities,
-    // the most specific filler first.
-    let mut best: Vec<(String, usize, String)> = Vec::new();
-    for rc in kb.subclasses(&room_class) {
-        let mut score = 0;
-        let mut why = Vec::new();
-        for r in kb.restrictions(&rc, &np("canContain")) {
-            if r.kind != RestrictionKind::Some {
-                continue;
-            }
-            let admitted: Vec<&str> = g
-                .entities
-                .iter()
-                .filter(|e| kb.admits(&r.fillers, &e.class_iri))
-                .map(|e| e.id.as_str())
-                .collect();
-            if admitted.is_empty() {
-                continue;
-            }
-            score += admitted.len();
-            why.push(format!("{} ({})", few_of(&admitted), axiom_text(r)));
-        }
-        if score > 0 {
-            best.push((rc, score, why.join(", ")));
-        }
-    }
-    let top = best.iter().map(|b| b.1).max().unwrap_or(0);
-    let mut cands: Vec<(String, String)> = best
-        .into_iter()
-        .filter(|b| b.1 == top)
-        .map(|b| (b.0, format!("it can contain {}", b.2)))
-        .collect();
-    if cands.is_empty() {
-        cands = kb
-            .subclasses(&room_class)
-            .into_iter()
-            .map(|c| {
-                (
-                    c,
-                    "no entity points to a room: uniform over K's rooms".to_string(),
-                )
-            })
-            .collect();
-    }
+    let cands = room_candidates(kb, g);
     if cands.is_empty() {
         return None;
     }
