@@ -13,6 +13,11 @@ use naivphys::ontology::WorldOntology;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+// The binary's allocator (src/main.rs), so that these figures are what `naivphys
+// understand` spends.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 const NARRATIVES: [(&str, &str); 2] = [
     (
         "breakfast",

@@ -10,6 +10,11 @@ use naivphys::scene::gltf_load::load_gltf;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+// The understanding of a long narrative allocates and frees millions of small strings
+// and vectors; glibc's allocator spent a quarter to a third of that time.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// `println!` that ends the program quietly when standard output is closed early (a
 /// pager or `head` that has read enough) instead of panicking, and with a clear error
 /// when it cannot be written for another reason.
@@ -414,6 +419,11 @@ struct UnderstandArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
+    /// Give every step's graphs their whole explanation. Without it only the last step
+    /// does, and earlier steps show the lines they added (a long narrative's output
+    /// then grows with its steps, not with their square).
+    #[arg(long)]
+    full_history: bool,
 }
 
 #[derive(clap::Args)]
@@ -566,7 +576,7 @@ fn read_narrative(
 }
 
 fn understand_command(a: UnderstandArgs) -> Result<(), Failure> {
-    use naivphys::context::{Knowledge, UnderstandingParams, understand_context};
+    use naivphys::context::{History, Knowledge, UnderstandingParams, understand_context};
     let (name, text) = a.input.read()?;
     if a.samples == 0 || a.p == 0 || a.max_iter == 0 {
         return Err("--samples, --p and --max-iter must be at least 1".into());
@@ -594,15 +604,31 @@ fn understand_command(a: UnderstandArgs) -> Result<(), Failure> {
         }
     };
     let kb = Knowledge::new(cu.ontology());
+    let history = |t: usize| {
+        if a.full_history || t + 1 == cu.steps.len() {
+            History::Full
+        } else {
+            History::Step
+        }
+    };
     if a.json {
-        let steps: Vec<_> = cu.steps.iter().map(|s| s.to_json(&kb)).collect();
-        say!(
-            "{}",
-            serde_json::to_string_pretty(&serde_json::json!({"steps": steps}))?
-        );
+        // One step at a time, as `to_string_pretty` of {"steps": [...]} would print
+        // them: the whole document of a long narrative did not fit in memory.
+        if cu.steps.is_empty() {
+            say!("{{\n  \"steps\": []\n}}");
+            return Ok(());
+        }
+        say_part!("{{\n  \"steps\": [\n");
+        for (i, s) in cu.steps.iter().enumerate() {
+            let step = serde_json::to_string_pretty(&s.to_json_with(&kb, history(i)))?;
+            let indented: Vec<String> = step.lines().map(|l| format!("    {l}")).collect();
+            let sep = if i + 1 < cu.steps.len() { "," } else { "" };
+            say_part!("{}{sep}\n", indented.join("\n"));
+        }
+        say!("  ]\n}}");
     } else {
-        for s in &cu.steps {
-            say_part!("{}", s.to_text(&kb));
+        for (i, s) in cu.steps.iter().enumerate() {
+            say_part!("{}", s.to_text_with(&kb, history(i)));
         }
     }
     Ok(())

@@ -1149,3 +1149,63 @@ fn output_closed_early_ends_the_command_quietly() {
         assert!(!stderr.contains("panicked"), "{}: {stderr}", args[0]);
     }
 }
+
+#[test]
+fn earlier_steps_print_only_their_own_explanation_lines() {
+    // Every step's graphs repeated every earlier step's lines: the output of a long
+    // narrative grew with the square of its steps. By default only the last step keeps
+    // the whole history; --full-history gives it to every step.
+    let text = "The spoon is in the bowl.\n---\nThe bowl is on the table.\n---\nThe robot looks at the bowl.\n";
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let out = succeed(
+            naivphys()
+                .args(["understand", "--json", "--samples", "2", "--text", text])
+                .args(extra),
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let (short, full) = (run(&[]), run(&["--full-history"]));
+    let steps = |v: &serde_json::Value| v["steps"].as_array().unwrap().clone();
+    let (s, f) = (steps(&short), steps(&full));
+    assert_eq!(s.len(), 3);
+    let lines = |g: &serde_json::Value| -> Vec<String> {
+        g["explanation"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|l| l.as_str().unwrap().to_string())
+            .collect()
+    };
+    for t in 0..3 {
+        for (gs, gf) in s[t]["graphs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(f[t]["graphs"].as_array().unwrap())
+        {
+            let (own, whole) = (lines(gs), lines(gf));
+            assert!(gf.get("explanation_omitted").is_none());
+            let omitted = gs["explanation_omitted"].as_u64().unwrap_or(0) as usize;
+            if t == 0 || t == 2 {
+                assert_eq!(omitted, 0, "step {t}");
+                assert_eq!(own, whole, "step {t}");
+            } else {
+                // The step's lines are the tail of the whole explanation, from its
+                // own "--- t = 1" line on.
+                assert!(omitted > 0, "step {t}");
+                assert_eq!(own.len() + omitted, whole.len());
+                assert_eq!(own[..], whole[omitted..]);
+                assert!(own[0].starts_with("--- t = 1"), "{}", own[0]);
+            }
+            assert_eq!(gs["entities"], gf["entities"]);
+        }
+    }
+    // The text output says what it left out.
+    let out = succeed(naivphys().args(["understand", "--samples", "1", "--text", text]));
+    let t = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        t.matches("lines of earlier steps left out").count(),
+        1,
+        "{t}"
+    );
+}

@@ -1267,3 +1267,28 @@ fn a_settled_element_is_asked_again_once_it_changes() {
     assert!(!a.settled_in(7), "a changed element is asked again");
     assert!(b.settled_in(7), "the other holder's copy did not change");
 }
+
+#[test]
+fn a_fork_shares_the_explanation_without_changing_what_either_graph_says() {
+    let mut parent = SceneGraph::default();
+    parent.explain("earlier step".into());
+    parent.explanation.freeze();
+    parent.explain("a".into());
+    parent.explain("b".into());
+    let mut child = parent.fork();
+    child.explain("c".into());
+    parent.explain("d".into());
+    let all = |g: &SceneGraph| g.explanation.iter().cloned().collect::<Vec<_>>();
+    let own = |g: &SceneGraph| g.explanation.unfrozen().cloned().collect::<Vec<_>>();
+    assert_eq!(all(&child), ["earlier step", "a", "b", "c"]);
+    assert_eq!(all(&parent), ["earlier step", "a", "b", "d"]);
+    // Shared lines are still the step's own; only a freeze ends the step.
+    assert_eq!(own(&child), ["a", "b", "c"]);
+    assert_eq!(child.explanation.frozen_len(), 1);
+    assert_eq!(child.explanation.len(), 4);
+    assert_ne!(child.explanation, parent.explanation);
+    child.explanation.freeze();
+    assert!(own(&child).is_empty());
+    assert_eq!(child.explanation.frozen_len(), 4);
+    assert_eq!(child.explanation[3], "c");
+}

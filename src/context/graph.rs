@@ -364,14 +364,23 @@ pub struct Issue {
     pub statement: Option<StatementRef>,
 }
 
-/// What the passes did to a graph, in order. The lines of earlier steps are frozen and
-/// shared by every graph that refines them (a long narrative's history is not copied
-/// into each of the hundreds of graphs of each step); the current step's lines are the
-/// graph's own.
-#[derive(Clone, Debug, Default, PartialEq)]
+/// What the passes did to a graph, in order. Lines are frozen into chunks shared by
+/// every graph that refines them: the history of earlier steps (a long narrative's
+/// history is not copied into each of the hundreds of graphs of each step), and the
+/// step's lines up to each fork ([`Explanation::share`]: the leaves of a long step held
+/// thousands of copies of the same lines). The newest lines are the graph's own.
+#[derive(Clone, Debug, Default)]
 pub struct Explanation {
     earlier: Vec<Arc<[String]>>,
+    /// Chunks of `earlier` that are earlier steps' lines.
+    steps_before: usize,
     lines: Vec<String>,
+}
+
+impl PartialEq for Explanation {
+    fn eq(&self, other: &Explanation) -> bool {
+        self.frozen_len() == other.frozen_len() && self.iter().eq(other.iter())
+    }
 }
 
 impl Explanation {
@@ -403,8 +412,33 @@ impl Explanation {
         self.len() == 0
     }
 
-    /// Makes the lines so far shared history: clones of the graph from now on share them.
+    /// The lines since the last [`Explanation::freeze`]: a step's own lines, since each
+    /// step freezes the history it refines.
+    pub fn unfrozen(&self) -> impl Iterator<Item = &String> {
+        self.earlier[self.steps_before..]
+            .iter()
+            .flat_map(|c| c.iter())
+            .chain(&self.lines)
+    }
+
+    /// Lines of the frozen history (those of earlier steps).
+    pub fn frozen_len(&self) -> usize {
+        self.earlier[..self.steps_before]
+            .iter()
+            .map(|c| c.len())
+            .sum()
+    }
+
+    /// Makes the lines so far shared history, the end of a step: clones of the graph
+    /// from now on share them, and [`Explanation::unfrozen`] starts after them.
     pub fn freeze(&mut self) {
+        self.share();
+        self.steps_before = self.earlier.len();
+    }
+
+    /// Makes the lines so far shared by the clones made from now on (before a fork),
+    /// still the step's own.
+    pub fn share(&mut self) {
         if !self.lines.is_empty() {
             self.earlier.push(std::mem::take(&mut self.lines).into());
         }
@@ -562,6 +596,13 @@ pub fn id_stem(class_iri: &str) -> String {
 }
 
 impl SceneGraph {
+    /// A copy of the graph for a branch of a fork: the explanation's lines so far become
+    /// shared by the graph and its copies instead of copied into each.
+    pub fn fork(&mut self) -> SceneGraph {
+        self.explanation.share();
+        self.clone()
+    }
+
     /// The entity with `id`.
     pub fn entity(&self, id: &str) -> Option<&Entity> {
         let i = self.lookup.position(&self.entities, id)?;
@@ -676,8 +717,14 @@ impl SceneGraph {
         super::content_key::graph_content_key(self)
     }
 
-    /// The graph as the JSON of `naivphys understand --json`.
+    /// The graph as the JSON of `naivphys understand --json`, its whole explanation.
     pub fn to_json(&self, kb: &Knowledge) -> Value {
+        self.to_json_with(kb, History::Full)
+    }
+
+    /// The graph as JSON with the explanation `history` asks for; where earlier steps'
+    /// lines are left out, `explanation_omitted` counts them.
+    pub fn to_json_with(&self, kb: &Knowledge, history: History) -> Value {
         let entities: Vec<Value> = self.entities.iter().map(|e| entity_json(e, kb)).collect();
         let relations: Vec<Value> = self
             .relations
@@ -705,8 +752,33 @@ impl SceneGraph {
                     "why": e.why})
             })
             .collect();
-        json!({"weight": round(self.weight), "entities": entities, "relations": relations,
-            "events": events, "explanation": self.explanation.iter().collect::<Vec<_>>()})
+        let (omitted, lines) = history.lines(&self.explanation);
+        let mut v = json!({"weight": round(self.weight), "entities": entities,
+            "relations": relations, "events": events, "explanation": lines});
+        if omitted > 0 {
+            v["explanation_omitted"] = json!(omitted);
+        }
+        v
+    }
+}
+
+/// How much of a graph's explanation an output shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum History {
+    /// Every line, those of earlier steps too.
+    Full,
+    /// Only the lines of the graph's own step: a long narrative's output then grows with
+    /// its steps, not with their square (each step's graphs repeated every earlier line).
+    Step,
+}
+
+impl History {
+    /// (lines left out, lines shown) of `e`.
+    pub fn lines(self, e: &Explanation) -> (usize, Vec<&String>) {
+        match self {
+            History::Full => (0, e.iter().collect()),
+            History::Step => (e.frozen_len(), e.unfrozen().collect()),
+        }
     }
 }
 

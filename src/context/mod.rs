@@ -16,7 +16,7 @@ pub mod properties;
 pub mod relations;
 pub mod spatial;
 
-pub use graph::{Predicate, SceneGraph, Verdict};
+pub use graph::{History, Predicate, SceneGraph, Verdict};
 pub use knowledge::Knowledge;
 
 use crate::narrative::{self, Diagnostic, Vocabulary, parse_narrative};
@@ -707,10 +707,15 @@ pub fn understand_context(
 }
 
 impl StepUnderstanding {
-    /// The step as JSON (`naivphys understand --json`).
+    /// The step as JSON (`naivphys understand --json`), its graphs' whole explanations.
     pub fn to_json(&self, kb: &Knowledge) -> Value {
+        self.to_json_with(kb, History::Full)
+    }
+
+    /// The step as JSON with the explanations `history` asks for.
+    pub fn to_json_with(&self, kb: &Knowledge, history: History) -> Value {
         json!({"t": self.t, "narrative": self.narrative,
-            "graphs": self.graphs.iter().map(|g| g.to_json(kb)).collect::<Vec<_>>(),
+            "graphs": self.graphs.iter().map(|g| g.to_json_with(kb, history)).collect::<Vec<_>>(),
             "plausibility": {"verdict": self.plausibility.verdict.name(), "reasons": self.plausibility.reasons},
             "transition": {"probability": self.transition_probability, "warnings": self.warnings},
             "autocorrected": self.dropped,
@@ -718,8 +723,13 @@ impl StepUnderstanding {
                 "carried": self.carried.0, "resampling": self.carried.1}})
     }
 
-    /// The step as readable text.
+    /// The step as readable text, its graphs' whole explanations.
     pub fn to_text(&self, kb: &Knowledge) -> String {
+        self.to_text_with(kb, History::Full)
+    }
+
+    /// The step as readable text with the explanations `history` asks for.
+    pub fn to_text_with(&self, kb: &Knowledge, history: History) -> String {
         let mut s = format!("t = {}: {}\n", self.t, self.narrative.replace('\n', " "));
         s.push_str(&format!(
             "  plausibility: {}\n",
@@ -810,8 +820,15 @@ impl StepUnderstanding {
                     parts.join(", ")
                 ));
             }
-            s.push_str("    explanation:\n");
-            for l in &g.explanation {
+            let (omitted, lines) = history.lines(&g.explanation);
+            if omitted > 0 {
+                s.push_str(&format!(
+                    "    explanation (this step's; the {omitted} lines of earlier steps left out):\n"
+                ));
+            } else {
+                s.push_str("    explanation:\n");
+            }
+            for l in lines {
                 s.push_str(&format!("      {l}\n"));
             }
         }

@@ -167,7 +167,7 @@ pub fn fork_each(
         branches
             .into_iter()
             .map(|(b, factor)| {
-                let mut child = g.clone();
+                let mut child = g.fork();
                 make(&mut child, b);
                 (factor, child)
             })

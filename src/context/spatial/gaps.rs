@@ -134,7 +134,7 @@ fn tool_container(kb: &Knowledge, g: &SceneGraph, whole: &str) -> Option<String>
 
 /// A fork over the containers whose restrictions name the aggregate `whole` (a bowl for
 /// a breakfast), one inferred container per branch; `None` when K names none.
-fn fork_holder(g: &SceneGraph, cx: &mut PassContext, whole: &str) -> Option<Step> {
+fn fork_holder(g: &mut SceneGraph, cx: &mut PassContext, whole: &str) -> Option<Step> {
     let kb = &cx.kb;
     // Else a container whose restrictions name the aggregate (a bowl for a breakfast).
     let class = g.class_of(whole).to_string();
@@ -160,7 +160,7 @@ fn fork_holder(g: &SceneGraph, cx: &mut PassContext, whole: &str) -> Option<Step
         .into_iter()
         .map(|(b, factor)| {
             let h = &holders[b];
-            let mut child = g.clone();
+            let mut child = g.fork();
             let c = child.add_inferred(
                 h,
                 format!(
@@ -353,7 +353,7 @@ pub(super) fn give_rooms(
         .into_iter()
         .map(|(b, factor)| {
             let (class, why) = &cands[b];
-            let mut child = g.clone();
+            let mut child = g.fork();
             let room = child.add_inferred(class, format!("the room of the scene: {why}"));
             child.relations.push(
                 relation(
