@@ -576,7 +576,8 @@ fn read_narrative(
 }
 
 fn understand_command(a: UnderstandArgs) -> Result<(), Failure> {
-    use naivphys::context::{History, Knowledge, UnderstandingParams, understand_context};
+    use naivphys::context::output::{OutputOptions, write_understanding};
+    use naivphys::context::{UnderstandingParams, understand_context};
     let (name, text) = a.input.read()?;
     if a.samples == 0 || a.p == 0 || a.max_iter == 0 {
         return Err("--samples, --p and --max-iter must be at least 1".into());
@@ -603,35 +604,14 @@ fn understand_command(a: UnderstandArgs) -> Result<(), Failure> {
             )));
         }
     };
-    let kb = Knowledge::new(cu.ontology());
-    let history = |t: usize| {
-        if a.full_history || t + 1 == cu.steps.len() {
-            History::Full
-        } else {
-            History::Step
-        }
+    let options = OutputOptions {
+        json: a.json,
+        full_history: a.full_history,
     };
-    if a.json {
-        // One step at a time, as `to_string_pretty` of {"steps": [...]} would print
-        // them: the whole document of a long narrative did not fit in memory.
-        if cu.steps.is_empty() {
-            say!("{{\n  \"steps\": []\n}}");
-            return Ok(());
-        }
-        say_part!("{{\n  \"steps\": [\n");
-        for (i, s) in cu.steps.iter().enumerate() {
-            let step = serde_json::to_string_pretty(&s.to_json_with(&kb, history(i)))?;
-            let indented: Vec<String> = step.lines().map(|l| format!("    {l}")).collect();
-            let sep = if i + 1 < cu.steps.len() { "," } else { "" };
-            say_part!("{}{sep}\n", indented.join("\n"));
-        }
-        say!("  ]\n}}");
-    } else {
-        for (i, s) in cu.steps.iter().enumerate() {
-            say_part!("{}", s.to_text_with(&kb, history(i)));
-        }
-    }
-    Ok(())
+    write_understanding(&cu, options, |piece| {
+        say_part!("{piece}");
+        Ok::<(), Failure>(())
+    })
 }
 
 fn imagine_command(

@@ -11,6 +11,7 @@ pub mod content_key;
 pub mod graph;
 pub mod graph_index;
 pub mod knowledge;
+pub mod output;
 pub mod passes;
 pub mod properties;
 pub mod relations;
