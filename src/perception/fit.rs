@@ -817,9 +817,13 @@ fn candidate_positions(
     };
     if placement == Placement::Resting {
         // Every 4th figure pixel (rows and columns) says where the object's surface is:
-        // its 3D point where depth returned one above the support, else where its ray
-        // meets the object's mid-height plane; the axis lies half a radius behind it.
-        let mid = support + 0.5 * m.height;
+        // its 3D point where depth returned one above the support, else somewhere along
+        // its ray between the object's foot and its top (glass gives no depth, and a
+        // figure that is only the glass's lower part, where it hides the support's
+        // returns, put every mid-height guess too near the camera): where the ray meets
+        // the planes at a tenth, half and nine tenths of its height. The axis lies half
+        // a radius behind the surface.
+        let heights = [0.5, 0.1].map(|f| support + f * m.height);
         for i in 0..obs.width * obs.height {
             if !ev.figure[i]
                 || !(i / obs.width).is_multiple_of(4)
@@ -834,15 +838,21 @@ fn candidate_positions(
                 .filter(|&z| z > 0.0)
                 .map(|z| obs.world_point(i, z))
                 .filter(|p| p.y > support + 0.01 && p.y < support + m.height + 0.02);
-            let p = match seen {
-                Some(p) => p,
-                None => match obs.plane_depth(i, mid) {
-                    Some(z) => obs.world_point(i, z),
-                    None => continue,
-                },
+            // A glass model's hole in the support's returns may be its foot: glass hides
+            // the support there (for an opaque model a hole is a dropout at an edge).
+            let hole = m.glass && obs.depth.as_ref().is_some_and(|d| d[i] <= 0.0) && ev.support[i];
+            let points: Vec<Vec3> = match seen {
+                Some(p) => vec![p],
+                None => heights
+                    .iter()
+                    .take(if hole { 2 } else { 1 })
+                    .filter_map(|&y| obs.plane_depth(i, y).map(|z| obs.world_point(i, z)))
+                    .collect(),
             };
-            let away = Vec3::new(p.x - eye.x, 0.0, p.z - eye.z).normalize_or_zero();
-            push(p + away * 0.5 * m.radius, 0.5 * m.radius.max(0.02));
+            for p in points {
+                let away = Vec3::new(p.x - eye.x, 0.0, p.z - eye.z).normalize_or_zero();
+                push(p + away * 0.5 * m.radius, 0.5 * m.radius.max(0.02));
+            }
         }
         return out;
     }
@@ -1076,8 +1086,56 @@ fn near_best_spread(moves: &[PoseParams], s: &[(f64, usize)], top: usize) -> (f3
 type TargetOptions = Vec<(usize, FitOption)>;
 
 /// The assignment of options to targets (or none) that maximises the summed
-/// log-likelihood ratio with no two resting objects standing in each other.
+/// log-likelihood ratio with no two resting objects standing in each other: first over
+/// what the narrative states, then over what the imagination adds, given that (an
+/// imagined vessel explains what the stated entities leave). Each option's ratio was
+/// earned alone, so two neighbours both earn the pixels they share: in one search an
+/// imagined vessel standing where the stated glass bottle is, and the bottle pushed
+/// beside it, outscored the bottle where it is.
 fn best_assignment(
+    order: &[&Target],
+    options: &[TargetOptions],
+    models: &[ObjectModel],
+    support: f32,
+) -> Vec<Option<usize>> {
+    let imagined = |i: usize| order[i].stands_for.is_some();
+    let stated_only: Vec<TargetOptions> = (0..order.len())
+        .map(|i| {
+            if imagined(i) {
+                Vec::new()
+            } else {
+                options[i].clone()
+            }
+        })
+        .collect();
+    let stated = joint_assignment(order, &stated_only, models, support);
+    let given: Vec<TargetOptions> = (0..order.len())
+        .map(|i| match (imagined(i), stated[i]) {
+            (true, _) => options[i].clone(),
+            // Fixed: weighed so that no imagined entity can take its place.
+            (false, Some(c)) => {
+                let (m, mut o) = options[i][c];
+                o.llr += 1e12;
+                vec![(m, o)]
+            }
+            (false, None) => Vec::new(),
+        })
+        .collect();
+    let with_imagined = joint_assignment(order, &given, models, support);
+    (0..order.len())
+        .map(|i| {
+            if imagined(i) {
+                with_imagined[i]
+            } else {
+                stated[i]
+            }
+        })
+        .collect()
+}
+
+/// The assignment of `options` to targets (or none) that maximises the summed
+/// log-likelihood ratio with no two resting objects standing in each other.
+fn joint_assignment(
     order: &[&Target],
     options: &[TargetOptions],
     models: &[ObjectModel],
@@ -1729,6 +1787,40 @@ mod tests {
             effort: 0,
             spread: (0.0, 0.0),
         }
+    }
+
+    #[test]
+    fn an_imagined_vessel_does_not_push_a_stated_object_off_its_place() {
+        let models = vec![cylinder(0.05)];
+        let target = |name: &str, imagined: bool| Target {
+            entity: name.into(),
+            class: "thing".into(),
+            candidates: vec![0],
+            placement: Placement::Resting,
+            support_heights: None,
+            stands_for: imagined.then(|| "the vessel of fluid_1".to_string()),
+            attended: Attended::Unstated,
+        };
+        let (bottle, vessel) = (target("bottle", false), target("vessel", true));
+        let order = vec![&bottle, &vessel];
+        // Alone, each earns the blob at x = 0 (the bottle's pixels); the bottle beside it
+        // at x = 0.2 earns part of the same pixels again. Summed, vessel at 0 and bottle
+        // beside it (2100 + 1500) beat the bottle at 0 (2000): the pixels counted twice.
+        let options = vec![
+            vec![(0, option(0.0, 2000.0)), (0, option(0.2, 1500.0))],
+            vec![(0, option(0.0, 2100.0)), (0, option(0.5, 30.0))],
+        ];
+        assert_eq!(
+            best_assignment(&order, &options, &models, 0.0),
+            vec![Some(0), Some(1)]
+        );
+        // Two stated objects still share the places jointly.
+        let other = target("other", false);
+        let order = vec![&bottle, &other];
+        assert_eq!(
+            best_assignment(&order, &options, &models, 0.0),
+            vec![Some(1), Some(0)]
+        );
     }
 
     #[test]
