@@ -29,7 +29,7 @@ pub fn history_of(options: OutputOptions, t: usize, steps: usize) -> History {
 
 /// Writes the understanding of every step through `emit`, in order: the pieces
 /// concatenated are the whole output (text, or the JSON document).
-pub fn write_understanding<E>(
+pub fn write_understanding<E: From<serde_json::Error>>(
     cu: &ContextUnderstanding,
     options: OutputOptions,
     mut emit: impl FnMut(&str) -> Result<(), E>,
@@ -42,14 +42,14 @@ pub fn write_understanding<E>(
         }
         emit("{\n  \"steps\": [\n")?;
     }
-    let render = |kb: &Knowledge, t: usize| {
+    let render = |kb: &Knowledge, t: usize| -> Result<String, serde_json::Error> {
         let s = &cu.steps[t];
         let history = history_of(options, t, n);
         if !options.json {
-            return s.to_text_with(kb, history);
+            return Ok(s.to_text_with(kb, history));
         }
         let v = s.to_json_with(kb, history);
-        let pretty = serde_json::to_string_pretty(&v).expect("a JSON value prints");
+        let pretty = serde_json::to_string_pretty(&v)?;
         // Nested two levels deep in the document, as the whole document would print it.
         let mut out = String::with_capacity(pretty.len() + pretty.len() / 8);
         for (i, line) in pretty.lines().enumerate() {
@@ -60,23 +60,22 @@ pub fn write_understanding<E>(
             out.push_str(line);
         }
         out.push_str(if t + 1 < n { ",\n" } else { "\n" });
-        out
+        Ok(out)
     };
-    // One K per slot of the window (K's memos are not shared between threads), each
-    // reused window after window.
     // Steps rendered at a time: two per core keep the cores busy, and their text stays
-    // small beside the graphs.
+    // small beside the graphs. One K per slot of the window (K's memos are not shared
+    // between threads), reused window after window.
     let width = (2 * rayon::current_num_threads()).clamp(1, n.max(1));
     let mut kbs: Vec<Knowledge> = (0..width).map(|_| root.sibling()).collect();
     let all: Vec<usize> = (0..n).collect();
     for window in all.chunks(width) {
-        let pieces: Vec<String> = window
+        let pieces: Vec<Result<String, serde_json::Error>> = window
             .par_iter()
             .zip(kbs.par_iter_mut())
             .map(|(&t, kb)| render(kb, t))
             .collect();
-        for p in &pieces {
-            emit(p)?;
+        for p in pieces {
+            emit(&p?)?;
         }
     }
     if options.json {
