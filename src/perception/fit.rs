@@ -817,13 +817,13 @@ fn candidate_positions(
     };
     if placement == Placement::Resting {
         // Every 4th figure pixel (rows and columns) says where the object's surface is:
-        // its 3D point where depth returned one above the support, else somewhere along
-        // its ray between the object's foot and its top (glass gives no depth, and a
-        // figure that is only the glass's lower part, where it hides the support's
-        // returns, put every mid-height guess too near the camera): where the ray meets
-        // the planes at a tenth, half and nine tenths of its height. The axis lies half
-        // a radius behind the surface.
-        let heights = [0.5, 0.1].map(|f| support + f * m.height);
+        // its 3D point where depth returned one above the support, else where its ray
+        // meets the object's mid-height plane, and for a glass model at a hole in the
+        // support's returns also the plane at a tenth of its height (its foot: a figure
+        // that is only the glass's lower part, where it hides the support's returns, put
+        // every mid-height guess too near the camera). The axis lies half a radius
+        // behind the surface.
+        let (mid, foot) = (support + 0.5 * m.height, support + 0.1 * m.height);
         for i in 0..obs.width * obs.height {
             if !ev.figure[i]
                 || !(i / obs.width).is_multiple_of(4)
@@ -838,14 +838,13 @@ fn candidate_positions(
                 .filter(|&z| z > 0.0)
                 .map(|z| obs.world_point(i, z))
                 .filter(|p| p.y > support + 0.01 && p.y < support + m.height + 0.02);
-            // A glass model's hole in the support's returns may be its foot: glass hides
-            // the support there (for an opaque model a hole is a dropout at an edge).
+            // For an opaque model a hole is a dropout at an edge, not its foot.
             let hole = m.glass && obs.depth.as_ref().is_some_and(|d| d[i] <= 0.0) && ev.support[i];
+            let planes: &[f32] = if hole { &[mid, foot] } else { &[mid] };
             let points: Vec<Vec3> = match seen {
                 Some(p) => vec![p],
-                None => heights
+                None => planes
                     .iter()
-                    .take(if hole { 2 } else { 1 })
                     .filter_map(|&y| obs.plane_depth(i, y).map(|z| obs.world_point(i, z)))
                     .collect(),
             };
@@ -1098,6 +1097,8 @@ fn best_assignment(
     models: &[ObjectModel],
     support: f32,
 ) -> Vec<Option<usize>> {
+    // Beyond any image's log-likelihood ratio.
+    const KEPT: f64 = 1e12;
     let imagined = |i: usize| order[i].stands_for.is_some();
     let stated_only: Vec<TargetOptions> = (0..order.len())
         .map(|i| {
@@ -1115,7 +1116,7 @@ fn best_assignment(
             // Fixed: weighed so that no imagined entity can take its place.
             (false, Some(c)) => {
                 let (m, mut o) = options[i][c];
-                o.llr += 1e12;
+                o.llr += KEPT;
                 vec![(m, o)]
             }
             (false, None) => Vec::new(),
