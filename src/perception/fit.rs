@@ -1790,6 +1790,94 @@ mod tests {
         }
     }
 
+    /// A 160 x 120 RGB-D view from 1.3 m high of a table top (y = 0.8, 1.2 m square),
+    /// with a glass cylinder (radius 0.05 m, 0.3 m tall) standing at `at` near its back
+    /// edge: the sensor returns nothing through the glass, nor beyond the table, so the
+    /// glass shows only where it hides the table.
+    fn glass_on_a_table(at: Vec2) -> Observation {
+        use crate::perception::metrics::PinholeK;
+        use crate::scene::{Camera, Projection};
+        let (w, h) = (160, 120);
+        let eye = Vec3::new(0.0, 1.3, 1.0);
+        let world_from_camera =
+            crate::imagination::demo_scenes::look_at(eye, Vec3::new(at.x, 0.9, at.y));
+        let mut obs = Observation {
+            width: w,
+            height: h,
+            k: PinholeK {
+                fx: 150.0,
+                fy: 150.0,
+                cx: 79.5,
+                cy: 59.5,
+            },
+            camera: Camera {
+                name: "test".into(),
+                world_from_camera,
+                projection: Projection::Perspective {
+                    yfov: 1.0,
+                    aspect: None,
+                },
+            },
+            rgb: Vec::new(),
+            depth: None,
+        };
+        let (support, radius, height) = (0.8, 0.05, 0.3);
+        let mut rgb = vec![Vec3::splat(0.7); w * h];
+        let mut depth = vec![0.0f32; w * h];
+        for i in 0..w * h {
+            let Some(z) = obs.plane_depth(i, support) else {
+                continue;
+            };
+            let p = obs.world_point(i, z);
+            if p.x.abs() > 0.6 || p.z.abs() > 0.6 {
+                continue;
+            }
+            rgb[i] = Vec3::new(0.5, 0.3, 0.15);
+            // The glass hides the table where the ray passes through the cylinder.
+            let dir = (p - eye) / z;
+            let hides = (0..400).any(|k| {
+                let q = eye + dir * (z * k as f32 / 400.0);
+                Vec2::new(q.x - at.x, q.z - at.y).length() < radius
+                    && q.y > support
+                    && q.y < support + height
+            });
+            if !hides {
+                depth[i] = z;
+            }
+        }
+        obs.rgb = rgb;
+        obs.depth = Some(depth);
+        obs
+    }
+
+    #[test]
+    fn a_glass_model_starts_where_its_hole_in_the_support_is() {
+        let at = Vec2::new(0.05, -0.45);
+        let obs = glass_on_a_table(at);
+        let ev = crate::perception::evidence::figure_ground(&obs);
+        let holes = (0..obs.width * obs.height)
+            .filter(|&i| ev.figure[i] && obs.depth.as_ref().unwrap()[i] == 0.0)
+            .count();
+        assert!(holes > 20, "{holes} figure pixels");
+        let mesh = cuboid(Vec3::new(0.1, 0.3, 0.1));
+        let glass = ObjectModel::new(1, "glass", "iri", true, mesh.clone(), true);
+        let opaque = ObjectModel::new(2, "mug", "iri", false, mesh, true);
+        let nearest = |m: &ObjectModel| {
+            candidate_positions(&obs, &ev, m, Placement::Resting, 0.8)
+                .iter()
+                .map(|p| Vec2::new(p.x - at.x, p.z - at.y).length())
+                .fold(f32::INFINITY, f32::min)
+        };
+        // Mid-height guesses alone lie in front of the glass: the figure is only its
+        // lower part, where it hides the table.
+        let (g, o) = (nearest(&glass), nearest(&opaque));
+        assert!(
+            g < 0.05,
+            "nearest start {g} m from the glass (its radius: 0.05 m)"
+        );
+        assert!(o > 0.2, "mid-height starts {o} m from it");
+    }
+
     #[test]
     fn an_imagined_vessel_does_not_push_a_stated_object_off_its_place() {
         let models = vec![cylinder(0.05)];
