@@ -760,6 +760,79 @@ impl SceneGraph {
         }
         v
     }
+
+    /// The graph as the text of `naivphys understand` (entities, relations, events and
+    /// the explanation `history` asks for), indented under its step.
+    pub fn to_text_with(&self, kb: &Knowledge, history: History) -> String {
+        let mut s = String::new();
+        for e in &self.entities {
+            let p = &e.properties;
+            let mut props = Vec::new();
+            if let Some(c) = &p.color {
+                props.push(short(&c.value));
+            }
+            if let Some(m) = &p.material {
+                props.push(short(&m.value));
+            }
+            if let Some(z) = &p.size_m {
+                props.push(format!(
+                    "{:.3}x{:.3}x{:.3} m",
+                    z.value[0], z.value[1], z.value[2]
+                ));
+            }
+            if let Some(m) = &p.mass_kg {
+                props.push(format!("{:.3} kg", m.value));
+            }
+            s.push_str(&format!(
+                "    {} : {} ({}){} [{}] — {}\n",
+                e.id,
+                short(&e.class_iri),
+                imagined_as(e, kb),
+                if e.inferred { " (inferred)" } else { "" },
+                props.join(", "),
+                e.why
+            ));
+        }
+        for r in &self.relations {
+            s.push_str(&format!(
+                "    {} {} {}{}{} — {}\n",
+                r.subject,
+                r.predicate.name(),
+                r.object,
+                match r.degree {
+                    Some(d) if d < 1.0 => format!(" ({d:.2})"),
+                    _ => String::new(),
+                },
+                if r.inferred { " (inferred)" } else { "" },
+                r.why
+            ));
+        }
+        for e in &self.events {
+            let parts: Vec<String> = e
+                .participants
+                .iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect();
+            s.push_str(&format!(
+                "    {} : {} ({})\n",
+                e.id,
+                short(&e.class_iri),
+                parts.join(", ")
+            ));
+        }
+        let (omitted, lines) = history.lines(&self.explanation);
+        if omitted > 0 {
+            s.push_str(&format!(
+                "    explanation (this step's; the {omitted} lines of earlier steps left out):\n"
+            ));
+        } else {
+            s.push_str("    explanation:\n");
+        }
+        for l in lines {
+            s.push_str(&format!("      {l}\n"));
+        }
+        s
+    }
 }
 
 /// How much of a graph's explanation an output shows.

@@ -24,7 +24,7 @@ use crate::narrative::{self, Diagnostic, Vocabulary, parse_narrative};
 use crate::ontology::WorldOntology;
 use content_key::FastHash;
 use graph::StatementRef;
-use knowledge::{np, short};
+use knowledge::np;
 use passes::PassContext;
 use rand_core::SeedableRng;
 use serde_json::{Value, json};
@@ -724,11 +724,6 @@ impl StepUnderstanding {
                 "carried": self.carried.0, "resampling": self.carried.1}})
     }
 
-    /// The step as readable text, its graphs' whole explanations.
-    pub fn to_text(&self, kb: &Knowledge) -> String {
-        self.to_text_with(kb, History::Full)
-    }
-
     /// The step as readable text with the explanations `history` asks for.
     pub fn to_text_with(&self, kb: &Knowledge, history: History) -> String {
         let mut s = format!("t = {}: {}\n", self.t, self.narrative.replace('\n', " "));
@@ -766,72 +761,7 @@ impl StepUnderstanding {
         }
         for (i, g) in self.graphs.iter().enumerate() {
             s.push_str(&format!("  graph {} (weight {:.4})\n", i + 1, g.weight));
-            for e in &g.entities {
-                let p = &e.properties;
-                let mut props = Vec::new();
-                if let Some(c) = &p.color {
-                    props.push(short(&c.value));
-                }
-                if let Some(m) = &p.material {
-                    props.push(short(&m.value));
-                }
-                if let Some(z) = &p.size_m {
-                    props.push(format!(
-                        "{:.3}x{:.3}x{:.3} m",
-                        z.value[0], z.value[1], z.value[2]
-                    ));
-                }
-                if let Some(m) = &p.mass_kg {
-                    props.push(format!("{:.3} kg", m.value));
-                }
-                s.push_str(&format!(
-                    "    {} : {} ({}){} [{}] — {}\n",
-                    e.id,
-                    short(&e.class_iri),
-                    graph::imagined_as(e, kb),
-                    if e.inferred { " (inferred)" } else { "" },
-                    props.join(", "),
-                    e.why
-                ));
-            }
-            for r in &g.relations {
-                s.push_str(&format!(
-                    "    {} {} {}{}{} — {}\n",
-                    r.subject,
-                    r.predicate.name(),
-                    r.object,
-                    match r.degree {
-                        Some(d) if d < 1.0 => format!(" ({d:.2})"),
-                        _ => String::new(),
-                    },
-                    if r.inferred { " (inferred)" } else { "" },
-                    r.why
-                ));
-            }
-            for e in &g.events {
-                let parts: Vec<String> = e
-                    .participants
-                    .iter()
-                    .map(|(k, v)| format!("{k}={v}"))
-                    .collect();
-                s.push_str(&format!(
-                    "    {} : {} ({})\n",
-                    e.id,
-                    short(&e.class_iri),
-                    parts.join(", ")
-                ));
-            }
-            let (omitted, lines) = history.lines(&g.explanation);
-            if omitted > 0 {
-                s.push_str(&format!(
-                    "    explanation (this step's; the {omitted} lines of earlier steps left out):\n"
-                ));
-            } else {
-                s.push_str("    explanation:\n");
-            }
-            for l in lines {
-                s.push_str(&format!("      {l}\n"));
-            }
+            s.push_str(&g.to_text_with(kb, history));
         }
         s
     }

@@ -19,7 +19,7 @@ pub struct OutputOptions {
 }
 
 /// The explanation history step `t` of `steps` shows under `options`.
-pub fn history_of(options: OutputOptions, t: usize, steps: usize) -> History {
+fn history_of(options: OutputOptions, t: usize, steps: usize) -> History {
     if options.full_history || t + 1 == steps {
         History::Full
     } else {
