@@ -1292,3 +1292,83 @@ fn a_fork_shares_the_explanation_without_changing_what_either_graph_says() {
     assert_eq!(child.explanation.frozen_len(), 4);
     assert_eq!(child.explanation[3], "c");
 }
+
+/// The contents index (the `in` relations by container) answers what a scan of the list
+/// answers after every kind of change, on a graph and on a copy that shares its index.
+#[test]
+fn the_contents_index_answers_what_a_scan_of_the_relations_answers() {
+    use naivphys::context::graph::{Relation, Shared};
+    use naivphys::context::relations::Relations;
+    let ids = ["bowl_1", "cup_1", "spoon_1", "table_1", "milk_1", "box_1"];
+    let make = |s: &str, in_: bool, o: &str| -> Shared<Relation> {
+        Relation {
+            subject: s.into(),
+            predicate: if in_ { Predicate::In } else { Predicate::On },
+            object: o.into(),
+            degree: Some(1.0),
+            inferred: true,
+            frame: None,
+            statement: None,
+            why: String::new(),
+        }
+        .into()
+    };
+    let check = |rel: &Relations, when: &str| {
+        for id in ids {
+            let indexed: Vec<*const Relation> = rel.contents_of(id).map(|r| r.as_ptr()).collect();
+            let scanned: Vec<*const Relation> = rel
+                .iter()
+                .filter(|r| r.predicate == Predicate::In && r.object == id)
+                .map(|r| r.as_ptr())
+                .collect();
+            assert_eq!(indexed, scanned, "contents of {id} after {when}");
+        }
+    };
+    let mut state: u64 = 7;
+    let mut next = |n: usize| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 33) % n as u64) as usize
+    };
+    let mut rel = Relations::default();
+    let mut copies: Vec<Relations> = Vec::new();
+    let (mut contents_asked, mut longest) = (0, 0);
+    for step in 0..600 {
+        longest = longest.max(rel.len());
+        match next(8) {
+            0..=2 => {
+                let r = make(ids[next(6)], next(3) > 0, ids[next(6)]);
+                rel.push(r);
+            }
+            3 if !rel.is_empty() => {
+                let i = next(rel.len());
+                rel.remove(i);
+            }
+            4 => {
+                // Few and many at once (the two ways the list is shortened).
+                let subjects: Vec<&str> = (0..1 + next(4)).map(|_| ids[next(6)]).collect();
+                let every = next(2) == 0;
+                rel.remove_of_subjects(&subjects, |r| every || r.predicate == Predicate::In);
+            }
+            5 if step % 5 == 0 => {
+                let o = ids[next(6)];
+                rel.retain(|r| r.object != o);
+            }
+            6 => copies.push(rel.clone()),
+            _ => {}
+        }
+        if next(3) == 0 {
+            check(&rel, &format!("step {step}"));
+            contents_asked += 1;
+        }
+    }
+    for (i, c) in copies.iter().enumerate() {
+        check(c, &format!("copy {i}"));
+    }
+    assert!(
+        contents_asked > 100 && copies.len() > 20 && longest > 10,
+        "{contents_asked} {} {longest}",
+        copies.len()
+    );
+}

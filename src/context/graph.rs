@@ -9,7 +9,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
 pub use super::content_key::Shared;
-use super::content_key::{FastHash, text_key as id_key};
+use super::content_key::{FastHash, FastMap, text_key as id_key};
 
 /// Where a statement is: time step and index within the step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -621,6 +621,13 @@ impl SceneGraph {
         self.entities[i].make_mut()
     }
 
+    /// Rebuilds the map from entity ids to places, after many ids changed at once.
+    pub fn reindex_entities(&mut self) {
+        self.lookup = EntityLookup(std::sync::Mutex::new(std::sync::Arc::new(
+            EntityLookup::build(&self.entities),
+        )));
+    }
+
     /// Adds an entity.
     pub fn push_entity(&mut self, e: Entity) {
         self.lookup.pushed(&e.id, self.entities.len());
@@ -639,16 +646,21 @@ impl SceneGraph {
 
     /// The largest n of the entity and event ids `stem_n` in use (0 when none).
     pub fn largest_id_number(&self, stem: &str) -> usize {
+        let s = stem.as_bytes();
+        // The byte after the stem first: most ids are of another stem, and comparing
+        // every id's prefix was most of a long narrative's inferring.
+        let number = |id: &str| {
+            let b = id.as_bytes();
+            if b.len() <= s.len() + 1 || b[s.len()] != b'_' || !b.starts_with(s) {
+                return None;
+            }
+            id[s.len() + 1..].parse::<usize>().ok()
+        };
         self.entities
             .iter()
             .map(|e| e.id.as_str())
             .chain(self.events.iter().map(|e| e.id.as_str()))
-            .filter_map(|id| {
-                id.strip_prefix(stem)?
-                    .strip_prefix('_')?
-                    .parse::<usize>()
-                    .ok()
-            })
+            .filter_map(number)
             .max()
             .unwrap_or(0)
     }
@@ -656,6 +668,29 @@ impl SceneGraph {
     /// Adds an inferred entity of `class_iri`; returns its id.
     pub fn add_inferred(&mut self, class_iri: &str, why: String) -> String {
         let id = self.new_id(&id_stem(class_iri));
+        self.push_inferred(id, class_iri, why)
+    }
+
+    /// As [`SceneGraph::add_inferred`], numbered from `last` (each stem's number given
+    /// last) once it holds the stem: a visit that adds many entities, and nothing else
+    /// that takes ids, asks the graph for a stem's largest number once, not per entity.
+    pub fn add_inferred_counted(
+        &mut self,
+        class_iri: &str,
+        why: String,
+        last: &mut FastMap<String, usize>,
+    ) -> String {
+        let stem = id_stem(class_iri);
+        let n = match last.get(&stem) {
+            Some(&n) => n,
+            None => self.largest_id_number(&stem),
+        } + 1;
+        let id = format!("{stem}_{n}");
+        last.insert(stem, n);
+        self.push_inferred(id, class_iri, why)
+    }
+
+    fn push_inferred(&mut self, id: String, class_iri: &str, why: String) -> String {
         self.push_entity(Entity {
             id: id.clone(),
             class_iri: class_iri.to_string(),

@@ -659,6 +659,8 @@ struct Decomposition {
     ingredients: HashSet<String>,
     free: HashMap<String, Vec<String>>,
     added: bool,
+    /// The number each part's id stem was given last in this visit.
+    numbers: crate::context::content_key::FastMap<String, usize>,
 }
 
 impl Decomposition {
@@ -682,6 +684,7 @@ impl Decomposition {
             ingredients,
             free: HashMap::default(),
             added: false,
+            numbers: Default::default(),
         }
     }
 
@@ -736,9 +739,10 @@ fn add_part(
     let (part, how) = match reuse {
         Some(p) => (p, "the narrative's"),
         None => {
-            let p = g.add_inferred(
+            let p = g.add_inferred_counted(
                 filler,
                 format!("{} {} of {id}: {ax}", pred.name(), short(filler)),
+                &mut parts.numbers,
             );
             if pred == Predicate::HasPart {
                 g.entity_mut(&p).expect("added").part_of = Some(id.to_string());
@@ -881,6 +885,9 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
             renamed.insert(m.id.clone(), final_id);
         }
         merge_mentions(g, &merged, &renamed);
+        // Every mention renamed or merged: one new id map now, not one scan per new id
+        // at its first lookup in each graph forked from this one.
+        g.reindex_entities();
         Step::Again
     })
 }

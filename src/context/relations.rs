@@ -20,6 +20,9 @@ pub struct Relations {
     list: Vec<Shared<Relation>>,
     by_subject: OnceLock<Arc<BySubject>>,
     scans: AtomicU32,
+    /// The `in` relations by container (object), built on the first question about a
+    /// container's contents and kept true as the subject index is.
+    contents: OnceLock<Arc<BySubject>>,
 }
 
 /// Questions answered by scanning the list before the index is built.
@@ -31,6 +34,7 @@ impl Clone for Relations {
             list: self.list.clone(),
             by_subject: self.by_subject.clone(),
             scans: AtomicU32::new(self.scans.load(Relaxed)),
+            contents: self.contents.clone(),
         }
     }
 }
@@ -48,7 +52,38 @@ impl Relations {
                 .or_default()
                 .push(r.clone());
         }
+        if r.predicate == Predicate::In
+            && let Some(c) = self.own_contents()
+        {
+            c.entry(subject_key(&r.object)).or_default().push(r.clone());
+        }
         self.list.push(r);
+    }
+
+    /// The contents index to change, as [`Relations::own_index`].
+    fn own_contents(&mut self) -> Option<&mut BySubject> {
+        let c = self.contents.get_mut()?;
+        if Arc::get_mut(c).is_none() {
+            self.contents = OnceLock::new();
+            return None;
+        }
+        self.contents.get_mut().and_then(Arc::get_mut)
+    }
+
+    /// `r` taken out of the contents index, when it is there.
+    fn forget_content(&mut self, r: &Relation) {
+        if r.predicate != Predicate::In {
+            return;
+        }
+        let key = subject_key(&r.object);
+        if let Some(c) = self.own_contents()
+            && let Some(own) = c.get_mut(&key)
+        {
+            own.retain(|x| !std::ptr::eq(x.as_ptr(), r));
+            if own.is_empty() {
+                c.remove(&key);
+            }
+        }
     }
 
     /// The index to change, when there is one not shared with another graph (a shared
@@ -65,11 +100,13 @@ impl Relations {
     fn forget_index(&mut self) {
         self.by_subject = OnceLock::new();
         *self.scans.get_mut() = 0;
+        self.contents = OnceLock::new();
     }
 
     /// Removes and returns the `i`-th relation.
     pub fn remove(&mut self, i: usize) -> Shared<Relation> {
         let r = self.list.remove(i);
+        self.forget_content(&r);
         if let Some(ix) = self.own_index()
             && let Some(own) = ix.get_mut(&subject_key(&r.subject))
         {
@@ -86,7 +123,8 @@ impl Relations {
     /// Removes the relations of the subjects `ids` that `gone` accepts, found through
     /// the index (the list is walked only when one goes).
     pub fn remove_of_subjects(&mut self, ids: &[&str], mut gone: impl FnMut(&Relation) -> bool) {
-        let doomed: Vec<*const Relation> = ids
+        // A set of addresses: a batch removes thousands from a list of tens of thousands.
+        let doomed: std::collections::HashSet<*const Relation, FastHash> = ids
             .iter()
             .flat_map(|id| self.of_subject(id))
             .filter(|r| gone(r))
@@ -94,6 +132,15 @@ impl Relations {
             .collect();
         if doomed.is_empty() {
             return;
+        }
+        let gone_in: Vec<Shared<Relation>> = ids
+            .iter()
+            .flat_map(|id| self.of_subject(id))
+            .filter(|r| r.predicate == Predicate::In && doomed.contains(&r.as_ptr()))
+            .cloned()
+            .collect();
+        for r in &gone_in {
+            self.forget_content(r);
         }
         if let Some(ix) = self.own_index() {
             for id in ids {
@@ -106,7 +153,16 @@ impl Relations {
                 }
             }
         }
-        self.list.retain(|r| !doomed.contains(&r.as_ptr()));
+        if doomed.len() <= 4 {
+            // A few: found by address and shifted out, cheaper than hashing every one.
+            for p in &doomed {
+                if let Some(i) = self.list.iter().position(|r| r.as_ptr() == *p) {
+                    self.list.remove(i);
+                }
+            }
+        } else {
+            self.list.retain(|r| !doomed.contains(&r.as_ptr()));
+        }
     }
 
     /// Keeps the relations `keep` accepts.
@@ -135,6 +191,22 @@ impl Relations {
                 .iter(),
             id,
         )
+    }
+
+    /// The `in` relations whose container is `id`, in list order.
+    pub fn contents_of<'a>(&'a self, id: &'a str) -> impl Iterator<Item = &'a Shared<Relation>> {
+        let c = self.contents.get_or_init(|| {
+            let mut c = BySubject::default();
+            for r in self.list.iter().filter(|r| r.predicate == Predicate::In) {
+                c.entry(subject_key(&r.object)).or_default().push(r.clone());
+            }
+            Arc::new(c)
+        });
+        c.get(&subject_key(id))
+            .map(Vec::as_slice)
+            .unwrap_or(&[])
+            .iter()
+            .filter(move |r| r.object == id)
     }
 
     /// The first placement (`in` or `on`) of `id`.
@@ -201,6 +273,7 @@ impl From<Vec<Shared<Relation>>> for Relations {
             list,
             by_subject: OnceLock::new(),
             scans: AtomicU32::new(0),
+            contents: OnceLock::new(),
         }
     }
 }

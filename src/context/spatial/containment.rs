@@ -10,7 +10,7 @@ use crate::context::passes::{PassContext, Step, fork_each};
 use crate::ontology::{Restriction, RestrictionKind};
 use std::collections::VecDeque;
 // The passes' maps hash with the fixed fast hasher: SipHash cost more than the lookups.
-use crate::context::content_key::{FastMap as HashMap, FastSet as HashSet};
+use crate::context::content_key::FastMap as HashMap;
 
 /// Why `subject predicate object` goes against K, if it does.
 pub fn placement_violation(
@@ -73,8 +73,7 @@ pub fn placement_violation(
                     RestrictionKind::Max(n) if kb.admits(&r.fillers, cs) => {
                         let inside = g
                             .relations
-                            .iter()
-                            .filter(|x| x.object == object && x.predicate == Predicate::In)
+                            .contents_of(object)
                             .filter(|x| x.subject != subject)
                             .filter(|x| kb.admits(&r.fillers, g.class_of(&x.subject)))
                             .count() as u32;
@@ -383,8 +382,9 @@ pub(super) fn apply_placement_claims(g: &mut SceneGraph, cx: &mut PassContext) -
     if queue.is_empty() {
         return None;
     }
+    let mut empty = EmptyVessels::default();
     while let Some(claim) = queue.pop_front() {
-        if let Step::Fork(children) = apply_placement_claim(g, cx, claim, &mut queue) {
+        if let Step::Fork(children) = apply_placement_claim(g, cx, claim, &mut queue, &mut empty) {
             return Some(Step::Fork(children));
         }
     }
@@ -396,13 +396,14 @@ fn apply_placement_claim(
     cx: &mut PassContext,
     claim: Claim,
     queue: &mut VecDeque<Claim>,
+    empty: &mut EmptyVessels,
 ) -> Step {
     let Some((claim, pred, quote)) = checked_claim(g, cx, claim, "ResolveSpatialContainment")
     else {
         return Step::Again;
     };
     let at = Some(claim.statement);
-    let p = match placed_entity(g, cx, claim, pred, quote, queue) {
+    let p = match placed_entity(g, cx, claim, pred, quote, queue, empty) {
         Ok(p) => p,
         Err(step) => return step,
     };
@@ -477,6 +478,7 @@ pub(super) fn placed_entity(
     pred: Predicate,
     quote: String,
     queue: &mut VecDeque<Claim>,
+    empty: &mut EmptyVessels,
 ) -> Result<Placing, Step> {
     let kb = &cx.kb;
     let mut p = Placing {
@@ -512,17 +514,16 @@ pub(super) fn placed_entity(
                 g.flag(Verdict::Implausible, reason, Some(p.claim.statement));
                 return Err(Step::Again);
             }
-            // The claims still to apply go into the graph, so that each branch of a fork
-            // has them; when the fork changes the graph itself they come out again.
+            let w: Vec<f64> = alts.iter().map(|a| a.probability).collect();
+            let branches = cx.branches(&w);
             queue.push_front(p.claim.clone());
-            let back = g.claims.len();
-            g.claims.extend(queue.drain(..).map(Shared::new));
-            let mut empty = EmptyVessels::new(g);
-            let step = fork_vessel(g, cx, &subject, &alts, None, &mut empty);
-            if matches!(step, Step::Again) {
-                queue.extend(g.claims.drain(back..).map(|c| Claim::clone(&c)));
+            // The claims still to apply go into the graph when it forks, so that each
+            // branch has them; a fork that changes the graph itself leaves them queued
+            // (moving the queue for every fluid made a long narrative quadratic).
+            if branches.len() > 1 {
+                g.claims.extend(queue.drain(..).map(Shared::new));
             }
-            Err(step)
+            Err(fork_vessel(g, cx, &subject, &alts, branches, None, empty))
         }
     }
 }
@@ -628,63 +629,58 @@ pub(super) fn placed_twice_in_one_step(
 }
 
 /// The narrative's vessels that hold nothing, by class, for the fluids given vessels in
-/// one visit of a graph: built once per class asked, and a vessel taken stops being
-/// empty.
+/// one visit of a graph: each class's entities listed once and extended by those added
+/// since (entities are only added while claims are applied), each asked whether it
+/// holds anything through the relations' contents index. Built per claim, the list made
+/// a long narrative's fluids quadratic.
+#[derive(Default)]
 pub(super) struct EmptyVessels {
-    holding: HashSet<String>,
-    of_class: HashMap<String, Vec<String>>,
+    of_class: HashMap<String, (Vec<String>, usize)>,
 }
 
 impl EmptyVessels {
-    pub(super) fn new(g: &SceneGraph) -> EmptyVessels {
-        EmptyVessels {
-            holding: g
-                .relations
-                .iter()
-                .filter(|r| r.predicate == Predicate::In)
-                .map(|r| r.object.clone())
-                .collect(),
-            of_class: HashMap::default(),
-        }
-    }
-
     /// The first entity (in graph order) of `class` that holds nothing.
     fn first(&mut self, kb: &Knowledge, g: &SceneGraph, class: &str) -> Option<String> {
-        let candidates = self.of_class.entry(class.to_string()).or_insert_with(|| {
-            g.entities
+        let (ids, seen) = self.of_class.entry(class.to_string()).or_default();
+        if *seen > g.entities.len() {
+            // Entities were removed: list the class again.
+            ids.clear();
+            *seen = 0;
+        }
+        ids.extend(
+            g.entities[*seen..]
                 .iter()
                 .filter(|e| !is_mention(&e.id) && kb.is_a(&e.class_iri, class))
-                .map(|e| e.id.clone())
-                .collect()
-        });
-        let holding = &self.holding;
-        candidates.retain(|id| !holding.contains(id));
-        candidates.first().cloned()
+                .map(|e| e.id.clone()),
+        );
+        *seen = g.entities.len();
+        ids.iter()
+            .find(|id| g.entity(id).is_some() && g.relations.contents_of(id).next().is_none())
+            .cloned()
     }
 }
 
-/// Forks `g` over the vessels `alts` a fluid can be in: in each branch the fluid is in a
+/// Forks `g` over the vessels `alts` a fluid can be in (`branches`, as
+/// [`PassContext::branches`] gave them for the alternatives' probabilities): in each branch the fluid is in a
 /// vessel of that class (the narrative's, when one of the class holds nothing, else an
 /// inferred one), and what placed the fluid before (`old`: in the fridge) places the
-/// vessel. `empty` is `g`'s empty vessels, kept true when the fork changes `g` itself.
+/// vessel. `empty` lists the vessels of each class asked in this visit of `g`.
 pub(super) fn fork_vessel(
     g: &mut SceneGraph,
     cx: &mut PassContext,
     fluid: &str,
     alts: &[Alternative],
+    branches: Vec<(usize, f64)>,
     old: Option<&Relation>,
     empty: &mut EmptyVessels,
 ) -> Step {
-    let w: Vec<f64> = alts.iter().map(|a| a.probability).collect();
-    let branches = cx.branches(&w);
     let kb = &cx.kb;
     let existing: Vec<Option<String>> = branches
         .iter()
         .map(|&(b, _)| empty.first(kb, g, &alts[b].class))
         .collect();
     let mut k = 0;
-    let mut used = None;
-    let step = fork_each(g, branches, |child, b| {
+    fork_each(g, branches, |child, b| {
         let a = &alts[b];
         let (vessel, how) = match existing[k].clone() {
             Some(v) => (v, "the narrative's"),
@@ -724,10 +720,5 @@ pub(super) fn fork_vessel(
             r.why = format!("{}, through its vessel {vessel}", r.why);
             child.relations.push(r.into());
         }
-        used = Some(vessel);
-    });
-    if let (Step::Again, Some(v)) = (&step, used) {
-        empty.holding.insert(v);
-    }
-    step
+    })
 }

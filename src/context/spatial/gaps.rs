@@ -99,7 +99,7 @@ pub(super) fn give_fluids_vessels(
     cx: &mut PassContext,
     fluids: Vec<String>,
 ) -> Option<Step> {
-    let mut empty = EmptyVessels::new(g);
+    let mut empty = EmptyVessels::default();
     let mut done = None;
     for fluid in fluids {
         let alts = vessel_alternatives(&cx.kb, g.class_of(&fluid));
@@ -108,7 +108,9 @@ pub(super) fn give_fluids_vessels(
         }
         // What placed the fluid (in the fridge) now places its vessel.
         let old = g.placement(&fluid).cloned();
-        match fork_vessel(g, cx, &fluid, &alts, old.as_ref(), &mut empty) {
+        let w: Vec<f64> = alts.iter().map(|a| a.probability).collect();
+        let branches = cx.branches(&w);
+        match fork_vessel(g, cx, &fluid, &alts, branches, old.as_ref(), &mut empty) {
             Step::Again => done = Some(Step::Again),
             step => return Some(step),
         }
@@ -385,6 +387,22 @@ pub(super) struct SupportNeed {
 /// Every entity that needs a support, in order, each with its room and existing
 /// support as this state of the graph gives them.
 pub(super) fn support_needed(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) -> Vec<SupportNeed> {
+    // The entities that can support, with their rooms, listed once; whether K lets a
+    // class stand on another asked once per pair (an `on` breaks K by class alone):
+    // asked per entity in need, both made a long narrative quadratic.
+    let supporters: Vec<(&str, Option<&str>, bool)> = g
+        .entities
+        .iter()
+        .filter(|e| !is_mention(&e.id) && kb.entity_facts(e).supports)
+        .map(|e| {
+            (
+                e.id.as_str(),
+                ix.room_of(&e.id),
+                ix.placement(&e.id).is_none(),
+            )
+        })
+        .collect();
+    let mut allowed: crate::context::content_key::FastMap<(&str, &str), bool> = Default::default();
     g.entities
         .iter()
         .filter(|e| placeable(kb, ix, e))
@@ -401,16 +419,18 @@ pub(super) fn support_needed(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) ->
         .map(|needy| {
             let id = needy.id.clone();
             let room = ix.room_of(&id);
-            let existing = g
-                .entities
+            let existing = supporters
                 .iter()
-                .filter(|e| e.id != id && !is_mention(&e.id) && kb.entity_facts(e).supports)
-                .filter(|e| {
-                    room.is_none() || ix.room_of(&e.id) == room || ix.placement(&e.id).is_none()
+                .filter(|(s, ..)| *s != id)
+                .filter(|(_, r, unplaced)| room.is_none() || *r == room || *unplaced)
+                .find(|(s, ..)| {
+                    *allowed
+                        .entry((needy.class_iri.as_str(), g.class_of(s)))
+                        .or_insert_with(|| {
+                            placement_violation(kb, g, &id, Predicate::On, s).is_none()
+                        })
                 })
-                .filter(|e| placement_violation(kb, g, &id, Predicate::On, &e.id).is_none())
-                .map(|e| e.id.clone())
-                .next();
+                .map(|(s, ..)| s.to_string());
             SupportNeed {
                 id,
                 room: room.map(str::to_string),
@@ -431,8 +451,13 @@ pub(super) fn give_supports(
     needs: Vec<SupportNeed>,
 ) -> Option<Step> {
     let mut step = None;
+    // The placements the supports replace (each entity's room), removed together at
+    // the end: one removal per support walked and shifted the whole list, quadratic in
+    // a long narrative. Until then a replaced one still precedes its entity's new `on`,
+    // which the batch reads only as "has a placement", true either way.
+    let mut replaced: Vec<(String, *const Relation)> = Vec::new();
     for need in needs {
-        let Some((s, more)) = give_support(g, cx, need) else {
+        let Some((s, more)) = give_support(g, cx, need, &mut replaced) else {
             break;
         };
         step = Some(s);
@@ -440,6 +465,11 @@ pub(super) fn give_supports(
             break;
         }
     }
+    let ids: Vec<&str> = replaced.iter().map(|(id, _)| id.as_str()).collect();
+    let gone: std::collections::HashSet<*const Relation, FastHash> =
+        replaced.iter().map(|(_, p)| *p).collect();
+    g.relations
+        .remove_of_subjects(&ids, |r| gone.contains(&(r as *const Relation)));
     step
 }
 
@@ -449,6 +479,7 @@ fn give_support(
     g: &mut SceneGraph,
     cx: &mut PassContext,
     need: SupportNeed,
+    replaced: &mut Vec<(String, *const Relation)>,
 ) -> Option<(Step, bool)> {
     let kb = &cx.kb;
     let SupportNeed { id, room, existing } = need;
@@ -490,7 +521,9 @@ fn give_support(
         .first()
         .map(|r| axiom_text(r))
         .unwrap_or_default();
-    remove_placement(g, &id);
+    if let Some(old) = g.placement(&id) {
+        replaced.push((id.clone(), old as *const Relation));
+    }
     g.relations.push(
         relation(
             &id,
