@@ -98,8 +98,12 @@ fn main() {
 
 /// Seconds to understand `text` once with the default parameters.
 fn seconds(k: &WorldOntology, text: &str) -> f64 {
+    seconds_with(k, text, UnderstandingParams::default())
+}
+
+fn seconds_with(k: &WorldOntology, text: &str, params: UnderstandingParams) -> f64 {
     let start = Instant::now();
-    std::hint::black_box(understand_context(text, k, UnderstandingParams::default()).unwrap());
+    std::hint::black_box(understand_context(text, k, params).unwrap());
     start.elapsed().as_secs_f64()
 }
 
@@ -121,7 +125,7 @@ fn length_curves(k: &WorldOntology) -> String {
     ];
     for (name, make) in series {
         let sizes: &[usize] = if name == "random" {
-            &[10, 30, 100, 300, 1000, 3000]
+            &[10, 30, 100, 300, 1000, 3000, 10_000, 20_000]
         } else {
             &[10, 100, 1000, 10_000, 20_000]
         };
@@ -135,6 +139,17 @@ fn length_curves(k: &WorldOntology) -> String {
                 break;
             }
         }
+    }
+    // What the bound on a long step's leaves saves: the same steps with all 256 leaves.
+    for n in [1000, 3000, 10_000] {
+        let all = UnderstandingParams {
+            full_tree_statements: usize::MAX,
+            ..UnderstandingParams::default()
+        };
+        let t = seconds_with(k, &random(n), all);
+        out.push_str(&format!(
+            "| random, all 256 leaves at any length | {n} | 1 | {t:.2} |\n"
+        ));
     }
     for steps in [1, 3, 10, 30, 100, 300, 1000] {
         let t = seconds(k, &random_narrative(7, 10 * steps, steps));

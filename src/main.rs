@@ -406,6 +406,11 @@ struct UnderstandArgs {
     /// of expanding all (1 to 4096).
     #[arg(long, default_value_t = 256, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
     max_graphs: usize,
+    /// Statements of a step up to which it may expand --max-graphs leaves; a longer
+    /// step expands proportionally fewer (max-graphs x this / its statements, at least
+    /// one), so that a step's work stays bounded (1 to 100000000).
+    #[arg(long, default_value_t = naivphys::context::FULL_TREE_STATEMENTS, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000_000))]
+    full_tree_statements: usize,
     /// Graphs carried from one step to the next, drawn from the step's leaves by
     /// systematic resampling (1 to 4096): a long narrative keeps a belief of this size.
     #[arg(long, default_value_t = 32, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
@@ -590,6 +595,7 @@ fn understand_command(a: UnderstandArgs) -> Result<(), Failure> {
         seed: a.seed,
         autocorrect: a.autocorrect,
         max_graphs: a.max_graphs,
+        full_tree_statements: a.full_tree_statements,
         carried: a.carried,
     };
     let cu = match understand_context(&text, &k, params) {

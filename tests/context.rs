@@ -1372,3 +1372,41 @@ fn the_contents_index_answers_what_a_scan_of_the_relations_answers() {
         copies.len()
     );
 }
+
+/// A step longer than `full_tree_statements` expands at most `max_graphs ×
+/// full_tree_statements / statements` leaves, and its tree says so (JSON and text); the
+/// same step with a larger bound expands more, so the bound is what held it.
+#[test]
+fn a_long_step_expands_fewer_leaves_so_that_its_work_stays_bounded() {
+    let k = k();
+    let text = naivphys::narrative::generate::random_narrative(7, 400, 1);
+    let params = |full_tree_statements| UnderstandingParams {
+        samples: 2,
+        max_graphs: 64,
+        full_tree_statements,
+        ..Default::default()
+    };
+    assert_eq!(params(100).leaf_cap(400), 16);
+    assert_eq!(params(100).leaf_cap(100), 64);
+    assert_eq!(params(100).leaf_cap(usize::MAX), 1);
+    let bounded = understand_context(&text, &k, params(100)).unwrap();
+    let s = &bounded.steps[0];
+    assert_eq!((s.leaf_cap, s.leaf_cap_lowered), (16, true));
+    assert!(
+        (8..=16).contains(&s.leaves),
+        "{} leaves under a cap of 16",
+        s.leaves
+    );
+    let kb = Knowledge::new(bounded.ontology());
+    assert_eq!(s.to_json(&kb)["tree"]["leaf_cap"], 16);
+    let text_out = s.to_text_with(&kb, naivphys::context::graph::History::Full);
+    assert!(text_out.contains("leaves after") && text_out.contains("(at most 16:"));
+    let full = understand_context(&text, &k, params(1000)).unwrap();
+    let f = &full.steps[0];
+    assert_eq!((f.leaf_cap, f.leaf_cap_lowered), (64, false));
+    assert!(f.leaves > 16, "{} leaves without the bound", f.leaves);
+    assert!(
+        !f.to_text_with(&kb, naivphys::context::graph::History::Full)
+            .contains("(at most")
+    );
+}

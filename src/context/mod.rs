@@ -46,6 +46,11 @@ pub struct UnderstandingParams {
     pub seed: u64,
     /// Leaves of the sampling tree beyond which passes draw instead of expanding.
     pub max_graphs: usize,
+    /// Statements of a step up to which it may expand `max_graphs` leaves; a longer step
+    /// expands proportionally fewer ([`UnderstandingParams::leaf_cap`]), so that a step's
+    /// work, which grows with its leaves times its statements, stays bounded: the fixed
+    /// computation per update of a real-time particle filter.
+    pub full_tree_statements: usize,
     /// Graphs carried from one step to the next (drawn from the step's leaves by
     /// systematic resampling, so a long run holds a belief of fixed size, as a particle
     /// filter does).
@@ -62,9 +67,29 @@ impl Default for UnderstandingParams {
             max_iter: 20,
             seed: 0,
             max_graphs: 256,
+            full_tree_statements: FULL_TREE_STATEMENTS,
             carried: 32,
             autocorrect: false,
         }
+    }
+}
+
+/// The default [`UnderstandingParams::full_tree_statements`]: a step of up to 500
+/// statements may expand all 256 leaves, a longer one as many leaves times statements
+/// as that (128,000 statement-leaves: about 0.7 s of passes on two cores, whether 500
+/// random statements in 256 leaves or 10,000 in 12).
+pub const FULL_TREE_STATEMENTS: usize = 500;
+
+impl UnderstandingParams {
+    /// The leaves a step of `statements` statements may expand: `max_graphs` up to
+    /// `full_tree_statements`, then `max_graphs × full_tree_statements / statements`
+    /// (at least one).
+    pub fn leaf_cap(&self, statements: usize) -> usize {
+        if statements <= self.full_tree_statements {
+            return self.max_graphs;
+        }
+        let cap = self.max_graphs as u128 * self.full_tree_statements as u128 / statements as u128;
+        (cap as usize).max(1)
     }
 }
 
@@ -88,6 +113,11 @@ pub struct StepUnderstanding {
     pub graphs: Vec<SceneGraph>,
     /// Distinct leaves of the sampling tree.
     pub leaves: usize,
+    /// The leaves the step could expand ([`UnderstandingParams::leaf_cap`] of its
+    /// statements) beyond which its passes drew one branch of each choice.
+    pub leaf_cap: usize,
+    /// Whether the step was long enough for `leaf_cap` to be below `max_graphs`.
+    pub leaf_cap_lowered: bool,
     /// Distinct graphs carried to the next step, and what the resampling did (`None`
     /// when every leaf was carried).
     pub carried: (usize, Option<String>),
@@ -224,8 +254,9 @@ impl ContextUnderstanding {
                 continue;
             }
             let plausibility = first_plausibility.expect("set");
-            let result =
-                self.finish_step(t, text, leaves, (iterations, stable), plausibility, dropped);
+            let cap = self.params.leaf_cap(chosen.len());
+            let tree = (iterations, stable, cap, cap < self.params.max_graphs);
+            let result = self.finish_step(t, text, leaves, tree, plausibility, dropped);
             self.steps.push(result);
             return Ok(self.steps.last().expect("pushed"));
         }
@@ -241,7 +272,7 @@ impl ContextUnderstanding {
             kb,
             rng: self.rng.clone(),
             p: self.params.p,
-            max_graphs: self.params.max_graphs,
+            max_graphs: self.params.leaf_cap(statements.len()),
             step: t,
             texts: self.texts.clone(),
             guess: false,
@@ -325,7 +356,7 @@ impl ContextUnderstanding {
         t: usize,
         text: &str,
         leaves: Vec<SceneGraph>,
-        (iterations, stable): (usize, bool),
+        (iterations, stable, leaf_cap, leaf_cap_lowered): (usize, bool, usize, bool),
         plausibility: Plausibility,
         dropped: Vec<String>,
     ) -> StepUnderstanding {
@@ -361,6 +392,8 @@ impl ContextUnderstanding {
             narrative: text.trim().to_string(),
             graphs: sampled,
             leaves: n,
+            leaf_cap,
+            leaf_cap_lowered,
             carried: (self.carried.len(), note),
             iterations,
             stable,
@@ -720,7 +753,7 @@ impl StepUnderstanding {
             "plausibility": {"verdict": self.plausibility.verdict.name(), "reasons": self.plausibility.reasons},
             "transition": {"probability": self.transition_probability, "warnings": self.warnings},
             "autocorrected": self.dropped,
-            "tree": {"leaves": self.leaves, "iterations": self.iterations, "stable": self.stable,
+            "tree": {"leaves": self.leaves, "leaf_cap": self.leaf_cap, "iterations": self.iterations, "stable": self.stable,
                 "carried": self.carried.0, "resampling": self.carried.1}})
     }
 
@@ -747,13 +780,21 @@ impl StepUnderstanding {
             s.push_str(&format!("  warning: {w}\n"));
         }
         s.push_str(&format!(
-            "  tree: {} leaves after {} iterations{}\n",
+            "  tree: {} leaves after {} iterations{}{}\n",
             self.leaves,
             self.iterations,
             if self.stable {
                 ""
             } else {
                 " (MaxIter reached)"
+            },
+            if self.leaf_cap_lowered {
+                format!(
+                    " (at most {}: a long step expands fewer leaves, see --full-tree-statements)",
+                    self.leaf_cap
+                )
+            } else {
+                String::new()
             }
         ));
         if let Some(note) = &self.carried.1 {
