@@ -406,13 +406,15 @@ struct UnderstandArgs {
     /// of expanding all (1 to 4096).
     #[arg(long, default_value_t = 256, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
     max_graphs: usize,
-    /// Statements of a step up to which it may expand --max-graphs leaves; a longer
-    /// step expands proportionally fewer (max-graphs x this / its statements, at least
-    /// one), so that a step's work stays bounded (1 to 100000000).
+    /// Statements a step's graphs hold (its own and every earlier step's) up to which it
+    /// may expand --max-graphs leaves; beyond, proportionally fewer (max-graphs x this /
+    /// the statements held, at least one), so that a step's work stays bounded (1 to
+    /// 100000000).
     #[arg(long, default_value_t = naivphys::context::FULL_TREE_STATEMENTS, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000_000))]
     full_tree_statements: usize,
     /// Graphs carried from one step to the next, drawn from the step's leaves by
-    /// systematic resampling (1 to 4096): a long narrative keeps a belief of this size.
+    /// systematic resampling (1 to 4096; no more than the step's leaf cap): a long
+    /// narrative keeps a belief of this size.
     #[arg(long, default_value_t = 32, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
     carried: usize,
     /// Seed of every random draw: the same seed gives the same output.

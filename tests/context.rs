@@ -1373,9 +1373,10 @@ fn the_contents_index_answers_what_a_scan_of_the_relations_answers() {
     );
 }
 
-/// A step longer than `full_tree_statements` expands at most `max_graphs ×
-/// full_tree_statements / statements` leaves, and its tree says so (JSON and text); the
-/// same step with a larger bound expands more, so the bound is what held it.
+/// A step whose graphs hold more than `full_tree_statements` statements expands at most
+/// `max_graphs × full_tree_statements / statements` leaves, and its tree says so (JSON
+/// and text); the same step with a larger bound expands more, so the bound is what held
+/// it; over steps the statements held are every step's so far.
 #[test]
 fn a_long_step_expands_fewer_leaves_so_that_its_work_stays_bounded() {
     let k = k();
@@ -1408,5 +1409,42 @@ fn a_long_step_expands_fewer_leaves_so_that_its_work_stays_bounded() {
     assert!(
         !f.to_text_with(&kb, naivphys::context::graph::History::Full)
             .contains("(at most")
+    );
+    // Over steps the cap follows what the graphs hold: the second step of two of 200
+    // statements refines graphs of 400.
+    let two = naivphys::narrative::generate::random_narrative(7, 400, 2);
+    let cu = understand_context(&two, &k, params(250)).unwrap();
+    let caps: Vec<(usize, bool)> = cu
+        .steps
+        .iter()
+        .map(|s| (s.leaf_cap, s.leaf_cap_lowered))
+        .collect();
+    assert_eq!(caps, [(64, false), (40, true)]);
+    assert!(
+        cu.steps[1].leaves <= 40,
+        "{} leaves under a cap of 40",
+        cu.steps[1].leaves
+    );
+    // A step refines each carried graph, so no more are carried than its cap: the
+    // second of three steps of 100 starts from the first's 16 and may carry 8.
+    let three = naivphys::narrative::generate::random_narrative(7, 300, 3);
+    let small = UnderstandingParams {
+        max_graphs: 16,
+        full_tree_statements: 100,
+        carried: 32,
+        ..params(100)
+    };
+    let cu = understand_context(&three, &k, small).unwrap();
+    let s1 = &cu.steps[1];
+    assert_eq!(s1.leaf_cap, 8);
+    assert!(
+        s1.leaves > 8,
+        "{} leaves: the carried graphs alone exceed the cap",
+        s1.leaves
+    );
+    assert!(
+        s1.carried.0 <= 8,
+        "{} carried past a cap of 8",
+        s1.carried.0
     );
 }

@@ -46,14 +46,15 @@ pub struct UnderstandingParams {
     pub seed: u64,
     /// Leaves of the sampling tree beyond which passes draw instead of expanding.
     pub max_graphs: usize,
-    /// Statements of a step up to which it may expand `max_graphs` leaves; a longer step
-    /// expands proportionally fewer ([`UnderstandingParams::leaf_cap`]), so that a step's
-    /// work, which grows with its leaves times its statements, stays bounded: the fixed
-    /// computation per update of a real-time particle filter.
+    /// Statements a step's graphs hold (its own and every earlier step's) up to which it
+    /// may expand `max_graphs` leaves; beyond, it expands proportionally fewer
+    /// ([`UnderstandingParams::leaf_cap`]), so that a step's work, which grows with its
+    /// leaves times what they hold, stays bounded: the fixed computation per update of a
+    /// real-time particle filter.
     pub full_tree_statements: usize,
     /// Graphs carried from one step to the next (drawn from the step's leaves by
     /// systematic resampling, so a long run holds a belief of fixed size, as a particle
-    /// filter does).
+    /// filter does); at most the step's leaf cap.
     pub carried: usize,
     /// Drop offending statements (and say so) instead of only reporting them.
     pub autocorrect: bool,
@@ -74,14 +75,14 @@ impl Default for UnderstandingParams {
     }
 }
 
-/// The default [`UnderstandingParams::full_tree_statements`]: a step of up to 500
-/// statements may expand all 256 leaves, a longer one as many leaves times statements
-/// as that (128,000 statement-leaves: about 0.7 s of passes on two cores, whether 500
-/// random statements in 256 leaves or 10,000 in 12).
+/// The default [`UnderstandingParams::full_tree_statements`]: graphs that hold up to
+/// 500 statements may expand all 256 leaves, longer ones as many leaves times
+/// statements as that (128,000 statement-leaves: about 0.7 s of passes on two cores,
+/// whether 500 random statements in 256 leaves or 10,000 in 12).
 pub const FULL_TREE_STATEMENTS: usize = 500;
 
 impl UnderstandingParams {
-    /// The leaves a step of `statements` statements may expand: `max_graphs` up to
+    /// The leaves a step whose graphs hold `statements` statements may expand: `max_graphs` up to
     /// `full_tree_statements`, then `max_graphs × full_tree_statements / statements`
     /// (at least one).
     pub fn leaf_cap(&self, statements: usize) -> usize {
@@ -113,10 +114,10 @@ pub struct StepUnderstanding {
     pub graphs: Vec<SceneGraph>,
     /// Distinct leaves of the sampling tree.
     pub leaves: usize,
-    /// The leaves the step could expand ([`UnderstandingParams::leaf_cap`] of its
-    /// statements) beyond which its passes drew one branch of each choice.
+    /// The leaves the step could expand ([`UnderstandingParams::leaf_cap`] of the
+    /// statements its graphs hold) beyond which its passes drew one branch of each choice.
     pub leaf_cap: usize,
-    /// Whether the step was long enough for `leaf_cap` to be below `max_graphs`.
+    /// Whether the graphs held enough statements for `leaf_cap` to be below `max_graphs`.
     pub leaf_cap_lowered: bool,
     /// Distinct graphs carried to the next step, and what the resampling did (`None`
     /// when every leaf was carried).
@@ -254,12 +255,18 @@ impl ContextUnderstanding {
                 continue;
             }
             let plausibility = first_plausibility.expect("set");
-            let cap = self.params.leaf_cap(chosen.len());
+            let cap = self.params.leaf_cap(self.statements_held(t, chosen.len()));
             let tree = (iterations, stable, cap, cap < self.params.max_graphs);
             let result = self.finish_step(t, text, leaves, tree, plausibility, dropped);
             self.steps.push(result);
             return Ok(self.steps.last().expect("pushed"));
         }
+    }
+
+    /// The statements step `t`'s graphs hold: every earlier step's and its own `now`
+    /// (what a pass walks grows with all of them, not with the step's alone).
+    fn statements_held(&self, t: usize, now: usize) -> usize {
+        self.texts[..t].iter().map(Vec::len).sum::<usize>() + now
     }
 
     fn run_passes(
@@ -272,7 +279,9 @@ impl ContextUnderstanding {
             kb,
             rng: self.rng.clone(),
             p: self.params.p,
-            max_graphs: self.params.leaf_cap(statements.len()),
+            max_graphs: self
+                .params
+                .leaf_cap(self.statements_held(t, statements.len())),
             step: t,
             texts: self.texts.clone(),
             guess: false,
@@ -379,7 +388,10 @@ impl ContextUnderstanding {
         let merged = normalize_graph_weight(leaves);
         let n = merged.len();
         let sampled = weighted_graph_sampling(&merged, self.params.samples, &mut self.rng);
-        let (carried, note) = carry_belief(&merged, self.params.carried, &mut self.rng);
+        // No more carried than the step could expand: each carried graph is refined
+        // whole, so past the leaf cap the carried graphs would be the step's cost.
+        let draws = self.params.carried.min(leaf_cap);
+        let (carried, note) = carry_belief(&merged, draws, &mut self.rng);
         // The previous step's graphs are dropped in parallel: freeing thousands of
         // entities and relations took a twentieth of a long run on one thread.
         let old = (
@@ -790,7 +802,7 @@ impl StepUnderstanding {
             },
             if self.leaf_cap_lowered {
                 format!(
-                    " (at most {}: a long step expands fewer leaves, see --full-tree-statements)",
+                    " (at most {}: graphs that hold many statements expand fewer leaves, see --full-tree-statements)",
                     self.leaf_cap
                 )
             } else {
