@@ -322,40 +322,7 @@ impl ContextUnderstanding {
         let (graphs, iterations, stable) = repeat_passes(graphs, &mut cx, self.params.max_iter);
         let graphs = spatial::draw_proximity_degrees(graphs, &mut cx);
         let mut graphs = properties::fill_object_properties(graphs, &mut cx);
-        let before_ix: Vec<graph_index::GraphIndex> = before
-            .iter()
-            .map(|g| graph_index::GraphIndex::new(&cx.kb, g))
-            .collect();
-        // The placement relations of each previous graph, by address: `before` keeps
-        // them, so a leaf's placement at another address is new or changed.
-        let before_placements: Vec<HashSet<usize, FastHash>> = before
-            .iter()
-            .map(|g| {
-                g.relations
-                    .iter()
-                    .filter(|r| r.predicate.is_placement())
-                    .map(|r| r.as_ptr() as usize)
-                    .collect()
-            })
-            .collect();
-        // The check reads K and changes nothing but each leaf's own factors: the leaves
-        // in parallel, in runs, one Knowledge (same K, same generation) per run.
-        if t > 0 {
-            use rayon::prelude::*;
-            let run = graphs.len().div_ceil(rayon::current_num_threads()).max(1);
-            let kbs: Vec<Knowledge> = graphs.chunks(run).map(|_| cx.kb.sibling()).collect();
-            graphs.par_chunks_mut(run).zip(kbs).for_each(|(run, kb)| {
-                for g in run {
-                    let o = g.origin;
-                    let was = (&before[o], &before_ix[o], &before_placements[o]);
-                    transition_check(&kb, g, was, t);
-                }
-            });
-        }
-        for g in &mut graphs {
-            let f: f64 = g.transition.iter().map(|x| x.0).product();
-            g.weight *= f;
-        }
+        check_transitions(&cx.kb, &mut graphs, &before, t);
         self.rng = cx.rng;
         (graphs, iterations, stable)
     }
@@ -527,6 +494,45 @@ fn repeat_passes(
         }
     }
     (graphs, iterations, false)
+}
+
+/// P(C(t) | C(t-1)) of every leaf against the graph it refines (`before`, by
+/// `origin`): each leaf's transition factors found and multiplied into its weight.
+fn check_transitions(kb: &Knowledge, graphs: &mut [SceneGraph], before: &[SceneGraph], t: usize) {
+    if t > 0 {
+        let before_ix: Vec<graph_index::GraphIndex> = before
+            .iter()
+            .map(|g| graph_index::GraphIndex::new(kb, g))
+            .collect();
+        // The placement relations of each previous graph, by address: `before` keeps
+        // them, so a leaf's placement at another address is new or changed.
+        let before_placements: Vec<HashSet<usize, FastHash>> = before
+            .iter()
+            .map(|g| {
+                g.relations
+                    .iter()
+                    .filter(|r| r.predicate.is_placement())
+                    .map(|r| r.as_ptr() as usize)
+                    .collect()
+            })
+            .collect();
+        // The check reads K and changes nothing but each leaf's own factors: the leaves
+        // in parallel, in runs, one Knowledge (same K, same generation) per run.
+        use rayon::prelude::*;
+        let run = graphs.len().div_ceil(rayon::current_num_threads()).max(1);
+        let kbs: Vec<Knowledge> = graphs.chunks(run).map(|_| kb.sibling()).collect();
+        graphs.par_chunks_mut(run).zip(kbs).for_each(|(run, kb)| {
+            for g in run {
+                let o = g.origin;
+                let was = (&before[o], &before_ix[o], &before_placements[o]);
+                transition_check(&kb, g, was, t);
+            }
+        });
+    }
+    for g in graphs {
+        let f: f64 = g.transition.iter().map(|x| x.0).product();
+        g.weight *= f;
+    }
 }
 
 /// An entity whose own placement changed and whose room changed, with no navigation of
