@@ -671,22 +671,26 @@ impl SceneGraph {
         self.push_inferred(id, class_iri, why)
     }
 
-    /// As [`SceneGraph::add_inferred`], numbered from `last` (each stem's number given
-    /// last) once it holds the stem: a visit that adds many entities, and nothing else
-    /// that takes ids, asks the graph for a stem's largest number once, not per entity.
+    /// As [`SceneGraph::new_id`], numbered from `last` (each stem's number given last)
+    /// once it holds the stem: a visit that takes many ids, and nothing else that takes
+    /// ids, asks the graph for a stem's largest number once, not per id.
+    pub fn new_id_counted(&self, stem: &str, last: &mut FastMap<String, usize>) -> String {
+        let n = match last.get(stem) {
+            Some(&n) => n,
+            None => self.largest_id_number(stem),
+        } + 1;
+        last.insert(stem.to_string(), n);
+        format!("{stem}_{n}")
+    }
+
+    /// As [`SceneGraph::add_inferred`], its id from [`SceneGraph::new_id_counted`].
     pub fn add_inferred_counted(
         &mut self,
         class_iri: &str,
         why: String,
         last: &mut FastMap<String, usize>,
     ) -> String {
-        let stem = id_stem(class_iri);
-        let n = match last.get(&stem) {
-            Some(&n) => n,
-            None => self.largest_id_number(&stem),
-        } + 1;
-        let id = format!("{stem}_{n}");
-        last.insert(stem, n);
+        let id = self.new_id_counted(&id_stem(class_iri), last);
         self.push_inferred(id, class_iri, why)
     }
 

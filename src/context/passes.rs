@@ -214,8 +214,11 @@ pub fn symbol_grounding(
     graphs
         .into_iter()
         .map(|mut g| {
+            // Event ids numbered from one scan per stem: the graph's largest number
+            // asked per event made a long narrative of events quadratic.
+            let mut numbers = HashMap::default();
             for (at, s) in statements {
-                ground_statement(&mut g, *at, s);
+                ground_statement(&mut g, *at, s, &mut numbers);
             }
             g.explain(format!("SymbolGrounding: {}", table.join(", ")));
             g
@@ -256,7 +259,12 @@ fn mention(g: &mut SceneGraph, np: &narrative::NounPhrase, at: StatementRef) -> 
     id
 }
 
-fn ground_statement(g: &mut SceneGraph, at: StatementRef, s: &narrative::Statement) {
+fn ground_statement(
+    g: &mut SceneGraph,
+    at: StatementRef,
+    s: &narrative::Statement,
+    numbers: &mut HashMap<String, usize>,
+) {
     if matches!(s.predicate, narrative::Predicate::Definition(_)) {
         return;
     }
@@ -284,7 +292,7 @@ fn ground_statement(g: &mut SceneGraph, at: StatementRef, s: &narrative::Stateme
             event_iri, object, ..
         } => {
             let object = mention(g, object, at);
-            let id = g.new_id(&id_stem(event_iri));
+            let id = g.new_id_counted(&id_stem(event_iri), numbers);
             g.events.push(Event {
                 id,
                 class_iri: event_iri.clone(),
@@ -660,7 +668,7 @@ struct Decomposition {
     free: HashMap<String, Vec<String>>,
     added: bool,
     /// The number each part's id stem was given last in this visit.
-    numbers: crate::context::content_key::FastMap<String, usize>,
+    numbers: HashMap<String, usize>,
 }
 
 impl Decomposition {
@@ -933,6 +941,7 @@ fn concrete(kb: &Knowledge, class: &str) -> bool {
 /// inferred entity of the filler class (an agent: the robot).
 pub fn resolve_event_participant(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec<SceneGraph> {
     drive(graphs, cx, |g, cx| {
+        let mut changed = false;
         for i in 0..g.events.len() {
             if g.events[i].roles.is_empty() {
                 continue;
@@ -945,14 +954,15 @@ pub fn resolve_event_participant(graphs: Vec<SceneGraph>, cx: &mut PassContext) 
                 if !ev.participants.values().any(|p| p == s || p == o) {
                     let (s, o) = (s.clone(), o.clone());
                     assign_stated_players(g, cx, i, &s, &o);
-                    return Step::Again;
+                    changed = true;
+                    continue;
                 }
             }
             if fill_required_role(g, cx, i) {
-                return Step::Again;
+                changed = true;
             }
         }
-        Step::Done
+        if changed { Step::Again } else { Step::Done }
     })
 }
 
