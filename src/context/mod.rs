@@ -237,7 +237,8 @@ impl ContextUnderstanding {
                 .iter()
                 .map(|i| (StatementRef { step: t, index: *i }, statements[*i].clone()))
                 .collect();
-            let (leaves, iterations, stable) = self.run_passes(t, &chosen);
+            let cap = self.params.leaf_cap(self.statements_held(t, chosen.len()));
+            let (leaves, iterations, stable) = self.run_passes(t, &chosen, cap);
             // What the narrative as told deserves, before any autocorrection.
             first_plausibility.get_or_insert_with(|| plausibility_of(&leaves));
             let offending: Vec<(usize, String)> = leaves
@@ -255,8 +256,7 @@ impl ContextUnderstanding {
                 continue;
             }
             let plausibility = first_plausibility.expect("set");
-            let cap = self.params.leaf_cap(self.statements_held(t, chosen.len()));
-            let tree = (iterations, stable, cap, cap < self.params.max_graphs);
+            let tree = (iterations, stable, cap);
             let result = self.finish_step(t, text, leaves, tree, plausibility, dropped);
             self.steps.push(result);
             return Ok(self.steps.last().expect("pushed"));
@@ -269,19 +269,19 @@ impl ContextUnderstanding {
         self.texts[..t].iter().map(Vec::len).sum::<usize>() + now
     }
 
+    /// The passes of step `t` over `statements`, expanding at most `leaf_cap` leaves.
     fn run_passes(
         &mut self,
         t: usize,
         statements: &[(StatementRef, narrative::Statement)],
+        leaf_cap: usize,
     ) -> (Vec<SceneGraph>, usize, bool) {
         let kb = Knowledge::new(&self.k);
         let mut cx = PassContext {
             kb,
             rng: self.rng.clone(),
             p: self.params.p,
-            max_graphs: self
-                .params
-                .leaf_cap(self.statements_held(t, statements.len())),
+            max_graphs: leaf_cap,
             step: t,
             texts: self.texts.clone(),
             guess: false,
@@ -332,7 +332,7 @@ impl ContextUnderstanding {
         t: usize,
         text: &str,
         leaves: Vec<SceneGraph>,
-        (iterations, stable, leaf_cap, leaf_cap_lowered): (usize, bool, usize, bool),
+        (iterations, stable, leaf_cap): (usize, bool, usize),
         plausibility: Plausibility,
         dropped: Vec<String>,
     ) -> StepUnderstanding {
@@ -372,7 +372,7 @@ impl ContextUnderstanding {
             graphs: sampled,
             leaves: n,
             leaf_cap,
-            leaf_cap_lowered,
+            leaf_cap_lowered: leaf_cap < self.params.max_graphs,
             carried: (self.carried.len(), note),
             iterations,
             stable,

@@ -18,11 +18,11 @@ use std::sync::{Arc, OnceLock};
 #[derive(Default)]
 pub struct Relations {
     list: Vec<Shared<Relation>>,
-    by_subject: OnceLock<Arc<BySubject>>,
+    by_subject: OnceLock<Arc<ByEntity>>,
     scans: AtomicU32,
     /// The `in` relations by container (object), built on the first question about a
     /// container's contents and kept true as the subject index is.
-    contents: OnceLock<Arc<BySubject>>,
+    contents: OnceLock<Arc<ByEntity>>,
 }
 
 /// Questions answered by scanning the list before the index is built.
@@ -39,10 +39,11 @@ impl Clone for Relations {
     }
 }
 
-/// Each subject's relations, in list order, under the subject's 64-bit hash (readers
-/// compare the subject too): building the index allocated and freed a copy of every
-/// subject's id, a tenth of a long run.
-type BySubject = HashMap<u64, Vec<Shared<Relation>>, FastHash>;
+/// Relations by an entity they name (the subject index; the contents index by
+/// container), in list order, under the entity's 64-bit hash (readers compare the id
+/// too): building the index allocated and freed a copy of every subject's id, a tenth
+/// of a long run.
+type ByEntity = HashMap<u64, Vec<Shared<Relation>>, FastHash>;
 
 impl Relations {
     /// Appends `r`.
@@ -61,7 +62,7 @@ impl Relations {
     }
 
     /// The contents index to change, as [`Relations::own_index`].
-    fn own_contents(&mut self) -> Option<&mut BySubject> {
+    fn own_contents(&mut self) -> Option<&mut ByEntity> {
         let c = self.contents.get_mut()?;
         if Arc::get_mut(c).is_none() {
             self.contents = OnceLock::new();
@@ -88,7 +89,7 @@ impl Relations {
 
     /// The index to change, when there is one not shared with another graph (a shared
     /// one is dropped: copying it would cost more than the scans before the next).
-    fn own_index(&mut self) -> Option<&mut BySubject> {
+    fn own_index(&mut self) -> Option<&mut ByEntity> {
         let ix = self.by_subject.get_mut()?;
         if Arc::get_mut(ix).is_none() {
             self.forget_index();
@@ -123,25 +124,21 @@ impl Relations {
     /// Removes the relations of the subjects `ids` that `gone` accepts, found through
     /// the index (the list is walked only when one goes).
     pub fn remove_of_subjects(&mut self, ids: &[&str], mut gone: impl FnMut(&Relation) -> bool) {
-        // A set of addresses: a batch removes thousands from a list of tens of thousands.
-        let doomed: std::collections::HashSet<*const Relation, FastHash> = ids
+        let going: Vec<Shared<Relation>> = ids
             .iter()
             .flat_map(|id| self.of_subject(id))
             .filter(|r| gone(r))
-            .map(|r| r.as_ptr())
-            .collect();
-        if doomed.is_empty() {
-            return;
-        }
-        let gone_in: Vec<Shared<Relation>> = ids
-            .iter()
-            .flat_map(|id| self.of_subject(id))
-            .filter(|r| r.predicate == Predicate::In && doomed.contains(&r.as_ptr()))
             .cloned()
             .collect();
-        for r in &gone_in {
+        if going.is_empty() {
+            return;
+        }
+        for r in &going {
             self.forget_content(r);
         }
+        // A set of addresses: a batch removes thousands from a list of tens of thousands.
+        let doomed: std::collections::HashSet<*const Relation, FastHash> =
+            going.iter().map(|r| r.as_ptr()).collect();
         if let Some(ix) = self.own_index() {
             for id in ids {
                 let key = subject_key(id);
@@ -196,7 +193,7 @@ impl Relations {
     /// The `in` relations whose container is `id`, in list order.
     pub fn contents_of<'a>(&'a self, id: &'a str) -> impl Iterator<Item = &'a Shared<Relation>> {
         let c = self.contents.get_or_init(|| {
-            let mut c = BySubject::default();
+            let mut c = ByEntity::default();
             for r in self.list.iter().filter(|r| r.predicate == Predicate::In) {
                 c.entry(subject_key(&r.object)).or_default().push(r.clone());
             }
@@ -222,9 +219,9 @@ impl Relations {
             .any(|r| r.predicate == predicate && r.object == object)
     }
 
-    fn index(&self) -> &BySubject {
+    fn index(&self) -> &ByEntity {
         self.by_subject.get_or_init(|| {
-            let mut ix = BySubject::default();
+            let mut ix = ByEntity::default();
             for r in &self.list {
                 ix.entry(subject_key(&r.subject))
                     .or_default()

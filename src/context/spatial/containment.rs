@@ -514,8 +514,7 @@ pub(super) fn placed_entity(
                 g.flag(Verdict::Implausible, reason, Some(p.claim.statement));
                 return Err(Step::Again);
             }
-            let w: Vec<f64> = alts.iter().map(|a| a.probability).collect();
-            let branches = cx.branches(&w);
+            let branches = vessel_branches(cx, &alts);
             queue.push_front(p.claim.clone());
             // The claims still to apply go into the graph when it forks, so that each
             // branch has them; a fork that changes the graph itself leaves them queued
@@ -660,8 +659,16 @@ impl EmptyVessels {
     }
 }
 
-/// Forks `g` over the vessels `alts` a fluid can be in (`branches`, as
-/// [`PassContext::branches`] gave them for the alternatives' probabilities): in each branch the fluid is in a
+/// The branches of a fork over the vessels `alts` ([`PassContext::branches`] of their
+/// probabilities): drawn before [`fork_vessel`], so that a caller knows whether the
+/// graph will be copied.
+pub(super) fn vessel_branches(cx: &mut PassContext, alts: &[Alternative]) -> Vec<(usize, f64)> {
+    let w: Vec<f64> = alts.iter().map(|a| a.probability).collect();
+    cx.branches(&w)
+}
+
+/// Forks `g` over the vessels `alts` a fluid can be in (`branches`, from
+/// [`vessel_branches`]): in each branch the fluid is in a
 /// vessel of that class (the narrative's, when one of the class holds nothing, else an
 /// inferred one), and what placed the fluid before (`old`: in the fridge) places the
 /// vessel. `empty` lists the vessels of each class asked in this visit of `g`.

@@ -108,8 +108,7 @@ pub(super) fn give_fluids_vessels(
         }
         // What placed the fluid (in the fridge) now places its vessel.
         let old = g.placement(&fluid).cloned();
-        let w: Vec<f64> = alts.iter().map(|a| a.probability).collect();
-        let branches = cx.branches(&w);
+        let branches = vessel_branches(cx, &alts);
         match fork_vessel(g, cx, &fluid, &alts, branches, old.as_ref(), &mut empty) {
             Step::Again => done = Some(Step::Again),
             step => return Some(step),
