@@ -13,7 +13,7 @@
 @group(0) @binding(10) var<storage, read> static_depth: array<f32>;
 @group(0) @binding(11) var<storage, read> static_instance: array<u32>;
 @group(0) @binding(12) var<storage, read> static_normal: array<u32>;
-@group(0) @binding(13) var moved_texels: texture_2d<u32>;
+@group(0) @binding(13) var moved_texels: texture_storage_2d<rgba32uint, read>;
 
 // Ray against one moved instance (same walk as intersect_instance, other records), its
 // box first: a box culls most of the ROI's rays.

@@ -27,11 +27,23 @@ struct RasterPose {
 @group(0) @binding(10) var<storage, read> static_depth: array<f32>;
 @group(0) @binding(11) var<storage, read> static_instance: array<u32>;
 @group(0) @binding(12) var<storage, read> static_normal: array<u32>;
-@group(0) @binding(13) var moved_texels: texture_2d<u32>;
-@group(0) @binding(17) var<storage, read> raster_poses: array<RasterPose>;
+@group(0) @binding(13) var moved_texels: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(17) var raster_pose_texels: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(18) var atlas_depth: texture_2d<f32>;
 @group(0) @binding(19) var atlas_moved: texture_2d<u32>;
 @group(0) @binding(20) var atlas_normal: texture_2d<u32>;
+
+// Pose record g: 9 texels (the four columns of clip_from_object, three rows, tile, eye),
+// a texel texture like the scene's records, for the same reason.
+fn raster_pose(g: u32) -> RasterPose {
+    let b = 9u * g;
+    return RasterPose(mat4x4f(pose_texel(b), pose_texel(b + 1u), pose_texel(b + 2u), pose_texel(b + 3u)),
+        pose_texel(b + 4u), pose_texel(b + 5u), pose_texel(b + 6u), pose_texel(b + 7u), pose_texel(b + 8u));
+}
+
+fn pose_texel(i: u32) -> vec4f {
+    return bitcast<vec4f>(library_texel(raster_pose_texels, i));
+}
 
 // Few varyings: lavapipe sets up every one per triangle, on one thread. The fragment
 // reads its tile and the eye from the pose record `pose`.
@@ -54,7 +66,7 @@ struct RasterTargets {
 fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> RasterVertex {
     let m = k / frame.image_count;
     let g = (frame.first_image + k % frame.image_count) * frame.moved_count + m;
-    let pose = raster_poses[g];
+    let pose = raster_pose(g);
     var out: RasterVertex;
     out.pose = g;
     if (record_texel(moved_texels, g, 5u).y & INSTANCE_VISIBLE) == 0u {
@@ -74,7 +86,7 @@ fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> Rast
 fn raster_fragment(in: RasterVertex, @builtin(front_facing) front: bool) -> RasterTargets {
     // The walk's normal is the winding's (cross(e1, e2)): towards the eye on a front face.
     var n = normalize(cross(dpdx(in.world), dpdy(in.world)));
-    let pose = raster_poses[in.pose];
+    let pose = raster_pose(in.pose);
     n = select(-n, n, dot(n, pose.eye.xyz - in.world) > 0.0);
     n = select(-n, n, front);
     // A triangle reaching past its tile would draw into a neighbour's.
@@ -96,7 +108,7 @@ fn compose_raster(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_i
     let s = px.y * frame.width + px.x;
     let out = target_index(frame, t.z, t.x, t.y);
     let first = (frame.first_image + t.z) * frame.moved_count;
-    let at = vec2u(raster_poses[first].tile.xy) + t.xy;
+    let at = vec2u(raster_pose(first).tile.xy) + t.xy;
     let d = textureLoad(atlas_depth, at, 0).x;
     let fixed = static_depth[s];
     if d > 0.0 && (fixed <= 0.0 || d < fixed) {

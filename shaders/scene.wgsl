@@ -62,19 +62,20 @@ struct View {
 
 // Nodes (2 texels each), triangles (3), mesh records (1), instances (6), top-level nodes
 // (2) and views (5) are texel textures 4096 wide (`render/mesh_library.rs`, TexelTexture): lavapipe gathers a texel
-// for all lanes at once but loads a storage buffer lane by lane.
-@group(0) @binding(1) var node_texels: texture_2d<u32>;
-@group(0) @binding(2) var triangle_texels: texture_2d<u32>;
-@group(0) @binding(3) var mesh_texels: texture_2d<u32>;
-@group(0) @binding(4) var instance_texels: texture_2d<u32>;
-@group(0) @binding(5) var tlas_texels: texture_2d<u32>;
-@group(0) @binding(6) var view_texels: texture_2d<u32>;
+// for all lanes at once but loads a storage buffer lane by lane. Storage textures, not
+// sampled ones: a sampled load's mip level costs lavapipe a level, size and offset per lane.
+@group(0) @binding(1) var node_texels: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(2) var triangle_texels: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(3) var mesh_texels: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(4) var instance_texels: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(5) var tlas_texels: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(6) var view_texels: texture_storage_2d<rgba32uint, read>;
 
-fn library_texel(t: texture_2d<u32>, i: u32) -> vec4u {
-    return textureLoad(t, vec2u(i & 4095u, i >> 12u), 0);
+fn library_texel(t: texture_storage_2d<rgba32uint, read>, i: u32) -> vec4u {
+    return textureLoad(t, vec2u(i & 4095u, i >> 12u));
 }
 
-fn texel_node(t: texture_2d<u32>, i: u32) -> BvhNode {
+fn texel_node(t: texture_storage_2d<rgba32uint, read>, i: u32) -> BvhNode {
     let a = library_texel(t, 2u * i);
     let b = library_texel(t, 2u * i + 1u);
     return BvhNode(bitcast<vec3f>(a.xyz), a.w, bitcast<vec3f>(b.xyz), b.w);
@@ -86,11 +87,11 @@ fn bvh_node(i: u32) -> BvhNode {
 
 // Texel k of instance record i of `t`: 0..2 the rows of object_from_world, 3 (world_lo,
 // mesh), 4 (world_hi, material), 5 (output_id, flags, pad, pad).
-fn record_texel(t: texture_2d<u32>, i: u32, k: u32) -> vec4u {
+fn record_texel(t: texture_storage_2d<rgba32uint, read>, i: u32, k: u32) -> vec4u {
     return library_texel(t, 6u * i + k);
 }
 
-fn record_rows(t: texture_2d<u32>, i: u32) -> Rows {
+fn record_rows(t: texture_storage_2d<rgba32uint, read>, i: u32) -> Rows {
     return Rows(bitcast<vec4f>(record_texel(t, i, 0u)), bitcast<vec4f>(record_texel(t, i, 1u)), bitcast<vec4f>(record_texel(t, i, 2u)));
 }
 

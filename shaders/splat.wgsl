@@ -16,7 +16,7 @@
 @group(0) @binding(10) var<storage, read> static_depth: array<f32>;
 @group(0) @binding(11) var<storage, read> static_instance: array<u32>;
 @group(0) @binding(12) var<storage, read> static_normal: array<u32>;
-@group(0) @binding(13) var moved_texels: texture_2d<u32>;
+@group(0) @binding(13) var moved_texels: texture_storage_2d<rgba32uint, read>;
 
 const FAR: f32 = 3.4e38;
 // Triangle ids carry the moved instance in their top byte.

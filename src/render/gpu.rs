@@ -15,6 +15,33 @@ pub enum GpuError {
     Device(String, String),
 }
 
+/// The format of the records every kernel that traces reads (`TexelTexture`).
+pub const TEXEL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Uint;
+
+/// Most read-only storage textures one shader stage binds: the six of the scene
+/// (`SCENE_TEXELS`) and a hypothesis stage's moved instances.
+pub const TEXEL_TEXTURES_PER_STAGE: u32 = 7;
+
+/// Whether a device with `limits` and these format features of [`TEXEL_FORMAT`] can run
+/// the kernels that trace; the error says what is missing.
+pub fn texel_support(
+    limits: &wgpu::Limits,
+    flags: wgpu::TextureFormatFeatureFlags,
+) -> Result<(), String> {
+    if !flags.contains(wgpu::TextureFormatFeatureFlags::STORAGE_READ_ONLY) {
+        return Err(format!(
+            "the ray tracing kernels read scene records from read-only {TEXEL_FORMAT:?} storage textures, which this device does not support"
+        ));
+    }
+    let have = limits.max_storage_textures_per_shader_stage;
+    if have < TEXEL_TEXTURES_PER_STAGE {
+        return Err(format!(
+            "the ray tracing kernels bind {TEXEL_TEXTURES_PER_STAGE} storage textures per shader stage; this device allows {have}"
+        ));
+    }
+    Ok(())
+}
+
 /// The adapter, device, queue and limits every GPU kernel runs on.
 pub struct GpuContext {
     /// The chosen adapter.
@@ -31,7 +58,7 @@ pub struct GpuContext {
 
 impl GpuContext {
     /// Picks an adapter (honouring `WGPU_ADAPTER_NAME` and `WGPU_BACKEND`) and creates a
-    /// device with the adapter's full limits.
+    /// device with the adapter's full limits; refused where [`texel_support`] fails.
     pub fn new() -> Result<GpuContext, GpuError> {
         pollster::block_on(Self::new_async())
     }
@@ -49,6 +76,9 @@ impl GpuContext {
             })?;
         let info = adapter.get_info();
         let limits = adapter.limits();
+        let texel_format = adapter.get_texture_format_features(TEXEL_FORMAT);
+        texel_support(&limits, texel_format.flags)
+            .map_err(|e| GpuError::Device(info.name.clone(), e))?;
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("naivphys"),
@@ -101,5 +131,23 @@ impl GpuContext {
                 contents: bytemuck::bytes_of(value),
                 usage: wgpu::BufferUsages::UNIFORM,
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wgpu::TextureFormatFeatureFlags as F;
+
+    #[test]
+    fn a_device_without_enough_storage_textures_is_refused_with_the_numbers() {
+        let mut limits = wgpu::Limits::defaults();
+        limits.max_storage_textures_per_shader_stage = 4;
+        let e = texel_support(&limits, F::STORAGE_READ_ONLY).unwrap_err();
+        assert!(e.contains("bind 7") && e.contains("allows 4"), "{e}");
+        limits.max_storage_textures_per_shader_stage = 7;
+        assert_eq!(texel_support(&limits, F::STORAGE_READ_ONLY), Ok(()));
+        let e = texel_support(&limits, F::FILTERABLE).unwrap_err();
+        assert!(e.contains("read-only Rgba32Uint storage textures"), "{e}");
     }
 }

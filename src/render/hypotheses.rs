@@ -78,7 +78,7 @@ struct Chunk {
 struct RasterBuffers {
     layout: AtlasLayout,
     atlas: RasterAtlas,
-    poses: wgpu::Buffer,
+    poses: TexelTexture,
     /// Runs of hypotheses whose moved instance m has the same mesh:
     /// (m, mesh, first hypothesis, end), set with the poses.
     runs: Vec<(u32, usize, u32, u32)>,
@@ -406,8 +406,7 @@ impl HypothesisStage {
                 world_from_object,
                 m,
             );
-            gpu.queue
-                .write_buffer(&r.poses, 0, bytemuck::cast_slice(&poses));
+            r.poses.write(gpu, bytemuck::cast_slice(&poses));
         }
         Ok(())
     }
@@ -444,11 +443,11 @@ impl HypothesisStage {
             Some(RasterBuffers {
                 layout,
                 atlas: RasterAtlas::new(gpu, &layout),
-                poses: gpu.buffer(
+                poses: TexelTexture::writable(
+                    gpu,
                     "raster poses",
-                    n * m * size_of::<GpuRasterPose>() as u64,
-                    U::STORAGE | U::COPY_DST,
-                ),
+                    n * m * (size_of::<GpuRasterPose>() / 16) as u64,
+                )?,
                 runs: Vec::new(),
             })
         } else {
@@ -548,8 +547,8 @@ impl HypothesisStage {
                 gpu,
                 &k.draw.get_bind_group_layout(0),
                 "raster_hypotheses",
-                &[(0, &u), (17, &r.poses)],
-                &[(13, &shared.moved.view)],
+                &[(0, &u)],
+                &[(13, &shared.moved.view), (17, &r.poses.view)],
             );
             let compose = bind_with_textures(
                 gpu,
@@ -563,10 +562,10 @@ impl HypothesisStage {
                     (10, &fixed.depth),
                     (11, &fixed.instance),
                     (12, &fixed.normal),
-                    (17, &r.poses),
                 ],
                 &[
                     (13, &shared.moved.view),
+                    (17, &r.poses.view),
                     (18, &r.atlas.depth),
                     (19, &r.atlas.moved),
                     (20, &r.atlas.normal),

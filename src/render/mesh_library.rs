@@ -221,11 +221,15 @@ impl MeshLibrary {
 }
 
 /// Records of whole 16-byte texels (a BVH node is 2, a triangle 3) in an `Rgba32Uint`
-/// texture [`TEXEL_ROW`] texels wide, record after record, row after row
-/// (`library_texel` in `shaders/scene.wgsl`). The walk reads nodes and triangles so:
-/// lavapipe fetches a texel for all lanes with vector gathers but loads from a storage
-/// buffer lane by lane, component by component (a flat walk of the kitchen scene: 1.9 M
-/// rays/s from storage, 4.0-5.9 M from textures, the same hits).
+/// texture [`TEXEL_ROW`] texels wide, record after record, row after row, bound as a
+/// read-only storage texture (`library_texel` in `shaders/scene.wgsl`). The walk reads
+/// nodes and triangles so: lavapipe fetches a texel for all lanes with vector gathers
+/// but loads from a storage buffer lane by lane, component by component (a flat walk of
+/// the kitchen scene: 1.9 M rays/s from storage, 4.0-5.9 M from textures, the same
+/// hits). Storage, not sampled: a sampled texture's `textureLoad` takes a mip level,
+/// which lavapipe turns into a level, size and offset per lane for every fetch (about a
+/// hundred instructions of its JIT code, read in the running process); a storage
+/// texture has one level (geometry kernel 4.0 M -> 7.2 M rays/s).
 #[derive(Clone, Debug)]
 pub struct TexelTexture {
     /// The texture.
@@ -282,8 +286,10 @@ impl TexelTexture {
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba32Uint,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            format: crate::render::gpu::TEXEL_FORMAT,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::STORAGE_BINDING
+                | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
         let view = texture.create_view(&Default::default());
@@ -320,15 +326,16 @@ impl TexelTexture {
         );
     }
 
-    /// The layout entry of a texel texture at `binding` (compute stage).
+    /// The layout entry of a texel texture at `binding` (compute stage, read-only
+    /// storage).
     pub fn layout_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
         wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Texture {
-                sample_type: wgpu::TextureSampleType::Uint,
+            ty: wgpu::BindingType::StorageTexture {
+                access: wgpu::StorageTextureAccess::ReadOnly,
+                format: crate::render::gpu::TEXEL_FORMAT,
                 view_dimension: wgpu::TextureViewDimension::D2,
-                multisampled: false,
             },
             count: None,
         }
