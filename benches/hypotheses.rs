@@ -36,6 +36,57 @@ fn bounds(scene: &Scene) -> Vec<(Vec3, Vec3)> {
     scene.meshes.iter().map(|m| m.bounds()).collect()
 }
 
+/// Geometry-only first hits of `views` copies of the scene: one submission, waited for.
+fn geometry_render<'a>(
+    gpu: &'a GpuContext,
+    kernels: &'a GeometryKernels,
+    scene: &Scene,
+    views: usize,
+    (w, h): (u32, u32),
+) -> impl Fn() + use<'a> {
+    let particle = ParticleScene::from_scene(scene, &scene.cameras[0]);
+    let gpu_library = MeshLibrary::build(&scene.meshes, &scene.textures)
+        .upload(gpu)
+        .unwrap();
+    let batch = GeometryBatch::new(
+        gpu,
+        kernels,
+        &gpu_library,
+        &bounds(scene),
+        &vec![particle; views],
+        (w, h),
+        Roi::full(w, h),
+    )
+    .unwrap();
+    move || {
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        batch.record(kernels, &mut enc);
+        gpu.queue.submit([enc.finish()]);
+        gpu.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .unwrap();
+    }
+}
+
+/// Median seconds of each of `runs`, run round by round (each round runs every one
+/// once), so that all see the same phases of this machine, whose speed drifts by up to
+/// 2x within a minute.
+fn interleaved_medians(rounds: usize, runs: &[&dyn Fn()]) -> Vec<f64> {
+    let mut times = vec![Vec::new(); runs.len()];
+    for _ in 0..rounds {
+        for (run, t) in runs.iter().zip(&mut times) {
+            t.push(median_seconds(1, run));
+        }
+    }
+    times
+        .into_iter()
+        .map(|mut v| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        })
+        .collect()
+}
+
 /// (GPU rays/s, CPU rays/s) of geometry-only first hits of `views` copies of the scene.
 fn geometry_rays(
     gpu: &GpuContext,
@@ -44,49 +95,20 @@ fn geometry_rays(
     views: usize,
     (w, h): (u32, u32),
 ) -> (f64, f64) {
+    let render = geometry_render(gpu, kernels, scene, views, (w, h));
     let particle = ParticleScene::from_scene(scene, &scene.cameras[0]);
     let library = MeshLibrary::build(&scene.meshes, &scene.textures);
-    let gpu_library = library.upload(gpu).unwrap();
-    let b = bounds(scene);
-    let batch = GeometryBatch::new(
-        gpu,
-        kernels,
-        &gpu_library,
-        &b,
-        &vec![particle.clone(); views],
-        (w, h),
-        Roi::full(w, h),
-    )
-    .unwrap();
-    let render = || {
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
-        batch.record(kernels, &mut enc);
-        gpu.queue.submit([enc.finish()]);
-        gpu.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .unwrap();
-    };
     let cpu = CpuLibrary::new(&library);
-    let view = cpu.view(&particle, &b, w, h);
+    let view = cpu.view(&particle, &bounds(scene), w, h);
     let trace_cpu = || {
         for _ in 0..views {
             std::hint::black_box(cpu.trace_geometry(&view, w, h));
         }
     };
     render();
-    // GPU and CPU runs alternate, so that both see the same phases of a noisy machine.
-    let (mut t_gpu, mut t_cpu) = (Vec::new(), Vec::new());
-    for _ in 0..7 {
-        t_gpu.push(median_seconds(1, render));
-        t_cpu.push(median_seconds(1, trace_cpu));
-    }
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let (t_gpu, t_cpu) = (median(t_gpu), median(t_cpu));
+    let t = interleaved_medians(7, &[&render, &trace_cpu]);
     let rays = (views as u64 * w as u64 * h as u64) as f64;
-    (rays / t_gpu, rays / t_cpu)
+    (rays / t[0], rays / t[1])
 }
 
 /// A ground plane and N boxes tiling the same screen area, seen from above.
@@ -302,13 +324,17 @@ fn main() {
 
     if parts.contains('c') {
         report += "\n(c) Instance scaling through the top-level BVH (boxes tiling the same screen area, 160x120, 16 views):\n\n| instances | GPU rays/s | cost per ray / 1 instance |\n|---|---|---|\n";
-        let mut one = 0.0;
-        for n in [1usize, 8, 64, 512] {
-            let (g, _) = geometry_rays(&gpu, &kernels, &instance_grid(n), 16, (160, 120));
-            if n == 1 {
-                one = g;
-            }
-            report += &format!("| {n} | {:.2} M | {:.2} |\n", g / 1e6, one / g);
+        let counts = [1usize, 8, 64, 512];
+        let renders: Vec<_> = counts
+            .iter()
+            .map(|&n| geometry_render(&gpu, &kernels, &instance_grid(n), 16, (160, 120)))
+            .collect();
+        renders.iter().for_each(|r| r());
+        let runs: Vec<&dyn Fn()> = renders.iter().map(|r| r as &dyn Fn()).collect();
+        let t = interleaved_medians(15, &runs);
+        for (n, tn) in counts.iter().zip(&t) {
+            let rays = 16.0 * 160.0 * 120.0 / tn;
+            report += &format!("| {n} | {:.2} M | {:.2} |\n", rays / 1e6, tn / t[0]);
         }
         println!("\n{report}");
     }
