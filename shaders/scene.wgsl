@@ -214,13 +214,15 @@ fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, 
     }
 }
 
-// Ray against one instance: world box cull, then its mesh in object space. The texels
-// are fetched as needed, the box first: most instances a ray meets are culled by it.
-fn intersect_instance(ray: Ray, inv_dir: vec3f, i: u32, skip_dielectrics: bool, best: ptr<function, Hit>) {
-    let flags = instance_texel(i, 5u).y;
-    let skipped = (flags & INSTANCE_VISIBLE) == 0u || (skip_dielectrics && (flags & INSTANCE_DIELECTRIC) != 0u);
+// Ray against one instance: world box cull (when `boxed`), then its mesh in object space.
+// The texels are fetched as needed, the box first: most instances a ray meets are culled
+// by it.
+fn intersect_instance(ray: Ray, inv_dir: vec3f, i: u32, boxed: bool, skip_dielectrics: bool, best: ptr<function, Hit>) {
+    // Every instance of a view is visible (`pack_scenes` leaves the others out), so only
+    // shadow rays read the flags.
+    let skipped = skip_dielectrics && (instance_texel(i, 5u).y & INSTANCE_DIELECTRIC) != 0u;
     let lo = instance_texel(i, 3u);
-    if !skipped && intersect_aabb(ray.origin, inv_dir, bitcast<vec3f>(lo.xyz), bitcast<vec3f>(instance_texel(i, 4u).xyz), (*best).t) >= 0.0 {
+    if !skipped && (!boxed || intersect_aabb(ray.origin, inv_dir, bitcast<vec3f>(lo.xyz), bitcast<vec3f>(instance_texel(i, 4u).xyz), (*best).t) >= 0.0) {
         let local = object_ray(instance_rows(i), ray);
         let m = lo.w;
         traverse_mesh(local, mesh_record(m), i, best);
@@ -240,8 +242,10 @@ fn intersect_view(view: View, ray: Ray, t_max: f32, skip_dielectrics: bool) -> H
         let node = texel_node(tlas_texels, view.tlas_offset + i);
         let enter = intersect_aabb(ray.origin, inv_dir, node.lo, node.hi, best.t) >= 0.0;
         if enter && node.prim_count > 0u {
+            // A lone instance's box is the leaf's, just entered.
+            let boxed = node.prim_count > 1u;
             for (var k = 0u; k < node.prim_count; k++) {
-                intersect_instance(ray, inv_dir, view.instance_offset + node.first_index + k, skip_dielectrics, &best);
+                intersect_instance(ray, inv_dir, view.instance_offset + node.first_index + k, boxed, skip_dielectrics, &best);
             }
         }
         i = select(i + 1u, node.first_index, !enter && node.prim_count == 0u);
