@@ -29,11 +29,14 @@ const FREE_SPACE_WEIGHT: f32 = 2.0;
 @group(0) @binding(15) var<storage, read_write> counts: array<atomic<u32>>;
 @group(0) @binding(16) var<storage, read_write> scores: array<HypothesisScore>;
 
-var<workgroup> tile_counts: array<atomic<u32>, COUNTS>;
+// A workgroup's counts: agree, free space and the two masks in 8-bit fields of word 0
+// (a workgroup has 64 pixels), both masks in word 1. lavapipe runs a workgroup atomic
+// lane by lane, so a pixel costs two of them instead of five.
+var<workgroup> tile_counts: array<atomic<u32>, 2>;
 
 @compute @workgroup_size(8, 8)
 fn score_hypotheses(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid: vec3u, @builtin(local_invocation_index) li: u32) {
-    if li < COUNTS {
+    if li < 2u {
         atomicStore(&tile_counts[li], 0u);
     }
     workgroupBarrier();
@@ -50,15 +53,13 @@ fn score_hypotheses(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation
         let free_space = d > 0.0 && o > 0.0 && d < o - tol;
         let hyp = d > 0.0 && (fixed_depth == 0.0 || d < fixed_depth - tol);
         let obs = o > 0.0 && (fixed_depth == 0.0 || o < fixed_depth - tol);
-        if agree { atomicAdd(&tile_counts[0], 1u); }
-        if free_space { atomicAdd(&tile_counts[1], 1u); }
-        if hyp { atomicAdd(&tile_counts[2], 1u); }
-        if obs { atomicAdd(&tile_counts[3], 1u); }
-        if hyp && obs { atomicAdd(&tile_counts[4], 1u); }
+        let fields = u32(agree) | (u32(free_space) << 8u) | (u32(hyp) << 16u) | (u32(obs) << 24u);
+        if fields != 0u { atomicAdd(&tile_counts[0], fields); }
+        if hyp && obs { atomicAdd(&tile_counts[1], 1u); }
     }
     workgroupBarrier();
-    if li < COUNTS && wid.y < frame.image_count {
-        let c = atomicLoad(&tile_counts[li]);
+    if li < 5u && wid.y < frame.image_count {
+        let c = select((atomicLoad(&tile_counts[0]) >> (8u * li)) & 0xffu, atomicLoad(&tile_counts[1]), li == 4u);
         if c > 0u {
             atomicAdd(&counts[(frame.first_image + wid.y) * COUNTS + li], c);
         }
