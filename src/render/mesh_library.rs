@@ -127,8 +127,15 @@ impl MeshLibrary {
                 lib.raster_ranges.push(range);
                 continue;
             }
+            // Leaves of at most 4 triangles, collapsed only where that is as cheap as
+            // their test: eight lanes run a leaf's triangle loop as long as its longest
+            // leaf, and with texel fetches cheap the triangle loop is half of a walk's
+            // time (the mug's ROI hypotheses: 8 % faster than obvhs' default of 8 and
+            // cost 3; leaves of 1 or 2 no faster).
             let params = BvhBuildParams {
                 pre_split: false,
+                max_prims_per_leaf: 4,
+                collapse_traversal_cost: 1.0,
                 ..BvhBuildParams::medium_build()
             };
             let bvh =
