@@ -36,42 +36,55 @@ fn render_geometry(
         .unwrap()
 }
 
+/// The GPU's first hits of `scene` through its first camera against obvhs' CPU
+/// traversal of the same BVHs: ids on 99.5 % of the pixels (edges may tie), and the same
+/// depth where the ids agree. Returns the GPU's image.
+fn assert_agrees_with_obvhs(
+    kernels: &GeometryKernels,
+    scene: &Scene,
+    (w, h): (u32, u32),
+) -> GeometryImage {
+    let particle = ParticleScene::from_scene(scene, &scene.cameras[0]);
+    let ours = render_geometry(
+        kernels,
+        scene,
+        std::slice::from_ref(&particle),
+        (w, h),
+        Roi::full(w, h),
+    )
+    .remove(0);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures);
+    let cpu = CpuLibrary::new(&library);
+    let view = cpu.view(&particle, &bounds(scene), w, h);
+    let (depth, instance) = cpu.trace_geometry(&view, w, h);
+    let n = (w * h) as usize;
+    let same_id = (0..n).filter(|&i| instance[i] == ours.instance[i]).count();
+    assert!(
+        same_id as f32 >= 0.995 * n as f32,
+        "instance ids agree on {same_id} of {n} pixels"
+    );
+    for i in 0..n {
+        if instance[i] == ours.instance[i] && instance[i] > 0 {
+            assert!(
+                (depth[i] - ours.depth[i]).abs() <= 1e-4 * depth[i],
+                "pixel {i}: obvhs depth {} against {}",
+                depth[i],
+                ours.depth[i]
+            );
+        }
+    }
+    ours
+}
+
 #[test]
 fn geometry_kernel_agrees_with_obvhs_cpu_traversal_and_the_tracer() {
     let gpu = common::gpu();
     let kernels = GeometryKernels::new(gpu);
     let (w, h) = (160, 120);
     for scene in [kitchen_tabletop(), lab_bench()] {
-        let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
-        let ours = render_geometry(
-            &kernels,
-            &scene,
-            std::slice::from_ref(&particle),
-            (w, h),
-            Roi::full(w, h),
-        )
-        .remove(0);
-        let library = MeshLibrary::build(&scene.meshes, &scene.textures);
-        let cpu = CpuLibrary::new(&library);
-        let view = cpu.view(&particle, &bounds(&scene), w, h);
-        let (depth, instance) = cpu.trace_geometry(&view, w, h);
+        let ours = assert_agrees_with_obvhs(&kernels, &scene, (w, h));
         let n = (w * h) as usize;
-        let same_id = (0..n).filter(|&i| instance[i] == ours.instance[i]).count();
-        assert!(
-            same_id as f32 >= 0.995 * n as f32,
-            "instance ids agree on {same_id} of {n} pixels"
-        );
         assert!(ours.instance.iter().filter(|&&i| i > 0).count() > n / 4);
-        for i in 0..n {
-            if instance[i] == ours.instance[i] && instance[i] > 0 {
-                assert!(
-                    (depth[i] - ours.depth[i]).abs() <= 1e-4 * depth[i],
-                    "pixel {i}: obvhs depth {} against {}",
-                    depth[i],
-                    ours.depth[i]
-                );
-            }
-        }
         // The tracer's pixel-centre AOVs are the same first hits.
         let traced = common::render_one(
             &scene,
@@ -94,6 +107,72 @@ fn geometry_kernel_agrees_with_obvhs_cpu_traversal_and_the_tracer() {
             }
         }
     }
+}
+
+/// A lattice of 216 small bowls in front of the kitchen camera: most rays enter several
+/// bowls' boxes and miss the bowls inside, so the walk holds more instances than its
+/// pending slots (`PENDING` in `shaders/scene.wgsl`, 4) and must stop, walk them and go
+/// on. Asserts that this happens on many pixels, then that the hits are obvhs' hits.
+#[test]
+fn a_dense_lattice_of_instances_gives_obvhs_first_hits() {
+    use naivphys::render::batch::world_bounds;
+    let gpu = common::gpu();
+    let kernels = GeometryKernels::new(gpu);
+    let mut scene = kitchen_tabletop();
+    scene
+        .meshes
+        .push(naivphys::imagination::shapes::bowl(0.022, 0.03, 0.003));
+    let mesh = scene.meshes.len() - 1;
+    scene.instances.clear();
+    for i in 0..216u32 {
+        let (x, y, z) = ((i % 6) as f32, ((i / 6) % 6) as f32, (i / 36) as f32);
+        scene.instances.push(naivphys::scene::Instance {
+            name: format!("bowl_{i}"),
+            node: i,
+            mesh,
+            material: 0,
+            world_from_object: Affine3A::from_rotation_translation(
+                glam::Quat::from_rotation_x(0.3 * x + 0.2 * z),
+                Vec3::new(-0.15 + 0.06 * x, 0.8 + 0.06 * y, -0.15 + 0.06 * z),
+            ),
+        });
+    }
+    let (w, h) = (160, 120);
+    let (lo, hi) = scene.meshes[mesh].bounds();
+    let boxes: Vec<(Vec3, Vec3)> = scene
+        .instances
+        .iter()
+        .map(|inst| world_bounds(inst.world_from_object, lo, hi))
+        .collect();
+    let camera = &scene.cameras[0];
+    let k = camera.projection.intrinsics(w, h);
+    let origin = Vec3::from(camera.world_from_camera.translation);
+    let mut crowded = 0;
+    for y in 0..h {
+        for x in 0..w {
+            let d_cam = Vec3::new(
+                (x as f32 + 0.5 - k.cx) / k.fx,
+                (y as f32 + 0.5 - k.cy) / k.fy,
+                1.0,
+            );
+            let d = camera.world_from_camera.transform_vector3(d_cam);
+            let entered = boxes
+                .iter()
+                .filter(|(lo, hi)| {
+                    let (t0, t1) = ((*lo - origin) / d, (*hi - origin) / d);
+                    t0.min(t1).max_element().max(0.0) <= t0.max(t1).min_element()
+                })
+                .count();
+            crowded += usize::from(entered > 4);
+        }
+    }
+    assert!(
+        crowded > (w * h / 20) as usize,
+        "only {crowded} rays enter more than 4 boxes"
+    );
+    let ours = assert_agrees_with_obvhs(&kernels, &scene, (w, h));
+    let hits = ours.instance.iter().filter(|&&i| i > 0).count();
+    assert!(hits > (w * h / 20) as usize, "{hits} pixels show a bowl");
 }
 
 #[test]

@@ -12,6 +12,12 @@ use glam::Vec3;
 /// Instances per leaf: two keeps the tree shallow without testing many boxes per leaf.
 const LEAF_SIZE: usize = 2;
 
+/// Instances whose boxes the GPU walk holds before it walks their meshes (`PENDING` in
+/// `shaders/scene.wgsl`). A leaf that does not fit waits until the held ones are walked,
+/// so a whole leaf must fit.
+pub const PENDING_INSTANCES: usize = 4;
+const _: () = assert!(LEAF_SIZE <= PENDING_INSTANCES);
+
 /// A view's top-level BVH: its nodes and the instance order its leaves index.
 #[derive(Clone, Debug, Default)]
 pub struct Tlas {
