@@ -36,24 +36,22 @@ fn bounds(scene: &Scene) -> Vec<(Vec3, Vec3)> {
     scene.meshes.iter().map(|m| m.bounds()).collect()
 }
 
-/// Geometry-only first hits of `views` copies of the scene: one submission, waited for.
+/// Geometry-only first hits of `views` copies of `particle` (the scene over `library`):
+/// one submission, waited for.
 fn geometry_render<'a>(
     gpu: &'a GpuContext,
     kernels: &'a GeometryKernels,
-    scene: &Scene,
+    (scene, library, particle): (&Scene, &MeshLibrary, &ParticleScene),
     views: usize,
     (w, h): (u32, u32),
 ) -> impl Fn() + use<'a> {
-    let particle = ParticleScene::from_scene(scene, &scene.cameras[0]);
-    let gpu_library = MeshLibrary::build(&scene.meshes, &scene.textures)
-        .upload(gpu)
-        .unwrap();
+    let gpu_library = library.upload(gpu).unwrap();
     let batch = GeometryBatch::new(
         gpu,
         kernels,
         &gpu_library,
         &bounds(scene),
-        &vec![particle; views],
+        &vec![particle.clone(); views],
         (w, h),
         Roi::full(w, h),
     )
@@ -95,9 +93,9 @@ fn geometry_rays(
     views: usize,
     (w, h): (u32, u32),
 ) -> (f64, f64) {
-    let render = geometry_render(gpu, kernels, scene, views, (w, h));
     let particle = ParticleScene::from_scene(scene, &scene.cameras[0]);
     let library = MeshLibrary::build(&scene.meshes, &scene.textures);
+    let render = geometry_render(gpu, kernels, (scene, &library, &particle), views, (w, h));
     let cpu = CpuLibrary::new(&library);
     let view = cpu.view(&particle, &bounds(scene), w, h);
     let trace_cpu = || {
@@ -327,7 +325,18 @@ fn main() {
         let counts = [1usize, 8, 64, 512];
         let renders: Vec<_> = counts
             .iter()
-            .map(|&n| geometry_render(&gpu, &kernels, &instance_grid(n), 16, (160, 120)))
+            .map(|&n| {
+                let scene = instance_grid(n);
+                let library = MeshLibrary::build(&scene.meshes, &scene.textures);
+                let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
+                geometry_render(
+                    &gpu,
+                    &kernels,
+                    (&scene, &library, &particle),
+                    16,
+                    (160, 120),
+                )
+            })
             .collect();
         renders.iter().for_each(|r| r());
         let runs: Vec<&dyn Fn()> = renders.iter().map(|r| r as &dyn Fn()).collect();

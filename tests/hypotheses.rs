@@ -116,6 +116,7 @@ fn geometry_kernel_agrees_with_obvhs_cpu_traversal_and_the_tracer() {
 #[test]
 fn a_dense_lattice_of_instances_gives_obvhs_first_hits() {
     use naivphys::render::batch::world_bounds;
+    use naivphys::render::tlas::PENDING_INSTANCES;
     let gpu = common::gpu();
     let kernels = GeometryKernels::new(gpu);
     let mut scene = kitchen_tabletop();
@@ -163,12 +164,12 @@ fn a_dense_lattice_of_instances_gives_obvhs_first_hits() {
                     t0.min(t1).max_element().max(0.0) <= t0.max(t1).min_element()
                 })
                 .count();
-            crowded += usize::from(entered > 4);
+            crowded += usize::from(entered > PENDING_INSTANCES);
         }
     }
     assert!(
         crowded > (w * h / 20) as usize,
-        "only {crowded} rays enter more than 4 boxes"
+        "only {crowded} rays enter more than {PENDING_INSTANCES} boxes"
     );
     let ours = assert_agrees_with_obvhs(&kernels, &scene, (w, h));
     let hits = ours.instance.iter().filter(|&&i| i > 0).count();

@@ -45,6 +45,11 @@ impl Clone for Relations {
 /// of a long run.
 type ByEntity = HashMap<u64, Vec<Shared<Relation>>, FastHash>;
 
+/// Whether an index is built and another graph's copy holds it too.
+fn shared(index: &OnceLock<Arc<ByEntity>>) -> bool {
+    index.get().is_some_and(|ix| Arc::strong_count(ix) > 1)
+}
+
 impl Relations {
     /// Appends `r`.
     pub fn push(&mut self, r: Shared<Relation>) {
@@ -61,12 +66,11 @@ impl Relations {
         self.list.push(r);
     }
 
-    /// The contents index to change, as [`Relations::own_index`].
+    /// The contents index to change, as [`Relations::own_index`] (a shared one is
+    /// dropped alone: the subject index may still be this graph's own).
     fn own_contents(&mut self) -> Option<&mut ByEntity> {
-        let c = self.contents.get_mut()?;
-        if Arc::get_mut(c).is_none() {
+        if shared(&self.contents) {
             self.contents = OnceLock::new();
-            return None;
         }
         self.contents.get_mut().and_then(Arc::get_mut)
     }
@@ -90,10 +94,8 @@ impl Relations {
     /// The index to change, when there is one not shared with another graph (a shared
     /// one is dropped: copying it would cost more than the scans before the next).
     fn own_index(&mut self) -> Option<&mut ByEntity> {
-        let ix = self.by_subject.get_mut()?;
-        if Arc::get_mut(ix).is_none() {
+        if shared(&self.by_subject) {
             self.forget_index();
-            return None;
         }
         self.by_subject.get_mut().and_then(Arc::get_mut)
     }

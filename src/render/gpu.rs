@@ -20,7 +20,7 @@ pub const TEXEL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Uint;
 
 /// Most read-only storage textures one shader stage binds: the six of the scene
 /// (`SCENE_TEXELS`) and a hypothesis stage's moved instances.
-pub const TEXEL_TEXTURES_PER_STAGE: u32 = 7;
+pub const TEXEL_TEXTURES_PER_STAGE: u32 = super::geometry::SCENE_TEXELS.len() as u32 + 1;
 
 /// Whether a device with `limits` and these format features of [`TEXEL_FORMAT`] can run
 /// the kernels that trace; the error says what is missing.

@@ -294,9 +294,7 @@ impl TexelTexture {
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: crate::render::gpu::TEXEL_FORMAT,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING
-                | wgpu::TextureUsages::STORAGE_BINDING
-                | wgpu::TextureUsages::COPY_DST,
+            usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
         let view = texture.create_view(&Default::default());
