@@ -33,17 +33,15 @@ struct RasterPose {
 @group(0) @binding(19) var atlas_moved: texture_2d<u32>;
 @group(0) @binding(20) var atlas_normal: texture_2d<u32>;
 
-// Pose record g: 9 texels (the four columns of clip_from_object, three rows, tile, eye),
-// a texel texture like the scene's records, for the same reason.
-fn raster_pose(g: u32) -> RasterPose {
-    let b = 9u * g;
-    return RasterPose(mat4x4f(pose_texel(b), pose_texel(b + 1u), pose_texel(b + 2u), pose_texel(b + 3u)),
-        pose_texel(b + 4u), pose_texel(b + 5u), pose_texel(b + 6u), pose_texel(b + 7u), pose_texel(b + 8u));
+// Texel k of pose record g, a RasterPose in a texel texture like the scene's records (for
+// the same reason): 0..3 the columns of clip_from_object, 4..6 the rows of
+// world_from_object, then the tile and the eye. Each stage fetches only the texels it uses.
+fn pose_texel(g: u32, k: u32) -> vec4f {
+    return bitcast<vec4f>(library_texel(raster_pose_texels, 9u * g + k));
 }
 
-fn pose_texel(i: u32) -> vec4f {
-    return bitcast<vec4f>(library_texel(raster_pose_texels, i));
-}
+const POSE_TILE: u32 = 7u;
+const POSE_EYE: u32 = 8u;
 
 // Few varyings: lavapipe sets up every one per triangle, on one thread. The fragment
 // reads its tile and the eye from the pose record `pose`.
@@ -66,7 +64,6 @@ struct RasterTargets {
 fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> RasterVertex {
     let m = k / frame.image_count;
     let g = (frame.first_image + k % frame.image_count) * frame.moved_count + m;
-    let pose = raster_pose(g);
     var out: RasterVertex;
     out.pose = g;
     if (record_texel(moved_texels, g, 5u).y & INSTANCE_VISIBLE) == 0u {
@@ -75,10 +72,10 @@ fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> Rast
         return out;
     }
     let q = vec4f(p, 1.0);
-    out.clip = pose.clip_from_object * q;
+    out.clip = mat4x4f(pose_texel(g, 0u), pose_texel(g, 1u), pose_texel(g, 2u), pose_texel(g, 3u)) * q;
     // clip.w is the camera depth by construction; interpolated perspective-correctly.
     out.depth = out.clip.w;
-    out.world = vec3f(dot(pose.world_from_object_0, q), dot(pose.world_from_object_1, q), dot(pose.world_from_object_2, q));
+    out.world = vec3f(dot(pose_texel(g, 4u), q), dot(pose_texel(g, 5u), q), dot(pose_texel(g, 6u), q));
     return out;
 }
 
@@ -86,11 +83,11 @@ fn raster_vertex(@location(0) p: vec3f, @builtin(instance_index) k: u32) -> Rast
 fn raster_fragment(in: RasterVertex, @builtin(front_facing) front: bool) -> RasterTargets {
     // The walk's normal is the winding's (cross(e1, e2)): towards the eye on a front face.
     var n = normalize(cross(dpdx(in.world), dpdy(in.world)));
-    let pose = raster_pose(in.pose);
-    n = select(-n, n, dot(n, pose.eye.xyz - in.world) > 0.0);
+    n = select(-n, n, dot(n, pose_texel(in.pose, POSE_EYE).xyz - in.world) > 0.0);
     n = select(-n, n, front);
     // A triangle reaching past its tile would draw into a neighbour's.
-    if any(in.clip.xy < pose.tile.xy) || any(in.clip.xy >= pose.tile.zw) {
+    let tile = pose_texel(in.pose, POSE_TILE);
+    if any(in.clip.xy < tile.xy) || any(in.clip.xy >= tile.zw) {
         discard;
     }
     return RasterTargets(in.depth, in.pose % frame.moved_count, pack_normal(n));
@@ -108,7 +105,7 @@ fn compose_raster(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_i
     let s = px.y * frame.width + px.x;
     let out = target_index(frame, t.z, t.x, t.y);
     let first = (frame.first_image + t.z) * frame.moved_count;
-    let at = vec2u(raster_pose(first).tile.xy) + t.xy;
+    let at = vec2u(pose_texel(first, POSE_TILE).xy) + t.xy;
     let d = textureLoad(atlas_depth, at, 0).x;
     let fixed = static_depth[s];
     if d > 0.0 && (fixed <= 0.0 || d < fixed) {
