@@ -295,8 +295,13 @@ fn main() {
         );
         let o3d: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         report += &format!(
-            "\n(b) Hypotheses of the mug rendered and scored per second, 160x120, against Open3D {} RaycastingScene + numpy (same hypotheses, same ROI); naivphys rasterising (the default), walking the BVH and splatting:\n\n| K | region | pixels | raster hyp/s | walk hyp/s | splat hyp/s | Open3D hyp/s | raster / Open3D | walk / Open3D | splat / Open3D | best is hypothesis 0 (ours, Open3D) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
-            o3d["open3d"].as_str().unwrap_or("?")
+            "\n(b) Hypotheses of the mug rendered and scored per second, 160x120, against Open3D {} RaycastingScene + numpy (same hypotheses, same ROI); naivphys rasterising (the default), walking the BVH (rendered and scored in one kernel where the device has subgroup operations: {}) and splatting:\n\n| K | region | pixels | raster hyp/s | walk hyp/s | splat hyp/s | Open3D hyp/s | raster / Open3D | walk / Open3D | splat / Open3D | best is hypothesis 0 (ours, Open3D) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+            o3d["open3d"].as_str().unwrap_or("?"),
+            if gpu.device.features().contains(wgpu::Features::SUBGROUP) {
+                "yes"
+            } else {
+                "no"
+            }
         );
         for ((r, walk, splat), o) in ours.iter().zip(o3d["runs"].as_array().unwrap()) {
             let o_hps = r.params.k as f64 / o["seconds"].as_f64().unwrap();

@@ -15,27 +15,18 @@ fn intersect_aabb(origin: vec3f, inv_dir: vec3f, lo: vec3f, hi: vec3f, t_max: f3
     return select(-1.0, near, near <= far);
 }
 
-// Moller-Trumbore; returns (t, u, v) with t < 0 for a miss. Both faces are hit.
+// Moller-Trumbore; returns (t, u, v) with t < 0 for a miss. Both faces are hit. No
+// early exits: on a SIMD driver each is a branch on whether any lane left, and the
+// arithmetic they skip is cheaper than that (the values of a hit are the same).
 fn intersect_triangle(ray: Ray, v0: vec3f, e1: vec3f, e2: vec3f, t_max: f32) -> vec3f {
     let p = cross(ray.dir, e2);
     let det = dot(e1, p);
-    if det == 0.0 {
-        return vec3f(-1.0);
-    }
     let inv = 1.0 / det;
     let s = ray.origin - v0;
     let u = dot(s, p) * inv;
-    if u < 0.0 || u > 1.0 {
-        return vec3f(-1.0);
-    }
     let q = cross(s, e1);
     let v = dot(ray.dir, q) * inv;
-    if v < 0.0 || u + v > 1.0 {
-        return vec3f(-1.0);
-    }
     let t = dot(e2, q) * inv;
-    if t <= 0.0 || t >= t_max {
-        return vec3f(-1.0);
-    }
-    return vec3f(t, u, v);
+    let hit = det != 0.0 && u >= 0.0 && u <= 1.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0 && t < t_max;
+    return select(vec3f(-1.0), vec3f(t, u, v), hit);
 }

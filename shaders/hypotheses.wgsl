@@ -30,6 +30,19 @@ fn moved_normal(h: Hit) -> vec3f {
     return world_normal(record_rows(moved_texels, h.instance), cross(tri.e1, tri.e2));
 }
 
+// Closest hit of image n's moved instances through image pixel px, no farther than the
+// static layer's depth there (0: nothing); instance NO_HIT where none is nearer.
+fn moved_hit(px: vec2u, n: u32, fixed_depth: f32) -> Hit {
+    let ray = camera_ray(scene_view(0), vec2f(px) + 0.5);
+    let inv_dir = safe_inverse(ray.dir);
+    var best = Hit(select(3.4e38, fixed_depth, fixed_depth > 0.0), 0.0, 0.0, NO_HIT, 0u);
+    let first = (frame.first_image + n) * frame.moved_count;
+    for (var m = 0u; m < frame.moved_count; m++) {
+        intersect_moved(ray, inv_dir, first + m, &best);
+    }
+    return best;
+}
+
 @compute @workgroup_size(8, 8)
 fn render_hypotheses(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid: vec3u) {
     let t = tile_pixel(frame, wid, lid);
@@ -39,13 +52,7 @@ fn render_hypotheses(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocatio
     let px = image_pixel(frame, t.x, t.y);
     let s = px.y * frame.width + px.x;
     let fixed_depth = static_depth[s];
-    let ray = camera_ray(scene_view(0), vec2f(px) + 0.5);
-    let inv_dir = safe_inverse(ray.dir);
-    var best = Hit(select(3.4e38, fixed_depth, fixed_depth > 0.0), 0.0, 0.0, NO_HIT, 0u);
-    let first = (frame.first_image + t.z) * frame.moved_count;
-    for (var m = 0u; m < frame.moved_count; m++) {
-        intersect_moved(ray, inv_dir, first + m, &best);
-    }
+    let best = moved_hit(px, t.z, fixed_depth);
     let out = target_index(frame, t.z, t.x, t.y);
     if best.instance == NO_HIT {
         depth_out[out] = fixed_depth;

@@ -29,8 +29,7 @@ const FREE_SPACE_WEIGHT: f32 = 2.0;
 @group(0) @binding(15) var<storage, read_write> counts: array<atomic<u32>>;
 @group(0) @binding(16) var<storage, read_write> scores: array<HypothesisScore>;
 
-// A workgroup's counts: agree, free space and the two masks in 8-bit fields of word 0
-// (a workgroup has 64 pixels), both masks in word 1. lavapipe runs a workgroup atomic
+// A workgroup's counts as score_fields packs them: lavapipe runs a workgroup atomic
 // lane by lane, so a pixel costs two of them instead of five.
 var<workgroup> tile_counts: array<atomic<u32>, 2>;
 
@@ -48,14 +47,9 @@ fn score_hypotheses(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation
         let d = depth_in[target_index(frame, t.z, t.x, t.y)];
         let o = observed_depth[s];
         let fixed_depth = static_depth[s];
-        let tol = frame.tolerance;
-        let agree = d > 0.0 && o > 0.0 && abs(d - o) <= tol;
-        let free_space = d > 0.0 && o > 0.0 && d < o - tol;
-        let hyp = d > 0.0 && (fixed_depth == 0.0 || d < fixed_depth - tol);
-        let obs = o > 0.0 && (fixed_depth == 0.0 || o < fixed_depth - tol);
-        let fields = u32(agree) | (u32(free_space) << 8u) | (u32(hyp) << 16u) | (u32(obs) << 24u);
-        if fields != 0u { atomicAdd(&tile_counts[0], fields); }
-        if hyp && obs { atomicAdd(&tile_counts[1], 1u); }
+        let fields = score_fields(d, o, fixed_depth, frame.tolerance);
+        if fields.x != 0u { atomicAdd(&tile_counts[0], fields.x); }
+        if fields.y != 0u { atomicAdd(&tile_counts[1], 1u); }
     }
     workgroupBarrier();
     if li < 5u && wid.y < frame.image_count {

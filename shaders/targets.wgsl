@@ -59,3 +59,15 @@ fn unpack_normal(bits: u32) -> vec3f {
     n.y += select(t, -t, n.y >= 0.0);
     return normalize(n);
 }
+
+// A hypothesis pixel's score counts (see score.wgsl) from its depth d, the observed depth
+// o and the static layer's depth there: agree, free space and the hypothesis and
+// observed masks as 8-bit fields of x (a workgroup sums at most 64 pixels), both masks
+// in y.
+fn score_fields(d: f32, o: f32, fixed_depth: f32, tol: f32) -> vec2u {
+    let agree = d > 0.0 && o > 0.0 && abs(d - o) <= tol;
+    let free_space = d > 0.0 && o > 0.0 && d < o - tol;
+    let hyp = d > 0.0 && (fixed_depth == 0.0 || d < fixed_depth - tol);
+    let obs = o > 0.0 && (fixed_depth == 0.0 || o < fixed_depth - tol);
+    return vec2u(u32(agree) | (u32(free_space) << 8u) | (u32(hyp) << 16u) | (u32(obs) << 24u), u32(hyp && obs));
+}

@@ -8,6 +8,7 @@ use glam::{Affine3A, Vec3};
 use naivphys::imagination::demo_scenes::{kitchen_tabletop, lab_bench};
 use naivphys::render::cpu_trace::CpuLibrary;
 use naivphys::render::hypotheses::{HypothesisRender, motion_error, perturbed_poses};
+use naivphys::render::layout::GpuHypothesisScore;
 use naivphys::render::mesh_library::MeshLibrary;
 use naivphys::render::{
     GeometryBatch, GeometryImage, GeometryKernels, HypothesisStage, ParticleScene, RenderSettings,
@@ -341,10 +342,7 @@ fn the_true_pose_scores_best_and_the_reduction_counts_what_the_host_counts() {
     stage
         .set_hypotheses(gpu, &kernels, &poses, None, roi)
         .unwrap();
-    let mut enc = gpu.device.create_command_encoder(&Default::default());
-    stage.record(&kernels, &mut enc).unwrap();
-    gpu.queue.submit([enc.finish()]);
-    let scores = stage.read_scores(gpu).unwrap();
+    let scores = recorded_scores(&stage, &kernels, false);
     assert_eq!(scores.len(), 64);
     let best = scores.iter().map(|s| s.score).fold(f32::MIN, f32::max);
     assert_eq!(scores[0].score, best, "hypothesis 0 is the true pose");
@@ -397,6 +395,38 @@ fn the_true_pose_scores_best_and_the_reduction_counts_what_the_host_counts() {
         assert_eq!(s.free_space, free as f32 / n, "hypothesis {k}");
         assert_eq!(s.iou, iou, "hypothesis {k}");
     }
+
+    // The walk rendered and scored in one kernel (lavapipe has subgroups) counts what
+    // the walk's render and score kernels count.
+    stage.set_render(HypothesisRender::Walk);
+    stage
+        .set_hypotheses(gpu, &kernels, &poses, None, roi)
+        .unwrap();
+    let walked = recorded_scores(&stage, &kernels, false);
+    assert_eq!(
+        stage.fuses_render_and_score(&kernels),
+        gpu.device.features().contains(wgpu::Features::SUBGROUP)
+    );
+    assert_eq!(recorded_scores(&stage, &kernels, true), walked);
+    assert_eq!(walked[0].iou, 1.0);
+}
+
+/// The scores of what is set, recorded by `record` (render, then score) or by
+/// `record_scores` (one kernel where the device has subgroups).
+fn recorded_scores(
+    stage: &HypothesisStage,
+    kernels: &GeometryKernels,
+    one_kernel: bool,
+) -> Vec<GpuHypothesisScore> {
+    let gpu = common::gpu();
+    let mut enc = gpu.device.create_command_encoder(&Default::default());
+    if one_kernel {
+        stage.record_scores(kernels, &mut enc).unwrap();
+    } else {
+        stage.record(kernels, &mut enc).unwrap();
+    }
+    gpu.queue.submit([enc.finish()]);
+    stage.read_scores(gpu).unwrap()
 }
 
 #[test]
@@ -446,6 +476,17 @@ fn hypotheses_beyond_one_binding_are_chunked_and_poses_update_in_place() {
     assert!(last.last().unwrap().instance.contains(&mug_id));
     // Nothing observed: no agreement and no free space anywhere.
     assert!(first.iter().all(|s| s.agree == 0.0 && s.free_space == 0.0));
+    // The one-kernel path counts each chunk's hypotheses into their own records: with
+    // the static layer observed, agreement follows where each hypothesis puts the mug.
+    stage
+        .set_observation(gpu, &stage.static_layer().read(gpu).unwrap()[0].depth)
+        .unwrap();
+    let separate = run(&mut stage, &poses);
+    assert_eq!(recorded_scores(&stage, &kernels, true), separate);
+    assert!(separate.iter().any(|s| s.agree > 0.0));
+    stage
+        .set_observation(gpu, &vec![0.0; (w * h) as usize])
+        .unwrap();
     // Reversed poses reuse the buffers and give the reversed masks.
     let reversed: Vec<Affine3A> = poses.iter().rev().copied().collect();
     run(&mut stage, &reversed);

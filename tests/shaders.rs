@@ -21,6 +21,7 @@ fn every_shader_program_validates() {
     for kernel in [
         "render_geometry",
         "render_hypotheses",
+        "render_and_score",
         "splat",
         "raster",
         "score",

@@ -22,6 +22,11 @@ pub fn geometry_source(kernel: &str) -> String {
     let body = match kernel {
         "render_geometry" => include_str!("../../shaders/render_geometry.wgsl"),
         "render_hypotheses" => include_str!("../../shaders/hypotheses.wgsl"),
+        "render_and_score" => concat!(
+            include_str!("../../shaders/hypotheses.wgsl"),
+            "\n",
+            include_str!("../../shaders/hypothesis_scores.wgsl")
+        ),
         "splat" => include_str!("../../shaders/splat.wgsl"),
         "raster" => include_str!("../../shaders/raster.wgsl"),
         "fit_score" => include_str!("../../shaders/fit_score.wgsl"),
@@ -163,6 +168,9 @@ pub struct GeometryKernels {
     pub(crate) splat: Vec<wgpu::ComputePipeline>,
     pub(crate) score: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
     pub(crate) finish: wgpu::ComputePipeline,
+    /// render_and_score (`shaders/hypothesis_scores.wgsl`) and its layout, where the
+    /// device has subgroup operations.
+    pub(crate) hypothesis_scores: Option<(wgpu::ComputePipeline, wgpu::BindGroupLayout)>,
     /// The raster path's draw and compose pipelines (none where the adapter cannot draw
     /// into its targets).
     pub(crate) raster: Option<super::raster::RasterKernels>,
@@ -209,7 +217,7 @@ fn kernel_with_uniform<U>(
 ) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
     let mut layout_entries = vec![uniform_entry(std::mem::size_of::<U>())];
     layout_entries.extend(entries.iter().map(|&(b, ro)| {
-        if SCENE_TEXELS.contains(&b) || b == MOVED_TEXELS {
+        if SCENE_TEXELS.contains(&b) || b == MOVED_TEXELS || b == BACKGROUND_TEXELS {
             TexelTexture::layout_entry(b)
         } else {
             storage_entry(b, ro)
@@ -279,6 +287,10 @@ pub(crate) const SCENE_TEXELS: [u32; 6] = [1, 2, 3, 4, 5, 6];
 /// texture at this binding of the hypothesis kernels.
 pub(crate) const MOVED_TEXELS: u32 = 13;
 
+/// A hypothesis stage's static-layer and observed depths per image pixel: a texel
+/// texture at this binding of render_and_score.
+pub(crate) const BACKGROUND_TEXELS: u32 = 18;
+
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
 const SCENE_BINDINGS: [(u32, bool); 6] = [
     (1, true),
@@ -311,6 +323,29 @@ impl GeometryKernels {
             &hypothesis_bindings,
             &["render_hypotheses"],
         );
+        // The fused kernel traces only the moved instances, so it binds neither the
+        // static instances nor their top-level BVH (4, 5).
+        let hypothesis_scores = gpu
+            .device
+            .features()
+            .contains(wgpu::Features::SUBGROUP)
+            .then(|| {
+                let (mut p, layout) = kernel(
+                    gpu,
+                    "render_and_score",
+                    &[
+                        (1, true),
+                        (2, true),
+                        (3, true),
+                        (6, true),
+                        (MOVED_TEXELS, true),
+                        (15, false),
+                        (BACKGROUND_TEXELS, true),
+                    ],
+                    &["render_and_score"],
+                );
+                (p.pop().expect("one entry point"), layout)
+            });
         let splat = kernel_with_layout(
             gpu,
             "splat",
@@ -359,6 +394,7 @@ impl GeometryKernels {
             splat,
             score: (score_pipeline, score.1),
             finish,
+            hypothesis_scores,
             raster: super::raster::RasterKernels::new(gpu),
             fit: (fit_score, fit_finish, fit.1),
             edges,

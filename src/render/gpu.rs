@@ -64,8 +64,14 @@ impl GpuContext {
     }
 
     async fn new_async() -> Result<GpuContext, GpuError> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let mut descriptor = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        // OpenGL only where asked for: its GLSL back end rejects the kernels (seen on a
+        // machine without a Vulkan driver, where wgpu fell back to llvmpipe's GL and the
+        // first pipeline failed), so the missing driver's error below is the clearer one.
+        if std::env::var_os("WGPU_BACKEND").is_none() {
+            descriptor.backends = wgpu::Backends::PRIMARY;
+        }
+        let instance = wgpu::Instance::new(descriptor);
         let adapter = wgpu::util::initialize_adapter_from_env_or_default(&instance, None)
             .await
             .map_err(|e| {
@@ -82,7 +88,9 @@ impl GpuContext {
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("naivphys"),
-                required_features: wgpu::Features::empty(),
+                // Subgroup operations where the adapter has them: the fused hypothesis
+                // kernel sums its counts with them (`GeometryKernels::hypothesis_scores`).
+                required_features: adapter.features() & wgpu::Features::SUBGROUP,
                 required_limits: limits.clone(),
                 ..Default::default()
             })

@@ -12,8 +12,8 @@
 use super::RenderError;
 use super::batch::{ParticleScene, gpu_instance};
 use super::geometry::{
-    GeometryBatch, GeometryKernels, GeometryTargets, Roi, bind, bind_texels, images_per_dispatch,
-    target_frame, tile_groups,
+    BACKGROUND_TEXELS, GeometryBatch, GeometryKernels, GeometryTargets, Roi, bind, bind_texels,
+    images_per_dispatch, target_frame, tile_groups,
 };
 use super::gpu::GpuContext;
 
@@ -71,6 +71,8 @@ struct Chunk {
     targets: GeometryTargets,
     render: wgpu::BindGroup,
     score: wgpu::BindGroup,
+    /// render_and_score's bind group, where the device has that kernel.
+    fused: Option<wgpu::BindGroup>,
     /// The raster path's draw and compose bind groups.
     raster: Option<(wgpu::BindGroup, wgpu::BindGroup)>,
 }
@@ -92,6 +94,9 @@ struct HypothesisBuffers {
     moved: TexelTexture,
     chunks: Vec<Chunk>,
     counts: wgpu::Buffer,
+    /// Every hypothesis's counts where it moves nothing, copied into `counts` before
+    /// render_and_score (`HypothesisStage::write_background_counts`).
+    background_counts: wgpu::Buffer,
     finish: wgpu::BindGroup,
     finish_groups: u32,
     scores: wgpu::Buffer,
@@ -121,6 +126,12 @@ pub struct HypothesisStage {
     moved: Vec<(crate::scene::Instance, u32, bool)>,
     mesh_bounds: Vec<(Vec3, Vec3)>,
     observed: wgpu::Buffer,
+    /// The static layer's depth, read back once, and per image pixel a texel of it and
+    /// the observed depth (render_and_score's `background_texels`).
+    static_depth: Vec<f32>,
+    background: TexelTexture,
+    /// The observed depth as last set (zeros before).
+    observed_depth: Vec<f32>,
     /// The library's node and triangle textures and mesh records (wgpu resources are
     /// shared handles).
     library: (TexelTexture, TexelTexture, TexelTexture),
@@ -190,6 +201,13 @@ impl HypothesisStage {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let static_depth = static_layer.targets[0].read(gpu)?.swap_remove(0).depth;
+        let background = TexelTexture::writable(
+            gpu,
+            "static and observed depths",
+            width as u64 * height as u64,
+        )?;
+        background.write(gpu, &background_words(&static_depth, None));
         Ok(HypothesisStage {
             width,
             height,
@@ -199,6 +217,9 @@ impl HypothesisStage {
             moved: moved_records,
             mesh_bounds: mesh_bounds.to_vec(),
             observed,
+            observed_depth: vec![0.0; static_depth.len()],
+            static_depth,
+            background,
             library: (
                 library.nodes.clone(),
                 library.triangles.clone(),
@@ -279,7 +300,7 @@ impl HypothesisStage {
 
     /// Uploads the observed depth image (camera z in metres, 0 for no return),
     /// `width * height` values row-major from the top-left pixel.
-    pub fn set_observation(&self, gpu: &GpuContext, depth: &[f32]) -> Result<(), RenderError> {
+    pub fn set_observation(&mut self, gpu: &GpuContext, depth: &[f32]) -> Result<(), RenderError> {
         if depth.len() as u64 != self.width as u64 * self.height as u64 {
             return Err(RenderError::Input(format!(
                 "the observed depth image has {} pixels; the stage renders {} x {} = {}",
@@ -291,19 +312,75 @@ impl HypothesisStage {
         }
         gpu.queue
             .write_buffer(&self.observed, 0, bytemuck::cast_slice(depth));
+        self.background
+            .write(gpu, &background_words(&self.static_depth, Some(depth)));
+        self.observed_depth.copy_from_slice(depth);
+        if let Some(b) = &self.buffers {
+            self.write_background_counts(gpu, b);
+        }
         Ok(())
+    }
+
+    /// What every pixel of `b`'s ROI counts where no hypothesis puts its moved
+    /// instances (its depth is the static layer's), in every hypothesis's counters:
+    /// render_and_score then adds only the changes inside each hypothesis's screen
+    /// rectangle. The same test as WGSL `score_fields`, on the same f32 values.
+    fn write_background_counts(&self, gpu: &GpuContext, b: &HypothesisBuffers) {
+        let mut c = [0u32; COUNTS as usize];
+        let (tw, th) = b.roi.target_size();
+        let tol = self.tolerance;
+        for j in 0..th {
+            for i in 0..tw {
+                let (x, y) = b.roi.image_pixel(i, j, self.width, self.height);
+                let s = (y * self.width + x) as usize;
+                let (d, o) = (self.static_depth[s], self.observed_depth[s]);
+                // d is the static depth itself: agreement and free space only; the
+                // hypothesis mask is empty.
+                c[0] += (d > 0.0 && o > 0.0 && (d - o).abs() <= tol) as u32;
+                c[1] += (d > 0.0 && o > 0.0 && d < o - tol) as u32;
+                c[3] += (o > 0.0 && (d == 0.0 || o < d - tol)) as u32;
+            }
+        }
+        let all: Vec<u32> = (0..b.count).flat_map(|_| c).collect();
+        gpu.queue
+            .write_buffer(&b.background_counts, 0, bytemuck::cast_slice(&all));
     }
 
     /// The smallest ROI (grown by `margin` pixels) that holds the projected bounds of
     /// every moved instance in every hypothesis; the full frame when one reaches behind
     /// the camera. `world_from_object` holds K x M poses, hypothesis-major.
     pub fn fitted_roi(&self, world_from_object: &[Affine3A], margin: u32, step: u32) -> Roi {
+        let m = self.moved.len();
+        let boxes = world_from_object
+            .iter()
+            .enumerate()
+            .map(|(n, p)| (*p, self.moved[n % m].0.mesh));
+        let Some((lo, hi)) = self.projected_bounds(boxes) else {
+            return Roi {
+                step: step.max(1),
+                ..Roi::full(self.width, self.height)
+            };
+        };
+        Roi::around(lo, hi, margin, step, self.width, self.height).unwrap_or(Roi {
+            x: 0,
+            y: 0,
+            width: 1,
+            height: 1,
+            step: 1,
+        })
+    }
+
+    /// Image-space bounds of the object boxes of meshes placed at poses (world from
+    /// object, mesh), or None when a corner is not in front of the camera.
+    fn projected_bounds(
+        &self,
+        boxes: impl Iterator<Item = (Affine3A, usize)>,
+    ) -> Option<(Vec2, Vec2)> {
         let k = self.camera.projection.intrinsics(self.width, self.height);
         let camera_from_world = self.camera.world_from_camera.inverse();
         let (mut lo, mut hi) = (Vec2::splat(f32::MAX), Vec2::splat(f32::MIN));
-        let m = self.moved.len();
-        for (n, pose) in world_from_object.iter().enumerate() {
-            let (blo, bhi) = self.mesh_bounds[self.moved[n % m].0.mesh];
+        for (pose, mesh) in boxes {
+            let (blo, bhi) = self.mesh_bounds[mesh];
             for c in 0..8 {
                 let p = Vec3::new(
                     if c & 1 == 0 { blo.x } else { bhi.x },
@@ -312,23 +389,36 @@ impl HypothesisStage {
                 );
                 let q = camera_from_world.transform_point3(pose.transform_point3(p));
                 if q.z <= 1e-3 {
-                    return Roi {
-                        step: step.max(1),
-                        ..Roi::full(self.width, self.height)
-                    };
+                    return None;
                 }
                 let px = Vec2::new(k.fx * q.x / q.z + k.cx, k.fy * q.y / q.z + k.cy);
                 lo = lo.min(px);
                 hi = hi.max(px);
             }
         }
-        Roi::around(lo, hi, margin, step, self.width, self.height).unwrap_or(Roi {
-            x: 0,
-            y: 0,
-            width: 1,
-            height: 1,
-            step: 1,
-        })
+        Some((lo, hi))
+    }
+
+    /// The target pixels of `roi` whose rays can meet one hypothesis's moved instances
+    /// (their poses and meshes), packed as render_and_score reads them: (x0 | y0 << 16,
+    /// x1 | y1 << 16), x1 and y1 exclusive; the whole ROI when a box reaches behind the
+    /// camera. Two image pixels of margin keep it conservative.
+    fn screen_rect(&self, boxes: impl Iterator<Item = (Affine3A, usize)>, roi: Roi) -> [u32; 2] {
+        let (tw, th) = roi.target_size();
+        let Some((lo, hi)) = self.projected_bounds(boxes) else {
+            return [0, tw | (th << 16)];
+        };
+        let (step, half) = (roi.step as f32, (roi.step / 2) as f32);
+        let first = |v: f32, o: u32, n: u32| {
+            (((v - 2.0 - o as f32 - half) / step).floor().max(0.0) as u32).min(n)
+        };
+        let end = |v: f32, o: u32, n: u32| {
+            (((v + 2.0 - o as f32 - half) / step).ceil().max(-1.0) as i64 + 1).clamp(0, n as i64)
+                as u32
+        };
+        let (x0, y0) = (first(lo.x, roi.x, tw), first(lo.y, roi.y, th));
+        let (x1, y1) = (end(hi.x, roi.x, tw), end(hi.y, roi.y, th));
+        [x0 | (y0 << 16), x1 | (y1 << 16)]
     }
 
     /// Sets K hypotheses: `world_from_object` holds K x M poses of the moved instances
@@ -369,12 +459,25 @@ impl HypothesisStage {
                 *dielectric,
             )?);
         }
+        for (h, hypothesis) in records.chunks_mut(m).enumerate() {
+            let poses = &world_from_object[h * m..(h + 1) * m];
+            let boxes = poses
+                .iter()
+                .zip(hypothesis.iter())
+                .map(|(p, r)| (*p, r.mesh as usize));
+            let rect = self.screen_rect(boxes, roi);
+            for r in hypothesis {
+                r.pad = rect;
+            }
+        }
         let same = self
             .buffers
             .as_ref()
             .is_some_and(|b| b.count == count && b.roi == roi);
         if !same {
-            self.buffers = Some(self.allocate(gpu, kernels, count, roi)?);
+            let b = self.allocate(gpu, kernels, count, roi)?;
+            self.write_background_counts(gpu, &b);
+            self.buffers = Some(b);
         }
         let max_triangles = records
             .iter()
@@ -427,6 +530,11 @@ impl HypothesisStage {
             n * m * (size_of::<GpuInstance>() / 16) as u64,
         )?;
         let counts = gpu.buffer("score counts", n * COUNTS * 4, U::STORAGE | U::COPY_DST);
+        let background_counts = gpu.buffer(
+            "background counts",
+            n * COUNTS * 4,
+            U::COPY_SRC | U::COPY_DST,
+        );
         let score_bytes = n * size_of::<GpuHypothesisScore>() as u64;
         let scores = gpu.buffer("scores", score_bytes, U::STORAGE | U::COPY_SRC);
         let staging = gpu.buffer("scores readback", score_bytes, U::MAP_READ | U::COPY_DST);
@@ -499,6 +607,7 @@ impl HypothesisStage {
             moved,
             chunks,
             counts,
+            background_counts,
             finish,
             finish_groups: count.div_ceil(64),
             scores,
@@ -542,6 +651,22 @@ impl HypothesisStage {
             ],
         );
         let score = self.score_group(gpu, kernels, "score_hypotheses", &u, &targets.depth, shared);
+        let fused = kernels.hypothesis_scores.as_ref().map(|(_, layout)| {
+            bind_texels(
+                gpu,
+                layout,
+                "render_and_score",
+                &[
+                    (1, &self.library.0),
+                    (2, &self.library.1),
+                    (3, &self.library.2),
+                    (6, &self.static_layer.views),
+                    (13, shared.moved),
+                    (BACKGROUND_TEXELS, &self.background),
+                ],
+                &[(0, &u), (15, shared.counts)],
+            )
+        });
         let raster = shared.raster.zip(kernels.raster.as_ref()).map(|(r, k)| {
             let draw = bind_with_textures(
                 gpu,
@@ -577,6 +702,7 @@ impl HypothesisStage {
             targets,
             render,
             score,
+            fused,
             raster,
         }
     }
@@ -624,10 +750,7 @@ impl HypothesisStage {
         kernels: &GeometryKernels,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<(), RenderError> {
-        let b = self
-            .buffers
-            .as_ref()
-            .ok_or(RenderError::Input("no hypotheses set".into()))?;
+        let b = self.set_buffers()?;
         if let Some(r) = &b.raster {
             let kr = kernels
                 .raster
@@ -696,42 +819,132 @@ impl HypothesisStage {
         Ok(())
     }
 
+    /// The buffers of the hypotheses set last.
+    fn set_buffers(&self) -> Result<&HypothesisBuffers, RenderError> {
+        self.buffers
+            .as_ref()
+            .ok_or(RenderError::Input("no hypotheses set".into()))
+    }
+
+    /// One pass dispatching `pipeline` over every chunk's tiles with its bind group.
+    fn dispatch_chunks(
+        encoder: &mut wgpu::CommandEncoder,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        chunks: &[Chunk],
+        group: impl Fn(&Chunk) -> Result<&wgpu::BindGroup, RenderError>,
+    ) -> Result<(), RenderError> {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(label),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(pipeline);
+        for c in chunks {
+            let (x, y) = tile_groups(&c.targets.frame);
+            pass.set_bind_group(0, group(c)?, &[]);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        Ok(())
+    }
+
     /// Records the score and reduction of the rendered targets and the scores' copy.
     pub fn record_score(
         &self,
         kernels: &GeometryKernels,
         encoder: &mut wgpu::CommandEncoder,
     ) -> Result<(), RenderError> {
-        let b = self
-            .buffers
-            .as_ref()
-            .ok_or(RenderError::Input("no hypotheses set".into()))?;
+        let b = self.set_buffers()?;
         encoder.clear_buffer(&b.counts, 0, None);
+        Self::dispatch_chunks(
+            encoder,
+            "score_hypotheses",
+            &kernels.score.0,
+            &b.chunks,
+            |c| Ok(&c.score),
+        )?;
+        Self::record_finish(b, kernels, encoder);
+        Ok(())
+    }
+
+    /// Whether [`HypothesisStage::record_scores`] renders and scores in one kernel
+    /// here: the walk method on a device with subgroup operations.
+    pub fn fuses_render_and_score(&self, kernels: &GeometryKernels) -> bool {
+        self.method == HypothesisRender::Walk && kernels.hypothesis_scores.is_some()
+    }
+
+    /// Records what [`HypothesisStage::record`] does but writes only the K scores, not
+    /// the targets: one kernel renders and scores where
+    /// [`HypothesisStage::fuses_render_and_score`], else render then score. The scores
+    /// are the same either way (integer counts).
+    pub fn record_scores(
+        &self,
+        kernels: &GeometryKernels,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<(), RenderError> {
+        if !self.fuses_render_and_score(kernels) {
+            return self.record(kernels, encoder);
+        }
+        self.record_fused_counts(kernels, encoder)?;
+        let b = self.set_buffers()?;
+        Self::record_finish(b, kernels, encoder);
+        Ok(())
+    }
+
+    /// The fused path's render-and-count pass alone (counts preset to the background
+    /// counts first); the bench times it apart from the finish.
+    pub fn record_fused_counts(
+        &self,
+        kernels: &GeometryKernels,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<(), RenderError> {
+        let b = self.set_buffers()?;
+        let (pipeline, _) = kernels
+            .hypothesis_scores
+            .as_ref()
+            .filter(|_| self.method == HypothesisRender::Walk)
+            .ok_or(RenderError::Input(
+                "render and score fuse only for the walk method on a device with subgroup operations".into(),
+            ))?;
+        encoder.copy_buffer_to_buffer(&b.background_counts, 0, &b.counts, 0, b.counts.size());
+        Self::dispatch_chunks(encoder, "render_and_score", pipeline, &b.chunks, |c| {
+            c.fused.as_ref().ok_or(RenderError::Input(
+                "render_and_score bind groups missing".into(),
+            ))
+        })
+    }
+
+    /// The counts turned into scores, and the scores' copy for reading back.
+    fn record_finish(
+        b: &HypothesisBuffers,
+        kernels: &GeometryKernels,
+        encoder: &mut wgpu::CommandEncoder,
+    ) {
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("score_hypotheses"),
+                label: Some("finish_scores"),
                 timestamp_writes: None,
             });
-            pass.set_pipeline(&kernels.score.0);
-            for c in &b.chunks {
-                let (x, y) = tile_groups(&c.targets.frame);
-                pass.set_bind_group(0, &c.score, &[]);
-                pass.dispatch_workgroups(x, y, 1);
-            }
             pass.set_pipeline(&kernels.finish);
             pass.set_bind_group(0, &b.finish, &[]);
             pass.dispatch_workgroups(b.finish_groups, 1, 1);
         }
         encoder.copy_buffer_to_buffer(&b.scores, 0, &b.staging, 0, b.scores.size());
+    }
+
+    /// The finish and copy of [`HypothesisStage::record_scores`] alone (for timing).
+    pub fn record_score_finish(
+        &self,
+        kernels: &GeometryKernels,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<(), RenderError> {
+        let b = self.set_buffers()?;
+        Self::record_finish(b, kernels, encoder);
         Ok(())
     }
 
     /// Waits for the recorded work and reads the K scores, hypothesis order.
     pub fn read_scores(&self, gpu: &GpuContext) -> Result<Vec<GpuHypothesisScore>, RenderError> {
-        let b = self
-            .buffers
-            .as_ref()
-            .ok_or(RenderError::Input("no hypotheses set".into()))?;
+        let b = self.set_buffers()?;
         read_buffer(gpu, &b.staging)
     }
 
@@ -803,4 +1016,15 @@ pub fn motion_error(motion: Affine3A, centre: Vec3) -> (f32, f32) {
     let angle = 2.0 * q.w.abs().min(1.0).acos();
     let moved = motion.transform_point3(centre);
     (angle.to_degrees(), (moved - centre).length())
+}
+
+/// render_and_score's background texels: per image pixel the static layer's depth and
+/// the observed depth (0 where none is given), as f32 bits.
+fn background_words(static_depth: &[f32], observed: Option<&[f32]>) -> Vec<u32> {
+    let mut words = vec![0u32; static_depth.len() * 4];
+    for (i, d) in static_depth.iter().enumerate() {
+        words[4 * i] = d.to_bits();
+        words[4 * i + 1] = observed.map_or(0, |o| o[i].to_bits());
+    }
+    words
 }

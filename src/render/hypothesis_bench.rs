@@ -84,8 +84,12 @@ pub struct HypothesisBenchReport {
     pub rays_per_second: f64,
     /// Median seconds of one step: upload, then render, score and readback together.
     pub seconds: f64,
-    /// Split of a step run as separate submissions: upload, render, score, readback.
+    /// Split of a step run as separate submissions: upload, render, score, readback;
+    /// where render and score are one kernel (`fused`), render holds both and score
+    /// only the counts' finish.
     pub split: [f64; 4],
+    /// Whether one kernel rendered and scored (the walk on a device with subgroups).
+    pub fused: bool,
     /// Every hypothesis ranked by score, best first.
     pub ranked: Vec<RankedHypothesis>,
 }
@@ -231,7 +235,7 @@ pub fn run_hypothesis_bench(
             let t = Instant::now();
             stage.set_hypotheses(gpu, &kernels, &poses, None, roi)?;
             let mut enc = gpu.device.create_command_encoder(&Default::default());
-            stage.record(&kernels, &mut enc)?;
+            stage.record_scores(&kernels, &mut enc)?;
             gpu.queue.submit([enc.finish()]);
             let scores = stage.read_scores(gpu)?;
             Ok((t.elapsed().as_secs_f64(), scores))
@@ -248,6 +252,7 @@ pub fn run_hypothesis_bench(
     let seconds = median(times);
 
     let split = time_split(gpu, &kernels, &mut stage, &poses, roi)?;
+    let fused = stage.fuses_render_and_score(&kernels);
 
     let ranked = rank(&scores, &motions, centre);
     let rays = params.k as f64 * roi.target_pixels() as f64;
@@ -259,6 +264,7 @@ pub fn run_hypothesis_bench(
         rays_per_second: rays / seconds,
         seconds,
         split,
+        fused,
         ranked,
     })
 }
@@ -285,14 +291,23 @@ fn time_split(
         wait()?;
         split[0] = t.elapsed().as_secs_f64();
         let t = Instant::now();
+        let fused = stage.fuses_render_and_score(kernels);
         let mut enc = gpu.device.create_command_encoder(&Default::default());
-        stage.record_render(kernels, &mut enc)?;
+        if fused {
+            stage.record_fused_counts(kernels, &mut enc)?;
+        } else {
+            stage.record_render(kernels, &mut enc)?;
+        }
         gpu.queue.submit([enc.finish()]);
         wait()?;
         split[1] = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let mut enc = gpu.device.create_command_encoder(&Default::default());
-        stage.record_score(kernels, &mut enc)?;
+        if fused {
+            stage.record_score_finish(kernels, &mut enc)?;
+        } else {
+            stage.record_score(kernels, &mut enc)?;
+        }
         gpu.queue.submit([enc.finish()]);
         wait()?;
         split[2] = t.elapsed().as_secs_f64();
@@ -335,6 +350,7 @@ impl HypothesisBenchReport {
             "rays_per_second": self.rays_per_second,
             "seconds_per_step": self.seconds,
             "split_seconds": {"upload": self.split[0], "render": self.split[1], "score": self.split[2], "readback": self.split[3]},
+            "fused": self.fused,
             "best": best,
         })
     }
@@ -344,7 +360,7 @@ impl HypothesisBenchReport {
         let mut s = format!(
             "adapter: {}\n{} hypotheses of '{}' at {} x {}, region {} x {} at ({}, {})\n\
              {:.1} hypotheses/s, {:.2} M rays/s ({:.4} s per step: upload, render, score, readback in one submission)\n\
-             split (separate submissions): upload {:.4} s, render {:.4} s, score {:.4} s, readback {:.4} s\n\
+             split (separate submissions): upload {:.4} s, render {:.4} s, score {:.4} s, readback {:.4} s{}\n\
              best hypotheses (0 is the true pose):\n",
             self.adapter,
             self.params.k,
@@ -362,6 +378,11 @@ impl HypothesisBenchReport {
             self.split[1],
             self.split[2],
             self.split[3],
+            if self.fused {
+                " (render and score in one kernel: render holds both, score the finish)"
+            } else {
+                ""
+            },
         );
         for r in self.ranked.iter().take(5) {
             s += &format!(
