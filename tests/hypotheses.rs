@@ -312,13 +312,20 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
     }
 }
 
-#[test]
-fn the_true_pose_scores_best_and_the_reduction_counts_what_the_host_counts() {
+/// A 160x120 stage of the kitchen moving `names`, observing the scene as it is:
+/// (kernels, scene, stage, observation).
+fn observed_kitchen_stage(
+    names: &[&str],
+    tolerance: f32,
+) -> (GeometryKernels, Scene, HypothesisStage, GeometryImage) {
     let gpu = common::gpu();
     let kernels = GeometryKernels::new(gpu);
     let scene = kitchen_tabletop();
     let (w, h) = (160, 120);
-    let (m, base, centre) = mug(&scene);
+    let moved: Vec<usize> = names
+        .iter()
+        .map(|n| scene.instances.iter().position(|i| i.name == *n).unwrap())
+        .collect();
     let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
     let library = MeshLibrary::build(&scene.meshes, &scene.textures)
         .upload(gpu)
@@ -332,10 +339,28 @@ fn the_true_pose_scores_best_and_the_reduction_counts_what_the_host_counts() {
         Roi::full(w, h),
     )
     .remove(0);
-    let tol = 0.01;
-    let mut stage =
-        HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), tol).unwrap();
+    let mut stage = HypothesisStage::new(
+        gpu,
+        &kernels,
+        &library,
+        &b,
+        &particle,
+        &moved,
+        (w, h),
+        tolerance,
+    )
+    .unwrap();
     stage.set_observation(gpu, &observation.depth).unwrap();
+    (kernels, scene, stage, observation)
+}
+
+#[test]
+fn the_true_pose_scores_best_and_the_reduction_counts_what_the_host_counts() {
+    let gpu = common::gpu();
+    let (w, h) = (160, 120);
+    let tol = 0.01;
+    let (kernels, scene, mut stage, observation) = observed_kitchen_stage(&["mug"], tol);
+    let (_, base, centre) = mug(&scene);
     let (poses, motions) = perturbed_poses(&[base], centre, 64, 0.02, 10f32.to_radians(), 3);
     let roi = stage.fitted_roi(&poses, 4, 1);
     assert!(roi.width < w / 2 && roi.height < h / 2, "{roi:?}");
@@ -409,6 +434,32 @@ fn the_true_pose_scores_best_and_the_reduction_counts_what_the_host_counts() {
     );
     assert_eq!(recorded_scores(&stage, &kernels, true), walked);
     assert_eq!(walked[0].iou, 1.0);
+}
+
+#[test]
+fn one_kernel_counts_what_two_kernels_count_for_two_moved_instances_at_half_resolution() {
+    let gpu = common::gpu();
+    let (kernels, scene, mut stage, _) = observed_kitchen_stage(&["mug", "bowl"], 0.01);
+    let (_, base, centre) = mug(&scene);
+    let bowl = scene
+        .instances
+        .iter()
+        .position(|i| i.name == "bowl")
+        .unwrap();
+    stage.set_render(HypothesisRender::Walk);
+    // Both move by the same rigid motions, farther than a fit would, so that their
+    // screen rectangles differ from hypothesis to hypothesis.
+    let two = [base, scene.instances[bowl].world_from_object];
+    let (poses, _) = perturbed_poses(&two, centre, 48, 0.05, 0.5, 5);
+    let roi = stage.fitted_roi(&poses, 4, 2);
+    assert_eq!(roi.step, 2);
+    stage
+        .set_hypotheses(gpu, &kernels, &poses, None, roi)
+        .unwrap();
+    let separate = recorded_scores(&stage, &kernels, false);
+    assert!(separate.windows(2).any(|p| p[0] != p[1]));
+    assert_eq!(separate[0].iou, 1.0);
+    assert_eq!(recorded_scores(&stage, &kernels, true), separate);
 }
 
 /// The scores of what is set, recorded by `record` (render, then score) or by
