@@ -497,6 +497,14 @@ fn hypotheses_beyond_one_binding_are_chunked_and_poses_update_in_place() {
     let k = per as usize + 3;
     let mut stage =
         HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), 0.01).unwrap();
+    let refused = HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), -0.01);
+    assert!(
+        refused
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("tolerance is -0.01")
+    );
     let (poses, _) = perturbed_poses(&[base], centre, k, 0.02, 0.2, 11);
     let roi = stage.fitted_roi(&poses, 2, 1);
     stage

@@ -164,6 +164,11 @@ impl HypothesisStage {
                 "a hypothesis stage needs at least one moved instance".into(),
             ));
         }
+        if !(tolerance.is_finite() && tolerance >= 0.0) {
+            return Err(RenderError::Input(format!(
+                "the depth tolerance is {tolerance} m; give a finite distance of at least 0"
+            )));
+        }
         let mut fixed = particle.clone();
         let mut moved_records = Vec::new();
         for &i in moved {
@@ -333,12 +338,11 @@ impl HypothesisStage {
             for i in 0..tw {
                 let (x, y) = b.roi.image_pixel(i, j, self.width, self.height);
                 let s = (y * self.width + x) as usize;
-                let (d, o) = (self.static_depth[s], self.observed_depth[s]);
-                // d is the static depth itself: agreement and free space only; the
-                // hypothesis mask is empty.
-                c[0] += (d > 0.0 && o > 0.0 && (d - o).abs() <= tol) as u32;
-                c[1] += (d > 0.0 && o > 0.0 && d < o - tol) as u32;
-                c[3] += (o > 0.0 && (d == 0.0 || o < d - tol)) as u32;
+                let fixed = self.static_depth[s];
+                let fields = score_fields(fixed, self.observed_depth[s], fixed, tol);
+                for (n, f) in c.iter_mut().zip(fields) {
+                    *n += f as u32;
+                }
             }
         }
         let all: Vec<u32> = (0..b.count).flat_map(|_| c).collect();
@@ -1016,6 +1020,21 @@ pub fn motion_error(motion: Affine3A, centre: Vec3) -> (f32, f32) {
     let angle = 2.0 * q.w.abs().min(1.0).acos();
     let moved = motion.transform_point3(centre);
     (angle.to_degrees(), (moved - centre).length())
+}
+
+/// The host twin of WGSL `score_fields` (`shaders/targets.wgsl`), unpacked: whether a
+/// pixel of hypothesis depth `d`, observed depth `o` and static-layer depth `fixed`
+/// counts as agree, free space, hypothesis mask, observed mask and both masks.
+fn score_fields(d: f32, o: f32, fixed: f32, tol: f32) -> [bool; 5] {
+    let hyp = d > 0.0 && (fixed == 0.0 || d < fixed - tol);
+    let obs = o > 0.0 && (fixed == 0.0 || o < fixed - tol);
+    [
+        d > 0.0 && o > 0.0 && (d - o).abs() <= tol,
+        d > 0.0 && o > 0.0 && d < o - tol,
+        hyp,
+        obs,
+        hyp && obs,
+    ]
 }
 
 /// render_and_score's background texels: per image pixel the static layer's depth and
