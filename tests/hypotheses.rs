@@ -462,6 +462,53 @@ fn one_kernel_counts_what_two_kernels_count_for_two_moved_instances_at_half_reso
     assert_eq!(recorded_scores(&stage, &kernels, true), separate);
 }
 
+#[test]
+fn leaving_out_back_faces_changes_no_first_hit_and_no_score() {
+    let gpu = common::gpu();
+    let (kernels, scene, mut stage, _) = observed_kitchen_stage(&["mug"], 0.01);
+    let (_, base, centre) = mug(&scene);
+    stage.set_render(HypothesisRender::Walk);
+    let (poses, _) = perturbed_poses(&[base], centre, 40, 0.02, 10f32.to_radians(), 9);
+    let roi = stage.fitted_roi(&poses, 4, 1);
+    let run = |stage: &mut HypothesisStage| {
+        stage
+            .set_hypotheses(gpu, &kernels, &poses, None, roi)
+            .unwrap();
+        let scores = recorded_scores(stage, &kernels, false);
+        let images: Vec<GeometryImage> = stage
+            .targets()
+            .iter()
+            .flat_map(|t| t.read(gpu).unwrap())
+            .collect();
+        (scores, images)
+    };
+    let (scores, images) = run(&mut stage);
+    assert_eq!(stage.culled_triangles(), 0);
+    let host = MeshLibrary::build(&scene.meshes, &scene.textures);
+    stage.cull_back_faces(gpu, &host, &scene.meshes).unwrap();
+    let (culled_scores, culled_images) = run(&mut stage);
+    let mug_triangles = scene.meshes[scene.instances[mug(&scene).0].mesh]
+        .triangles
+        .len();
+    assert!(
+        stage.culled_triangles() > mug_triangles / 4,
+        "{} of {mug_triangles} left out",
+        stage.culled_triangles()
+    );
+    assert_eq!(culled_scores, scores);
+    assert_eq!(recorded_scores(&stage, &kernels, true), scores);
+    for (a, b) in culled_images.iter().zip(&images) {
+        assert_eq!(a.depth, b.depth);
+        assert_eq!(a.instance, b.instance);
+        assert_eq!(a.normal, b.normal);
+    }
+    // Splatting does not cull: its step writes the whole meshes back.
+    stage.set_render(HypothesisRender::Splat);
+    let (splat_scores, _) = run(&mut stage);
+    assert_eq!(stage.culled_triangles(), 0);
+    assert_eq!(splat_scores, scores);
+}
+
 /// The scores of what is set, recorded by `record` (render, then score) or by
 /// `record_scores` (one kernel where the device has subgroups).
 fn recorded_scores(

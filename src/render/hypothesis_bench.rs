@@ -208,6 +208,7 @@ pub fn run_hypothesis_bench(
     )?;
     stage.set_observation(gpu, &observation[0].depth)?;
     stage.order_for_camera(gpu, &library)?;
+    stage.cull_back_faces(gpu, &library, &scene.meshes)?;
     stage.set_render(params.method);
 
     let base: Vec<Affine3A> = moved

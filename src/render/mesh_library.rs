@@ -85,6 +85,21 @@ pub fn binary_nodes(bvh: &obvhs::bvh2::Bvh2) -> Vec<GpuBvhNode> {
         .collect()
 }
 
+/// A mesh's BVH as the library builds it. Leaves of at most 4 triangles, collapsed only
+/// where that is as cheap as their test: eight lanes run a leaf's triangle loop as long
+/// as its longest leaf, and with texel fetches cheap the triangle loop is half of a
+/// walk's time (the mug's ROI hypotheses: 8 % faster than obvhs' default of 8 and cost
+/// 3; leaves of 1 or 2 no faster).
+pub(crate) fn mesh_bvh(tris: &[Triangle]) -> obvhs::bvh2::Bvh2 {
+    let params = BvhBuildParams {
+        pre_split: false,
+        max_prims_per_leaf: 4,
+        collapse_traversal_cost: 1.0,
+        ..BvhBuildParams::medium_build()
+    };
+    obvhs::bvh2::builder::build_bvh2_from_tris(tris, params, &mut Duration::default())
+}
+
 impl MeshLibrary {
     /// Builds one BVH per mesh and packs textures.
     pub fn build(meshes: &[Mesh], textures: &[Texture]) -> MeshLibrary {
@@ -127,19 +142,7 @@ impl MeshLibrary {
                 lib.raster_ranges.push(range);
                 continue;
             }
-            // Leaves of at most 4 triangles, collapsed only where that is as cheap as
-            // their test: eight lanes run a leaf's triangle loop as long as its longest
-            // leaf, and with texel fetches cheap the triangle loop is half of a walk's
-            // time (the mug's ROI hypotheses: 8 % faster than obvhs' default of 8 and
-            // cost 3; leaves of 1 or 2 no faster).
-            let params = BvhBuildParams {
-                pre_split: false,
-                max_prims_per_leaf: 4,
-                collapse_traversal_cost: 1.0,
-                ..BvhBuildParams::medium_build()
-            };
-            let bvh =
-                obvhs::bvh2::builder::build_bvh2_from_tris(&tris, params, &mut Duration::default());
+            let bvh = mesh_bvh(&tris);
             lib.nodes.extend(thread_bvh(&binary_nodes(&bvh)));
             lib.raster_vertices
                 .extend(mesh.positions.iter().map(|p| p.to_array()));

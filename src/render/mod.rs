@@ -1,6 +1,7 @@
 //! Z, rendering: batched GPU ray tracing of particle scenes (see ARCHITECTURE.md for the
 //! kernel table). [`SceneRenderer`] is the convenience path from one glTF scene to images.
 
+pub mod back_faces;
 pub mod batch;
 pub mod cpu_trace;
 pub mod error;
