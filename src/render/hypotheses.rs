@@ -131,9 +131,10 @@ pub struct HypothesisStage {
     mesh_bounds: Vec<(Vec3, Vec3)>,
     observed: wgpu::Buffer,
     /// The static layer's depth, read back once, and per image pixel a texel of it and
-    /// the observed depth (render_and_score's `background_texels`).
+    /// the observed depth (render_and_score's `background_texels`, so only where the
+    /// device has that kernel).
     static_depth: Vec<f32>,
-    background: TexelTexture,
+    background: Option<TexelTexture>,
     /// The observed depth as last set (zeros before).
     observed_depth: Vec<f32>,
     /// The library's node and triangle textures and mesh records (wgpu resources are
@@ -222,12 +223,18 @@ impl HypothesisStage {
             mapped_at_creation: false,
         });
         let static_depth = static_layer.targets[0].read(gpu)?.swap_remove(0).depth;
-        let background = TexelTexture::writable(
-            gpu,
-            "static and observed depths",
-            width as u64 * height as u64,
-        )?;
-        background.write(gpu, &background_words(&static_depth, None));
+        let background = match kernels.hypothesis_scores {
+            Some(_) => {
+                let t = TexelTexture::writable(
+                    gpu,
+                    "static and observed depths",
+                    width as u64 * height as u64,
+                )?;
+                t.write(gpu, &background_words(&static_depth, None));
+                Some(t)
+            }
+            None => None,
+        };
         Ok(HypothesisStage {
             width,
             height,
@@ -442,8 +449,9 @@ impl HypothesisStage {
         }
         gpu.queue
             .write_buffer(&self.observed, 0, bytemuck::cast_slice(depth));
-        self.background
-            .write(gpu, &background_words(&self.static_depth, Some(depth)));
+        if let Some(t) = &self.background {
+            t.write(gpu, &background_words(&self.static_depth, Some(depth)));
+        }
         self.observed_depth.copy_from_slice(depth);
         if let Some(b) = &self.buffers {
             self.write_background_counts(gpu, b);
@@ -781,22 +789,26 @@ impl HypothesisStage {
             ],
         );
         let score = self.score_group(gpu, kernels, "score_hypotheses", &u, &targets.depth, shared);
-        let fused = kernels.hypothesis_scores.as_ref().map(|(_, layout)| {
-            bind_texels(
-                gpu,
-                layout,
-                "render_and_score",
-                &[
-                    (1, &self.library.0),
-                    (2, &self.library.1),
-                    (3, &self.library.2),
-                    (6, &self.static_layer.views),
-                    (13, shared.moved),
-                    (BACKGROUND_TEXELS, &self.background),
-                ],
-                &[(0, &u), (15, shared.counts)],
-            )
-        });
+        let fused = kernels
+            .hypothesis_scores
+            .as_ref()
+            .zip(self.background.as_ref())
+            .map(|((_, layout), background)| {
+                bind_texels(
+                    gpu,
+                    layout,
+                    "render_and_score",
+                    &[
+                        (1, &self.library.0),
+                        (2, &self.library.1),
+                        (3, &self.library.2),
+                        (6, &self.static_layer.views),
+                        (13, shared.moved),
+                        (BACKGROUND_TEXELS, background),
+                    ],
+                    &[(0, &u), (15, shared.counts)],
+                )
+            });
         let raster = shared.raster.zip(kernels.raster.as_ref()).map(|(r, k)| {
             let draw = bind_with_textures(
                 gpu,
