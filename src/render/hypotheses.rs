@@ -185,25 +185,7 @@ impl HypothesisStage {
                 "the depth tolerance is {tolerance} m; give a finite distance of at least 0"
             )));
         }
-        let mut fixed = particle.clone();
-        let mut moved_records = Vec::new();
-        for &i in moved {
-            let inst = particle.instances.get(i).ok_or_else(|| {
-                RenderError::Input(format!("moved instance {i} is not in the scene"))
-            })?;
-            fixed.visible[i] = false;
-            let material = particle.materials.get(inst.material).ok_or_else(|| {
-                RenderError::Input(format!(
-                    "instance '{}': material {} does not exist",
-                    inst.name, inst.material
-                ))
-            })?;
-            moved_records.push((
-                inst.clone(),
-                inst.material as u32,
-                !matches!(material, Material::Opaque { .. }),
-            ));
-        }
+        let (fixed, moved_records) = split_moved(particle, moved)?;
         let static_layer = GeometryBatch::new(
             gpu,
             kernels,
@@ -224,15 +206,7 @@ impl HypothesisStage {
         });
         let static_depth = static_layer.targets[0].read(gpu)?.swap_remove(0).depth;
         let background = match kernels.hypothesis_scores {
-            Some(_) => {
-                let t = TexelTexture::writable(
-                    gpu,
-                    "static and observed depths",
-                    width as u64 * height as u64,
-                )?;
-                t.write(gpu, &background_words(&static_depth, None));
-                Some(t)
-            }
+            Some(_) => Some(background_texture(gpu, &static_depth)?),
             None => None,
         };
         Ok(HypothesisStage {
@@ -354,12 +328,16 @@ impl HypothesisStage {
         let Some(c) = &self.culling else {
             return;
         };
+        if (self.method != HypothesisRender::Walk || alternatives) && c.left_out == 0 {
+            // Nothing to cull, and the textures already hold the whole meshes.
+            return;
+        }
         let (mut nodes, mut tris, mut records) = c.original.clone();
         let mut left_out = 0;
         let m = self.moved.len();
         let mut done = Vec::new();
         let eye_world: Vec3 = self.camera.world_from_camera.translation.into();
-        for (slot, (inst, _, _)) in self.moved.iter().enumerate() {
+        for (inst, _, _) in &self.moved {
             let mesh = inst.mesh;
             if self.method != HypothesisRender::Walk
                 || alternatives
@@ -385,8 +363,7 @@ impl HypothesisStage {
             }
             let r = records[mesh];
             let (t0, t1) = (r.tri_offset as usize, (r.tri_offset + r.tri_count) as usize);
-            let Some((kept_nodes, kept)) =
-                front_faces(&tris[t0..t1], &eyes, self.base_eye(&self.moved[slot].0))
+            let Some((kept_nodes, kept)) = front_faces(&tris[t0..t1], &eyes, self.base_eye(inst))
             else {
                 continue;
             };
@@ -1043,7 +1020,7 @@ impl HypothesisStage {
         let (pipeline, _) = kernels
             .hypothesis_scores
             .as_ref()
-            .filter(|_| self.method == HypothesisRender::Walk)
+            .filter(|_| self.fuses_render_and_score(kernels))
             .ok_or(RenderError::Input(
                 "render and score fuse only for the walk method on a device with subgroup operations".into(),
             ))?;
@@ -1158,6 +1135,44 @@ pub fn motion_error(motion: Affine3A, centre: Vec3) -> (f32, f32) {
     let angle = 2.0 * q.w.abs().min(1.0).acos();
     let moved = motion.transform_point3(centre);
     (angle.to_degrees(), (moved - centre).length())
+}
+
+/// `particle` without its instances `moved` (the static layer's scene), and per moved
+/// instance its record, material index and whether that material is a dielectric.
+#[allow(clippy::type_complexity)]
+fn split_moved(
+    particle: &ParticleScene,
+    moved: &[usize],
+) -> Result<(ParticleScene, Vec<(crate::scene::Instance, u32, bool)>), RenderError> {
+    let mut fixed = particle.clone();
+    let mut records = Vec::new();
+    for &i in moved {
+        let inst = particle
+            .instances
+            .get(i)
+            .ok_or_else(|| RenderError::Input(format!("moved instance {i} is not in the scene")))?;
+        fixed.visible[i] = false;
+        let material = particle.materials.get(inst.material).ok_or_else(|| {
+            RenderError::Input(format!(
+                "instance '{}': material {} does not exist",
+                inst.name, inst.material
+            ))
+        })?;
+        records.push((
+            inst.clone(),
+            inst.material as u32,
+            !matches!(material, Material::Opaque { .. }),
+        ));
+    }
+    Ok((fixed, records))
+}
+
+/// render_and_score's background texels with the static layer's depth and no
+/// observation yet.
+fn background_texture(gpu: &GpuContext, static_depth: &[f32]) -> Result<TexelTexture, RenderError> {
+    let t = TexelTexture::writable(gpu, "static and observed depths", static_depth.len() as u64)?;
+    t.write(gpu, &background_words(static_depth, None));
+    Ok(t)
 }
 
 /// The host twin of WGSL `score_fields` (`shaders/targets.wgsl`), unpacked: whether a

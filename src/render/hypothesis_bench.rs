@@ -166,6 +166,47 @@ fn rank(
     ranked
 }
 
+/// A stage of `moved` over `scene` seen through `camera`, observing the scene as it is
+/// (its geometry-only render), its walk ordered for the camera and without back faces;
+/// with the meshes' object-space bounds.
+fn observed_stage(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    scene: &Scene,
+    camera: &crate::scene::Camera,
+    moved: &[usize],
+    (w, h): (u32, u32),
+) -> Result<(HypothesisStage, Vec<(Vec3, Vec3)>), RenderError> {
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures);
+    let gpu_library = library.upload(gpu)?;
+    let bounds: Vec<(Vec3, Vec3)> = scene.meshes.iter().map(|m| m.bounds()).collect();
+    let particle = ParticleScene::from_scene(scene, camera);
+    let observation = GeometryBatch::new(
+        gpu,
+        kernels,
+        &gpu_library,
+        &bounds,
+        std::slice::from_ref(&particle),
+        (w, h),
+        Roi::full(w, h),
+    )?
+    .render_and_read(gpu, kernels)?;
+    let mut stage = HypothesisStage::new(
+        gpu,
+        kernels,
+        &gpu_library,
+        &bounds,
+        &particle,
+        moved,
+        (w, h),
+        0.01,
+    )?;
+    stage.set_observation(gpu, &observation[0].depth)?;
+    // Culling threads the meshes for the camera as order_for_camera does.
+    stage.cull_back_faces(gpu, &library, &scene.meshes)?;
+    Ok((stage, bounds))
+}
+
 /// Runs the bench on `scene` (its first camera is the observer).
 pub fn run_hypothesis_bench(
     gpu: &GpuContext,
@@ -181,34 +222,7 @@ pub fn run_hypothesis_bench(
     ))?;
     let (w, h) = (params.width, params.height);
     let kernels = GeometryKernels::new(gpu);
-    let library = MeshLibrary::build(&scene.meshes, &scene.textures);
-    let gpu_library = library.upload(gpu)?;
-    let bounds: Vec<(Vec3, Vec3)> = scene.meshes.iter().map(|m| m.bounds()).collect();
-    let particle = ParticleScene::from_scene(scene, camera);
-
-    let observation = GeometryBatch::new(
-        gpu,
-        &kernels,
-        &gpu_library,
-        &bounds,
-        std::slice::from_ref(&particle),
-        (w, h),
-        Roi::full(w, h),
-    )?
-    .render_and_read(gpu, &kernels)?;
-    let mut stage = HypothesisStage::new(
-        gpu,
-        &kernels,
-        &gpu_library,
-        &bounds,
-        &particle,
-        &moved,
-        (w, h),
-        0.01,
-    )?;
-    stage.set_observation(gpu, &observation[0].depth)?;
-    stage.order_for_camera(gpu, &library)?;
-    stage.cull_back_faces(gpu, &library, &scene.meshes)?;
+    let (mut stage, bounds) = observed_stage(gpu, &kernels, scene, camera, &moved, (w, h))?;
     stage.set_render(params.method);
 
     let base: Vec<Affine3A> = moved
