@@ -511,6 +511,32 @@ fn leaving_out_back_faces_changes_no_first_hit_and_no_score() {
 
 /// The scores of what is set, recorded by `record` (render, then score) or by
 /// `record_scores` (one kernel where the device has subgroups).
+/// render_and_score runs only on the blocks of pixels its host work list names
+/// (`render/tile_list.rs`), from each hypothesis's screen rectangle. The table is a box
+/// that runs off the frame, so its rectangles reach the image's edges and its pixels
+/// fill their last rows and columns: a list that misses any block misses table pixels.
+#[test]
+fn one_kernel_counts_every_block_of_a_box_that_runs_off_the_frame() {
+    let gpu = common::gpu();
+    let (kernels, scene, mut stage, _) = observed_kitchen_stage(&["table"], 0.01);
+    let table = scene
+        .instances
+        .iter()
+        .position(|i| i.name == "table")
+        .unwrap();
+    let base = scene.instances[table].world_from_object;
+    stage.set_render(HypothesisRender::Walk);
+    let (poses, _) = perturbed_poses(&[base], base.translation.into(), 12, 0.02, 0.1, 3);
+    let (w, h) = (160, 120);
+    stage
+        .set_hypotheses(gpu, &kernels, &poses, None, Roi::full(w, h))
+        .unwrap();
+    let separate = recorded_scores(&stage, &kernels, false);
+    assert!(separate.windows(2).any(|p| p[0] != p[1]));
+    assert_eq!(separate[0].iou, 1.0);
+    assert_eq!(recorded_scores(&stage, &kernels, true), separate);
+}
+
 fn recorded_scores(
     stage: &HypothesisStage,
     kernels: &GeometryKernels,

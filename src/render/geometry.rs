@@ -291,6 +291,10 @@ pub(crate) const MOVED_TEXELS: u32 = 13;
 /// texture at this binding of render_and_score.
 pub(crate) const BACKGROUND_TEXELS: u32 = 18;
 
+/// A hypothesis stage's work list of (hypothesis, tile) entries (`render/tile_list.rs`):
+/// a storage buffer at this binding of render_and_score.
+pub(crate) const TILE_LIST: u32 = 20;
+
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
 const SCENE_BINDINGS: [(u32, bool); 6] = [
     (1, true),
@@ -341,6 +345,7 @@ impl GeometryKernels {
                         (MOVED_TEXELS, true),
                         (15, false),
                         (BACKGROUND_TEXELS, true),
+                        (TILE_LIST, true),
                     ],
                     &["render_and_score"],
                 );

@@ -12,8 +12,8 @@
 use super::RenderError;
 use super::batch::{ParticleScene, gpu_instance};
 use super::geometry::{
-    BACKGROUND_TEXELS, GeometryBatch, GeometryKernels, GeometryTargets, Roi, bind, bind_texels,
-    images_per_dispatch, target_frame, tile_groups,
+    BACKGROUND_TEXELS, GeometryBatch, GeometryKernels, GeometryTargets, Roi, TILE_LIST, bind,
+    bind_texels, images_per_dispatch, target_frame, tile_groups,
 };
 use super::gpu::GpuContext;
 
@@ -25,6 +25,7 @@ use super::layout::{
 use super::mesh_library::{GpuMeshLibrary, MeshLibrary, RasterRange, TexelTexture, binary_nodes};
 use super::raster::{AtlasLayout, RasterAtlas, bind_with_textures, raster_poses};
 use super::threaded::thread_bvh_for_eye;
+use super::tile_list::{BLOCK, NO_ENTRY, block_entries, entry_grid};
 use super::tracer::read_buffer;
 use crate::scene::{Camera, Material, Mesh};
 use glam::{Affine3A, Vec2, Vec3};
@@ -75,8 +76,6 @@ struct Chunk {
     targets: GeometryTargets,
     render: wgpu::BindGroup,
     score: wgpu::BindGroup,
-    /// render_and_score's bind group, where the device has that kernel.
-    fused: Option<wgpu::BindGroup>,
     /// The raster path's draw and compose bind groups.
     raster: Option<(wgpu::BindGroup, wgpu::BindGroup)>,
 }
@@ -103,9 +102,19 @@ struct HypothesisBuffers {
     background_counts: wgpu::Buffer,
     finish: wgpu::BindGroup,
     finish_groups: u32,
+    /// render_and_score over all hypotheses at once, where the device has that kernel:
+    /// its bind group, its work list (`render/tile_list.rs`) and the step's grid of
+    /// workgroups over that list.
+    fused: Option<FusedBuffers>,
     scores: wgpu::Buffer,
     staging: wgpu::Buffer,
     raster: Option<RasterBuffers>,
+}
+
+struct FusedBuffers {
+    group: wgpu::BindGroup,
+    tile_list: wgpu::Buffer,
+    grid: (u32, u32),
 }
 
 /// The buffers every chunk of one allocation binds.
@@ -574,6 +583,7 @@ impl HypothesisStage {
                 *dielectric,
             )?);
         }
+        let mut rects = Vec::with_capacity(count as usize);
         for (h, hypothesis) in records.chunks_mut(m).enumerate() {
             let poses = &world_from_object[h * m..(h + 1) * m];
             let boxes = poses
@@ -584,6 +594,7 @@ impl HypothesisStage {
             for r in hypothesis {
                 r.pad = rect;
             }
+            rects.push(rect);
         }
         let same = self
             .buffers
@@ -603,6 +614,20 @@ impl HypothesisStage {
         b.max_triangles = max_triangles;
         b.moved
             .write(gpu, bytemuck::cast_slice::<GpuInstance, u32>(&records));
+        if let Some(f) = &mut b.fused {
+            let mut entries = block_entries(&rects);
+            let max = gpu.limits.max_compute_workgroups_per_dimension;
+            let grid = entry_grid(entries.len() as u32, max).ok_or_else(|| {
+                RenderError::Input(format!(
+                    "{} blocks of hypothesis pixels are more workgroups than this device dispatches ({max} x {max}): give fewer hypotheses or a smaller region",
+                    entries.len()
+                ))
+            })?;
+            entries.resize((grid.0 * grid.1) as usize, [NO_ENTRY; 2]);
+            gpu.queue
+                .write_buffer(&f.tile_list, 0, bytemuck::cast_slice(&entries));
+            f.grid = grid;
+        }
         if let Some(r) = &mut b.raster {
             r.runs.clear();
             for slot in 0..m {
@@ -707,14 +732,52 @@ impl HypothesisStage {
             m as u32,
             self.tolerance,
         );
+        let all_frame = gpu.uniform("hypothesis frame", &all);
         let finish = self.score_group(
             gpu,
             kernels,
             "finish_scores",
-            &gpu.uniform("hypothesis frame", &all),
+            &all_frame,
             &chunks[0].targets.depth,
             &shared,
         );
+        // The work list holds every block of every hypothesis at most, and the grid's
+        // padding; where that does not fit one binding, the separate kernels run.
+        let (tw, th) = roi.target_size();
+        let entries = n * (tw.div_ceil(BLOCK.0) * th.div_ceil(BLOCK.1)) as u64;
+        let padding = entries.div_ceil(gpu.limits.max_compute_workgroups_per_dimension as u64);
+        let list_bytes = (entries + padding).max(1) * 8;
+        let fused = kernels
+            .hypothesis_scores
+            .as_ref()
+            .zip(self.background.as_ref())
+            .filter(|_| list_bytes <= gpu.max_storage_binding())
+            .map(|((_, layout), background)| {
+                let tile_list = gpu.buffer(
+                    "render_and_score tile list",
+                    list_bytes,
+                    U::STORAGE | U::COPY_DST,
+                );
+                let group = bind_texels(
+                    gpu,
+                    layout,
+                    "render_and_score",
+                    &[
+                        (1, &self.library.0),
+                        (2, &self.library.1),
+                        (3, &self.library.2),
+                        (6, &self.static_layer.views),
+                        (13, &moved),
+                        (BACKGROUND_TEXELS, background),
+                    ],
+                    &[(0, &all_frame), (15, &counts), (TILE_LIST, &tile_list)],
+                );
+                FusedBuffers {
+                    group,
+                    tile_list,
+                    grid: (0, 0),
+                }
+            });
         Ok(HypothesisBuffers {
             count,
             max_triangles: 0,
@@ -725,6 +788,7 @@ impl HypothesisStage {
             background_counts,
             finish,
             finish_groups: count.div_ceil(64),
+            fused,
             scores,
             staging,
             raster,
@@ -766,26 +830,6 @@ impl HypothesisStage {
             ],
         );
         let score = self.score_group(gpu, kernels, "score_hypotheses", &u, &targets.depth, shared);
-        let fused = kernels
-            .hypothesis_scores
-            .as_ref()
-            .zip(self.background.as_ref())
-            .map(|((_, layout), background)| {
-                bind_texels(
-                    gpu,
-                    layout,
-                    "render_and_score",
-                    &[
-                        (1, &self.library.0),
-                        (2, &self.library.1),
-                        (3, &self.library.2),
-                        (6, &self.static_layer.views),
-                        (13, shared.moved),
-                        (BACKGROUND_TEXELS, background),
-                    ],
-                    &[(0, &u), (15, shared.counts)],
-                )
-            });
         let raster = shared.raster.zip(kernels.raster.as_ref()).map(|(r, k)| {
             let draw = bind_with_textures(
                 gpu,
@@ -821,7 +865,6 @@ impl HypothesisStage {
             targets,
             render,
             score,
-            fused,
             raster,
         }
     }
@@ -986,9 +1029,12 @@ impl HypothesisStage {
     }
 
     /// Whether [`HypothesisStage::record_scores`] renders and scores in one kernel
-    /// here: the walk method on a device with subgroup operations.
+    /// here: the walk method on a device with subgroup operations, where the set
+    /// hypotheses' work list fits one storage binding.
     pub fn fuses_render_and_score(&self, kernels: &GeometryKernels) -> bool {
-        self.method == HypothesisRender::Walk && kernels.hypothesis_scores.is_some()
+        self.method == HypothesisRender::Walk
+            && kernels.hypothesis_scores.is_some()
+            && self.buffers.as_ref().is_none_or(|b| b.fused.is_some())
     }
 
     /// Records what [`HypothesisStage::record`] does but writes only the K scores, not
@@ -1022,14 +1068,22 @@ impl HypothesisStage {
             .as_ref()
             .filter(|_| self.fuses_render_and_score(kernels))
             .ok_or(RenderError::Input(
-                "render and score fuse only for the walk method on a device with subgroup operations".into(),
+                "render and score fuse only for the walk method on a device with subgroup operations, where the work list fits one storage binding".into(),
             ))?;
+        let f = b.fused.as_ref().ok_or(RenderError::Input(
+            "render_and_score's bind group is missing: the stage was set up with kernels that lack it".into(),
+        ))?;
         encoder.copy_buffer_to_buffer(&b.background_counts, 0, &b.counts, 0, b.counts.size());
-        Self::dispatch_chunks(encoder, "render_and_score", pipeline, &b.chunks, |c| {
-            c.fused.as_ref().ok_or(RenderError::Input(
-                "render_and_score bind groups missing".into(),
-            ))
-        })
+        if f.grid.0 > 0 {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("render_and_score"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &f.group, &[]);
+            pass.dispatch_workgroups(f.grid.0, f.grid.1, 1);
+        }
+        Ok(())
     }
 
     /// The counts turned into scores, and the scores' copy for reading back.

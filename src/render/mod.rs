@@ -16,6 +16,7 @@ pub mod optics_test;
 pub mod particles;
 pub mod raster;
 pub mod threaded;
+pub mod tile_list;
 pub mod tlas;
 pub mod tracer;
 
