@@ -193,24 +193,38 @@ fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, 
     let inv_dir = safe_inverse(ray.dir);
     var i = 0u;
     loop {
-        if i >= mesh.node_count {
-            break;
-        }
-        let node = bvh_node(mesh.node_offset + i);
-        let enter = intersect_aabb(ray.origin, inv_dir, node.lo, node.hi, (*best).t) >= 0.0;
-        if enter && node.prim_count > 0u {
-            for (var k = 0u; k < node.prim_count; k++) {
-                let tri_index = mesh.tri_offset + node.first_index + k;
-                let tri = library_triangle(tri_index);
-                let h = intersect_triangle(ray, tri.v0, tri.e1, tri.e2, (*best).t);
-                if h.x > 0.0 {
-                    *best = Hit(h.x, h.y, h.z, instance, tri_index);
-                }
+        // On to the next entered leaf, or past the last node. The lanes that find one
+        // wait for the others, and then test their leaves' triangles together: a SIMD
+        // driver that masks lanes instead of branching runs the triangle loop once for
+        // every node iteration that holds it, whether or not a lane is at a leaf.
+        var first = 0u;
+        var count = 0u;
+        loop {
+            if i >= mesh.node_count {
+                break;
+            }
+            let node = bvh_node(mesh.node_offset + i);
+            let enter = intersect_aabb(ray.origin, inv_dir, node.lo, node.hi, (*best).t) >= 0.0;
+            // Entered or a leaf: the next node in depth-first order; a missed inner node
+            // skips its subtree.
+            i = select(i + 1u, node.first_index, !enter && node.prim_count == 0u);
+            if enter && node.prim_count > 0u {
+                first = node.first_index;
+                count = node.prim_count;
+                break;
             }
         }
-        // Entered or a leaf: the next node in depth-first order; a missed inner node
-        // skips its subtree.
-        i = select(i + 1u, node.first_index, !enter && node.prim_count == 0u);
+        if count == 0u {
+            break;
+        }
+        for (var k = 0u; k < count; k++) {
+            let tri_index = mesh.tri_offset + first + k;
+            let tri = library_triangle(tri_index);
+            let h = intersect_triangle(ray, tri.v0, tri.e1, tri.e2, (*best).t);
+            if h.x > 0.0 {
+                *best = Hit(h.x, h.y, h.z, instance, tri_index);
+            }
+        }
     }
 }
 
