@@ -460,6 +460,12 @@ fn one_kernel_counts_what_two_kernels_count_for_two_moved_instances_at_half_reso
     assert!(separate.windows(2).any(|p| p[0] != p[1]));
     assert_eq!(separate[0].iou, 1.0);
     assert_eq!(recorded_scores(&stage, &kernels, true), separate);
+    // Rectangles from the meshes' vertices instead of their boxes' corners.
+    stage.bound_by_vertices(&scene.meshes);
+    stage
+        .set_hypotheses(gpu, &kernels, &poses, None, roi)
+        .unwrap();
+    assert_eq!(recorded_scores(&stage, &kernels, true), separate);
 }
 
 #[test]
@@ -534,6 +540,12 @@ fn one_kernel_counts_every_block_of_a_box_that_runs_off_the_frame() {
     let separate = recorded_scores(&stage, &kernels, false);
     assert!(separate.windows(2).any(|p| p[0] != p[1]));
     assert_eq!(separate[0].iou, 1.0);
+    assert_eq!(recorded_scores(&stage, &kernels, true), separate);
+    // The same with rectangles from the table's vertices (its box is its shape).
+    stage.bound_by_vertices(&scene.meshes);
+    stage
+        .set_hypotheses(gpu, &kernels, &poses, None, Roi::full(w, h))
+        .unwrap();
     assert_eq!(recorded_scores(&stage, &kernels, true), separate);
 }
 

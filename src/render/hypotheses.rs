@@ -157,6 +157,9 @@ pub struct HypothesisStage {
     method: HypothesisRender,
     buffers: Option<HypothesisBuffers>,
     culling: Option<BackFaceCulling>,
+    /// Per mesh, the vertices whose projection bounds a hypothesis's screen rectangle
+    /// (empty: its box's corners), set by [`HypothesisStage::bound_by_vertices`].
+    rect_points: Vec<Vec<Vec3>>,
 }
 
 /// What [`HypothesisStage::cull_back_faces`] keeps: the library's nodes (threaded for the
@@ -248,6 +251,7 @@ impl HypothesisStage {
             },
             buffers: None,
             culling: None,
+            rect_points: Vec::new(),
         })
     }
 
@@ -499,27 +503,65 @@ impl HypothesisStage {
         &self,
         boxes: impl Iterator<Item = (Affine3A, usize)>,
     ) -> Option<(Vec2, Vec2)> {
+        self.projected_points(boxes, false)
+    }
+
+    /// The image-pixel bounds of the moved meshes' box corners at their poses, or with
+    /// `vertices` of the points [`HypothesisStage::bound_by_vertices`] kept for a mesh
+    /// (its corners where none were kept); None when one is behind the camera.
+    fn projected_points(
+        &self,
+        boxes: impl Iterator<Item = (Affine3A, usize)>,
+        vertices: bool,
+    ) -> Option<(Vec2, Vec2)> {
         let k = self.camera.projection.intrinsics(self.width, self.height);
         let camera_from_world = self.camera.world_from_camera.inverse();
         let (mut lo, mut hi) = (Vec2::splat(f32::MAX), Vec2::splat(f32::MIN));
         for (pose, mesh) in boxes {
-            let (blo, bhi) = self.mesh_bounds[mesh];
-            for c in 0..8 {
-                let p = Vec3::new(
-                    if c & 1 == 0 { blo.x } else { bhi.x },
-                    if c & 2 == 0 { blo.y } else { bhi.y },
-                    if c & 4 == 0 { blo.z } else { bhi.z },
-                );
-                let q = camera_from_world.transform_point3(pose.transform_point3(p));
+            let camera_from_object = camera_from_world * pose;
+            let mut project = |p: Vec3| {
+                let q = camera_from_object.transform_point3(p);
                 if q.z <= 1e-3 {
-                    return None;
+                    return false;
                 }
                 let px = Vec2::new(k.fx * q.x / q.z + k.cx, k.fy * q.y / q.z + k.cy);
                 lo = lo.min(px);
                 hi = hi.max(px);
+                true
+            };
+            let points = self
+                .rect_points
+                .get(mesh)
+                .filter(|p| vertices && !p.is_empty());
+            let all_in_front = match points {
+                Some(points) => points.iter().all(|&p| project(p)),
+                None => {
+                    let (blo, bhi) = self.mesh_bounds[mesh];
+                    (0..8).all(|c| {
+                        project(Vec3::new(
+                            if c & 1 == 0 { blo.x } else { bhi.x },
+                            if c & 2 == 0 { blo.y } else { bhi.y },
+                            if c & 4 == 0 { blo.z } else { bhi.z },
+                        ))
+                    })
+                }
+            };
+            if !all_in_front {
+                return None;
             }
         }
         Some((lo, hi))
+    }
+
+    /// From now on, a hypothesis's screen rectangle (the pixels render_and_score
+    /// traces) bounds the projections of its moved meshes' convex hulls' vertices,
+    /// `meshes` being the library's source, instead of their boxes' corners: a triangle
+    /// in front of the camera covers only pixels within its corners' projections, and
+    /// a box's corners stand out of most shapes. Costs a projection per hull vertex and
+    /// hypothesis on the host (parry's hull; all vertices where it fails). The ROI
+    /// (`fitted_roi`) stays the boxes'.
+    pub fn bound_by_vertices(&mut self, meshes: &[Mesh]) {
+        self.rect_points = meshes.iter().map(hull_vertices).collect();
     }
 
     /// The target pixels of `roi` whose rays can meet one hypothesis's moved instances
@@ -528,7 +570,7 @@ impl HypothesisStage {
     /// camera. Two image pixels of margin keep it conservative.
     fn screen_rect(&self, boxes: impl Iterator<Item = (Affine3A, usize)>, roi: Roi) -> [u32; 2] {
         let (tw, th) = roi.target_size();
-        let Some((lo, hi)) = self.projected_bounds(boxes) else {
+        let Some((lo, hi)) = self.projected_points(boxes, true) else {
             return [0, tw | (th << 16)];
         };
         let (step, half) = (roi.step as f32, (roi.step / 2) as f32);
@@ -1221,6 +1263,23 @@ fn split_moved(
     Ok((fixed, records))
 }
 
+/// The vertices of `mesh`'s convex hull (a flat mesh's outline), or all its vertices
+/// where parry cannot build one (fewer than three points).
+fn hull_vertices(mesh: &Mesh) -> Vec<Vec3> {
+    use rapier3d::parry::math::Vector3 as P;
+    let points: Vec<P> = mesh
+        .positions
+        .iter()
+        .map(|p| P::new(p.x, p.y, p.z))
+        .collect();
+    match rapier3d::parry::transformation::try_convex_hull(&points) {
+        Ok((hull, _)) if !hull.is_empty() => {
+            hull.iter().map(|p| Vec3::new(p.x, p.y, p.z)).collect()
+        }
+        _ => mesh.positions.clone(),
+    }
+}
+
 /// render_and_score's background texels with the static layer's depth and no
 /// observation yet.
 fn background_texture(gpu: &GpuContext, static_depth: &[f32]) -> Result<TexelTexture, RenderError> {
@@ -1253,4 +1312,42 @@ fn background_words(static_depth: &[f32], observed: Option<&[f32]>) -> Vec<u32> 
         words[4 * i + 1] = observed.map_or(0, |o| o[i].to_bits());
     }
     words
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_hull_keeps_the_corners_a_flat_mesh_its_outline_and_two_points_both() {
+        let mut corners: Vec<Vec3> = (0..8)
+            .map(|c| Vec3::new((c & 1) as f32, ((c >> 1) & 1) as f32, ((c >> 2) & 1) as f32))
+            .collect();
+        corners.push(Vec3::splat(0.5));
+        let cube = Mesh {
+            positions: corners.clone(),
+            uvs: Vec::new(),
+            triangles: Vec::new(),
+        };
+        let hull = hull_vertices(&cube);
+        assert_eq!(hull.len(), 8, "{hull:?}");
+        assert!(corners[..8].iter().all(|c| hull.contains(c)));
+        // A flat mesh's hull is its outline; two points have none, so both are kept.
+        let flat = Mesh {
+            positions: corners.iter().map(|p| Vec3::new(p.x, p.y, 0.0)).collect(),
+            ..cube
+        };
+        let outline = hull_vertices(&flat);
+        assert_eq!(outline.len(), 4, "{outline:?}");
+        assert!(
+            outline
+                .iter()
+                .all(|p| p.z == 0.0 && p.x.fract() == 0.0 && p.y.fract() == 0.0)
+        );
+        let two = Mesh {
+            positions: corners[..2].to_vec(),
+            ..flat
+        };
+        assert_eq!(hull_vertices(&two), two.positions);
+    }
 }

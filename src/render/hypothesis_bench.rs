@@ -204,6 +204,7 @@ fn observed_stage(
     stage.set_observation(gpu, &observation[0].depth)?;
     // Culling threads the meshes for the camera as order_for_camera does.
     stage.cull_back_faces(gpu, &library, &scene.meshes)?;
+    stage.bound_by_vertices(&scene.meshes);
     Ok((stage, bounds))
 }
 
