@@ -438,7 +438,6 @@ fn the_true_pose_scores_best_and_the_reduction_counts_what_the_host_counts() {
 
 #[test]
 fn one_kernel_counts_what_two_kernels_count_for_two_moved_instances_at_half_resolution() {
-    let gpu = common::gpu();
     let (kernels, scene, mut stage, _) = observed_kitchen_stage(&["mug", "bowl"], 0.01);
     let (_, base, centre) = mug(&scene);
     let bowl = scene
@@ -453,19 +452,41 @@ fn one_kernel_counts_what_two_kernels_count_for_two_moved_instances_at_half_reso
     let (poses, _) = perturbed_poses(&two, centre, 48, 0.05, 0.5, 5);
     let roi = stage.fitted_roi(&poses, 4, 2);
     assert_eq!(roi.step, 2);
+    assert_one_kernel_counts_what_two_count(&mut stage, &kernels, &scene, &poses, roi);
+}
+
+/// Sets `poses` over `roi` and asserts that the hypotheses' scores differ, that
+/// hypothesis 0's mask is the observation's, and that render_and_score counts what the
+/// separate kernels count, with screen rectangles from the moved meshes' boxes and then
+/// from their vertices (`bound_by_vertices`).
+fn assert_one_kernel_counts_what_two_count(
+    stage: &mut HypothesisStage,
+    kernels: &GeometryKernels,
+    scene: &Scene,
+    poses: &[Affine3A],
+    roi: Roi,
+) {
+    let gpu = common::gpu();
     stage
-        .set_hypotheses(gpu, &kernels, &poses, None, roi)
+        .set_hypotheses(gpu, kernels, poses, None, roi)
         .unwrap();
-    let separate = recorded_scores(&stage, &kernels, false);
+    let separate = recorded_scores(stage, kernels, false);
     assert!(separate.windows(2).any(|p| p[0] != p[1]));
     assert_eq!(separate[0].iou, 1.0);
-    assert_eq!(recorded_scores(&stage, &kernels, true), separate);
-    // Rectangles from the meshes' vertices instead of their boxes' corners.
+    assert_eq!(
+        recorded_scores(stage, kernels, true),
+        separate,
+        "box rectangles"
+    );
     stage.bound_by_vertices(&scene.meshes);
     stage
-        .set_hypotheses(gpu, &kernels, &poses, None, roi)
+        .set_hypotheses(gpu, kernels, poses, None, roi)
         .unwrap();
-    assert_eq!(recorded_scores(&stage, &kernels, true), separate);
+    assert_eq!(
+        recorded_scores(stage, kernels, true),
+        separate,
+        "vertex rectangles"
+    );
 }
 
 #[test]
@@ -515,15 +536,12 @@ fn leaving_out_back_faces_changes_no_first_hit_and_no_score() {
     assert_eq!(splat_scores, scores);
 }
 
-/// The scores of what is set, recorded by `record` (render, then score) or by
-/// `record_scores` (one kernel where the device has subgroups).
 /// render_and_score runs only on the blocks of pixels its host work list names
 /// (`render/tile_list.rs`), from each hypothesis's screen rectangle. The table is a box
 /// that runs off the frame, so its rectangles reach the image's edges and its pixels
 /// fill their last rows and columns: a list that misses any block misses table pixels.
 #[test]
 fn one_kernel_counts_every_block_of_a_box_that_runs_off_the_frame() {
-    let gpu = common::gpu();
     let (kernels, scene, mut stage, _) = observed_kitchen_stage(&["table"], 0.01);
     let table = scene
         .instances
@@ -533,22 +551,12 @@ fn one_kernel_counts_every_block_of_a_box_that_runs_off_the_frame() {
     let base = scene.instances[table].world_from_object;
     stage.set_render(HypothesisRender::Walk);
     let (poses, _) = perturbed_poses(&[base], base.translation.into(), 12, 0.02, 0.1, 3);
-    let (w, h) = (160, 120);
-    stage
-        .set_hypotheses(gpu, &kernels, &poses, None, Roi::full(w, h))
-        .unwrap();
-    let separate = recorded_scores(&stage, &kernels, false);
-    assert!(separate.windows(2).any(|p| p[0] != p[1]));
-    assert_eq!(separate[0].iou, 1.0);
-    assert_eq!(recorded_scores(&stage, &kernels, true), separate);
-    // The same with rectangles from the table's vertices (its box is its shape).
-    stage.bound_by_vertices(&scene.meshes);
-    stage
-        .set_hypotheses(gpu, &kernels, &poses, None, Roi::full(w, h))
-        .unwrap();
-    assert_eq!(recorded_scores(&stage, &kernels, true), separate);
+    let roi = Roi::full(160, 120);
+    assert_one_kernel_counts_what_two_count(&mut stage, &kernels, &scene, &poses, roi);
 }
 
+/// The scores of what is set, recorded by `record` (render, then score) or by
+/// `record_scores` (one kernel where the device has subgroups).
 fn recorded_scores(
     stage: &HypothesisStage,
     kernels: &GeometryKernels,

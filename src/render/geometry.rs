@@ -291,7 +291,7 @@ pub(crate) const MOVED_TEXELS: u32 = 13;
 /// texture at this binding of render_and_score.
 pub(crate) const BACKGROUND_TEXELS: u32 = 18;
 
-/// A hypothesis stage's work list of (hypothesis, tile) entries (`render/tile_list.rs`):
+/// A hypothesis stage's work list of (hypothesis, 4 x 2 block) entries (`render/tile_list.rs`):
 /// a storage buffer at this binding of render_and_score.
 pub(crate) const TILE_LIST: u32 = 20;
 

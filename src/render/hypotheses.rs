@@ -117,6 +117,26 @@ struct FusedBuffers {
     grid: (u32, u32),
 }
 
+impl FusedBuffers {
+    /// Writes the step's work list for hypotheses with screen rectangles `rects`, padded
+    /// to the grid it is dispatched as.
+    fn write_work_list(&mut self, gpu: &GpuContext, rects: &[[u32; 2]]) -> Result<(), RenderError> {
+        let mut entries = block_entries(rects);
+        let max = gpu.limits.max_compute_workgroups_per_dimension;
+        let grid = entry_grid(entries.len() as u32, max).ok_or_else(|| {
+            RenderError::Input(format!(
+                "{} blocks of hypothesis pixels are more workgroups than this device dispatches ({max} x {max}): give fewer hypotheses or a smaller region",
+                entries.len()
+            ))
+        })?;
+        entries.resize((grid.0 * grid.1) as usize, [NO_ENTRY; 2]);
+        gpu.queue
+            .write_buffer(&self.tile_list, 0, bytemuck::cast_slice(&entries));
+        self.grid = grid;
+        Ok(())
+    }
+}
+
 /// The buffers every chunk of one allocation binds.
 struct ChunkInputs<'a> {
     moved: &'a TexelTexture,
@@ -482,7 +502,7 @@ impl HypothesisStage {
             .iter()
             .enumerate()
             .map(|(n, p)| (*p, self.moved[n % m].0.mesh));
-        let Some((lo, hi)) = self.projected_bounds(boxes) else {
+        let Some((lo, hi)) = self.projected_bounds(boxes, false) else {
             return Roi {
                 step: step.max(1),
                 ..Roi::full(self.width, self.height)
@@ -497,19 +517,11 @@ impl HypothesisStage {
         })
     }
 
-    /// Image-space bounds of the object boxes of meshes placed at poses (world from
-    /// object, mesh), or None when a corner is not in front of the camera.
+    /// Image-pixel bounds of meshes placed at poses (world from object, mesh): of their
+    /// boxes' corners, or with `vertices` of the points
+    /// [`HypothesisStage::bound_by_vertices`] kept for a mesh (its corners where none were
+    /// kept); None when one is not in front of the camera.
     fn projected_bounds(
-        &self,
-        boxes: impl Iterator<Item = (Affine3A, usize)>,
-    ) -> Option<(Vec2, Vec2)> {
-        self.projected_points(boxes, false)
-    }
-
-    /// The image-pixel bounds of the moved meshes' box corners at their poses, or with
-    /// `vertices` of the points [`HypothesisStage::bound_by_vertices`] kept for a mesh
-    /// (its corners where none were kept); None when one is behind the camera.
-    fn projected_points(
         &self,
         boxes: impl Iterator<Item = (Affine3A, usize)>,
         vertices: bool,
@@ -570,7 +582,7 @@ impl HypothesisStage {
     /// camera. Two image pixels of margin keep it conservative.
     fn screen_rect(&self, boxes: impl Iterator<Item = (Affine3A, usize)>, roi: Roi) -> [u32; 2] {
         let (tw, th) = roi.target_size();
-        let Some((lo, hi)) = self.projected_points(boxes, true) else {
+        let Some((lo, hi)) = self.projected_bounds(boxes, true) else {
             return [0, tw | (th << 16)];
         };
         let (step, half) = (roi.step as f32, (roi.step / 2) as f32);
@@ -584,6 +596,46 @@ impl HypothesisStage {
         let (x0, y0) = (first(lo.x, roi.x, tw), first(lo.y, roi.y, th));
         let (x1, y1) = (end(hi.x, roi.x, tw), end(hi.y, roi.y, th));
         [x0 | (y0 << 16), x1 | (y1 << 16)]
+    }
+
+    /// The moved instances' records of K hypotheses (`set_hypotheses`' poses and meshes),
+    /// each with its hypothesis's screen rectangle in its pad, and those rectangles.
+    fn moved_records(
+        &self,
+        world_from_object: &[Affine3A],
+        meshes: Option<&[usize]>,
+        roi: Roi,
+    ) -> Result<(Vec<GpuInstance>, Vec<[u32; 2]>), RenderError> {
+        let m = self.moved.len();
+        let mut records = Vec::with_capacity(world_from_object.len());
+        for (n, pose) in world_from_object.iter().enumerate() {
+            let (base, material, dielectric) = &self.moved[n % m];
+            let mut inst = base.clone();
+            inst.world_from_object = *pose;
+            if let Some(ms) = meshes {
+                inst.mesh = ms[n];
+            }
+            records.push(gpu_instance(
+                &inst,
+                &self.mesh_bounds,
+                *material,
+                *dielectric,
+            )?);
+        }
+        let mut rects = Vec::with_capacity(records.len() / m);
+        for (h, hypothesis) in records.chunks_mut(m).enumerate() {
+            let poses = &world_from_object[h * m..(h + 1) * m];
+            let boxes = poses
+                .iter()
+                .zip(hypothesis.iter())
+                .map(|(p, r)| (*p, r.mesh as usize));
+            let rect = self.screen_rect(boxes, roi);
+            for r in hypothesis {
+                r.pad = rect;
+            }
+            rects.push(rect);
+        }
+        Ok((records, rects))
     }
 
     /// Sets K hypotheses: `world_from_object` holds K x M poses of the moved instances
@@ -610,34 +662,7 @@ impl HypothesisStage {
         }
         let count = (world_from_object.len() / m) as u32;
         self.cull_for_step(gpu, world_from_object, meshes.is_some());
-        let mut records = Vec::with_capacity(world_from_object.len());
-        for (n, pose) in world_from_object.iter().enumerate() {
-            let (base, material, dielectric) = &self.moved[n % m];
-            let mut inst = base.clone();
-            inst.world_from_object = *pose;
-            if let Some(ms) = meshes {
-                inst.mesh = ms[n];
-            }
-            records.push(gpu_instance(
-                &inst,
-                &self.mesh_bounds,
-                *material,
-                *dielectric,
-            )?);
-        }
-        let mut rects = Vec::with_capacity(count as usize);
-        for (h, hypothesis) in records.chunks_mut(m).enumerate() {
-            let poses = &world_from_object[h * m..(h + 1) * m];
-            let boxes = poses
-                .iter()
-                .zip(hypothesis.iter())
-                .map(|(p, r)| (*p, r.mesh as usize));
-            let rect = self.screen_rect(boxes, roi);
-            for r in hypothesis {
-                r.pad = rect;
-            }
-            rects.push(rect);
-        }
+        let (records, rects) = self.moved_records(world_from_object, meshes, roi)?;
         let same = self
             .buffers
             .as_ref()
@@ -657,18 +682,7 @@ impl HypothesisStage {
         b.moved
             .write(gpu, bytemuck::cast_slice::<GpuInstance, u32>(&records));
         if let Some(f) = &mut b.fused {
-            let mut entries = block_entries(&rects);
-            let max = gpu.limits.max_compute_workgroups_per_dimension;
-            let grid = entry_grid(entries.len() as u32, max).ok_or_else(|| {
-                RenderError::Input(format!(
-                    "{} blocks of hypothesis pixels are more workgroups than this device dispatches ({max} x {max}): give fewer hypotheses or a smaller region",
-                    entries.len()
-                ))
-            })?;
-            entries.resize((grid.0 * grid.1) as usize, [NO_ENTRY; 2]);
-            gpu.queue
-                .write_buffer(&f.tile_list, 0, bytemuck::cast_slice(&entries));
-            f.grid = grid;
+            f.write_work_list(gpu, &rects)?;
         }
         if let Some(r) = &mut b.raster {
             r.runs.clear();
@@ -721,28 +735,10 @@ impl HypothesisStage {
         let scores = gpu.buffer("scores", score_bytes, U::STORAGE | U::COPY_SRC);
         let staging = gpu.buffer("scores readback", score_bytes, U::MAP_READ | U::COPY_DST);
         let mut per = images_per_dispatch(gpu, roi)?;
-        if self.method == HypothesisRender::Raster && kernels.raster.is_none() {
-            return Err(RenderError::Input(format!(
-                "{NO_RASTER} ({})",
-                gpu.describe()
-            )));
+        let raster = self.raster_buffers(gpu, kernels, count, roi, per)?;
+        if let Some(r) = &raster {
+            per = r.layout.per_chunk;
         }
-        let raster = if self.method == HypothesisRender::Raster {
-            let layout = AtlasLayout::new(gpu, roi, count, per)?;
-            per = layout.per_chunk;
-            Some(RasterBuffers {
-                layout,
-                atlas: RasterAtlas::new(gpu, &layout),
-                poses: TexelTexture::writable(
-                    gpu,
-                    "raster poses",
-                    n * m * (size_of::<GpuRasterPose>() / 16) as u64,
-                )?,
-                runs: Vec::new(),
-            })
-        } else {
-            None
-        };
         let shared = ChunkInputs {
             moved: &moved,
             counts: &counts,
@@ -783,43 +779,7 @@ impl HypothesisStage {
             &chunks[0].targets.depth,
             &shared,
         );
-        // The work list holds every block of every hypothesis at most, and the grid's
-        // padding; where that does not fit one binding, the separate kernels run.
-        let (tw, th) = roi.target_size();
-        let entries = n * (tw.div_ceil(BLOCK.0) * th.div_ceil(BLOCK.1)) as u64;
-        let padding = entries.div_ceil(gpu.limits.max_compute_workgroups_per_dimension as u64);
-        let list_bytes = (entries + padding).max(1) * 8;
-        let fused = kernels
-            .hypothesis_scores
-            .as_ref()
-            .zip(self.background.as_ref())
-            .filter(|_| list_bytes <= gpu.max_storage_binding())
-            .map(|((_, layout), background)| {
-                let tile_list = gpu.buffer(
-                    "render_and_score tile list",
-                    list_bytes,
-                    U::STORAGE | U::COPY_DST,
-                );
-                let group = bind_texels(
-                    gpu,
-                    layout,
-                    "render_and_score",
-                    &[
-                        (1, &self.library.0),
-                        (2, &self.library.1),
-                        (3, &self.library.2),
-                        (6, &self.static_layer.views),
-                        (13, &moved),
-                        (BACKGROUND_TEXELS, background),
-                    ],
-                    &[(0, &all_frame), (15, &counts), (TILE_LIST, &tile_list)],
-                );
-                FusedBuffers {
-                    group,
-                    tile_list,
-                    grid: (0, 0),
-                }
-            });
+        let fused = self.fused_buffers(gpu, kernels, count, roi, &all_frame, &shared);
         Ok(HypothesisBuffers {
             count,
             max_triangles: 0,
@@ -834,6 +794,81 @@ impl HypothesisStage {
             scores,
             staging,
             raster,
+        })
+    }
+
+    /// The raster path's atlas and poses where the method is the rasteriser, sharing
+    /// `per` hypotheses per chunk at most; refused where the adapter cannot draw them.
+    fn raster_buffers(
+        &self,
+        gpu: &GpuContext,
+        kernels: &GeometryKernels,
+        count: u32,
+        roi: Roi,
+        per: u32,
+    ) -> Result<Option<RasterBuffers>, RenderError> {
+        if self.method != HypothesisRender::Raster {
+            return Ok(None);
+        }
+        if kernels.raster.is_none() {
+            return Err(RenderError::Input(format!(
+                "{NO_RASTER} ({})",
+                gpu.describe()
+            )));
+        }
+        let layout = AtlasLayout::new(gpu, roi, count, per)?;
+        let poses =
+            count as u64 * self.moved.len() as u64 * (size_of::<GpuRasterPose>() / 16) as u64;
+        Ok(Some(RasterBuffers {
+            layout,
+            atlas: RasterAtlas::new(gpu, &layout),
+            poses: TexelTexture::writable(gpu, "raster poses", poses)?,
+            runs: Vec::new(),
+        }))
+    }
+
+    /// render_and_score's work list and bind group over all `count` hypotheses (`frame`
+    /// their uniform), where the device has that kernel. The list holds every block of
+    /// every hypothesis at most, and the grid's padding; where that does not fit one
+    /// binding there are none, and the separate kernels run.
+    fn fused_buffers(
+        &self,
+        gpu: &GpuContext,
+        kernels: &GeometryKernels,
+        count: u32,
+        roi: Roi,
+        frame: &wgpu::Buffer,
+        shared: &ChunkInputs,
+    ) -> Option<FusedBuffers> {
+        let (tw, th) = roi.target_size();
+        let entries = count as u64 * (tw.div_ceil(BLOCK.0) * th.div_ceil(BLOCK.1)) as u64;
+        let padding = entries.div_ceil(gpu.limits.max_compute_workgroups_per_dimension as u64);
+        let list_bytes = (entries + padding).max(1) * 8;
+        let ((_, layout), background) = kernels
+            .hypothesis_scores
+            .as_ref()
+            .zip(self.background.as_ref())
+            .filter(|_| list_bytes <= gpu.max_storage_binding())?;
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let tile_list = gpu.buffer("render_and_score tile list", list_bytes, usage);
+        let group = bind_texels(
+            gpu,
+            layout,
+            "render_and_score",
+            &[
+                (1, &self.library.0),
+                (2, &self.library.1),
+                (3, &self.library.2),
+                (6, &self.static_layer.views),
+                (13, shared.moved),
+                (BACKGROUND_TEXELS, background),
+            ],
+            &[(0, frame), (15, shared.counts), (TILE_LIST, &tile_list)],
+        );
+        Some(FusedBuffers {
+            group,
+            tile_list,
+            grid: (0, 0),
         })
     }
 
@@ -983,15 +1018,8 @@ impl HypothesisStage {
                     &draws,
                     encoder,
                 );
-
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("compose_raster"),
-                    timestamp_writes: None,
-                });
-                let (x, y) = tile_groups(frame);
-                pass.set_pipeline(&kr.compose);
-                pass.set_bind_group(0, compose, &[]);
-                pass.dispatch_workgroups(x, y, 1);
+                let groups = tile_groups(frame);
+                dispatch_once(encoder, "compose_raster", &kr.compose, compose, groups);
             }
             return Ok(());
         }
@@ -1117,13 +1145,7 @@ impl HypothesisStage {
         ))?;
         encoder.copy_buffer_to_buffer(&b.background_counts, 0, &b.counts, 0, b.counts.size());
         if f.grid.0 > 0 {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("render_and_score"),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &f.group, &[]);
-            pass.dispatch_workgroups(f.grid.0, f.grid.1, 1);
+            dispatch_once(encoder, "render_and_score", pipeline, &f.group, f.grid);
         }
         Ok(())
     }
@@ -1134,15 +1156,8 @@ impl HypothesisStage {
         kernels: &GeometryKernels,
         encoder: &mut wgpu::CommandEncoder,
     ) {
-        {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("finish_scores"),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(&kernels.finish);
-            pass.set_bind_group(0, &b.finish, &[]);
-            pass.dispatch_workgroups(b.finish_groups, 1, 1);
-        }
+        let groups = (b.finish_groups, 1);
+        dispatch_once(encoder, "finish_scores", &kernels.finish, &b.finish, groups);
         encoder.copy_buffer_to_buffer(&b.scores, 0, &b.staging, 0, b.scores.size());
     }
 
@@ -1231,6 +1246,23 @@ pub fn motion_error(motion: Affine3A, centre: Vec3) -> (f32, f32) {
     let angle = 2.0 * q.w.abs().min(1.0).acos();
     let moved = motion.transform_point3(centre);
     (angle.to_degrees(), (moved - centre).length())
+}
+
+/// One compute pass of one dispatch of `pipeline` over `groups` (x, y) workgroups.
+fn dispatch_once(
+    encoder: &mut wgpu::CommandEncoder,
+    label: &str,
+    pipeline: &wgpu::ComputePipeline,
+    group: &wgpu::BindGroup,
+    (x, y): (u32, u32),
+) {
+    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some(label),
+        timestamp_writes: None,
+    });
+    pass.set_pipeline(pipeline);
+    pass.set_bind_group(0, group, &[]);
+    pass.dispatch_workgroups(x, y, 1);
 }
 
 /// `particle` without its instances `moved` (the static layer's scene), and per moved
