@@ -10,9 +10,22 @@ struct Ray {
 fn intersect_aabb(origin: vec3f, inv_dir: vec3f, lo: vec3f, hi: vec3f, t_max: f32) -> f32 {
     let t0 = (lo - origin) * inv_dir;
     let t1 = (hi - origin) * inv_dir;
-    let near = max(max(min(t0.x, t1.x), min(t0.y, t1.y)), max(min(t0.z, t1.z), 0.0));
-    let far = min(min(max(t0.x, t1.x), max(t0.y, t1.y)), min(max(t0.z, t1.z), t_max));
+    let first = t0 < t1;
+    let a = select(t1, t0, first);
+    let b = select(t0, t1, first);
+    let near = later(later(a.x, a.y), later(a.z, 0.0));
+    let far = sooner(sooner(b.x, b.y), sooner(b.z, t_max));
     return select(-1.0, near, near <= far);
+}
+
+// max and min by select: a SIMD driver's min and max also handle NaN, which a slab
+// test never makes (safe_inverse keeps directions finite).
+fn later(a: f32, b: f32) -> f32 {
+    return select(b, a, a > b);
+}
+
+fn sooner(a: f32, b: f32) -> f32 {
+    return select(b, a, a < b);
 }
 
 // Moller-Trumbore; returns (t, u, v) with t < 0 for a miss. Both faces are hit. No

@@ -8,8 +8,8 @@
 @group(0) @binding(9) var<storage, read_write> normal_out: array<u32>;
 
 @compute @workgroup_size(8, 8)
-fn render_geometry(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_id) lid: vec3u) {
-    let t = tile_pixel(frame, wid, lid);
+fn render_geometry(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_index) l: u32) {
+    let t = tile_pixel(frame, wid, block_lane(l));
     if t.x >= frame.roi_width || t.y >= frame.roi_height || t.z >= frame.image_count {
         return;
     }
@@ -18,13 +18,10 @@ fn render_geometry(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_
     let ray = camera_ray(view, vec2f(px) + 0.5);
     let h = intersect_view(view, ray, 3.4e38, false);
     let out = target_index(frame, t.z, t.x, t.y);
-    if h.instance == NO_HIT {
-        depth_out[out] = 0.0;
-        instance_out[out] = 0u;
-        normal_out[out] = 0u;
-    } else {
-        depth_out[out] = h.t;
-        instance_out[out] = instance_output_id(h.instance);
-        normal_out[out] = pack_normal(geometric_normal(h));
-    }
+    // One store per target, not one per branch: a SIMD driver stores lane by lane, and
+    // runs both branches of an if.
+    let hit = h.instance != NO_HIT;
+    depth_out[out] = select(0.0, h.t, hit);
+    instance_out[out] = select(0u, instance_output_id(h.instance), hit);
+    normal_out[out] = select(0u, pack_normal(geometric_normal(h)), hit);
 }

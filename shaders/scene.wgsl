@@ -191,7 +191,9 @@ fn camera_ray(view: View, px: vec2f) -> Ray {
 // needs no stack: private arrays become per-lane gathers and scatters on SIMD drivers.
 fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, Hit>) {
     let inv_dir = safe_inverse(ray.dir);
-    var i = 0u;
+    // The root's box is the instance's, which the ray has entered: start at its first
+    // child (a lone leaf is its own root).
+    var i = select(0u, 1u, mesh.node_count > 1u);
     loop {
         // On to the next entered leaf, or past the last node. The lanes that find one
         // wait for the others, and then test their leaves' triangles together: a SIMD
@@ -228,100 +230,40 @@ fn traverse_mesh(ray: Ray, mesh: MeshRecord, instance: u32, best: ptr<function, 
     }
 }
 
-// Entry distance of the ray into instance i's box (`leaf_entry` when the box is its
-// leaf's, just entered), or -1 when it misses or a shadow ray skips the instance.
-fn instance_entry(ray: Ray, inv_dir: vec3f, i: u32, leaf_entry: f32, boxed: bool, skip_dielectrics: bool, t_max: f32) -> f32 {
-    // Every instance of a view is visible (`pack_scenes` leaves the others out), so only
-    // shadow rays read the flags.
-    if skip_dielectrics && (instance_texel(i, 5u).y & INSTANCE_DIELECTRIC) != 0u {
-        return -1.0;
-    }
-    if !boxed {
-        return leaf_entry;
-    }
-    return intersect_aabb(ray.origin, inv_dir, bitcast<vec3f>(instance_texel(i, 3u).xyz), bitcast<vec3f>(instance_texel(i, 4u).xyz), t_max);
-}
-
-// Instances whose boxes a ray entered, kept for after the top-level walk: the eight lanes
-// of a SIMD driver then walk their meshes together, where walking each when found ran
-// the mesh walk once per top-level step in which any lane found one. Slots, not an array
-// (private arrays become per-lane gathers); an empty slot has entry EMPTY.
-const PENDING: u32 = 4u;
-const EMPTY: f32 = 3.4e38;
-
-struct Pending {
-    t: vec4f,
-    i: vec4u,
-    count: u32,
-}
-
-fn pend(p: ptr<function, Pending>, t: f32, i: u32) {
-    let slot = vec4u(0u, 1u, 2u, 3u) == vec4u((*p).count);
-    (*p).t = select((*p).t, vec4f(t), slot);
-    (*p).i = select((*p).i, vec4u(i), slot);
-    (*p).count += 1u;
-}
-
-// Walks the pending instances' meshes nearest first, none whose box starts behind the
-// closest hit so far, and empties the slots.
-fn walk_pending(ray: Ray, p: ptr<function, Pending>, best: ptr<function, Hit>) {
-    for (var c = 0u; c < PENDING; c++) {
-        let t = (*p).t;
-        let near = min(min(t.x, t.y), min(t.z, t.w));
-        if near >= EMPTY || near >= (*best).t {
-            break;
-        }
-        // The first slot holding the nearest.
-        let x = t.x == near;
-        let y = !x && t.y == near;
-        let z = !x && !y && t.z == near;
-        let slot = vec4<bool>(x, y, z, !x && !y && !z);
-        let i = dot(select(vec4u(0u), (*p).i, slot), vec4u(1u));
-        (*p).t = select(t, vec4f(EMPTY), slot);
-        traverse_mesh(object_ray(instance_rows(i), ray), mesh_record(instance_texel(i, 3u).w), i, best);
-    }
-    (*p).t = vec4f(EMPTY);
-    (*p).count = 0u;
-}
-
-// Closest hit among the view's visible instances through its threaded top-level BVH;
-// skip_dielectrics serves shadow rays. The walk stops at a leaf that finds the pending
-// slots full, walks the pending meshes, and goes on from that leaf.
+// Closest hit among the view's visible instances through its threaded top-level BVH
+// (leaves of one instance, near child first for the view's eye); skip_dielectrics
+// serves shadow rays. Each lane goes on to the next instance whose box it enters, no
+// farther than its closest hit so far; the lanes that found one wait for the others,
+// and then all walk their meshes together: a SIMD driver that masks lanes instead of
+// branching would otherwise run a mesh walk in every top-level step.
 fn intersect_view(view: View, ray: Ray, t_max: f32, skip_dielectrics: bool) -> Hit {
     var best = Hit(t_max, 0.0, 0.0, NO_HIT, 0u);
     let inv_dir = safe_inverse(ray.dir);
-    var pending = Pending(vec4f(EMPTY), vec4u(0u), 0u);
     var i = 0u;
     loop {
-        var full = false;
+        var found = false;
+        var inst = 0u;
         loop {
-            if i >= view.tlas_count || full {
+            if i >= view.tlas_count {
                 break;
             }
             let node = texel_node(tlas_texels, view.tlas_offset + i);
-            let entry = intersect_aabb(ray.origin, inv_dir, node.lo, node.hi, best.t);
-            let enter = entry >= 0.0;
-            // A leaf that might not fit waits for the pending meshes.
-            full = enter && node.prim_count > 0u && pending.count + node.prim_count > PENDING;
-            if enter && node.prim_count > 0u && !full {
-                // A lone instance's box is the leaf's, just entered.
-                let boxed = node.prim_count > 1u;
-                for (var k = 0u; k < node.prim_count; k++) {
-                    let inst = view.instance_offset + node.first_index + k;
-                    let e = instance_entry(ray, inv_dir, inst, entry, boxed, skip_dielectrics, best.t);
-                    if e >= 0.0 {
-                        pend(&pending, e, inst);
-                    }
+            let enter = intersect_aabb(ray.origin, inv_dir, node.lo, node.hi, best.t) >= 0.0;
+            i = select(i + 1u, node.first_index, !enter && node.prim_count == 0u);
+            if enter && node.prim_count > 0u {
+                inst = view.instance_offset + node.first_index;
+                // Only shadow rays read the flags: every instance of a view is visible
+                // (`pack_scenes` leaves the others out).
+                if !(skip_dielectrics && (instance_texel(inst, 5u).y & INSTANCE_DIELECTRIC) != 0u) {
+                    found = true;
+                    break;
                 }
             }
-            if !full {
-                i = select(i + 1u, node.first_index, !enter && node.prim_count == 0u);
-            }
         }
-        walk_pending(ray, &pending, &best);
-        if !full {
+        if !found {
             break;
         }
+        traverse_mesh(object_ray(instance_rows(inst), ray), mesh_record(instance_texel(inst, 3u).w), inst, &best);
     }
     return best;
 }

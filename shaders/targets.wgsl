@@ -38,6 +38,14 @@ fn tile_pixel(f: TargetFrame, wid: vec3u, lid: vec3u) -> vec3u {
     return vec3u(i, j, wid.y);
 }
 
+// Position in its 8 x 8 tile of invocation l of a workgroup of 64: each eight
+// consecutive invocations (a SIMD driver's lanes) cover a 4 x 2 block, not a row, so
+// their rays are closer and walk more of the same nodes.
+fn block_lane(l: u32) -> vec3u {
+    let block = l >> 3u;
+    return vec3u((block & 1u) * 4u + (l & 3u), (block >> 1u) * 2u + ((l >> 2u) & 1u), 0u);
+}
+
 fn target_index(f: TargetFrame, n: u32, i: u32, j: u32) -> u32 {
     return (n * f.roi_height + j) * f.roi_width + i;
 }

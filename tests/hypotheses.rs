@@ -110,14 +110,14 @@ fn geometry_kernel_agrees_with_obvhs_cpu_traversal_and_the_tracer() {
     }
 }
 
-/// A lattice of 216 small bowls in front of the kitchen camera: most rays enter several
-/// bowls' boxes and miss the bowls inside, so the walk holds more instances than its
-/// pending slots (`PENDING` in `shaders/scene.wgsl`, 4) and must stop, walk them and go
-/// on. Asserts that this happens on many pixels, then that the hits are obvhs' hits.
+/// A lattice of 216 small bowls in front of the kitchen camera: many rays enter more
+/// than four bowls' boxes and miss the bowls inside, so the walk goes on from mesh to
+/// mesh through the top-level BVH, culling by the closest hit so far. Asserts that this
+/// happens on many pixels, then that the hits are obvhs' hits.
 #[test]
 fn a_dense_lattice_of_instances_gives_obvhs_first_hits() {
     use naivphys::render::batch::world_bounds;
-    use naivphys::render::tlas::PENDING_INSTANCES;
+    const CROWDED: usize = 4;
     let gpu = common::gpu();
     let kernels = GeometryKernels::new(gpu);
     let mut scene = kitchen_tabletop();
@@ -165,12 +165,12 @@ fn a_dense_lattice_of_instances_gives_obvhs_first_hits() {
                     t0.min(t1).max_element().max(0.0) <= t0.max(t1).min_element()
                 })
                 .count();
-            crowded += usize::from(entered > PENDING_INSTANCES);
+            crowded += usize::from(entered > CROWDED);
         }
     }
     assert!(
         crowded > (w * h / 20) as usize,
-        "only {crowded} rays enter more than {PENDING_INSTANCES} boxes"
+        "only {crowded} rays enter more than {CROWDED} boxes"
     );
     let ours = assert_agrees_with_obvhs(&kernels, &scene, (w, h));
     let hits = ours.instance.iter().filter(|&&i| i > 0).count();

@@ -257,19 +257,3 @@ fn geometry_stage_structs_match_wgsl_layouts() {
     );
     assert_eq!(naivphys::render::geometry::TILE, 8);
 }
-
-#[test]
-fn the_walk_holds_as_many_instances_as_the_host_builds_leaves_for() {
-    let m = module(&naivphys::render::geometry::geometry_source(
-        "render_geometry",
-    ));
-    let (_, c) = m
-        .constants
-        .iter()
-        .find(|(_, c)| c.name.as_deref() == Some("PENDING"))
-        .expect("PENDING in shaders/scene.wgsl");
-    let naga::Expression::Literal(naga::Literal::U32(n)) = m.global_expressions[c.init] else {
-        panic!("PENDING is a u32 literal");
-    };
-    assert_eq!(n as usize, naivphys::render::tlas::PENDING_INSTANCES);
-}

@@ -2,21 +2,17 @@
 //! the surface area heuristic, built on the host whenever poses change (a few
 //! microseconds for tens of instances). Nodes use the mesh BVH's layout
 //! ([`GpuBvhNode`]): an inner node's children are `first_index` and `first_index + 1`, a
-//! leaf covers instances `order[first_index .. first_index + prim_count]`. The GPU walks
+//! leaf is one instance, `order[first_index]` (`prim_count` 1). The GPU walks
 //! it threaded (no stack), near child first for the view's eye (`render/batch.rs`), so
 //! its depth bounds nothing; equal boxes still split evenly.
 
 use super::layout::GpuBvhNode;
 use glam::Vec3;
 
-/// Instances per leaf: two keeps the tree shallow without testing many boxes per leaf.
-const LEAF_SIZE: usize = 2;
-
-/// Instances whose boxes the GPU walk holds before it walks their meshes (`PENDING` in
-/// `shaders/scene.wgsl`). A leaf that does not fit waits until the held ones are walked,
-/// so a whole leaf must fit.
-pub const PENDING_INSTANCES: usize = 4;
-const _: () = assert!(LEAF_SIZE <= PENDING_INSTANCES);
+/// Instances per leaf: one, which the GPU walk takes a leaf's `first_index` to be
+/// (`intersect_view` in `shaders/scene.wgsl`), so that a leaf needs no loop over its
+/// instances: a SIMD driver runs such a loop at least once in every top-level step.
+const LEAF_SIZE: usize = 1;
 
 /// A view's top-level BVH: its nodes and the instance order its leaves index.
 #[derive(Clone, Debug, Default)]
@@ -144,7 +140,7 @@ mod tests {
 
     #[test]
     fn every_instance_is_in_exactly_one_leaf_inside_its_box() {
-        for n in [1usize, 2, 3, 8, 64, 512] {
+        for n in [1usize, 2, 3, 8, 64, 512, 4096] {
             let boxes = unit_boxes(n);
             let t = Tlas::build(&boxes);
             let mut seen = vec![0; n];
@@ -152,6 +148,7 @@ mod tests {
             while let Some(i) = stack.pop() {
                 let node = t.nodes[i];
                 if node.prim_count > 0 {
+                    assert_eq!(node.prim_count as usize, LEAF_SIZE, "n = {n}");
                     for k in node.first_index..node.first_index + node.prim_count {
                         let b = t.order[k as usize] as usize;
                         seen[b] += 1;
@@ -164,9 +161,12 @@ mod tests {
                 }
             }
             assert!(seen.iter().all(|&s| s == 1), "n = {n}: {seen:?}");
+            // The surface area heuristic does not balance the tree, but keeps it far
+            // from a chain.
             assert!(
-                t.depth() <= (n as f64).log2().ceil() as usize + 1,
-                "n = {n}"
+                t.depth() <= (n as f64).log2().ceil() as usize + 3,
+                "n = {n}: depth {}",
+                t.depth()
             );
         }
     }
