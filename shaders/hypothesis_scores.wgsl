@@ -21,8 +21,6 @@
 // dispatch grid; NO_ENTRY pads the grid's last row.
 @group(0) @binding(20) var<storage, read> tile_list: array<vec2u>;
 
-const NO_ENTRY: u32 = 0xffffffffu;
-
 const COUNTS: u32 = 8u;    // per hypothesis, as score.wgsl's
 
 fn unpack_fields(x: u32) -> vec4u {

@@ -7,10 +7,18 @@
 @group(0) @binding(8) var<storage, read_write> instance_out: array<u32>;
 @group(0) @binding(9) var<storage, read_write> normal_out: array<u32>;
 
+// One entry (image n of the dispatch, tile column | row << 16) per 8 x 8 tile that some
+// instance may cover (`covered_tiles`); the host clears the others. Indexed by the
+// workgroup's place in the 2-D dispatch grid; NO_ENTRY pads the grid's last row.
+@group(0) @binding(20) var<storage, read> tile_list: array<vec2u>;
+
 @compute @workgroup_size(8, 8)
-fn render_geometry(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_index) l: u32) {
-    let t = tile_pixel(frame, wid, block_lane(l));
-    if t.x >= frame.roi_width || t.y >= frame.roi_height || t.z >= frame.image_count {
+fn render_geometry(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) groups: vec3u,
+    @builtin(local_invocation_index) l: u32) {
+    let entry = tile_list[wid.y * groups.x + wid.x];
+    let lane = block_lane(l);
+    let t = vec3u((entry.y & 0xffffu) * TILE + lane.x, (entry.y >> 16u) * TILE + lane.y, entry.x);
+    if entry.x == NO_ENTRY || t.x >= frame.roi_width || t.y >= frame.roi_height || t.z >= frame.image_count {
         return;
     }
     let view = scene_view(frame.first_image + t.z);

@@ -23,6 +23,9 @@ struct TargetFrame {
 
 const TILE: u32 = 8u;
 
+// A work list's padding entry (`render/tile_list.rs`).
+const NO_ENTRY: u32 = 0xffffffffu;
+
 // Image pixel shown by target pixel (i, j).
 fn image_pixel(f: TargetFrame, i: u32, j: u32) -> vec2u {
     let half = f.step / 2u;

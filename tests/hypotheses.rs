@@ -213,6 +213,94 @@ fn a_region_of_interest_at_reduced_resolution_samples_the_full_frame() {
 }
 
 /// The kitchen's mug as the moved object, its base pose and world centre.
+/// The kitchen's mug alone, a box wholly behind the camera and, in a second scene, a
+/// plank that reaches from beside the camera to in front of it: render_geometry runs
+/// only the tiles `covered_tiles` lists and leaves the others background. Every pixel
+/// that obvhs' CPU traversal hits lies in a listed tile (full frame, and a region
+/// around the mug at half resolution); the plank lists every tile; and the GPU's
+/// images are obvhs' images.
+#[test]
+fn tiles_no_instance_covers_stay_background_and_miss_no_hit() {
+    use naivphys::render::geometry::{TILE, covered_tiles};
+    let gpu = common::gpu();
+    let kernels = GeometryKernels::new(gpu);
+    let mut scene = kitchen_tabletop();
+    let (i, _, centre) = mug(&scene);
+    let camera = scene.cameras[0].clone();
+    scene.instances = vec![scene.instances[i].clone()];
+    scene
+        .meshes
+        .push(naivphys::imagination::shapes::cuboid(Vec3::new(
+            0.3, 0.05, 0.4,
+        )));
+    let board = scene.meshes.len() - 1;
+    let behind = camera
+        .world_from_camera
+        .transform_point3a(glam::Vec3A::new(0.0, 0.0, -0.5));
+    let board_at = |name: &str, at: Vec3| naivphys::scene::Instance {
+        name: name.into(),
+        node: 7,
+        mesh: board,
+        material: 0,
+        world_from_object: Affine3A::from_rotation_translation(
+            camera.world_from_camera.to_scale_rotation_translation().1,
+            at,
+        ),
+    };
+    scene.instances.push(board_at("behind", behind.into()));
+    let (w, h) = (160, 120);
+    let library = MeshLibrary::build(&scene.meshes, &scene.textures);
+    let cpu = CpuLibrary::new(&library);
+    let particle = ParticleScene::from_scene(&scene, &camera);
+    let view = cpu.view(&particle, &bounds(&scene), w, h);
+    let k = camera.projection.intrinsics(w, h);
+    let mug_px = camera.world_from_camera.inverse().transform_point3(centre);
+    let around = glam::Vec2::new(
+        k.fx * mug_px.x / mug_px.z + k.cx,
+        k.fy * mug_px.y / mug_px.z + k.cy,
+    );
+    let roi = Roi {
+        step: 2,
+        ..Roi::around(around - 30.0, around + 30.0, 0, 1, w, h).unwrap()
+    };
+    for roi in [Roi::full(w, h), roi] {
+        let tiles = covered_tiles(&particle, &bounds(&scene), (w, h), roi);
+        let (tw, th) = roi.target_size();
+        let all = (tw.div_ceil(TILE) * th.div_ceil(TILE)) as usize;
+        assert!(
+            !tiles.is_empty() && tiles.len() < all,
+            "{} of {all} tiles listed",
+            tiles.len()
+        );
+        let mut hits = 0;
+        for j in 0..th {
+            for i in 0..tw {
+                let (x, y) = roi.image_pixel(i, j, w, h);
+                if cpu.trace_pixel(&view, x, y).1 > 0 {
+                    hits += 1;
+                    assert!(
+                        tiles.contains(&((i / TILE) | ((j / TILE) << 16))),
+                        "{roi:?}: target pixel ({i}, {j}) hits the mug in an unlisted tile"
+                    );
+                }
+            }
+        }
+        assert!(hits > 20, "{roi:?}: {hits} hits");
+    }
+    let ours = assert_agrees_with_obvhs(&kernels, &scene, (w, h));
+    assert!(ours.instance.iter().filter(|&&i| i == 0).count() > (w * h / 2) as usize);
+    // A plank from beside the camera into the view: its box crosses the camera's plane.
+    let beside = camera
+        .world_from_camera
+        .transform_point3a(glam::Vec3A::new(0.25, 0.0, 0.1));
+    scene.instances[1] = board_at("beside", beside.into());
+    let particle = ParticleScene::from_scene(&scene, &camera);
+    let tiles = covered_tiles(&particle, &bounds(&scene), (w, h), Roi::full(w, h));
+    assert_eq!(tiles.len(), (w.div_ceil(TILE) * h.div_ceil(TILE)) as usize);
+    let ours = assert_agrees_with_obvhs(&kernels, &scene, (w, h));
+    assert!(ours.instance.contains(&8), "the plank is in view");
+}
+
 fn mug(scene: &Scene) -> (usize, Affine3A, Vec3) {
     let i = scene
         .instances

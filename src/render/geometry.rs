@@ -10,8 +10,9 @@ use super::gpu::GpuContext;
 use super::layout::GpuTargetFrame;
 use super::mesh_library::{GpuMeshLibrary, TexelTexture};
 use super::raster::bind_with_textures;
+use super::tile_list::{NO_ENTRY, entry_grid};
 use super::tracer::{read_buffer, storage_entry};
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use wgpu::util::DeviceExt;
 
 /// Side of the square pixel tile one workgroup covers (WGSL `TILE`).
@@ -160,6 +161,94 @@ pub fn tile_groups(frame: &GpuTargetFrame) -> (u32, u32) {
     (tiles, frame.image_count)
 }
 
+/// The target pixels of `roi` whose rays may see image points between `lo` and `hi`
+/// (image pixels, continuous), as (x0 | y0 << 16, x1 | y1 << 16) with x1 and y1
+/// exclusive; a margin of two image pixels on each side covers rounding.
+pub fn target_rect(lo: Vec2, hi: Vec2, roi: Roi) -> [u32; 2] {
+    let (tw, th) = roi.target_size();
+    let (step, half) = (roi.step as f32, (roi.step / 2) as f32);
+    let first = |v: f32, o: u32, n: u32| {
+        (((v - 2.0 - o as f32 - half) / step).floor().max(0.0) as u32).min(n)
+    };
+    let end = |v: f32, o: u32, n: u32| {
+        (((v + 2.0 - o as f32 - half) / step).ceil().max(-1.0) as i64 + 1).clamp(0, n as i64) as u32
+    };
+    let (x0, y0) = (first(lo.x, roi.x, tw), first(lo.y, roi.y, th));
+    let (x1, y1) = (end(hi.x, roi.x, tw), end(hi.y, roi.y, th));
+    [x0 | (y0 << 16), x1 | (y1 << 16)]
+}
+
+/// The 8 x 8 tiles of `roi`'s targets that a visible instance of `scene` may cover, as
+/// column | row << 16, row by row: those its object box, projected through the scene's
+/// camera at `width` x `height`, overlaps; every tile where a box reaches from in front
+/// of the camera to within 1 mm of its plane, none for a box wholly behind it.
+///
+/// Why: render_geometry runs one workgroup per listed tile and the others stay
+/// background. A SIMD driver that masks lanes instead of branching (lavapipe) runs a
+/// workgroup whose rays all miss through the whole walk, every loop body at least once.
+pub fn covered_tiles(
+    scene: &ParticleScene,
+    mesh_bounds: &[(Vec3, Vec3)],
+    (width, height): (u32, u32),
+    roi: Roi,
+) -> Vec<u32> {
+    let (tw, th) = roi.target_size();
+    let (cols, rows) = (tw.div_ceil(TILE), th.div_ceil(TILE));
+    let mut covered = vec![false; (cols * rows) as usize];
+    let k = scene.camera.projection.intrinsics(width, height);
+    let camera_from_world = scene.camera.world_from_camera.inverse();
+    for (i, inst) in scene.instances.iter().enumerate() {
+        if !scene.visible.get(i).copied().unwrap_or(true) {
+            continue;
+        }
+        let Some(&(lo, hi)) = mesh_bounds.get(inst.mesh) else {
+            continue;
+        };
+        let camera_from_object = camera_from_world * inst.world_from_object;
+        let corners: Vec<Vec3> = (0..8)
+            .map(|c| {
+                camera_from_object.transform_point3(Vec3::new(
+                    if c & 1 == 0 { lo.x } else { hi.x },
+                    if c & 2 == 0 { lo.y } else { hi.y },
+                    if c & 4 == 0 { lo.z } else { hi.z },
+                ))
+            })
+            .collect();
+        let rect = if corners.iter().all(|q| q.z <= 0.0) {
+            continue;
+        } else if corners.iter().any(|q| q.z < 1e-3) {
+            [0, tw | (th << 16)]
+        } else {
+            let (mut plo, mut phi) = (Vec2::splat(f32::MAX), Vec2::splat(f32::MIN));
+            for q in &corners {
+                let p = Vec2::new(k.fx * q.x / q.z + k.cx, k.fy * q.y / q.z + k.cy);
+                plo = plo.min(p);
+                phi = phi.max(p);
+            }
+            target_rect(plo, phi, roi)
+        };
+        let (x0, y0, x1, y1) = (
+            rect[0] & 0xffff,
+            rect[0] >> 16,
+            rect[1] & 0xffff,
+            rect[1] >> 16,
+        );
+        if x1 <= x0 || y1 <= y0 {
+            continue;
+        }
+        for row in y0 / TILE..y1.div_ceil(TILE) {
+            for col in x0 / TILE..x1.div_ceil(TILE) {
+                covered[(row * cols + col) as usize] = true;
+            }
+        }
+    }
+    (0..rows)
+        .flat_map(|row| (0..cols).map(move |col| (col, row)))
+        .filter(|&(col, row)| covered[(row * cols + col) as usize])
+        .map(|(col, row)| col | (row << 16))
+        .collect()
+}
+
 /// Every pipeline of the geometry, hypothesis and score kernels, and their layouts.
 pub struct GeometryKernels {
     pub(crate) geometry: (wgpu::ComputePipeline, wgpu::BindGroupLayout),
@@ -291,8 +380,9 @@ pub(crate) const MOVED_TEXELS: u32 = 13;
 /// texture at this binding of render_and_score.
 pub(crate) const BACKGROUND_TEXELS: u32 = 18;
 
-/// A hypothesis stage's work list of (hypothesis, 4 x 2 block) entries (`render/tile_list.rs`):
-/// a storage buffer at this binding of render_and_score.
+/// A kernel's work list, a storage buffer at this binding: render_and_score's
+/// (hypothesis, 4 x 2 block) entries (`render/tile_list.rs`), render_geometry's
+/// (image, 8 x 8 tile) entries ([`covered_tiles`]).
 pub(crate) const TILE_LIST: u32 = 20;
 
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
@@ -312,7 +402,7 @@ impl GeometryKernels {
         let geometry = kernel(
             gpu,
             "render_geometry",
-            &[&SCENE_BINDINGS[..], &targets].concat(),
+            &[&SCENE_BINDINGS[..], &targets, &[(TILE_LIST, true)]].concat(),
             &["render_geometry"],
         );
         let hypothesis_bindings = [
@@ -554,6 +644,37 @@ pub fn images_per_dispatch(gpu: &GpuContext, roi: Roi) -> Result<u32, RenderErro
     Ok((gpu.max_storage_binding() / per_image).min(max_dim).max(1) as u32)
 }
 
+/// The work list of render_geometry for a chunk of images, given each image's covered
+/// tiles: the (image, tile) entries padded to their dispatch grid, the grid, and how
+/// many entries are real.
+fn tile_work_list(
+    gpu: &GpuContext,
+    covered: &[Vec<u32>],
+) -> Result<(wgpu::Buffer, (u32, u32), u32), RenderError> {
+    let mut entries: Vec<[u32; 2]> = covered
+        .iter()
+        .enumerate()
+        .flat_map(|(n, tiles)| tiles.iter().map(move |&tile| [n as u32, tile]))
+        .collect();
+    let listed = entries.len() as u32;
+    let max_dim = gpu.limits.max_compute_workgroups_per_dimension;
+    let grid = entry_grid(listed, max_dim).ok_or_else(|| {
+        RenderError::Input(format!(
+            "{listed} tiles to render exceed this device's grid of {max_dim} x {max_dim} workgroups"
+        ))
+    })?;
+    // A binding may not be empty.
+    entries.resize(((grid.0 * grid.1) as usize).max(1), [NO_ENTRY; 2]);
+    let list = gpu
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("render_geometry tiles"),
+            contents: bytemuck::cast_slice(&entries),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+    Ok((list, grid, listed))
+}
+
 /// A set of views of scenes over one library, uploaded once; each render records one
 /// `render_geometry` dispatch per chunk of views into the caller's encoder.
 pub struct GeometryBatch {
@@ -567,7 +688,9 @@ pub struct GeometryBatch {
     pub(crate) instances: TexelTexture,
     /// Their top-level BVHs (binding 5, 2 texels per node).
     pub(crate) tlas: TexelTexture,
-    binds: Vec<wgpu::BindGroup>,
+    /// Per chunk: its bind group, its work list's dispatch grid, and whether some tile
+    /// is not listed (its targets are cleared first).
+    chunks: Vec<(wgpu::BindGroup, (u32, u32), bool)>,
 }
 
 impl GeometryBatch {
@@ -593,8 +716,14 @@ impl GeometryBatch {
             TexelTexture::new(gpu, "instances", bytemuck::cast_slice(&packed.instances))?;
         let tlas = TexelTexture::new(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas))?;
         let per = images_per_dispatch(gpu, roi)?;
+        let (tw, th) = roi.target_size();
+        let all_tiles = tw.div_ceil(TILE) * th.div_ceil(TILE);
+        let covered: Vec<Vec<u32>> = scenes
+            .iter()
+            .map(|s| covered_tiles(s, mesh_bounds, (width, height), roi))
+            .collect();
         let mut targets = Vec::new();
-        let mut binds = Vec::new();
+        let mut chunks = Vec::new();
         let mut first = 0u32;
         while (first as usize) < scenes.len() {
             let count = per.min(scenes.len() as u32 - first);
@@ -607,7 +736,9 @@ impl GeometryBatch {
                     contents: bytemuck::bytes_of(&frame),
                     usage: wgpu::BufferUsages::UNIFORM,
                 });
-            binds.push(bind_texels(
+            let (list, grid, listed) =
+                tile_work_list(gpu, &covered[first as usize..][..count as usize])?;
+            let bind = bind_texels(
                 gpu,
                 &kernels.geometry.1,
                 "render_geometry",
@@ -624,8 +755,10 @@ impl GeometryBatch {
                     (7, &t.depth),
                     (8, &t.instance),
                     (9, &t.normal),
+                    (TILE_LIST, &list),
                 ],
-            ));
+            );
+            chunks.push((bind, grid, listed < count * all_tiles));
             targets.push(t);
             first += count;
         }
@@ -635,21 +768,30 @@ impl GeometryBatch {
             views,
             instances,
             tlas,
-            binds,
+            chunks,
         })
     }
 
-    /// Records the render of every view into `encoder`.
+    /// Records the render of every view into `encoder`: the targets of tiles no
+    /// instance covers are cleared (background), the others rendered.
     pub fn record(&self, kernels: &GeometryKernels, encoder: &mut wgpu::CommandEncoder) {
+        for (t, (_, _, partial)) in self.targets.iter().zip(&self.chunks) {
+            if *partial {
+                for b in [&t.depth, &t.instance, &t.normal] {
+                    encoder.clear_buffer(b, 0, None);
+                }
+            }
+        }
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("render_geometry"),
             timestamp_writes: None,
         });
         pass.set_pipeline(&kernels.geometry.0);
-        for (t, b) in self.targets.iter().zip(&self.binds) {
-            let (x, y) = tile_groups(&t.frame);
-            pass.set_bind_group(0, b, &[]);
-            pass.dispatch_workgroups(x, y, 1);
+        for (b, (x, y), _) in &self.chunks {
+            if *x > 0 {
+                pass.set_bind_group(0, b, &[]);
+                pass.dispatch_workgroups(*x, *y, 1);
+            }
         }
     }
 

@@ -13,7 +13,7 @@ use super::RenderError;
 use super::batch::{ParticleScene, gpu_instance};
 use super::geometry::{
     BACKGROUND_TEXELS, GeometryBatch, GeometryKernels, GeometryTargets, Roi, TILE_LIST, bind,
-    bind_texels, images_per_dispatch, target_frame, tile_groups,
+    bind_texels, images_per_dispatch, target_frame, target_rect, tile_groups,
 };
 use super::gpu::GpuContext;
 
@@ -585,17 +585,7 @@ impl HypothesisStage {
         let Some((lo, hi)) = self.projected_bounds(boxes, true) else {
             return [0, tw | (th << 16)];
         };
-        let (step, half) = (roi.step as f32, (roi.step / 2) as f32);
-        let first = |v: f32, o: u32, n: u32| {
-            (((v - 2.0 - o as f32 - half) / step).floor().max(0.0) as u32).min(n)
-        };
-        let end = |v: f32, o: u32, n: u32| {
-            (((v + 2.0 - o as f32 - half) / step).ceil().max(-1.0) as i64 + 1).clamp(0, n as i64)
-                as u32
-        };
-        let (x0, y0) = (first(lo.x, roi.x, tw), first(lo.y, roi.y, th));
-        let (x1, y1) = (end(hi.x, roi.x, tw), end(hi.y, roi.y, th));
-        [x0 | (y0 << 16), x1 | (y1 << 16)]
+        target_rect(lo, hi, roi)
     }
 
     /// The moved instances' records of K hypotheses (`set_hypotheses`' poses and meshes),
