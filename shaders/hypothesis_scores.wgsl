@@ -18,8 +18,8 @@
 @group(0) @binding(18) var background_texels: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(15) var<storage, read_write> counts: array<atomic<u32>>;
 // (hypothesis, block column | block row << 16) per workgroup, row-major over the
-// dispatch grid; NO_ENTRY pads the grid's last row.
-@group(0) @binding(20) var<storage, read> tile_list: array<vec2u>;
+// dispatch grid, two per texel (`work_entry`); NO_ENTRY pads the grid's last row.
+@group(0) @binding(31) var tile_texels: texture_storage_2d<rgba32uint, read>;
 
 const COUNTS: u32 = 8u;    // per hypothesis, as score.wgsl's
 
@@ -33,7 +33,7 @@ fn unpack_fields(x: u32) -> vec4u {
 @compute @workgroup_size(8)
 fn render_and_score(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) groups: vec3u,
     @builtin(local_invocation_index) li: u32, @builtin(subgroup_invocation_id) lane: u32) {
-    let entry = tile_list[wid.y * groups.x + wid.x];
+    let entry = work_entry(tile_texels, wid.y * groups.x + wid.x);
     if entry.x == NO_ENTRY {
         return;
     }

@@ -8,14 +8,15 @@
 @group(0) @binding(9) var<storage, read_write> normal_out: array<u32>;
 
 // One entry (image n of the dispatch, tile column | row << 16) per 8 x 8 tile that some
-// instance may cover (`covered_tiles`); the host clears the others. Indexed by the
-// workgroup's place in the 2-D dispatch grid; NO_ENTRY pads the grid's last row.
-@group(0) @binding(20) var<storage, read> tile_list: array<vec2u>;
+// instance may cover (`covered_tiles`), two per texel (`work_entry`); the host clears the
+// other tiles. Indexed by the workgroup's place in the 2-D dispatch grid; NO_ENTRY pads
+// the grid's last row.
+@group(0) @binding(31) var tile_texels: texture_storage_2d<rgba32uint, read>;
 
 @compute @workgroup_size(8, 8)
 fn render_geometry(@builtin(workgroup_id) wid: vec3u, @builtin(num_workgroups) groups: vec3u,
     @builtin(local_invocation_index) l: u32) {
-    let entry = tile_list[wid.y * groups.x + wid.x];
+    let entry = work_entry(tile_texels, wid.y * groups.x + wid.x);
     let lane = block_lane(l);
     let t = vec3u((entry.y & 0xffffu) * TILE + lane.x, (entry.y >> 16u) * TILE + lane.y, entry.x);
     if entry.x == NO_ENTRY || t.x >= frame.roi_width || t.y >= frame.roi_height || t.z >= frame.image_count {

@@ -26,6 +26,14 @@ const TILE: u32 = 8u;
 // A work list's padding entry (`render/tile_list.rs`).
 const NO_ENTRY: u32 = 0xffffffffu;
 
+// Entry k of a work list of (u32, u32) entries stored two per texel: a texel texture,
+// not a storage buffer, which lavapipe loads lane by lane, storing each lane's word and
+// reloading the vector (8 % of a geometry render).
+fn work_entry(list: texture_storage_2d<rgba32uint, read>, k: u32) -> vec2u {
+    let pair = library_texel(list, k >> 1u);
+    return select(pair.xy, pair.zw, (k & 1u) == 1u);
+}
+
 // Image pixel shown by target pixel (i, j).
 fn image_pixel(f: TargetFrame, i: u32, j: u32) -> vec2u {
     let half = f.step / 2u;

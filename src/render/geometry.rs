@@ -306,7 +306,8 @@ fn kernel_with_uniform<U>(
 ) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
     let mut layout_entries = vec![uniform_entry(std::mem::size_of::<U>())];
     layout_entries.extend(entries.iter().map(|&(b, ro)| {
-        if SCENE_TEXELS.contains(&b) || b == MOVED_TEXELS || b == BACKGROUND_TEXELS {
+        if SCENE_TEXELS.contains(&b) || [MOVED_TEXELS, BACKGROUND_TEXELS, TILE_TEXELS].contains(&b)
+        {
             TexelTexture::layout_entry(b)
         } else {
             storage_entry(b, ro)
@@ -380,10 +381,12 @@ pub(crate) const MOVED_TEXELS: u32 = 13;
 /// texture at this binding of render_and_score.
 pub(crate) const BACKGROUND_TEXELS: u32 = 18;
 
-/// A kernel's work list, a storage buffer at this binding: render_and_score's
-/// (hypothesis, 4 x 2 block) entries (`render/tile_list.rs`), render_geometry's
-/// (image, 8 x 8 tile) entries ([`covered_tiles`]).
-pub(crate) const TILE_LIST: u32 = 20;
+/// A kernel's work list, two (u32, u32) entries per texel (WGSL `work_entry`): a texel
+/// texture at this binding, not a storage buffer, which lavapipe loads lane by lane
+/// (8 % of a geometry render). render_geometry's entries are (image, 8 x 8 tile)
+/// ([`covered_tiles`]), render_and_score's (hypothesis, 4 x 2 block)
+/// (`render/tile_list.rs`).
+pub(crate) const TILE_TEXELS: u32 = 31;
 
 /// Library and view bindings 1..6 (read-only) shared by the geometry kernels.
 const SCENE_BINDINGS: [(u32, bool); 6] = [
@@ -402,7 +405,7 @@ impl GeometryKernels {
         let geometry = kernel(
             gpu,
             "render_geometry",
-            &[&SCENE_BINDINGS[..], &targets, &[(TILE_LIST, true)]].concat(),
+            &[&SCENE_BINDINGS[..], &targets, &[(TILE_TEXELS, true)]].concat(),
             &["render_geometry"],
         );
         let hypothesis_bindings = [
@@ -435,7 +438,7 @@ impl GeometryKernels {
                         (MOVED_TEXELS, true),
                         (15, false),
                         (BACKGROUND_TEXELS, true),
-                        (TILE_LIST, true),
+                        (TILE_TEXELS, true),
                     ],
                     &["render_and_score"],
                 );
@@ -650,7 +653,7 @@ pub fn images_per_dispatch(gpu: &GpuContext, roi: Roi) -> Result<u32, RenderErro
 fn tile_work_list(
     gpu: &GpuContext,
     covered: &[Vec<u32>],
-) -> Result<(wgpu::Buffer, (u32, u32), u32), RenderError> {
+) -> Result<(TexelTexture, (u32, u32), u32), RenderError> {
     let mut entries: Vec<[u32; 2]> = covered
         .iter()
         .enumerate()
@@ -663,15 +666,12 @@ fn tile_work_list(
             "{listed} tiles to render exceed this device's grid of {max_dim} x {max_dim} workgroups"
         ))
     })?;
-    // A binding may not be empty.
-    entries.resize(((grid.0 * grid.1) as usize).max(1), [NO_ENTRY; 2]);
-    let list = gpu
-        .device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("render_geometry tiles"),
-            contents: bytemuck::cast_slice(&entries),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
+    // Whole texels, and never an empty texture.
+    entries.resize(
+        ((grid.0 * grid.1) as usize).max(1).next_multiple_of(2),
+        [NO_ENTRY; 2],
+    );
+    let list = TexelTexture::new(gpu, "render_geometry tiles", bytemuck::cast_slice(&entries))?;
     Ok((list, grid, listed))
 }
 
@@ -749,13 +749,13 @@ impl GeometryBatch {
                     (4, &instances),
                     (5, &tlas),
                     (6, &views),
+                    (TILE_TEXELS, &list),
                 ],
                 &[
                     (0, &uniform),
                     (7, &t.depth),
                     (8, &t.instance),
                     (9, &t.normal),
-                    (TILE_LIST, &list),
                 ],
             );
             chunks.push((bind, grid, listed < count * all_tiles));

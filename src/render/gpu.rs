@@ -19,7 +19,9 @@ pub enum GpuError {
 pub const TEXEL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Uint;
 
 /// Most read-only storage textures one shader stage binds: the six of the scene
-/// (`SCENE_TEXELS`) and a hypothesis stage's moved instances.
+/// (`SCENE_TEXELS`) and one more (a hypothesis stage's moved instances, or
+/// render_geometry's work list); render_and_score binds four of the scene's, the moved
+/// instances, the background and its work list.
 pub const TEXEL_TEXTURES_PER_STAGE: u32 = super::geometry::SCENE_TEXELS.len() as u32 + 1;
 
 /// Whether a device with `limits` and these format features of [`TEXEL_FORMAT`] can run

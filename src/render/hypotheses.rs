@@ -12,7 +12,7 @@
 use super::RenderError;
 use super::batch::{ParticleScene, gpu_instance};
 use super::geometry::{
-    BACKGROUND_TEXELS, GeometryBatch, GeometryKernels, GeometryTargets, Roi, TILE_LIST, bind,
+    BACKGROUND_TEXELS, GeometryBatch, GeometryKernels, GeometryTargets, Roi, TILE_TEXELS, bind,
     bind_texels, images_per_dispatch, target_frame, target_rect, tile_groups,
 };
 use super::gpu::GpuContext;
@@ -113,7 +113,7 @@ struct HypothesisBuffers {
 
 struct FusedBuffers {
     group: wgpu::BindGroup,
-    tile_list: wgpu::Buffer,
+    tile_list: TexelTexture,
     grid: (u32, u32),
 }
 
@@ -129,9 +129,11 @@ impl FusedBuffers {
                 entries.len()
             ))
         })?;
-        entries.resize((grid.0 * grid.1) as usize, [NO_ENTRY; 2]);
-        gpu.queue
-            .write_buffer(&self.tile_list, 0, bytemuck::cast_slice(&entries));
+        entries.resize(
+            ((grid.0 * grid.1) as usize).next_multiple_of(2),
+            [NO_ENTRY; 2],
+        );
+        self.tile_list.write(gpu, bytemuck::cast_slice(&entries));
         self.grid = grid;
         Ok(())
     }
@@ -833,14 +835,12 @@ impl HypothesisStage {
         let (tw, th) = roi.target_size();
         let entries = count as u64 * (tw.div_ceil(BLOCK.0) * th.div_ceil(BLOCK.1)) as u64;
         let padding = entries.div_ceil(gpu.limits.max_compute_workgroups_per_dimension as u64);
-        let list_bytes = (entries + padding).max(1) * 8;
         let ((_, layout), background) = kernels
             .hypothesis_scores
             .as_ref()
-            .zip(self.background.as_ref())
-            .filter(|_| list_bytes <= gpu.max_storage_binding())?;
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        let tile_list = gpu.buffer("render_and_score tile list", list_bytes, usage);
+            .zip(self.background.as_ref())?;
+        let texels = (entries + padding).max(1).div_ceil(2);
+        let tile_list = TexelTexture::writable(gpu, "render_and_score tile list", texels).ok()?;
         let group = bind_texels(
             gpu,
             layout,
@@ -852,8 +852,9 @@ impl HypothesisStage {
                 (6, &self.static_layer.views),
                 (13, shared.moved),
                 (BACKGROUND_TEXELS, background),
+                (TILE_TEXELS, &tile_list),
             ],
-            &[(0, frame), (15, shared.counts), (TILE_LIST, &tile_list)],
+            &[(0, frame), (15, shared.counts)],
         );
         Some(FusedBuffers {
             group,
