@@ -14,9 +14,11 @@ struct Frame {
     pixels_per_scene: u32,
     groups_x: u32,         // workgroups along x of the 2-D dispatch
     sample_index: u32,     // which stratum this pass traces, 0 .. spp_side^2 - 1
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
+    // Target pixel (i, j) shows image pixel (roi_x + i roi_step + roi_step / 2, and so
+    // in y), as targets.wgsl's image_pixel; width and height count target pixels.
+    roi_x: u32,
+    roi_y: u32,
+    roi_step: u32,
     background: vec4f,
     light_dir: vec4f,      // world direction towards the light, w = irradiance
     ambient: vec4f,
@@ -220,8 +222,9 @@ fn render_batch(@builtin(workgroup_id) wid: vec3u, @builtin(local_invocation_ind
         secondary_rays = 0u;
         let scene = index / frame.pixels_per_scene;
         let pixel = index % frame.pixels_per_scene;
-        let x = pixel % frame.width;
-        let y = pixel / frame.width;
+        let half = frame.roi_step / 2u;
+        let x = frame.roi_x + (pixel % frame.width) * frame.roi_step + half;
+        let y = frame.roi_y + (pixel / frame.width) * frame.roi_step + half;
         let view = scene_view(scene);
         let n = frame.spp_side;
         let s = frame.sample_index;

@@ -5,7 +5,9 @@ mod common;
 
 use glam::{Affine3A, Quat, Vec3};
 use naivphys::imagination::demo_scenes::kitchen_tabletop;
-use naivphys::render::{ParticleScene, RenderSettings, SceneRenderer, Tracer};
+use naivphys::render::{
+    ParticleScene, RenderSettings, Roi, SceneImages, SceneRenderer, Shading, TraceBatch, Tracer,
+};
 use naivphys::scene::{Material, Scene};
 
 /// Particle k: the mug moves, the bowl hides on odd k, the bowl's colour and the camera vary.
@@ -82,4 +84,151 @@ fn batch_of_4096_particles_at_64x48() {
 #[test]
 fn batch_of_256_particles_at_320x240() {
     check_batch(256, 320, 240, &[0, 53, 54, 255]);
+}
+
+/// Target pixel (i, j) of `roi` in `full`, an image of `width` columns: image pixel
+/// (x + i step + step / 2, y + j step + step / 2), as the geometry targets sample.
+fn crop(full: &SceneImages, width: u32, roi: Roi) -> SceneImages {
+    let (tw, th) = roi.target_size();
+    let at: Vec<usize> = (0..th)
+        .flat_map(|j| (0..tw).map(move |i| (i, j)))
+        .map(|(i, j)| {
+            let x = roi.x + i * roi.step + roi.step / 2;
+            let y = roi.y + j * roi.step + roi.step / 2;
+            (y * width + x) as usize
+        })
+        .collect();
+    SceneImages {
+        width: tw,
+        height: th,
+        rgb: at.iter().map(|&p| full.rgb[p]).collect(),
+        depth: at.iter().map(|&p| full.depth[p]).collect(),
+        instance: at.iter().map(|&p| full.instance[p]).collect(),
+        normal: at.iter().map(|&p| full.normal[p]).collect(),
+    }
+}
+
+/// Bit-exact images, or how many pixels differ.
+fn assert_same(a: &SceneImages, e: &SceneImages, what: &str) {
+    assert_eq!((a.width, a.height), (e.width, e.height), "{what}");
+    let differ = (0..e.depth.len())
+        .filter(|&i| {
+            a.rgb[i] != e.rgb[i]
+                || a.depth[i] != e.depth[i]
+                || a.instance[i] != e.instance[i]
+                || a.normal[i] != e.normal[i]
+        })
+        .count();
+    assert_eq!(
+        differ,
+        0,
+        "{what}: {differ} of {} pixels differ",
+        e.depth.len()
+    );
+}
+
+#[test]
+fn a_trace_batch_traces_its_region_as_the_full_frame_and_rewrites_scenes_in_place() {
+    let gpu = common::gpu();
+    let scene = kitchen_tabletop();
+    let renderer = SceneRenderer::new(gpu, &scene).unwrap();
+    let bounds: Vec<_> = scene.meshes.iter().map(|m| m.bounds()).collect();
+    // Lambert shading with shadow rays and four strata, so that every path of the
+    // kernel sees the region's pixel mapping.
+    let settings = RenderSettings {
+        width: 96,
+        height: 72,
+        spp: 4,
+        shading: Shading::Lambert,
+        ..Default::default()
+    };
+    let particles: Vec<ParticleScene> = (0..3).map(|k| particle(&scene, 1000 * k)).collect();
+    let full = |ps: &[ParticleScene]| {
+        renderer
+            .render_batch(gpu, ps, &settings)
+            .unwrap()
+            .read_all(gpu)
+            .unwrap()
+    };
+    let expected = full(&particles);
+    let roi = |x, y, width, height, step| Roi {
+        x,
+        y,
+        width,
+        height,
+        step,
+    };
+    let make = |region| {
+        TraceBatch::new(
+            gpu,
+            &renderer.tracer,
+            &renderer.library,
+            &bounds,
+            &particles,
+            &settings,
+            region,
+        )
+    };
+    for region in [roi(17, 9, 40, 31, 1), roi(3, 5, 91, 60, 3)] {
+        let mut batch = make(region).unwrap();
+        let run = |batch: &TraceBatch| {
+            let mut enc = gpu.device.create_command_encoder(&Default::default());
+            batch.record(&renderer.tracer, &mut enc);
+            let out = batch.output(gpu, &mut enc);
+            gpu.queue.submit([enc.finish()]);
+            out.read_all(gpu).unwrap()
+        };
+        let ours = run(&batch);
+        for (k, (a, e)) in ours.iter().zip(&expected).enumerate() {
+            assert_same(
+                a,
+                &crop(e, settings.width, region),
+                &format!("scene {k}, {region:?}"),
+            );
+        }
+        // The mug moves: rewritten in place, the same images as a fresh full render.
+        let moved: Vec<ParticleScene> = (0..3).map(|k| particle(&scene, 1000 * k + 900)).collect();
+        let in_place = batch
+            .set_scenes(gpu, &renderer.tracer, &renderer.library, &bounds, &moved)
+            .unwrap();
+        assert!(in_place, "a pose change fits the batch's buffers");
+        let now = run(&batch);
+        let fresh = full(&moved);
+        assert_ne!(now, ours, "the mug moved");
+        for (k, (a, e)) in now.iter().zip(&fresh).enumerate() {
+            assert_same(
+                a,
+                &crop(e, settings.width, region),
+                &format!("moved scene {k}"),
+            );
+        }
+        // One more material than the buffer holds: that chunk is remade, still exact.
+        let mut more = moved.clone();
+        more[1].materials.push(Material::opaque(Vec3::ONE));
+        let in_place = batch
+            .set_scenes(gpu, &renderer.tracer, &renderer.library, &bounds, &more)
+            .unwrap();
+        assert!(!in_place, "the materials outgrew their buffer");
+        assert_same(
+            &run(&batch)[1],
+            &crop(&fresh[1], settings.width, region),
+            "remade",
+        );
+        assert!(
+            batch
+                .set_scenes(
+                    gpu,
+                    &renderer.tracer,
+                    &renderer.library,
+                    &bounds,
+                    &more[..2]
+                )
+                .is_err()
+        );
+    }
+    let bad = make(roi(90, 0, 10, 10, 1));
+    assert!(
+        matches!(&bad, Err(e) if e.to_string().contains("not a non-empty part of the 96 x 72 image")),
+        "a region off the image is refused"
+    );
 }

@@ -12,7 +12,7 @@ use naivphys::render::layout::GpuHypothesisScore;
 use naivphys::render::mesh_library::MeshLibrary;
 use naivphys::render::{
     GeometryBatch, GeometryImage, GeometryKernels, HypothesisStage, ParticleScene, RenderSettings,
-    Roi,
+    Roi, SceneRenderer, Shading,
 };
 use naivphys::scene::Scene;
 
@@ -302,11 +302,12 @@ fn tiles_no_instance_covers_stay_background_and_miss_no_hit() {
 }
 
 fn mug(scene: &Scene) -> (usize, Affine3A, Vec3) {
-    let i = scene
-        .instances
-        .iter()
-        .position(|i| i.name == "mug")
-        .unwrap();
+    named(scene, "mug")
+}
+
+/// The instance called `name`: its index, pose and world centre.
+fn named(scene: &Scene, name: &str) -> (usize, Affine3A, Vec3) {
+    let i = scene.instances.iter().position(|i| i.name == name).unwrap();
     let inst = &scene.instances[i];
     let (lo, hi) = scene.meshes[inst.mesh].bounds();
     let centre = inst.world_from_object.transform_point3(0.5 * (lo + hi));
@@ -771,4 +772,92 @@ fn perturbations_are_seeded_and_bounded() {
         * Affine3A::from_translation(-c);
     let (r, t) = motion_error(known, c);
     assert!((r - 0.1f32.to_degrees()).abs() < 1e-3 && (t - 0.01).abs() < 1e-6);
+}
+
+#[test]
+fn colour_of_glass_hypotheses_in_their_roi_is_the_tracers_scene_with_the_pose_applied() {
+    let gpu = common::gpu();
+    let kernels = GeometryKernels::new(gpu);
+    let scene = lab_bench();
+    let (w, h) = (128, 96);
+    let (beaker, pose, centre) = named(&scene, "beaker");
+    let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
+    let renderer = SceneRenderer::new(gpu, &scene).unwrap();
+    let b = bounds(&scene);
+    let mut stage = HypothesisStage::new(
+        gpu,
+        &kernels,
+        &renderer.library,
+        &b,
+        &particle,
+        &[beaker],
+        (w, h),
+        0.01,
+    )
+    .unwrap();
+    let settings = RenderSettings {
+        width: w,
+        height: h,
+        shading: Shading::Lambert,
+        ..Default::default()
+    };
+    let glass_id = scene.instances[beaker].node + 1;
+    for (seed, step) in [(3, 1), (4, 2)] {
+        let (poses, _) = perturbed_poses(&[pose], centre, 4, 0.03, 0.3, seed);
+        let roi = stage.fitted_roi(&poses, 4, step);
+        stage
+            .set_hypotheses(gpu, &kernels, &poses, None, roi)
+            .unwrap();
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        let out = stage
+            .record_colour(
+                gpu,
+                &renderer.tracer,
+                &renderer.library,
+                &settings,
+                &mut enc,
+            )
+            .unwrap();
+        gpu.queue.submit([enc.finish()]);
+        let ours = out.read_all(gpu).unwrap();
+        let scenes: Vec<ParticleScene> = poses
+            .iter()
+            .map(|p| {
+                let mut q = particle.clone();
+                q.instances[beaker].world_from_object = *p;
+                q
+            })
+            .collect();
+        let full = renderer
+            .render_batch(gpu, &scenes, &settings)
+            .unwrap()
+            .read_all(gpu)
+            .unwrap();
+        let (tw, th) = roi.target_size();
+        let mut glass_pixels = 0;
+        for (k, (a, e)) in ours.iter().zip(&full).enumerate() {
+            assert_eq!((a.width, a.height), (tw, th));
+            for j in 0..th {
+                for i in 0..tw {
+                    let x = roi.x + i * roi.step + roi.step / 2;
+                    let y = roi.y + j * roi.step + roi.step / 2;
+                    let (t, p) = ((j * tw + i) as usize, (y * w + x) as usize);
+                    let what = format!("hypothesis {k}, step {step}, target ({i}, {j})");
+                    assert_eq!(a.rgb[t], e.rgb[p], "{what}");
+                    assert_eq!(
+                        (a.depth[t], a.instance[t]),
+                        (e.depth[p], e.instance[p]),
+                        "{what}"
+                    );
+                    glass_pixels += (a.instance[t] == glass_id) as usize;
+                }
+            }
+        }
+        // The beaker is seen in every step.
+        assert!(
+            glass_pixels > 20 / step as usize,
+            "{glass_pixels} glass pixels"
+        );
+        assert_ne!(ours[0].rgb, ours[1].rgb, "the hypotheses differ");
+    }
 }

@@ -72,6 +72,8 @@ fn host_structs_match_wgsl_layouts() {
             ("width", width),
             ("groups_x", groups_x),
             ("sample_index", sample_index),
+            ("roi_x", roi_x),
+            ("roi_step", roi_step),
             ("background", background),
             ("light_dir", light_dir),
             ("ambient", ambient)

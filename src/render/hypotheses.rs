@@ -10,7 +10,7 @@
 //! region of interest shared by the batch: scores over the same pixels are comparable.
 
 use super::RenderError;
-use super::batch::{ParticleScene, gpu_instance};
+use super::batch::{ParticleScene, RenderSettings, gpu_instance};
 use super::geometry::{
     BACKGROUND_TEXELS, GeometryBatch, GeometryKernels, GeometryTargets, Roi, TILE_TEXELS, bind,
     bind_texels, images_per_dispatch, target_frame, target_rect, tile_groups,
@@ -26,7 +26,8 @@ use super::mesh_library::{GpuMeshLibrary, MeshLibrary, RasterRange, TexelTexture
 use super::raster::{AtlasLayout, RasterAtlas, bind_with_textures, raster_poses};
 use super::threaded::thread_bvh_for_eye;
 use super::tile_list::{BLOCK, NO_ENTRY, block_entries, entry_grid};
-use super::tracer::read_buffer;
+use super::trace_batch::TraceBatch;
+use super::tracer::{RenderOutput, Tracer, read_buffer};
 use crate::scene::{Camera, Material, Mesh};
 use glam::{Affine3A, Vec2, Vec3};
 use std::mem::size_of;
@@ -182,6 +183,14 @@ pub struct HypothesisStage {
     /// Per mesh, the vertices whose projection bounds a hypothesis's screen rectangle
     /// (empty: its box's corners), set by [`HypothesisStage::bound_by_vertices`].
     rect_points: Vec<Vec<Vec3>>,
+    /// The whole particle scene and the indices of its moved instances, for colour.
+    particle: ParticleScene,
+    moved_indices: Vec<usize>,
+    /// The set hypotheses' poses and meshes, as given to `set_hypotheses`.
+    poses: Vec<Affine3A>,
+    pose_meshes: Option<Vec<usize>>,
+    /// The colour renders' tracer batch, kept while K and the ROI stay.
+    colour: Option<TraceBatch>,
 }
 
 /// What [`HypothesisStage::cull_back_faces`] keeps: the library's nodes (threaded for the
@@ -274,6 +283,11 @@ impl HypothesisStage {
             buffers: None,
             culling: None,
             rect_points: Vec::new(),
+            particle: particle.clone(),
+            moved_indices: moved.to_vec(),
+            poses: Vec::new(),
+            pose_meshes: None,
+            colour: None,
         })
     }
 
@@ -653,6 +667,8 @@ impl HypothesisStage {
             return Err(RenderError::Input("give one mesh per pose, or none".into()));
         }
         let count = (world_from_object.len() / m) as u32;
+        self.poses = world_from_object.to_vec();
+        self.pose_meshes = meshes.map(<[usize]>::to_vec);
         self.cull_for_step(gpu, world_from_object, meshes.is_some());
         let (records, rects) = self.moved_records(world_from_object, meshes, roi)?;
         let same = self
@@ -1091,7 +1107,7 @@ impl HypothesisStage {
 
     /// Whether [`HypothesisStage::record_scores`] renders and scores in one kernel
     /// here: the walk method on a device with subgroup operations, where the set
-    /// hypotheses' work list fits one storage binding.
+    /// hypotheses' work list fits the largest texel texture.
     pub fn fuses_render_and_score(&self, kernels: &GeometryKernels) -> bool {
         self.method == HypothesisRender::Walk
             && kernels.hypothesis_scores.is_some()
@@ -1129,7 +1145,7 @@ impl HypothesisStage {
             .as_ref()
             .filter(|_| self.fuses_render_and_score(kernels))
             .ok_or(RenderError::Input(
-                "render and score fuse only for the walk method on a device with subgroup operations, where the work list fits one storage binding".into(),
+                "render and score fuse only for the walk method on a device with subgroup operations, where the work list fits the largest texel texture".into(),
             ))?;
         let f = b.fused.as_ref().ok_or(RenderError::Input(
             "render_and_score's bind group is missing: the stage was set up with kernels that lack it".into(),
@@ -1180,6 +1196,72 @@ impl HypothesisStage {
     /// The ROI of the hypotheses set last.
     pub fn roi(&self) -> Option<Roi> {
         self.buffers.as_ref().map(|b| b.roi)
+    }
+
+    /// The set hypotheses as whole particle scenes: the stage's particle with each
+    /// moved instance's pose (and mesh, where given) replaced.
+    pub fn hypothesis_scenes(&self) -> Vec<ParticleScene> {
+        let m = self.moved_indices.len();
+        (0..self.poses.len() / m)
+            .map(|h| {
+                let mut scene = self.particle.clone();
+                for (slot, &i) in self.moved_indices.iter().enumerate() {
+                    scene.instances[i].world_from_object = self.poses[h * m + slot];
+                    if let Some(ms) = &self.pose_meshes {
+                        scene.instances[i].mesh = ms[h * m + slot];
+                    }
+                }
+                scene
+            })
+            .collect()
+    }
+
+    /// Records the colour render of the set hypotheses over their ROI into `encoder`:
+    /// the tracer's radiance (refraction through glass included) of each hypothesis's
+    /// whole scene, only inside the ROI, for transparent objects, which depth cannot
+    /// score. `settings` give the shading and samples; their size must be the stage's.
+    /// The batch is kept and rewritten in place while K and the ROI stay. The pixels
+    /// are ready once `encoder` is submitted.
+    pub fn record_colour(
+        &mut self,
+        gpu: &GpuContext,
+        tracer: &Tracer,
+        library: &GpuMeshLibrary,
+        settings: &RenderSettings,
+        encoder: &mut wgpu::CommandEncoder,
+    ) -> Result<RenderOutput, RenderError> {
+        let roi = self.roi().ok_or(RenderError::Input(
+            "set hypotheses before rendering their colour".into(),
+        ))?;
+        if (settings.width, settings.height) != (self.width, self.height) {
+            return Err(RenderError::Input(format!(
+                "colour settings of {} x {} for a stage of {} x {}: give the stage's size",
+                settings.width, settings.height, self.width, self.height
+            )));
+        }
+        let scenes = self.hypothesis_scenes();
+        let reuse = self.colour.as_ref().is_some_and(|c| {
+            c.roi() == roi && c.settings() == settings && c.scene_count() == scenes.len()
+        });
+        match &mut self.colour {
+            Some(c) if reuse => {
+                c.set_scenes(gpu, tracer, library, &self.mesh_bounds, &scenes)?;
+            }
+            _ => {
+                self.colour = Some(TraceBatch::new(
+                    gpu,
+                    tracer,
+                    library,
+                    &self.mesh_bounds,
+                    &scenes,
+                    settings,
+                    roi,
+                )?);
+            }
+        }
+        let c = self.colour.as_ref().expect("set above");
+        c.record(tracer, encoder);
+        Ok(c.output(gpu, encoder))
     }
 }
 

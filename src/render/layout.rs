@@ -8,9 +8,9 @@ use bytemuck::{Pod, Zeroable};
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct GpuFrame {
-    /// Image width.
+    /// Target width (the region of interest's, in target pixels).
     pub width: u32,
-    /// Image height.
+    /// Target height.
     pub height: u32,
     /// Stratified samples per pixel side.
     pub spp_side: u32,
@@ -26,8 +26,12 @@ pub struct GpuFrame {
     pub groups_x: u32,
     /// The stratum this pass traces.
     pub sample_index: u32,
-    /// Padding.
-    pub pad: [u32; 3],
+    /// Left column of the region of interest, image pixels.
+    pub roi_x: u32,
+    /// Top row of the region of interest, image pixels.
+    pub roi_y: u32,
+    /// Image pixels per target pixel; `width` x `height` are target pixels.
+    pub roi_step: u32,
     /// Background radiance (rgb, unused).
     pub background: [f32; 4],
     /// World direction to the light, w = its irradiance.

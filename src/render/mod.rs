@@ -18,6 +18,7 @@ pub mod raster;
 pub mod threaded;
 pub mod tile_list;
 pub mod tlas;
+pub mod trace_batch;
 pub mod tracer;
 
 pub use batch::{ParticleScene, RenderSettings, Shading};
@@ -26,6 +27,7 @@ pub use geometry::{GeometryBatch, GeometryImage, GeometryKernels, GeometryTarget
 pub use gpu::GpuContext;
 pub use hypotheses::HypothesisStage;
 pub use optics_test::{evaluate_optics, optics_test_source};
+pub use trace_batch::TraceBatch;
 pub use tracer::{RenderOutput, SceneImages, Tracer};
 
 use crate::scene::Scene;

@@ -1,14 +1,17 @@
 //! The batch tracer: pipeline built once, then per chunk of particle scenes one
-//! dispatch per sample pass (stratum), all in one submission. Chunks follow the device's limits: the pixel
-//! buffer of a chunk fits one storage binding, workgroups form a 2-D grid.
+//! dispatch per sample pass (stratum). Chunks follow the device's limits: the pixel
+//! buffer of a chunk fits one storage binding, workgroups form a 2-D grid. The records
+//! of a batch live in a [`TraceBatch`]; [`Tracer::render`] makes one for the full frame
+//! and submits it.
 
 use super::RenderError;
-use super::batch::{ParticleScene, RenderSettings, Shading, pack_scenes};
+use super::batch::{ParticleScene, RenderSettings, Shading};
+use super::geometry::Roi;
 use super::geometry::SCENE_TEXELS;
 use super::gpu::GpuContext;
 use super::layout::{GpuFrame, GpuPixel};
 use super::mesh_library::{GpuMeshLibrary, TexelTexture};
-use wgpu::util::DeviceExt;
+use super::trace_batch::TraceBatch;
 
 /// WGSL source of the tracer: the shared math files, then the kernel.
 pub fn tracer_source() -> String {
@@ -21,7 +24,7 @@ pub fn tracer_source() -> String {
     .join("\n")
 }
 
-const WORKGROUP: u32 = 64;
+pub(super) const WORKGROUP: u32 = 64;
 
 /// One chunk's results, left on the GPU for later kernels.
 pub struct RenderChunk {
@@ -35,10 +38,12 @@ pub struct RenderChunk {
 
 /// The rendered batch.
 pub struct RenderOutput {
-    /// Image width.
+    /// Target width (the image's, unless a region of interest was traced).
     pub width: u32,
-    /// Image height.
+    /// Target height.
     pub height: u32,
+    /// The region of the image traced; `width` x `height` are its target size.
+    pub roi: Roi,
     /// Chunks in scene order.
     pub chunks: Vec<RenderChunk>,
     /// (primary, secondary) ray counters, copied out in the same submission.
@@ -69,7 +74,12 @@ pub fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntr
 }
 
 /// The frame record of a chunk of `scene_count` scenes (sample index 0).
-fn frame_of(settings: &RenderSettings, spp_side: u32, scene_count: u32, groups_x: u32) -> GpuFrame {
+pub(super) fn frame_of(
+    settings: &RenderSettings,
+    spp_side: u32,
+    scene_count: u32,
+    groups_x: u32,
+) -> GpuFrame {
     GpuFrame {
         width: settings.width,
         height: settings.height,
@@ -83,7 +93,9 @@ fn frame_of(settings: &RenderSettings, spp_side: u32, scene_count: u32, groups_x
         pixels_per_scene: settings.width * settings.height,
         groups_x,
         sample_index: 0,
-        pad: [0; 3],
+        roi_x: 0,
+        roi_y: 0,
+        roi_step: 1,
         background: settings.background.extend(0.0).into(),
         light_dir: settings
             .light_dir
@@ -96,7 +108,7 @@ fn frame_of(settings: &RenderSettings, spp_side: u32, scene_count: u32, groups_x
 
 /// One frame record per sample pass, at the device's uniform offset alignment: the
 /// bytes of the uniform buffer and its stride.
-fn sample_frames(gpu: &GpuContext, mut frame: GpuFrame, passes: u32) -> (Vec<u8>, u64) {
+pub(super) fn sample_frames(gpu: &GpuContext, mut frame: GpuFrame, passes: u32) -> (Vec<u8>, u64) {
     let stride = (std::mem::size_of::<GpuFrame>() as u64)
         .next_multiple_of(gpu.limits.min_uniform_buffer_offset_alignment as u64);
     let mut frames = vec![0u8; (stride * passes as u64) as usize];
@@ -111,7 +123,11 @@ fn sample_frames(gpu: &GpuContext, mut frame: GpuFrame, passes: u32) -> (Vec<u8>
 
 /// Refuses an image whose pixel records would not fit one storage binding, saying how
 /// much it would need.
-fn check_pixel_buffer(gpu: &GpuContext, width: u32, height: u32) -> Result<(), RenderError> {
+pub(super) fn check_pixel_buffer(
+    gpu: &GpuContext,
+    width: u32,
+    height: u32,
+) -> Result<(), RenderError> {
     let per_scene = width as u64 * height as u64 * std::mem::size_of::<GpuPixel>() as u64;
     if per_scene > gpu.max_storage_binding() {
         return Err(RenderError::Input(format!(
@@ -125,54 +141,10 @@ fn check_pixel_buffer(gpu: &GpuContext, width: u32, height: u32) -> Result<(), R
 }
 
 impl Tracer {
-    /// Uploads one chunk's frames and packed scenes and binds them with the library, its
-    /// pixel buffer and the ray counters.
-    fn chunk_bind_group(
-        &self,
-        gpu: &GpuContext,
-        library: &GpuMeshLibrary,
-        packed: super::batch::PackedScenes,
-        frames: &[u8],
-        pixels: &wgpu::Buffer,
-        counts: &wgpu::Buffer,
-    ) -> Result<wgpu::BindGroup, RenderError> {
-        let init = |label: &str, bytes: &[u8], usage| {
-            gpu.device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some(label),
-                    contents: bytes,
-                    usage,
-                })
-        };
-        let storage = wgpu::BufferUsages::STORAGE;
-        let frame_buf = init("frames", frames, wgpu::BufferUsages::UNIFORM);
-        let materials = init(
-            "materials",
-            bytemuck::cast_slice(&nonempty(packed.materials)),
-            storage,
-        );
-        let instances =
-            TexelTexture::new(gpu, "instances", bytemuck::cast_slice(&packed.instances))?;
-        let views = TexelTexture::new(gpu, "views", bytemuck::cast_slice(&packed.views))?;
-        let tlas = TexelTexture::new(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas))?;
-        Ok(self.bind_group(
-            gpu,
-            [
-                &library.nodes,
-                &library.triangles,
-                &library.meshes,
-                &instances,
-                &tlas,
-                &views,
-            ],
-            &[&frame_buf, &library.texels, &materials, pixels, counts],
-        ))
-    }
-
     /// The tracer's bind group: `texels` at [`SCENE_TEXELS`], `buffers` at the other
     /// bindings in order; binding 0 (the frames) is bound one frame wide, at a dynamic
     /// offset per sample pass.
-    fn bind_group(
+    pub(super) fn bind_group(
         &self,
         gpu: &GpuContext,
         texels: [&TexelTexture; 6],
@@ -281,7 +253,8 @@ impl Tracer {
         by_binding.min(by_groups).max(1) as usize
     }
 
-    /// Renders every particle scene of `scenes` over `library`; results stay on the GPU.
+    /// Renders every particle scene of `scenes` over `library` in one submission (a
+    /// full-frame [`TraceBatch`]); results stay on the GPU.
     pub fn render(
         &self,
         gpu: &GpuContext,
@@ -290,88 +263,56 @@ impl Tracer {
         scenes: &[ParticleScene],
         settings: &RenderSettings,
     ) -> Result<RenderOutput, RenderError> {
-        let device = &gpu.device;
-        let spp_side = settings.spp_side()?;
-        if settings.width == 0 || settings.height == 0 {
-            return Err(RenderError::Input(
-                "the image size must be at least 1 x 1".into(),
-            ));
-        }
-        check_pixel_buffer(gpu, settings.width, settings.height)?;
-        let pixels_per_scene = settings.width * settings.height;
-        let per_chunk = Self::scenes_per_chunk(gpu, settings.width, settings.height);
-        let counts = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("ray counts"),
-            size: 8,
-            usage: wgpu::BufferUsages::STORAGE
-                | wgpu::BufferUsages::COPY_SRC
-                | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("render batch"),
-        });
-        let mut chunks = Vec::new();
-        for (c, chunk) in scenes.chunks(per_chunk).enumerate() {
-            let packed = pack_scenes(chunk, mesh_bounds, settings.width, settings.height)?;
-            let groups =
-                (chunk.len() as u64 * pixels_per_scene as u64).div_ceil(WORKGROUP as u64) as u32;
-            let max_dim = gpu.limits.max_compute_workgroups_per_dimension;
-            let groups_x = groups.min(max_dim);
-            let groups_y = groups.div_ceil(groups_x);
-            let frame = frame_of(settings, spp_side, chunk.len() as u32, groups_x);
-            let passes = spp_side * spp_side;
-            let (frames, stride) = sample_frames(gpu, frame, passes);
-            let pixels = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("pixels"),
-                size: chunk.len() as u64
-                    * pixels_per_scene as u64
-                    * std::mem::size_of::<GpuPixel>() as u64,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
+        let batch = TraceBatch::new(
+            gpu,
+            self,
+            library,
+            mesh_bounds,
+            scenes,
+            settings,
+            Roi::full(settings.width, settings.height),
+        )?;
+        let mut encoder = gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("render batch"),
             });
-            let bind = self.chunk_bind_group(gpu, library, packed, &frames, &pixels, &counts)?;
-            {
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("render_batch"),
-                    timestamp_writes: None,
-                });
-                pass.set_pipeline(&self.pipeline);
-                for p in 0..passes {
-                    pass.set_bind_group(0, &bind, &[(p as u64 * stride) as u32]);
-                    pass.dispatch_workgroups(groups_x, groups_y, 1);
-                }
-            }
-            chunks.push(RenderChunk {
-                first_scene: c * per_chunk,
-                scene_count: chunk.len(),
-                pixels,
-            });
-        }
-        let staging = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("ray counts readback"),
-            size: 8,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        encoder.copy_buffer_to_buffer(&counts, 0, &staging, 0, 8);
+        batch.record(self, &mut encoder);
+        let output = batch.output(gpu, &mut encoder);
         gpu.queue.submit([encoder.finish()]);
         // No wait here: later kernels can read the pixels in place on the same queue.
-        Ok(RenderOutput {
-            width: settings.width,
-            height: settings.height,
-            chunks,
-            ray_counts: staging,
-            counted: self.counts_rays,
-        })
+        Ok(output)
+    }
+
+    /// The compiled `render_batch` pipeline.
+    pub(super) fn pipeline(&self) -> &wgpu::ComputePipeline {
+        &self.pipeline
+    }
+
+    /// Whether this tracer counts rays.
+    pub fn counts_rays(&self) -> bool {
+        self.counts_rays
     }
 }
 
-fn nonempty<T: Default>(mut v: Vec<T>) -> Vec<T> {
-    if v.is_empty() {
-        v.push(T::default());
+impl RenderOutput {
+    pub(super) fn new(
+        width: u32,
+        height: u32,
+        roi: Roi,
+        chunks: Vec<RenderChunk>,
+        ray_counts: wgpu::Buffer,
+        counted: bool,
+    ) -> RenderOutput {
+        RenderOutput {
+            width,
+            height,
+            roi,
+            chunks,
+            ray_counts,
+            counted,
+        }
     }
-    v
 }
 
 /// Maps a MAP_READ buffer and copies it out.
