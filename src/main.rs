@@ -224,7 +224,8 @@ enum BenchCommand {
 struct HypothesesArgs {
     /// The glTF 2.0 file (.gltf or .glb); its first camera observes.
     scene: PathBuf,
-    /// Name of the node whose pose the hypotheses perturb.
+    /// Name of the node whose pose the hypotheses perturb, with every node below it (a
+    /// group node moves its meshes rigidly).
     #[arg(long)]
     node: String,
     /// K, hypotheses rendered and scored in one submission.
@@ -279,12 +280,14 @@ fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), Failure> {
         return Err("--width and --height must be at least 1".into());
     }
     let scene = load_gltf(&a.scene)?;
+    let subtree = naivphys::scene::nodes_under(&a.scene, &a.node)?;
     let gpu = GpuContext::new()?;
     let report = run_hypothesis_bench(
         &gpu,
         &scene,
         &HypothesisBenchParams {
             node: a.node,
+            subtree,
             k: a.k,
             width: a.width,
             height: a.height,

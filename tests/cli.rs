@@ -549,12 +549,18 @@ fn imagine_and_anticipate_write_particles_events_and_views() {
 /// A GLB written by trimesh (not by naivphys), for the commands that read scenes, and
 /// what trimesh's own camera model says its nodes project to.
 fn trimesh_glb(dir: &std::path::Path) -> (PathBuf, serde_json::Value) {
+    trimesh_glb_with(dir, &[])
+}
+
+/// As [`trimesh_glb`], with the script's extra arguments.
+fn trimesh_glb_with(dir: &std::path::Path, extra: &[&str]) -> (PathBuf, serde_json::Value) {
     let glb = dir.join("scene.glb");
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/trimesh_scene.py");
     let python = std::env::var("NAIVPHYS_PYTHON").unwrap_or_else(|_| "python3".into());
     let py = Command::new(&python)
         .arg(&script)
         .arg(&glb)
+        .args(extra)
         .output()
         .expect("python3 is needed (make test installs trimesh)");
     assert!(
@@ -632,6 +638,57 @@ fn bench_hypotheses_ranks_the_true_pose_first_on_a_trimesh_scene() {
     assert!(
         err.contains("no node named 'teapot'") && err.contains("sphere"),
         "{err}"
+    );
+}
+
+#[test]
+fn bench_hypotheses_moves_a_group_node_with_the_meshes_below_it() {
+    let dir = temp("bench-hypotheses-group");
+    let (glb, _) = trimesh_glb_with(&dir, &["--group"]);
+    let bench = |node: &str| {
+        let out = succeed(naivphys().args([
+            "bench",
+            "hypotheses",
+            glb.to_str().unwrap(),
+            "--node",
+            node,
+            "--k",
+            "32",
+            "--width",
+            "96",
+            "--height",
+            "72",
+            "--repeats",
+            "1",
+            "--roi",
+            "--method",
+            "walk",
+            "--json",
+        ]));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let group = bench("ball_group");
+    let mut moved: Vec<&str> = group["moved"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap())
+        .collect();
+    moved.sort_unstable();
+    assert_eq!(
+        moved,
+        ["ball_cap", "sphere"],
+        "the group moves its two meshes"
+    );
+    assert_eq!(group["best"][0]["index"], 0, "{}", group["best"]);
+    let one = bench("sphere");
+    assert_eq!(one["moved"], serde_json::json!(["sphere"]));
+    let width = |r: &serde_json::Value| r["roi"]["width"].as_u64().unwrap();
+    assert!(
+        width(&group) > width(&one) + 2,
+        "the block beside the sphere makes the group's region wider: {} against {}",
+        group["roi"],
+        one["roi"]
     );
 }
 

@@ -19,6 +19,9 @@ use std::time::Instant;
 pub struct HypothesisBenchParams {
     /// The node whose pose the hypotheses perturb (every instance of it moves).
     pub node: String,
+    /// The glTF node indices that move with `node`, its subtree where it groups other
+    /// nodes (`scene::nodes_under`); empty: the instances named `node`.
+    pub subtree: Vec<u32>,
     /// Hypotheses.
     pub k: usize,
     /// Image size.
@@ -43,6 +46,7 @@ impl Default for HypothesisBenchParams {
     fn default() -> Self {
         HypothesisBenchParams {
             node: String::new(),
+            subtree: Vec::new(),
             k: 256,
             width: 160,
             height: 120,
@@ -92,6 +96,8 @@ pub struct HypothesisBenchReport {
     pub fused: bool,
     /// Every hypothesis ranked by score, best first.
     pub ranked: Vec<RankedHypothesis>,
+    /// Names of the instances each hypothesis moves (one per primitive).
+    pub moved: Vec<String>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -99,20 +105,28 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// The instances of node `node` (a node may hold several primitives).
-fn instances_of(scene: &Scene, node: &str) -> Result<Vec<usize>, RenderError> {
+/// The instances of node `node` (a node may hold several primitives), or those of the
+/// nodes in `subtree` where it is given.
+fn instances_of(scene: &Scene, node: &str, subtree: &[u32]) -> Result<Vec<usize>, RenderError> {
     let moved: Vec<usize> = scene
         .instances
         .iter()
         .enumerate()
-        .filter(|(_, i)| i.name == node)
+        .filter(|(_, i)| match subtree {
+            [] => i.name == node,
+            nodes => nodes.binary_search(&i.node).is_ok(),
+        })
         .map(|(n, _)| n)
         .collect();
     if moved.is_empty() {
         let mut names: Vec<&str> = scene.instances.iter().map(|i| i.name.as_str()).collect();
         names.dedup();
+        let what = match subtree {
+            [] => format!("the scene has no node named '{node}'"),
+            _ => format!("no mesh is placed by node '{node}' or any node below it"),
+        };
         return Err(RenderError::Input(format!(
-            "the scene has no node named '{node}'; its nodes with meshes are: {}",
+            "{what}; its nodes with meshes are: {}",
             names.join(", ")
         )));
     }
@@ -214,7 +228,7 @@ pub fn run_hypothesis_bench(
     scene: &Scene,
     params: &HypothesisBenchParams,
 ) -> Result<HypothesisBenchReport, RenderError> {
-    let moved = instances_of(scene, &params.node)?;
+    let moved = instances_of(scene, &params.node, &params.subtree)?;
     if params.k == 0 {
         return Err(RenderError::Input("--k must be at least 1".into()));
     }
@@ -282,6 +296,10 @@ pub fn run_hypothesis_bench(
         split,
         fused,
         ranked,
+        moved: moved
+            .iter()
+            .map(|&i| scene.instances[i].name.clone())
+            .collect(),
     })
 }
 
@@ -356,6 +374,7 @@ impl HypothesisBenchReport {
         serde_json::json!({
             "adapter": self.adapter,
             "node": self.params.node,
+            "moved": self.moved,
             "k": self.params.k,
             "width": self.params.width,
             "height": self.params.height,

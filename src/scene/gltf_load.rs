@@ -433,6 +433,31 @@ fn glb_json(bytes: &[u8]) -> Option<&[u8]> {
     bytes.get(20..20usize.checked_add(len)?)
 }
 
+/// The glTF node indices of the nodes called `name` and of every node below them (what
+/// moves with a group node that holds no mesh itself); empty where no node has that name.
+/// An unnamed node is called `node_<index>`, as the instances it places.
+pub fn nodes_under(path: &Path, name: &str) -> Result<Vec<u32>, GltfError> {
+    let doc = gltf::Gltf::open(path).map_err(|e| GltfError {
+        file: path.to_path_buf(),
+        what: format!("cannot read its nodes: {e}"),
+    })?;
+    let called = |n: &gltf::Node| match n.name() {
+        Some(own) => own == name,
+        None => format!("node_{}", n.index()) == name,
+    };
+    let mut seen = vec![false; doc.nodes().len()];
+    let mut stack: Vec<gltf::Node> = doc.nodes().filter(called).collect();
+    let mut under = Vec::new();
+    while let Some(n) = stack.pop() {
+        if !std::mem::replace(&mut seen[n.index()], true) {
+            under.push(n.index() as u32);
+            stack.extend(n.children());
+        }
+    }
+    under.sort_unstable();
+    Ok(under)
+}
+
 /// Loads the default scene (or the first) of a glTF file.
 pub fn load_gltf(path: &Path) -> Result<Scene, GltfError> {
     let err = |what: String| GltfError {

@@ -11,7 +11,7 @@ pub mod gltf_load;
 pub mod gltf_write;
 pub mod ply;
 
-pub use gltf_load::GltfError;
+pub use gltf_load::{GltfError, nodes_under};
 
 /// Why a scene could not be read, found in or written.
 #[derive(Debug, thiserror::Error)]

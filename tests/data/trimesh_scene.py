@@ -1,4 +1,6 @@
-"""Writes a GLB with trimesh (not with naivphys): a red box and a sphere, one camera.
+"""Writes a GLB with trimesh (not with naivphys): a red box and a sphere, one camera
+(with --group after the path: the sphere and a block beside it under a group node
+without a mesh).
 
 Prints JSON with what an independent renderer must see: per node, the pixel that the
 centre of its geometry projects to and that centre's camera depth (trimesh's own camera
@@ -18,7 +20,16 @@ box.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRM
 scene.add_geometry(box, node_name="red_box")
 ball = trimesh.creation.icosphere(radius=0.1, subdivisions=3)
 ball.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(baseColorFactor=[30, 200, 30, 255]))
-scene.add_geometry(ball, node_name="sphere", transform=trimesh.transformations.translation_matrix([0.35, 0.05, 0.0]))
+ball_at = trimesh.transformations.translation_matrix([0.35, 0.05, 0.0])
+if "--group" in sys.argv[2:]:
+    # The sphere and a block beside it under a group node that holds no mesh (as
+    # Blender's empties): the same world placement of the sphere.
+    scene.graph.update(frame_from=scene.graph.base_frame, frame_to="ball_group", matrix=ball_at)
+    scene.add_geometry(ball, node_name="sphere", parent_node_name="ball_group")
+    cap = trimesh.creation.box(extents=[0.06, 0.03, 0.06])
+    scene.add_geometry(cap, node_name="ball_cap", parent_node_name="ball_group", transform=trimesh.transformations.translation_matrix([0.13, 0.0, 0.0]))
+else:
+    scene.add_geometry(ball, node_name="sphere", transform=ball_at)
 scene.set_camera(angles=[0.3, 0.2, 0.0], distance=1.5, center=[0.15, 0.0, 0.0], resolution=[width, height], fov=[60.0, 45.0])
 with open(out, "wb") as f:
     f.write(scene.export(file_type="glb"))
