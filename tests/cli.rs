@@ -690,6 +690,21 @@ fn bench_hypotheses_moves_a_group_node_with_the_meshes_below_it() {
         group["roi"],
         one["roi"]
     );
+    let out_of_view = naivphys()
+        .args([
+            "bench",
+            "hypotheses",
+            glb.to_str().unwrap(),
+            "--node",
+            "far_block",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out_of_view.stderr);
+    assert!(
+        !out_of_view.status.success() && err.contains("'far_block' covers no pixel"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -205,6 +205,14 @@ fn observed_stage(
         Roi::full(w, h),
     )?
     .render_and_read(gpu, kernels)?;
+    // A node out of view gives every hypothesis the same score: nothing to rank.
+    let ids: Vec<u32> = moved.iter().map(|&i| scene.instances[i].node + 1).collect();
+    if !observation[0].instance.iter().any(|id| ids.contains(id)) {
+        return Err(RenderError::Input(format!(
+            "'{}' covers no pixel of the observation through the scene's first camera at {w} x {h} (out of view, or hidden behind other objects), so there is nothing of it to fit: pick a node in view",
+            scene.instances[moved[0]].name
+        )));
+    }
     let mut stage = HypothesisStage::new(
         gpu,
         kernels,

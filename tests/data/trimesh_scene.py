@@ -1,6 +1,6 @@
 """Writes a GLB with trimesh (not with naivphys): a red box and a sphere, one camera
 (with --group after the path: the sphere and a block beside it under a group node
-without a mesh).
+without a mesh, and a block out of view).
 
 Prints JSON with what an independent renderer must see: per node, the pixel that the
 centre of its geometry projects to and that centre's camera depth (trimesh's own camera
@@ -28,6 +28,9 @@ if "--group" in sys.argv[2:]:
     scene.add_geometry(ball, node_name="sphere", parent_node_name="ball_group")
     cap = trimesh.creation.box(extents=[0.06, 0.03, 0.06])
     scene.add_geometry(cap, node_name="ball_cap", parent_node_name="ball_group", transform=trimesh.transformations.translation_matrix([0.13, 0.0, 0.0]))
+    # And a block far outside the camera's view.
+    far = trimesh.creation.box(extents=[0.1, 0.1, 0.1])
+    scene.add_geometry(far, node_name="far_block", transform=trimesh.transformations.translation_matrix([5.0, 0.0, 0.0]))
 else:
     scene.add_geometry(ball, node_name="sphere", transform=ball_at)
 scene.set_camera(angles=[0.3, 0.2, 0.0], distance=1.5, center=[0.15, 0.0, 0.0], resolution=[width, height], fov=[60.0, 45.0])
