@@ -586,10 +586,20 @@ impl HypothesisStage {
     /// `meshes` being the library's source, instead of their boxes' corners: a triangle
     /// in front of the camera covers only pixels within its corners' projections, and
     /// a box's corners stand out of most shapes. Costs a projection per hull vertex and
-    /// hypothesis on the host (parry's hull; all vertices where it fails). The ROI
-    /// (`fitted_roi`) stays the boxes'.
+    /// hypothesis on the host (parry's hull; all vertices where it fails). Only the moved
+    /// instances' own meshes get a hull (a large static mesh would cost its hull for
+    /// nothing); a mesh given per pose keeps its box's corners. The ROI (`fitted_roi`)
+    /// stays the boxes'.
     pub fn bound_by_vertices(&mut self, meshes: &[Mesh]) {
-        self.rect_points = meshes.iter().map(hull_vertices).collect();
+        let moved: Vec<usize> = self.moved.iter().map(|(inst, ..)| inst.mesh).collect();
+        self.rect_points = meshes
+            .iter()
+            .enumerate()
+            .map(|(i, m)| match moved.contains(&i) {
+                true => hull_vertices(m),
+                false => Vec::new(),
+            })
+            .collect();
     }
 
     /// The target pixels of `roi` whose rays can meet one hypothesis's moved instances
