@@ -797,7 +797,10 @@ impl HypothesisStage {
             &chunks[0].targets.depth,
             &shared,
         );
-        let fused = self.fused_buffers(gpu, kernels, count, roi, &all_frame, &shared);
+        // Only the walk reads the work list (set_render drops these buffers).
+        let fused = (self.method == HypothesisRender::Walk)
+            .then(|| self.fused_buffers(gpu, kernels, count, roi, &all_frame, &shared))
+            .flatten();
         Ok(HypothesisBuffers {
             count,
             max_triangles: 0,
@@ -847,8 +850,8 @@ impl HypothesisStage {
 
     /// render_and_score's work list and bind group over all `count` hypotheses (`frame`
     /// their uniform), where the device has that kernel. The list holds every block of
-    /// every hypothesis at most, and the grid's padding; where that does not fit one
-    /// binding there are none, and the separate kernels run.
+    /// every hypothesis at most, and the grid's padding; where that does not fit the
+    /// largest texel texture there are none, and the separate kernels run.
     fn fused_buffers(
         &self,
         gpu: &GpuContext,
