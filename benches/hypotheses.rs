@@ -6,16 +6,22 @@
 //!     region of interest, K = 64 .. 4096, against Open3D's RaycastingScene + numpy on
 //!     the same hypotheses (`benches/open3d_hypotheses.py`, in `make bench`'s Python
 //!     environment);
-//! (c) the cost per ray of 1, 8, 64 and 512 instances through the top-level BVH.
-//! `NAIVPHYS_BENCH_KS` (comma-separated) narrows the K of (b).
+//! (c) the cost per ray of 1, 8, 64 and 512 instances through the top-level BVH;
+//! (d) the colour of glass hypotheses (the tracer, refraction included) inside their ROI
+//!     against the same hypotheses full frame through `Tracer::render`.
+//! `NAIVPHYS_BENCH_PARTS` (default `abcd`) picks the parts, `NAIVPHYS_BENCH_KS`
+//! (comma-separated) narrows the K of (b).
 
 use glam::{Affine3A, Vec3};
-use naivphys::imagination::demo_scenes::kitchen_tabletop;
+use naivphys::imagination::demo_scenes::{kitchen_tabletop, lab_bench};
 use naivphys::render::cpu_trace::CpuLibrary;
 use naivphys::render::hypotheses::{HypothesisRender, perturbed_poses};
 use naivphys::render::hypothesis_bench::{HypothesisBenchParams, run_hypothesis_bench};
 use naivphys::render::mesh_library::MeshLibrary;
-use naivphys::render::{GeometryBatch, GeometryKernels, GpuContext, ParticleScene, Roi};
+use naivphys::render::{
+    GeometryBatch, GeometryKernels, GpuContext, HypothesisStage, ParticleScene, RenderSettings,
+    Roi, SceneRenderer, Shading,
+};
 use naivphys::scene::{Instance, Material, Mesh, Scene};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -109,6 +115,85 @@ fn geometry_rays(
     (rays / t[0], rays / t[1])
 }
 
+/// Part (d): K = 64 hypotheses of the lab's glass beaker (within 2 cm and 10 degrees),
+/// their colour (Lambert, 160x120) inside the ROI through the stage's tracer batch
+/// against the same scenes full frame through `Tracer::render`, interleaved.
+fn colour_of_glass(gpu: &GpuContext, kernels: &GeometryKernels) -> String {
+    let scene = lab_bench();
+    let (w, h, k) = (160, 120, 64);
+    let beaker = scene
+        .instances
+        .iter()
+        .position(|i| i.name == "beaker")
+        .unwrap();
+    let inst = &scene.instances[beaker];
+    let (lo, hi) = scene.meshes[inst.mesh].bounds();
+    let centre = inst.world_from_object.transform_point3(0.5 * (lo + hi));
+    let particle = ParticleScene::from_scene(&scene, &scene.cameras[0]);
+    let renderer = SceneRenderer::new(gpu, &scene).unwrap();
+    let b = bounds(&scene);
+    let mut stage = HypothesisStage::new(
+        gpu,
+        kernels,
+        &renderer.library,
+        &b,
+        &particle,
+        &[beaker],
+        (w, h),
+        0.01,
+    )
+    .unwrap();
+    let (poses, _) = perturbed_poses(
+        &[inst.world_from_object],
+        centre,
+        k,
+        0.02,
+        10f32.to_radians(),
+        0,
+    );
+    let roi = stage.fitted_roi(&poses, 4, 1);
+    stage
+        .set_hypotheses(gpu, kernels, &poses, None, roi)
+        .unwrap();
+    let scenes = stage.hypothesis_scenes();
+    let settings = RenderSettings {
+        width: w,
+        height: h,
+        shading: Shading::Lambert,
+        ..Default::default()
+    };
+    let stage = std::cell::RefCell::new(stage);
+    let in_roi = || {
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        let out = stage
+            .borrow_mut()
+            .record_colour(
+                gpu,
+                &renderer.tracer,
+                &renderer.library,
+                &settings,
+                &mut enc,
+            )
+            .unwrap();
+        gpu.queue.submit([enc.finish()]);
+        out.wait(gpu).unwrap();
+    };
+    let full = || {
+        let out = renderer.render_batch(gpu, &scenes, &settings).unwrap();
+        out.wait(gpu).unwrap();
+    };
+    in_roi();
+    let t = interleaved_medians(5, &[&in_roi, &full]);
+    format!(
+        "\n(d) Colour of {k} hypotheses of the lab's glass beaker (the tracer, refraction included, Lambert), 160x120:\n\n| region | pixels | hypotheses/s | ROI / full frame |\n|---|---|---|---|\n| ROI | {}x{} | {:.0} | {:.2} |\n| full frame | 160x120 | {:.0} | 1.00 |\n",
+        roi.width,
+        roi.height,
+        k as f64 / t[0],
+        t[1] / t[0],
+        k as f64 / t[1],
+    )
+}
+
 /// A ground plane and N boxes tiling the same screen area, seen from above.
 fn instance_grid(n: usize) -> Scene {
     let mut scene = kitchen_tabletop();
@@ -200,8 +285,8 @@ fn main() {
         "Machine: {cores} cores, adapter {}.\n\n(a) Geometry-only first hits, kitchen scene:\n\n| image | views | GPU rays/s | obvhs CPU rays/s ({cores} threads) | GPU / CPU |\n|---|---|---|---|---|\n",
         gpu.describe()
     );
-    // NAIVPHYS_BENCH_PARTS picks parts of the bench (default "abc": all three).
-    let parts = std::env::var("NAIVPHYS_BENCH_PARTS").unwrap_or("abc".into());
+    // NAIVPHYS_BENCH_PARTS picks parts of the bench (default "abcd": all four).
+    let parts = std::env::var("NAIVPHYS_BENCH_PARTS").unwrap_or("abcd".into());
     let sizes: &[((u32, u32), usize)] = if parts.contains('a') {
         &[((160, 120), 64), ((640, 480), 4)]
     } else {
@@ -350,6 +435,10 @@ fn main() {
             let rays = 16.0 * 160.0 * 120.0 / tn;
             report += &format!("| {n} | {:.2} M | {:.2} |\n", rays / 1e6, tn / t[0]);
         }
+        println!("\n{report}");
+    }
+    if parts.contains('d') {
+        report += &colour_of_glass(&gpu, &kernels);
         println!("\n{report}");
     }
     let path = root.join("target/bench-hypotheses.md");
