@@ -782,7 +782,7 @@ pub fn project(camera: &Camera, p: Vec3) -> Option<Vec2> {
         crate::scene::Projection::OpenCv { intrinsics, .. } => intrinsics,
         other => other.intrinsics(640, 480),
     };
-    Some(Vec2::new(k.fx * q.x / q.z + k.cx, k.fy * q.y / q.z + k.cy))
+    Some(k.pixel(q))
 }
 
 /// The lowest vertex of a body's drawn surface in the world.

@@ -262,12 +262,7 @@ pub fn pack_scenes(
 pub fn world_bounds(world_from_object: glam::Affine3A, lo: Vec3, hi: Vec3) -> (Vec3, Vec3) {
     let mut wlo = Vec3::splat(f32::MAX);
     let mut whi = Vec3::splat(f32::MIN);
-    for c in 0..8 {
-        let p = Vec3::new(
-            if c & 1 == 0 { lo.x } else { hi.x },
-            if c & 2 == 0 { lo.y } else { hi.y },
-            if c & 4 == 0 { lo.z } else { hi.z },
-        );
+    for p in crate::scene::box_corners(lo, hi) {
         let w = world_from_object.transform_point3(p);
         wlo = wlo.min(w);
         whi = whi.max(w);

@@ -205,15 +205,8 @@ pub fn covered_tiles(
             continue;
         };
         let camera_from_object = camera_from_world * inst.world_from_object;
-        let corners: Vec<Vec3> = (0..8)
-            .map(|c| {
-                camera_from_object.transform_point3(Vec3::new(
-                    if c & 1 == 0 { lo.x } else { hi.x },
-                    if c & 2 == 0 { lo.y } else { hi.y },
-                    if c & 4 == 0 { lo.z } else { hi.z },
-                ))
-            })
-            .collect();
+        let corners =
+            crate::scene::box_corners(lo, hi).map(|p| camera_from_object.transform_point3(p));
         let rect = if corners.iter().all(|q| q.z <= 0.0) {
             continue;
         } else if corners.iter().any(|q| q.z < 1e-3) {
@@ -221,7 +214,7 @@ pub fn covered_tiles(
         } else {
             let (mut plo, mut phi) = (Vec2::splat(f32::MAX), Vec2::splat(f32::MIN));
             for q in &corners {
-                let p = Vec2::new(k.fx * q.x / q.z + k.cx, k.fy * q.y / q.z + k.cy);
+                let p = k.pixel(*q);
                 plo = plo.min(p);
                 phi = phi.max(p);
             }

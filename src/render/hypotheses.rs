@@ -552,7 +552,7 @@ impl HypothesisStage {
                 if q.z <= 1e-3 {
                     return false;
                 }
-                let px = Vec2::new(k.fx * q.x / q.z + k.cx, k.fy * q.y / q.z + k.cy);
+                let px = k.pixel(q);
                 lo = lo.min(px);
                 hi = hi.max(px);
                 true
@@ -565,13 +565,7 @@ impl HypothesisStage {
                 Some(points) => points.iter().all(|&p| project(p)),
                 None => {
                     let (blo, bhi) = self.mesh_bounds[mesh];
-                    (0..8).all(|c| {
-                        project(Vec3::new(
-                            if c & 1 == 0 { blo.x } else { bhi.x },
-                            if c & 2 == 0 { blo.y } else { bhi.y },
-                            if c & 4 == 0 { blo.z } else { bhi.z },
-                        ))
-                    })
+                    crate::scene::box_corners(blo, bhi).into_iter().all(project)
                 }
             };
             if !all_in_front {

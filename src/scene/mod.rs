@@ -210,6 +210,18 @@ pub struct Instance {
     pub world_from_object: Affine3A,
 }
 
+/// The eight corners of the box `lo..hi`, corner c taking x from `hi` where bit 0 of c
+/// is set, y where bit 1 is, z where bit 2 is.
+pub fn box_corners(lo: Vec3, hi: Vec3) -> [Vec3; 8] {
+    std::array::from_fn(|c| {
+        Vec3::new(
+            if c & 1 == 0 { lo.x } else { hi.x },
+            if c & 2 == 0 { lo.y } else { hi.y },
+            if c & 4 == 0 { lo.z } else { hi.z },
+        )
+    })
+}
+
 /// A pinhole camera with OpenCV intrinsics for a given image size.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Intrinsics {
@@ -224,6 +236,12 @@ pub struct Intrinsics {
 }
 
 impl Intrinsics {
+    /// The pixel (continuous, OpenCV: pixel centres at half-integers) a camera-frame
+    /// point in front of the camera (z > 0) projects to.
+    pub fn pixel(&self, q: Vec3) -> Vec2 {
+        Vec2::new(self.fx * q.x / q.z + self.cx, self.fy * q.y / q.z + self.cy)
+    }
+
     /// The Kinect-class camera the project imagines with when none is given: 640x480
     /// pixels (see [`Intrinsics::KINECT_SIZE`]), f = 525 px, principal point at the centre.
     pub const KINECT: Intrinsics = Intrinsics {
