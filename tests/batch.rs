@@ -86,16 +86,15 @@ fn batch_of_256_particles_at_320x240() {
     check_batch(256, 320, 240, &[0, 53, 54, 255]);
 }
 
-/// Target pixel (i, j) of `roi` in `full`, an image of `width` columns: image pixel
-/// (x + i step + step / 2, y + j step + step / 2), as the geometry targets sample.
-fn crop(full: &SceneImages, width: u32, roi: Roi) -> SceneImages {
+/// The target pixels of `roi` taken from `full`, the whole image: each target pixel's
+/// image pixel as the geometry targets sample it (`Roi::image_pixel`).
+fn crop(full: &SceneImages, roi: Roi) -> SceneImages {
     let (tw, th) = roi.target_size();
     let at: Vec<usize> = (0..th)
         .flat_map(|j| (0..tw).map(move |i| (i, j)))
         .map(|(i, j)| {
-            let x = roi.x + i * roi.step + roi.step / 2;
-            let y = roi.y + j * roi.step + roi.step / 2;
-            (y * width + x) as usize
+            let (x, y) = roi.image_pixel(i, j, full.width, full.height);
+            (y * full.width + x) as usize
         })
         .collect();
     SceneImages {
@@ -180,11 +179,7 @@ fn a_trace_batch_traces_its_region_as_the_full_frame_and_rewrites_scenes_in_plac
         };
         let ours = run(&batch);
         for (k, (a, e)) in ours.iter().zip(&expected).enumerate() {
-            assert_same(
-                a,
-                &crop(e, settings.width, region),
-                &format!("scene {k}, {region:?}"),
-            );
+            assert_same(a, &crop(e, region), &format!("scene {k}, {region:?}"));
         }
         // The mug moves: rewritten in place, the same images as a fresh full render.
         let moved: Vec<ParticleScene> = (0..3).map(|k| particle(&scene, 1000 * k + 900)).collect();
@@ -196,11 +191,7 @@ fn a_trace_batch_traces_its_region_as_the_full_frame_and_rewrites_scenes_in_plac
         let fresh = full(&moved);
         assert_ne!(now, ours, "the mug moved");
         for (k, (a, e)) in now.iter().zip(&fresh).enumerate() {
-            assert_same(
-                a,
-                &crop(e, settings.width, region),
-                &format!("moved scene {k}"),
-            );
+            assert_same(a, &crop(e, region), &format!("moved scene {k}"));
         }
         // One more material than the buffer holds: that chunk is remade, still exact.
         let mut more = moved.clone();
@@ -209,11 +200,7 @@ fn a_trace_batch_traces_its_region_as_the_full_frame_and_rewrites_scenes_in_plac
             .set_scenes(gpu, &renderer.tracer, &renderer.library, &bounds, &more)
             .unwrap();
         assert!(!in_place, "the materials outgrew their buffer");
-        assert_same(
-            &run(&batch)[1],
-            &crop(&fresh[1], settings.width, region),
-            "remade",
-        );
+        assert_same(&run(&batch)[1], &crop(&fresh[1], region), "remade");
         assert!(
             batch
                 .set_scenes(

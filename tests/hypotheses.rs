@@ -301,6 +301,18 @@ fn tiles_no_instance_covers_stay_background_and_miss_no_hit() {
     assert!(ours.instance.contains(&8), "the plank is in view");
 }
 
+/// One scene per pose: `particle` with instance `i` placed there.
+fn posed(particle: &ParticleScene, i: usize, poses: &[Affine3A]) -> Vec<ParticleScene> {
+    poses
+        .iter()
+        .map(|p| {
+            let mut q = particle.clone();
+            q.instances[i].world_from_object = *p;
+            q
+        })
+        .collect()
+}
+
 fn mug(scene: &Scene) -> (usize, Affine3A, Vec3) {
     named(scene, "mug")
 }
@@ -358,14 +370,7 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
             .iter()
             .flat_map(|t| t.read(gpu).unwrap())
             .collect();
-        let moved: Vec<ParticleScene> = poses
-            .iter()
-            .map(|p| {
-                let mut q = particle.clone();
-                q.instances[m].world_from_object = *p;
-                q
-            })
-            .collect();
+        let moved = posed(&particle, m, &poses);
         let expected = render_geometry(&kernels, &scene, &moved, (w, h), roi);
         let mut mug_pixels = 0;
         for (k, (a, e)) in images.iter().zip(&expected).enumerate() {
@@ -820,14 +825,7 @@ fn colour_of_glass_hypotheses_in_their_roi_is_the_tracers_scene_with_the_pose_ap
             .unwrap();
         gpu.queue.submit([enc.finish()]);
         let ours = out.read_all(gpu).unwrap();
-        let scenes: Vec<ParticleScene> = poses
-            .iter()
-            .map(|p| {
-                let mut q = particle.clone();
-                q.instances[beaker].world_from_object = *p;
-                q
-            })
-            .collect();
+        let scenes = posed(&particle, beaker, &poses);
         let full = renderer
             .render_batch(gpu, &scenes, &settings)
             .unwrap()
@@ -839,8 +837,7 @@ fn colour_of_glass_hypotheses_in_their_roi_is_the_tracers_scene_with_the_pose_ap
             assert_eq!((a.width, a.height), (tw, th));
             for j in 0..th {
                 for i in 0..tw {
-                    let x = roi.x + i * roi.step + roi.step / 2;
-                    let y = roi.y + j * roi.step + roi.step / 2;
+                    let (x, y) = roi.image_pixel(i, j, w, h);
                     let (t, p) = ((j * tw + i) as usize, (y * w + x) as usize);
                     let what = format!("hypothesis {k}, step {step}, target ({i}, {j})");
                     assert_eq!(a.rgb[t], e.rgb[p], "{what}");

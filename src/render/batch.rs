@@ -2,10 +2,12 @@
 //! transforms, visibility, materials and camera. This is what one render call covers.
 
 use super::RenderError;
+use super::gpu::GpuContext;
 use super::layout::{
     GpuBvhNode, GpuInstance, GpuMaterial, GpuView, INSTANCE_DIELECTRIC, INSTANCE_VISIBLE,
     affine_rows,
 };
+use super::mesh_library::TexelTexture;
 use super::tlas::Tlas;
 use crate::scene::{Camera, Instance, Material, Scene};
 use glam::Vec3;
@@ -110,6 +112,22 @@ pub struct PackedScenes {
     pub materials: Vec<GpuMaterial>,
     /// Top-level BVH nodes of all scenes (leaf indices relative to the view's instances).
     pub tlas: Vec<GpuBvhNode>,
+}
+
+impl PackedScenes {
+    /// The views, instances and top-level BVHs as texel textures (bindings 6, 4 and 5
+    /// of every kernel that traces).
+    pub fn upload_records(
+        &self,
+        gpu: &GpuContext,
+    ) -> Result<(TexelTexture, TexelTexture, TexelTexture), RenderError> {
+        let texels = |label, words: &[u32]| TexelTexture::new(gpu, label, words);
+        Ok((
+            texels("views", bytemuck::cast_slice(&self.views))?,
+            texels("instances", bytemuck::cast_slice(&self.instances))?,
+            texels("top-level BVHs", bytemuck::cast_slice(&self.tlas))?,
+        ))
+    }
 }
 
 fn gpu_material(m: &Material) -> GpuMaterial {

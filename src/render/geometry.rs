@@ -84,6 +84,20 @@ impl Roi {
         )
     }
 
+    /// Refuses a region that is empty, has no step or leaves the `width` x `height`
+    /// image.
+    pub fn check_within(&self, width: u32, height: u32) -> Result<(), RenderError> {
+        let inside = self.x as u64 + self.width as u64 <= width as u64
+            && self.y as u64 + self.height as u64 <= height as u64;
+        if self.width == 0 || self.height == 0 || self.step == 0 || !inside {
+            return Err(RenderError::Input(format!(
+                "the region {} x {} at ({}, {}) with step {} is not a non-empty part of the {width} x {height} image with a step of at least 1",
+                self.width, self.height, self.x, self.y, self.step
+            )));
+        }
+        Ok(())
+    }
+
     /// Target pixels per image.
     pub fn target_pixels(&self) -> u64 {
         let (w, h) = self.target_size();
@@ -704,10 +718,7 @@ impl GeometryBatch {
             ));
         }
         let packed = pack_scenes(scenes, mesh_bounds, width, height)?;
-        let views = TexelTexture::new(gpu, "views", bytemuck::cast_slice(&packed.views))?;
-        let instances =
-            TexelTexture::new(gpu, "instances", bytemuck::cast_slice(&packed.instances))?;
-        let tlas = TexelTexture::new(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas))?;
+        let (views, instances, tlas) = packed.upload_records(gpu)?;
         let per = images_per_dispatch(gpu, roi)?;
         let (tw, th) = roi.target_size();
         let all_tiles = tw.div_ceil(TILE) * th.div_ceil(TILE);

@@ -1247,11 +1247,12 @@ impl HypothesisStage {
             )));
         }
         let scenes = self.hypothesis_scenes();
-        let reuse = self.colour.as_ref().is_some_and(|c| {
-            c.roi() == roi && c.settings() == settings && c.scene_count() == scenes.len()
-        });
         match &mut self.colour {
-            Some(c) if reuse => {
+            Some(c)
+                if c.roi() == roi
+                    && c.settings() == settings
+                    && c.scene_count() == scenes.len() =>
+            {
                 c.set_scenes(gpu, tracer, library, &self.mesh_bounds, &scenes)?;
             }
             _ => {

@@ -308,6 +308,12 @@ impl TexelTexture {
         })
     }
 
+    /// Whether `words` fit this texture's rows, so [`TexelTexture::write`] can take them.
+    pub fn holds(&self, words: &[u32]) -> bool {
+        let rows = (words.len().div_ceil(4) as u64).div_ceil(TEXEL_ROW as u64);
+        rows.max(1) <= self.texture.height() as u64
+    }
+
     /// Writes `words` (whole texels, at most the texture's) from texel 0, in whole rows.
     pub fn write(&self, gpu: &GpuContext, words: &[u32]) {
         let rows = (words.len().div_ceil(4) as u32).div_ceil(TEXEL_ROW).max(1);

@@ -5,12 +5,12 @@
 //! colour renders.
 
 use super::RenderError;
-use super::batch::{PackedScenes, ParticleScene, RenderSettings, pack_scenes};
+use super::batch::{PackedScenes, ParticleScene, RenderSettings, Shading, pack_scenes};
 use super::geometry::Roi;
 use super::gpu::GpuContext;
-use super::layout::GpuPixel;
+use super::layout::{GpuFrame, GpuPixel};
 use super::mesh_library::{GpuMeshLibrary, TexelTexture};
-use super::tracer::{RenderChunk, RenderOutput, Tracer, WORKGROUP, frame_of, sample_frames};
+use super::tracer::{RenderChunk, RenderOutput, Tracer, WORKGROUP};
 use glam::Vec3;
 
 /// One chunk's records and bind group.
@@ -31,7 +31,8 @@ struct TraceChunk {
 pub struct TraceBatch {
     settings: RenderSettings,
     roi: Roi,
-    passes: u32,
+    spp_side: u32,
+    /// [`frame_stride`] of the device.
     stride: u64,
     scene_count: usize,
     chunks: Vec<TraceChunk>,
@@ -39,23 +40,75 @@ pub struct TraceBatch {
     counted: bool,
 }
 
-/// Refuses a region that is empty, has no step or leaves the `width` x `height` image.
-pub fn check_roi(roi: Roi, width: u32, height: u32) -> Result<(), RenderError> {
-    let inside = roi.x as u64 + roi.width as u64 <= width as u64
-        && roi.y as u64 + roi.height as u64 <= height as u64;
-    if roi.width == 0 || roi.height == 0 || roi.step == 0 || !inside {
+/// The frame record of a chunk of `scene_count` scenes traced over `roi` (sample
+/// index 0): width and height count the region's target pixels.
+fn frame_of(
+    settings: &RenderSettings,
+    spp_side: u32,
+    scene_count: u32,
+    groups_x: u32,
+    roi: Roi,
+) -> GpuFrame {
+    let (width, height) = roi.target_size();
+    GpuFrame {
+        width,
+        height,
+        spp_side,
+        max_bounces: settings.max_bounces,
+        shading: match settings.shading {
+            Shading::Unlit => 0,
+            Shading::Lambert => 1,
+        },
+        scene_count,
+        pixels_per_scene: width * height,
+        groups_x,
+        sample_index: 0,
+        roi_x: roi.x,
+        roi_y: roi.y,
+        roi_step: roi.step,
+        background: settings.background.extend(0.0).into(),
+        light_dir: settings
+            .light_dir
+            .normalize_or_zero()
+            .extend(settings.light_irradiance)
+            .into(),
+        ambient: settings.ambient.extend(0.0).into(),
+    }
+}
+
+/// Bytes between two frame records of one uniform buffer: the device's uniform offset
+/// alignment.
+fn frame_stride(gpu: &GpuContext) -> u64 {
+    (std::mem::size_of::<GpuFrame>() as u64)
+        .next_multiple_of(gpu.limits.min_uniform_buffer_offset_alignment as u64)
+}
+
+/// One frame record per sample pass, [`frame_stride`] apart.
+fn sample_frames(gpu: &GpuContext, mut frame: GpuFrame, passes: u32) -> Vec<u8> {
+    let stride = frame_stride(gpu);
+    let mut frames = vec![0u8; (stride * passes as u64) as usize];
+    for p in 0..passes {
+        frame.sample_index = p;
+        let at = (p as u64 * stride) as usize;
+        frames[at..at + std::mem::size_of::<GpuFrame>()]
+            .copy_from_slice(bytemuck::bytes_of(&frame));
+    }
+    frames
+}
+
+/// Refuses an image whose pixel records would not fit one storage binding, saying how
+/// much it would need.
+fn check_pixel_buffer(gpu: &GpuContext, width: u32, height: u32) -> Result<(), RenderError> {
+    let per_scene = width as u64 * height as u64 * std::mem::size_of::<GpuPixel>() as u64;
+    if per_scene > gpu.max_storage_binding() {
         return Err(RenderError::Input(format!(
-            "the region {} x {} at ({}, {}) with step {} is not a non-empty part of the {width} x {height} image with a step of at least 1",
-            roi.width, roi.height, roi.x, roi.y, roi.step
+            "a {width} x {height} image needs {} MiB of pixel buffer; this device ({}) allows {} MiB per binding: render a smaller image",
+            per_scene.div_ceil(1 << 20),
+            gpu.info.name,
+            gpu.max_storage_binding() >> 20
         )));
     }
     Ok(())
-}
-
-/// Whether `words` fit `t` without a bigger texture.
-fn holds(t: &TexelTexture, words: &[u32]) -> bool {
-    let rows = (words.len().div_ceil(4) as u64).div_ceil(super::mesh_library::TEXEL_ROW as u64);
-    rows.max(1) <= t.texture.height() as u64
 }
 
 impl TraceBatch {
@@ -76,13 +129,10 @@ impl TraceBatch {
                 "the image size must be at least 1 x 1".into(),
             ));
         }
-        check_roi(roi, settings.width, settings.height)?;
+        roi.check_within(settings.width, settings.height)?;
         let (tw, th) = roi.target_size();
-        super::tracer::check_pixel_buffer(gpu, tw, th)?;
+        check_pixel_buffer(gpu, tw, th)?;
         let per_chunk = Tracer::scenes_per_chunk(gpu, tw, th);
-        let passes = spp_side * spp_side;
-        let stride = (std::mem::size_of::<super::layout::GpuFrame>() as u64)
-            .next_multiple_of(gpu.limits.min_uniform_buffer_offset_alignment as u64);
         let counts = gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("ray counts"),
             size: 8,
@@ -94,8 +144,8 @@ impl TraceBatch {
         let mut batch = TraceBatch {
             settings: settings.clone(),
             roi,
-            passes,
-            stride,
+            spp_side,
+            stride: frame_stride(gpu),
             scene_count: scenes.len(),
             chunks: Vec::new(),
             counts,
@@ -132,22 +182,15 @@ impl TraceBatch {
         let groups = (scene_count as u64 * tw as u64 * th as u64).div_ceil(WORKGROUP as u64) as u32;
         let groups_x = groups.min(gpu.limits.max_compute_workgroups_per_dimension);
         let groups_y = groups.div_ceil(groups_x);
-        let mut frame = frame_of(
+        let frame = frame_of(
             &self.settings,
-            self.passes.isqrt(),
+            self.spp_side,
             scene_count as u32,
             groups_x,
+            self.roi,
         );
-        frame.width = tw;
-        frame.height = th;
-        frame.pixels_per_scene = tw * th;
-        frame.roi_x = self.roi.x;
-        frame.roi_y = self.roi.y;
-        frame.roi_step = self.roi.step;
-        (
-            sample_frames(gpu, frame, self.passes).0,
-            (groups_x, groups_y),
-        )
+        let passes = self.spp_side * self.spp_side;
+        (sample_frames(gpu, frame, passes), (groups_x, groups_y))
     }
 
     fn chunk(
@@ -175,10 +218,7 @@ impl TraceBatch {
             bytemuck::cast_slice(&packed.materials),
             wgpu::BufferUsages::STORAGE,
         );
-        let instances =
-            TexelTexture::new(gpu, "instances", bytemuck::cast_slice(&packed.instances))?;
-        let views = TexelTexture::new(gpu, "views", bytemuck::cast_slice(&packed.views))?;
-        let tlas = TexelTexture::new(gpu, "top-level BVHs", bytemuck::cast_slice(&packed.tlas))?;
+        let (views, instances, tlas) = packed.upload_records(gpu)?;
         let pixels = gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("pixels"),
             size: (scene_count as u64
@@ -238,9 +278,9 @@ impl TraceBatch {
             let ch = &self.chunks[c];
             let materials: &[u8] = bytemuck::cast_slice(&packed.materials);
             let fits = materials.len() as u64 <= ch.materials.size()
-                && holds(&ch.instances, bytemuck::cast_slice(&packed.instances))
-                && holds(&ch.tlas, bytemuck::cast_slice(&packed.tlas))
-                && holds(&ch.views, bytemuck::cast_slice(&packed.views));
+                && ch.instances.holds(bytemuck::cast_slice(&packed.instances))
+                && ch.tlas.holds(bytemuck::cast_slice(&packed.tlas))
+                && ch.views.holds(bytemuck::cast_slice(&packed.views));
             if fits {
                 gpu.queue.write_buffer(&ch.materials, 0, materials);
                 ch.instances
@@ -265,7 +305,7 @@ impl TraceBatch {
         });
         pass.set_pipeline(tracer.pipeline());
         for ch in &self.chunks {
-            for p in 0..self.passes {
+            for p in 0..self.spp_side * self.spp_side {
                 pass.set_bind_group(0, &ch.bind, &[(p as u64 * self.stride) as u32]);
                 pass.dispatch_workgroups(ch.groups.0, ch.groups.1, 1);
             }

@@ -5,7 +5,7 @@
 //! and submits it.
 
 use super::RenderError;
-use super::batch::{ParticleScene, RenderSettings, Shading};
+use super::batch::{ParticleScene, RenderSettings};
 use super::geometry::Roi;
 use super::geometry::SCENE_TEXELS;
 use super::gpu::GpuContext;
@@ -71,73 +71,6 @@ pub fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntr
         },
         count: None,
     }
-}
-
-/// The frame record of a chunk of `scene_count` scenes (sample index 0).
-pub(super) fn frame_of(
-    settings: &RenderSettings,
-    spp_side: u32,
-    scene_count: u32,
-    groups_x: u32,
-) -> GpuFrame {
-    GpuFrame {
-        width: settings.width,
-        height: settings.height,
-        spp_side,
-        max_bounces: settings.max_bounces,
-        shading: match settings.shading {
-            Shading::Unlit => 0,
-            Shading::Lambert => 1,
-        },
-        scene_count,
-        pixels_per_scene: settings.width * settings.height,
-        groups_x,
-        sample_index: 0,
-        roi_x: 0,
-        roi_y: 0,
-        roi_step: 1,
-        background: settings.background.extend(0.0).into(),
-        light_dir: settings
-            .light_dir
-            .normalize_or_zero()
-            .extend(settings.light_irradiance)
-            .into(),
-        ambient: settings.ambient.extend(0.0).into(),
-    }
-}
-
-/// One frame record per sample pass, at the device's uniform offset alignment: the
-/// bytes of the uniform buffer and its stride.
-pub(super) fn sample_frames(gpu: &GpuContext, mut frame: GpuFrame, passes: u32) -> (Vec<u8>, u64) {
-    let stride = (std::mem::size_of::<GpuFrame>() as u64)
-        .next_multiple_of(gpu.limits.min_uniform_buffer_offset_alignment as u64);
-    let mut frames = vec![0u8; (stride * passes as u64) as usize];
-    for p in 0..passes {
-        frame.sample_index = p;
-        let at = (p as u64 * stride) as usize;
-        frames[at..at + std::mem::size_of::<GpuFrame>()]
-            .copy_from_slice(bytemuck::bytes_of(&frame));
-    }
-    (frames, stride)
-}
-
-/// Refuses an image whose pixel records would not fit one storage binding, saying how
-/// much it would need.
-pub(super) fn check_pixel_buffer(
-    gpu: &GpuContext,
-    width: u32,
-    height: u32,
-) -> Result<(), RenderError> {
-    let per_scene = width as u64 * height as u64 * std::mem::size_of::<GpuPixel>() as u64;
-    if per_scene > gpu.max_storage_binding() {
-        return Err(RenderError::Input(format!(
-            "a {width} x {height} image needs {} MiB of pixel buffer; this device ({}) allows {} MiB per binding: render a smaller image",
-            per_scene.div_ceil(1 << 20),
-            gpu.info.name,
-            gpu.max_storage_binding() >> 20
-        )));
-    }
-    Ok(())
 }
 
 impl Tracer {
