@@ -58,11 +58,12 @@ $(VENV)/.bench-installed: benches/requirements.txt
 
 # Both scenarios (breakfast; the sterility-testing lab) through every inference task,
 # with out/demo/report.html (about two and a half minutes on two cores with lavapipe).
+# --force: out/demo is the demo's own folder, so a rerun replaces its files (and only those).
 demo: vulkan
-	$(CARGO) run --release -- demo --out out/demo
+	$(CARGO) run --release -- demo --out out/demo --force
 
 scenes:
-	$(CARGO) run --release -- scenes generate --out scenes
+	$(CARGO) run --release -- scenes generate --out scenes --force
 
 test: vulkan browser python-deps lint
 	$(CARGO) test --release
@@ -76,7 +77,7 @@ bench: vulkan python-deps bench-deps
 	$(CARGO) bench --bench physics
 	$(CARGO) bench --bench render
 	$(CARGO) bench --bench perception
-	./target/release/naivphys eval reference/bop_naivphys --out target/eval
+	./target/release/naivphys eval reference/bop_naivphys --out target/eval --force
 
 # Regenerates every Mitsuba reference image, each with two sampler seeds so that tests
 # can measure Mitsuba's own noise (about a minute on two cores).

@@ -102,6 +102,11 @@ struct DemoArgs {
     /// Output folder: report.html, summary.json, learnt.ofn and images/.
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
+    /// Write into the output although it holds files this run did not write: files of the
+    /// same name are replaced, nothing else is touched (without it, a folder that is not
+    /// empty, or an existing file, is refused).
+    #[arg(long)]
+    force: bool,
     /// Particles of each belief (1 to 256).
     #[arg(long, default_value_t = 16, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=256))]
     particles: usize,
@@ -140,8 +145,8 @@ struct FitArgs {
     #[arg(long)]
     no_attention: bool,
     /// The world ontology K.
-    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
-    ontology: PathBuf,
+    #[arg(long, long_help = ONTOLOGY_HELP)]
+    ontology: Option<PathBuf>,
 }
 
 impl FitArgs {
@@ -161,9 +166,8 @@ impl FitArgs {
     }
 
     fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, Failure> {
-        Ok(naivphys::ontology::WorldOntology::load(
-            &self.ontology,
-            &[],
+        Ok(naivphys::ontology::WorldOntology::load_or_default(
+            self.ontology.as_deref(),
         )?)
     }
 }
@@ -180,15 +184,23 @@ struct PerceiveArgs {
     #[arg(long)]
     depth: Option<PathBuf>,
     /// The image's camera: one scene_camera.json entry (cam_K, depth_scale, cam_R_w2c,
-    /// cam_t_w2c in a z-up world).
+    /// cam_t_w2c in a z-up world), or a whole scene_camera.json with --image-id.
     #[arg(long)]
     camera: PathBuf,
+    /// Which image of a whole scene_camera.json given as --camera this is (its key).
+    #[arg(long)]
+    image_id: Option<u32>,
     /// A BOP models folder with models_classes.json (default: the project's own models).
     #[arg(long)]
     models: Option<PathBuf>,
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
+    /// Write into the output although it holds files this run did not write: files of the
+    /// same name are replaced, nothing else is touched (without it, a folder that is not
+    /// empty, or an existing file, is refused).
+    #[arg(long)]
+    force: bool,
     #[command(flatten)]
     fit: FitArgs,
 }
@@ -201,6 +213,11 @@ struct EvalArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
+    /// Write into the output although it holds files this run did not write: files of the
+    /// same name are replaced, nothing else is touched (without it, a folder that is not
+    /// empty, or an existing file, is refused).
+    #[arg(long)]
+    force: bool,
     /// A BOP models folder with models_classes.json (default: the dataset's models/ when
     /// it has one, else the project's own models).
     #[arg(long)]
@@ -228,9 +245,14 @@ struct HypothesesArgs {
     /// group node moves its meshes rigidly).
     #[arg(long)]
     node: String,
-    /// K, hypotheses rendered and scored in one submission.
-    #[arg(long, default_value_t = 256)]
+    /// K, hypotheses rendered and scored in one submission (1 to 16777216, and no more
+    /// than fit in --max-memory-mib).
+    #[arg(long, default_value_t = 256, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=naivphys::render::hypothesis_bench::MAX_BENCH_K as u64))]
     k: usize,
+    /// The most memory the bench may plan to use, MiB (default: half the host memory
+    /// available for a CPU adapter such as lavapipe, 8 GiB for a GPU).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1 << 30))]
+    max_memory_mib: Option<u64>,
     /// Image width in pixels (1 to 16384).
     #[arg(long, default_value_t = 160, value_parser = clap::value_parser!(u32).range(1..=16384))]
     width: u32,
@@ -250,8 +272,8 @@ struct HypothesesArgs {
     /// Largest rotation of a hypothesis, degrees.
     #[arg(long, default_value_t = 10.0)]
     max_rotation: f32,
-    /// Timed repetitions; the median is reported.
-    #[arg(long, default_value_t = 5)]
+    /// Timed repetitions; the median is reported (1 to 1000).
+    #[arg(long, default_value_t = 5, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=naivphys::render::hypothesis_bench::MAX_BENCH_REPEATS as u64))]
     repeats: usize,
     /// How hypotheses are rendered: raster (the device's rasteriser, into an atlas),
     /// walk (each pixel walks the node's BVH) or splat (each triangle runs the rays of
@@ -297,6 +319,7 @@ fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), Failure> {
             max_rotation_deg: a.max_rotation,
             repeats: a.repeats,
             method: a.method.parse()?,
+            max_memory_bytes: a.max_memory_mib.map(|m| m << 20),
         },
     )
     .map_err(|e| format!("{}: {e}", a.scene.display()))?;
@@ -323,6 +346,11 @@ enum SensorCommand {
         /// The depth image to write (PNG).
         #[arg(long)]
         out: PathBuf,
+        /// Write into the output although it holds files this run did not write: files of the
+        /// same name are replaced, nothing else is touched (without it, a folder that is not
+        /// empty, or an existing file, is refused).
+        #[arg(long)]
+        force: bool,
         /// Seed of the noise: the same seed gives the same image.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -341,9 +369,14 @@ enum ModelsCommand {
     Export {
         /// Output folder (a BOP models folder).
         dir: PathBuf,
+        /// Write into the output although it holds files this run did not write: files of the
+        /// same name are replaced, nothing else is touched (without it, a folder that is not
+        /// empty, or an existing file, is refused).
+        #[arg(long)]
+        force: bool,
         /// The world ontology K.
-        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
-        ontology: PathBuf,
+        #[arg(long, long_help = ONTOLOGY_HELP)]
+        ontology: Option<PathBuf>,
     },
 }
 
@@ -354,6 +387,11 @@ enum ScenesCommand {
         /// Output folder.
         #[arg(long, default_value = "scenes")]
         out: PathBuf,
+        /// Write into the output although it holds files this run did not write: files of the
+        /// same name are replaced, nothing else is touched (without it, a folder that is not
+        /// empty, or an existing file, is refused).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -365,8 +403,8 @@ struct NarrativeInput {
     #[arg(long, conflicts_with = "file")]
     text: Option<String>,
     /// The world ontology K (its labels are the vocabulary).
-    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/ontology/naivphys.ofn"))]
-    ontology: PathBuf,
+    #[arg(long, long_help = ONTOLOGY_HELP)]
+    ontology: Option<PathBuf>,
 }
 
 impl NarrativeInput {
@@ -376,9 +414,8 @@ impl NarrativeInput {
     }
 
     fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, Failure> {
-        Ok(naivphys::ontology::WorldOntology::load(
-            &self.ontology,
-            &[],
+        Ok(naivphys::ontology::WorldOntology::load_or_default(
+            self.ontology.as_deref(),
         )?)
     }
 }
@@ -444,6 +481,11 @@ struct ParticleArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
+    /// Write into the output although it holds files this run did not write: files of the
+    /// same name are replaced, nothing else is touched (without it, a folder that is not
+    /// empty, or an existing file, is refused).
+    #[arg(long)]
+    force: bool,
     /// K, particles (one scene graph sampled per particle; 1 to 4096).
     #[arg(long, default_value_t = 8, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=4096))]
     particles: usize,
@@ -484,6 +526,11 @@ struct RenderArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
+    /// Write into the output although it holds files this run did not write: files of the
+    /// same name are replaced, nothing else is touched (without it, a folder that is not
+    /// empty, or an existing file, is refused).
+    #[arg(long)]
+    force: bool,
     /// Camera name; default: the scene's first camera.
     #[arg(long)]
     camera: Option<String>,
@@ -672,7 +719,20 @@ fn imagine_command(
     } else {
         "particles.json"
     };
-    write_imagination(&report, &a.out, file, (!a.no_render).then_some(&settings))?;
+    let mut policy = naivphys::io::OutputPolicy::out(a.force);
+    if let Some(o) = &a.input.ontology {
+        policy = policy.input("--ontology", o);
+    }
+    if let Some(f) = a.input.file.as_deref().filter(|f| f.as_os_str() != "-") {
+        policy = policy.input("FILE", f);
+    }
+    write_imagination(
+        &report,
+        &a.out,
+        &policy,
+        file,
+        (!a.no_render).then_some(&settings),
+    )?;
     say!(
         "{} particles: {}",
         report.particles.len(),
@@ -691,7 +751,9 @@ fn parse_command(a: ParseArgs) -> Result<(), Failure> {
     let vocabulary = Vocabulary::from_ontology(&k);
     // Steps as `understand` reads them (lines `---`), lines counted in the whole text.
     let mut statements = Vec::new();
-    let mut diagnostics = Vec::new();
+    let mut diagnostics: Vec<_> = naivphys::narrative::states_nothing(&text)
+        .into_iter()
+        .collect();
     for (t, (line0, step)) in naivphys::context::split_steps(&text)
         .into_iter()
         .enumerate()
@@ -749,11 +811,19 @@ fn parse_command(a: ParseArgs) -> Result<(), Failure> {
     }
 }
 
-fn models_export_command(dir: &std::path::Path, ontology: &std::path::Path) -> Result<(), Failure> {
-    let k = naivphys::ontology::WorldOntology::load(ontology, &[])?;
+fn models_export_command(dir: &Path, force: bool, ontology: Option<&Path>) -> Result<(), Failure> {
+    let k = naivphys::ontology::WorldOntology::load_or_default(ontology)?;
     let models =
         naivphys::perception::models::project_models(&naivphys::context::Knowledge::new(&k));
-    let written = naivphys::perception::models::export_models(&models, dir)?;
+    let mut policy = naivphys::io::OutputPolicy::out(force).named("DIR");
+    if let Some(o) = ontology {
+        policy = policy.input("--ontology", o);
+    }
+    let written = naivphys::io::write_folder::<_, Failure>(dir, &policy, |staged| {
+        Ok(naivphys::perception::models::export_models(
+            &models, staged,
+        )?)
+    })?;
     for m in &models {
         say!(
             "obj {:>2}: {} ({} vertices, diameter {:.1} mm{})",
@@ -780,19 +850,27 @@ fn perceive_command(a: PerceiveArgs) -> Result<(), Failure> {
     let k = a.fit.ontology()?;
     let gpu = GpuContext::new()?;
     let name = a.narrative.display().to_string();
-    let md = perceive_command(
-        &gpu,
-        &k,
-        &PerceiveInput {
-            narrative: (&name, &text),
-            rgb: &a.rgb,
-            depth: a.depth.as_deref(),
-            camera: &a.camera,
-            models: a.models.as_deref(),
-            out: &a.out,
-        },
-        &a.fit.params(),
-    )?;
+    let bar = indicatif::ProgressBar::new_spinner().with_message("perceiving");
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let md = gpu.catching_errors::<_, Failure>("perceive the image", || {
+        Ok(perceive_command(
+            &gpu,
+            &k,
+            &PerceiveInput {
+                narrative: (&name, &text),
+                rgb: &a.rgb,
+                depth: a.depth.as_deref(),
+                camera: &a.camera,
+                image_id: a.image_id,
+                models: a.models.as_deref(),
+                out: &a.out,
+                force: a.force,
+            },
+            &a.fit.params(),
+        )?)
+    });
+    bar.finish_and_clear();
+    let md = md?;
     say_part!("{md}");
     Ok(())
 }
@@ -800,15 +878,20 @@ fn perceive_command(a: PerceiveArgs) -> Result<(), Failure> {
 fn eval_command(a: EvalArgs) -> Result<(), Failure> {
     let k = a.fit.ontology()?;
     let gpu = GpuContext::new()?;
-    let s = naivphys::perception::commands::eval_command(
-        &gpu,
-        &k,
-        &a.dataset,
-        a.models.as_deref(),
-        &a.out,
-        a.images_per_scene,
-        &a.fit.params(),
-    )?;
+    let s = gpu.catching_errors::<_, Failure>("perceive the dataset's images", || {
+        Ok(naivphys::perception::commands::eval_command(
+            &gpu,
+            &k,
+            &naivphys::perception::commands::EvalInput {
+                dataset: &a.dataset,
+                models: a.models.as_deref(),
+                out: &a.out,
+                images_per_scene: a.images_per_scene,
+                force: a.force,
+            },
+            &a.fit.params(),
+        )?)
+    })?;
     say!(
         "{} images, {:.2} s per image\ncondition        AR     VSD    MSSD   MSPD   recognition",
         s.images,
@@ -850,8 +933,11 @@ fn run(cli: Cli) -> Result<(), Failure> {
             };
             settings.spp_side()?;
             let gpu = GpuContext::new()?;
-            naivphys::io::write_folder::<_, Failure>(&a.out, |out| {
-                render_file(&gpu, &a.scene, out, a.camera.as_deref(), &settings)
+            let policy = naivphys::io::OutputPolicy::out(a.force).input("SCENE", &a.scene);
+            naivphys::io::write_folder::<_, Failure>(&a.out, &policy, |out| {
+                gpu.catching_errors("render the scene", || {
+                    render_file(&gpu, &a.scene, out, a.camera.as_deref(), &settings)
+                })
             })?;
             say!("wrote {} (adapter: {})", a.out.display(), gpu.describe());
             Ok(())
@@ -866,24 +952,41 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 SensorCommand::Depth {
                     input,
                     out,
+                    force,
                     seed,
                     depth_scale,
                 },
         } => Ok(naivphys::perception::sensor::observe_exr(
             &Default::default(),
             &input,
-            &out,
+            (
+                &out,
+                &naivphys::io::OutputPolicy::out(force).input("--input", &input),
+            ),
             seed,
             depth_scale,
         )?),
         Command::Models {
-            command: ModelsCommand::Export { dir, ontology },
-        } => models_export_command(&dir, &ontology),
+            command:
+                ModelsCommand::Export {
+                    dir,
+                    force,
+                    ontology,
+                },
+        } => models_export_command(&dir, force, ontology.as_deref()),
         Command::Scenes {
-            command: ScenesCommand::Generate { out },
+            command: ScenesCommand::Generate { out, force },
         } => {
-            for p in demo_scenes::generate(&out)? {
-                say!("wrote {}", p.display());
+            let written = naivphys::io::write_folder::<_, Failure>(
+                &out,
+                &naivphys::io::OutputPolicy::out(force),
+                |staged| Ok(demo_scenes::generate(staged)?),
+            )?;
+            for p in written {
+                say!(
+                    "wrote {}",
+                    out.join(p.file_name().unwrap_or_default()).display()
+                );
             }
             Ok(())
         }
@@ -910,12 +1013,18 @@ fn demo_command(a: DemoArgs) -> Result<(), Failure> {
     let gpu = GpuContext::new()?;
     let bar = indicatif::ProgressBar::new_spinner();
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    let run = naivphys::io::write_folder::<_, Failure>(&a.out, |staged| {
-        let run = demo::run_demo(&gpu, &k, &config, staged, &|what| {
-            bar.set_message(what.to_string())
-        })?;
-        report::write_report(&run, staged)?;
-        Ok(run)
+    let mut policy = naivphys::io::OutputPolicy::out(a.force);
+    if let Some(o) = &a.fit.ontology {
+        policy = policy.input("--ontology", o);
+    }
+    let run = naivphys::io::write_folder::<_, Failure>(&a.out, &policy, |staged| {
+        gpu.catching_errors("run the demo", || {
+            let run = demo::run_demo(&gpu, &k, &config, staged, &|what| {
+                bar.set_message(what.to_string())
+            })?;
+            report::write_report(&run, staged)?;
+            Ok(run)
+        })
     })?;
     bar.finish_and_clear();
     say_part!("{}", report::summary_text(&run));
@@ -964,6 +1073,9 @@ impl From<ShadingArg> for Shading {
         }
     }
 }
+
+/// `--ontology`'s help: where K is read from when it is not given.
+const ONTOLOGY_HELP: &str = "The world ontology K (OWL 2 functional syntax or RDF/XML; its imports are found through a catalog-v001.xml beside it). Default: ontology/naivphys.ofn under the working directory when it exists, else the project's K built into the binary";
 
 /// What a command reports when it fails: any of the library's errors, or a message.
 type Failure = Box<dyn std::error::Error>;

@@ -1093,6 +1093,7 @@ fn a_failed_command_leaves_its_output_folder_as_it_was() {
                 "32",
                 "--height",
                 "24",
+                "--force",
                 "--out",
             ])
             .arg(out)
@@ -1123,6 +1124,7 @@ fn a_failed_command_leaves_its_output_folder_as_it_was() {
             "32",
             "--height",
             "24",
+            "--force",
             "--out",
         ])
         .arg(&out)
@@ -1165,7 +1167,14 @@ fn a_failed_command_leaves_its_output_folder_as_it_was() {
         .arg(&camera)
         .arg("--models")
         .arg(data.join("models"))
-        .args(["--refine-hypotheses", "8", "--refine-steps", "0", "--out"])
+        .args([
+            "--refine-hypotheses",
+            "8",
+            "--refine-steps",
+            "0",
+            "--force",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .unwrap();
@@ -1190,7 +1199,7 @@ fn a_failed_command_leaves_its_output_folder_as_it_was() {
         r.status.code() == Some(1) && e.contains("empty.gltf") && e.contains("empty (0 bytes)"),
         "{e}"
     );
-    // A run that succeeds replaces the earlier run's files.
+    // A forced run that succeeds replaces the earlier run's files.
     let out = temp("rerun");
     for _ in 0..2 {
         let r = render(&out);

@@ -289,17 +289,20 @@ fn scoring_setup() -> (
 /// `make bench` runs all 60): `naivphys eval`'s recalls on the Mitsuba test set.
 #[test]
 fn eval_recognises_and_poses_the_test_sets_objects() {
-    use naivphys::perception::commands::eval_command;
+    use naivphys::perception::commands::{EvalInput, eval_command};
     use naivphys::perception::fit::FitParams;
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_naivphys");
     let out = std::env::temp_dir().join(format!("naivphys-eval-{}", std::process::id()));
     let s = eval_command(
         common::gpu(),
         &ontology(),
-        &root,
-        None,
-        &out,
-        Some(1),
+        &EvalInput {
+            dataset: &root,
+            models: None,
+            out: &out,
+            images_per_scene: Some(1),
+            force: false,
+        },
         &FitParams::default(),
     )
     .unwrap();
@@ -360,7 +363,7 @@ fn a_shuffled_observation_explains_nothing() {
 /// sensor mixture, no colour, no outlines) does worse on the transparent scenes.
 #[test]
 fn depth_agreement_alone_does_worse_on_glass() {
-    use naivphys::perception::commands::eval_command;
+    use naivphys::perception::commands::{EvalInput, eval_command};
     use naivphys::perception::fit::{FitParams, Scoring};
     let d = dataset();
     let glass: Vec<u32> = d
@@ -380,10 +383,13 @@ fn depth_agreement_alone_does_worse_on_glass() {
         eval_command(
             common::gpu(),
             &ontology(),
-            &data,
-            None,
-            &out,
-            Some(1),
+            &EvalInput {
+                dataset: &data,
+                models: None,
+                out: &out,
+                images_per_scene: Some(1),
+                force: false,
+            },
             &params,
         )
         .unwrap()

@@ -407,3 +407,178 @@ proptest! {
         }
     }
 }
+
+/// Scalar types a PLY property may have, with their sizes.
+const PLY_TYPES: &[(&str, usize)] = &[
+    ("uchar", 1),
+    ("char", 1),
+    ("ushort", 2),
+    ("int", 4),
+    ("uint", 4),
+    ("float", 4),
+    ("double", 8),
+];
+
+/// Counts at the edges: zero, small, the body's size, and the absurd ones a header may
+/// claim (2^32 - 1, 10^11, 10^12).
+fn ply_count() -> impl Strategy<Value = u64> {
+    prop_oneof![
+        0u64..6,
+        Just(0xFFFF_FFFF),
+        Just(100_000_000_000),
+        Just(1_000_000_000_000),
+        any::<u64>()
+    ]
+}
+
+/// A PLY file: a header of vertex, face and extra elements with claimed counts and random
+/// property lists, then a short body of random bytes (binary) or numbers (ASCII).
+fn ply_file() -> impl Strategy<Value = Vec<u8>> {
+    (
+        any::<bool>(),
+        ply_count(),
+        ply_count(),
+        ply_count(),
+        prop::collection::vec(0usize..PLY_TYPES.len(), 0..4),
+        0usize..3,
+        prop::collection::vec(any::<u8>(), 0..400),
+        any::<bool>(),
+    )
+        .prop_map(|(binary, nv, nf, nx, vprops, list, body, crlf)| {
+            let mut h = String::from("ply\n");
+            h += if binary {
+                "format binary_little_endian 1.0\n"
+            } else {
+                "format ascii 1.0\n"
+            };
+            h += &format!("element vertex {nv}\n");
+            for (n, &t) in vprops.iter().enumerate() {
+                let name = ["x", "y", "z", "nx"][n];
+                h += &format!("property {} {name}\n", PLY_TYPES[t].0);
+            }
+            h += &format!("element face {nf}\n");
+            h += &format!(
+                "property list {} {} vertex_indices\n",
+                ["uchar", "int", "uint"][list],
+                ["int", "uint", "float"][list]
+            );
+            h += &format!("element extra {nx}\n");
+            h += "end_header\n";
+            if crlf {
+                h = h.replace('\n', "\r\n");
+            }
+            let mut bytes = h.into_bytes();
+            if binary {
+                bytes.extend(body);
+            } else {
+                let words: Vec<String> = body
+                    .chunks(2)
+                    .map(|c| match c {
+                        [a, b] => format!("{}", (*a as i32 - 64) as f32 / (1 + *b % 7) as f32),
+                        [a] => format!("{a}"),
+                        _ => String::new(),
+                    })
+                    .collect();
+                bytes.extend(words.join(" ").into_bytes());
+            }
+            bytes
+        })
+}
+
+proptest! {
+    #![proptest_config(config(cases(400)))]
+
+    /// A PLY header's counts are checked against the bytes that follow before anything is
+    /// allocated: whatever it claims, the reader answers at once (no abort allocating
+    /// gigabytes, no hang over 10^12 empty entries) with a sane mesh or a reason.
+    #[test]
+    fn a_ply_header_claiming_anything_reads_sane_or_is_refused_at_once(bytes in ply_file()) {
+        let start = std::time::Instant::now();
+        let result = naivphys::scene::ply::parse_ply(&bytes, 0.001);
+        prop_assert!(start.elapsed().as_secs_f64() < 1.0, "took {:?}", start.elapsed());
+        match result {
+            Ok(mesh) => {
+                prop_assert!(!mesh.positions.is_empty() && !mesh.triangles.is_empty());
+                prop_assert!(mesh.positions.iter().all(|p| p.is_finite()));
+                let n = mesh.positions.len() as u32;
+                prop_assert!(mesh.triangles.iter().flatten().all(|&i| i < n));
+            }
+            Err(e) => prop_assert!(e.to_string().len() > 10, "{e}"),
+        }
+    }
+
+    /// Only a 16-bit greyscale PNG is a depth image: every other colour type and depth
+    /// is refused with what it is and what was expected, never converted.
+    #[test]
+    fn only_a_16_bit_grey_png_is_read_as_depth(kind in 0usize..8, w in 1u32..9, h in 1u32..9, v in any::<u16>()) {
+        use image::{DynamicImage, ImageBuffer, Luma, LumaA, Rgb, Rgba};
+        let img: DynamicImage = match kind {
+            0 => ImageBuffer::from_pixel(w, h, Luma([v])).into(),
+            1 => ImageBuffer::from_pixel(w, h, Luma([v as u8])).into(),
+            2 => ImageBuffer::from_pixel(w, h, LumaA([v as u8, 255])).into(),
+            3 => ImageBuffer::from_pixel(w, h, Rgb([v as u8; 3])).into(),
+            4 => ImageBuffer::from_pixel(w, h, Rgba([v as u8; 4])).into(),
+            5 => ImageBuffer::from_pixel(w, h, LumaA([v, 65535])).into(),
+            6 => ImageBuffer::from_pixel(w, h, Rgb([v; 3])).into(),
+            _ => ImageBuffer::from_pixel(w, h, Rgba([v; 4])).into(),
+        };
+        let path = temp("depth-kinds").join(format!("d{kind}_{w}_{h}_{v}.png"));
+        img.save(&path).unwrap();
+        let result = naivphys::perception::dataset::read_depth_mm(&path, 0.5);
+        let _ = std::fs::remove_file(&path);
+        match result {
+            Ok((rw, rh, mm)) => {
+                prop_assert_eq!(kind, 0, "a {:?} image was read as depth", img.color());
+                prop_assert_eq!((rw, rh), (w as usize, h as usize));
+                prop_assert!(mm.iter().all(|&d| d == v as f64 * 0.5));
+            }
+            Err(e) => {
+                prop_assert!(kind != 0, "{e}");
+                let text = e.to_string();
+                prop_assert!(text.contains(&path.display().to_string()) && text.contains("16-bit greyscale"), "{text}");
+            }
+        }
+    }
+
+    /// A camera entry is read only as the pinhole it must be: focal lengths in pixels of a
+    /// real lens, no skew, the third row 0 0 1, a depth scale and a translation a sensor can
+    /// have; anything else is refused naming the entry's field.
+    #[test]
+    fn a_camera_entry_reads_as_a_pinhole_in_range_or_is_refused(
+        k in prop::collection::vec(prop_oneof![
+            Just(0.0), Just(1.0), Just(-1.0), Just(319.5), Just(572.4), Just(1e-300), Just(1e300), Just(2e5), -1e3f64..1e3
+        ], 9),
+        fault in 0usize..12,
+        bad_scale in prop_oneof![Just(0.1), Just(0.0), Just(-1.0), Just(1e300), Just(1e-300)],
+        bad_t in prop_oneof![Just(0.0), Just(1e30), Just(-2e6)],
+    ) {
+        use naivphys::perception::bop::{parse_scene_camera, FOCAL_RANGE_PX};
+        // Most cases are a valid pinhole with one entry replaced (single faults), the rest
+        // nine random numbers.
+        let mut cam_k = vec![k[0].abs().clamp(1.0, 1e5), 0.0, k[2], 0.0, k[4].abs().clamp(1.0, 1e5), k[5], 0.0, 0.0, 1.0];
+        let (mut scale, mut t) = (1.0, 500.0);
+        match fault {
+            0..9 => cam_k[fault] = k[fault],
+            9 => cam_k = k.clone(),
+            10 => scale = bad_scale,
+            _ => t = bad_t,
+        }
+        let entry = serde_json::json!({"0": {"cam_K": cam_k, "depth_scale": scale,
+            "cam_R_w2c": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "cam_t_w2c": [0.0, 0.0, t]}});
+        let path = Path::new("scene_camera.json");
+        match parse_scene_camera(&entry, path) {
+            Ok(cams) => {
+                let c = &cams[&0];
+                prop_assert!(FOCAL_RANGE_PX.contains(&c.k.fx) && FOCAL_RANGE_PX.contains(&c.k.fy));
+                prop_assert!(cam_k[1] == 0.0 || cam_k[1].abs() <= 1e-6 * cam_k[0]);
+                prop_assert!(cam_k[3] == 0.0 && cam_k[6] == 0.0 && cam_k[7] == 0.0 && cam_k[8] == 1.0);
+                prop_assert!(c.depth_scale > 0.0 && c.depth_scale <= 100.0 && c.depth_scale >= 1e-4);
+                prop_assert!(c.camera_from_world.unwrap().t.length() <= 1e6);
+            }
+            Err(e) => {
+                let text = e.to_string();
+                prop_assert!(text.contains("scene_camera.json") && text.contains("\"0\"/"), "{text}");
+            }
+        }
+    }
+}

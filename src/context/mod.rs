@@ -735,16 +735,9 @@ pub fn understand_context(
     k: &WorldOntology,
     params: UnderstandingParams,
 ) -> Result<ContextUnderstanding, Vec<Diagnostic>> {
-    if split_steps(text).iter().all(|(_, s)| s.trim().is_empty()) {
-        return Err(vec![Diagnostic {
-            line: 1,
-            column: 1,
-            span: 0..text.len(),
-            message: "The narrative is empty: there is nothing to understand.".into(),
-            expected: vec!["a statement such as 'The spoon is in the bowl.'".into()],
-            suggestions: Vec::new(),
-            context: String::new(),
-        }]);
+    let said: String = split_steps(text).into_iter().map(|(_, s)| s).collect();
+    if let Some(d) = crate::narrative::states_nothing(&said) {
+        return Err(vec![d]);
     }
     let mut cu = ContextUnderstanding::new(k, params);
     for (line0, step) in split_steps(text) {

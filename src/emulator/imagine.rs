@@ -157,12 +157,14 @@ impl ImaginationReport {
     }
 }
 
-/// Writes the report into `out` (staged: all of it or nothing): `particles/` (one glTF
+/// Writes the report into `out` (staged: all of it or nothing; `policy` says whether `out`
+/// may hold other files): `particles/` (one glTF
 /// per particle), `report_name` (the JSON) and, with `render`, the camera view of every
 /// particle (`views/`) and the belief view.
 pub fn write_imagination(
     report: &ImaginationReport,
     out: &Path,
+    policy: &crate::io::OutputPolicy,
     report_name: &str,
     render: Option<&RenderSettings>,
 ) -> Result<(), EmulatorError> {
@@ -171,7 +173,7 @@ pub fn write_imagination(
         .iter()
         .map(|p| p.world.scene.to_scene())
         .collect();
-    crate::io::write_folder(out, |out| {
+    crate::io::write_folder(out, policy, |out| {
         let entries = write_particles(&out.join("particles"), report, &scenes)?;
         let text = serde_json::to_string_pretty(&report.to_json(entries))?;
         crate::io::write(&out.join(report_name), text.as_bytes())?;
@@ -218,10 +220,15 @@ fn render_particle_views(
 ) -> Result<(), EmulatorError> {
     let gpu = GpuContext::new().map_err(crate::render::RenderError::from)?;
     let (library, batch) = crate::render::particles::merge_scenes(scenes)?;
-    let renderer = SceneRenderer::new(&gpu, &library)?;
-    let images = renderer
-        .render_batch(&gpu, &batch, settings)?
-        .read_all(&gpu)?;
+    let images = gpu.catching_errors::<_, crate::render::RenderError>(
+        "render the particles' views",
+        || {
+            let renderer = SceneRenderer::new(&gpu, &library)?;
+            renderer
+                .render_batch(&gpu, &batch, settings)?
+                .read_all(&gpu)
+        },
+    )?;
     for (i, img) in images.iter().enumerate() {
         let d = out.join("views").join(format!("particle_{i:03}"));
         std::fs::create_dir_all(&d).map_err(crate::io::FileError::io("create", &d))?;

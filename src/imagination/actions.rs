@@ -147,9 +147,13 @@ pub const MAX_SCHEMA_SECONDS: f32 = 600.0;
 /// A duration `for N UNIT`: `ms`, `s` (also `sec`, `second(s)`, or glued: `1.5s`), `min`;
 /// `None` when the words are no duration.
 fn duration_seconds(number: &str, unit: Option<&str>) -> Option<(f32, usize)> {
-    let split = number
-        .find(|c: char| c.is_ascii_alphabetic())
-        .filter(|&k| k > 0);
+    // A unit glued on ("200ms") is the letters that end the word after a number: "1e9"
+    // is a number, "1e9s" one with a unit.
+    let split = (1..number.len()).find(|&k| {
+        number.is_char_boundary(k)
+            && number[k..].chars().all(|c| c.is_ascii_alphabetic())
+            && number[..k].parse::<f32>().is_ok()
+    });
     let (n, glued) = match split {
         Some(k) => (&number[..k], Some(&number[k..])),
         None => (number, None),

@@ -68,6 +68,27 @@ impl NarrativeParser {
     }
 }
 
+/// The diagnostic for a narrative that states nothing: empty, blank, or punctuation only
+/// (no word at all), so that no command goes on to imagine or perceive an empty world.
+pub fn states_nothing(text: &str) -> Option<Diagnostic> {
+    if text.chars().any(char::is_alphanumeric) {
+        return None;
+    }
+    Some(Diagnostic {
+        line: 1,
+        column: 1,
+        span: 0..text.len(),
+        message: if text.trim().is_empty() {
+            "The narrative is empty: there is nothing to understand.".into()
+        } else {
+            "The narrative holds no word, only punctuation: there is nothing to understand.".into()
+        },
+        expected: vec!["a statement such as 'The spoon is in the bowl.'".into()],
+        suggestions: Vec::new(),
+        context: text.chars().take(40).collect(),
+    })
+}
+
 /// The diagnostics of a narrative as one text, a line each, each led by `source` (the
 /// file or `--text`) when given.
 pub fn describe(diagnostics: &[Diagnostic], source: Option<&str>) -> String {

@@ -46,7 +46,20 @@ pub fn read_document(
         what,
     };
     let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
-    let ontology: SetOntology<ArcStr> = if is_functional_syntax(&text) {
+    read_document_text(path, &text, build)
+}
+
+/// Reads one document from its text; `path` names it in messages and in K.
+pub fn read_document_text(
+    path: &Path,
+    text: &str,
+    build: &Build<ArcStr>,
+) -> Result<OntologyDocument, OntologyError> {
+    let err = |what: String| OntologyError {
+        file: path.to_path_buf(),
+        what,
+    };
+    let ontology: SetOntology<ArcStr> = if is_functional_syntax(text) {
         let config = horned_owl::io::ParserConfiguration::new(build);
         horned_owl::io::ofn::reader::read(&mut BufReader::new(text.as_bytes()), config)
             .map_err(|e| err(format!("not valid OWL functional syntax: {e}")))?

@@ -120,7 +120,55 @@ fn fillers(ce: &ClassExpression<ArcStr>) -> Vec<String> {
     }
 }
 
+/// The project's K as it was when the binary was built: `naivphys.ofn` and the modules
+/// it imports, so that the tool works from any folder.
+const EMBEDDED: [(&str, &str); 4] = [
+    ("naivphys.ofn", include_str!("../../ontology/naivphys.ofn")),
+    (
+        "naivphys-core.ofn",
+        include_str!("../../ontology/naivphys-core.ofn"),
+    ),
+    (
+        "naivphys-kitchen.ofn",
+        include_str!("../../ontology/naivphys-kitchen.ofn"),
+    ),
+    (
+        "naivphys-lab.ofn",
+        include_str!("../../ontology/naivphys-lab.ofn"),
+    ),
+];
+
 impl WorldOntology {
+    /// The project's K built into the binary (its four documents, named
+    /// `<built-in>/naivphys.ofn` and so on).
+    pub fn embedded() -> Result<WorldOntology, OntologyError> {
+        let build = Build::new();
+        let docs = EMBEDDED
+            .iter()
+            .map(|(name, text)| {
+                load::read_document_text(&Path::new("<built-in>").join(name), text, &build)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self::from_documents(&docs))
+    }
+
+    /// K from `path` when given, else the default: `ontology/naivphys.ofn` under the working
+    /// directory (a checkout, where K may have been edited) when it exists, else the K
+    /// built into the binary.
+    pub fn load_or_default(path: Option<&Path>) -> Result<WorldOntology, OntologyError> {
+        match path {
+            Some(p) => Self::load(p, &[]),
+            None => {
+                let local = Path::new("ontology").join("naivphys.ofn");
+                if local.is_file() {
+                    Self::load(&local, &[])
+                } else {
+                    Self::embedded()
+                }
+            }
+        }
+    }
+
     /// Reads `path` and its import closure (catalog beside each file, then `search_path`).
     pub fn load(path: &Path, search_path: &[PathBuf]) -> Result<WorldOntology, OntologyError> {
         let build = Build::new();

@@ -170,28 +170,107 @@ fn entries<'a>(v: &'a Value, path: &Path) -> Result<Vec<(u32, &'a Value)>, BopEr
         .collect()
 }
 
+/// Focal lengths in pixels a real camera has (a 1-pixel-wide lens to a 100,000-pixel
+/// telephoto); outside, the numbers are in the wrong unit or garbage.
+pub const FOCAL_RANGE_PX: std::ops::RangeInclusive<f64> = 1.0..=1.0e5;
+
+/// Millimetres per depth unit that a depth PNG can mean.
+pub const DEPTH_SCALE_RANGE: std::ops::RangeInclusive<f64> = 1.0e-4..=100.0;
+
+/// The farthest a camera or an object is placed from the origin, mm (1 km).
+pub const MAX_TRANSLATION_MM: f64 = 1.0e6;
+
+/// `cam_K` as the pinhole model the renderer has: `[fx, 0, cx, 0, fy, cy, 0, 0, 1]` with
+/// focal lengths in [`FOCAL_RANGE_PX`]; the message says what is wrong.
+fn check_intrinsics(k: &[f64]) -> Result<(), String> {
+    if !(FOCAL_RANGE_PX.contains(&k[0]) && FOCAL_RANGE_PX.contains(&k[4])) {
+        return Err(format!(
+            "focal lengths fx = k[0], fy = k[4] in pixels from {} to {} (got {} and {})",
+            FOCAL_RANGE_PX.start(),
+            FOCAL_RANGE_PX.end(),
+            k[0],
+            k[4]
+        ));
+    }
+    if k[1].abs() > 1e-6 * k[0] {
+        return Err(format!(
+            "no skew: k[1] = 0 (got {}; a skewed pinhole is not supported: undistort and rectify the image first)",
+            k[1]
+        ));
+    }
+    if k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || k[8] != 1.0 {
+        return Err(format!(
+            "the pinhole form [fx, 0, cx, 0, fy, cy, 0, 0, 1] (got k[3] = {}, third row {}, {}, {})",
+            k[3], k[6], k[7], k[8]
+        ));
+    }
+    if k[2].abs() > *FOCAL_RANGE_PX.end() || k[5].abs() > *FOCAL_RANGE_PX.end() {
+        return Err(format!(
+            "a principal point cx = k[2], cy = k[5] in pixels (got {}, {})",
+            k[2], k[5]
+        ));
+    }
+    Ok(())
+}
+
+impl BopCamera {
+    /// Refuses an image whose principal point lies outside it (a camera entry of another
+    /// image size, or intrinsics for another resolution).
+    pub fn check_image_size(&self, width: usize, height: usize) -> Result<(), String> {
+        let (w, h) = (width as f64, height as f64);
+        if !(-0.5..=w - 0.5).contains(&self.k.cx) || !(-0.5..=h - 0.5).contains(&self.k.cy) {
+            return Err(format!(
+                "the image is {width} x {height} but the camera's principal point (cx, cy) = ({}, {}) lies outside it: is the camera entry for another image size?",
+                self.k.cx, self.k.cy
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The most discrete symmetries a `models_info.json` entry may list.
+pub const MAX_DISCRETE_SYMMETRIES: usize = 64;
+
+/// The most continuous symmetries a `models_info.json` entry may list.
+pub const MAX_CONTINUOUS_SYMMETRIES: usize = 2;
+
 /// `scene_camera.json`: per image id, its camera.
 pub fn parse_scene_camera(v: &Value, path: &Path) -> Result<BTreeMap<u32, BopCamera>, BopError> {
     let mut out = BTreeMap::new();
     for (id, e) in entries(v, path)? {
         let at = format!("\"{id}\"");
         let k = numbers(e.get("cam_K"), 9, path, &format!("{at}/cam_K"))?;
-        if k[0] <= 0.0 || k[4] <= 0.0 {
-            return Err(field(
-                path,
-                &format!("{at}/cam_K"),
-                "positive focal lengths",
-            ));
-        }
+        check_intrinsics(&k).map_err(|what| field(path, &format!("{at}/cam_K"), &what))?;
         let depth_scale = match e.get("depth_scale") {
             None => 1.0,
             Some(d) => d
                 .as_f64()
-                .filter(|d| d.is_finite() && *d > 0.0)
-                .ok_or_else(|| field(path, &format!("{at}/depth_scale"), "a positive number"))?,
+                .filter(|d| DEPTH_SCALE_RANGE.contains(d))
+                .ok_or_else(|| {
+                    field(
+                        path,
+                        &format!("{at}/depth_scale"),
+                        &format!(
+                            "millimetres per depth unit from {} to {} (BOP's sensors use 0.1 to 1)",
+                            DEPTH_SCALE_RANGE.start(),
+                            DEPTH_SCALE_RANGE.end()
+                        ),
+                    )
+                })?,
         };
         let camera_from_world = if e.get("cam_R_w2c").is_some() {
-            Some(pose(e, "cam_R_w2c", "cam_t_w2c", path, &at)?)
+            let p = pose(e, "cam_R_w2c", "cam_t_w2c", path, &at)?;
+            if p.t.length() > MAX_TRANSLATION_MM {
+                return Err(field(
+                    path,
+                    &format!("{at}/cam_t_w2c"),
+                    &format!(
+                        "a translation in millimetres within {} m of the world's origin",
+                        MAX_TRANSLATION_MM / 1000.0
+                    ),
+                ));
+            }
+            Some(p)
         } else {
             None
         };
@@ -287,18 +366,48 @@ pub fn parse_models_info(v: &Value, path: &Path) -> Result<BTreeMap<u32, ModelIn
             ));
         }
         let mut symmetries = ModelSymmetries::default();
-        if let Some(list) = e.get("symmetries_discrete").and_then(Value::as_array) {
-            for (i, s) in list.iter().enumerate() {
-                let m = numbers(Some(s), 16, path, &format!("{at}/symmetries_discrete[{i}]"))?;
-                symmetries.discrete.push(RigidPose {
-                    r: DMat3::from_cols_array(&[
-                        m[0], m[4], m[8], m[1], m[5], m[9], m[2], m[6], m[10],
-                    ]),
-                    t: DVec3::new(m[3], m[7], m[11]),
-                });
+        let list_of = |key: &str, max: usize| -> Result<&[Value], BopError> {
+            match e.get(key) {
+                None => Ok(&[]),
+                Some(v) => {
+                    let list = v
+                        .as_array()
+                        .ok_or_else(|| field(path, &format!("{at}/{key}"), "an array"))?;
+                    if list.len() > max {
+                        return Err(field(
+                            path,
+                            &format!("{at}/{key}"),
+                            &format!(
+                                "at most {max} symmetries (got {}; BOP's models have at most a few dozen discrete and one continuous)",
+                                list.len()
+                            ),
+                        ));
+                    }
+                    Ok(list)
+                }
             }
+        };
+        for (i, s) in list_of("symmetries_discrete", MAX_DISCRETE_SYMMETRIES)?
+            .iter()
+            .enumerate()
+        {
+            let at = format!("{at}/symmetries_discrete[{i}]");
+            let m = numbers(Some(s), 16, path, &at)?;
+            if m[12..] != [0.0, 0.0, 0.0, 1.0] {
+                return Err(field(
+                    path,
+                    &at,
+                    "a 4 x 4 rigid transformation, row-major, with the last row 0, 0, 0, 1",
+                ));
+            }
+            let r = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
+            symmetries.discrete.push(RigidPose {
+                r: rotation(Some(&serde_json::json!(r)), path, &at)?,
+                t: DVec3::new(m[3], m[7], m[11]),
+            });
         }
-        if let Some(list) = e.get("symmetries_continuous").and_then(Value::as_array) {
+        {
+            let list = list_of("symmetries_continuous", MAX_CONTINUOUS_SYMMETRIES)?;
             for (i, s) in list.iter().enumerate() {
                 let a = numbers(
                     s.get("axis"),
@@ -434,6 +543,43 @@ pub fn parse_results_csv(text: &str, path: &Path) -> Result<Vec<Estimate>, BopEr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn symmetries_are_bounded_and_must_be_rigid() {
+        let path = Path::new("models_info.json");
+        let entry = |sym: Value| {
+            let mut e = serde_json::json!({"1": {"diameter": 100.0, "min_x": 0.0, "min_y": 0.0,
+                "min_z": 0.0, "size_x": 1.0, "size_y": 1.0, "size_z": 1.0}});
+            for (k, v) in sym.as_object().unwrap() {
+                e["1"][k] = v.clone();
+            }
+            parse_models_info(&e, path)
+        };
+        let turn = [
+            -1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        ];
+        let ok = entry(serde_json::json!({"symmetries_discrete": [turn]})).unwrap();
+        assert_eq!(
+            ok[&1].symmetries.discrete[0].r,
+            DMat3::from_diagonal(DVec3::new(-1.0, 1.0, -1.0))
+        );
+        let many = vec![turn; 3000];
+        let e = entry(serde_json::json!({"symmetries_discrete": many})).unwrap_err();
+        assert!(
+            e.to_string().contains("at most 64 symmetries (got 3000"),
+            "{e}"
+        );
+        let axes = vec![serde_json::json!({"axis": [0, 0, 1], "offset": [0, 0, 0]}); 100];
+        let e = entry(serde_json::json!({"symmetries_continuous": axes})).unwrap_err();
+        assert!(e.to_string().contains("at most 2 symmetries"), "{e}");
+        let zero = [0.0; 16];
+        let e = entry(serde_json::json!({"symmetries_discrete": [zero]})).unwrap_err();
+        assert!(e.to_string().contains("symmetries_discrete[0]"), "{e}");
+        let mut scaled = turn;
+        scaled[0] = -2.0;
+        let e = entry(serde_json::json!({"symmetries_discrete": [scaled]})).unwrap_err();
+        assert!(e.to_string().contains("a rotation matrix"), "{e}");
+    }
 
     #[test]
     fn results_round_trip_through_the_csv() {

@@ -30,7 +30,7 @@ fn png(img: &image::RgbImage) -> Result<Vec<u8>, PerceptionError> {
 }
 
 /// The models to fit: `models` when given, else the project's own models of K's classes
-/// exported into `scratch`.
+/// exported into the staging folder's scratch (never moved into the output).
 fn fit_models(
     models: Option<&Path>,
     scratch: &Path,
@@ -40,13 +40,40 @@ fn fit_models(
     let dir = match models {
         Some(d) => d.to_path_buf(),
         None => {
-            let d = scratch.join("models");
+            let d = scratch.join(crate::io::SCRATCH).join("models");
             super::models::export_models(&super::models::project_models(&kb), &d)?;
             d
         }
     };
     let eval = load_models(&dir)?;
     Ok((dir.clone(), load_object_models(&dir, &eval, &kb)?))
+}
+
+/// The project's models used for a dataset whose `models/` does not say which class each
+/// is must be the dataset's models: same obj_ids, same sizes.
+fn check_same_models(
+    k: &WorldOntology,
+    d: &BopDataset,
+    models_dir: &Path,
+) -> Result<(), PerceptionError> {
+    let project = super::models::project_models(&Knowledge::new(k));
+    for (id, m) in &d.models {
+        let ours = project.iter().find(|f| f.obj_id == *id);
+        let diameter = ours.map(|o| o.info.diameter);
+        let same = diameter.is_some_and(|dm| (dm - m.diameter).abs() <= 0.01 * m.diameter + 0.5);
+        if !same {
+            return Err(PerceptionError::Input(format!(
+                "{}: there is no models_classes.json, and obj_id {id} (diameter {:.1} mm) is not the project's obj_id {id} ({}): say which class each model is in models_classes.json, or give --models",
+                models_dir.display(),
+                m.diameter,
+                match (ours, diameter) {
+                    (Some(o), Some(dm)) => format!("{}, diameter {dm:.1} mm", o.label),
+                    _ => "no such model".to_string(),
+                }
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// What `naivphys perceive` is given.
@@ -57,12 +84,33 @@ pub struct PerceiveInput<'a> {
     pub rgb: &'a Path,
     /// 16-bit depth PNG.
     pub depth: Option<&'a Path>,
-    /// The image's `scene_camera.json` entry.
+    /// The image's `scene_camera.json` entry, or a whole `scene_camera.json`.
     pub camera: &'a Path,
+    /// Which entry of a whole `scene_camera.json` is this image's.
+    pub image_id: Option<u32>,
     /// BOP models folder with `models_classes.json`.
     pub models: Option<&'a Path>,
     /// Output folder.
     pub out: &'a Path,
+    /// Write into `out` although it holds other files (replacing files of the same name).
+    pub force: bool,
+}
+
+impl PerceiveInput<'_> {
+    /// What may be written where: none of the inputs inside the output.
+    fn policy(&self) -> crate::io::OutputPolicy {
+        let mut p = crate::io::OutputPolicy::out(self.force)
+            .input("--narrative", Path::new(self.narrative.0))
+            .input("--rgb", self.rgb)
+            .input("--camera", self.camera);
+        if let Some(d) = self.depth {
+            p = p.input("--depth", d);
+        }
+        if let Some(m) = self.models {
+            p = p.input("--models", m);
+        }
+        p
+    }
 }
 
 /// Perceives one image: `estimates.csv`, `explanation.json`, `explanation.md`,
@@ -75,7 +123,9 @@ pub fn perceive_command(
     params: &FitParams,
 ) -> Result<String, PerceptionError> {
     // Staged: a failure leaves the output folder as it was.
-    crate::io::write_folder(input.out, |out| perceive_into(gpu, k, input, params, out))
+    crate::io::write_folder(input.out, &input.policy(), |out| {
+        perceive_into(gpu, k, input, params, out)
+    })
 }
 
 fn perceive_into(
@@ -85,11 +135,12 @@ fn perceive_into(
     params: &FitParams,
     out: &Path,
 ) -> Result<String, PerceptionError> {
+    // The images and camera first: a wrong one is refused before any work.
+    let cam = read_camera(input.camera, input.image_id)?;
+    let obs = Observation::load(input.rgb, input.depth, &cam)?;
     let (_, models) = fit_models(input.models, out, k)?;
     let emulations = emulations_from_narrative(input.narrative.1, k, &models, params.seed)
         .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
-    let cam = read_camera(input.camera)?;
-    let obs = Observation::load(input.rgb, input.depth, &cam)?;
     let kernels = GeometryKernels::new(gpu);
     let (ex, estimates) =
         explain_emulations(gpu, &kernels, &obs, &emulations, &models, params, (0, 0))?;
@@ -134,51 +185,88 @@ fn recalls_json(r: &Recalls) -> serde_json::Value {
         "recognition_accuracy": r.recognition, "targets": r.targets})
 }
 
-/// Runs perception on every image of `dataset` (the first `limit` of each scene when
-/// given) and writes `results.csv`, `metrics.json`, `report.html` and one overlay per
-/// image into `out`.
+/// What `naivphys eval` is given.
+pub struct EvalInput<'a> {
+    /// The BOP dataset's root.
+    pub dataset: &'a Path,
+    /// A BOP models folder with `models_classes.json` (default: the dataset's own when it
+    /// has one, else the project's models, which must then be the dataset's).
+    pub models: Option<&'a Path>,
+    /// Output folder.
+    pub out: &'a Path,
+    /// Only the first this many images of each scene.
+    pub images_per_scene: Option<usize>,
+    /// Write into `out` although it holds other files (replacing files of the same name).
+    pub force: bool,
+}
+
+/// Runs perception on every image of the dataset (the first `images_per_scene` of each
+/// scene when given) and writes `results.csv`, `metrics.json`, `report.html` and one
+/// overlay per image into the output folder.
 pub fn eval_command(
     gpu: &GpuContext,
     k: &WorldOntology,
-    dataset: &Path,
-    models: Option<&Path>,
-    out: &Path,
-    limit: Option<usize>,
+    input: &EvalInput,
     params: &FitParams,
 ) -> Result<EvalSummary, PerceptionError> {
-    let d: BopDataset = load_dataset(dataset)?;
+    let mut policy = crate::io::OutputPolicy::out(input.force).input("DATASET", input.dataset);
+    if let Some(m) = input.models {
+        policy = policy.input("--models", m);
+    }
+    policy.check_inputs(input.out)?;
+    let d: BopDataset = load_dataset(input.dataset)?;
     // Staged: an interrupted or failed evaluation leaves the output folder as it was.
-    crate::io::write_folder(out, |out| {
-        eval_into(gpu, k, &d, dataset, models, out, limit, params)
+    crate::io::write_folder(input.out, &policy, |out| {
+        eval_into(gpu, k, &d, input, out, params)
     })
 }
 
-#[allow(clippy::too_many_arguments)]
 fn eval_into(
     gpu: &GpuContext,
     k: &WorldOntology,
     d: &BopDataset,
-    dataset: &Path,
-    models: Option<&Path>,
+    input: &EvalInput,
     out: &Path,
-    limit: Option<usize>,
     params: &FitParams,
 ) -> Result<EvalSummary, PerceptionError> {
+    let (dataset, models, limit) = (input.dataset, input.models, input.images_per_scene);
     std::fs::create_dir_all(out.join("overlays"))
         .map_err(crate::io::FileError::io("create", &out.join("overlays")))?;
     let own = dataset.join("models");
     let models_dir = match models {
         Some(m) => Some(m.to_path_buf()),
-        None if own.join("models_classes.json").exists() => Some(own),
+        None if own.join("models_classes.json").exists() => Some(own.clone()),
         None => None,
     };
     let (_, fit) = fit_models(models_dir.as_deref(), out, k)?;
-    let kernels = GeometryKernels::new(gpu);
+    if models_dir.is_none() {
+        check_same_models(k, d, &own)?;
+    }
     let images: Vec<_> = d
         .images
         .iter()
         .filter(|im| limit.is_none_or(|l| (im.im_id as usize) < l))
         .collect();
+    let targets: usize = images
+        .iter()
+        .map(|im| {
+            im.visible_fraction
+                .iter()
+                .take(im.gt.len())
+                .filter(|&&v| v >= super::evaluate::MIN_VISIBLE_FRACTION)
+                .count()
+                + im.gt.len().saturating_sub(im.visible_fraction.len())
+        })
+        .sum();
+    if targets == 0 {
+        return Err(PerceptionError::Input(format!(
+            "{}: nothing to evaluate: {} images with no ground-truth instance at least {:.0} % visible (scene_gt.json, scene_gt_info.json)",
+            dataset.display(),
+            images.len(),
+            100.0 * super::evaluate::MIN_VISIBLE_FRACTION
+        )));
+    }
+    let kernels = GeometryKernels::new(gpu);
     let bar = indicatif::ProgressBar::new(images.len() as u64).with_style(
         indicatif::ProgressStyle::with_template(
             "{bar:30} {pos}/{len} images, {elapsed} ({eta} left) {msg}",

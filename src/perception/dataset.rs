@@ -122,8 +122,23 @@ pub fn load_dataset(root: &Path) -> Result<BopDataset, PerceptionError> {
         } else {
             BTreeMap::new()
         };
-        if let Ok(n) = std::fs::read_to_string(dir.join("narrative.acdl")) {
-            narratives.insert(*scene_id, n);
+        let narrative = dir.join("narrative.acdl");
+        if narrative.exists() {
+            let bytes = crate::io::read(&narrative)?;
+            let text = crate::io::utf8_text(&narrative.display().to_string(), bytes)?;
+            narratives.insert(*scene_id, text);
+        }
+        if cams.is_empty() {
+            return Err(PerceptionError::Input(format!(
+                "{}: no images (expected {{\"0\": {{\"cam_K\": [...], \"depth_scale\": ...}}, ...}}, one entry per image)",
+                dir.join("scene_camera.json").display()
+            )));
+        }
+        if let Some(id) = gt.keys().find(|id| !cams.contains_key(id)) {
+            return Err(PerceptionError::Input(format!(
+                "{}: image {id} has ground truth but no camera in scene_camera.json",
+                dir.join("scene_gt.json").display()
+            )));
         }
         for (im_id, camera) in cams {
             let gt_im = gt.get(&im_id).cloned().unwrap_or_default();
@@ -144,21 +159,22 @@ pub fn load_dataset(root: &Path) -> Result<BopDataset, PerceptionError> {
         }
     }
     let models = load_models(&root.join("models"))?;
-    let classes = read_json(&root.join("models").join("models_classes.json")).ok();
-    let mut conditions = BTreeMap::new();
-    let cpath = root.join("conditions.json");
-    if cpath.exists() {
-        let v = read_json(&cpath)?;
-        for (k, c) in v.as_object().into_iter().flatten() {
-            let (Ok(id), Some(c)) = (k.parse::<u32>(), c.as_str()) else {
-                return Err(PerceptionError::Input(format!(
-                    "{}: {k}: expected a scene id mapped to a condition name",
-                    cpath.display()
-                )));
-            };
-            conditions.insert(id, c.to_string());
+    for im in &images {
+        if let Some(g) = im.gt.iter().find(|g| !models.contains_key(&g.obj_id)) {
+            return Err(PerceptionError::Input(format!(
+                "{}: image {}: obj_id {} has no model in {} (expected obj_{:06}.ply and its models_info.json entry)",
+                test.join(format!("{:06}", im.scene_id))
+                    .join("scene_gt.json")
+                    .display(),
+                im.im_id,
+                g.obj_id,
+                root.join("models").display(),
+                g.obj_id
+            )));
         }
     }
+    let classes = read_json(&root.join("models").join("models_classes.json")).ok();
+    let conditions = read_conditions(&root.join("conditions.json"))?;
     Ok(BopDataset {
         root: root.to_path_buf(),
         images,
@@ -169,14 +185,53 @@ pub fn load_dataset(root: &Path) -> Result<BopDataset, PerceptionError> {
     })
 }
 
+/// `conditions.json` when the dataset has one: scene id to the condition's name (a
+/// subset of a dataset may keep the whole set's file, so ids of absent scenes are no error).
+fn read_conditions(path: &Path) -> Result<BTreeMap<u32, String>, PerceptionError> {
+    let mut conditions = BTreeMap::new();
+    if !path.exists() {
+        return Ok(conditions);
+    }
+    let v = read_json(path)?;
+    let map = v.as_object().ok_or_else(|| {
+        PerceptionError::Input(format!(
+            "{}: expected an object mapping scene ids to condition names, such as {{\"0\": \"transparent\"}}",
+            path.display()
+        ))
+    })?;
+    for (k, c) in map {
+        let (Ok(id), Some(c)) = (k.parse::<u32>(), c.as_str()) else {
+            return Err(PerceptionError::Input(format!(
+                "{}: {k}: expected a scene id mapped to a condition name",
+                path.display()
+            )));
+        };
+        conditions.insert(id, c.to_string());
+    }
+    Ok(conditions)
+}
+
 /// A BOP depth image in millimetres (0 = no return), with its size.
 pub fn read_depth_mm(
     path: &Path,
     depth_scale: f64,
 ) -> Result<(usize, usize, Vec<f64>), PerceptionError> {
     let img = image::open(path)
-        .map_err(|e| PerceptionError::Image(format!("{}: {e}", path.display())))?
-        .into_luma16();
+        .map_err(|e| PerceptionError::Image(format!("{}: {e}", path.display())))?;
+    if img.color() != image::ColorType::L16 {
+        return Err(PerceptionError::Image(format!(
+            "{}: the depth image is {:?} ({} bits per pixel); a depth image is a 16-bit greyscale PNG (BOP: value x depth_scale = mm, 0 = no return){}",
+            path.display(),
+            img.color(),
+            img.color().bits_per_pixel(),
+            if img.color().has_color() {
+                ": is this the colour image?"
+            } else {
+                ""
+            }
+        )));
+    }
+    let img = img.into_luma16();
     let (w, h) = img.dimensions();
     Ok((
         w as usize,

@@ -42,12 +42,25 @@ impl Observation {
         depth: Option<&Path>,
         cam: &BopCamera,
     ) -> Result<Observation, PerceptionError> {
-        let img = image::open(rgb)
-            .map_err(|e| {
-                PerceptionError::Image(format!("cannot read the RGB image {}: {e}", rgb.display()))
-            })?
-            .to_rgb8();
+        let img = image::open(rgb).map_err(|e| {
+            PerceptionError::Image(format!("cannot read the RGB image {}: {e}", rgb.display()))
+        })?;
+        if !img.color().has_color() {
+            return Err(PerceptionError::Image(format!(
+                "{}: the RGB image is {:?}, greyscale{}; give the colour image (8- or 16-bit RGB or RGBA PNG)",
+                rgb.display(),
+                img.color(),
+                if img.color() == image::ColorType::L16 {
+                    ": is this the depth image?"
+                } else {
+                    ""
+                }
+            )));
+        }
+        let img = img.to_rgb8();
         let (w, h) = (img.width() as usize, img.height() as usize);
+        cam.check_image_size(w, h)
+            .map_err(|e| PerceptionError::Input(format!("{}: {e}", rgb.display())))?;
         let rgb_px = img
             .pixels()
             .map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) / 255.0)

@@ -63,6 +63,27 @@ pub fn fit_models(models: &[ObjectModel]) -> Vec<super::fit::ObjectModel> {
         .collect()
 }
 
+/// Each model's obj_id: its class's `np:bopObjId` in K, so that a class added to K never
+/// renumbers the others; a class without one (or whose id another class took first)
+/// gets the next id after every annotated one, in IRI order.
+fn assign_obj_ids(kb: &Knowledge, models: &mut [ObjectModel]) {
+    let mut taken = std::collections::BTreeSet::new();
+    for m in models.iter_mut() {
+        let id =
+            kb.k.annotation_values(&m.class_iri, &np("bopObjId"))
+                .first()
+                .and_then(|v| v.trim().parse::<u32>().ok())
+                .filter(|&id| id > 0);
+        if let Some(id) = id.filter(|id| taken.insert(*id)) {
+            m.obj_id = id;
+        }
+    }
+    let first_free = taken.iter().next_back().copied().unwrap_or(0) + 1;
+    for (id, m) in (first_free..).zip(models.iter_mut().filter(|m| m.obj_id == 0)) {
+        m.obj_id = id;
+    }
+}
+
 /// Every movable class of K with a shape family and a size range, as a model.
 pub fn project_models(kb: &Knowledge) -> Vec<ObjectModel> {
     let mut classes: Vec<String> = kb.k.classes().map(str::to_string).collect();
@@ -115,7 +136,7 @@ pub fn project_models(kb: &Knowledge) -> Vec<ObjectModel> {
             .map(|(v, _)| v);
         let info = model_info(&shape.mesh);
         out.push(ObjectModel {
-            obj_id: out.len() as u32 + 1,
+            obj_id: 0,
             label: kb.label(&class),
             class_iri: class,
             material,
@@ -124,6 +145,7 @@ pub fn project_models(kb: &Knowledge) -> Vec<ObjectModel> {
             info,
         });
     }
+    assign_obj_ids(kb, &mut out);
     out
 }
 

@@ -418,9 +418,10 @@ pub fn evidence_image(obs: &Observation, map: &[f32]) -> image::RgbImage {
     })
 }
 
-/// Reads one image's `scene_camera.json` entry (a file holding just that object, or a
-/// whole `scene_camera.json`, of which the first image's entry is taken).
-pub fn read_camera(path: &Path) -> Result<BopCamera, PerceptionError> {
+/// The camera of one image from `path`: either one `scene_camera.json` entry (an object
+/// with `cam_K`) or a whole `scene_camera.json`, whose entry `image_id` is taken (a file of
+/// one entry needs none; one of several refuses to guess).
+pub fn read_camera(path: &Path, image_id: Option<u32>) -> Result<BopCamera, PerceptionError> {
     let v = read_json(path)?;
     if v.get("cam_K").is_some() {
         let wrapped = serde_json::json!({"0": v});
@@ -430,10 +431,36 @@ pub fn read_camera(path: &Path) -> Result<BopCamera, PerceptionError> {
             .next()
             .ok_or_else(|| PerceptionError::Input(format!("{}: no camera", path.display())));
     }
-    let cams = super::bop::parse_scene_camera(&v, path)?;
-    cams.into_values()
-        .next()
-        .ok_or_else(|| PerceptionError::Input(format!("{}: no camera entry", path.display())))
+    let mut cams = super::bop::parse_scene_camera(&v, path)?;
+    let ids = || {
+        let all: Vec<String> = cams.keys().take(8).map(u32::to_string).collect();
+        format!(
+            "{}{}",
+            all.join(", "),
+            if cams.len() > 8 { ", ..." } else { "" }
+        )
+    };
+    match (image_id, cams.len()) {
+        (_, 0) => Err(PerceptionError::Input(format!(
+            "{}: no camera entry (expected {{\"<image id>\": {{\"cam_K\": [...], \"depth_scale\": ...}}}})",
+            path.display()
+        ))),
+        (Some(id), _) => {
+            let listed = ids();
+            cams.remove(&id).ok_or_else(|| {
+                PerceptionError::Input(format!(
+                    "{}: no entry for --image-id {id} (its images: {listed})",
+                    path.display()
+                ))
+            })
+        }
+        (None, 1) => Ok(cams.into_values().next().expect("one entry")),
+        (None, n) => Err(PerceptionError::Input(format!(
+            "{}: a scene_camera.json of {n} images ({}): give --image-id to say which image's camera this is, or pass that one entry",
+            path.display(),
+            ids()
+        ))),
+    }
 }
 
 /// Recalls overall and per condition of a dataset's estimates.

@@ -114,15 +114,17 @@ impl DepthSensor {
 /// Reads a view's geometry from `input` (an EXR with channels Z: camera depth of the first
 /// surface, B: of the first opaque one, T: 1 where the first surface is transparent, C:
 /// |cos| of the incidence angle), observes it through `sensor` with `seed` and writes a
-/// BOP depth image to `output`: 16-bit PNG, millimetres / `depth_scale`, 0 = no return.
+/// BOP depth image to `output.0`: 16-bit PNG, millimetres / `depth_scale`, 0 = no return
+/// (an existing file only replaced when `output.1` forces it).
 pub fn observe_exr(
     sensor: &DepthSensor,
     input: &std::path::Path,
-    output: &std::path::Path,
+    output: (&std::path::Path, &crate::io::OutputPolicy),
     seed: u64,
     depth_scale: f64,
 ) -> Result<(), PerceptionError> {
     use crate::render::image_files::read_exr_channel;
+    let (output, policy) = output;
     if !(depth_scale.is_finite() && depth_scale > 0.0) {
         return Err(PerceptionError::Input(format!(
             "the depth scale must be a positive number, got {depth_scale}"
@@ -171,7 +173,7 @@ pub fn observe_exr(
     image
         .write_to(&mut bytes, image::ImageFormat::Png)
         .map_err(|e| PerceptionError::Image(format!("cannot encode {}: {e}", output.display())))?;
-    Ok(crate::io::write(output, bytes.get_ref())?)
+    Ok(crate::io::write_new(output, bytes.get_ref(), policy)?)
 }
 
 /// Weights of the per-pixel mixture.

@@ -13,6 +13,12 @@ pub enum GpuError {
     /// The adapter refused the device.
     #[error("the adapter '{0}' could not create a device: {1}")]
     Device(String, String),
+    /// The device ran out of memory, or refused a buffer or dispatch as too large, while
+    /// doing what the first field names.
+    #[error(
+        "the GPU could not {0}: {1}; ask for less (fewer hypotheses or particles, smaller images)"
+    )]
+    OutOfMemory(String, String),
 }
 
 /// The format of the records every kernel that traces reads (`TexelTexture`).
@@ -112,6 +118,44 @@ impl GpuContext {
         self.limits
             .max_storage_buffer_binding_size
             .min(self.limits.max_buffer_size)
+    }
+
+    /// Runs `work` with wgpu's out-of-memory and validation errors caught (error scopes)
+    /// instead of wgpu's default of panicking: an allocation too large for the device
+    /// becomes [`GpuError::OutOfMemory`] naming `what`, and wins over the error `work`
+    /// itself returned because of it.
+    pub fn catching_errors<T, E: From<GpuError>>(
+        &self,
+        what: &str,
+        work: impl FnOnce() -> Result<T, E>,
+    ) -> Result<T, E> {
+        let memory = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let result = work();
+        let invalid = pollster::block_on(validation.pop());
+        let oom = pollster::block_on(memory.pop());
+        match oom.or(invalid) {
+            Some(e) => Err(GpuError::OutOfMemory(what.to_string(), e.to_string()).into()),
+            None => result,
+        }
+    }
+
+    /// The device memory a command may plan to use, bytes: for a CPU adapter (lavapipe)
+    /// half the host memory available now; for others the 8 GiB that every current
+    /// discrete GPU has (wgpu does not tell a device's memory).
+    pub fn memory_budget(&self) -> u64 {
+        const GIB: u64 = 1 << 30;
+        if self.info.device_type != wgpu::DeviceType::Cpu {
+            return 8 * GIB;
+        }
+        std::fs::read_to_string("/proc/meminfo")
+            .ok()
+            .and_then(|m| {
+                m.lines()
+                    .find(|l| l.starts_with("MemAvailable:"))
+                    .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+            })
+            .map_or(4 * GIB, |kib| kib * 1024 / 2)
     }
 
     /// One line describing the adapter, for logs and benchmark tables.

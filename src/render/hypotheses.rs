@@ -722,6 +722,17 @@ impl HypothesisStage {
         Ok(())
     }
 
+    /// About how many bytes of device memory one hypothesis of `roi` with `moved`
+    /// instances takes: its three targets (4 bytes a pixel each), the rasteriser's atlas
+    /// of as many, its instance records, counts and score; callers refuse a K that cannot
+    /// fit before allocating.
+    pub fn device_bytes_per_hypothesis(roi: &Roi, moved: usize) -> u64 {
+        roi.target_pixels() * 24
+            + moved as u64 * size_of::<GpuInstance>() as u64
+            + 2 * COUNTS * 4
+            + size_of::<GpuHypothesisScore>() as u64 * 2
+    }
+
     fn allocate(
         &self,
         gpu: &GpuContext,

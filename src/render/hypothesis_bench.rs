@@ -14,6 +14,12 @@ use crate::scene::Scene;
 use glam::{Affine3A, Vec3};
 use std::time::Instant;
 
+/// The most hypotheses one bench renders (before its memory is checked).
+pub const MAX_BENCH_K: usize = 1 << 24;
+
+/// The most timed repetitions of one bench.
+pub const MAX_BENCH_REPEATS: usize = 1000;
+
 /// What to run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HypothesisBenchParams {
@@ -40,6 +46,9 @@ pub struct HypothesisBenchParams {
     pub repeats: usize,
     /// How the moved instances are rendered.
     pub method: HypothesisRender,
+    /// The most memory the bench may plan to use, bytes (`None`: the device's
+    /// [`GpuContext::memory_budget`]); a K that needs more is refused before allocating.
+    pub max_memory_bytes: Option<u64>,
 }
 
 impl Default for HypothesisBenchParams {
@@ -56,6 +65,7 @@ impl Default for HypothesisBenchParams {
             max_rotation_deg: 10.0,
             repeats: 5,
             method: HypothesisRender::default(),
+            max_memory_bytes: None,
         }
     }
 }
@@ -237,8 +247,17 @@ pub fn run_hypothesis_bench(
     params: &HypothesisBenchParams,
 ) -> Result<HypothesisBenchReport, RenderError> {
     let moved = instances_of(scene, &params.node, &params.subtree)?;
-    if params.k == 0 {
-        return Err(RenderError::Input("--k must be at least 1".into()));
+    if !(1..=MAX_BENCH_K).contains(&params.k) {
+        return Err(RenderError::Input(format!(
+            "--k must be from 1 to {MAX_BENCH_K}, got {}",
+            params.k
+        )));
+    }
+    if !(1..=MAX_BENCH_REPEATS).contains(&params.repeats) {
+        return Err(RenderError::Input(format!(
+            "--repeats must be from 1 to {MAX_BENCH_REPEATS}, got {}",
+            params.repeats
+        )));
     }
     let camera = scene.cameras.first().ok_or(RenderError::Input(
         "the scene has no camera: the observation is rendered through its first one".into(),
@@ -253,6 +272,12 @@ pub fn run_hypothesis_bench(
         .map(|&i| scene.instances[i].world_from_object)
         .collect();
     let centre = world_centre(scene, &moved, &bounds);
+    let budget = params
+        .max_memory_bytes
+        .unwrap_or_else(|| gpu.memory_budget());
+    // The poses and their motions on the host: two transforms per moved instance.
+    let host = params.k as u64 * (moved.len() as u64 + 1) * 2 * size_of::<Affine3A>() as u64;
+    check_memory("host", host, budget, params)?;
     let (poses, motions) = perturbed_poses(
         &base,
         centre,
@@ -267,48 +292,91 @@ pub fn run_hypothesis_bench(
         Roi::full(w, h)
     };
 
+    let device = params.k as u64 * HypothesisStage::device_bytes_per_hypothesis(&roi, moved.len());
+    check_memory("device", device, budget, params)?;
+    gpu.catching_errors("render and score the hypotheses", || {
+        timed_steps(gpu, &kernels, &mut stage, &poses, roi, params)
+    })
+    .map(|(seconds, scores, split, fused)| {
+        let ranked = rank(&scores, &motions, centre);
+        let rays = params.k as f64 * roi.target_pixels() as f64;
+        HypothesisBenchReport {
+            params: params.clone(),
+            adapter: gpu.describe(),
+            roi,
+            hypotheses_per_second: params.k as f64 / seconds,
+            rays_per_second: rays / seconds,
+            seconds,
+            split,
+            fused,
+            ranked,
+            moved: moved
+                .iter()
+                .map(|&i| scene.instances[i].name.clone())
+                .collect(),
+        }
+    })
+}
+
+/// Refuses a bench whose `what` memory (bytes) is over `budget`, with the numbers.
+fn check_memory(
+    what: &str,
+    bytes: u64,
+    budget: u64,
+    params: &HypothesisBenchParams,
+) -> Result<(), RenderError> {
+    if bytes <= budget {
+        return Ok(());
+    }
+    const MIB: u64 = 1 << 20;
+    Err(RenderError::Input(format!(
+        "--k {} at {} x {} needs about {} MiB of {what} memory, more than the {} MiB allowed (--max-memory-mib): lower --k, --width or --height, add --roi, or raise the bound",
+        params.k,
+        params.width,
+        params.height,
+        bytes.div_ceil(MIB),
+        budget / MIB
+    )))
+}
+
+/// The warm-up and the timed repetitions: (median seconds, the last step's scores, the
+/// split by stage, whether render and score were fused).
+fn timed_steps(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    stage: &mut HypothesisStage,
+    poses: &[Affine3A],
+    roi: Roi,
+    params: &HypothesisBenchParams,
+) -> Result<(f64, Vec<GpuHypothesisScore>, [f64; 4], bool), RenderError> {
     // One step: upload the poses, record render + score + copy, submit, read K scores.
     let step =
         |stage: &mut HypothesisStage| -> Result<(f64, Vec<GpuHypothesisScore>), RenderError> {
             let t = Instant::now();
-            stage.set_hypotheses(gpu, &kernels, &poses, None, roi)?;
+            stage.set_hypotheses(gpu, kernels, poses, None, roi)?;
             let mut enc = gpu.device.create_command_encoder(&Default::default());
-            stage.record_scores(&kernels, &mut enc)?;
+            stage.record_scores(kernels, &mut enc)?;
             gpu.queue.submit([enc.finish()]);
             let scores = stage.read_scores(gpu)?;
             Ok((t.elapsed().as_secs_f64(), scores))
         };
     // Warm-up: allocation and the shaders' first dispatch (lavapipe compiles them then).
-    step(&mut stage)?;
+    step(stage)?;
     let mut times = Vec::new();
     let mut scores = Vec::new();
-    for _ in 0..params.repeats.max(1) {
-        let (t, s) = step(&mut stage)?;
+    for _ in 0..params.repeats {
+        let (t, s) = step(stage)?;
         times.push(t);
         scores = s;
     }
     let seconds = median(times);
-
-    let split = time_split(gpu, &kernels, &mut stage, &poses, roi)?;
-    let fused = stage.fuses_render_and_score(&kernels);
-
-    let ranked = rank(&scores, &motions, centre);
-    let rays = params.k as f64 * roi.target_pixels() as f64;
-    Ok(HypothesisBenchReport {
-        params: params.clone(),
-        adapter: gpu.describe(),
-        roi,
-        hypotheses_per_second: params.k as f64 / seconds,
-        rays_per_second: rays / seconds,
+    let split = time_split(gpu, kernels, stage, poses, roi)?;
+    Ok((
         seconds,
+        scores,
         split,
-        fused,
-        ranked,
-        moved: moved
-            .iter()
-            .map(|&i| scene.instances[i].name.clone())
-            .collect(),
-    })
+        stage.fuses_render_and_score(kernels),
+    ))
 }
 
 /// A step run as separate submissions, each waited for: (upload, render, score, readback)

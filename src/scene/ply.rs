@@ -97,24 +97,36 @@ pub fn read_ply(path: &Path, scale: f32) -> Result<Mesh, SceneError> {
     parse_ply(&bytes, scale).map_err(|e| SceneError::Ply(format!("{}: {e}", path.display())))
 }
 
-/// Parses PLY bytes (see [`read_ply`]).
+/// Parses PLY bytes (see [`read_ply`]). Every count in the header is checked against the
+/// bytes that follow before anything is allocated; a model needs vertices with `x y z`
+/// and faces whose indices are whole numbers naming those vertices.
 pub fn parse_ply(bytes: &[u8], scale: f32) -> Result<Mesh, SceneError> {
-    let end = find(bytes, b"end_header\n")
-        .ok_or(SceneError::Ply("no end_header line: not a PLY file".into()))?;
+    if !bytes.starts_with(b"ply") {
+        return Err(SceneError::Ply(
+            "line 1: expected 'ply': not a PLY file".into(),
+        ));
+    }
+    let (end, eol) = find(bytes, b"end_header\n")
+        .map(|e| (e, 1))
+        .or_else(|| find(bytes, b"end_header\r\n").map(|e| (e, 2)))
+        .ok_or(SceneError::Ply(
+            "no 'end_header' line ending the header: the file is cut short, or not a PLY file"
+                .into(),
+        ))?;
     let header = std::str::from_utf8(&bytes[..end])
         .map_err(|_| SceneError::Ply("the header is not text".into()))?;
     let (binary, elements) = parse_header(header)?;
-    let body = &bytes[end + "end_header\n".len()..];
+    let body = &bytes[end + "end_header".len() + eol..];
     let mesh = read_elements(&elements, Values::new(body, binary), scale)?;
-    let n = mesh.positions.len() as u32;
-    if let Some(t) = mesh
-        .triangles
-        .iter()
-        .position(|t| t.iter().any(|&i| i >= n))
-    {
-        return Err(SceneError::Ply(format!(
-            "face {t} indexes a vertex beyond the {n} vertices"
-        )));
+    if mesh.positions.is_empty() {
+        return Err(SceneError::Ply(
+            "no vertices: a model needs an 'element vertex' with at least three".into(),
+        ));
+    }
+    if mesh.triangles.is_empty() {
+        return Err(SceneError::Ply(
+            "no faces: a model needs an 'element face' with 'property list ... vertex_indices' (point clouds cannot be rendered)".into(),
+        ));
     }
     Ok(mesh)
 }
@@ -171,52 +183,134 @@ fn parse_header(header: &str) -> Result<(bool, Vec<Element>), SceneError> {
     Ok((binary, elements))
 }
 
+/// The fewest bytes one entry of `e` takes: each scalar's size, each list's count
+/// (binary); at least one character and a separator per value (ASCII).
+fn min_entry_bytes(e: &Element, binary: bool) -> usize {
+    e.properties
+        .iter()
+        .map(|p| match (p, binary) {
+            (Property::Scalar(_, t), true) => t.size(),
+            (Property::List(_, c, _), true) => c.size(),
+            (_, false) => 2,
+        })
+        .sum()
+}
+
 /// The vertices (scaled) and faces (fanned into triangles) of the body.
 fn read_elements(elements: &[Element], mut values: Values, scale: f32) -> Result<Mesh, SceneError> {
     let mut mesh = Mesh::default();
+    let mut vertices_declared = 0usize;
     for e in elements {
-        for _ in 0..e.count {
-            let mut xyz = [0.0f64; 3];
-            for p in &e.properties {
-                match p {
-                    Property::Scalar(name, t) => {
-                        let v = values.next(*t)?;
-                        if let Some(k) = ["x", "y", "z"].iter().position(|c| c == name) {
-                            xyz[k] = v;
-                        }
-                    }
-                    Property::List(name, c, t) => {
-                        let n = values.next(*c)? as usize;
-                        let mut idx = Vec::with_capacity(n);
-                        for _ in 0..n {
-                            idx.push(values.next(*t)?);
-                        }
-                        if e.name == "face" && (name == "vertex_indices" || name == "vertex_index")
-                        {
-                            for k in 1..n.saturating_sub(1) {
-                                mesh.triangles.push([
-                                    idx[0] as u32,
-                                    idx[k] as u32,
-                                    idx[k + 1] as u32,
-                                ]);
-                            }
-                        }
-                    }
-                }
+        if e.name == "vertex" {
+            let has = |c: &str| {
+                e.properties
+                    .iter()
+                    .any(|p| matches!(p, Property::Scalar(n, _) if n == c))
+            };
+            if e.count > 0 && !(has("x") && has("y") && has("z")) {
+                return Err(SceneError::Ply(
+                    "element vertex has no 'property float x', 'y' and 'z'".into(),
+                ));
             }
-            if e.name == "vertex" {
-                if xyz.iter().any(|v| !v.is_finite()) {
-                    return Err(SceneError::Ply(format!(
-                        "vertex {} is not finite",
-                        mesh.positions.len()
-                    )));
-                }
-                mesh.positions
-                    .push(Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32) * scale);
-            }
+            vertices_declared += e.count;
+        }
+        if e.properties.is_empty() {
+            // Entries without properties take no bytes: nothing to read, however many.
+            continue;
+        }
+        let need = (e.count as u128) * min_entry_bytes(e, values.binary) as u128;
+        let left = values.remaining() as u128 + 1;
+        if need > left {
+            return Err(SceneError::Ply(format!(
+                "element {} declares {} entries, at least {need} bytes, but only {} bytes follow the header: the header's count is wrong or the file is cut short",
+                e.name,
+                e.count,
+                values.remaining()
+            )));
+        }
+        for entry in 0..e.count {
+            read_entry(e, entry, &mut values, scale, vertices_declared, &mut mesh)?;
         }
     }
     Ok(mesh)
+}
+
+/// Reads entry `entry` of element `e` into `mesh`.
+fn read_entry(
+    e: &Element,
+    entry: usize,
+    values: &mut Values,
+    scale: f32,
+    vertices: usize,
+    mesh: &mut Mesh,
+) -> Result<(), SceneError> {
+    let mut xyz = [0.0f64; 3];
+    for p in &e.properties {
+        match p {
+            Property::Scalar(name, t) => {
+                let v = values.next(*t)?;
+                if let Some(k) = ["x", "y", "z"].iter().position(|c| c == name) {
+                    xyz[k] = v;
+                }
+            }
+            Property::List(name, c, t) => {
+                let n = values.next(*c)?;
+                if !(n >= 0.0 && n.fract() == 0.0) {
+                    return Err(SceneError::Ply(format!(
+                        "{} {entry}: list {name} has a length of {n}",
+                        e.name
+                    )));
+                }
+                let n = n as usize;
+                if n.saturating_mul(t.size().min(2)) > values.remaining() {
+                    return Err(SceneError::Ply(format!(
+                        "{} {entry}: list {name} of {n} values runs past the end of the file",
+                        e.name
+                    )));
+                }
+                let mut idx = Vec::with_capacity(n);
+                for _ in 0..n {
+                    idx.push(values.next(*t)?);
+                }
+                if e.name == "face" && (name == "vertex_indices" || name == "vertex_index") {
+                    let idx = vertex_indices(&idx, entry, vertices)?;
+                    for k in 1..n.saturating_sub(1) {
+                        mesh.triangles.push([idx[0], idx[k], idx[k + 1]]);
+                    }
+                }
+            }
+        }
+    }
+    if e.name == "vertex" {
+        if xyz
+            .iter()
+            .any(|v| !v.is_finite() || v.abs() > f32::MAX as f64)
+        {
+            return Err(SceneError::Ply(format!(
+                "vertex {entry} is not finite: ({}, {}, {})",
+                xyz[0], xyz[1], xyz[2]
+            )));
+        }
+        mesh.positions
+            .push(Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32) * scale);
+    }
+    Ok(())
+}
+
+/// A face's indices as vertex numbers: whole numbers in `0..vertices`.
+fn vertex_indices(idx: &[f64], face: usize, vertices: usize) -> Result<Vec<u32>, SceneError> {
+    idx.iter()
+        .map(|&i| {
+            if i >= 0.0 && i.fract() == 0.0 && i < vertices as f64 {
+                Ok(i as u32)
+            } else {
+                Err(SceneError::Ply(format!(
+                    "face {face}: vertex index {i} is not a vertex: expected a whole number from 0 to {}",
+                    vertices as i64 - 1
+                )))
+            }
+        })
+        .collect()
 }
 
 fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
@@ -227,44 +321,43 @@ struct Values<'a> {
     body: &'a [u8],
     at: usize,
     binary: bool,
-    words: Option<std::str::SplitAsciiWhitespace<'a>>,
 }
 
 impl<'a> Values<'a> {
     fn new(body: &'a [u8], binary: bool) -> Values<'a> {
-        let words = (!binary)
-            .then(|| {
-                std::str::from_utf8(body)
-                    .ok()
-                    .map(|s| s.split_ascii_whitespace())
-            })
-            .flatten();
         Values {
             body,
             at: 0,
             binary,
-            words,
         }
     }
 
+    /// Bytes not yet read.
+    fn remaining(&self) -> usize {
+        self.body.len() - self.at.min(self.body.len())
+    }
+
     fn next(&mut self, t: Scalar) -> Result<f64, SceneError> {
+        let ended = || SceneError::Ply("the file ends before its elements do".into());
         if self.binary {
             let b = self
                 .body
                 .get(self.at..self.at + t.size())
-                .ok_or(SceneError::Ply(
-                    "the file ends before its elements do".into(),
-                ))?;
+                .ok_or_else(ended)?;
             self.at += t.size();
             return Ok(t.read(b));
         }
-        let w = self
-            .words
-            .as_mut()
-            .and_then(|w| w.next())
-            .ok_or(SceneError::Ply(
-                "the file ends before its elements do".into(),
-            ))?;
+        let rest = &self.body[self.at.min(self.body.len())..];
+        let start = rest
+            .iter()
+            .position(|c| !c.is_ascii_whitespace())
+            .ok_or_else(ended)?;
+        let len = rest[start..]
+            .iter()
+            .position(|c| c.is_ascii_whitespace())
+            .unwrap_or(rest.len() - start);
+        self.at += start + len;
+        let w = String::from_utf8_lossy(&rest[start..start + len]);
         w.parse::<f64>()
             .map_err(|_| SceneError::Ply(format!("'{w}' is not a number")))
     }
@@ -289,10 +382,80 @@ mod tests {
         let q = parse_ply(ascii, 1.0).unwrap();
         assert_eq!(q.triangles, vec![[0, 1, 2], [0, 2, 3]]);
         assert_eq!(q.positions[2], Vec3::new(1.0, 1.0, 0.0));
+        let crlf = String::from_utf8_lossy(ascii).replace('\n', "\r\n");
+        assert_eq!(
+            parse_ply(crlf.as_bytes(), 1.0).unwrap().triangles,
+            q.triangles
+        );
         let short = &bytes[..bytes.len() - 2];
         assert_eq!(
             parse_ply(short, 1.0).unwrap_err().to_string(),
             "the file ends before its elements do"
+        );
+    }
+
+    fn header(vertex: &str, face: &str, extra: &str) -> String {
+        format!(
+            "ply\nformat binary_little_endian 1.0\nelement vertex {vertex}\nelement face {face}\nproperty list uchar int vertex_indices\n{extra}end_header\n"
+        )
+    }
+
+    #[test]
+    fn counts_past_the_file_and_meshes_without_triangles_are_refused_at_once() {
+        let xyz = "property float x\nproperty float y\nproperty float z";
+        let cases: Vec<(String, &str)> = vec![
+            (
+                header(&format!("3\n{xyz}"), "4294967295", ""),
+                "element face declares 4294967295 entries",
+            ),
+            (header("100000000000", "1", ""), "no 'property float x'"),
+            (
+                header(&format!("3\n{xyz}"), "1", "element extra 1000000000000\n"),
+                "the file ends",
+            ),
+            (header(&format!("0\n{xyz}"), "0", ""), "no vertices"),
+            (header(&format!("3\n{xyz}"), "0", ""), "no faces"),
+        ];
+        for (h, expected) in cases {
+            let mut bytes = h.into_bytes();
+            if !expected.starts_with("no vertices") && !expected.starts_with("no 'property") {
+                for v in [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
+                    bytes.extend(v.to_le_bytes());
+                }
+            }
+            let t = std::time::Instant::now();
+            let e = parse_ply(&bytes, 1.0).unwrap_err().to_string();
+            assert!(e.contains(expected), "{e}");
+            assert!(t.elapsed().as_secs_f64() < 0.5, "{:?}", t.elapsed());
+        }
+        let ascii = |face: &str| {
+            format!(
+                "ply\nformat ascii 1.0\nelement vertex 3\n{xyz}\nelement face 1\nproperty list uchar float vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n{face}\n"
+            )
+        };
+        for (face, expected) in [
+            ("3 0 1 -1", "vertex index -1 is not a vertex"),
+            ("3 0 0.7 2", "vertex index 0.7 is not a vertex"),
+            ("3 0 1 3", "vertex index 3 is not a vertex"),
+            ("4294967295 0 1 2", "runs past the end"),
+        ] {
+            let e = parse_ply(ascii(face).as_bytes(), 1.0)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(expected), "{face}: {e}");
+        }
+        assert_eq!(
+            parse_ply(ascii("3 0 1 2").as_bytes(), 1.0)
+                .unwrap()
+                .triangles,
+            vec![[0, 1, 2]]
+        );
+        let huge = ascii("3 0 1 2").replace("1 0 0\n", "1e300 0 0\n");
+        assert!(
+            parse_ply(huge.as_bytes(), 1.0)
+                .unwrap_err()
+                .to_string()
+                .contains("not finite")
         );
     }
 }
