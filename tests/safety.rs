@@ -66,7 +66,15 @@ fn image(name: &str) -> Image {
 }
 
 impl Image {
+    /// `perceive` of this image with a short refinement (8 hypotheses, no steps).
     fn perceive(&self, narrative: &Path, out: &Path, extra: &[&str]) -> Command {
+        let mut args = vec!["--refine-hypotheses", "8", "--refine-steps", "0"];
+        args.extend(extra);
+        self.perceive_with(narrative, out, &args)
+    }
+
+    /// `perceive` of this image with the fit's settings `args`.
+    fn perceive_with(&self, narrative: &Path, out: &Path, args: &[&str]) -> Command {
         let mut c = naivphys();
         c.arg("perceive")
             .arg("--narrative")
@@ -77,8 +85,7 @@ impl Image {
             .arg(self.dir.join("depth/000000.png"))
             .arg("--camera")
             .arg(&self.camera)
-            .args(["--refine-hypotheses", "8", "--refine-steps", "0"])
-            .args(extra)
+            .args(args)
             .arg("--out")
             .arg(out);
         c
@@ -536,4 +543,42 @@ fn the_default_ontology_is_built_in_or_the_working_directorys() {
     let file = naivphys::ontology::WorldOntology::load(&root().join("ontology/naivphys.ofn"), &[])
         .unwrap();
     assert_eq!(k.axioms(), file.axioms());
+}
+
+/// "A fork is on the table." of an image with no fork: the best place for a fork is a
+/// sliver of the (unmentioned) bowl, which nothing found explains as a whole; the fork is
+/// not found, and the reason says so. The image's own narrative still finds its objects.
+#[test]
+fn an_object_the_image_does_not_show_is_not_found_in_a_sliver_of_another() {
+    let im = image("fork");
+    let dir = temp("fork");
+    let fork = dir.join("fork.acdl");
+    std::fs::write(&fork, "A fork is on the table.").unwrap();
+    let read = |out: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join("explanation.json")).unwrap())
+            .unwrap()
+    };
+    let out = dir.join("out");
+    let r = im.perceive(&fork, &out, &[]).output().unwrap();
+    assert!(r.status.success(), "{}", stderr(&r));
+    let ex = read(&out);
+    assert_eq!(ex["found"].as_array().unwrap().len(), 0, "{ex}");
+    let why = ex["not_found"][0]["reason"].as_str().unwrap();
+    assert!(why.contains("larger than a fork"), "{why}");
+    let out = dir.join("own");
+    let r = im
+        .perceive_with(&im.dir.join("narrative.acdl"), &out, &[])
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", stderr(&r));
+    let own = read(&out);
+    let found: Vec<&str> = own["found"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["class"].as_str().unwrap())
+        .collect();
+    for class in ["bowl", "cup", "carton"] {
+        assert!(found.contains(&class), "{found:?}");
+    }
 }
