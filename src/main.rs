@@ -147,6 +147,11 @@ struct FitArgs {
     /// The world ontology K.
     #[arg(long, long_help = ONTOLOGY_HELP)]
     ontology: Option<PathBuf>,
+    /// The most triangles a model of --models or of the dataset may have (perceive, eval;
+    /// 1 to 100000000): a larger one is refused before any work, as fitting a million
+    /// triangles takes minutes per image.
+    #[arg(long, default_value_t = naivphys::perception::dataset::MAX_MODEL_TRIANGLES, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000_000))]
+    max_model_triangles: usize,
 }
 
 impl FitArgs {
@@ -865,6 +870,7 @@ fn perceive_command(a: PerceiveArgs) -> Result<(), Failure> {
                 models: a.models.as_deref(),
                 out: &a.out,
                 force: a.force,
+                max_model_triangles: a.fit.max_model_triangles,
             },
             &a.fit.params(),
         )?)
@@ -888,6 +894,7 @@ fn eval_command(a: EvalArgs) -> Result<(), Failure> {
                 out: &a.out,
                 images_per_scene: a.images_per_scene,
                 force: a.force,
+                max_model_triangles: a.fit.max_model_triangles,
             },
             &a.fit.params(),
         )?)

@@ -302,6 +302,7 @@ fn eval_recognises_and_poses_the_test_sets_objects() {
             out: &out,
             images_per_scene: Some(1),
             force: false,
+            max_model_triangles: naivphys::perception::dataset::MAX_MODEL_TRIANGLES,
         },
         &FitParams::default(),
     )
@@ -389,6 +390,7 @@ fn depth_agreement_alone_does_worse_on_glass() {
                 out: &out,
                 images_per_scene: Some(1),
                 force: false,
+                max_model_triangles: naivphys::perception::dataset::MAX_MODEL_TRIANGLES,
             },
             &params,
         )

@@ -360,6 +360,29 @@ fn an_evaluation_of_nothing_or_of_the_wrong_models_is_an_error_not_a_score() {
         &eval(&data, "swapped"),
         &["models_classes.json", "obj_id 2", "--models"],
     );
+    // Models past the triangle bound (raisable), or in no unit an object has.
+    let data = dataset_copy("triangles");
+    let r = naivphys()
+        .arg("eval")
+        .arg(&data)
+        .args(["--max-model-triangles", "10", "--out"])
+        .arg(temp("triangles-out").join("out"))
+        .output()
+        .unwrap();
+    refused(
+        &r,
+        &["obj_000001.ply", "triangles", "--max-model-triangles"],
+    );
+    let data = dataset_copy("huge");
+    std::fs::write(
+        data.join("models/obj_000001.ply"),
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1e30 0 0\n0 1 0\n3 0 1 2\n",
+    )
+    .unwrap();
+    refused(
+        &eval(&data, "huge"),
+        &["obj_000001.ply", "spans", "millimetres"],
+    );
 }
 
 #[test]

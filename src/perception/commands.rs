@@ -3,7 +3,7 @@
 
 use super::PerceptionError;
 use super::bop::{Estimate, results_csv};
-use super::dataset::{BopDataset, load_dataset, load_models};
+use super::dataset::{BopDataset, load_dataset_within, load_models_within};
 use super::emulations::{emulations_from_narrative, explain_emulations};
 use super::evaluate::Recalls;
 use super::evidence::{Observation, figure_ground_on_gpu};
@@ -32,7 +32,7 @@ fn png(img: &image::RgbImage) -> Result<Vec<u8>, PerceptionError> {
 /// The models to fit: `models` when given, else the project's own models of K's classes
 /// exported into the staging folder's scratch (never moved into the output).
 fn fit_models(
-    models: Option<&Path>,
+    (models, max_triangles): (Option<&Path>, usize),
     scratch: &Path,
     k: &WorldOntology,
 ) -> Result<(PathBuf, Vec<ObjectModel>), PerceptionError> {
@@ -45,7 +45,7 @@ fn fit_models(
             d
         }
     };
-    let eval = load_models(&dir)?;
+    let eval = load_models_within(&dir, max_triangles)?;
     Ok((dir.clone(), load_object_models(&dir, &eval, &kb)?))
 }
 
@@ -94,6 +94,8 @@ pub struct PerceiveInput<'a> {
     pub out: &'a Path,
     /// Write into `out` although it holds other files (replacing files of the same name).
     pub force: bool,
+    /// The most triangles a model may have.
+    pub max_model_triangles: usize,
 }
 
 impl PerceiveInput<'_> {
@@ -138,7 +140,7 @@ fn perceive_into(
     // The images and camera first: a wrong one is refused before any work.
     let cam = read_camera(input.camera, input.image_id)?;
     let obs = Observation::load(input.rgb, input.depth, &cam)?;
-    let (_, models) = fit_models(input.models, out, k)?;
+    let (_, models) = fit_models((input.models, input.max_model_triangles), out, k)?;
     let emulations = emulations_from_narrative(input.narrative.1, k, &models, params.seed)
         .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
     let kernels = GeometryKernels::new(gpu);
@@ -198,6 +200,8 @@ pub struct EvalInput<'a> {
     pub images_per_scene: Option<usize>,
     /// Write into `out` although it holds other files (replacing files of the same name).
     pub force: bool,
+    /// The most triangles a model may have.
+    pub max_model_triangles: usize,
 }
 
 /// Runs perception on every image of the dataset (the first `images_per_scene` of each
@@ -214,7 +218,7 @@ pub fn eval_command(
         policy = policy.input("--models", m);
     }
     policy.check_inputs(input.out)?;
-    let d: BopDataset = load_dataset(input.dataset)?;
+    let d: BopDataset = load_dataset_within(input.dataset, input.max_model_triangles)?;
     // Staged: an interrupted or failed evaluation leaves the output folder as it was.
     crate::io::write_folder(input.out, &policy, |out| {
         eval_into(gpu, k, &d, input, out, params)
@@ -238,7 +242,7 @@ fn eval_into(
         None if own.join("models_classes.json").exists() => Some(own.clone()),
         None => None,
     };
-    let (_, fit) = fit_models(models_dir.as_deref(), out, k)?;
+    let (_, fit) = fit_models((models_dir.as_deref(), input.max_model_triangles), out, k)?;
     if models_dir.is_none() {
         check_same_models(k, d, &own)?;
     }

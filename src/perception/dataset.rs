@@ -61,13 +61,49 @@ fn io(path: &Path, source: std::io::Error) -> BopError {
     }
 }
 
-/// Reads the models folder `dir` (PLY in mm and models_info.json).
+/// The most triangles a model may have unless the user raises the bound
+/// (`--max-model-triangles`): BOP's models have 1,000 to 100,000; a million-triangle scan
+/// takes minutes per image to fit and is better decimated first.
+pub const MAX_MODEL_TRIANGLES: usize = 500_000;
+
+/// The largest extent of a model, mm: an object a robot perceives on a table is smaller
+/// than 10 m; larger coordinates are in another unit, or garbage.
+pub const MAX_MODEL_EXTENT_MM: f32 = 10_000.0;
+
+/// Reads the models folder `dir` (PLY in mm and models_info.json), each model at most
+/// [`MAX_MODEL_TRIANGLES`] triangles.
 pub fn load_models(dir: &Path) -> Result<BTreeMap<u32, EvalModel>, PerceptionError> {
+    load_models_within(dir, MAX_MODEL_TRIANGLES)
+}
+
+/// [`load_models`] with at most `max_triangles` triangles a model; every model within
+/// [`MAX_MODEL_EXTENT_MM`].
+pub fn load_models_within(
+    dir: &Path,
+    max_triangles: usize,
+) -> Result<BTreeMap<u32, EvalModel>, PerceptionError> {
     let info_path = dir.join("models_info.json");
     let info = parse_models_info(&read_json(&info_path)?, &info_path)?;
     let mut out = BTreeMap::new();
     for (id, i) in info {
-        let mesh = crate::scene::ply::read_ply(&dir.join(format!("obj_{id:06}.ply")), 1.0)?;
+        let path = dir.join(format!("obj_{id:06}.ply"));
+        let mesh = crate::scene::ply::read_ply(&path, 1.0)?;
+        if mesh.triangles.len() > max_triangles {
+            return Err(PerceptionError::Input(format!(
+                "{}: {} triangles, more than the {max_triangles} a model may have: fitting it would take minutes per image; decimate it (BOP's models have 1,000 to 100,000) or raise the bound with --max-model-triangles",
+                path.display(),
+                mesh.triangles.len()
+            )));
+        }
+        let (lo, hi) = mesh.bounds();
+        let extent = (hi - lo).max_element();
+        if extent.is_nan() || extent > MAX_MODEL_EXTENT_MM {
+            return Err(PerceptionError::Input(format!(
+                "{}: the model spans {extent:e} mm: BOP models are in millimetres, and an object larger than {} m is no object on a table",
+                path.display(),
+                MAX_MODEL_EXTENT_MM / 1000.0
+            )));
+        }
         out.insert(
             id,
             EvalModel {
@@ -85,8 +121,17 @@ pub fn load_models(dir: &Path) -> Result<BTreeMap<u32, EvalModel>, PerceptionErr
     Ok(out)
 }
 
-/// Loads a dataset's test split, models, narratives and conditions.
+/// Loads a dataset's test split, models (at most [`MAX_MODEL_TRIANGLES`] triangles
+/// each), narratives and conditions.
 pub fn load_dataset(root: &Path) -> Result<BopDataset, PerceptionError> {
+    load_dataset_within(root, MAX_MODEL_TRIANGLES)
+}
+
+/// [`load_dataset`] with at most `max_triangles` triangles a model.
+pub fn load_dataset_within(
+    root: &Path,
+    max_triangles: usize,
+) -> Result<BopDataset, PerceptionError> {
     let test = root.join("test");
     let mut scenes: Vec<(u32, PathBuf)> = std::fs::read_dir(&test)
         .map_err(|e| io(&test, e))?
@@ -158,7 +203,7 @@ pub fn load_dataset(root: &Path) -> Result<BopDataset, PerceptionError> {
             });
         }
     }
-    let models = load_models(&root.join("models"))?;
+    let models = load_models_within(&root.join("models"), max_triangles)?;
     for im in &images {
         if let Some(g) = im.gt.iter().find(|g| !models.contains_key(&g.obj_id)) {
             return Err(PerceptionError::Input(format!(
