@@ -360,6 +360,20 @@ fn an_evaluation_of_nothing_or_of_the_wrong_models_is_an_error_not_a_score() {
         &eval(&data, "swapped"),
         &["models_classes.json", "obj_id 2", "--models"],
     );
+    // A class IRI that K does not know.
+    let data = dataset_copy("iri");
+    edit_json(&data.join("models/models_classes.json"), |v| {
+        v["2"]["iri"] = "http://example.org/NoSuchBowl".into()
+    });
+    refused(
+        &eval(&data, "iri"),
+        &[
+            "models_classes.json",
+            "obj_id 2",
+            "NoSuchBowl",
+            "no class of K",
+        ],
+    );
     // Models past the triangle bound (raisable), or in no unit an object has.
     let data = dataset_copy("triangles");
     let r = naivphys()

@@ -43,6 +43,15 @@ pub fn load_object_models(
             ))
         })?;
         let iri = match entry.get("iri").and_then(|c| c.as_str()) {
+            Some(i) if !kb.k.classes().any(|c| c == i) => {
+                return Err(PerceptionError::Input(format!(
+                    "{}: obj_id {id}: the \"iri\" <{i}> is no class of K{}",
+                    path.display(),
+                    kb.class_named(class)
+                        .map(|known| format!(" (its \"class\" '{class}' is <{known}>: give that IRI, or leave \"iri\" out)"))
+                        .unwrap_or_else(|| ": give an IRI of K's classes, or a \"class\" label K knows".into())
+                )));
+            }
             Some(i) => i.to_string(),
             None => kb.class_named(class).ok_or_else(|| {
                 PerceptionError::Input(format!(
