@@ -935,15 +935,7 @@ fn sizes_and_counts_out_of_range_are_refused_with_the_range_or_the_memory() {
 fn one_scene_dataset(name: &str, scene: &str) -> PathBuf {
     let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_naivphys");
     let dir = temp(name);
-    let copy = |from: &std::path::Path, to: &std::path::Path| {
-        std::fs::create_dir_all(to).unwrap();
-        for e in std::fs::read_dir(from).unwrap() {
-            let e = e.unwrap();
-            if e.path().is_file() {
-                std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
-            }
-        }
-    };
+    let copy = common::copy_files;
     copy(&src.join("models"), &dir.join("models"));
     let s = src.join("test").join(scene);
     copy(&s, &dir.join("test").join(scene));

@@ -4,6 +4,8 @@
 //! headers, models_info.json, datasets, narratives) are refused with the file and what
 //! was expected.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -255,15 +257,7 @@ fn exported_obj_ids_are_the_datasets_for_every_class_it_has() {
 fn dataset_copy(name: &str) -> PathBuf {
     let src = root().join("reference/bop_naivphys");
     let dir = temp(name);
-    let copy_files = |from: &Path, to: &Path| {
-        std::fs::create_dir_all(to).unwrap();
-        for e in std::fs::read_dir(from).unwrap() {
-            let e = e.unwrap();
-            if e.path().is_file() {
-                std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
-            }
-        }
-    };
+    let copy_files = common::copy_files;
     copy_files(&src.join("models"), &dir.join("models"));
     let s = src.join("test/000000");
     let d = dir.join("test/000000");

@@ -41,11 +41,10 @@ pub fn read_document(
     path: &Path,
     build: &Build<ArcStr>,
 ) -> Result<OntologyDocument, OntologyError> {
-    let err = |what: String| OntologyError {
+    let text = std::fs::read_to_string(path).map_err(|e| OntologyError {
         file: path.to_path_buf(),
-        what,
-    };
-    let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        what: format!("cannot read: {e}"),
+    })?;
     read_document_text(path, &text, build)
 }
 

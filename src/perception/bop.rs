@@ -135,7 +135,11 @@ fn numbers(v: Option<&Value>, n: usize, path: &Path, at: &str) -> Result<Vec<f64
 }
 
 fn rotation(v: Option<&Value>, path: &Path, at: &str) -> Result<DMat3, BopError> {
-    let r = numbers(v, 9, path, at)?;
+    rotation_from_rows(&numbers(v, 9, path, at)?, path, at)
+}
+
+/// Nine numbers, row-major, as a rotation matrix, or an error naming `at`.
+fn rotation_from_rows(r: &[f64], path: &Path, at: &str) -> Result<DMat3, BopError> {
     let m = DMat3::from_cols_array(&[r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]);
     // A rotation: orthonormal with determinant +1, to the precision files are written in.
     let err = (m.transpose() * m - DMat3::IDENTITY).to_cols_array();
@@ -365,75 +369,7 @@ pub fn parse_models_info(v: &Value, path: &Path) -> Result<BTreeMap<u32, ModelIn
                 "a positive diameter",
             ));
         }
-        let mut symmetries = ModelSymmetries::default();
-        let list_of = |key: &str, max: usize| -> Result<&[Value], BopError> {
-            match e.get(key) {
-                None => Ok(&[]),
-                Some(v) => {
-                    let list = v
-                        .as_array()
-                        .ok_or_else(|| field(path, &format!("{at}/{key}"), "an array"))?;
-                    if list.len() > max {
-                        return Err(field(
-                            path,
-                            &format!("{at}/{key}"),
-                            &format!(
-                                "at most {max} symmetries (got {}; BOP's models have at most a few dozen discrete and one continuous)",
-                                list.len()
-                            ),
-                        ));
-                    }
-                    Ok(list)
-                }
-            }
-        };
-        for (i, s) in list_of("symmetries_discrete", MAX_DISCRETE_SYMMETRIES)?
-            .iter()
-            .enumerate()
-        {
-            let at = format!("{at}/symmetries_discrete[{i}]");
-            let m = numbers(Some(s), 16, path, &at)?;
-            if m[12..] != [0.0, 0.0, 0.0, 1.0] {
-                return Err(field(
-                    path,
-                    &at,
-                    "a 4 x 4 rigid transformation, row-major, with the last row 0, 0, 0, 1",
-                ));
-            }
-            let r = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
-            symmetries.discrete.push(RigidPose {
-                r: rotation(Some(&serde_json::json!(r)), path, &at)?,
-                t: DVec3::new(m[3], m[7], m[11]),
-            });
-        }
-        {
-            let list = list_of("symmetries_continuous", MAX_CONTINUOUS_SYMMETRIES)?;
-            for (i, s) in list.iter().enumerate() {
-                let a = numbers(
-                    s.get("axis"),
-                    3,
-                    path,
-                    &format!("{at}/symmetries_continuous[{i}]/axis"),
-                )?;
-                let o = numbers(
-                    s.get("offset"),
-                    3,
-                    path,
-                    &format!("{at}/symmetries_continuous[{i}]/offset"),
-                )?;
-                let axis = DVec3::new(a[0], a[1], a[2]);
-                if axis.length() < 1e-9 {
-                    return Err(field(
-                        path,
-                        &format!("{at}/symmetries_continuous[{i}]/axis"),
-                        "a non-zero axis",
-                    ));
-                }
-                symmetries
-                    .continuous
-                    .push((axis, DVec3::new(o[0], o[1], o[2])));
-            }
-        }
+        let symmetries = parse_symmetries(e, path, &at)?;
         out.insert(
             id,
             ModelInfo {
@@ -445,6 +381,66 @@ pub fn parse_models_info(v: &Value, path: &Path) -> Result<BTreeMap<u32, ModelIn
         );
     }
     Ok(out)
+}
+
+/// A `models_info.json` entry's symmetries, at most [`MAX_DISCRETE_SYMMETRIES`] discrete
+/// rigid transformations and [`MAX_CONTINUOUS_SYMMETRIES`] axes; `at` names the entry.
+fn parse_symmetries(e: &Value, path: &Path, at: &str) -> Result<ModelSymmetries, BopError> {
+    let list_of = |key: &str, max: usize| -> Result<&[Value], BopError> {
+        let Some(v) = e.get(key) else {
+            return Ok(&[]);
+        };
+        let list = v
+            .as_array()
+            .ok_or_else(|| field(path, &format!("{at}/{key}"), "an array"))?;
+        if list.len() > max {
+            return Err(field(
+                path,
+                &format!("{at}/{key}"),
+                &format!(
+                    "at most {max} symmetries (got {}; BOP's models have at most a few dozen discrete and one continuous)",
+                    list.len()
+                ),
+            ));
+        }
+        Ok(list)
+    };
+    let mut symmetries = ModelSymmetries::default();
+    for (i, s) in list_of("symmetries_discrete", MAX_DISCRETE_SYMMETRIES)?
+        .iter()
+        .enumerate()
+    {
+        let at = format!("{at}/symmetries_discrete[{i}]");
+        let m = numbers(Some(s), 16, path, &at)?;
+        if m[12..] != [0.0, 0.0, 0.0, 1.0] {
+            return Err(field(
+                path,
+                &at,
+                "a 4 x 4 rigid transformation, row-major, with the last row 0, 0, 0, 1",
+            ));
+        }
+        let r = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
+        symmetries.discrete.push(RigidPose {
+            r: rotation_from_rows(&r, path, &at)?,
+            t: DVec3::new(m[3], m[7], m[11]),
+        });
+    }
+    for (i, s) in list_of("symmetries_continuous", MAX_CONTINUOUS_SYMMETRIES)?
+        .iter()
+        .enumerate()
+    {
+        let at = format!("{at}/symmetries_continuous[{i}]");
+        let a = numbers(s.get("axis"), 3, path, &format!("{at}/axis"))?;
+        let o = numbers(s.get("offset"), 3, path, &format!("{at}/offset"))?;
+        let axis = DVec3::new(a[0], a[1], a[2]);
+        if axis.length() < 1e-9 {
+            return Err(field(path, &format!("{at}/axis"), "a non-zero axis"));
+        }
+        symmetries
+            .continuous
+            .push((axis, DVec3::new(o[0], o[1], o[2])));
+    }
+    Ok(symmetries)
 }
 
 fn row_major(r: &DMat3) -> [f64; 9] {

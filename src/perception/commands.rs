@@ -8,6 +8,7 @@ use super::emulations::{emulations_from_narrative, explain_emulations};
 use super::evaluate::Recalls;
 use super::evidence::{Observation, figure_ground_on_gpu};
 use super::fit::{FitParams, ObjectModel, evidence_map};
+use super::models::ObjectModel as ProjectModel;
 use super::perceive::{
     evidence_image, explanation_json, explanation_markdown, load_object_models, overlay,
     read_camera, recalls_by_condition,
@@ -16,7 +17,7 @@ use crate::context::Knowledge;
 use crate::ontology::WorldOntology;
 use crate::render::GpuContext;
 use crate::render::geometry::GeometryKernels;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), PerceptionError> {
     Ok(crate::io::write(path, bytes)?)
@@ -30,33 +31,55 @@ fn png(img: &image::RgbImage) -> Result<Vec<u8>, PerceptionError> {
 }
 
 /// The models to fit: `models` when given, else the project's own models of K's classes
-/// exported into the staging folder's scratch (never moved into the output).
+/// exported into the staging folder's scratch (never moved into the output), which are
+/// returned too.
 fn fit_models(
     (models, max_triangles): (Option<&Path>, usize),
     scratch: &Path,
     k: &WorldOntology,
-) -> Result<(PathBuf, Vec<ObjectModel>), PerceptionError> {
+) -> Result<(Vec<ObjectModel>, Option<Vec<ProjectModel>>), PerceptionError> {
     let kb = Knowledge::new(k);
-    let dir = match models {
-        Some(d) => d.to_path_buf(),
+    let (dir, project) = match models {
+        Some(d) => (d.to_path_buf(), None),
         None => {
             let d = scratch.join(crate::io::SCRATCH).join("models");
-            super::models::export_models(&super::models::project_models(&kb), &d)?;
-            d
+            let project = super::models::project_models(&kb);
+            super::models::export_models(&project, &d)?;
+            (d, Some(project))
         }
     };
     let eval = load_models_within(&dir, max_triangles)?;
-    Ok((dir.clone(), load_object_models(&dir, &eval, &kb)?))
+    Ok((load_object_models(&dir, &eval, &kb)?, project))
+}
+
+/// The models an evaluation fits: `--models`, else the dataset's own when they say which
+/// class each is, else the project's, which must then be the dataset's.
+fn eval_models(
+    k: &WorldOntology,
+    d: &BopDataset,
+    input: &EvalInput,
+    out: &Path,
+) -> Result<Vec<ObjectModel>, PerceptionError> {
+    let own = input.dataset.join("models");
+    let dir = match input.models {
+        Some(m) => Some(m.to_path_buf()),
+        None if own.join("models_classes.json").exists() => Some(own.clone()),
+        None => None,
+    };
+    let (fit, project) = fit_models((dir.as_deref(), input.max_model_triangles), out, k)?;
+    if let Some(project) = project {
+        check_same_models(&project, d, &own)?;
+    }
+    Ok(fit)
 }
 
 /// The project's models used for a dataset whose `models/` does not say which class each
 /// is must be the dataset's models: same obj_ids, same sizes.
 fn check_same_models(
-    k: &WorldOntology,
+    project: &[ProjectModel],
     d: &BopDataset,
     models_dir: &Path,
 ) -> Result<(), PerceptionError> {
-    let project = super::models::project_models(&Knowledge::new(k));
     for (id, m) in &d.models {
         let ours = project.iter().find(|f| f.obj_id == *id);
         let diameter = ours.map(|o| o.info.diameter);
@@ -74,6 +97,17 @@ fn check_same_models(
         }
     }
     Ok(())
+}
+
+/// The image's ground-truth instances at least [`super::evaluate::MIN_VISIBLE_FRACTION`]
+/// visible (an instance without a visibility counts as visible).
+fn targets_of_image(im: &super::dataset::DatasetImage) -> usize {
+    (0..im.gt.len())
+        .filter(|&i| {
+            im.visible_fraction.get(i).copied().unwrap_or(1.0)
+                >= super::evaluate::MIN_VISIBLE_FRACTION
+        })
+        .count()
 }
 
 /// What `naivphys perceive` is given.
@@ -140,7 +174,7 @@ fn perceive_into(
     // The images and camera first: a wrong one is refused before any work.
     let cam = read_camera(input.camera, input.image_id)?;
     let obs = Observation::load(input.rgb, input.depth, &cam)?;
-    let (_, models) = fit_models((input.models, input.max_model_triangles), out, k)?;
+    let (models, _) = fit_models((input.models, input.max_model_triangles), out, k)?;
     let emulations = emulations_from_narrative(input.narrative.1, k, &models, params.seed)
         .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
     let kernels = GeometryKernels::new(gpu);
@@ -233,36 +267,20 @@ fn eval_into(
     out: &Path,
     params: &FitParams,
 ) -> Result<EvalSummary, PerceptionError> {
-    let (dataset, models, limit) = (input.dataset, input.models, input.images_per_scene);
+    let dataset = input.dataset;
     std::fs::create_dir_all(out.join("overlays"))
         .map_err(crate::io::FileError::io("create", &out.join("overlays")))?;
-    let own = dataset.join("models");
-    let models_dir = match models {
-        Some(m) => Some(m.to_path_buf()),
-        None if own.join("models_classes.json").exists() => Some(own.clone()),
-        None => None,
-    };
-    let (_, fit) = fit_models((models_dir.as_deref(), input.max_model_triangles), out, k)?;
-    if models_dir.is_none() {
-        check_same_models(k, d, &own)?;
-    }
+    let fit = eval_models(k, d, input, out)?;
     let images: Vec<_> = d
         .images
         .iter()
-        .filter(|im| limit.is_none_or(|l| (im.im_id as usize) < l))
-        .collect();
-    let targets: usize = images
-        .iter()
-        .map(|im| {
-            im.visible_fraction
-                .iter()
-                .take(im.gt.len())
-                .filter(|&&v| v >= super::evaluate::MIN_VISIBLE_FRACTION)
-                .count()
-                + im.gt.len().saturating_sub(im.visible_fraction.len())
+        .filter(|im| {
+            input
+                .images_per_scene
+                .is_none_or(|l| (im.im_id as usize) < l)
         })
-        .sum();
-    if targets == 0 {
+        .collect();
+    if images.iter().map(|im| targets_of_image(im)).sum::<usize>() == 0 {
         return Err(PerceptionError::Input(format!(
             "{}: nothing to evaluate: {} images with no ground-truth instance at least {:.0} % visible (scene_gt.json, scene_gt_info.json)",
             dataset.display(),
@@ -281,51 +299,19 @@ fn eval_into(
     let mut eval_images = Vec::new();
     let mut rows = String::new();
     let mut seconds = 0.0;
-    let mut targets_of = std::collections::BTreeMap::new();
+    let mut emulations = std::collections::BTreeMap::new();
     for im in &images {
-        let text = d.narratives.get(&im.scene_id).ok_or_else(|| {
-            PerceptionError::Input(format!(
-                "{}: scene {} has no narrative.acdl",
-                dataset.display(),
-                im.scene_id
-            ))
-        })?;
-        if let std::collections::btree_map::Entry::Vacant(slot) = targets_of.entry(im.scene_id) {
-            let t = emulations_from_narrative(text, k, &fit, params.seed).map_err(|e| {
-                PerceptionError::Input(format!(
-                    "{}/test/{:06}/narrative.acdl: {e}",
-                    dataset.display(),
-                    im.scene_id
-                ))
-            })?;
-            slot.insert(t);
-        }
-        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera)?;
-        let (ex, est) = explain_emulations(
+        let (est, row) = eval_image(
             gpu,
-            &kernels,
-            &obs,
-            &targets_of[&im.scene_id],
-            &fit,
+            (k, &kernels, &fit),
+            d,
+            im,
+            &mut emulations,
             params,
-            (im.scene_id, im.im_id),
+            out,
         )?;
         seconds += est.first().map(|e| e.time).unwrap_or(0.0);
-        let name = format!("{:06}_{:06}.png", im.scene_id, im.im_id);
-        write(
-            &out.join("overlays").join(&name),
-            &png(&overlay(&obs, &ex, &fit))?,
-        )?;
-        rows += &format!(
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td><img src=\"overlays/{name}\"></td><td><pre>{}</pre></td></tr>\n",
-            im.scene_id,
-            im.im_id,
-            d.conditions
-                .get(&im.scene_id)
-                .map(String::as_str)
-                .unwrap_or(""),
-            html_escape(&explanation_markdown(&ex, &fit))
-        );
+        rows += &row;
         estimates.extend(est);
         eval_images.push((im.to_eval()?, d.conditions.get(&im.scene_id).cloned()));
         bar.inc(1);
@@ -341,6 +327,64 @@ fn eval_into(
     };
     write_eval_files(out, dataset, &summary, &rows, params)?;
     Ok(summary)
+}
+
+/// One image of an evaluation perceived: its estimates and its row of the report (the
+/// overlay written into `out/overlays/`). The emulations of each scene's narrative are
+/// made once, at its first image.
+fn eval_image(
+    gpu: &GpuContext,
+    (k, kernels, fit): (&WorldOntology, &GeometryKernels, &[ObjectModel]),
+    d: &BopDataset,
+    im: &super::dataset::DatasetImage,
+    emulations: &mut std::collections::BTreeMap<u32, Vec<super::emulations::Emulation>>,
+    params: &FitParams,
+    out: &Path,
+) -> Result<(Vec<Estimate>, String), PerceptionError> {
+    let dataset = &d.root;
+    let text = d.narratives.get(&im.scene_id).ok_or_else(|| {
+        PerceptionError::Input(format!(
+            "{}: scene {} has no narrative.acdl",
+            dataset.display(),
+            im.scene_id
+        ))
+    })?;
+    if let std::collections::btree_map::Entry::Vacant(slot) = emulations.entry(im.scene_id) {
+        let t = emulations_from_narrative(text, k, fit, params.seed).map_err(|e| {
+            PerceptionError::Input(format!(
+                "{}/test/{:06}/narrative.acdl: {e}",
+                dataset.display(),
+                im.scene_id
+            ))
+        })?;
+        slot.insert(t);
+    }
+    let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera)?;
+    let (ex, est) = explain_emulations(
+        gpu,
+        kernels,
+        &obs,
+        &emulations[&im.scene_id],
+        fit,
+        params,
+        (im.scene_id, im.im_id),
+    )?;
+    let name = format!("{:06}_{:06}.png", im.scene_id, im.im_id);
+    write(
+        &out.join("overlays").join(&name),
+        &png(&overlay(&obs, &ex, fit))?,
+    )?;
+    let row = format!(
+        "<tr><td>{}</td><td>{}</td><td>{}</td><td><img src=\"overlays/{name}\"></td><td><pre>{}</pre></td></tr>\n",
+        im.scene_id,
+        im.im_id,
+        d.conditions
+            .get(&im.scene_id)
+            .map(String::as_str)
+            .unwrap_or(""),
+        html_escape(&explanation_markdown(&ex, fit))
+    );
+    Ok((est, row))
 }
 
 /// `results.csv`, `metrics.json` and `report.html` (the recalls table, then one row per

@@ -152,72 +152,14 @@ pub fn load_dataset_within(
     let mut images = Vec::new();
     let mut narratives = BTreeMap::new();
     for (scene_id, dir) in &scenes {
-        let read = |name: &str| {
-            let p = dir.join(name);
-            read_json(&p).map(|v| (v, p))
-        };
-        let (cams, p) = read("scene_camera.json")?;
-        let cams = parse_scene_camera(&cams, &p)?;
-        let (gt, p) = read("scene_gt.json")?;
-        let gt = parse_scene_gt(&gt, &p)?;
-        let info_path = dir.join("scene_gt_info.json");
-        let fractions = if info_path.exists() {
-            let (v, p) = read("scene_gt_info.json")?;
-            parse_visible_fractions(&v, &p)?
-        } else {
-            BTreeMap::new()
-        };
-        let narrative = dir.join("narrative.acdl");
-        if narrative.exists() {
-            let bytes = crate::io::read(&narrative)?;
-            let text = crate::io::utf8_text(&narrative.display().to_string(), bytes)?;
-            narratives.insert(*scene_id, text);
-        }
-        if cams.is_empty() {
-            return Err(PerceptionError::Input(format!(
-                "{}: no images (expected {{\"0\": {{\"cam_K\": [...], \"depth_scale\": ...}}, ...}}, one entry per image)",
-                dir.join("scene_camera.json").display()
-            )));
-        }
-        if let Some(id) = gt.keys().find(|id| !cams.contains_key(id)) {
-            return Err(PerceptionError::Input(format!(
-                "{}: image {id} has ground truth but no camera in scene_camera.json",
-                dir.join("scene_gt.json").display()
-            )));
-        }
-        for (im_id, camera) in cams {
-            let gt_im = gt.get(&im_id).cloned().unwrap_or_default();
-            let visible = fractions
-                .get(&im_id)
-                .cloned()
-                .unwrap_or_else(|| vec![1.0; gt_im.len()]);
-            let depth = dir.join("depth").join(format!("{im_id:06}.png"));
-            images.push(DatasetImage {
-                scene_id: *scene_id,
-                im_id,
-                camera,
-                gt: gt_im,
-                visible_fraction: visible,
-                rgb: dir.join("rgb").join(format!("{im_id:06}.png")),
-                depth: depth.exists().then_some(depth),
-            });
+        let (scene_images, narrative) = read_scene(*scene_id, dir)?;
+        images.extend(scene_images);
+        if let Some(n) = narrative {
+            narratives.insert(*scene_id, n);
         }
     }
     let models = load_models_within(&root.join("models"), max_triangles)?;
-    for im in &images {
-        if let Some(g) = im.gt.iter().find(|g| !models.contains_key(&g.obj_id)) {
-            return Err(PerceptionError::Input(format!(
-                "{}: image {}: obj_id {} has no model in {} (expected obj_{:06}.ply and its models_info.json entry)",
-                test.join(format!("{:06}", im.scene_id))
-                    .join("scene_gt.json")
-                    .display(),
-                im.im_id,
-                g.obj_id,
-                root.join("models").display(),
-                g.obj_id
-            )));
-        }
-    }
+    check_models_of_ground_truth(root, &images, &models)?;
     let classes = read_json(&root.join("models").join("models_classes.json")).ok();
     let conditions = read_conditions(&root.join("conditions.json"))?;
     Ok(BopDataset {
@@ -228,6 +170,91 @@ pub fn load_dataset_within(
         narratives,
         conditions,
     })
+}
+
+/// One scene folder's images (cameras, ground truth, visibility, files) and narrative.
+fn read_scene(
+    scene_id: u32,
+    dir: &Path,
+) -> Result<(Vec<DatasetImage>, Option<String>), PerceptionError> {
+    let read = |name: &str| {
+        let p = dir.join(name);
+        read_json(&p).map(|v| (v, p))
+    };
+    let (cams, p) = read("scene_camera.json")?;
+    let cams = parse_scene_camera(&cams, &p)?;
+    if cams.is_empty() {
+        return Err(PerceptionError::Input(format!(
+            "{}: no images (expected {{\"0\": {{\"cam_K\": [...], \"depth_scale\": ...}}, ...}}, one entry per image)",
+            p.display()
+        )));
+    }
+    let (gt, p) = read("scene_gt.json")?;
+    let gt = parse_scene_gt(&gt, &p)?;
+    if let Some(id) = gt.keys().find(|id| !cams.contains_key(id)) {
+        return Err(PerceptionError::Input(format!(
+            "{}: image {id} has ground truth but no camera in scene_camera.json",
+            p.display()
+        )));
+    }
+    let fractions = if dir.join("scene_gt_info.json").exists() {
+        let (v, p) = read("scene_gt_info.json")?;
+        parse_visible_fractions(&v, &p)?
+    } else {
+        BTreeMap::new()
+    };
+    let path = dir.join("narrative.acdl");
+    let narrative = if path.exists() {
+        let bytes = crate::io::read(&path)?;
+        Some(crate::io::utf8_text(&path.display().to_string(), bytes)?)
+    } else {
+        None
+    };
+    let images = cams
+        .into_iter()
+        .map(|(im_id, camera)| {
+            let gt_im = gt.get(&im_id).cloned().unwrap_or_default();
+            let visible = fractions
+                .get(&im_id)
+                .cloned()
+                .unwrap_or_else(|| vec![1.0; gt_im.len()]);
+            let depth = dir.join("depth").join(format!("{im_id:06}.png"));
+            DatasetImage {
+                scene_id,
+                im_id,
+                camera,
+                gt: gt_im,
+                visible_fraction: visible,
+                rgb: dir.join("rgb").join(format!("{im_id:06}.png")),
+                depth: depth.exists().then_some(depth),
+            }
+        })
+        .collect();
+    Ok((images, narrative))
+}
+
+/// Refuses ground truth that names an object the dataset has no model of.
+fn check_models_of_ground_truth(
+    root: &Path,
+    images: &[DatasetImage],
+    models: &BTreeMap<u32, EvalModel>,
+) -> Result<(), PerceptionError> {
+    for im in images {
+        if let Some(g) = im.gt.iter().find(|g| !models.contains_key(&g.obj_id)) {
+            return Err(PerceptionError::Input(format!(
+                "{}: image {}: obj_id {} has no model in {} (expected obj_{:06}.ply and its models_info.json entry)",
+                root.join("test")
+                    .join(format!("{:06}", im.scene_id))
+                    .join("scene_gt.json")
+                    .display(),
+                im.im_id,
+                g.obj_id,
+                root.join("models").display(),
+                g.obj_id
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// `conditions.json` when the dataset has one: scene id to the condition's name (a

@@ -59,3 +59,14 @@ pub fn json_find<'a>(
         .find(|e| e[key] == value)
         .unwrap_or_else(|| panic!("no element with {key} = {value}"))
 }
+
+/// Copies the files (not the folders) of `from` into `to`, created when missing.
+pub fn copy_files(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        if e.path().is_file() {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
+}
