@@ -4,6 +4,7 @@
 //! conventions (frames, units, `a_from_b` transforms) written once.
 #![warn(missing_docs)]
 
+pub mod budget;
 pub mod context;
 pub mod emulator;
 pub mod imagination;

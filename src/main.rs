@@ -152,10 +152,32 @@ struct FitArgs {
     /// triangles takes minutes per image.
     #[arg(long, default_value_t = naivphys::perception::dataset::MAX_MODEL_TRIANGLES, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000_000))]
     max_model_triangles: usize,
+    /// The most seconds the fit of one image may be estimated to take: before the fit
+    /// starts, its first scorer is timed on this device and the planned hypotheses
+    /// counted; an estimate past this bound is refused, saying how it was reached.
+    #[arg(long, default_value_t = 600.0, value_parser = parse_max_seconds)]
+    max_seconds: f64,
+    /// The most memory (MiB) the fit of one image may be estimated to take (default:
+    /// half the available memory on a CPU adapter, 8 GiB on a GPU).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    max_memory_mib: Option<u64>,
+}
+
+fn parse_max_seconds(s: &str) -> Result<f64, String> {
+    let t: f64 = s
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number of seconds"))?;
+    if t > 0.0 && !t.is_nan() {
+        Ok(t)
+    } else {
+        Err(format!(
+            "{s} is not a positive number of seconds (inf: no bound)"
+        ))
+    }
 }
 
 impl FitArgs {
-    fn params(&self) -> naivphys::perception::fit::FitParams {
+    fn params(&self, gpu: &GpuContext) -> naivphys::perception::fit::FitParams {
         use naivphys::perception::fit::{FitParams, Scoring};
         FitParams {
             seed: self.seed,
@@ -167,6 +189,12 @@ impl FitArgs {
                 Scoring::Full
             },
             attention: !self.no_attention,
+            bounds: naivphys::budget::Bounds {
+                max_seconds: self.max_seconds,
+                max_bytes: self
+                    .max_memory_mib
+                    .map_or_else(|| gpu.memory_budget(), naivphys::budget::mib_to_bytes),
+            },
         }
     }
 
@@ -872,7 +900,7 @@ fn perceive_command(a: PerceiveArgs) -> Result<(), Failure> {
                 force: a.force,
                 max_model_triangles: a.fit.max_model_triangles,
             },
-            &a.fit.params(),
+            &a.fit.params(&gpu),
         )?)
     });
     bar.finish_and_clear();
@@ -896,7 +924,7 @@ fn eval_command(a: EvalArgs) -> Result<(), Failure> {
                 force: a.force,
                 max_model_triangles: a.fit.max_model_triangles,
             },
-            &a.fit.params(),
+            &a.fit.params(&gpu),
         )?)
     })?;
     say!(
@@ -1004,20 +1032,20 @@ fn run(cli: Cli) -> Result<(), Failure> {
 fn demo_command(a: DemoArgs) -> Result<(), Failure> {
     use naivphys::emulator::{demo, report};
     let k = a.fit.ontology()?;
-    let config = demo::DemoConfig {
-        particles: a.particles,
-        width: a.width,
-        height: a.height,
-        spp: a.spp,
-        seed: a.fit.seed,
-        fit: a.fit.params(),
-    };
     naivphys::render::RenderSettings {
         spp: a.spp,
         ..Default::default()
     }
     .spp_side()?;
     let gpu = GpuContext::new()?;
+    let config = demo::DemoConfig {
+        particles: a.particles,
+        width: a.width,
+        height: a.height,
+        spp: a.spp,
+        seed: a.fit.seed,
+        fit: a.fit.params(&gpu),
+    };
     let bar = indicatif::ProgressBar::new_spinner();
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     let mut policy = naivphys::io::OutputPolicy::out(a.force);

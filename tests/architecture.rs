@@ -8,6 +8,7 @@ use std::path::Path;
 const RULES: &[(&str, &[&str])] = &[
     ("random", &[]),
     ("io", &[]),
+    ("budget", &[]),
     ("ontology", &["io"]),
     ("narrative", &["ontology"]),
     ("context", &["ontology", "narrative"]),
@@ -32,6 +33,7 @@ const RULES: &[(&str, &[&str])] = &[
             "ontology",
             "scene",
             "io",
+            "budget",
         ],
     ),
     (
@@ -46,6 +48,7 @@ const RULES: &[(&str, &[&str])] = &[
             "ontology",
             "scene",
             "io",
+            "budget",
         ],
     ),
 ];

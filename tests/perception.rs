@@ -701,6 +701,63 @@ fn the_data_decides_what_a_vaguer_word_names() {
     );
 }
 
+/// The fit's plan, which its time estimate counts, bounds the hypotheses the fit scores
+/// and is not far above them (an estimate off by more would refuse work that fits), in
+/// every condition, RGB only (the support searched) among them.
+#[test]
+fn the_fits_plan_bounds_the_hypotheses_it_scores() {
+    use naivphys::perception::evidence::{Observation, figure_ground_on_gpu};
+    use naivphys::perception::fit::{FitParams, explain_observation, planned_fit};
+    use naivphys::perception::perceive::targets_from_narrative;
+    let d = dataset();
+    let k = ontology();
+    let models = dataset_models(&d, &k);
+    let kernels = naivphys::render::geometry::GeometryKernels::new(common::gpu());
+    let conditions: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
+            .unwrap();
+    let mut seen = Vec::new();
+    let params = FitParams::default();
+    for im in &d.images {
+        let condition = conditions[im.scene_id.to_string()].as_str().unwrap();
+        if seen.contains(&condition) {
+            continue;
+        }
+        seen.push(condition);
+        let targets = targets_from_narrative(&d.narratives[&im.scene_id], &k, &models, 0).unwrap();
+        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+        let ev = figure_ground_on_gpu(common::gpu(), &kernels, &obs).unwrap();
+        let plan = planned_fit(&obs, &ev, &targets, &models, &params);
+        let ex = explain_observation(
+            common::gpu(),
+            &kernels,
+            &obs,
+            &ev,
+            &targets,
+            &models,
+            &params,
+        )
+        .unwrap();
+        eprintln!(
+            "{condition}: planned {}, scored {}",
+            plan.scored, ex.hypotheses
+        );
+        assert!(
+            plan.scored >= ex.hypotheses,
+            "{condition}: {plan:?} vs {}",
+            ex.hypotheses
+        );
+        assert!(
+            plan.scored <= 3 * ex.hypotheses,
+            "{condition}: {} vs {}",
+            plan.scored,
+            ex.hypotheses
+        );
+        assert!(plan.batches.iter().sum::<usize>() > plan.scored);
+    }
+    assert_eq!(seen.len(), 5);
+}
+
 /// The first image of each of the dataset's five conditions, loaded.
 fn first_image_of_each_condition() -> Vec<(String, naivphys::perception::evidence::Observation)> {
     let d = dataset();

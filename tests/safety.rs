@@ -613,3 +613,134 @@ fn an_object_the_image_does_not_show_is_not_found_in_a_sliver_of_another() {
         assert!(found.contains(&class), "{found:?}");
     }
 }
+
+/// The image of scene 0 at four times its size (1280x960, pixels repeated, the
+/// intrinsics scaled), in `dir`: returns its RGB, depth and camera.
+fn image_four_times_larger(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
+    let src = root().join("reference/bop_naivphys/test/000000");
+    let big = |name: &str| -> PathBuf {
+        let img = image::open(src.join(name).join("000000.png")).unwrap();
+        let (w, h) = (img.width() * 4, img.height() * 4);
+        let out = dir.join(format!("{name}.png"));
+        img.resize_exact(w, h, image::imageops::FilterType::Nearest)
+            .save(&out)
+            .unwrap();
+        out
+    };
+    let cams: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(src.join("scene_camera.json")).unwrap())
+            .unwrap();
+    let mut cam = cams["0"].clone();
+    let k: Vec<f64> = cam["cam_K"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    // BOP's pixel centres at integers: c' = 4 (c + 0.5) - 0.5.
+    cam["cam_K"] = serde_json::json!([
+        4.0 * k[0],
+        0.0,
+        4.0 * k[2] + 1.5,
+        0.0,
+        4.0 * k[4],
+        4.0 * k[5] + 1.5,
+        0.0,
+        0.0,
+        1.0
+    ]);
+    let camera = dir.join("camera.json");
+    std::fs::write(&camera, cam.to_string()).unwrap();
+    (big("rgb"), big("depth"), camera)
+}
+
+#[test]
+fn long_work_is_estimated_and_refused_past_a_bound_the_user_can_raise() {
+    let im = image("budget");
+    let dir = temp("budget");
+    let narrative = im.dir.join("narrative.acdl");
+    let out = dir.join("out");
+    let r = im
+        .perceive(&narrative, &out, &["--max-seconds", "0.001"])
+        .output()
+        .unwrap();
+    refused(
+        &r,
+        &[
+            "the fit of this image would take about",
+            "hypotheses",
+            "measured here",
+            "--max-seconds 0.001",
+        ],
+    );
+    assert!(
+        !out.exists() || listing(&out).is_empty(),
+        "{:?}",
+        listing(&out)
+    );
+    let r = im
+        .perceive(&narrative, &out, &["--max-memory-mib", "1"])
+        .output()
+        .unwrap();
+    refused(&r, &["would need about", "scorers", "--max-memory-mib 1"]);
+    let r = im
+        .perceive(&narrative, &out, &["--max-seconds", "0"])
+        .output()
+        .unwrap();
+    refused(&r, &["--max-seconds", "positive"]);
+    let r = im
+        .perceive(
+            &narrative,
+            &out,
+            &["--max-seconds", "600", "--max-memory-mib", "4096"],
+        )
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", stderr(&r));
+    // A large image: its evidence is measured small and refused before it is computed.
+    let (rgb, depth, camera) = image_four_times_larger(&dir);
+    let r = naivphys()
+        .arg("perceive")
+        .arg("--narrative")
+        .arg(&narrative)
+        .args([
+            &"--rgb".into(),
+            &rgb,
+            &"--depth".into(),
+            &depth,
+            &"--camera".into(),
+            &camera,
+        ])
+        .args(["--max-seconds", "0.5", "--out"])
+        .arg(dir.join("big"))
+        .output()
+        .unwrap();
+    refused(
+        &r,
+        &[
+            "the figure-ground evidence of this image",
+            "extrapolated to 1280x960",
+            "--max-seconds 0.5",
+        ],
+    );
+    let r = naivphys()
+        .args([
+            "demo",
+            "--particles",
+            "2",
+            "--max-seconds",
+            "0.001",
+            "--out",
+        ])
+        .arg(dir.join("demo"))
+        .output()
+        .unwrap();
+    refused(
+        &r,
+        &[
+            "rendering the particles' views would take about",
+            "one view at one sample took",
+        ],
+    );
+    assert!(!dir.join("demo").exists() || listing(&dir.join("demo")).is_empty());
+}

@@ -563,6 +563,7 @@ fn settings(config: &DemoConfig) -> RenderSettings {
 fn views(s: &Stage, ps: &[Particle], name: &str) -> Result<ViewsRecord, EmulatorError> {
     let settings = settings(s.config);
     let scenes: Vec<Scene> = ps.iter().map(|p| p.world.scene.to_scene()).collect();
+    check_views_estimate(s, &scenes, &settings)?;
     let (library, batch) = merge_scenes(&scenes)?;
     let images = SceneRenderer::new(s.gpu, &library)?
         .render_batch(s.gpu, &batch, &settings)?
@@ -585,6 +586,51 @@ fn views(s: &Stage, ps: &[Particle], name: &str) -> Result<ViewsRecord, Emulator
     let grey: Vec<[f32; 3]> = prob.iter().map(|p| [1.0 - p.clamp(0.0, 1.0); 3]).collect();
     write_srgb(&s.out.join(&record.belief), w, h, &grey)?;
     Ok(record)
+}
+
+/// Refuses to render the views of `scenes` when their estimate, from the first scene
+/// rendered alone at one sample a pixel (timed after one untimed run that builds the
+/// pipelines), is past the demo's bound: the views' rays grow with particles, pixels and
+/// samples, and at 1280x960 with 64 samples they take hours on a CPU.
+fn check_views_estimate(
+    s: &Stage,
+    scenes: &[Scene],
+    settings: &RenderSettings,
+) -> Result<(), EmulatorError> {
+    let bounds = s.config.fit.bounds;
+    if !bounds.max_seconds.is_finite() || scenes.is_empty() {
+        return Ok(());
+    }
+    let one = RenderSettings {
+        spp: 1,
+        ..settings.clone()
+    };
+    let (library, batch) = merge_scenes(&scenes[..1])?;
+    let renderer = SceneRenderer::new(s.gpu, &library)?;
+    renderer
+        .render_batch(s.gpu, &batch, &one)?
+        .read_all(s.gpu)?;
+    let started = Instant::now();
+    renderer
+        .render_batch(s.gpu, &batch, &one)?
+        .read_all(s.gpu)?;
+    let per_view_sample = started.elapsed().as_secs_f64();
+    let samples = scenes.len() as f64 * settings.spp as f64;
+    let estimate = crate::budget::Estimate {
+        seconds: per_view_sample * samples,
+        bytes: 0,
+        basis: format!(
+            "{} views of {}x{} at {} samples a pixel; one view at one sample took {per_view_sample:.2} s here",
+            scenes.len(),
+            settings.width,
+            settings.height,
+            settings.spp
+        ),
+    };
+    let what = "rendering the particles' views";
+    crate::budget::check(what, &estimate, &bounds)
+        .map_err(crate::perception::PerceptionError::from)?;
+    Ok(())
 }
 
 /// Linear colour written as an sRGB PNG.

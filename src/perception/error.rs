@@ -31,6 +31,9 @@ pub enum PerceptionError {
     /// A JSON document could not be written.
     #[error(transparent)]
     Json(#[from] serde_json::Error),
+    /// The work's estimate is past a bound the user can raise.
+    #[error(transparent)]
+    Budget(#[from] crate::budget::BudgetError),
     /// An image file could not be decoded or encoded; the message names the file.
     #[error("{0}")]
     Image(String),

@@ -16,6 +16,7 @@ use super::attention::{Attended, Particle, attention_map};
 use super::evidence::{Evidence, Observation};
 use super::fit_score::{FitScoreInputs, render_and_score};
 use super::sensor::{PixelModel, PixelPrediction};
+use crate::budget::{Bounds, Estimate, LinearCost};
 use crate::imagination::shapes::cuboid;
 use crate::render::GpuContext;
 use crate::render::batch::ParticleScene;
@@ -146,6 +147,9 @@ pub struct FitParams {
     /// Whether the second round weighs each pixel's evidence by the attention
     /// ([`super::attention`]); false: every pixel alike (the ablation).
     pub attention: bool,
+    /// The time and memory the fit of one image may be estimated to take before it
+    /// starts ([`crate::budget`]); [`Bounds::NONE`] measures nothing.
+    pub bounds: Bounds,
 }
 
 impl Default for FitParams {
@@ -156,6 +160,7 @@ impl Default for FitParams {
             refine_steps: 3,
             scoring: Scoring::Full,
             attention: true,
+            bounds: Bounds::NONE,
         }
     }
 }
@@ -254,6 +259,16 @@ pub struct PoseScorer<'a> {
 }
 
 impl<'a> PoseScorer<'a> {
+    /// Bytes a scorer holds per image pixel: its background (depth, instance, normal),
+    /// the depth behind glass, the attention, the GPU score's pixel record and the
+    /// stage's static layer (three 4-byte targets and its depth read back).
+    pub const BYTES_PER_PIXEL: usize = size_of::<f32>() * 2
+        + size_of::<u32>()
+        + size_of::<Vec3>()
+        + size_of::<f32>()
+        + size_of::<GpuFitPixel>()
+        + 4 * 4;
+
     /// Uploads the explained world and prepares hypotheses of `moving`.
     pub fn new(
         gpu: &'a GpuContext,
@@ -916,6 +931,10 @@ fn start_hypotheses(
         .collect()
 }
 
+/// How many distinct places of a model (and of a target, over its models) the fit keeps
+/// to refine: each a different explanation.
+const DISTINCT_PLACES: usize = 6;
+
 /// The best scored hypotheses (at most six) at distinct places, a model radius apart:
 /// each a different explanation.
 fn distinct_best(
@@ -925,7 +944,7 @@ fn distinct_best(
     all.sort_by(|a, b| b.1.0.total_cmp(&a.1.0));
     let mut picked: Vec<(PoseParams, (f64, usize))> = Vec::new();
     for h in all.into_iter().filter(|h| h.1.0.is_finite()) {
-        if picked.len() >= 6 {
+        if picked.len() >= DISTINCT_PLACES {
             break;
         }
         if picked
@@ -1244,8 +1263,9 @@ pub fn explain_observation(
     models: &[ObjectModel],
     params: &FitParams,
 ) -> Result<Explanation, PerceptionError> {
+    check_fit_memory(obs.width * obs.height, targets, models, params)?;
     let order = explanation_order(targets, models);
-    let mut stages = first_round_scorers(gpu, kernels, obs, ev, &order, models)?;
+    let mut stages = first_round_scorers(gpu, kernels, obs, ev, &order, models, params)?;
     let mut total = 0;
     let (support, how) = match ev.support_height {
         Some(y) => (y, "the depth's dominant horizontal plane".to_string()),
@@ -1307,7 +1327,9 @@ pub fn explain_observation(
 }
 
 /// One scorer per target and model for the first round (nothing explained yet), reused
-/// across the support heights tried without depth.
+/// across the support heights tried without depth. Where `params` bounds the fit, the
+/// first scorer built measures the device's speed and the whole fit's estimate is
+/// checked before the others are built.
 fn first_round_scorers<'a>(
     gpu: &'a GpuContext,
     kernels: &'a GeometryKernels,
@@ -1315,16 +1337,245 @@ fn first_round_scorers<'a>(
     ev: &Evidence,
     order: &[&Target],
     models: &[ObjectModel],
+    params: &FitParams,
 ) -> Result<Vec<Vec<PoseScorer<'a>>>, PerceptionError> {
+    let mut measured = !params.bounds.max_seconds.is_finite();
+    let mut out = Vec::with_capacity(order.len());
+    for t in order {
+        let mut row = Vec::with_capacity(t.candidates.len());
+        for &c in &t.candidates {
+            let started = std::time::Instant::now();
+            let mut scorer =
+                PoseScorer::new(gpu, kernels, obs, ev.support_height, &[], &models[c])?;
+            if !measured {
+                let build = started.elapsed().as_secs_f64();
+                let cost = measure_scoring(&mut scorer, obs, ev, t, &models[c], params)?;
+                let estimate = fit_estimate(obs, ev, order, models, params, (build, cost));
+                crate::budget::check("the fit of this image", &estimate, &params.bounds)?;
+                measured = true;
+            }
+            row.push(scorer);
+        }
+        out.push(row);
+    }
+    Ok(out)
+}
+
+/// The price of one scoring submission on this device, from `scorer` timed on a batch
+/// of one and of up to 64 of its model's start hypotheses, each the faster of two runs
+/// (after one untimed scoring that prepares the scorer's inputs, as the fit's first
+/// would). Scoring is pure: the
+/// fit's results do not change.
+fn measure_scoring(
+    scorer: &mut PoseScorer,
+    obs: &Observation,
+    ev: &Evidence,
+    t: &Target,
+    m: &ObjectModel,
+    params: &FitParams,
+) -> Result<LinearCost, PerceptionError> {
+    let support = planning_support(obs, ev, std::slice::from_ref(&t));
+    let poses: Vec<Affine3A> = start_hypotheses(obs, ev, m, t.placement, support)
+        .iter()
+        .take(64)
+        .map(|h| h.pose(m, t.placement, support))
+        .collect();
+    let Some(first) = poses.first() else {
+        return Ok(LinearCost {
+            fixed: 0.0,
+            per_item: 0.0,
+        });
+    };
+    // The faster of two runs: a 2-core machine's other work only ever slows one down.
+    let mut timed = |poses: &[Affine3A]| -> Result<(usize, f64), PerceptionError> {
+        let mut best = f64::INFINITY;
+        for _ in 0..2 {
+            let started = std::time::Instant::now();
+            scorer.score(obs, ev, params.scoring, poses)?;
+            best = best.min(started.elapsed().as_secs_f64());
+        }
+        Ok((poses.len(), best))
+    };
+    timed(std::slice::from_ref(first))?;
+    let one = timed(std::slice::from_ref(first))?;
+    let many = timed(&poses)?;
+    Ok(LinearCost::from_runs(one, many))
+}
+
+/// The support height hypotheses are counted at before it is known: the depth's plane,
+/// else the middle of the range searched without depth.
+fn planning_support(obs: &Observation, ev: &Evidence, order: &[&Target]) -> f32 {
+    ev.support_height.unwrap_or_else(|| {
+        let (lo, hi) = support_range(obs, order);
+        0.5 * (lo + hi)
+    })
+}
+
+/// The heights the support is searched within without depth: the range K gives the
+/// support's class, else 0.3 to 1.1 m below the camera.
+fn support_range(obs: &Observation, order: &[&Target]) -> (f32, f32) {
+    let eye_y = obs.camera.world_from_camera.translation.y;
     order
         .iter()
-        .map(|t| {
-            t.candidates
-                .iter()
-                .map(|&c| PoseScorer::new(gpu, kernels, obs, ev.support_height, &[], &models[c]))
-                .collect()
-        })
+        .find_map(|t| t.support_heights)
+        .filter(|(lo, hi)| lo <= hi && *hi < eye_y)
+        .unwrap_or((eye_y - 1.1, eye_y - 0.3))
+}
+
+/// The coarse heights, 5 cm apart, the support search tries first.
+fn coarse_support_heights((lo, hi): (f32, f32)) -> Vec<f32> {
+    let coarse = ((hi - lo) / 0.05).ceil().max(1.0) as usize;
+    (0..=coarse)
+        .map(|i| lo + (hi - lo) * i as f32 / coarse as f32)
         .collect()
+}
+
+/// The work the fit of an image plans, at most: the scorers it builds and the size of
+/// every scoring submission (first round, the support search without depth, attention,
+/// second round, the sliver check), as [`explain_observation`] runs them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannedFit {
+    /// Scorers built (each uploads its world and renders its background).
+    pub scorers: usize,
+    /// Hypotheses of each submission (scorings and silhouettes).
+    pub batches: Vec<usize>,
+    /// Hypotheses scored, what [`Explanation::hypotheses`] counts.
+    pub scored: usize,
+}
+
+/// The most work [`explain_observation`] of `targets` in `obs` does; the time estimate
+/// counts it.
+pub fn planned_fit(
+    obs: &Observation,
+    ev: &Evidence,
+    targets: &[Target],
+    models: &[ObjectModel],
+    params: &FitParams,
+) -> PlannedFit {
+    plan_in_order(obs, ev, &explanation_order(targets, models), models, params)
+}
+
+fn plan_in_order(
+    obs: &Observation,
+    ev: &Evidence,
+    order: &[&Target],
+    models: &[ObjectModel],
+    params: &FitParams,
+) -> PlannedFit {
+    let k = params.refine_hypotheses;
+    let mut plan = PlannedFit {
+        scorers: 0,
+        batches: Vec::new(),
+        scored: 0,
+    };
+    for t in order {
+        for &c in &t.candidates {
+            let m = &models[c];
+            let start = |y: f32| start_hypotheses(obs, ev, m, t.placement, y).len();
+            let scored = [
+                start_batches(obs, ev, order, start),
+                vec![k; DISTINCT_PLACES * params.refine_steps],
+                vec![if m.symmetric_about_up { 1 } else { 12 }],
+                vec![k; params.refine_steps.min(2)],
+            ]
+            .concat();
+            plan.scored += scored.iter().sum::<usize>();
+            plan.batches.extend(scored);
+            // The attention's silhouettes of the target's places.
+            plan.batches.push(DISTINCT_PLACES);
+            plan.scorers += 2;
+        }
+        // The sliver check's silhouette.
+        plan.scorers += 1;
+        plan.batches.push(1);
+    }
+    plan
+}
+
+/// The start hypotheses' submissions of one model, `start(y)` of them at support height
+/// `y`: once at the depth's plane; without depth, at every height the support search
+/// tries ([`support_from_objects`]: its coarse heights, then four more about the best,
+/// counted at the largest coarse count) and once more at the height it chose.
+fn start_batches(
+    obs: &Observation,
+    ev: &Evidence,
+    order: &[&Target],
+    start: impl Fn(f32) -> usize,
+) -> Vec<usize> {
+    let searched =
+        ev.support_height.is_none() && order.iter().any(|t| t.placement == Placement::Resting);
+    if !searched {
+        return vec![start(planning_support(obs, ev, order))];
+    }
+    let mut out: Vec<usize> = coarse_support_heights(support_range(obs, order))
+        .into_iter()
+        .map(start)
+        .collect();
+    let most = out.iter().copied().max().unwrap_or(0);
+    out.extend([most; 5]);
+    out
+}
+
+/// The fit's time (from the first scorer's build seconds and the measured submission
+/// cost) and memory (the observation and evidence, every first-round scorer's full-frame
+/// layers alive at once, and one more).
+fn fit_estimate(
+    obs: &Observation,
+    ev: &Evidence,
+    order: &[&Target],
+    models: &[ObjectModel],
+    params: &FitParams,
+    (build, cost): (f64, LinearCost),
+) -> Estimate {
+    let plan = plan_in_order(obs, ev, order, models, params);
+    let hypotheses: usize = plan.batches.iter().sum();
+    Estimate {
+        seconds: plan.scorers as f64 * build + cost.seconds(&plan.batches),
+        bytes: fit_bytes(obs.width * obs.height, order),
+        basis: format!(
+            "at most {hypotheses} hypotheses in {} submissions and {} scorers; measured here, a scorer takes {build:.2} s to build and a submission {:.3} s + {:.2} ms per hypothesis",
+            plan.batches.len(),
+            plan.scorers,
+            cost.fixed,
+            cost.per_item * 1e3
+        ),
+    }
+}
+
+/// Bytes a pixel of the observation and its evidence takes (colour, depth, the
+/// figure-ground maps and the edge and region kernels' intermediates).
+const OBSERVATION_BYTES_PER_PIXEL: usize = size_of::<Vec3>() * 3 + size_of::<f32>() * 8 + 4;
+
+/// The memory the fit of an image of `pixels` takes for the targets of `order`: the
+/// observation and evidence, and every first-round scorer alive at once with one more.
+pub(crate) fn fit_bytes(pixels: usize, order: &[&Target]) -> u64 {
+    let scorers: usize = order.iter().map(|t| t.candidates.len()).sum::<usize>() + 1;
+    (pixels * (OBSERVATION_BYTES_PER_PIXEL + scorers * PoseScorer::BYTES_PER_PIXEL)) as u64
+}
+
+/// Refuses the fit of an image of `pixels` for `targets` whose memory estimate is past
+/// `params.bounds`, before the evidence is computed.
+pub fn check_fit_memory(
+    pixels: usize,
+    targets: &[Target],
+    models: &[ObjectModel],
+    params: &FitParams,
+) -> Result<(), PerceptionError> {
+    let order = explanation_order(targets, models);
+    let scorers: usize = order.iter().map(|t| t.candidates.len()).sum();
+    let estimate = Estimate {
+        seconds: 0.0,
+        bytes: fit_bytes(pixels, &order),
+        basis: format!(
+            "{pixels} pixels, {scorers} first-round scorers at {} bytes a pixel each",
+            PoseScorer::BYTES_PER_PIXEL
+        ),
+    };
+    Ok(crate::budget::check(
+        "the fit of this image",
+        &estimate,
+        &params.bounds,
+    )?)
 }
 
 /// The second rounds of the targets in `order`, each at the place the assignment
@@ -1771,7 +2022,7 @@ fn first_round(
         let mut distinct: TargetOptions = Vec::new();
         for (c, o) in opts {
             let r = models[c].radius.max(0.02);
-            if distinct.len() < 6
+            if distinct.len() < DISTINCT_PLACES
                 && distinct
                     .iter()
                     .all(|(_, q)| (q.pose.position - o.pose.position).length() > r)
@@ -1798,12 +2049,7 @@ fn support_from_objects(
     models: &[ObjectModel],
     params: &FitParams,
 ) -> Result<(f32, usize), PerceptionError> {
-    let eye_y = obs.camera.world_from_camera.translation.y;
-    let (lo, hi) = order
-        .iter()
-        .find_map(|t| t.support_heights)
-        .filter(|(lo, hi)| lo <= hi && *hi < eye_y)
-        .unwrap_or((eye_y - 1.1, eye_y - 0.3));
+    let (lo, hi) = support_range(obs, order);
     if !order.iter().any(|t| t.placement == Placement::Resting) {
         return Ok((0.5 * (lo + hi), 0));
     }
@@ -1828,9 +2074,8 @@ fn support_from_objects(
         tried.push((y, total));
         Ok(())
     };
-    let coarse = ((hi - lo) / 0.05).ceil().max(1.0) as usize;
-    for i in 0..=coarse {
-        joint(lo + (hi - lo) * i as f32 / coarse as f32, &mut tried)?;
+    for y in coarse_support_heights((lo, hi)) {
+        joint(y, &mut tried)?;
     }
     let best = |tried: &[(f32, f64)]| {
         tried

@@ -26,6 +26,7 @@ pub mod metrics;
 pub mod models;
 pub mod observation;
 pub mod perceive;
+pub mod preflight;
 pub mod regions;
 pub mod sensor;
 pub mod synthetic;

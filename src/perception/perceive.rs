@@ -234,6 +234,8 @@ pub fn perceive_image(
     params: &FitParams,
     (scene_id, im_id): (u32, u32),
 ) -> Result<(Explanation, Vec<Estimate>), PerceptionError> {
+    super::fit::check_fit_memory(obs.width * obs.height, targets, models, params)?;
+    super::preflight::check_evidence_time(gpu, kernels, obs, &params.bounds)?;
     let started = std::time::Instant::now();
     let ev = figure_ground_on_gpu(gpu, kernels, obs)?;
     let ex = explain_observation(gpu, kernels, obs, &ev, targets, models, params)?;
