@@ -144,3 +144,318 @@ fn the_rule_check_sees_an_upward_import() {
             .collect()
     );
 }
+
+/// A source file's module path: `src/perception/fit.rs` is `perception::fit`,
+/// `src/perception/mod.rs` is `perception`.
+fn module_path(src: &Path, file: &Path) -> Vec<String> {
+    let rel = file.strip_prefix(src).expect("under src");
+    let mut parts: Vec<String> = rel
+        .iter()
+        .map(|p| p.to_string_lossy().trim_end_matches(".rs").to_string())
+        .collect();
+    if parts.last().is_some_and(|p| p == "mod" || p == "lib") {
+        parts.pop();
+    }
+    parts
+}
+
+/// `use` trees expanded to whole paths: `a::{b::C, d}` gives `a::b::C` and `a::d`.
+fn expand_use(tree: &str) -> Vec<String> {
+    let tree = tree.trim();
+    let Some(open) = tree.find('{') else {
+        return vec![tree.split(" as ").next().unwrap_or(tree).trim().to_string()];
+    };
+    let prefix = &tree[..open];
+    let inner = &tree[open + 1..tree.rfind('}').unwrap_or(tree.len())];
+    let (mut parts, mut depth, mut last) = (Vec::new(), 0, 0);
+    for (i, c) in inner.char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' => depth -= 1,
+            ',' if depth == 0 => {
+                parts.push(&inner[last..i]);
+                last = i + 1;
+            }
+            _ => {}
+        }
+    }
+    parts.push(&inner[last..]);
+    parts
+        .into_iter()
+        .filter(|p| !p.trim().is_empty())
+        .flat_map(expand_use)
+        .map(|p| match p.as_str() {
+            "self" => prefix.trim_end_matches("::").to_string(),
+            _ => format!("{prefix}{p}"),
+        })
+        .collect()
+}
+
+/// Every path of the crate `text` names, absolute (segments after `crate`), for the
+/// module at `here`: `use` trees and inline `crate::`, `super::` and `self::` paths;
+/// `pub mod` declarations are not imports.
+fn named_paths(text: &str, here: &[String]) -> Vec<Vec<String>> {
+    let ident = |c: char| c.is_ascii_alphanumeric() || c == '_';
+    let mut raw: Vec<String> = Vec::new();
+    // rustfmt starts every `use` item on its own line; a statement ends at its `;`.
+    let mut offset = 0;
+    for line in text.split_inclusive('\n') {
+        let item = line.trim_start();
+        let item = item
+            .strip_prefix("pub(crate) ")
+            .or_else(|| item.strip_prefix("pub(super) "))
+            .or_else(|| item.strip_prefix("pub "))
+            .unwrap_or(item);
+        if let Some(tree) = item.strip_prefix("use ") {
+            let start = offset + (line.len() - tree.len());
+            let end = text[start..].find(';').map_or(text.len(), |e| start + e);
+            raw.extend(expand_use(&text[start..end]));
+        }
+        offset += line.len();
+    }
+    for start in ["crate::", "super::", "self::"] {
+        for (i, _) in text.match_indices(start) {
+            if i > 0 && ident(text[..i].chars().last().unwrap_or(' ')) {
+                continue;
+            }
+            let p: String = text[i..]
+                .chars()
+                .take_while(|c| ident(*c) || *c == ':')
+                .collect();
+            raw.push(p);
+        }
+    }
+    // `here` is the module itself (a `mod.rs` too): `super` is its parent.
+    let base: Vec<String> = here.to_vec();
+    raw.into_iter()
+        .filter_map(|p| {
+            let segs: Vec<&str> = p.split("::").filter(|s| !s.is_empty()).collect();
+            let mut out: Vec<String> = match *segs.first()? {
+                "crate" => Vec::new(),
+                "self" => base.clone(),
+                "super" => {
+                    let mut b = base.clone();
+                    b.pop();
+                    b
+                }
+                _ => return None,
+            };
+            let mut it = segs.iter().skip(1).peekable();
+            while it.peek() == Some(&&"super") {
+                out.pop();
+                it.next();
+            }
+            out.extend(it.map(|s| s.to_string()));
+            Some(out)
+        })
+        .collect()
+}
+
+/// `text` without its `//` comments (doc links name paths that are no imports); a `//`
+/// inside code, as in `"http://"`, follows no space and stays.
+fn without_comments(text: &str) -> String {
+    text.lines()
+        .map(|l| {
+            let cut = l
+                .match_indices("//")
+                .find(|(i, _)| l[..*i].trim().is_empty() || l[..*i].ends_with(' '))
+                .map_or(l.len(), |(i, _)| i);
+            &l[..cut]
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The file-level import graph of `src/`: for each file (by module path), the files
+/// it names a path into (a path resolves to the longest module prefix that is a file;
+/// a name a `mod.rs` re-exports with `pub use` resolves to the file it comes from).
+fn file_imports(src: &Path) -> BTreeMap<Vec<String>, BTreeSet<Vec<String>>> {
+    let mut files = Vec::new();
+    rust_files(src, &mut files);
+    files.retain(|f| !f.ends_with("main.rs"));
+    let texts: BTreeMap<Vec<String>, String> = files
+        .iter()
+        .map(|f| {
+            let text = std::fs::read_to_string(f).expect("readable source");
+            (module_path(src, f), without_comments(shipped(&text)))
+        })
+        .collect();
+    let modules: BTreeSet<Vec<String>> = texts.keys().cloned().collect();
+    // Re-exports: (module, name) -> the path it stands for.
+    let mut reexports: BTreeMap<(Vec<String>, String), Vec<String>> = BTreeMap::new();
+    for (m, text) in &texts {
+        for line in text
+            .lines()
+            .filter(|l| l.trim_start().starts_with("pub use "))
+        {
+            let stmt = line.trim_start().trim_start_matches("pub use ");
+            for p in expand_use(stmt.trim_end_matches(';')) {
+                let mut full = m.clone();
+                let segs: Vec<&str> = p.split("::").collect();
+                if segs[0] == "crate" {
+                    full.clear();
+                }
+                full.extend(
+                    segs.iter()
+                        .filter(|s| **s != "crate" && **s != "self")
+                        .map(|s| s.to_string()),
+                );
+                if let Some(name) = full.last().cloned() {
+                    reexports.insert((m.clone(), name), full);
+                }
+            }
+        }
+    }
+    let resolve = |path: &[String]| -> Option<Vec<String>> {
+        let mut path = path.to_vec();
+        for _ in 0..4 {
+            let n = (0..=path.len())
+                .rev()
+                .find(|&n| modules.contains(&path[..n]))?;
+            let module = path[..n].to_vec();
+            match path
+                .get(n)
+                .and_then(|name| reexports.get(&(module.clone(), name.clone())))
+            {
+                Some(target) if n < path.len() && target != &path => {
+                    let mut next = target.clone();
+                    next.extend(path[n + 1..].iter().cloned());
+                    path = next;
+                }
+                _ => return Some(module),
+            }
+        }
+        None
+    };
+    texts
+        .iter()
+        .map(|(m, text)| {
+            let targets = named_paths(text, m)
+                .iter()
+                .filter_map(|p| resolve(p))
+                .filter(|t| t != m && !t.is_empty())
+                .collect();
+            (m.clone(), targets)
+        })
+        .collect()
+}
+
+/// The import circles of `graph`: its strongly connected parts of two or more files
+/// (Tarjan's algorithm), each sorted, as `a::b` strings.
+fn circles(graph: &BTreeMap<Vec<String>, BTreeSet<Vec<String>>>) -> Vec<Vec<String>> {
+    struct Walk<'g> {
+        graph: &'g BTreeMap<Vec<String>, BTreeSet<Vec<String>>>,
+        index: BTreeMap<&'g [String], usize>,
+        low: BTreeMap<&'g [String], usize>,
+        stack: Vec<&'g [String]>,
+        out: Vec<Vec<String>>,
+    }
+    fn visit<'g>(w: &mut Walk<'g>, v: &'g [String]) {
+        let i = w.index.len();
+        w.index.insert(v, i);
+        w.low.insert(v, i);
+        w.stack.push(v);
+        for u in w.graph.get(v).into_iter().flatten() {
+            let Some((u, _)) = w.graph.get_key_value(u) else {
+                continue;
+            };
+            if !w.index.contains_key(u.as_slice()) {
+                visit(w, u);
+                let l = w.low[u.as_slice()].min(w.low[v]);
+                w.low.insert(v, l);
+            } else if w.stack.contains(&u.as_slice()) {
+                let l = w.index[u.as_slice()].min(w.low[v]);
+                w.low.insert(v, l);
+            }
+        }
+        if w.low[v] == w.index[v] {
+            let mut part = Vec::new();
+            while let Some(x) = w.stack.pop() {
+                part.push(x.join("::"));
+                if x == v {
+                    break;
+                }
+            }
+            if part.len() > 1 {
+                part.sort();
+                w.out.push(part);
+            }
+        }
+    }
+    let mut w = Walk {
+        graph,
+        index: BTreeMap::new(),
+        low: BTreeMap::new(),
+        stack: Vec::new(),
+        out: Vec::new(),
+    };
+    for v in graph.keys() {
+        if !w.index.contains_key(v.as_slice()) {
+            visit(&mut w, v);
+        }
+    }
+    w.out.sort();
+    w.out
+}
+
+/// The import circles between files left to break (issue 33), each sorted: the check
+/// fails on any other, and on one of these once it is gone, so the list only shrinks.
+const CIRCLES_LEFT: &[&[&str]] = &[&[
+    "render::batch",
+    "render::error",
+    "render::geometry",
+    "render::gpu",
+    "render::mesh_library",
+    "render::raster",
+    "render::trace_batch",
+    "render::tracer",
+]];
+
+#[test]
+fn no_file_imports_a_file_that_imports_it_back() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let found = circles(&file_imports(&src));
+    let left: Vec<Vec<String>> = CIRCLES_LEFT
+        .iter()
+        .map(|c| c.iter().map(|s| s.to_string()).collect())
+        .collect();
+    assert_eq!(
+        found, left,
+        "import circles between files (a file that imports, through others, a file that imports it)"
+    );
+}
+
+#[test]
+fn the_circle_check_sees_a_circle_added_to_a_tree() {
+    let dir = std::env::temp_dir().join(format!("naivphys-circles-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("m")).unwrap();
+    let write = |name: &str, text: &str| std::fs::write(dir.join(name), text).unwrap();
+    write("lib.rs", "pub mod m;\npub mod top;\n");
+    write(
+        "m/mod.rs",
+        "pub mod a;\npub mod b;\npub mod c;\npub use c::Shared;\n",
+    );
+    write("m/a.rs", "use super::b::B;\npub struct A;\n");
+    write("m/c.rs", "pub struct Shared;\n");
+    write("top.rs", "use crate::m::{a::A, Shared};\n");
+    // Without a way back there is no circle; through a re-export there is.
+    write("m/b.rs", "use super::Shared;\npub struct B;\n");
+    assert_eq!(circles(&file_imports(&dir)), Vec::<Vec<String>>::new());
+    write(
+        "m/c.rs",
+        "pub struct Shared;\nfn f() -> crate::m::a::A { crate::m::a::A }\n",
+    );
+    assert_eq!(
+        circles(&file_imports(&dir)),
+        vec![vec!["m::a".to_string(), "m::b".into(), "m::c".into()]]
+    );
+    // An import in test code only is no circle.
+    write("m/c.rs", "pub struct Shared;\n");
+    write(
+        "m/b.rs",
+        "use super::{Shared, super::m::c};\npub struct B;\n#[cfg(test)]\nuse super::a::A;\n",
+    );
+    assert_eq!(circles(&file_imports(&dir)), Vec::<Vec<String>>::new());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -3,8 +3,8 @@
 //! an ingredient, and a scan of the relations per question made an application cost
 //! O(entities x relations).
 
-use super::content_key::FastHash;
 use super::graph::{Entity, Predicate, Relation, SceneGraph};
+use super::hashing::FastHash;
 use super::knowledge::{Knowledge, np};
 use std::collections::{HashMap, HashSet};
 

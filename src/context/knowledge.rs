@@ -1,8 +1,8 @@
 //! The questions the context passes ask K, answered from [`WorldOntology`] and phrased so
 //! that the answer can be quoted in an explanation.
 
-use super::content_key::{FastHash, text_key};
-use super::graph::Entity;
+use super::elements::Entity;
+use super::hashing::{FastHash, text_key};
 use crate::ontology::{Restriction, RestrictionKind, WorldOntology};
 use std::cell::RefCell;
 use std::collections::HashMap;

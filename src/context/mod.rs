@@ -8,8 +8,10 @@
 //! branch probabilities, normalised, and M graphs are drawn by weight.
 
 pub mod content_key;
+pub mod elements;
 pub mod graph;
 pub mod graph_index;
+pub mod hashing;
 pub mod knowledge;
 pub mod output;
 pub mod passes;
@@ -22,8 +24,8 @@ pub use knowledge::Knowledge;
 
 use crate::narrative::{self, Diagnostic, Vocabulary, parse_narrative};
 use crate::ontology::WorldOntology;
-use content_key::FastHash;
 use graph::StatementRef;
+use hashing::FastHash;
 use knowledge::np;
 use passes::PassContext;
 use rand_core::SeedableRng;

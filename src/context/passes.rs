@@ -9,7 +9,7 @@ use crate::ontology::RestrictionKind;
 use rand_chacha::ChaCha8Rng;
 use std::ops::ControlFlow;
 // The passes' maps hash with the fixed fast hasher: SipHash cost more than the lookups.
-use crate::context::content_key::{FastMap as HashMap, FastSet as HashSet};
+use crate::context::hashing::{FastMap as HashMap, FastSet as HashSet};
 
 /// The state the passes share: K, the random source, the limits of the sampling tree.
 pub struct PassContext<'a> {

@@ -2,8 +2,8 @@
 //! rules that ask where an entity is placed or whether a triple holds cost a hash and a
 //! few comparisons, not a scan of every relation (a long narrative has thousands).
 
-use super::content_key::{FastHash, Shared, text_key as subject_key};
-use super::graph::{Predicate, Relation};
+use super::elements::{Predicate, Relation};
+use super::hashing::{FastHash, Shared, text_key as subject_key};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 use std::sync::{Arc, OnceLock};

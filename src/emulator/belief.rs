@@ -4,6 +4,7 @@
 //! public method named for it; [`Emulator::step`] runs them in the paper's order.
 
 use super::EmulatorError;
+use super::learning::{Learning, ProbabilityUpdate};
 use crate::context::{
     ContextUnderstanding, Knowledge, Plausibility, StepUnderstanding, UnderstandingParams,
 };
@@ -91,8 +92,7 @@ pub struct Emulator {
     pub(super) context: ContextUnderstanding,
     belief: Vec<Particle>,
     anticipations: Vec<Anticipation>,
-    pub(super) experience:
-        std::collections::BTreeMap<(String, String), super::learning::Experience>,
+    learning: Learning,
 }
 
 impl Emulator {
@@ -108,7 +108,7 @@ impl Emulator {
             config,
             belief: Vec::new(),
             anticipations: Vec::new(),
-            experience: Default::default(),
+            learning: Learning::default(),
         }
     }
 
@@ -230,5 +230,39 @@ impl Emulator {
     /// The context understood so far, step by step.
     pub fn context(&self) -> &ContextUnderstanding {
         &self.context
+    }
+}
+
+/// Learning, K(t+1) ~ P(K | K(t), experience), on the emulator's context
+/// ([`Learning`]).
+impl Emulator {
+    /// [`Learning::learn_probabilities`] on this emulator's K.
+    pub fn learn_probabilities(
+        &mut self,
+        class: &str,
+        property: &str,
+        observed: &[(&str, usize)],
+    ) -> Result<Vec<ProbabilityUpdate>, EmulatorError> {
+        self.learning
+            .learn_probabilities(&mut self.context, class, property, observed)
+    }
+
+    /// [`Learning::learn_from_explanation`] on this emulator's context.
+    pub fn learn_from_explanation(
+        &mut self,
+        ex: &crate::perception::fit::Explanation,
+        models: &[crate::perception::fit::ObjectModel],
+    ) -> (Vec<ProbabilityUpdate>, Vec<String>) {
+        self.learning
+            .learn_from_explanation(&mut self.context, ex, models)
+    }
+
+    /// K as learnt so far, written to `path` as one OWL functional-syntax document.
+    pub fn save_ontology(
+        &self,
+        path: &std::path::Path,
+        ontology_iri: &str,
+    ) -> Result<(), EmulatorError> {
+        Ok(self.context.ontology().save(path, ontology_iri)?)
     }
 }

@@ -4,10 +4,9 @@
 //! probabilities counted as [`PRIOR_STRENGTH`] observations. The updated K is the one
 //! the next step understands with, and it can be saved as OWL.
 
-use super::{Emulator, EmulatorError};
-use crate::context::Knowledge;
+use super::EmulatorError;
 use crate::context::knowledge::np;
-use std::path::Path;
+use crate::context::{ContextUnderstanding, Knowledge};
 
 /// How many observations K's annotated probabilities count as.
 pub const PRIOR_STRENGTH: f64 = 10.0;
@@ -28,12 +27,18 @@ pub struct ProbabilityUpdate {
 /// What was seen of one class and property so far: K's first probabilities and the
 /// outcomes counted.
 #[derive(Clone, Debug, Default)]
-pub(super) struct Experience {
+struct Experience {
     prior: Vec<(String, f64)>,
     counts: Vec<usize>,
 }
 
-impl Emulator {
+/// Everything seen so far, per class and property (`np:Milk`, `np:isIn`).
+#[derive(Clone, Debug, Default)]
+pub struct Learning {
+    experience: std::collections::BTreeMap<(String, String), Experience>,
+}
+
+impl Learning {
     /// Learning: `observed` outcomes (filler class IRI, times seen) of `class property`
     /// (`np:Milk`, `np:isIn`) counted with everything seen before; every alternative K
     /// annotates gets p = (N0 p0 + n_f) / (N0 + n), N0 = [`PRIOR_STRENGTH`], p0 its first
@@ -41,12 +46,12 @@ impl Emulator {
     /// be learnt here).
     pub fn learn_probabilities(
         &mut self,
+        context: &mut ContextUnderstanding,
         class: &str,
         property: &str,
         observed: &[(&str, usize)],
     ) -> Result<Vec<ProbabilityUpdate>, EmulatorError> {
-        let alternatives =
-            Knowledge::new(self.context.ontology()).probable_fillers(class, property);
+        let alternatives = Knowledge::new(context.ontology()).probable_fillers(class, property);
         if alternatives.is_empty() {
             return Err(EmulatorError::Input(format!(
                 "K annotates no probabilities on {class} {property}: nothing to learn"
@@ -108,7 +113,7 @@ impl Emulator {
             .zip(&updates)
             .map(|((filler, _), u)| (filler.as_str(), u.after))
             .collect();
-        self.context.ontology_mut().set_some_values_annotations(
+        context.ontology_mut().set_some_values_annotations(
             (class, property),
             &np("probability"),
             &values,
@@ -118,12 +123,13 @@ impl Emulator {
 
     /// Learning from perception: every vessel an observation explanation found holding
     /// one of the context's fluids (an entity the imagination inferred for it) is one
-    /// outcome of `fluid isIn` for [`Emulator::learn_probabilities`], counted as the
+    /// outcome of `fluid isIn` for [`Learning::learn_probabilities`], counted as the
     /// alternative K annotates that its fitted model's class is. Returns the updates and,
     /// in words, each outcome that could not be counted (K annotates nothing for the
     /// fluid's class, or the class found is none of its alternatives).
     pub fn learn_from_explanation(
         &mut self,
+        context: &mut ContextUnderstanding,
         ex: &crate::perception::fit::Explanation,
         models: &[crate::perception::fit::ObjectModel],
     ) -> (Vec<ProbabilityUpdate>, Vec<String>) {
@@ -131,9 +137,9 @@ impl Emulator {
         let mut outcomes: Vec<(String, String)> = Vec::new();
         let mut notes = Vec::new();
         {
-            let kb = Knowledge::new(self.context.ontology());
+            let kb = Knowledge::new(context.ontology());
             for f in &ex.found {
-                let fluid = self.context.leaves().iter().find_map(|g| {
+                let fluid = context.leaves().iter().find_map(|g| {
                     let vessel = g.entity(&f.entity)?;
                     g.entity(vessel.inferred_for.as_deref()?).cloned()
                 });
@@ -167,16 +173,11 @@ impl Emulator {
         }
         let mut updates = Vec::new();
         for (class, filler) in outcomes {
-            match self.learn_probabilities(&class, &is_in, &[(&filler, 1)]) {
+            match self.learn_probabilities(context, &class, &is_in, &[(&filler, 1)]) {
                 Ok(u) => updates.extend(u),
                 Err(e) => notes.push(e.to_string()),
             }
         }
         (updates, notes)
-    }
-
-    /// K as learnt so far, written to `path` as one OWL functional-syntax document.
-    pub fn save_ontology(&self, path: &Path, ontology_iri: &str) -> Result<(), EmulatorError> {
-        Ok(self.context.ontology().save(path, ontology_iri)?)
     }
 }

@@ -12,7 +12,7 @@ pub mod report;
 pub mod state;
 
 pub use belief::{BeliefStep, Emulator, EmulatorConfig, ObservationInput, StepInput};
-pub use learning::ProbabilityUpdate;
+pub use learning::{Learning, ProbabilityUpdate};
 pub use state::{ActionExplanation, ObservedChange, StateExplanation};
 
 pub use imagine::{

@@ -7,6 +7,7 @@
 use super::PerceptionError;
 use super::bop::Estimate;
 use super::evidence::Observation;
+pub use super::explanation::EmulationWeight;
 use super::fit::{Explanation, FitParams, ObjectModel, POSTERIOR_TEMPERATURE, Target};
 use super::perceive::{perceive_image, targets_of_graph, understand_for_perception};
 use crate::context::{Knowledge, SceneGraph};
@@ -35,24 +36,6 @@ pub struct Emulation {
     pub targets: Vec<Target>,
     /// Where its graphs put the narrative's fluids ("fluid_1 in flask_1 (imagined)").
     pub summary: String,
-}
-
-/// An emulation weighed by the data.
-#[derive(Clone, Debug, PartialEq)]
-pub struct EmulationWeight {
-    /// [`Emulation::summary`].
-    pub summary: String,
-    /// Its prior.
-    pub prior: f64,
-    /// Log-likelihood ratio its imagined entities earn (0 for one that imagines nothing
-    /// to see, or nothing the data shows).
-    pub llr: f64,
-    /// Refinement steps that still moved its imagined entities.
-    pub effort: usize,
-    /// P(X(k) | Z(t), C(t)).
-    pub posterior: f64,
-    /// Of [`EMULATION_DRAWS`] draws by systematic resampling.
-    pub draws: usize,
 }
 
 /// The emulations of a narrative: its last step's leaves ([`emulations_of_graphs`]).

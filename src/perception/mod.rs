@@ -20,6 +20,7 @@ pub mod emulations;
 pub mod error;
 pub mod evaluate;
 pub mod evidence;
+pub mod explanation;
 pub mod fit;
 pub mod fit_score;
 pub mod metrics;

@@ -3,14 +3,14 @@
 //! placement (`placement_violation`, `unusual_containment`).
 
 use super::*;
-use crate::context::content_key::Shared;
 use crate::context::graph::*;
+use crate::context::hashing::Shared;
 use crate::context::knowledge::{Alternative, Knowledge, axiom_text, np, short};
 use crate::context::passes::{PassContext, Step, fork_each};
 use crate::ontology::{Restriction, RestrictionKind};
 use std::collections::VecDeque;
 // The passes' maps hash with the fixed fast hasher: SipHash cost more than the lookups.
-use crate::context::content_key::FastMap as HashMap;
+use crate::context::hashing::FastMap as HashMap;
 
 /// Why `subject predicate object` goes against K, if it does.
 pub fn placement_violation(

@@ -6,7 +6,7 @@ use crate::context::graph::*;
 use crate::context::knowledge::np;
 use crate::context::passes::{PassContext, Step, drive};
 // The passes' maps hash with the fixed fast hasher: SipHash cost more than the lookups.
-use crate::context::content_key::{FastMap as HashMap, FastSet as HashSet};
+use crate::context::hashing::{FastMap as HashMap, FastSet as HashSet};
 
 /// (axis, sign) of a direction: x for left/right, depth for front/behind; sign +1 when
 /// the subject has the smaller coordinate.

@@ -3,9 +3,9 @@
 //! supports for what does not stand on the floor.
 
 use super::*;
-use crate::context::content_key::FastHash;
 use crate::context::graph::*;
 use crate::context::graph_index::GraphIndex;
+use crate::context::hashing::FastHash;
 use crate::context::knowledge::{Knowledge, axiom_text, np, short};
 use crate::context::passes::{PassContext, Step};
 use crate::ontology::RestrictionKind;
@@ -401,7 +401,7 @@ pub(super) fn support_needed(kb: &Knowledge, g: &SceneGraph, ix: &GraphIndex) ->
             )
         })
         .collect();
-    let mut allowed: crate::context::content_key::FastMap<(&str, &str), bool> = Default::default();
+    let mut allowed: crate::context::hashing::FastMap<(&str, &str), bool> = Default::default();
     g.entities
         .iter()
         .filter(|e| placeable(kb, ix, e))
