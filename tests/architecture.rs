@@ -398,30 +398,13 @@ fn circles(graph: &BTreeMap<Vec<String>, BTreeSet<Vec<String>>>) -> Vec<Vec<Stri
     w.out
 }
 
-/// The import circles between files left to break (issue 33), each sorted: the check
-/// fails on any other, and on one of these once it is gone, so the list only shrinks.
-const CIRCLES_LEFT: &[&[&str]] = &[&[
-    "render::batch",
-    "render::error",
-    "render::geometry",
-    "render::gpu",
-    "render::mesh_library",
-    "render::raster",
-    "render::trace_batch",
-    "render::tracer",
-]];
-
 #[test]
 fn no_file_imports_a_file_that_imports_it_back() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let found = circles(&file_imports(&src));
-    let left: Vec<Vec<String>> = CIRCLES_LEFT
-        .iter()
-        .map(|c| c.iter().map(|s| s.to_string()).collect())
-        .collect();
-    assert_eq!(
-        found, left,
-        "import circles between files (a file that imports, through others, a file that imports it)"
+    assert!(
+        found.is_empty(),
+        "import circles between files (each file imports, through the others, one that imports it): {found:?}"
     );
 }
 

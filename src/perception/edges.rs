@@ -9,9 +9,9 @@
 
 use super::PerceptionError;
 use crate::render::GpuContext;
+use crate::render::bind::read_buffer;
 use crate::render::geometry::{EDGE_ENTRY_POINTS, GeometryKernels, bind};
 use crate::render::layout::GpuEdgeParams;
-use crate::render::tracer::read_buffer;
 use glam::{Vec2, Vec3};
 use wgpu::util::DeviceExt;
 

@@ -6,10 +6,10 @@
 
 use super::PerceptionError;
 use crate::render::GpuContext;
+use crate::render::bind::read_buffer;
 use crate::render::geometry::{GeometryKernels, bind};
 use crate::render::hypotheses::HypothesisStage;
 use crate::render::layout::{GpuFitConstants, GpuFitPixel, GpuTargetFrame};
-use crate::render::tracer::read_buffer;
 use wgpu::util::DeviceExt;
 
 /// The per-pixel evidence and constants of one scorer, uploaded once.

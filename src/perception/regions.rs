@@ -12,8 +12,8 @@
 use super::PerceptionError;
 use super::edges::{EdgeBuffers, EdgeInputs, check_edge_image, edge_params, record_passes};
 use crate::render::GpuContext;
+use crate::render::bind::read_buffer;
 use crate::render::geometry::GeometryKernels;
-use crate::render::tracer::read_buffer;
 
 /// Not in any region (not figure).
 pub const NO_REGION: u32 = u32::MAX;

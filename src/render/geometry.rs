@@ -6,141 +6,18 @@
 
 use super::RenderError;
 use super::batch::{ParticleScene, pack_scenes};
-use super::gpu::GpuContext;
+use super::bind::{bind_with_textures, read_buffer, storage_entry};
+use super::gpu::{GpuContext, SCENE_TEXELS};
 use super::layout::GpuTargetFrame;
 use super::mesh_library::{GpuMeshLibrary, TexelTexture};
-use super::raster::bind_with_textures;
+pub use super::roi::Roi;
+pub use super::shaders::geometry_source;
 use super::tile_list::{NO_ENTRY, entry_grid};
-use super::tracer::{read_buffer, storage_entry};
 use glam::{Vec2, Vec3};
 use wgpu::util::DeviceExt;
 
 /// Side of the square pixel tile one workgroup covers (WGSL `TILE`).
 pub const TILE: u32 = 8;
-
-/// WGSL sources: the shared includes, then each kernel file.
-pub fn geometry_source(kernel: &str) -> String {
-    let body = match kernel {
-        "render_geometry" => include_str!("../../shaders/render_geometry.wgsl"),
-        "render_hypotheses" => include_str!("../../shaders/hypotheses.wgsl"),
-        "render_and_score" => concat!(
-            include_str!("../../shaders/hypotheses.wgsl"),
-            "\n",
-            include_str!("../../shaders/hypothesis_scores.wgsl")
-        ),
-        "splat" => include_str!("../../shaders/splat.wgsl"),
-        "raster" => include_str!("../../shaders/raster.wgsl"),
-        "fit_score" => include_str!("../../shaders/fit_score.wgsl"),
-        // The grouping kernels share the edge kernels' bindings and helpers.
-        "edges" => concat!(
-            include_str!("../../shaders/edges.wgsl"),
-            "\n",
-            include_str!("../../shaders/regions.wgsl")
-        ),
-        _ => include_str!("../../shaders/score.wgsl"),
-    };
-    [
-        include_str!("../../shaders/geometry.wgsl"),
-        include_str!("../../shaders/scene.wgsl"),
-        include_str!("../../shaders/targets.wgsl"),
-        body,
-    ]
-    .join("\n")
-}
-
-/// A region of interest: the image pixels a target covers, and how many image pixels
-/// along each axis one target pixel stands for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Roi {
-    /// Left column, image pixels.
-    pub x: u32,
-    /// Top row, image pixels.
-    pub y: u32,
-    /// Width, image pixels.
-    pub width: u32,
-    /// Height, image pixels.
-    pub height: u32,
-    /// Image pixels per target pixel (1: full resolution).
-    pub step: u32,
-}
-
-impl Roi {
-    /// The whole `width` x `height` image at full resolution.
-    pub fn full(width: u32, height: u32) -> Roi {
-        Roi {
-            x: 0,
-            y: 0,
-            width,
-            height,
-            step: 1,
-        }
-    }
-
-    /// Target image size in target pixels.
-    pub fn target_size(&self) -> (u32, u32) {
-        (
-            self.width.div_ceil(self.step),
-            self.height.div_ceil(self.step),
-        )
-    }
-
-    /// Refuses a region that is empty, has no step or leaves the `width` x `height`
-    /// image.
-    pub fn check_within(&self, width: u32, height: u32) -> Result<(), RenderError> {
-        let inside = self.x as u64 + self.width as u64 <= width as u64
-            && self.y as u64 + self.height as u64 <= height as u64;
-        if self.width == 0 || self.height == 0 || self.step == 0 || !inside {
-            return Err(RenderError::Input(format!(
-                "the region {} x {} at ({}, {}) with step {} is not a non-empty part of the {width} x {height} image with a step of at least 1",
-                self.width, self.height, self.x, self.y, self.step
-            )));
-        }
-        Ok(())
-    }
-
-    /// Target pixels per image.
-    pub fn target_pixels(&self) -> u64 {
-        let (w, h) = self.target_size();
-        w as u64 * h as u64
-    }
-
-    /// The smallest ROI holding the pixel box `lo..hi` (inclusive, may reach outside
-    /// the image) grown by `margin` pixels, clamped to the `width` x `height` image.
-    /// None when it lies wholly outside.
-    pub fn around(
-        lo: glam::Vec2,
-        hi: glam::Vec2,
-        margin: u32,
-        step: u32,
-        width: u32,
-        height: u32,
-    ) -> Option<Roi> {
-        let m = margin as f32;
-        let x0 = (lo.x - m).floor().max(0.0);
-        let y0 = (lo.y - m).floor().max(0.0);
-        let x1 = (hi.x + m).ceil().min(width as f32 - 1.0);
-        let y1 = (hi.y + m).ceil().min(height as f32 - 1.0);
-        if !(x0 <= x1 && y0 <= y1) {
-            return None;
-        }
-        Some(Roi {
-            x: x0 as u32,
-            y: y0 as u32,
-            width: (x1 - x0) as u32 + 1,
-            height: (y1 - y0) as u32 + 1,
-            step: step.max(1),
-        })
-    }
-
-    /// The image pixel target pixel `(i, j)` shows (WGSL `image_pixel`).
-    pub fn image_pixel(&self, i: u32, j: u32, width: u32, height: u32) -> (u32, u32) {
-        let half = self.step / 2;
-        (
-            (self.x + i * self.step + half).min(width - 1),
-            (self.y + j * self.step + half).min(height - 1),
-        )
-    }
-}
 
 /// The dispatch record of `count` images of `roi` starting at image `first`.
 pub fn target_frame(
@@ -374,11 +251,6 @@ pub(crate) const EDGE_ENTRY_POINTS: [&str; 9] = [
     "jump_flood",
     "distance_to_edge",
 ];
-
-/// The library's nodes, triangles and mesh records (1, 2, 3), the views' instances,
-/// top-level BVHs and views (4, 5, 6): texel textures at these bindings of every kernel
-/// that traces (`shaders/scene.wgsl`).
-pub(crate) const SCENE_TEXELS: [u32; 6] = [1, 2, 3, 4, 5, 6];
 
 /// A hypothesis stage's moved instances (6 texels each, rewritten every step): a texel
 /// texture at this binding of the hypothesis kernels.

@@ -28,7 +28,12 @@ pub const TEXEL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Uint;
 /// (`SCENE_TEXELS`) and one more (a hypothesis stage's moved instances, or
 /// render_geometry's work list); render_and_score binds four of the scene's, the moved
 /// instances, the background and its work list.
-pub const TEXEL_TEXTURES_PER_STAGE: u32 = super::geometry::SCENE_TEXELS.len() as u32 + 1;
+pub const TEXEL_TEXTURES_PER_STAGE: u32 = SCENE_TEXELS.len() as u32 + 1;
+
+/// The library's nodes, triangles and mesh records (1, 2, 3), the views' instances,
+/// top-level BVHs and views (4, 5, 6): texel textures at these bindings of every kernel
+/// that traces (`shaders/scene.wgsl`).
+pub(crate) const SCENE_TEXELS: [u32; 6] = [1, 2, 3, 4, 5, 6];
 
 /// Whether a device with `limits` and these format features of [`TEXEL_FORMAT`] can run
 /// the kernels that trace; the error says what is missing.

@@ -18,16 +18,17 @@ use super::geometry::{
 use super::gpu::GpuContext;
 
 use super::back_faces::{closed_and_outward, front_faces};
+use super::bind::{bind_with_textures, read_buffer};
 use super::layout::{
     GpuBvhNode, GpuHypothesisScore, GpuInstance, GpuMesh, GpuRasterPose, GpuTargetFrame,
     GpuTriangle,
 };
 use super::mesh_library::{GpuMeshLibrary, MeshLibrary, RasterRange, TexelTexture, binary_nodes};
-use super::raster::{AtlasLayout, RasterAtlas, bind_with_textures, raster_poses};
+use super::raster::{AtlasLayout, RasterAtlas, raster_poses};
 use super::threaded::thread_bvh_for_eye;
 use super::tile_list::{BLOCK, NO_ENTRY, block_entries, entry_grid};
 use super::trace_batch::TraceBatch;
-use super::tracer::{RenderOutput, Tracer, read_buffer};
+use super::tracer::{RenderOutput, Tracer};
 use crate::scene::{Camera, Material, Mesh};
 use glam::{Affine3A, Vec2, Vec3};
 use std::mem::size_of;

@@ -3,6 +3,7 @@
 
 pub mod back_faces;
 pub mod batch;
+pub mod bind;
 pub mod cpu_trace;
 pub mod error;
 pub mod geometry;
@@ -15,6 +16,8 @@ pub mod mesh_library;
 pub mod optics_test;
 pub mod particles;
 pub mod raster;
+pub mod roi;
+pub mod shaders;
 pub mod threaded;
 pub mod tile_list;
 pub mod tlas;

@@ -1,8 +1,8 @@
 //! Runs the WGSL optics functions on the GPU for tests (`shaders/test_optics.wgsl`).
 
 use super::RenderError;
+use super::bind::read_buffer;
 use super::gpu::GpuContext;
-use super::tracer::read_buffer;
 use wgpu::util::DeviceExt;
 
 /// WGSL source of the optics test kernel.

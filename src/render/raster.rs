@@ -5,10 +5,10 @@
 //! targets are the walk's up to triangle edges and depth rounding.
 
 use super::RenderError;
-use super::geometry::Roi;
 use super::gpu::GpuContext;
 use super::layout::GpuRasterPose;
 use super::mesh_library::RasterRange;
+use super::roi::Roi;
 use crate::scene::Intrinsics;
 use glam::{Affine3A, Mat4, Vec3, Vec4};
 
@@ -260,7 +260,7 @@ impl RasterKernels {
         let device = &gpu.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("raster"),
-            source: wgpu::ShaderSource::Wgsl(super::geometry::geometry_source("raster").into()),
+            source: wgpu::ShaderSource::Wgsl(super::shaders::geometry_source("raster").into()),
         });
         let target = |format| {
             Some(wgpu::ColorTargetState {
@@ -322,32 +322,6 @@ impl RasterKernels {
         });
         Some(RasterKernels { draw, compose })
     }
-}
-
-/// A bind group over `layout` of buffers and texture views.
-pub(crate) fn bind_with_textures(
-    gpu: &GpuContext,
-    layout: &wgpu::BindGroupLayout,
-    label: &str,
-    buffers: &[(u32, &wgpu::Buffer)],
-    views: &[(u32, &wgpu::TextureView)],
-) -> wgpu::BindGroup {
-    let mut entries: Vec<_> = buffers
-        .iter()
-        .map(|&(binding, b)| wgpu::BindGroupEntry {
-            binding,
-            resource: b.as_entire_binding(),
-        })
-        .collect();
-    entries.extend(views.iter().map(|&(binding, v)| wgpu::BindGroupEntry {
-        binding,
-        resource: wgpu::BindingResource::TextureView(v),
-    }));
-    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout,
-        entries: &entries,
-    })
 }
 
 #[cfg(test)]

@@ -6,10 +6,10 @@
 
 use super::RenderError;
 use super::batch::{PackedScenes, ParticleScene, RenderSettings, Shading, pack_scenes};
-use super::geometry::Roi;
 use super::gpu::GpuContext;
 use super::layout::{GpuFrame, GpuPixel};
 use super::mesh_library::{GpuMeshLibrary, TexelTexture};
+use super::roi::Roi;
 use super::tracer::{RenderChunk, RenderOutput, Tracer, WORKGROUP};
 use glam::Vec3;
 
@@ -353,5 +353,38 @@ impl TraceBatch {
     /// How many scenes it holds.
     pub fn scene_count(&self) -> usize {
         self.scene_count
+    }
+}
+
+impl Tracer {
+    /// Renders every particle scene of `scenes` over `library` in one submission (a
+    /// full-frame [`TraceBatch`]); results stay on the GPU.
+    pub fn render(
+        &self,
+        gpu: &GpuContext,
+        library: &GpuMeshLibrary,
+        mesh_bounds: &[(glam::Vec3, glam::Vec3)],
+        scenes: &[ParticleScene],
+        settings: &RenderSettings,
+    ) -> Result<RenderOutput, RenderError> {
+        let batch = TraceBatch::new(
+            gpu,
+            self,
+            library,
+            mesh_bounds,
+            scenes,
+            settings,
+            Roi::full(settings.width, settings.height),
+        )?;
+        let mut encoder = gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("render batch"),
+            });
+        batch.record(self, &mut encoder);
+        let output = batch.output(gpu, &mut encoder);
+        gpu.queue.submit([encoder.finish()]);
+        // No wait here: later kernels can read the pixels in place on the same queue.
+        Ok(output)
     }
 }

@@ -1,17 +1,15 @@
 //! The batch tracer: pipeline built once, then per chunk of particle scenes one
 //! dispatch per sample pass (stratum). Chunks follow the device's limits: the pixel
 //! buffer of a chunk fits one storage binding, workgroups form a 2-D grid. The records
-//! of a batch live in a [`TraceBatch`]; [`Tracer::render`] makes one for the full frame
+//! of a batch live in a [`TraceBatch`](super::trace_batch::TraceBatch); [`Tracer::render`] makes one for the full frame
 //! and submits it.
 
 use super::RenderError;
-use super::batch::{ParticleScene, RenderSettings};
-use super::geometry::Roi;
-use super::geometry::SCENE_TEXELS;
-use super::gpu::GpuContext;
+use super::bind::{read_buffer, storage_entry};
+use super::gpu::{GpuContext, SCENE_TEXELS};
 use super::layout::{GpuFrame, GpuPixel};
-use super::mesh_library::{GpuMeshLibrary, TexelTexture};
-use super::trace_batch::TraceBatch;
+use super::mesh_library::TexelTexture;
+use super::roi::Roi;
 
 /// WGSL source of the tracer: the shared math files, then the kernel.
 pub fn tracer_source() -> String {
@@ -57,20 +55,6 @@ pub struct Tracer {
     pipeline: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
     counts_rays: bool,
-}
-
-/// A compute-stage storage binding of a bind group layout.
-pub fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
 }
 
 impl Tracer {
@@ -186,37 +170,6 @@ impl Tracer {
         by_binding.min(by_groups).max(1) as usize
     }
 
-    /// Renders every particle scene of `scenes` over `library` in one submission (a
-    /// full-frame [`TraceBatch`]); results stay on the GPU.
-    pub fn render(
-        &self,
-        gpu: &GpuContext,
-        library: &GpuMeshLibrary,
-        mesh_bounds: &[(glam::Vec3, glam::Vec3)],
-        scenes: &[ParticleScene],
-        settings: &RenderSettings,
-    ) -> Result<RenderOutput, RenderError> {
-        let batch = TraceBatch::new(
-            gpu,
-            self,
-            library,
-            mesh_bounds,
-            scenes,
-            settings,
-            Roi::full(settings.width, settings.height),
-        )?;
-        let mut encoder = gpu
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("render batch"),
-            });
-        batch.record(self, &mut encoder);
-        let output = batch.output(gpu, &mut encoder);
-        gpu.queue.submit([encoder.finish()]);
-        // No wait here: later kernels can read the pixels in place on the same queue.
-        Ok(output)
-    }
-
     /// The compiled `render_batch` pipeline.
     pub(super) fn pipeline(&self) -> &wgpu::ComputePipeline {
         &self.pipeline
@@ -246,31 +199,6 @@ impl RenderOutput {
             counted,
         }
     }
-}
-
-/// Maps a MAP_READ buffer and copies it out.
-pub fn read_buffer<T: bytemuck::Pod>(
-    gpu: &GpuContext,
-    buffer: &wgpu::Buffer,
-) -> Result<Vec<T>, RenderError> {
-    let slice = buffer.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    gpu.device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| RenderError::Device(format!("GPU poll failed: {e}")))?;
-    rx.recv()
-        .map_err(|e| RenderError::Device(format!("the GPU buffer map was dropped: {e}")))?
-        .map_err(|e| RenderError::Device(format!("cannot map GPU buffer: {e}")))?;
-    let data = slice
-        .get_mapped_range()
-        .map_err(|e| RenderError::Device(format!("cannot read GPU buffer: {e:?}")))?;
-    let out = bytemuck::cast_slice(&data).to_vec();
-    drop(data);
-    buffer.unmap();
-    Ok(out)
 }
 
 /// One scene's images read back from the GPU.
