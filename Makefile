@@ -90,13 +90,15 @@ references: python-deps
 	done
 
 # Formatting and clippy with warnings as errors; part of `make test` (so of CI): about a
-# minute on two cores (release profile, as the tests).
+# minute on two cores (release profile, as the tests). The library and the command also
+# keep every function within clippy's too_many_lines (80 lines, clippy.toml).
 lint:
 	@$(CARGO) fmt --version >/dev/null 2>&1 && $(CARGO) clippy --version >/dev/null 2>&1 || \
 		rustup component add rustfmt clippy || \
 		{ echo "make lint needs rustfmt and clippy: rustup component add rustfmt clippy"; exit 1; }
 	$(CARGO) fmt --check
 	$(CARGO) clippy --release --all-targets -- -D warnings
+	$(CARGO) clippy --release --lib --bins -- -D warnings -W clippy::too_many_lines
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --quiet
 
 # Regenerates the perception test set (BOP format, path traced with Mitsuba 3) from the

@@ -509,22 +509,28 @@ impl Page {
                     escape(&n.reason)
                 ));
             }
-            if !r.emulations.is_empty() {
-                self.push("<p>The emulations the narrative leaves open, weighed by the data:</p><table><tr><th>emulation</th><th>prior</th><th>LLR</th><th>effort</th><th>posterior</th><th>draws</th></tr>");
-                for (j, em) in r.emulations.iter().enumerate() {
-                    let p = self.number(format!("{key}.emulation.{j}.posterior"), em.posterior, 2);
-                    self.push(&format!(
-                        "<tr><td>{}</td><td>{:.3}</td><td>{:.0}</td><td>{}</td><td>{p}</td><td>{}</td></tr>",
-                        escape(&em.summary),
-                        em.prior,
-                        em.llr,
-                        em.effort,
-                        em.draws
-                    ));
-                }
-                self.push("</table>");
-            }
+            self.emulations_table(key, r);
         }
+    }
+
+    /// The emulations the narrative leaves open, weighed by the data (none: nothing).
+    fn emulations_table(&mut self, key: &str, r: &ObservationRecord) {
+        if r.emulations.is_empty() {
+            return;
+        }
+        self.push("<p>The emulations the narrative leaves open, weighed by the data:</p><table><tr><th>emulation</th><th>prior</th><th>LLR</th><th>effort</th><th>posterior</th><th>draws</th></tr>");
+        for (j, em) in r.emulations.iter().enumerate() {
+            let p = self.number(format!("{key}.emulation.{j}.posterior"), em.posterior, 2);
+            self.push(&format!(
+                "<tr><td>{}</td><td>{:.3}</td><td>{:.0}</td><td>{}</td><td>{p}</td><td>{}</td></tr>",
+                escape(&em.summary),
+                em.prior,
+                em.llr,
+                em.effort,
+                em.draws
+            ));
+        }
+        self.push("</table>");
     }
 
     fn state(&mut self, sc: &ScenarioRun) {

@@ -193,95 +193,115 @@ fn number_in(word: &str, what: &str, range: (f32, f32)) -> Result<f32, ActionErr
 /// duration, at most [`MAX_SCHEMA_SECONDS`]. Every word must be used: an extra one is an
 /// error, not ignored.
 pub fn parse_program(text: &str) -> Result<Program, ActionError> {
-    let mut steps = Vec::new();
-    for (i, part) in text
+    let steps = text
         .split(';')
         .map(str::trim)
         .filter(|p| !p.is_empty())
         .enumerate()
-    {
-        let fail = |msg: String| ActionError::Parse(format!("action {} ('{part}'): {msg}", i + 1));
-        if part.contains(',') {
-            return Err(fail(
-                "actions are separated by ';', not ',' (e.g. 'tilt bowl_1 55; wait 1')".into(),
-            ));
-        }
-        let mut words: Vec<&str> = part.split_whitespace().collect();
-        let mut seconds = None;
-        if let Some(pos) = words.iter().position(|w| *w == "for") {
-            let rest = &words[pos + 1..];
-            let (value, used) = rest
-                .first()
-                .and_then(|n| duration_seconds(n, rest.get(1).copied()))
-                .ok_or_else(|| {
-                    fail("'for' needs a duration such as 'for 1.5 s' or 'for 200 ms'".into())
-                })?;
-            if let Some(extra) = rest.get(used) {
-                return Err(fail(format!("unexpected '{extra}' after the duration")));
-            }
-            if !value.is_finite() || value <= 0.0 || value > MAX_SCHEMA_SECONDS {
-                return Err(fail(format!(
-                    "the duration must be in (0, {MAX_SCHEMA_SECONDS}] seconds, not {value} s"
-                )));
-            }
-            seconds = Some(value);
-            words.truncate(pos);
-        }
-        let verb = words.first().copied().unwrap_or("");
-        let arg = |k: usize, what: &str| -> Result<String, ActionError> {
-            words
-                .get(k)
-                .map(|w| w.to_string())
-                .ok_or_else(|| fail(format!("'{verb}' needs {what}")))
-        };
-        let num = |k: usize, what: &str, range: (f32, f32)| -> Result<f32, ActionError> {
-            number_in(&arg(k, what)?, what, range).map_err(|e| fail(e.to_string()))
-        };
-        let (schema, default, arity) = match verb {
-            "turn" => (
-                Schema::TurnBase(num(1, "an angle in degrees", (-360.0, 360.0))?.to_radians()),
-                1.0,
-                2,
+        .map(|(i, part)| parse_action(i, part))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Program { steps })
+}
+
+/// Action number `i` (from 0) of a program, `part`: a schema with its words and an
+/// optional `for DURATION`.
+fn parse_action(i: usize, part: &str) -> Result<Timed, ActionError> {
+    let fail = |msg: String| ActionError::Parse(format!("action {} ('{part}'): {msg}", i + 1));
+    if part.contains(',') {
+        return Err(fail(
+            "actions are separated by ';', not ',' (e.g. 'tilt bowl_1 55; wait 1')".into(),
+        ));
+    }
+    let mut words: Vec<&str> = part.split_whitespace().collect();
+    let seconds = take_duration(&mut words, &fail)?;
+    let (schema, default, arity) = parse_schema(&words, &fail)?;
+    if let Some(extra) = words.get(arity) {
+        return Err(fail(format!(
+            "unexpected '{extra}': '{}' takes {} word(s) after it",
+            words[0],
+            arity - 1
+        )));
+    }
+    Ok(Timed {
+        schema,
+        seconds: seconds.unwrap_or(default),
+    })
+}
+
+/// The `for DURATION` at the end of an action's `words`, taken off them.
+fn take_duration(
+    words: &mut Vec<&str>,
+    fail: &dyn Fn(String) -> ActionError,
+) -> Result<Option<f32>, ActionError> {
+    let Some(pos) = words.iter().position(|w| *w == "for") else {
+        return Ok(None);
+    };
+    let rest = &words[pos + 1..];
+    let (value, used) = rest
+        .first()
+        .and_then(|n| duration_seconds(n, rest.get(1).copied()))
+        .ok_or_else(|| fail("'for' needs a duration such as 'for 1.5 s' or 'for 200 ms'".into()))?;
+    if let Some(extra) = rest.get(used) {
+        return Err(fail(format!("unexpected '{extra}' after the duration")));
+    }
+    if !value.is_finite() || value <= 0.0 || value > MAX_SCHEMA_SECONDS {
+        return Err(fail(format!(
+            "the duration must be in (0, {MAX_SCHEMA_SECONDS}] seconds, not {value} s"
+        )));
+    }
+    words.truncate(pos);
+    Ok(Some(value))
+}
+
+/// The schema an action's `words` name, its default duration and how many words it
+/// takes (the verb included).
+fn parse_schema(
+    words: &[&str],
+    fail: &dyn Fn(String) -> ActionError,
+) -> Result<(Schema, f32, usize), ActionError> {
+    let verb = words.first().copied().unwrap_or("");
+    let arg = |k: usize, what: &str| -> Result<String, ActionError> {
+        words
+            .get(k)
+            .map(|w| w.to_string())
+            .ok_or_else(|| fail(format!("'{verb}' needs {what}")))
+    };
+    let num = |k: usize, what: &str, range: (f32, f32)| -> Result<f32, ActionError> {
+        number_in(&arg(k, what)?, what, range).map_err(|e| fail(e.to_string()))
+    };
+    Ok(match verb {
+        "turn" => (
+            Schema::TurnBase(num(1, "an angle in degrees", (-360.0, 360.0))?.to_radians()),
+            1.0,
+            2,
+        ),
+        "look-at" | "look_at" | "look" => (Schema::LookAt(arg(1, "an entity id")?), 0.5, 2),
+        "reach" => (Schema::Reach(arg(1, "an entity id")?), 1.5, 2),
+        "grasp" => (Schema::Grasp(arg(1, "an entity id")?), 0.3, 2),
+        "lift" => (
+            Schema::Lift(num(1, "a height in metres", (-2.0, 2.0))?),
+            1.0,
+            2,
+        ),
+        "tilt" | "pour" => (
+            Schema::Tilt(
+                arg(1, "an entity id")?,
+                num(2, "an angle in degrees", (-180.0, 180.0))?.to_radians(),
             ),
-            "look-at" | "look_at" | "look" => (Schema::LookAt(arg(1, "an entity id")?), 0.5, 2),
-            "reach" => (Schema::Reach(arg(1, "an entity id")?), 1.5, 2),
-            "grasp" => (Schema::Grasp(arg(1, "an entity id")?), 0.3, 2),
-            "lift" => (
-                Schema::Lift(num(1, "a height in metres", (-2.0, 2.0))?),
-                1.0,
-                2,
-            ),
-            "tilt" | "pour" => (
-                Schema::Tilt(
-                    arg(1, "an entity id")?,
-                    num(2, "an angle in degrees", (-180.0, 180.0))?.to_radians(),
-                ),
-                1.0,
-                3,
-            ),
-            "place" => (Schema::Place(arg(1, "an entity id")?), 1.5, 2),
-            "wait" if words.len() == 1 => (Schema::Wait, 1.0, 1),
-            "wait" => (
-                Schema::Wait,
-                num(1, "seconds", (f32::MIN_POSITIVE, MAX_SCHEMA_SECONDS))?,
-                2,
-            ),
-            other => {
-                return Err(fail(format!(
-                    "unknown schema '{other}'; expected turn, look-at, reach, grasp, lift, tilt, place or wait"
-                )));
-            }
-        };
-        if let Some(extra) = words.get(arity) {
+            1.0,
+            3,
+        ),
+        "place" => (Schema::Place(arg(1, "an entity id")?), 1.5, 2),
+        "wait" if words.len() == 1 => (Schema::Wait, 1.0, 1),
+        "wait" => (
+            Schema::Wait,
+            num(1, "seconds", (f32::MIN_POSITIVE, MAX_SCHEMA_SECONDS))?,
+            2,
+        ),
+        other => {
             return Err(fail(format!(
-                "unexpected '{extra}': '{verb}' takes {} word(s) after it",
-                arity - 1
+                "unknown schema '{other}'; expected turn, look-at, reach, grasp, lift, tilt, place or wait"
             )));
         }
-        steps.push(Timed {
-            schema,
-            seconds: seconds.unwrap_or(default),
-        });
-    }
-    Ok(Program { steps })
+    })
 }

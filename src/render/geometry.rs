@@ -299,84 +299,118 @@ impl GeometryKernels {
             &hypothesis_bindings,
             &["render_hypotheses"],
         );
-        // The fused kernel traces only the moved instances, so it binds neither the
-        // static instances nor their top-level BVH (4, 5).
-        let hypothesis_scores = gpu
-            .device
-            .features()
-            .contains(wgpu::Features::SUBGROUP)
-            .then(|| {
-                let (mut p, layout) = kernel(
-                    gpu,
-                    "render_and_score",
-                    &[
-                        (1, true),
-                        (2, true),
-                        (3, true),
-                        (6, true),
-                        (MOVED_TEXELS, true),
-                        (15, false),
-                        (BACKGROUND_TEXELS, true),
-                        (TILE_TEXELS, true),
-                    ],
-                    &["render_and_score"],
-                );
-                (p.pop().expect("one entry point"), layout)
-            });
+        let hypothesis_scores = hypothesis_score_kernel(gpu);
         let splat = kernel_with_layout(
             gpu,
             "splat",
             &hypotheses.1,
             &["clear_splat", "splat_depth", "splat_id", "compose_splat"],
         );
-        let mut score = kernel(
-            gpu,
-            "score",
-            &[(7, true), (10, true), (14, true), (15, false), (16, false)],
-            &["score_hypotheses", "finish_scores"],
-        );
-        let finish = score.0.pop().expect("two entry points");
-        let score_pipeline = score.0.pop().expect("two entry points");
-        let mut fit = kernel(
-            gpu,
-            "fit_score",
-            &[
-                (7, true),
-                (8, true),
-                (21, true),
-                (22, true),
-                (23, false),
-                (24, false),
-            ],
-            &["score_fit", "finish_fit"],
-        );
-        let fit_finish = fit.0.pop().expect("two entry points");
-        let fit_score = fit.0.pop().expect("two entry points");
-        let edges = kernel_with_uniform::<super::layout::GpuEdgeParams>(
-            gpu,
-            "edges",
-            &[
-                (25, true),
-                (26, true),
-                (27, false),
-                (28, true),
-                (29, false),
-                (30, false),
-            ],
-            &EDGE_ENTRY_POINTS,
-        );
+        let (score, finish) = depth_score_kernels(gpu);
+        let fit = fit_score_kernels(gpu);
+        let edges = edge_kernels(gpu);
         GeometryKernels {
             geometry: (geometry.0.into_iter().next().expect("one"), geometry.1),
             hypotheses: (hypotheses.0.into_iter().next().expect("one"), hypotheses.1),
             splat,
-            score: (score_pipeline, score.1),
+            score,
             finish,
             hypothesis_scores,
             raster: super::raster::RasterKernels::new(gpu),
-            fit: (fit_score, fit_finish, fit.1),
+            fit,
             edges,
         }
     }
+}
+
+/// The fused render-and-score kernel, where the device has subgroups. It traces only the
+/// moved instances, so it binds neither the static instances nor their top-level BVH
+/// (4, 5).
+fn hypothesis_score_kernel(
+    gpu: &GpuContext,
+) -> Option<(wgpu::ComputePipeline, wgpu::BindGroupLayout)> {
+    gpu.device
+        .features()
+        .contains(wgpu::Features::SUBGROUP)
+        .then(|| {
+            let (mut p, layout) = kernel(
+                gpu,
+                "render_and_score",
+                &[
+                    (1, true),
+                    (2, true),
+                    (3, true),
+                    (6, true),
+                    (MOVED_TEXELS, true),
+                    (15, false),
+                    (BACKGROUND_TEXELS, true),
+                    (TILE_TEXELS, true),
+                ],
+                &["render_and_score"],
+            );
+            (p.pop().expect("one entry point"), layout)
+        })
+}
+
+/// The bench's depth score: its per-hypothesis pass (with its layout) and the finish.
+fn depth_score_kernels(
+    gpu: &GpuContext,
+) -> (
+    (wgpu::ComputePipeline, wgpu::BindGroupLayout),
+    wgpu::ComputePipeline,
+) {
+    let (mut pipelines, layout) = kernel(
+        gpu,
+        "score",
+        &[(7, true), (10, true), (14, true), (15, false), (16, false)],
+        &["score_hypotheses", "finish_scores"],
+    );
+    let finish = pipelines.pop().expect("two entry points");
+    let score = pipelines.pop().expect("two entry points");
+    ((score, layout), finish)
+}
+
+/// Perception's fit score: its per-row pass, the finish and their layout.
+fn fit_score_kernels(
+    gpu: &GpuContext,
+) -> (
+    wgpu::ComputePipeline,
+    wgpu::ComputePipeline,
+    wgpu::BindGroupLayout,
+) {
+    let (mut pipelines, layout) = kernel(
+        gpu,
+        "fit_score",
+        &[
+            (7, true),
+            (8, true),
+            (21, true),
+            (22, true),
+            (23, false),
+            (24, false),
+        ],
+        &["score_fit", "finish_fit"],
+    );
+    let finish = pipelines.pop().expect("two entry points");
+    let score = pipelines.pop().expect("two entry points");
+    (score, finish, layout)
+}
+
+/// Perception's edge and region kernels, in the order they run ([`EDGE_ENTRY_POINTS`]).
+fn edge_kernels(gpu: &GpuContext) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
+    kernel_with_uniform::<super::layout::GpuEdgeParams>(
+        gpu,
+        "edges",
+        &[
+            (25, true),
+            (26, true),
+            (27, false),
+            (28, true),
+            (29, false),
+            (30, false),
+        ],
+        &EDGE_ENTRY_POINTS,
+    )
 }
 
 /// A bind group of `layout` over `(binding, buffer)` pairs.

@@ -100,6 +100,27 @@ pub(crate) fn mesh_bvh(tris: &[Triangle]) -> obvhs::bvh2::Bvh2 {
     obvhs::bvh2::builder::build_bvh2_from_tris(tris, params, &mut Duration::default())
 }
 
+/// Textures packed as texels: a header of 4 words per texture (offset of its texels,
+/// width, height, 0), then each texture's RGBA8 pixels one word each; one zero word
+/// where there is none (a binding may not be empty).
+fn packed_texels(textures: &[Texture]) -> Vec<u32> {
+    let mut texels = vec![0; 4 * textures.len()];
+    for (i, t) in textures.iter().enumerate() {
+        texels[4 * i] = texels.len() as u32;
+        texels[4 * i + 1] = t.width;
+        texels[4 * i + 2] = t.height;
+        texels.extend(
+            t.rgba8
+                .chunks_exact(4)
+                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+        );
+    }
+    if texels.is_empty() {
+        texels.push(0);
+    }
+    texels
+}
+
 impl MeshLibrary {
     /// Builds one BVH per mesh and packs textures.
     pub fn build(meshes: &[Mesh], textures: &[Texture]) -> MeshLibrary {
@@ -170,21 +191,7 @@ impl MeshLibrary {
             range.index_count = lib.raster_indices.len() as u32 - range.first_index;
             lib.raster_ranges.push(range);
         }
-        let header = 4 * textures.len();
-        lib.texels = vec![0; header];
-        for (i, t) in textures.iter().enumerate() {
-            lib.texels[4 * i] = lib.texels.len() as u32;
-            lib.texels[4 * i + 1] = t.width;
-            lib.texels[4 * i + 2] = t.height;
-            lib.texels.extend(
-                t.rgba8
-                    .chunks_exact(4)
-                    .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])),
-            );
-        }
-        if lib.texels.is_empty() {
-            lib.texels.push(0);
-        }
+        lib.texels = packed_texels(textures);
         lib
     }
 

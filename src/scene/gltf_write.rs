@@ -131,16 +131,7 @@ pub fn gltf_json(scene: &Scene) -> Result<String, SceneError> {
             json!({"name": cam.name, "camera": i, "matrix": matrix(cam.world_from_camera * flip)}),
         );
     }
-    let mut images = Vec::new();
-    for t in &scene.textures {
-        let mut png = Vec::new();
-        let img = image::RgbaImage::from_raw(t.width, t.height, t.rgba8.clone()).ok_or(
-            SceneError::Encode("texture size does not match its data".into()),
-        )?;
-        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .map_err(|e| SceneError::Encode(e.to_string()))?;
-        images.push(json!({"uri": format!("data:image/png;base64,{}", b64(&png))}));
-    }
+    let images = images_json(scene)?;
     let textures: Vec<Value> = (0..scene.textures.len())
         .map(|i| json!({"source": i, "sampler": 0}))
         .collect();
@@ -167,6 +158,21 @@ pub fn gltf_json(scene: &Scene) -> Result<String, SceneError> {
             json!([{"magFilter": 9728, "minFilter": 9728, "wrapS": 10497, "wrapT": 10497}]);
     }
     serde_json::to_string(&root).map_err(|e| SceneError::Encode(e.to_string()))
+}
+
+/// The scene's textures as glTF images, each a PNG in a data URI.
+fn images_json(scene: &Scene) -> Result<Vec<Value>, SceneError> {
+    let mut images = Vec::new();
+    for t in &scene.textures {
+        let mut png = Vec::new();
+        let img = image::RgbaImage::from_raw(t.width, t.height, t.rgba8.clone()).ok_or(
+            SceneError::Encode("texture size does not match its data".into()),
+        )?;
+        img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .map_err(|e| SceneError::Encode(e.to_string()))?;
+        images.push(json!({"uri": format!("data:image/png;base64,{}", b64(&png))}));
+    }
+    Ok(images)
 }
 
 /// Writes `scene` to `path` atomically.
