@@ -23,11 +23,8 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), PerceptionError> {
     Ok(crate::io::write(path, bytes)?)
 }
 
-fn png(img: &image::RgbImage) -> Result<Vec<u8>, PerceptionError> {
-    let mut bytes = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut bytes, image::ImageFormat::Png)
-        .map_err(|e| PerceptionError::Image(format!("cannot encode a PNG: {e}")))?;
-    Ok(bytes.into_inner())
+fn png(img: image::RgbImage) -> Result<Vec<u8>, PerceptionError> {
+    Ok(crate::render::image_files::png_bytes(img)?)
 }
 
 /// The models to fit: `models` when given, else the project's own models of K's classes
@@ -188,16 +185,10 @@ fn perceive_into(
     )?;
     write(&out.join("explanation.json"), json.as_bytes())?;
     write(&out.join("explanation.md"), md.as_bytes())?;
-    write(
-        &out.join("overlay.png"),
-        &png(&overlay(&obs, &ex, &models))?,
-    )?;
+    write(&out.join("overlay.png"), &png(overlay(&obs, &ex, &models))?)?;
     let ev = figure_ground_on_gpu(gpu, &kernels, &obs)?;
     let map = evidence_map(gpu, &kernels, &obs, &ev, &ex, &models, params.scoring)?;
-    write(
-        &out.join("evidence.png"),
-        &png(&evidence_image(&obs, &map))?,
-    )?;
+    write(&out.join("evidence.png"), &png(evidence_image(&obs, &map))?)?;
     Ok(md)
 }
 
@@ -372,7 +363,7 @@ fn eval_image(
     let name = format!("{:06}_{:06}.png", im.scene_id, im.im_id);
     write(
         &out.join("overlays").join(&name),
-        &png(&overlay(&obs, &ex, fit))?,
+        &png(overlay(&obs, &ex, fit))?,
     )?;
     let row = format!(
         "<tr><td>{}</td><td>{}</td><td>{}</td><td><img src=\"overlays/{name}\"></td><td><pre>{}</pre></td></tr>\n",

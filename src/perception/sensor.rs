@@ -169,11 +169,9 @@ pub fn observe_exr(
         .collect();
     let image = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(w, h, units)
         .ok_or(PerceptionError::Input("depth image size".into()))?;
-    let mut bytes = std::io::Cursor::new(Vec::new());
-    image
-        .write_to(&mut bytes, image::ImageFormat::Png)
-        .map_err(|e| PerceptionError::Image(format!("cannot encode {}: {e}", output.display())))?;
-    Ok(crate::io::write_new(output, bytes.get_ref(), policy)?)
+    let bytes = crate::render::image_files::png_bytes(image)
+        .map_err(|e| PerceptionError::Image(format!("{}: {e}", output.display())))?;
+    Ok(crate::io::write_new(output, &bytes, policy)?)
 }
 
 /// Weights of the per-pixel mixture.
