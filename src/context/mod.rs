@@ -402,6 +402,68 @@ const PASSES: [Pass; 9] = [
     properties::resolve_object_properties,
 ];
 
+/// Per graph, what [`repeat_passes`] remembers of it: passes in a row that left it
+/// unchanged; its content key when known (a pass's key after is the next pass's key
+/// before); what the containment pass read when it last left the graph as it was (it is
+/// the costliest pass, and the passes before it mostly change what it does not read:
+/// role candidates).
+#[derive(Clone, Copy)]
+struct Track {
+    quiet: usize,
+    key: Option<u64>,
+    contained: Option<u64>,
+}
+
+/// One pass over every graph not yet quiet (a graph the pass may fork into several),
+/// with the graphs' tracks brought along.
+fn apply_pass(
+    pass: Pass,
+    is_containment: bool,
+    graphs: Vec<SceneGraph>,
+    tracks: Vec<Track>,
+    cx: &mut PassContext,
+) -> (Vec<SceneGraph>, Vec<Track>) {
+    let n = graphs.len();
+    let mut out = Vec::with_capacity(n);
+    let mut out_tracks = Vec::with_capacity(n);
+    for (i, (g, t)) in graphs.into_iter().zip(tracks).enumerate() {
+        if t.quiet >= PASSES.len() {
+            out.push(g);
+            out_tracks.push(t);
+            continue;
+        }
+        let key = t.key.unwrap_or_else(|| g.content_key());
+        if is_containment && t.contained == Some(content_key::containment_input_key(&g)) {
+            out.push(g);
+            out_tracks.push(Track {
+                quiet: t.quiet + 1,
+                key: Some(key),
+                ..t
+            });
+            continue;
+        }
+        cx.held = out.len() + (n - i - 1);
+        let mut children = pass(vec![g], cx);
+        let single = children.len() == 1;
+        for child in &children {
+            let after = single.then(|| child.content_key());
+            out_tracks.push(Track {
+                quiet: if after == Some(key) { t.quiet + 1 } else { 0 },
+                key: after,
+                // Each child's drive ended where the pass had nothing to do.
+                contained: if is_containment {
+                    Some(content_key::containment_input_key(child))
+                } else {
+                    t.contained
+                },
+            });
+        }
+        out.append(&mut children);
+    }
+    cx.held = 0;
+    (out, out_tracks)
+}
+
 /// The passes repeated until the graphs are stable (lines 3-22), first on what was said,
 /// then with gap filling on (`cx.guess`): (graphs, repetitions, stable before MaxIter).
 ///
@@ -416,16 +478,6 @@ fn repeat_passes(
     cx: &mut PassContext,
     max_iter: usize,
 ) -> (Vec<SceneGraph>, usize, bool) {
-    // Per graph: passes in a row that left it unchanged; its content key when known (a
-    // pass's key after is the next pass's key before); what the containment pass read
-    // when it last left the graph as it was (it is the costliest pass, and the passes
-    // before it mostly change what it does not read: role candidates).
-    #[derive(Clone, Copy)]
-    struct Track {
-        quiet: usize,
-        key: Option<u64>,
-        contained: Option<u64>,
-    }
     let containment: Pass = spatial::resolve_spatial_containment;
     let fresh = Track {
         quiet: 0,
@@ -438,44 +490,7 @@ fn repeat_passes(
         iterations += 1;
         for pass in PASSES {
             let is_containment = std::ptr::fn_addr_eq(pass, containment);
-            let mut out = Vec::with_capacity(graphs.len());
-            let mut out_tracks = Vec::with_capacity(graphs.len());
-            let n = graphs.len();
-            for (i, (g, t)) in graphs.into_iter().zip(tracks).enumerate() {
-                if t.quiet >= PASSES.len() {
-                    out.push(g);
-                    out_tracks.push(t);
-                    continue;
-                }
-                let key = t.key.unwrap_or_else(|| g.content_key());
-                if is_containment && t.contained == Some(content_key::containment_input_key(&g)) {
-                    out.push(g);
-                    out_tracks.push(Track {
-                        quiet: t.quiet + 1,
-                        key: Some(key),
-                        ..t
-                    });
-                    continue;
-                }
-                cx.held = out.len() + (n - i - 1);
-                let mut children = pass(vec![g], cx);
-                let single = children.len() == 1;
-                for child in &children {
-                    let after = single.then(|| child.content_key());
-                    out_tracks.push(Track {
-                        quiet: if after == Some(key) { t.quiet + 1 } else { 0 },
-                        key: after,
-                        // Each child's drive ended where the pass had nothing to do.
-                        contained: if is_containment {
-                            Some(content_key::containment_input_key(child))
-                        } else {
-                            t.contained
-                        },
-                    });
-                }
-                out.append(&mut children);
-            }
-            cx.held = 0;
+            let (out, out_tracks) = apply_pass(pass, is_containment, graphs, tracks, cx);
             graphs = out;
             tracks = out_tracks;
             if tracks.iter().all(|t| t.quiet >= PASSES.len()) {

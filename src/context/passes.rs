@@ -864,30 +864,8 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
                     t
                 }
                 None => {
-                    let stem = id_stem(&m.class_iri);
-                    let n = match next_id.get(&stem) {
-                        Some(&n) => n,
-                        None => g.largest_id_number(&stem),
-                    };
-                    next_id.insert(stem.clone(), n + 1);
-                    let id = format!("{stem}_{}", n + 1);
-                    let e = g.entity_at_mut(i);
-                    e.id = id.clone();
-                    e.mention = None;
-                    e.why = format!("stated: '{}' in {quote}", mention.noun);
-                    if e.part_of.is_none() {
-                        known.push(i);
-                    }
-                    g.explain(format!(
-                        "ResolveCoreference: '{}' in {quote} is a new entity {id}{}",
-                        mention.noun,
-                        if definite {
-                            ""
-                        } else {
-                            " (indefinite article)"
-                        }
-                    ));
-                    id
+                    let fresh = (&mut next_id, &mut known);
+                    mention_as_new_entity(g, i, (&mention, &quote, definite), fresh)
                 }
             };
             renamed.insert(m.id.clone(), final_id);
@@ -898,6 +876,40 @@ pub fn resolve_coreference(graphs: Vec<SceneGraph>, cx: &mut PassContext) -> Vec
         g.reindex_entities();
         Step::Again
     })
+}
+
+/// The mention at `i` made a new entity: the next free id of its class's stem, its
+/// reason, and (not a part) one a later definite mention may refer to. Returns the id.
+fn mention_as_new_entity(
+    g: &mut SceneGraph,
+    i: usize,
+    (mention, quote, definite): (&Mention, &str, bool),
+    (next_id, known): (&mut HashMap<String, usize>, &mut Vec<usize>),
+) -> String {
+    let stem = id_stem(&g.entities[i].class_iri);
+    let n = match next_id.get(&stem) {
+        Some(&n) => n,
+        None => g.largest_id_number(&stem),
+    };
+    next_id.insert(stem.clone(), n + 1);
+    let id = format!("{stem}_{}", n + 1);
+    let e = g.entity_at_mut(i);
+    e.id = id.clone();
+    e.mention = None;
+    e.why = format!("stated: '{}' in {quote}", mention.noun);
+    if e.part_of.is_none() {
+        known.push(i);
+    }
+    g.explain(format!(
+        "ResolveCoreference: '{}' in {quote} is a new entity {id}{}",
+        mention.noun,
+        if definite {
+            ""
+        } else {
+            " (indefinite article)"
+        }
+    ));
+    id
 }
 
 /// The mentions at `merged` (indices, increasing) dropped for the entities they refer

@@ -1818,16 +1818,7 @@ fn second_round(
         )?;
         stage.set_attention(world.attention);
         let seed = params.seed ^ 0x5eed ^ ((n as u64) << 32) ^ ((k as u64) << 16);
-        let starts: Vec<PoseParams> = if m.symmetric_about_up {
-            vec![first.pose]
-        } else {
-            (0..12)
-                .map(|k| PoseParams {
-                    yaw: first.pose.yaw + k as f32 * std::f32::consts::TAU / 12.0,
-                    ..first.pose
-                })
-                .collect()
-        };
+        let starts = all_headings(m, first.pose);
         let f = fit_model(
             &mut stage,
             world.obs,
@@ -1859,24 +1850,59 @@ fn second_round(
     let Some(&(model, o)) = fits.first() else {
         return Ok((None, hypotheses));
     };
-    let m = &models[model];
-    let world_from_object = o.pose.pose(m, t.placement, world.support);
-    let fitted = Fitted {
+    Ok((
+        Some(fitted_from(
+            t,
+            models,
+            &fits,
+            (model, o),
+            first.effort,
+            world.support,
+            hypotheses,
+        )),
+        hypotheses,
+    ))
+}
+
+/// `pose` at the 12 headings of a full turn (the pose alone for a model symmetric about
+/// its up axis): the second round's starts, since what hides part of it is known now.
+fn all_headings(m: &ObjectModel, pose: PoseParams) -> Vec<PoseParams> {
+    if m.symmetric_about_up {
+        return vec![pose];
+    }
+    (0..12)
+        .map(|k| PoseParams {
+            yaw: pose.yaw + k as f32 * std::f32::consts::TAU / 12.0,
+            ..pose
+        })
+        .collect()
+}
+
+/// Target `t` explained by `(model, o)`, the best of the second round's `fits`, with
+/// the others as runner-up and class posterior.
+fn fitted_from(
+    t: &Target,
+    models: &[ObjectModel],
+    fits: &[(usize, FitOption)],
+    (model, o): (usize, FitOption),
+    first_effort: usize,
+    support: f32,
+    hypotheses: usize,
+) -> Fitted {
+    let llrs: Vec<(usize, f64)> = fits.iter().map(|(c, f)| (*c, f.llr)).collect();
+    Fitted {
         entity: t.entity.clone(),
         model,
-        world_from_object,
+        world_from_object: o.pose.pose(&models[model], t.placement, support),
         llr: o.llr,
         visible_pixels: o.visible,
-        effort: first.effort + o.effort,
+        effort: first_effort + o.effort,
         spread: o.spread,
-        runner_up: fits.get(1).map(|(c, f)| (*c, f.llr)),
-        class_posterior: class_posterior(
-            &fits.iter().map(|(c, f)| (*c, f.llr)).collect::<Vec<_>>(),
-        ),
-        model_llrs: fits.iter().map(|(c, f)| (*c, f.llr)).collect(),
+        runner_up: llrs.get(1).copied(),
+        class_posterior: class_posterior(&llrs),
+        model_llrs: llrs,
         hypotheses,
-    };
-    Ok((Some(fitted), hypotheses))
+    }
 }
 
 /// Whether a resting model at `pose` stands closer to an explained one than the fit lets

@@ -204,6 +204,21 @@ struct BackFaceCulling {
     left_out: usize,
 }
 
+/// Refuses a stage with nothing to move or a depth tolerance that is no distance.
+fn check_stage_input(moved: &[usize], tolerance: f32) -> Result<(), RenderError> {
+    if moved.is_empty() {
+        return Err(RenderError::Input(
+            "a hypothesis stage needs at least one moved instance".into(),
+        ));
+    }
+    if !(tolerance.is_finite() && tolerance >= 0.0) {
+        return Err(RenderError::Input(format!(
+            "the depth tolerance is {tolerance} m; give a finite distance of at least 0"
+        )));
+    }
+    Ok(())
+}
+
 impl HypothesisStage {
     /// Uploads `particle` without its instances `moved` as the static layer (rendered
     /// here, once) and prepares hypotheses of those instances, seen through the
@@ -219,16 +234,7 @@ impl HypothesisStage {
         (width, height): (u32, u32),
         tolerance: f32,
     ) -> Result<HypothesisStage, RenderError> {
-        if moved.is_empty() {
-            return Err(RenderError::Input(
-                "a hypothesis stage needs at least one moved instance".into(),
-            ));
-        }
-        if !(tolerance.is_finite() && tolerance >= 0.0) {
-            return Err(RenderError::Input(format!(
-                "the depth tolerance is {tolerance} m; give a finite distance of at least 0"
-            )));
-        }
+        check_stage_input(moved, tolerance)?;
         let (fixed, moved_records) = split_moved(particle, moved)?;
         let static_layer = GeometryBatch::new(
             gpu,
@@ -242,12 +248,11 @@ impl HypothesisStage {
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         static_layer.record(kernels, &mut enc);
         gpu.queue.submit([enc.finish()]);
-        let observed = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("observed depth"),
-            size: width as u64 * height as u64 * 4,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let observed = gpu.buffer(
+            "observed depth",
+            width as u64 * height as u64 * 4,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        );
         let static_depth = static_layer.targets[0].read(gpu)?.swap_remove(0).depth;
         let background = match kernels.hypothesis_scores {
             Some(_) => Some(background_texture(gpu, &static_depth)?),
@@ -734,6 +739,19 @@ impl HypothesisStage {
             + size_of::<GpuHypothesisScore>() as u64 * 2
     }
 
+    /// The dispatch record of `count` hypotheses of `roi` from hypothesis `first`.
+    fn frame(&self, roi: Roi, first: u32, count: u32) -> GpuTargetFrame {
+        target_frame(
+            self.width,
+            self.height,
+            roi,
+            first,
+            count,
+            self.moved.len() as u32,
+            self.tolerance,
+        )
+    }
+
     fn allocate(
         &self,
         gpu: &GpuContext,
@@ -769,32 +787,14 @@ impl HypothesisStage {
             scores: &scores,
             raster: raster.as_ref(),
         };
-        let mut chunks = Vec::new();
-        let mut first = 0;
-        while first < count {
-            let k = per.min(count - first);
-            let frame = target_frame(
-                self.width,
-                self.height,
-                roi,
-                first,
-                k,
-                m as u32,
-                self.tolerance,
-            );
-            chunks.push(self.chunk(gpu, kernels, frame, &shared));
-            first += k;
-        }
-        let all = target_frame(
-            self.width,
-            self.height,
-            roi,
-            0,
-            count,
-            m as u32,
-            self.tolerance,
-        );
-        let all_frame = gpu.uniform("hypothesis frame", &all);
+        let chunks: Vec<Chunk> = (0..count)
+            .step_by(per.max(1) as usize)
+            .map(|first| {
+                let frame = self.frame(roi, first, per.min(count - first));
+                self.chunk(gpu, kernels, frame, &shared)
+            })
+            .collect();
+        let all_frame = gpu.uniform("hypothesis frame", &self.frame(roi, 0, count));
         let finish = self.score_group(
             gpu,
             kernels,

@@ -51,53 +51,60 @@ pub fn placement_violation(
         }
     }
     match predicate {
-        Predicate::In => {
-            if !kb.has_disposition(co, "Containment") {
+        Predicate::In => container_violation(kb, g, subject, object),
+        _ if kb.has_disposition(co, "Pourable") => Some(format!(
+            "a {} cannot support anything: it is pourable ({} ⊑ ∃hasDisposition.Pourable)",
+            lo(),
+            short(co)
+        )),
+        _ => None,
+    }
+}
+
+/// What `object` as a container breaks by holding `subject` too: K gives it no
+/// containment, it cannot contain the subject's class, or it is full.
+fn container_violation(
+    kb: &Knowledge,
+    g: &SceneGraph,
+    subject: &str,
+    object: &str,
+) -> Option<String> {
+    let (cs, co) = (g.class_of(subject), g.class_of(object));
+    let (ls, lo) = (|| kb.label(cs), || kb.label(co));
+    if !kb.has_disposition(co, "Containment") {
+        return Some(format!(
+            "a {} is not a container: K gives {} no disposition SOMA:Containment, so nothing can be in it",
+            lo(),
+            short(co)
+        ));
+    }
+    for r in kb.restrictions(co, &np("canContain")) {
+        match r.kind {
+            RestrictionKind::All if !kb.admits(&r.fillers, cs) => {
                 return Some(format!(
-                    "a {} is not a container: K gives {} no disposition SOMA:Containment, so nothing can be in it",
+                    "a {} cannot contain a {}: {}",
                     lo(),
-                    short(co)
+                    ls(),
+                    axiom_text(r)
                 ));
             }
-            let contain = np("canContain");
-            for r in kb.restrictions(co, &contain) {
-                match r.kind {
-                    RestrictionKind::All if !kb.admits(&r.fillers, cs) => {
-                        return Some(format!(
-                            "a {} cannot contain a {}: {}",
-                            lo(),
-                            ls(),
-                            axiom_text(r)
-                        ));
-                    }
-                    RestrictionKind::Max(n) if kb.admits(&r.fillers, cs) => {
-                        let inside = g
-                            .relations
-                            .contents_of(object)
-                            .filter(|x| x.subject != subject)
-                            .filter(|x| kb.admits(&r.fillers, g.class_of(&x.subject)))
-                            .count() as u32;
-                        if inside + 1 > n {
-                            return Some(format!(
-                                "a {} can contain at most {n} of {}: {}",
-                                lo(),
-                                short(r.fillers.first().map(String::as_str).unwrap_or("")),
-                                axiom_text(r)
-                            ));
-                        }
-                    }
-                    _ => {}
+            RestrictionKind::Max(n) if kb.admits(&r.fillers, cs) => {
+                let inside = g
+                    .relations
+                    .contents_of(object)
+                    .filter(|x| x.subject != subject)
+                    .filter(|x| kb.admits(&r.fillers, g.class_of(&x.subject)))
+                    .count() as u32;
+                if inside + 1 > n {
+                    return Some(format!(
+                        "a {} can contain at most {n} of {}: {}",
+                        lo(),
+                        short(r.fillers.first().map(String::as_str).unwrap_or("")),
+                        axiom_text(r)
+                    ));
                 }
             }
-        }
-        _ => {
-            if kb.has_disposition(co, "Pourable") {
-                return Some(format!(
-                    "a {} cannot support anything: it is pourable ({} ⊑ ∃hasDisposition.Pourable)",
-                    lo(),
-                    short(co)
-                ));
-            }
+            _ => {}
         }
     }
     None
