@@ -10,10 +10,11 @@
 
 use glam::{Affine3A, Vec3};
 use naivphys::context::Knowledge;
+use naivphys::perception::bop_frames::world_from_model;
 use naivphys::perception::dataset::{load_dataset, load_models};
-use naivphys::perception::evidence::{Observation, figure_ground};
+use naivphys::perception::evidence::figure_ground;
 use naivphys::perception::fit::{PoseScorer, Scoring};
-use naivphys::perception::observation::world_from_model;
+use naivphys::perception::observation::Observation;
 use naivphys::perception::perceive::load_object_models;
 use naivphys::render::hypotheses::perturbed_poses;
 use naivphys::render::{GeometryKernels, GpuContext};

@@ -189,6 +189,7 @@ impl FitArgs {
                 Scoring::Full
             },
             attention: !self.no_attention,
+            pixel_model: Default::default(),
             bounds: naivphys::budget::Bounds {
                 max_seconds: self.max_seconds,
                 max_bytes: self

@@ -13,6 +13,13 @@ pub fn unit_f32(rng: &mut impl RngCore) -> f32 {
     (rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32
 }
 
+/// A uniform number in [0, 1) from the top 24 bits of one 32-bit draw: the stream the
+/// fit's refinement moves and the bench's poses were first drawn with (kept so that a
+/// seed still gives the results it gave).
+pub fn unit_f32_of_u32(rng: &mut impl RngCore) -> f32 {
+    (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32
+}
+
 /// A uniform number in [lo, hi) (f32).
 pub fn between_f32(rng: &mut impl RngCore, lo: f32, hi: f32) -> f32 {
     lo + (hi - lo) * unit_f32(rng)

@@ -165,7 +165,7 @@ fn ground_truth_scores_ar_one_and_misplaced_poses_near_zero() {
 
 #[test]
 fn the_renderer_sees_the_ground_truth_where_mitsuba_did() {
-    use naivphys::perception::observation::{camera_of, mesh_from_model, world_from_model};
+    use naivphys::perception::bop_frames::{camera_of, mesh_from_model, world_from_model};
     use naivphys::render::batch::ParticleScene;
     use naivphys::render::geometry::{GeometryBatch, GeometryKernels, Roi};
     use naivphys::render::mesh_library::MeshLibrary;
@@ -319,8 +319,8 @@ fn eval_recognises_and_poses_the_test_sets_objects() {
 /// observation finds poses that score near zero against this image's ground truth.
 #[test]
 fn a_shuffled_observation_explains_nothing() {
-    use naivphys::perception::evidence::Observation;
     use naivphys::perception::fit::FitParams;
+    use naivphys::perception::observation::Observation;
     use naivphys::perception::perceive::{perceive_image, targets_from_narrative};
     use naivphys::render::geometry::GeometryKernels;
     let d = dataset();
@@ -417,9 +417,10 @@ fn depth_agreement_alone_does_worse_on_glass() {
 #[test]
 fn the_gpu_fit_score_is_the_cpu_reference() {
     use glam::Vec3;
-    use naivphys::perception::evidence::{Observation, figure_ground};
+    use naivphys::perception::bop_frames::world_from_model;
+    use naivphys::perception::evidence::figure_ground;
     use naivphys::perception::fit::{PoseScorer, Scoring};
-    use naivphys::perception::observation::world_from_model;
+    use naivphys::perception::observation::Observation;
     use naivphys::render::hypotheses::perturbed_poses;
     let (d, models, kernels, conditions) = scoring_setup();
     let mut checked = (0, 0, 0);
@@ -528,9 +529,10 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
 #[test]
 fn explained_glass_hides_nothing_from_the_hypotheses() {
     use glam::Vec3;
-    use naivphys::perception::evidence::{Observation, figure_ground};
+    use naivphys::perception::bop_frames::world_from_model;
+    use naivphys::perception::evidence::figure_ground;
     use naivphys::perception::fit::{PoseScorer, Scoring};
-    use naivphys::perception::observation::world_from_model;
+    use naivphys::perception::observation::Observation;
     use naivphys::render::hypotheses::perturbed_poses;
     let (d, models, kernels, conditions) = scoring_setup();
     let model_of = |id: u32| models.iter().find(|m| m.obj_id == id).unwrap();
@@ -605,8 +607,8 @@ fn explained_glass_hides_nothing_from_the_hypotheses() {
 /// explanation says why the large one lost.
 #[test]
 fn the_data_decides_what_a_vaguer_word_names() {
-    use naivphys::perception::evidence::Observation;
     use naivphys::perception::fit::FitParams;
+    use naivphys::perception::observation::Observation;
     use naivphys::perception::perceive::{
         explanation_json, perceive_image, targets_from_narrative,
     };
@@ -706,8 +708,9 @@ fn the_data_decides_what_a_vaguer_word_names() {
 /// every condition, RGB only (the support searched) among them.
 #[test]
 fn the_fits_plan_bounds_the_hypotheses_it_scores() {
-    use naivphys::perception::evidence::{Observation, figure_ground_on_gpu};
+    use naivphys::perception::evidence::figure_ground_on_gpu;
     use naivphys::perception::fit::{FitParams, explain_observation, planned_fit};
+    use naivphys::perception::observation::Observation;
     use naivphys::perception::perceive::targets_from_narrative;
     let d = dataset();
     let k = ontology();
@@ -759,16 +762,17 @@ fn the_fits_plan_bounds_the_hypotheses_it_scores() {
 }
 
 /// The first image of each of the dataset's five conditions, loaded.
-fn first_image_of_each_condition() -> Vec<(String, naivphys::perception::evidence::Observation)> {
+fn first_image_of_each_condition() -> Vec<(String, naivphys::perception::observation::Observation)>
+{
     let d = dataset();
     let conditions: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
             .unwrap();
-    let mut out: Vec<(String, naivphys::perception::evidence::Observation)> = Vec::new();
+    let mut out: Vec<(String, naivphys::perception::observation::Observation)> = Vec::new();
     for im in &d.images {
         let condition = conditions[im.scene_id.to_string()].as_str().unwrap();
         if out.iter().all(|(c, _)| c != condition) {
-            let obs = naivphys::perception::evidence::Observation::load(
+            let obs = naivphys::perception::observation::Observation::load(
                 &im.rgb,
                 im.depth.as_deref(),
                 &im.camera,
@@ -959,8 +963,8 @@ fn the_gpu_regions_are_the_cpu_reference() {
 #[test]
 fn the_data_decides_which_vessel_holds_a_fluid() {
     use naivphys::perception::emulations::{emulations_from_narrative, explain_emulations};
-    use naivphys::perception::evidence::Observation;
     use naivphys::perception::fit::FitParams;
+    use naivphys::perception::observation::Observation;
     use naivphys::perception::perceive::explanation_json;
     use naivphys::render::geometry::GeometryKernels;
     let d = dataset();
@@ -1021,8 +1025,8 @@ fn the_data_decides_which_vessel_holds_a_fluid() {
 fn the_emulator_explains_an_observation_of_its_context() {
     use naivphys::emulator::{ObservationInput, StepInput};
 
-    use naivphys::perception::evidence::Observation;
     use naivphys::perception::fit::FitParams;
+    use naivphys::perception::observation::Observation;
 
     use naivphys::{Emulator, EmulatorConfig};
     let d = dataset();

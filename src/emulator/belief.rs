@@ -11,8 +11,8 @@ use crate::context::{
 use crate::imagination::actions;
 use crate::ontology::WorldOntology;
 use crate::perception::emulations::{emulations_of_graphs, explain_emulations};
-use crate::perception::evidence::Observation;
 use crate::perception::fit::{Explanation, FitParams, ObjectModel};
+use crate::perception::observation::Observation;
 use crate::physics::events::Anticipation;
 use crate::physics::particles::{self, Particle};
 use crate::render::GpuContext;

@@ -22,9 +22,9 @@ use crate::imagination::compiler::{Body, Motion};
 use crate::imagination::demo_scenes::look_at;
 use crate::ontology::WorldOntology;
 use crate::perception::emulations::EmulationWeight;
-use crate::perception::evidence::Observation;
 use crate::perception::fit::{Explanation, FitParams, NotFound, ObjectModel};
-use crate::perception::models::{fit_models, project_models};
+use crate::perception::models::{project_models, searchable_models};
+use crate::perception::observation::Observation;
 use crate::perception::sensor::DepthSensor;
 use crate::perception::synthetic::{SyntheticObservation, is_transparent, observe_scene};
 use crate::physics::events::Anticipation;
@@ -743,7 +743,7 @@ fn observe_world(
     let synthetic = observe_scene(s.gpu, &scene, &camera, &settings, sensor, seed)?;
     let obs = &synthetic.observation;
     let kb = Knowledge::new(e.context().ontology());
-    let models = fit_models(&project_models(&kb));
+    let models = searchable_models(&project_models(&kb));
     let started = Instant::now();
     let ex = e.explain_observation(&ObservationInput {
         gpu: s.gpu,

@@ -6,9 +6,10 @@ use super::bop::{Estimate, results_csv};
 use super::dataset::{BopDataset, load_dataset_within, load_models_within};
 use super::emulations::{emulations_from_narrative, explain_emulations};
 use super::evaluate::Recalls;
-use super::evidence::{Observation, figure_ground_on_gpu};
+use super::evidence::figure_ground_on_gpu;
 use super::fit::{FitParams, ObjectModel, evidence_map};
-use super::models::ObjectModel as ProjectModel;
+use super::models::ExportedModel;
+use super::observation::Observation;
 use super::perceive::{
     evidence_image, explanation_json, explanation_markdown, load_object_models, overlay,
     read_camera, recalls_by_condition,
@@ -30,11 +31,11 @@ fn png(img: image::RgbImage) -> Result<Vec<u8>, PerceptionError> {
 /// The models to fit: `models` when given, else the project's own models of K's classes
 /// exported into the staging folder's scratch (never moved into the output), which are
 /// returned too.
-fn fit_models(
+fn command_models(
     (models, max_triangles): (Option<&Path>, usize),
     scratch: &Path,
     k: &WorldOntology,
-) -> Result<(Vec<ObjectModel>, Option<Vec<ProjectModel>>), PerceptionError> {
+) -> Result<(Vec<ObjectModel>, Option<Vec<ExportedModel>>), PerceptionError> {
     let kb = Knowledge::new(k);
     let (dir, project) = match models {
         Some(d) => (d.to_path_buf(), None),
@@ -63,7 +64,7 @@ fn eval_models(
         None if own.join("models_classes.json").exists() => Some(own.clone()),
         None => None,
     };
-    let (fit, project) = fit_models((dir.as_deref(), input.max_model_triangles), out, k)?;
+    let (fit, project) = command_models((dir.as_deref(), input.max_model_triangles), out, k)?;
     if let Some(project) = project {
         check_same_models(&project, d, &own)?;
     }
@@ -73,7 +74,7 @@ fn eval_models(
 /// The project's models used for a dataset whose `models/` does not say which class each
 /// is must be the dataset's models: same obj_ids, same sizes.
 fn check_same_models(
-    project: &[ProjectModel],
+    project: &[ExportedModel],
     d: &BopDataset,
     models_dir: &Path,
 ) -> Result<(), PerceptionError> {
@@ -171,7 +172,7 @@ fn perceive_into(
     // The images and camera first: a wrong one is refused before any work.
     let cam = read_camera(input.camera, input.image_id)?;
     let obs = Observation::load(input.rgb, input.depth, &cam)?;
-    let (models, _) = fit_models((input.models, input.max_model_triangles), out, k)?;
+    let (models, _) = command_models((input.models, input.max_model_triangles), out, k)?;
     let emulations = emulations_from_narrative(input.narrative.1, k, &models, params.seed)
         .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
     let kernels = GeometryKernels::new(gpu);
@@ -187,7 +188,7 @@ fn perceive_into(
     write(&out.join("explanation.md"), md.as_bytes())?;
     write(&out.join("overlay.png"), &png(overlay(&obs, &ex, &models))?)?;
     let ev = figure_ground_on_gpu(gpu, &kernels, &obs)?;
-    let map = evidence_map(gpu, &kernels, &obs, &ev, &ex, &models, params.scoring)?;
+    let map = evidence_map(gpu, &kernels, &obs, &ev, &ex, &models, params)?;
     write(&out.join("evidence.png"), &png(evidence_image(&obs, &map))?)?;
     Ok(md)
 }

@@ -6,9 +6,9 @@
 
 use super::PerceptionError;
 use super::bop::Estimate;
-use super::evidence::Observation;
 pub use super::explanation::EmulationWeight;
 use super::fit::{Explanation, FitParams, ObjectModel, POSTERIOR_TEMPERATURE, Target};
+use super::observation::Observation;
 use super::perceive::{perceive_image, targets_of_graph, understand_for_perception};
 use crate::context::{Knowledge, SceneGraph};
 use crate::ontology::WorldOntology;

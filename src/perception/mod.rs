@@ -22,7 +22,10 @@ pub mod evaluate;
 pub mod evidence;
 pub mod explanation;
 pub mod fit;
-pub mod fit_score;
+pub mod likelihood;
+pub mod model;
+
+pub mod bop_frames;
 pub mod metrics;
 pub mod models;
 pub mod observation;

@@ -25,7 +25,7 @@ const FIXED_FAMILIES: [ShapeFamily; 3] = [
 
 /// One exported model.
 #[derive(Clone, Debug)]
-pub struct ObjectModel {
+pub struct ExportedModel {
     /// BOP object id (1-based, in IRI order).
     pub obj_id: u32,
     /// The class.
@@ -45,11 +45,11 @@ pub struct ObjectModel {
 /// The models the fit searches over, straight from K (what `models export` writes and
 /// `load_object_models` reads back): glass where K's material is glass, symmetric about
 /// up where the shape has a continuous symmetry.
-pub fn fit_models(models: &[ObjectModel]) -> Vec<super::fit::ObjectModel> {
+pub fn searchable_models(models: &[ExportedModel]) -> Vec<super::model::ObjectModel> {
     models
         .iter()
         .map(|m| {
-            super::fit::ObjectModel::new(
+            super::model::ObjectModel::new(
                 m.obj_id,
                 &m.label,
                 &m.class_iri,
@@ -66,7 +66,7 @@ pub fn fit_models(models: &[ObjectModel]) -> Vec<super::fit::ObjectModel> {
 /// Each model's obj_id: its class's `np:bopObjId` in K, so that a class added to K never
 /// renumbers the others; a class without one (or whose id another class took first)
 /// gets the next id after every annotated one, in IRI order.
-fn assign_obj_ids(kb: &Knowledge, models: &mut [ObjectModel]) {
+fn assign_obj_ids(kb: &Knowledge, models: &mut [ExportedModel]) {
     let mut taken = std::collections::BTreeSet::new();
     for m in models.iter_mut() {
         let id =
@@ -85,7 +85,7 @@ fn assign_obj_ids(kb: &Knowledge, models: &mut [ObjectModel]) {
 }
 
 /// Every movable class of K with a shape family and a size range, as a model.
-pub fn project_models(kb: &Knowledge) -> Vec<ObjectModel> {
+pub fn project_models(kb: &Knowledge) -> Vec<ExportedModel> {
     let mut classes: Vec<String> = kb.k.classes().map(str::to_string).collect();
     classes.sort();
     let mut out = Vec::new();
@@ -135,7 +135,7 @@ pub fn project_models(kb: &Knowledge) -> Vec<ObjectModel> {
             .and_then(|c| kb.triple(&c, "rgb"))
             .map(|(v, _)| v);
         let info = model_info(&shape.mesh);
-        out.push(ObjectModel {
+        out.push(ExportedModel {
             obj_id: 0,
             label: kb.label(&class),
             class_iri: class,
@@ -310,7 +310,10 @@ fn info_json(info: &ModelInfo) -> serde_json::Value {
 /// Writes `models` into `dir` as a BOP models folder: `obj_NNNNNN.ply` (mm),
 /// `models_info.json`, `models_classes.json`. Each file is written whole (temporary
 /// file, then rename). Returns the paths written.
-pub fn export_models(models: &[ObjectModel], dir: &Path) -> Result<Vec<PathBuf>, PerceptionError> {
+pub fn export_models(
+    models: &[ExportedModel],
+    dir: &Path,
+) -> Result<Vec<PathBuf>, PerceptionError> {
     let mut written = Vec::new();
     let mut info = serde_json::Map::new();
     let mut classes = serde_json::Map::new();

@@ -1,151 +1,172 @@
-//! Where BOP data meets the renderer: the one place its conventions are converted.
-//!
-//! BOP: millimetres, a world with z up (REP 103) for the camera's known pose, OpenCV
-//! intrinsics with pixel (u, v)'s centre at (u, v), x_camera = R x_model + t.
-//! The renderer: metres, glTF's world (+Y up), the same OpenCV camera axes, pixel centres
-//! at half-integers. So: the world turns by -90 degrees about x (z up to y up), lengths
-//! scale by 1/1000, and the principal point moves by half a pixel.
+//! One RGB-D (or RGB-only) image with its known camera: loading it from BOP files, the
+//! half-size copy the coarse passes use, and the pinhole geometry (rays, projection,
+//! points on a plane) every stage reads it through.
 
 use super::PerceptionError;
 use super::bop::BopCamera;
-use super::metrics::RigidPose;
-use crate::scene::{Camera, Intrinsics, Mesh, Projection};
-use glam::{Affine3A, DMat3, DVec3, Mat3, Vec3};
+use super::bop_frames::camera_of;
+use super::metrics::PinholeK;
+use crate::scene::Camera;
+use glam::{Affine3A, Vec2, Vec3};
+use std::path::Path;
 
-/// The renderer's world from BOP's z-up world (both in metres).
-pub fn world_from_bop_world() -> Affine3A {
-    Affine3A::from_rotation_x(-std::f32::consts::FRAC_PI_2)
+/// One RGB-D (or RGB-only) image with its known camera.
+#[derive(Clone, Debug)]
+pub struct Observation {
+    /// Width, pixels.
+    pub width: usize,
+    /// Height, pixels.
+    pub height: usize,
+    /// BOP intrinsics (pixel centres at integers).
+    pub k: PinholeK,
+    /// The renderer's camera (its pose in the renderer's world).
+    pub camera: Camera,
+    /// sRGB colour in [0, 1], row-major from the top-left pixel.
+    pub rgb: Vec<Vec3>,
+    /// Camera z in metres (0: no return), or None without a depth image.
+    pub depth: Option<Vec<f32>>,
 }
 
-fn affine_m(p: &RigidPose) -> Affine3A {
-    let r = p.r.as_mat3();
-    Affine3A::from_mat3_translation(r, (p.t * 1e-3).as_vec3())
-}
-
-/// The renderer's camera for a BOP image of `width` x `height` pixels (its pose from
-/// `cam_R_w2c`, `cam_t_w2c`, which perception needs: it is where gravity points).
-pub fn camera_of(cam: &BopCamera, width: u32, height: u32) -> Result<Camera, PerceptionError> {
-    let camera_from_world = cam.camera_from_world.ok_or(PerceptionError::Input("the camera has no pose (cam_R_w2c, cam_t_w2c in scene_camera.json): perception needs it to know where up is".into(),))?;
-    let world_from_camera = world_from_bop_world() * affine_m(&camera_from_world).inverse();
-    Ok(Camera {
-        name: "bop".into(),
-        world_from_camera,
-        projection: Projection::OpenCv {
-            intrinsics: Intrinsics {
-                fx: cam.k.fx as f32,
-                fy: cam.k.fy as f32,
-                cx: cam.k.cx as f32 + 0.5,
-                cy: cam.k.cy as f32 + 0.5,
-            },
-            width,
-            height,
-        },
-    })
-}
-
-/// The renderer's `world_from_object` of a model in BOP pose `camera_from_model` (mm)
-/// seen by `camera` (from [`camera_of`]).
-pub fn world_from_model(camera: &Camera, camera_from_model: &RigidPose) -> Affine3A {
-    camera.world_from_camera * affine_m(camera_from_model)
-}
-
-/// The BOP pose (mm) of an object at `world_from_object` seen by `camera`.
-pub fn bop_pose(camera: &Camera, world_from_object: Affine3A) -> RigidPose {
-    let c = camera.world_from_camera.inverse() * world_from_object;
-    let m = Mat3::from(c.matrix3);
-    RigidPose {
-        r: DMat3::from_cols(
-            m.x_axis.as_dvec3(),
-            m.y_axis.as_dvec3(),
-            m.z_axis.as_dvec3(),
-        ),
-        t: Vec3::from(c.translation).as_dvec3() * 1000.0,
+impl Observation {
+    /// Reads an RGB PNG, an optional 16-bit depth PNG and the image's BOP camera.
+    pub fn load(
+        rgb: &Path,
+        depth: Option<&Path>,
+        cam: &BopCamera,
+    ) -> Result<Observation, PerceptionError> {
+        let img = image::open(rgb).map_err(|e| {
+            PerceptionError::Image(format!("cannot read the RGB image {}: {e}", rgb.display()))
+        })?;
+        if !img.color().has_color() {
+            return Err(PerceptionError::Image(format!(
+                "{}: the RGB image is {:?}, greyscale{}; give the colour image (8- or 16-bit RGB or RGBA PNG)",
+                rgb.display(),
+                img.color(),
+                if img.color() == image::ColorType::L16 {
+                    ": is this the depth image?"
+                } else {
+                    ""
+                }
+            )));
+        }
+        let img = img.to_rgb8();
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        cam.check_image_size(w, h)
+            .map_err(|e| PerceptionError::Input(format!("{}: {e}", rgb.display())))?;
+        let rgb_px = img
+            .pixels()
+            .map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) / 255.0)
+            .collect();
+        let depth = match depth {
+            None => None,
+            Some(p) => {
+                let (dw, dh, mm) = super::dataset::read_depth_mm(p, cam.depth_scale)?;
+                if (dw, dh) != (w, h) {
+                    return Err(PerceptionError::Input(format!(
+                        "the depth image {} is {dw} x {dh}; the RGB image {} is {w} x {h}",
+                        p.display(),
+                        rgb.display()
+                    )));
+                }
+                Some(super::bop_frames::depth_in_metres(&mm))
+            }
+        };
+        Ok(Observation {
+            width: w,
+            height: h,
+            k: cam.k,
+            camera: camera_of(cam, w as u32, h as u32)?,
+            rgb: rgb_px,
+            depth,
+        })
     }
-}
 
-/// A BOP model (vertices in mm) as a renderer mesh in metres.
-pub fn mesh_from_model(points_mm: &[DVec3], triangles: &[[u32; 3]]) -> Mesh {
-    Mesh {
-        positions: points_mm.iter().map(|p| (*p * 1e-3).as_vec3()).collect(),
-        uvs: Vec::new(),
-        triangles: triangles.to_vec(),
-    }
-}
-
-/// A BOP depth image (mm, 0 = no return) as the hypothesis stage's observation
-/// (camera z in metres).
-pub fn depth_in_metres(depth_mm: &[f64]) -> Vec<f32> {
-    depth_mm.iter().map(|&d| (d * 1e-3) as f32).collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::perception::metrics::PinholeK;
-
-    fn camera() -> BopCamera {
-        // A camera 1.4 m up looking down at 40 degrees along world +x (BOP, z up).
-        let down = 40f64.to_radians();
-        let forward = DVec3::new(down.cos(), 0.0, -down.sin());
-        let right = DVec3::new(0.0, -1.0, 0.0);
-        let below = forward.cross(right);
-        let world_from_camera = DMat3::from_cols(right, below, forward);
-        let eye = DVec3::new(-900.0, 0.0, 1400.0);
-        let r = world_from_camera.transpose();
-        BopCamera {
-            k: PinholeK {
-                fx: 280.0,
-                fy: 280.0,
-                cx: 159.5,
-                cy: 119.5,
+    /// The observation at half the resolution: colours averaged over 2 x 2 pixels, the
+    /// depth of their top-left pixel (averaging would invent surfaces between two), the
+    /// intrinsics halved (BOP's pixel centres at integers: c' = (c + 0.5) / 2 - 0.5).
+    pub fn half(&self) -> Observation {
+        let (w, h) = (self.width / 2, self.height / 2);
+        let at = |x: usize, y: usize| y * self.width + x;
+        let rgb = (0..w * h)
+            .map(|i| {
+                let (x, y) = (2 * (i % w), 2 * (i / w));
+                (self.rgb[at(x, y)]
+                    + self.rgb[at(x + 1, y)]
+                    + self.rgb[at(x, y + 1)]
+                    + self.rgb[at(x + 1, y + 1)])
+                    / 4.0
+            })
+            .collect();
+        let depth = self.depth.as_ref().map(|d| {
+            (0..w * h)
+                .map(|i| d[at(2 * (i % w), 2 * (i / w))])
+                .collect()
+        });
+        let k = PinholeK {
+            fx: self.k.fx / 2.0,
+            fy: self.k.fy / 2.0,
+            cx: (self.k.cx + 0.5) / 2.0 - 0.5,
+            cy: (self.k.cy + 0.5) / 2.0 - 0.5,
+        };
+        let camera = Camera {
+            projection: crate::scene::Projection::OpenCv {
+                intrinsics: crate::scene::Intrinsics {
+                    fx: k.fx as f32,
+                    fy: k.fy as f32,
+                    cx: k.cx as f32 + 0.5,
+                    cy: k.cy as f32 + 0.5,
+                },
+                width: w as u32,
+                height: h as u32,
             },
-            depth_scale: 1.0,
-            camera_from_world: Some(RigidPose { r, t: -(r * eye) }),
+            ..self.camera.clone()
+        };
+        Observation {
+            width: w,
+            height: h,
+            k,
+            camera,
+            rgb,
+            depth,
         }
     }
 
-    #[test]
-    fn a_model_point_projects_to_the_same_pixel_both_ways() {
-        let cam = camera();
-        let ours = camera_of(&cam, 320, 240).unwrap();
-        let pose = RigidPose {
-            r: DMat3::from_rotation_y(0.4),
-            t: DVec3::new(30.0, -20.0, 1100.0),
-        };
-        let p = DVec3::new(12.0, 40.0, -5.0);
-        // BOP: pixel centre at integers.
-        let bop_px = cam.k.project(pose.apply(p));
-        let world = world_from_model(&ours, &pose).transform_point3((p * 1e-3).as_vec3());
-        let px = crate::imagination::compiler::project(&ours, world).unwrap();
-        assert!(
-            (px.as_dvec2() - (bop_px + 0.5)).length() < 1e-3,
-            "{px} {bop_px}"
-        );
-        // The round trip gives the pose back.
-        let back = bop_pose(&ours, world_from_model(&ours, &pose));
-        assert!((back.t - pose.t).length() < 1e-3);
-        assert!(
-            (back.r - pose.r)
-                .to_cols_array()
-                .iter()
-                .all(|x| x.abs() < 1e-6)
-        );
-        // BOP's up (+z) is the renderer's +Y.
-        let up = world_from_bop_world().transform_vector3(Vec3::Z);
-        assert!((up - Vec3::Y).length() < 1e-6);
-        // The camera looks down: its forward axis has a negative Y in our world.
-        assert!(ours.world_from_camera.transform_vector3(Vec3::Z).y < -0.6);
+    /// Pixel (u, v)'s ray in the camera frame, scaled to camera z = 1.
+    pub fn ray(&self, u: f32, v: f32) -> Vec3 {
+        Vec3::new(
+            (u - self.k.cx as f32) / self.k.fx as f32,
+            (v - self.k.cy as f32) / self.k.fy as f32,
+            1.0,
+        )
     }
 
-    #[test]
-    fn a_camera_without_a_pose_is_refused() {
-        let mut cam = camera();
-        cam.camera_from_world = None;
-        assert!(
-            camera_of(&cam, 320, 240)
-                .unwrap_err()
-                .to_string()
-                .contains("cam_R_w2c")
-        );
+    /// The world point pixel `i` sees at camera depth `z`.
+    pub fn world_point(&self, i: usize, z: f32) -> Vec3 {
+        let (u, v) = ((i % self.width) as f32, (i / self.width) as f32);
+        self.camera
+            .world_from_camera
+            .transform_point3(self.ray(u, v) * z)
+    }
+
+    /// The pixel (u, v) of world point `p`, if it is in front of the camera.
+    pub fn project(&self, p: Vec3) -> Option<Vec2> {
+        let c = self.camera.world_from_camera.inverse().transform_point3(p);
+        (c.z > 1e-3).then(|| {
+            Vec2::new(
+                self.k.fx as f32 * c.x / c.z + self.k.cx as f32,
+                self.k.fy as f32 * c.y / c.z + self.k.cy as f32,
+            )
+        })
+    }
+
+    /// Camera depth at which pixel `i`'s ray meets the horizontal plane y = `height`.
+    pub fn plane_depth(&self, i: usize, height: f32) -> Option<f32> {
+        let (u, v) = ((i % self.width) as f32, (i / self.width) as f32);
+        let wfc: Affine3A = self.camera.world_from_camera;
+        let dir = wfc.transform_vector3(self.ray(u, v));
+        let eye = Vec3::from(wfc.translation);
+        (dir.y.abs() > 1e-6)
+            .then(|| (height - eye.y) / dir.y)
+            .filter(|&z| z > 0.0)
     }
 }

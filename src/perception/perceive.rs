@@ -5,10 +5,11 @@
 use super::PerceptionError;
 use super::attention::Attended;
 use super::bop::{BopCamera, Estimate, read_json};
+use super::bop_frames::{bop_pose, mesh_from_model};
 use super::evaluate::{EvalModel, Recalls, average_recall};
-use super::evidence::{Observation, figure_ground_on_gpu};
+use super::evidence::figure_ground_on_gpu;
 use super::fit::{Explanation, FitParams, ObjectModel, Placement, Target, explain_observation};
-use super::observation::{bop_pose, mesh_from_model};
+use super::observation::Observation;
 use crate::context::{Knowledge, SceneGraph, UnderstandingParams, understand_context};
 use crate::ontology::WorldOntology;
 use crate::render::GpuContext;

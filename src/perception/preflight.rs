@@ -7,7 +7,8 @@
 //! cost plus that power fitted to the two is extrapolated to its own size.
 
 use super::PerceptionError;
-use super::evidence::{Observation, figure_ground_on_gpu};
+use super::evidence::figure_ground_on_gpu;
+use super::observation::Observation;
 use crate::budget::{Bounds, Estimate};
 use crate::render::GpuContext;
 use crate::render::geometry::GeometryKernels;

@@ -1,13 +1,11 @@
 //! The RGB-D sensor model: what a Kinect-class depth camera reports for a rendered
-//! scene, and the per-pixel likelihood that reads real data through the same model.
+//! scene; the one source of its noise model ([`DepthSensor::sigma`]), which the
+//! per-pixel likelihood ([`super::likelihood`]) reads real data through.
 //!
 //! Forward (synthetic observations): depth noise growing with distance (sigma = 0.003 +
 //! 0.0014 z^2 m), no return at grazing incidence and, with some probability, along depth
 //! discontinuities; on transparent surfaces either no return or the depth of what lies
-//! behind the glass. Inverse (scoring): per pixel a mixture of a valid return near the
-//! predicted depth, an occluder in front, an outlier anywhere in range and no return, as
-//! DBOT's and b3d's pixel models do, so a hole where imagined glass stands is evidence
-//! for the glass, not against it.
+//! behind the glass.
 
 use super::PerceptionError;
 use rand_chacha::ChaCha8Rng;
@@ -71,6 +69,12 @@ impl DepthSensor {
         self.sigma0 + self.sigma2 * z * z
     }
 
+    /// [`DepthSensor::sigma`] in single precision, as the GPU kernels and the
+    /// figure-ground split compute it.
+    pub fn sigma_f32(&self, z: f32) -> f32 {
+        self.sigma0 as f32 + self.sigma2 as f32 * z * z
+    }
+
     /// A synthetic depth image (metres, 0 = no return) of `input`, seeded.
     pub fn observe(&self, input: &SensorInput, seed: u64) -> Vec<f32> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -78,7 +82,11 @@ impl DepthSensor {
         for (i, pixel) in out.iter_mut().enumerate() {
             // Every pixel draws the same numbers, whatever happens to it: an image's noise
             // does not depend on the order of tests below.
-            let (u_glass, u_edge, g) = (unit(&mut rng), unit(&mut rng), gaussian(&mut rng));
+            let (u_glass, u_edge, g) = (
+                crate::random::unit_f64(&mut rng),
+                crate::random::unit_f64(&mut rng),
+                gaussian(&mut rng),
+            );
             let mut z = input.depth[i] as f64;
             if input.transparent[i] {
                 if u_glass < self.glass_dropout {
@@ -174,93 +182,10 @@ pub fn observe_exr(
     Ok(crate::io::write_new(output, &bytes, policy)?)
 }
 
-/// Weights of the per-pixel mixture.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PixelModel {
-    /// The sensor.
-    pub sensor: DepthSensor,
-    /// Probability of an occluder in front of the predicted surface.
-    pub occluded: f64,
-    /// Probability of an outlier anywhere in range.
-    pub outlier: f64,
-    /// Probability of no return on an opaque surface (besides grazing angles).
-    pub opaque_dropout: f64,
-}
-
-impl Default for PixelModel {
-    fn default() -> Self {
-        PixelModel {
-            sensor: DepthSensor::default(),
-            occluded: 0.1,
-            outlier: 0.01,
-            opaque_dropout: 0.05,
-        }
-    }
-}
-
-/// What a hypothesis predicts at a pixel.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PixelPrediction {
-    /// Depth of the first surface (0: nothing there).
-    pub depth: f64,
-    /// Whether that surface is transparent.
-    pub transparent: bool,
-    /// Depth of the first opaque surface behind it (for transparent surfaces).
-    pub depth_behind: f64,
-}
-
-impl PixelModel {
-    /// Probability of no return where `p` is predicted.
-    fn dropout(&self, p: &PixelPrediction) -> f64 {
-        if p.depth <= 0.0 {
-            1.0 - self.outlier
-        } else if p.transparent {
-            self.sensor.glass_dropout
-        } else {
-            self.opaque_dropout
-        }
-    }
-
-    /// log P(observed | prediction) of one pixel; `observed` 0 is no return.
-    pub fn log_likelihood(&self, observed: f64, p: &PixelPrediction) -> f64 {
-        let drop = self.dropout(p);
-        if observed <= 0.0 {
-            return drop.ln();
-        }
-        let (lo, hi) = self.sensor.range;
-        let uniform = 1.0 / (hi - lo);
-        let target = if p.transparent {
-            p.depth_behind
-        } else {
-            p.depth
-        };
-        if target <= 0.0 {
-            return ((1.0 - drop) * uniform).ln();
-        }
-        let s = self.sensor.sigma(target);
-        let inlier = (-0.5 * ((observed - target) / s).powi(2)).exp()
-            / (s * (2.0 * std::f64::consts::PI).sqrt());
-        // An occluder stands anywhere between the sensor and the predicted surface.
-        let occluder = if observed < target - 3.0 * s {
-            1.0 / (target - lo).max(1e-3)
-        } else {
-            0.0
-        };
-        let valid = (1.0 - self.occluded - self.outlier) * inlier
-            + self.occluded * occluder
-            + self.outlier * uniform;
-        ((1.0 - drop) * valid).ln()
-    }
-}
-
-fn unit(rng: &mut ChaCha8Rng) -> f64 {
-    crate::random::unit_f64(rng)
-}
-
 /// A standard normal draw (Box-Muller).
 fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
-    let u1 = unit(rng).max(1e-300);
-    let u2 = unit(rng);
+    let u1 = crate::random::unit_f64(rng).max(1e-300);
+    let u2 = crate::random::unit_f64(rng);
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
@@ -283,6 +208,8 @@ mod tests {
     fn noise_follows_the_range_model_and_the_seed() {
         let s = DepthSensor::default();
         assert!((s.sigma(2.0) - (0.003 + 0.0014 * 4.0)).abs() < 1e-15);
+        assert_eq!(s.sigma_f32(2.0), 0.003f32 + 0.0014f32 * 2.0 * 2.0);
+        assert!((s.sigma_f32(1.7) as f64 - s.sigma(1.7)).abs() < 1e-8);
         let input = flat(2.0, 100);
         let a = s.observe(&input, 3);
         assert_eq!(a, s.observe(&input, 3));
@@ -343,32 +270,5 @@ mod tests {
                 .filter(|(i, _)| i % 40 < 18)
                 .all(|(_, &d)| d > 0.0)
         );
-    }
-
-    #[test]
-    fn a_hole_is_evidence_for_glass_and_a_return_for_an_opaque_surface() {
-        let m = PixelModel::default();
-        let glass = PixelPrediction {
-            depth: 0.8,
-            transparent: true,
-            depth_behind: 1.2,
-        };
-        let opaque = PixelPrediction {
-            depth: 0.8,
-            transparent: false,
-            depth_behind: 0.8,
-        };
-        assert!(m.log_likelihood(0.0, &glass) > m.log_likelihood(0.0, &opaque) + 2.0);
-        assert!(m.log_likelihood(0.8, &opaque) > m.log_likelihood(0.8, &glass) + 2.0);
-        // An occluder in front is more likely than the surface 20 cm behind the prediction.
-        assert!(m.log_likelihood(0.6, &opaque) > m.log_likelihood(1.0, &opaque));
-        // Normalised over valid returns: the density integrates to 1 - dropout.
-        let n = 20_000;
-        let (lo, hi) = m.sensor.range;
-        let dz = (hi - lo) / n as f64;
-        let mass: f64 = (0..n)
-            .map(|i| m.log_likelihood(lo + (i as f64 + 0.5) * dz, &opaque).exp() * dz)
-            .sum();
-        assert!((mass - (1.0 - m.opaque_dropout)).abs() < 0.01, "{mass}");
     }
 }

@@ -8,8 +8,8 @@
 //! sensor gets through glass).
 
 use super::PerceptionError;
-use super::evidence::Observation;
 use super::metrics::PinholeK;
+use super::observation::Observation;
 use super::sensor::{DepthSensor, SensorInput};
 use crate::render::batch::ParticleScene;
 use crate::render::image_files::linear_to_srgb;

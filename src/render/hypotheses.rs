@@ -1299,9 +1299,9 @@ pub fn perturbed_poses(
     seed: u64,
 ) -> (Vec<Affine3A>, Vec<Affine3A>) {
     use rand_chacha::ChaCha8Rng;
-    use rand_core::{RngCore, SeedableRng};
+    use rand_core::SeedableRng;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut unit = move || (rng.next_u32() >> 8) as f32 / (1u32 << 24) as f32;
+    let mut unit = move || crate::random::unit_f32_of_u32(&mut rng);
     let in_ball = |unit: &mut dyn FnMut() -> f32| loop {
         let v = Vec3::new(unit(), unit(), unit()) * 2.0 - 1.0;
         if v.length_squared() <= 1.0 {

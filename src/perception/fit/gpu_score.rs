@@ -4,7 +4,7 @@
 //! depend on the hypothesis is prepared once per image and explained world
 //! ([`GpuFitPixel`], built by the fit's `PoseScorer`).
 
-use super::PerceptionError;
+use crate::perception::PerceptionError;
 use crate::render::GpuContext;
 use crate::render::bind::read_buffer;
 use crate::render::geometry::{GeometryKernels, bind};

@@ -1,0 +1,203 @@
+//! The second round: each chosen place refined in the world of what was explained
+//! before it, with every model the target's class admits.
+
+use super::FitParams;
+use super::assignment::TargetOptions;
+use super::assignment::overlaps_placed;
+use super::posterior::class_posterior;
+use super::proposals::all_headings;
+use super::refinement::FitOption;
+use super::refinement::fit_model;
+use super::scorer::PoseScorer;
+use crate::perception::PerceptionError;
+use crate::perception::evidence::Evidence;
+use crate::perception::explanation::Fitted;
+use crate::perception::explanation::NotFound;
+use crate::perception::model::ObjectModel;
+use crate::perception::model::Target;
+use crate::perception::observation::Observation;
+use crate::render::GpuContext;
+use crate::render::geometry::GeometryKernels;
+use glam::Affine3A;
+
+/// The second rounds of the targets in `order`, each at the place the assignment
+/// `chosen` gave it among its first-round `options`, in `world` with those found before
+/// it placed: what was found and the hypotheses it cost; what was not goes to `not_found`
+/// with the reason.
+pub(super) fn second_rounds(
+    (gpu, kernels): (&GpuContext, &GeometryKernels),
+    world: &ExplainedWorld,
+    order: &[&Target],
+    (options, chosen): (&[TargetOptions], &[Option<usize>]),
+    models: &[ObjectModel],
+    params: &FitParams,
+    not_found: &mut Vec<NotFound>,
+) -> Result<(Vec<Fitted>, usize), PerceptionError> {
+    let mut placed: Vec<(usize, Affine3A)> = Vec::new();
+    let mut found = Vec::new();
+    let mut total = 0;
+    for (n, t) in order.iter().enumerate() {
+        let Some(pick) = chosen[n] else {
+            let best = options[n]
+                .first()
+                .map(|o| o.1.llr)
+                .unwrap_or(f64::NEG_INFINITY);
+            not_found.push(NotFound {
+                entity: t.entity.clone(),
+                reason: format!(
+                    "no figure where the graph expects the {}: no place left for it explains the data better than the world without it (its best fit alone: log-likelihood ratio {best:.1})",
+                    t.class
+                ),
+            });
+            continue;
+        };
+        let placed_models: Vec<(&ObjectModel, Affine3A)> =
+            placed.iter().map(|&(i, p)| (&models[i], p)).collect();
+        let world = ExplainedWorld {
+            placed: &placed_models,
+            ..*world
+        };
+        let (fitted, hypotheses) =
+            second_round(gpu, kernels, &world, t, options[n][pick], models, params, n)?;
+        total += hypotheses;
+        let Some(fitted) = fitted else {
+            not_found.push(NotFound {
+                entity: t.entity.clone(),
+                reason: format!(
+                    "no figure where the graph expects the {}: seen among what was explained before it, no place for it explains the data better than the world without it (alone it had a log-likelihood ratio of {:.1})",
+                    t.class,
+                    options[n][pick].1.llr
+                ),
+            });
+            continue;
+        };
+        placed.push((fitted.model, fitted.world_from_object));
+        found.push(fitted);
+    }
+    Ok((found, total))
+}
+
+/// What a target of the second round is fitted into.
+#[derive(Clone, Copy)]
+pub(super) struct ExplainedWorld<'a> {
+    pub(super) obs: &'a Observation,
+    pub(super) ev: &'a Evidence,
+    /// The support's height.
+    pub(super) support: f32,
+    /// The entities explained before this one.
+    pub(super) placed: &'a [(&'a ObjectModel, Affine3A)],
+    /// Per image pixel, the attention the evidence is weighed by (empty: 1).
+    pub(super) attention: &'a [f32],
+}
+
+/// The second round of target number `n`: the place the assignment chose for it,
+/// refined in the world of what was explained before it, all headings again (what hides
+/// part of it is known now), for the chosen model and, at the same place, every other
+/// model its class admits (a large or a medium bottle); the best explanation wins, and
+/// none when no model finds a place there that explains the data (what seemed a figure
+/// in the empty world was what the objects explained since show).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn second_round(
+    gpu: &GpuContext,
+    kernels: &GeometryKernels,
+    world: &ExplainedWorld,
+    t: &Target,
+    (chosen, first): (usize, FitOption),
+    models: &[ObjectModel],
+    params: &FitParams,
+    n: usize,
+) -> Result<(Option<Fitted>, usize), PerceptionError> {
+    let again = FitParams {
+        refine_steps: params.refine_steps.min(2),
+        ..*params
+    };
+    let alternatives =
+        std::iter::once(chosen).chain(t.candidates.iter().copied().filter(|&c| c != chosen));
+    let mut fits: Vec<(usize, FitOption)> = Vec::new();
+    let mut hypotheses = 0;
+    for (k, c) in alternatives.enumerate() {
+        let m = &models[c];
+        // The support is rendered only where depth measured it.
+        let mut stage = PoseScorer::new(
+            gpu,
+            kernels,
+            world.obs,
+            world.ev.support_height,
+            world.placed,
+            m,
+        )?;
+        stage.set_attention(world.attention);
+        stage.set_pixel_model(params.pixel_model);
+        let seed = params.seed ^ 0x5eed ^ ((n as u64) << 32) ^ ((k as u64) << 16);
+        let starts = all_headings(m, first.pose);
+        let f = fit_model(
+            &mut stage,
+            world.obs,
+            world.ev,
+            m,
+            t.placement,
+            world.support,
+            world.placed,
+            Some(&starts),
+            &again,
+            seed,
+        )?;
+        hypotheses += f.hypotheses;
+        match f.options.first() {
+            Some(o) => fits.push((c, *o)),
+            // The chosen model found no place in the world explained so far. Where its
+            // first-round place overlaps none of the objects explained since, an
+            // imprecise earlier explanation (RGB only: depth unknown) may be what hides
+            // it, and the first round's evidence stands; where it overlaps one, that
+            // object explains what seemed this one.
+            None if c == chosen && !overlaps_placed(m, &first.pose, t.placement, world.placed) => {
+                fits.push((c, first))
+            }
+            None => {}
+        }
+    }
+    // Stable: the first round's choice wins a tie.
+    fits.sort_by(|a, b| b.1.llr.total_cmp(&a.1.llr));
+    let Some(&(model, o)) = fits.first() else {
+        return Ok((None, hypotheses));
+    };
+    Ok((
+        Some(fitted_from(
+            t,
+            models,
+            &fits,
+            (model, o),
+            first.effort,
+            world.support,
+            hypotheses,
+        )),
+        hypotheses,
+    ))
+}
+
+/// Target `t` explained by `(model, o)`, the best of the second round's `fits`, with
+/// the others as runner-up and class posterior.
+pub(super) fn fitted_from(
+    t: &Target,
+    models: &[ObjectModel],
+    fits: &[(usize, FitOption)],
+    (model, o): (usize, FitOption),
+    first_effort: usize,
+    support: f32,
+    hypotheses: usize,
+) -> Fitted {
+    let llrs: Vec<(usize, f64)> = fits.iter().map(|(c, f)| (*c, f.llr)).collect();
+    Fitted {
+        entity: t.entity.clone(),
+        model,
+        world_from_object: o.pose.pose(&models[model], t.placement, support),
+        llr: o.llr,
+        visible_pixels: o.visible,
+        effort: first_effort + o.effort,
+        spread: o.spread,
+        runner_up: llrs.get(1).copied(),
+        class_posterior: class_posterior(&llrs),
+        model_llrs: llrs,
+        hypotheses,
+    }
+}
