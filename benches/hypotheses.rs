@@ -15,7 +15,8 @@
 use glam::{Affine3A, Vec3};
 use naivphys::imagination::demo_scenes::{kitchen_tabletop, lab_bench};
 use naivphys::render::cpu_trace::CpuLibrary;
-use naivphys::render::hypotheses::{HypothesisRender, perturbed_poses};
+use naivphys::render::hypotheses::HypothesisRender;
+use naivphys::render::hypothesis_bench::perturbed_poses;
 use naivphys::render::hypothesis_bench::{HypothesisBenchParams, run_hypothesis_bench};
 use naivphys::render::mesh_library::MeshLibrary;
 use naivphys::render::{

@@ -16,7 +16,7 @@ use naivphys::perception::evidence::figure_ground;
 use naivphys::perception::fit::{PoseScorer, Scoring};
 use naivphys::perception::observation::Observation;
 use naivphys::perception::perceive::load_object_models;
-use naivphys::render::hypotheses::perturbed_poses;
+use naivphys::render::hypothesis_bench::perturbed_poses;
 use naivphys::render::{GeometryKernels, GpuContext};
 use std::path::PathBuf;
 use std::time::Instant;

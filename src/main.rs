@@ -3,9 +3,7 @@
 use clap::{Parser, Subcommand};
 use glam::Vec3;
 use naivphys::imagination::demo_scenes;
-use naivphys::render::{
-    GpuContext, ParticleScene, RenderSettings, SceneRenderer, Shading, image_files,
-};
+use naivphys::render::{GpuContext, RenderSettings, Shading};
 use naivphys::scene::gltf_load::load_gltf;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -137,8 +135,8 @@ struct FitArgs {
     refine_steps: usize,
     /// The score: full (the sensor's depth mixture and colour figure-ground) or
     /// depth-only (depth agreement alone, the ablation).
-    #[arg(long, default_value = "full", value_parser = ["full", "depth-only"])]
-    scoring: String,
+    #[arg(long, value_enum, default_value_t = ScoringArg::Full)]
+    scoring: ScoringArg,
     /// Weigh every pixel's evidence alike (the ablation of the sensor model's attention:
     /// full on the narrative's attended entities and where two entities' places overlap,
     /// half elsewhere).
@@ -178,16 +176,12 @@ fn parse_max_seconds(s: &str) -> Result<f64, String> {
 
 impl FitArgs {
     fn params(&self, gpu: &GpuContext) -> naivphys::perception::fit::FitParams {
-        use naivphys::perception::fit::{FitParams, Scoring};
+        use naivphys::perception::fit::FitParams;
         FitParams {
             seed: self.seed,
             refine_hypotheses: self.refine_hypotheses,
             refine_steps: self.refine_steps,
-            scoring: if self.scoring == "depth-only" {
-                Scoring::DepthOnly
-            } else {
-                Scoring::Full
-            },
+            scoring: self.scoring.into(),
             attention: !self.no_attention,
             pixel_model: Default::default(),
             bounds: naivphys::budget::Bounds {
@@ -312,8 +306,8 @@ struct HypothesesArgs {
     /// How hypotheses are rendered: raster (the device's rasteriser, into an atlas),
     /// walk (each pixel walks the node's BVH) or splat (each triangle runs the rays of
     /// the pixels it covers); all give the ray tracer's first hits.
-    #[arg(long, default_value = "raster", value_parser = ["raster", "walk", "splat"])]
-    method: String,
+    #[arg(long, value_enum, default_value_t = MethodArg::Raster)]
+    method: MethodArg,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -352,7 +346,7 @@ fn bench_hypotheses_command(a: HypothesesArgs) -> Result<(), Failure> {
             max_translation: a.max_translation,
             max_rotation_deg: a.max_rotation,
             repeats: a.repeats,
-            method: a.method.parse()?,
+            method: a.method.into(),
             max_memory_bytes: a.max_memory_mib.map(|m| m << 20),
         },
     )
@@ -621,24 +615,6 @@ fn parse_rgb(s: &str) -> Result<Vec3, String> {
     Ok(Vec3::from(v))
 }
 
-fn render_file(
-    gpu: &GpuContext,
-    path: &Path,
-    out: &Path,
-    camera: Option<&str>,
-    settings: &RenderSettings,
-) -> Result<(), Failure> {
-    let scene = load_gltf(path)?;
-    let cam = scene
-        .camera(camera)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    let renderer = SceneRenderer::new(gpu, &scene)?;
-    let particle = ParticleScene::from_scene(&scene, cam);
-    let output = renderer.render_batch(gpu, std::slice::from_ref(&particle), settings)?;
-    let images = output.read_all(gpu)?;
-    Ok(image_files::write_scene_images(out, &images[0])?)
-}
-
 fn read_narrative(
     text: &Option<String>,
     file: &Option<PathBuf>,
@@ -779,45 +755,15 @@ fn imagine_command(
 }
 
 fn parse_command(a: ParseArgs) -> Result<(), Failure> {
-    use naivphys::narrative::{Vocabulary, parse_narrative};
     let (name, text) = a.input.read()?;
     let k = a.input.ontology()?;
-    let vocabulary = Vocabulary::from_ontology(&k);
-    // Steps as `understand` reads them (lines `---`), lines counted in the whole text.
-    let mut statements = Vec::new();
-    let mut diagnostics: Vec<_> = naivphys::narrative::states_nothing(&text)
-        .into_iter()
-        .collect();
-    for (t, (line0, step)) in naivphys::context::split_steps(&text)
-        .into_iter()
-        .enumerate()
-    {
-        let (st, mut d) = parse_narrative(&step, &vocabulary);
-        for x in &mut d {
-            x.line += line0;
-        }
-        statements.extend(st.into_iter().map(|s| (t, s)));
-        diagnostics.extend(d);
-    }
+    let vocabulary = naivphys::narrative::Vocabulary::from_ontology(&k);
+    let parsed = naivphys::narrative::parse_steps(&text, &vocabulary);
+    let (statements, diagnostics) = (&parsed.statements, &parsed.diagnostics);
     if a.json {
-        let st: Vec<_> = statements
-            .iter()
-            .map(|(t, s)| {
-                serde_json::json!({"step": t, "text": s.text, "span": [s.span.start, s.span.end],
-                    "subject": {"noun": s.subject.noun, "class": s.subject.class_iri},
-                    "triples": s.triples().iter().map(|(a, b, c)| [a, b, c]).collect::<Vec<_>>()})
-            })
-            .collect();
-        let errors: Vec<_> = diagnostics
-            .iter()
-            .map(|d| serde_json::json!({"line": d.line, "column": d.column, "message": d.message, "expected": d.expected, "suggestions": d.suggestions, "context": d.context}))
-            .collect();
-        say!(
-            "{}",
-            serde_json::to_string_pretty(&serde_json::json!({"statements": st, "errors": errors}))?
-        );
+        say!("{}", serde_json::to_string_pretty(&parsed.to_json())?);
     } else {
-        for (t, s) in &statements {
+        for (t, s) in statements {
             say!(
                 "{}{}",
                 if *t > 0 {
@@ -831,7 +777,7 @@ fn parse_command(a: ParseArgs) -> Result<(), Failure> {
                 say!("  ({a}, {b}, {c})");
             }
         }
-        for d in &diagnostics {
+        for d in diagnostics {
             eprintln!("{name}: {d}");
         }
     }
@@ -949,6 +895,34 @@ fn eval_command(a: EvalArgs) -> Result<(), Failure> {
     Ok(())
 }
 
+fn render_command(a: RenderArgs) -> Result<(), Failure> {
+    let settings = RenderSettings {
+        width: a.width,
+        height: a.height,
+        spp: a.spp,
+        max_bounces: a.max_bounces,
+        shading: a.shading.into(),
+        background: a.background,
+        ..Default::default()
+    };
+    settings.spp_side()?;
+    let gpu = GpuContext::new()?;
+    let policy = naivphys::io::OutputPolicy::out(a.force).input("SCENE", &a.scene);
+    naivphys::io::write_folder::<_, Failure>(&a.out, &policy, |out| {
+        gpu.catching_errors("render the scene", || {
+            Ok(naivphys::render::render_gltf_file(
+                &gpu,
+                &a.scene,
+                out,
+                a.camera.as_deref(),
+                &settings,
+            )?)
+        })
+    })?;
+    say!("wrote {} (adapter: {})", a.out.display(), gpu.describe());
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::Parse(a) => parse_command(a),
@@ -957,27 +931,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         Command::Anticipate(a) => {
             imagine_command(&a.particles, Some((a.horizon, a.action.as_deref())))
         }
-        Command::Render(a) => {
-            let settings = RenderSettings {
-                width: a.width,
-                height: a.height,
-                spp: a.spp,
-                max_bounces: a.max_bounces,
-                shading: a.shading.into(),
-                background: a.background,
-                ..Default::default()
-            };
-            settings.spp_side()?;
-            let gpu = GpuContext::new()?;
-            let policy = naivphys::io::OutputPolicy::out(a.force).input("SCENE", &a.scene);
-            naivphys::io::write_folder::<_, Failure>(&a.out, &policy, |out| {
-                gpu.catching_errors("render the scene", || {
-                    render_file(&gpu, &a.scene, out, a.camera.as_deref(), &settings)
-                })
-            })?;
-            say!("wrote {} (adapter: {})", a.out.display(), gpu.describe());
-            Ok(())
-        }
+        Command::Render(a) => render_command(a),
         Command::Bench {
             command: BenchCommand::Hypotheses(a),
         } => bench_hypotheses_command(a),
@@ -1111,6 +1065,45 @@ impl From<ShadingArg> for Shading {
 }
 
 /// `--ontology`'s help: where K is read from when it is not given.
+/// `--scoring`: which evidence the fit scores.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum ScoringArg {
+    /// The sensor's depth mixture and colour figure-ground.
+    Full,
+    /// Depth agreement alone (the ablation).
+    DepthOnly,
+}
+
+impl From<ScoringArg> for naivphys::perception::fit::Scoring {
+    fn from(s: ScoringArg) -> Self {
+        match s {
+            ScoringArg::Full => Self::Full,
+            ScoringArg::DepthOnly => Self::DepthOnly,
+        }
+    }
+}
+
+/// `--method`: how the hypothesis stage renders.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum MethodArg {
+    /// The device's rasteriser, into an atlas.
+    Raster,
+    /// Each pixel walks the node's BVH.
+    Walk,
+    /// Each triangle runs the rays of the pixels it covers.
+    Splat,
+}
+
+impl From<MethodArg> for naivphys::render::hypotheses::HypothesisRender {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Raster => Self::Raster,
+            MethodArg::Walk => Self::Walk,
+            MethodArg::Splat => Self::Splat,
+        }
+    }
+}
+
 const ONTOLOGY_HELP: &str = "The world ontology K (OWL 2 functional syntax or RDF/XML; its imports are found through a catalog-v001.xml beside it). Default: ontology/naivphys.ofn under the working directory when it exists, else the project's K built into the binary";
 
 /// What a command reports when it fails: any of the library's errors, or a message.

@@ -56,9 +56,28 @@ const RULES: &[(&str, &[&str])] = &[
 /// Modules every module may import: the shared bottom layer.
 const EVERYWHERE: &[&str] = &["random"];
 
-/// The source text a module ships: everything before its first `#[cfg(test)]`.
-fn shipped(text: &str) -> &str {
-    text.split("#[cfg(test)]").next().unwrap_or("")
+/// The source text a module ships: everything before its inline test module, less the
+/// declarations of test modules kept in files of their own (`#[cfg(test)] mod tests;`,
+/// after which a `mod.rs` still has shipped items).
+fn shipped(text: &str) -> String {
+    let mut out = String::new();
+    let mut lines = text.lines().peekable();
+    while let Some(line) = lines.next() {
+        if line.trim() == "#[cfg(test)]" {
+            match lines.peek() {
+                Some(next)
+                    if next.trim_start().starts_with("mod ") && next.trim_end().ends_with(';') =>
+                {
+                    lines.next();
+                    continue;
+                }
+                _ => break,
+            }
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
 }
 
 /// The crate's top-level modules named by `crate::<name>` paths in `text`.
@@ -99,7 +118,7 @@ fn violations(src: &Path) -> Vec<(String, String)> {
         }
         for file in files {
             let text = std::fs::read_to_string(&file).expect("readable source");
-            for used in crate_paths(shipped(&text)) {
+            for used in crate_paths(&shipped(&text)) {
                 let ok = allowed.contains(&used.as_str()) || EVERYWHERE.contains(&used.as_str());
                 if used != *module && !ok {
                     found.push((file.display().to_string(), used));
@@ -135,7 +154,7 @@ fn modules_import_only_the_layers_below_them() {
 #[test]
 fn the_rule_check_sees_an_upward_import() {
     let text = "use crate::physics::particles;\nfn f() { crate::render::x(); }\n#[cfg(test)]\nmod t { use crate::perception; }";
-    let used = crate_paths(shipped(text));
+    let used = crate_paths(&shipped(text));
     assert_eq!(
         used,
         ["physics", "render"]
@@ -191,6 +210,9 @@ fn expand_use(tree: &str) -> Vec<String> {
         .collect()
 }
 
+/// What stands in for the lines of a `pub use` statement not yet ended.
+const REEXPORT_OPEN: &str = "\u{0}";
+
 /// Every path of the crate `text` names, absolute (segments after `crate`), for the
 /// module at `here`: `use` trees and inline `crate::`, `super::` and `self::` paths;
 /// `pub mod` declarations are not imports.
@@ -199,20 +221,42 @@ fn named_paths(text: &str, here: &[String]) -> Vec<Vec<String>> {
     let mut raw: Vec<String> = Vec::new();
     // rustfmt starts every `use` item on its own line; a statement ends at its `;`.
     let mut offset = 0;
+    // A `pub use` is a facade, not a dependency of the module's own code: a path to the
+    // name it re-exports resolves to the file the name comes from ([`file_imports`]).
+    let mut own = String::new();
     for line in text.split_inclusive('\n') {
         let item = line.trim_start();
-        let item = item
-            .strip_prefix("pub(crate) ")
-            .or_else(|| item.strip_prefix("pub(super) "))
-            .or_else(|| item.strip_prefix("pub "))
-            .unwrap_or(item);
+        let reexport = ["pub use ", "pub(crate) use ", "pub(super) use "]
+            .iter()
+            .any(|p| item.starts_with(p));
+        if reexport || own.ends_with(REEXPORT_OPEN) {
+            own.push_str(if line.contains(';') {
+                "\n"
+            } else {
+                REEXPORT_OPEN
+            });
+            offset += line.len();
+            continue;
+        }
+        own.push_str(line);
         if let Some(tree) = item.strip_prefix("use ") {
             let start = offset + (line.len() - tree.len());
             let end = text[start..].find(';').map_or(text.len(), |e| start + e);
-            raw.extend(expand_use(&text[start..end]));
+            // A path that starts with none of the keywords is relative to the module
+            // itself (a `mod.rs` naming its own children, or an outside crate, which
+            // resolves to the module itself and is dropped).
+            raw.extend(expand_use(&text[start..end]).into_iter().map(|p| {
+                let first = p.split("::").next().unwrap_or("");
+                if ["crate", "super", "self"].contains(&first) {
+                    p
+                } else {
+                    format!("self::{p}")
+                }
+            }));
         }
         offset += line.len();
     }
+    let text = own.as_str();
     for start in ["crate::", "super::", "self::"] {
         for (i, _) in text.match_indices(start) {
             if i > 0 && ident(text[..i].chars().last().unwrap_or(' ')) {
@@ -277,7 +321,7 @@ fn file_imports(src: &Path) -> BTreeMap<Vec<String>, BTreeSet<Vec<String>>> {
         .iter()
         .map(|f| {
             let text = std::fs::read_to_string(f).expect("readable source");
-            (module_path(src, f), without_comments(shipped(&text)))
+            (module_path(src, f), without_comments(&shipped(&text)))
         })
         .collect();
     let modules: BTreeSet<Vec<String>> = texts.keys().cloned().collect();
@@ -440,5 +484,18 @@ fn the_circle_check_sees_a_circle_added_to_a_tree() {
         "use super::{Shared, super::m::c};\npub struct B;\n#[cfg(test)]\nuse super::a::A;\n",
     );
     assert_eq!(circles(&file_imports(&dir)), Vec::<Vec<String>>::new());
+    // A `mod.rs` that imports its child by a relative path, while the child imports what
+    // the `mod.rs` defines, is a circle (a test module in a file of its own is no end of
+    // the shipped code).
+    write(
+        "m/mod.rs",
+        "pub mod a;\npub mod b;\npub mod c;\n#[cfg(test)]\nmod tests;\nuse c::Shared;\npub struct Top(Shared);\n",
+    );
+    write("m/b.rs", "pub struct B;\n");
+    write("m/c.rs", "pub struct Shared;\nfn f(_: super::Top) {}\n");
+    assert_eq!(
+        circles(&file_imports(&dir)),
+        vec![vec!["m".to_string(), "m::c".into()]]
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

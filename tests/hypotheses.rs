@@ -7,7 +7,8 @@ mod common;
 use glam::{Affine3A, Vec3};
 use naivphys::imagination::demo_scenes::{kitchen_tabletop, lab_bench};
 use naivphys::render::cpu_trace::CpuLibrary;
-use naivphys::render::hypotheses::{HypothesisRender, motion_error, perturbed_poses};
+use naivphys::render::hypotheses::HypothesisRender;
+use naivphys::render::hypothesis_bench::{motion_error, perturbed_poses};
 use naivphys::render::layout::GpuHypothesisScore;
 use naivphys::render::mesh_library::MeshLibrary;
 use naivphys::render::{

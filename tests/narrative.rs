@@ -411,7 +411,7 @@ fn random_narratives_parse_without_errors() {
     )
     .unwrap();
     let v = naivphys::narrative::Vocabulary::from_ontology(&k);
-    for (_, step) in naivphys::context::split_steps(&random_narrative(1, 500, 5)) {
+    for (_, step) in naivphys::narrative::split_steps(&random_narrative(1, 500, 5)) {
         let (st, d) = naivphys::narrative::parse_narrative(&step, &v);
         assert!(d.is_empty(), "{:?}", d.first());
         assert_eq!(st.len(), 100);

@@ -421,7 +421,7 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
     use naivphys::perception::evidence::figure_ground;
     use naivphys::perception::fit::{PoseScorer, Scoring};
     use naivphys::perception::observation::Observation;
-    use naivphys::render::hypotheses::perturbed_poses;
+    use naivphys::render::hypothesis_bench::perturbed_poses;
     let (d, models, kernels, conditions) = scoring_setup();
     let mut checked = (0, 0, 0);
     for condition in ["transparent", "rgb_only", "occlusion"] {
@@ -533,7 +533,7 @@ fn explained_glass_hides_nothing_from_the_hypotheses() {
     use naivphys::perception::evidence::figure_ground;
     use naivphys::perception::fit::{PoseScorer, Scoring};
     use naivphys::perception::observation::Observation;
-    use naivphys::render::hypotheses::perturbed_poses;
+    use naivphys::render::hypothesis_bench::perturbed_poses;
     let (d, models, kernels, conditions) = scoring_setup();
     let model_of = |id: u32| models.iter().find(|m| m.obj_id == id).unwrap();
     let (mut pairs, mut hidden_before) = (0, 0);

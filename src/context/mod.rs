@@ -152,22 +152,6 @@ pub struct ContextUnderstanding {
     pub steps: Vec<StepUnderstanding>,
 }
 
-/// Splits a narrative file into time steps at lines that hold only `---`; each with the
-/// 0-based line where it starts.
-pub fn split_steps(text: &str) -> Vec<(usize, String)> {
-    let mut out = vec![(0, String::new())];
-    for (i, line) in text.lines().enumerate() {
-        if line.trim() == "---" {
-            out.push((i + 1, String::new()));
-        } else {
-            let cur = &mut out.last_mut().expect("one step").1;
-            cur.push_str(line);
-            cur.push('\n');
-        }
-    }
-    out
-}
-
 impl ContextUnderstanding {
     /// Starts with K and no previous context (C0 = ∅, w0 = 1).
     pub fn new(k: &WorldOntology, params: UnderstandingParams) -> ContextUnderstanding {
@@ -752,12 +736,15 @@ pub fn understand_context(
     k: &WorldOntology,
     params: UnderstandingParams,
 ) -> Result<ContextUnderstanding, Vec<Diagnostic>> {
-    let said: String = split_steps(text).into_iter().map(|(_, s)| s).collect();
+    let said: String = crate::narrative::split_steps(text)
+        .into_iter()
+        .map(|(_, s)| s)
+        .collect();
     if let Some(d) = crate::narrative::states_nothing(&said) {
         return Err(vec![d]);
     }
     let mut cu = ContextUnderstanding::new(k, params);
-    for (line0, step) in split_steps(text) {
+    for (line0, step) in crate::narrative::split_steps(text) {
         if let Err(mut d) = cu.understand_step(&step) {
             for x in &mut d {
                 x.line += line0;

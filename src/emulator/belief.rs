@@ -3,7 +3,7 @@
 //! optional action U(t) and an optional observation Z(t). Each inference task is one
 //! public method named for it; [`Emulator::step`] runs them in the paper's order.
 
-use super::EmulatorError;
+use super::error::EmulatorError;
 use super::learning::{Learning, ProbabilityUpdate};
 use crate::context::{
     ContextUnderstanding, Knowledge, Plausibility, StepUnderstanding, UnderstandingParams,
@@ -160,7 +160,7 @@ impl Emulator {
         let program = program.map(actions::parse_program).transpose()?;
         let kb = Knowledge::new(self.context.ontology());
         let events = particles::run_particles(&mut self.belief, &kb, program.as_ref(), horizon_s);
-        self.anticipations = super::anticipate_observation(&self.belief, &events);
+        self.anticipations = super::imagine::anticipate_observation(&self.belief, &events);
         Ok(&self.anticipations)
     }
 

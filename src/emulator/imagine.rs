@@ -3,7 +3,7 @@
 //! run under the robot's program for a horizon (X(t+1) given U(t)) with the anticipated
 //! events; then the particles, the report and the camera views written as files.
 
-use super::EmulatorError;
+use super::error::EmulatorError;
 use crate::context::{Knowledge, Plausibility, UnderstandingParams, understand_context};
 use crate::imagination::actions::{self, Program};
 use crate::ontology::WorldOntology;

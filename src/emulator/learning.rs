@@ -4,7 +4,7 @@
 //! probabilities counted as [`PRIOR_STRENGTH`] observations. The updated K is the one
 //! the next step understands with, and it can be saved as OWL.
 
-use super::EmulatorError;
+use super::error::EmulatorError;
 use crate::context::knowledge::np;
 use crate::context::{ContextUnderstanding, Knowledge};
 

@@ -6,7 +6,8 @@
 //! misses; the candidates' prior is uniform. What was observed comes from two
 //! observation explanations, before and after ([`changes_between`]), or is named.
 
-use super::{Emulator, EmulatorError};
+use super::belief::Emulator;
+use super::error::EmulatorError;
 use crate::imagination::actions;
 use crate::perception::fit::{Explanation, ObjectModel};
 use crate::physics::events::{EventKind, PhysicalEvent};

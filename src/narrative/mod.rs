@@ -4,10 +4,12 @@
 pub mod generate;
 pub mod lexer;
 pub mod parser;
+pub mod steps;
 pub mod syntax;
 pub mod vocabulary;
 
 pub use parser::parse_narrative;
+pub use steps::{ParsedSteps, parse_steps, split_steps};
 pub use syntax::{Attribute, Diagnostic, NounPhrase, Predicate, Statement};
 pub use vocabulary::{Vocabulary, WordClass};
 

@@ -24,4 +24,7 @@ pub enum RenderError {
     /// A file or folder could not be written or read.
     #[error(transparent)]
     File(#[from] FileError),
+    /// A glTF file could not be read.
+    #[error(transparent)]
+    Gltf(#[from] crate::scene::GltfError),
 }

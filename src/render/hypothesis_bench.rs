@@ -7,7 +7,7 @@ use super::RenderError;
 use super::batch::ParticleScene;
 use super::geometry::{GeometryBatch, GeometryKernels, Roi};
 use super::gpu::GpuContext;
-use super::hypotheses::{HypothesisRender, HypothesisStage, motion_error, perturbed_poses};
+use super::hypotheses::{HypothesisRender, HypothesisStage};
 use super::layout::GpuHypothesisScore;
 use super::mesh_library::MeshLibrary;
 use crate::scene::Scene;
@@ -509,4 +509,60 @@ impl HypothesisBenchReport {
         }
         s
     }
+}
+
+/// K poses around `base` (M poses of rigidly moving instances): hypothesis 0 is `base`
+/// itself, every other one the same rigid motion of all M about `centre` (world), a
+/// rotation of at most `max_rotation` radians about a uniform random axis and a
+/// translation uniform in the ball of radius `max_translation` metres. Seeded: the same
+/// seed gives the same poses. Returns K x M poses, hypothesis-major, and the motions.
+pub fn perturbed_poses(
+    base: &[Affine3A],
+    centre: Vec3,
+    k: usize,
+    max_translation: f32,
+    max_rotation: f32,
+    seed: u64,
+) -> (Vec<Affine3A>, Vec<Affine3A>) {
+    use rand_chacha::ChaCha8Rng;
+    use rand_core::SeedableRng;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut unit = move || crate::random::unit_f32_of_u32(&mut rng);
+    let in_ball = |unit: &mut dyn FnMut() -> f32| loop {
+        let v = Vec3::new(unit(), unit(), unit()) * 2.0 - 1.0;
+        if v.length_squared() <= 1.0 {
+            return v;
+        }
+    };
+    let mut poses = Vec::with_capacity(k * base.len());
+    let mut motions = Vec::with_capacity(k);
+    for h in 0..k {
+        let motion = if h == 0 {
+            Affine3A::IDENTITY
+        } else {
+            let axis = loop {
+                let v = in_ball(&mut unit);
+                if v.length_squared() > 1e-4 {
+                    break v.normalize();
+                }
+            };
+            let angle = unit() * max_rotation;
+            let t = in_ball(&mut unit) * max_translation;
+            Affine3A::from_translation(centre + t)
+                * Affine3A::from_axis_angle(axis, angle)
+                * Affine3A::from_translation(-centre)
+        };
+        poses.extend(base.iter().map(|b| motion * *b));
+        motions.push(motion);
+    }
+    (poses, motions)
+}
+
+/// (rotation error in degrees, translation error of `centre` in metres) of the rigid
+/// motion `motion` (a pose hypothesis relative to the true pose).
+pub fn motion_error(motion: Affine3A, centre: Vec3) -> (f32, f32) {
+    let q = glam::Quat::from_mat3a(&motion.matrix3);
+    let angle = 2.0 * q.w.abs().min(1.0).acos();
+    let moved = motion.transform_point3(centre);
+    (angle.to_degrees(), (moved - centre).length())
 }

@@ -86,3 +86,23 @@ impl SceneRenderer {
             .render(gpu, &self.library, &self.mesh_bounds, scenes, settings)
     }
 }
+
+/// Renders the glTF file at `path` through its camera `camera` (its first when None)
+/// with `settings`, and writes the images as EXR files into `out` (`naivphys render`).
+pub fn render_gltf_file(
+    gpu: &GpuContext,
+    path: &std::path::Path,
+    out: &std::path::Path,
+    camera: Option<&str>,
+    settings: &RenderSettings,
+) -> Result<(), RenderError> {
+    let scene = crate::scene::gltf_load::load_gltf(path)?;
+    let cam = scene
+        .camera(camera)
+        .map_err(|e| RenderError::Input(format!("{}: {e}", path.display())))?;
+    let renderer = SceneRenderer::new(gpu, &scene)?;
+    let particle = ParticleScene::from_scene(&scene, cam);
+    let output = renderer.render_batch(gpu, std::slice::from_ref(&particle), settings)?;
+    let images = output.read_all(gpu)?;
+    image_files::write_scene_images(out, &images[0])
+}

@@ -2,7 +2,7 @@
 //! applied, placement cycles broken, a fluid's vessel forked; the plausibility of a
 //! placement (`placement_violation`, `unusual_containment`).
 
-use super::*;
+use super::lookup::relation;
 use crate::context::graph::*;
 use crate::context::hashing::Shared;
 use crate::context::knowledge::{Alternative, Knowledge, axiom_text, np, short};

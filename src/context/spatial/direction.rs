@@ -1,7 +1,8 @@
 //! ResolveSpatialDirection: left / right / in front / behind, relative to the observer.
 
+use super::containment::{checked_claim, take_resolved_claims};
+use super::lookup::relation;
 use super::proximity::unordered;
-use super::*;
 use crate::context::graph::*;
 use crate::context::knowledge::np;
 use crate::context::passes::{PassContext, Step, drive};

@@ -2,7 +2,8 @@
 //! from events, vessels for fluids, ingredients where their aggregate is, rooms, and
 //! supports for what does not stand on the floor.
 
-use super::*;
+use super::containment::*;
+use super::lookup::relation;
 use crate::context::graph::*;
 use crate::context::graph_index::GraphIndex;
 use crate::context::hashing::FastHash;

@@ -5,54 +5,21 @@
 mod containment;
 mod direction;
 mod gaps;
+mod lookup;
 mod proximity;
 
 pub use containment::{
     UNUSUAL_WEIGHT, placement_violation, unusual_containment, vessel_alternatives,
 };
 pub use direction::resolve_spatial_direction;
+pub use lookup::{held_by, room_of};
 pub use proximity::{distance_of_degree, draw_proximity_degrees, resolve_spatial_proximity};
 
-use super::graph::*;
+use super::graph::SceneGraph;
 use super::graph_index::GraphIndex;
-use super::knowledge::{Knowledge, np};
 use super::passes::{PassContext, Step, drive};
 use containment::*;
 use gaps::*;
-
-fn relation(
-    subject: &str,
-    predicate: Predicate,
-    object: &str,
-    statement: Option<StatementRef>,
-    why: String,
-) -> Relation {
-    Relation {
-        subject: subject.into(),
-        predicate,
-        object: object.into(),
-        degree: Some(1.0),
-        inferred: statement.is_none(),
-        frame: None,
-        statement,
-        why,
-    }
-}
-
-/// The room entity an entity is in, through its containers and supports.
-pub fn room_of(kb: &Knowledge, g: &SceneGraph, id: &str) -> Option<String> {
-    GraphIndex::new(kb, g).room_of(id).map(str::to_string)
-}
-
-/// The agent that holds entity `id` in its gripper (the agent of a Holding event whose
-/// object it is): a held object needs no support.
-pub fn held_by<'g>(kb: &Knowledge, g: &'g SceneGraph, id: &str) -> Option<&'g str> {
-    g.events
-        .iter()
-        .filter(|e| kb.is_a(&e.class_iri, &np("Holding")))
-        .filter(|e| e.participants.get("object").map(String::as_str) == Some(id))
-        .find_map(|e| e.participants.get("agent").map(String::as_str))
-}
 
 /// ResolveSpatialContainment (line 17): stated `in` / `on` checked against K and
 /// applied (a later step's placement replaces an earlier one: implicit negation); a

@@ -1,6 +1,7 @@
 //! ResolveSpatialProximity: near / far, with a fuzzy degree drawn p times.
 
-use super::*;
+use super::containment::{checked_claim, take_resolved_claims};
+use super::lookup::relation;
 use crate::context::graph::*;
 use crate::context::knowledge::{Knowledge, np};
 use crate::context::passes::{PassContext, Step, drive, fork_draws};

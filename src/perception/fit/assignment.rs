@@ -2,8 +2,8 @@
 //! log-likelihood ratio highest, no two resting objects standing in each other (the one
 //! clash rule, `too_close`, shared with the refinement).
 
-use super::MIN_LLR;
-use super::refinement::FitOption;
+use super::params::MIN_LLR;
+use super::search_pose::FitOption;
 use super::search_pose::SearchPose;
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Placement;

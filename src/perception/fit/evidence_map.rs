@@ -1,7 +1,7 @@
 //! The per-pixel evidence of an explanation, as the fit scored it (the report's
 //! `evidence.png`).
 
-use super::FitParams;
+use super::params::FitParams;
 use super::scorer::PoseScorer;
 use crate::perception::PerceptionError;
 use crate::perception::evidence::Evidence;

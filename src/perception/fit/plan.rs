@@ -1,10 +1,10 @@
 //! The fit planned before it runs: how many scorers and hypotheses it will score, and
 //! its time and memory estimates against the user's bounds ([`crate::budget`]).
 
-use super::FitParams;
+use super::order::explanation_order;
+use super::params::FitParams;
 use super::proposals::start_hypotheses;
 use super::refinement::DISTINCT_PLACES;
-use super::rounds::explanation_order;
 use super::scorer::PoseScorer;
 use crate::budget::Estimate;
 use crate::budget::LinearCost;

@@ -2,12 +2,12 @@
 //! step, one batched score per step; the spread of the near-best moves says how well the
 //! data pins the pose down.
 
-use super::FitParams;
-use super::MIN_PIXELS;
 use super::assignment::overlaps_placed;
+use super::params::FitParams;
+use super::params::MIN_PIXELS;
 use super::proposals::start_hypotheses;
 use super::scorer::PoseScorer;
-use super::search_pose::SearchPose;
+use super::search_pose::{FitOption, SearchPose};
 use crate::perception::PerceptionError;
 use crate::perception::evidence::Evidence;
 use crate::perception::model::ObjectModel;
@@ -18,18 +18,6 @@ use glam::Affine3A;
 use glam::Vec3;
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
-
-/// One local optimum of a model's fit.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct FitOption {
-    pub(super) pose: SearchPose,
-    pub(super) llr: f64,
-    pub(super) visible: usize,
-    /// Refinement steps that improved it by more than one log unit.
-    pub(super) effort: usize,
-    /// Spread of the near-best moves of its last step: position (m), yaw (degrees).
-    pub(super) spread: (f32, f32),
-}
 
 /// A model's fit in one explained world: its options and the hypotheses it cost.
 pub(super) struct ModelFit {

@@ -1,9 +1,10 @@
 //! The first round and the whole fit ([`explain_observation`]): every target fitted
 //! alone, the support's height found without depth, the attention of the second round.
 
-use super::FitParams;
 use super::assignment::TargetOptions;
 use super::assignment::best_assignment;
+use super::order::explanation_order;
+use super::params::FitParams;
 use super::plan::check_fit_memory;
 use super::plan::coarse_support_heights;
 use super::plan::fit_estimate;
@@ -29,31 +30,6 @@ use crate::perception::observation::Observation;
 use crate::render::GpuContext;
 use crate::render::geometry::GeometryKernels;
 use glam::Affine3A;
-
-/// The order targets are explained in (each refined in the world of those before it):
-/// held first (the gripper's pose is known), then what the narrative states before what
-/// the imagination adds (an imagined vessel explains what the stated entities leave),
-/// each largest first; an imagined entity's candidates range from a vial to a tray, so
-/// its size is that of its smallest. Targets with no model are left out.
-pub fn explanation_order<'t>(targets: &'t [Target], models: &[ObjectModel]) -> Vec<&'t Target> {
-    let mut order: Vec<&Target> = targets
-        .iter()
-        .filter(|t| !t.candidates.is_empty())
-        .collect();
-    let size = |t: &Target| {
-        let held = (t.placement == Placement::Held) as u8;
-        let stated = t.stands_for.is_none() as u8;
-        let volume = t
-            .candidates
-            .iter()
-            .map(|&c| (models[c].radius * models[c].height * 1e6) as u64)
-            .min()
-            .unwrap_or(0);
-        (held, stated, volume)
-    };
-    order.sort_by_key(|t| std::cmp::Reverse(size(t)));
-    order
-}
 
 /// Explains the observation `obs` (with its figure-ground `ev`) by the entities
 /// `targets`, each one of its candidate `models`: every target is first fitted alone

@@ -3,9 +3,9 @@
 //! prepared once, every batch of poses rendered and scored on the GPU, and the same
 //! score pixel by pixel on the CPU as its reference.
 
-use super::Scoring;
 use super::gpu_score::FitScoreInputs;
 use super::gpu_score::render_and_score;
+use super::params::Scoring;
 use crate::imagination::shapes::cuboid;
 use crate::perception::PerceptionError;
 use crate::perception::evidence::Evidence;

@@ -1,5 +1,5 @@
-//! A pose hypothesis in the search's own coordinates (position and heading) and the
-//! pose it stands for.
+//! A pose hypothesis in the search's own coordinates (position and heading), the pose
+//! it stands for, and a search's result at one local optimum (`FitOption`).
 
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Placement;
@@ -24,4 +24,16 @@ impl SearchPose {
             }
         }
     }
+}
+
+/// One local optimum of a model's fit.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct FitOption {
+    pub(super) pose: SearchPose,
+    pub(super) llr: f64,
+    pub(super) visible: usize,
+    /// Refinement steps that improved it by more than one log unit.
+    pub(super) effort: usize,
+    /// Spread of the near-best moves of its last step: position (m), yaw (degrees).
+    pub(super) spread: (f32, f32),
 }

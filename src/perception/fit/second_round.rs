@@ -1,14 +1,14 @@
 //! The second round: each chosen place refined in the world of what was explained
 //! before it, with every model the target's class admits.
 
-use super::FitParams;
 use super::assignment::TargetOptions;
 use super::assignment::overlaps_placed;
+use super::params::FitParams;
 use super::posterior::class_posterior;
 use super::proposals::all_headings;
-use super::refinement::FitOption;
 use super::refinement::fit_model;
 use super::scorer::PoseScorer;
+use super::search_pose::FitOption;
 use crate::perception::PerceptionError;
 use crate::perception::evidence::Evidence;
 use crate::perception::explanation::Fitted;

@@ -2,7 +2,7 @@
 
 use super::assignment::best_assignment;
 use super::proposals::candidate_positions;
-use super::refinement::FitOption;
+use super::search_pose::FitOption;
 use super::search_pose::SearchPose;
 use super::{POSTERIOR_TEMPERATURE, class_posterior, explanation_order, figure_parts};
 use crate::imagination::shapes::cuboid;
