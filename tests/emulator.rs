@@ -370,3 +370,87 @@ fn learning_from_an_explanation_counts_the_class_seen_for_the_fluids_vessel() {
     assert_eq!(notes.len(), 1, "{notes:?}");
     assert!(notes[0].contains("nothing to learn"), "{notes:?}");
 }
+
+#[test]
+fn the_ground_truth_harness_aims_the_camera_and_compares_what_was_found() {
+    use naivphys::emulator::ground_truth::{
+        NEAREST_TRUTH_M, OBSERVATION_DISTANCE_M, found_records, observation_camera, real_world,
+    };
+    use naivphys::imagination::compiler::Motion;
+    use naivphys::perception::fit::ObjectModel;
+    let k = k();
+    let mut e = Emulator::new(&k, config());
+    e.step(StepInput {
+        narrative: Some("The spoon is in the red plastic bowl. The bowl is on the table."),
+        ..Default::default()
+    })
+    .unwrap();
+    let real = real_world(&e, Some("Spoon"), 7).unwrap();
+    let bodies = &real.world.scene.bodies;
+    let centre = |b: &naivphys::imagination::compiler::Body| {
+        let (lo, hi) = b.mesh.bounds();
+        b.world_from_object.transform_point3((lo + hi) * 0.5)
+    };
+    let movable: Vec<_> = bodies
+        .iter()
+        .filter(|b| !matches!(b.motion, Motion::Fixed))
+        .collect();
+    assert!(movable.len() >= 2, "the spoon and the bowl");
+    let target = movable.iter().map(|b| centre(b)).sum::<glam::Vec3>() / movable.len() as f32;
+    // The camera is no farther than the distance from the objects' centre and looks at it
+    // along its +z (OpenCV axes).
+    let camera = observation_camera(&real.world.scene.to_scene(), bodies).unwrap();
+    let eye = glam::Vec3::from(camera.world_from_camera.translation);
+    let d = eye.distance(target);
+    assert!(d <= OBSERVATION_DISTANCE_M + 1e-4, "{d} m");
+    let ahead = camera
+        .world_from_camera
+        .transform_point3(glam::Vec3::new(0.0, 0.0, d));
+    assert!(ahead.distance(target) < 1e-3, "{ahead} against {target}");
+    // A fit of the spoon's own mesh at its true pose is 0 cm off; 5 cm away, 5 cm; an
+    // entity the real world lacks matches the nearest movable body within reach only.
+    let spoon = bodies
+        .iter()
+        .find(|b| b.class_iri.ends_with("Spoon"))
+        .expect("a spoon");
+    let model = ObjectModel::new(
+        1,
+        "spoon",
+        &spoon.class_iri,
+        false,
+        spoon.mesh.clone(),
+        false,
+    );
+    let models = vec![model];
+    let kb = naivphys::context::Knowledge::new(&k);
+    let at = |entity: &str, dx: f32| {
+        let mut f = fitted(entity, 0, glam::Vec3::ZERO);
+        f.world_from_object = glam::Affine3A::from_translation(glam::Vec3::new(dx, 0.0, 0.0))
+            * spoon.world_from_object;
+        f
+    };
+    let records = found_records(
+        &seen(vec![at(&spoon.id, 0.0), at("imagined_1", 0.05)]),
+        &models,
+        bodies,
+        &kb,
+    );
+    assert!(records[0].position_error_cm.unwrap() < 1e-3);
+    assert_eq!(records[0].truth_class.as_deref(), Some("spoon"));
+    // The imagined one is 5 cm from the spoon, which is found already: no match unless
+    // another movable body lies within reach.
+    let others_near = movable
+        .iter()
+        .filter(|b| b.id != spoon.id && !matches!(b.motion, Motion::Attached { .. }))
+        .any(|b| {
+            let p = glam::Affine3A::from_translation(glam::Vec3::new(0.05, 0.0, 0.0))
+                .transform_point3(centre(spoon));
+            p.distance(centre(b)) < NEAREST_TRUTH_M
+        });
+    assert_eq!(records[1].position_error_cm.is_some(), others_near);
+    let alone = found_records(&seen(vec![at("imagined_1", 0.05)]), &models, bodies, &kb);
+    let err = alone[0]
+        .position_error_cm
+        .expect("the spoon is within reach");
+    assert!((err - 5.0).abs() < 1e-3, "{err} cm");
+}

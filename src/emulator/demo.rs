@@ -12,21 +12,23 @@
 //! step's graphs with a seed of its own (the "real" world, whose truth the run knows),
 //! through the sensor model; the camera is the robot's, aimed at the narrative's objects.
 
+use super::ground_truth::{
+    FoundRecord, found_records, glass_pixels, observation_camera, real_world,
+};
 use super::learning::ProbabilityUpdate;
 use super::state::{ObservedChange, StateExplanation, changes_between};
 use super::{Emulator, EmulatorConfig, EmulatorError, ObservationInput};
 use crate::context::{
     Knowledge, Plausibility, SceneGraph, StepUnderstanding, UnderstandingParams, understand_context,
 };
-use crate::imagination::compiler::{Body, Motion};
-use crate::imagination::demo_scenes::look_at;
+use crate::imagination::compiler::Motion;
 use crate::ontology::WorldOntology;
 use crate::perception::emulations::EmulationWeight;
 use crate::perception::fit::{Explanation, FitParams, NotFound, ObjectModel};
 use crate::perception::models::{project_models, searchable_models};
 use crate::perception::observation::Observation;
 use crate::perception::sensor::DepthSensor;
-use crate::perception::synthetic::{SyntheticObservation, is_transparent, observe_scene};
+use crate::perception::synthetic::{is_transparent, observe_scene};
 use crate::physics::events::Anticipation;
 use crate::physics::particles::{self, Particle};
 use crate::render::geometry::GeometryKernels;
@@ -38,6 +40,8 @@ use glam::Vec3;
 use std::path::Path;
 use std::time::Instant;
 
+/// Seed offset of the "real" world of a synthetic observation.
+const TRUTH_SEED: u64 = 1000;
 /// The breakfast's narrative (the words).
 pub const BREAKFAST: &str = "The spoon is in the red plastic bowl. The machine looks at the bowl.";
 /// The breakfast's second step: the milk's vessel is left open (K: bottle, carton, cup).
@@ -59,13 +63,6 @@ pub const STATE_CANDIDATES: [&str; 3] = [
 pub const WHAT_HAPPENED: &str = "tilt bowl_1 120 for 1 s; wait 1";
 /// The lab's narrative (the words).
 pub const LABORATORY: &str = "A robot is in the laboratory and this robot observes the table. A yellow fluid is right to the large rinse fluid bottle.";
-/// Metres from the observation camera to the centre of the objects it is aimed at.
-pub const OBSERVATION_DISTANCE_M: f32 = 0.9;
-/// Seed offset of the "real" world of a synthetic observation.
-const TRUTH_SEED: u64 = 1000;
-/// Farthest a found entity with no namesake in the real world may be from a real body
-/// to be compared with it, metres.
-const NEAREST_TRUTH_M: f32 = 0.1;
 /// Particle views drawn per imagination in the report.
 const VIEWS_SHOWN: usize = 4;
 /// Graphs drawn per understood narrative.
@@ -157,29 +154,6 @@ pub struct AnticipationRecord {
     pub views: ViewsRecord,
     /// Seconds.
     pub seconds: f64,
-}
-
-/// One entity found in an observation, against the world the observation was made of.
-#[derive(Clone, Debug)]
-pub struct FoundRecord {
-    /// Entity id.
-    pub entity: String,
-    /// The model's class label.
-    pub class: String,
-    /// The true class's label, when the real world has the entity.
-    pub truth_class: Option<String>,
-    /// Distance between the fitted and the true object's box centres, centimetres.
-    pub position_error_cm: Option<f64>,
-    /// Log-likelihood ratio of the data with it against without it.
-    pub llr: f64,
-    /// Pixels of it seen.
-    pub visible_pixels: usize,
-    /// Spread of the best hypotheses: position (cm) and yaw (degrees).
-    pub spread: (f32, f32),
-    /// P(class | data), best first (labels).
-    pub class_posterior: Vec<(String, f64)>,
-    /// Its pose: translation (m) and rotation (xyzw) in the renderer's world.
-    pub pose: ([f32; 3], [f32; 4]),
 }
 
 /// An observation explained.
@@ -653,56 +627,6 @@ fn write_srgb(path: &Path, w: u32, h: u32, srgb: &[[f32; 3]]) -> Result<(), Emul
     Ok(crate::io::write(path, &png_bytes(img)?)?)
 }
 
-/// The real world of a synthetic observation: one more world imagined from the last
-/// step's graphs (the first that has an entity of class `prefer`, else the most
-/// probable), with a seed of its own.
-fn real_world(e: &Emulator, prefer: Option<&str>, seed: u64) -> Result<Particle, EmulatorError> {
-    let kb = Knowledge::new(e.context().ontology());
-    let leaves = e.context().leaves();
-    let mut sorted: Vec<&SceneGraph> = leaves.iter().collect();
-    sorted.sort_by(|a, b| b.weight.total_cmp(&a.weight));
-    let wanted = prefer.map(crate::context::knowledge::np);
-    let graph = sorted
-        .iter()
-        .find(|g| {
-            wanted
-                .as_ref()
-                .is_some_and(|c| g.entities.iter().any(|x| kb.is_a(&x.class_iri, c)))
-        })
-        .or(sorted.first())
-        .ok_or_else(|| EmulatorError::Input("nothing understood to observe".into()))?;
-    let settle_s = EmulatorConfig::default().settle_s;
-    particles::imagine_particles(&[(*graph).clone()], &kb, seed, settle_s)
-        .pop()
-        .ok_or_else(|| EmulatorError::Input("the real world could not be imagined".into()))
-}
-
-/// The robot's camera aimed at the centre of the world's movable objects, moved along
-/// its line of sight to at most [`OBSERVATION_DISTANCE_M`] from it.
-fn observation_camera(scene: &Scene, bodies: &[Body]) -> Result<Camera, EmulatorError> {
-    let camera = scene.camera(None)?.clone();
-    let movable: Vec<Vec3> = bodies
-        .iter()
-        .filter(|b| !matches!(b.motion, Motion::Fixed))
-        .map(|b| {
-            let (lo, hi) = b.mesh.bounds();
-            b.world_from_object.transform_point3((lo + hi) * 0.5)
-        })
-        .collect();
-    if movable.is_empty() {
-        return Ok(camera);
-    }
-    let target = movable.iter().copied().sum::<Vec3>() / movable.len() as f32;
-    let eye = Vec3::from(camera.world_from_camera.translation);
-    let back = (eye - target).normalize_or(Vec3::new(0.0, 0.6, 0.8));
-    // Never behind where the camera is: that would put it inside the robot's head.
-    let distance = OBSERVATION_DISTANCE_M.min(eye.distance(target));
-    Ok(Camera {
-        world_from_camera: look_at(target + back * distance, target),
-        ..camera
-    })
-}
-
 /// A synthetic observation of a real world made, explained by the emulator, and the
 /// explanation compared with that world.
 fn observe_explained(
@@ -810,71 +734,6 @@ fn depth_picture(obs: &Observation) -> Vec<[f32; 3]> {
                 [0.0; 3]
             } else {
                 [1.0 - 0.8 * (z - lo) / (hi - lo).max(1e-6); 3]
-            }
-        })
-        .collect()
-}
-
-/// Pixels whose first surface is glass, and of them those the sensor returned a depth
-/// for.
-fn glass_pixels(synthetic: &SyntheticObservation) -> (usize, usize) {
-    let depth = synthetic.observation.depth.as_deref().unwrap_or(&[]);
-    let glass = synthetic
-        .transparent
-        .iter()
-        .enumerate()
-        .filter(|(_, t)| **t);
-    glass.fold((0, 0), |(n, with), (i, _)| {
-        (
-            n + 1,
-            with + usize::from(depth.get(i).is_some_and(|z| *z > 0.0)),
-        )
-    })
-}
-
-fn found_records(
-    ex: &Explanation,
-    models: &[ObjectModel],
-    truth: &[Body],
-    kb: &Knowledge,
-) -> Vec<FoundRecord> {
-    let centre = |m: &crate::scene::Mesh, pose: glam::Affine3A| {
-        let (lo, hi) = m.bounds();
-        pose.transform_point3((lo + hi) * 0.5)
-    };
-    ex.found
-        .iter()
-        .map(|f| {
-            let m = &models[f.model];
-            let here = centre(&m.mesh, f.world_from_object);
-            let real = truth.iter().find(|b| b.id == f.entity).or_else(|| {
-                // An imagined entity (the milk's vessel) has another id in each
-                // emulation: it is the real world's movable body where it was found.
-                truth
-                    .iter()
-                    .filter(|b| !matches!(b.motion, Motion::Fixed | Motion::Attached { .. }))
-                    .filter(|b| ex.found.iter().all(|o| o.entity != b.id))
-                    .map(|b| (b, here.distance(centre(&b.mesh, b.world_from_object))))
-                    .filter(|(_, d)| *d < NEAREST_TRUTH_M)
-                    .min_by(|a, b| a.1.total_cmp(&b.1))
-                    .map(|(b, _)| b)
-            });
-            let (_, r, t) = f.world_from_object.to_scale_rotation_translation();
-            FoundRecord {
-                entity: f.entity.clone(),
-                class: m.class.clone(),
-                truth_class: real.map(|b| kb.label(&b.class_iri)),
-                position_error_cm: real
-                    .map(|b| 100.0 * here.distance(centre(&b.mesh, b.world_from_object)) as f64),
-                llr: f.llr,
-                visible_pixels: f.visible_pixels,
-                spread: (f.spread.0 * 100.0, f.spread.1),
-                class_posterior: f
-                    .class_posterior
-                    .iter()
-                    .map(|(i, p)| (models[*i].class.clone(), *p))
-                    .collect(),
-                pose: (t.to_array(), r.to_array()),
             }
         })
         .collect()

@@ -7,6 +7,7 @@
 pub mod belief;
 pub mod demo;
 pub mod error;
+pub mod ground_truth;
 pub mod imagine;
 pub mod learning;
 pub mod report;

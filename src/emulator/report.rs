@@ -3,10 +3,9 @@
 //! task titled by its name, and `summary.json`, the same numbers keyed as the report's
 //! `data-key` attributes name them (so a test can check the page says what the run did).
 
-use super::demo::{
-    DemoRun, FoundRecord, ObservationRecord, ScenarioRun, UnderstandingRecord, ViewsRecord,
-};
+use super::demo::{DemoRun, ObservationRecord, ScenarioRun, UnderstandingRecord, ViewsRecord};
 use super::error::EmulatorError;
+use super::ground_truth::FoundRecord;
 use crate::context::SceneGraph;
 use crate::context::knowledge::short;
 use serde_json::{Map, Value, json};
