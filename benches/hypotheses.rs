@@ -136,8 +136,7 @@ fn colour_of_glass(gpu: &GpuContext, kernels: &GeometryKernels) -> String {
     let mut stage = HypothesisStage::new(
         gpu,
         kernels,
-        &renderer.library,
-        &b,
+        (&renderer.library, &b),
         &particle,
         &[beaker],
         (w, h),

@@ -192,12 +192,6 @@ impl FitArgs {
             },
         }
     }
-
-    fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, Failure> {
-        Ok(naivphys::ontology::WorldOntology::load_or_default(
-            self.ontology.as_deref(),
-        )?)
-    }
 }
 
 #[derive(clap::Args)]
@@ -440,12 +434,6 @@ impl NarrativeInput {
     fn read(&self) -> Result<(String, String), Failure> {
         read_narrative(&self.text, &self.file)
     }
-
-    fn ontology(&self) -> Result<naivphys::ontology::WorldOntology, Failure> {
-        Ok(naivphys::ontology::WorldOntology::load_or_default(
-            self.ontology.as_deref(),
-        )?)
-    }
 }
 
 #[derive(clap::Args)]
@@ -520,12 +508,8 @@ struct ParticleArgs {
     /// Seed of every draw (graphs, poses, physical parameters).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Image width of the camera views (1 to 16384).
-    #[arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(1..=16384))]
-    width: u32,
-    /// Image height of the camera views (1 to 16384).
-    #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(1..=16384))]
-    height: u32,
+    #[command(flatten)]
+    size: ViewSize,
     /// Samples per pixel (a square) (a square, up to 1024).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
     spp: u32,
@@ -562,12 +546,8 @@ struct RenderArgs {
     /// Camera name; default: the scene's first camera.
     #[arg(long)]
     camera: Option<String>,
-    /// Image width in pixels (1 to 16384).
-    #[arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(1..=16384))]
-    width: u32,
-    /// Image height in pixels (1 to 16384).
-    #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(1..=16384))]
-    height: u32,
+    #[command(flatten)]
+    size: ViewSize,
     /// Samples per pixel: n x n stratum centres (1 = pixel centre) (a square, up to 1024).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
     spp: u32,
@@ -649,7 +629,7 @@ fn understand_command(a: UnderstandArgs) -> Result<(), Failure> {
     if a.samples == 0 || a.p == 0 || a.max_iter == 0 {
         return Err("--samples, --p and --max-iter must be at least 1".into());
     }
-    let k = a.input.ontology()?;
+    let k = load_ontology(a.input.ontology.as_deref())?;
     let params = UnderstandingParams {
         samples: a.samples,
         p: a.p,
@@ -691,8 +671,8 @@ fn imagine_command(
     };
     let (name, text) = a.input.read()?;
     let settings = RenderSettings {
-        width: a.width,
-        height: a.height,
+        width: a.size.width,
+        height: a.size.height,
         spp: a.spp,
         shading: Shading::Lambert,
         background: Vec3::new(0.3, 0.4, 0.5),
@@ -707,7 +687,7 @@ fn imagine_command(
         // A bad program is refused before K is read and anything is imagined.
         naivphys::imagination::actions::parse_program(p)?;
     }
-    let k = a.input.ontology()?;
+    let k = load_ontology(a.input.ontology.as_deref())?;
     let bar = indicatif::ProgressBar::new_spinner();
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     let report = imagine_particles_for(
@@ -756,7 +736,7 @@ fn imagine_command(
 
 fn parse_command(a: ParseArgs) -> Result<(), Failure> {
     let (name, text) = a.input.read()?;
-    let k = a.input.ontology()?;
+    let k = load_ontology(a.input.ontology.as_deref())?;
     let vocabulary = naivphys::narrative::Vocabulary::from_ontology(&k);
     let parsed = naivphys::narrative::parse_steps(&text, &vocabulary);
     let (statements, diagnostics) = (&parsed.statements, &parsed.diagnostics);
@@ -827,7 +807,7 @@ fn perceive_command(a: PerceiveArgs) -> Result<(), Failure> {
     let bytes = std::fs::read(&a.narrative)
         .map_err(|e| format!("cannot read {}: {e}", a.narrative.display()))?;
     let text = naivphys::io::utf8_text(&a.narrative.display().to_string(), bytes)?;
-    let k = a.fit.ontology()?;
+    let k = load_ontology(a.fit.ontology.as_deref())?;
     let gpu = GpuContext::new()?;
     let name = a.narrative.display().to_string();
     let bar = indicatif::ProgressBar::new_spinner().with_message("perceiving");
@@ -857,7 +837,7 @@ fn perceive_command(a: PerceiveArgs) -> Result<(), Failure> {
 }
 
 fn eval_command(a: EvalArgs) -> Result<(), Failure> {
-    let k = a.fit.ontology()?;
+    let k = load_ontology(a.fit.ontology.as_deref())?;
     let gpu = GpuContext::new()?;
     let s = gpu.catching_errors::<_, Failure>("perceive the dataset's images", || {
         Ok(naivphys::perception::commands::eval_command(
@@ -897,8 +877,8 @@ fn eval_command(a: EvalArgs) -> Result<(), Failure> {
 
 fn render_command(a: RenderArgs) -> Result<(), Failure> {
     let settings = RenderSettings {
-        width: a.width,
-        height: a.height,
+        width: a.size.width,
+        height: a.size.height,
         spp: a.spp,
         max_bounces: a.max_bounces,
         shading: a.shading.into(),
@@ -986,7 +966,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
 
 fn demo_command(a: DemoArgs) -> Result<(), Failure> {
     use naivphys::emulator::{demo, report};
-    let k = a.fit.ontology()?;
+    let k = load_ontology(a.fit.ontology.as_deref())?;
     naivphys::render::RenderSettings {
         spp: a.spp,
         ..Default::default()
@@ -1065,6 +1045,22 @@ impl From<ShadingArg> for Shading {
 }
 
 /// `--ontology`'s help: where K is read from when it is not given.
+/// The size of the images a command renders.
+#[derive(clap::Args)]
+struct ViewSize {
+    /// Image width in pixels (1 to 16384).
+    #[arg(long, default_value_t = 320, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    width: u32,
+    /// Image height in pixels (1 to 16384).
+    #[arg(long, default_value_t = 240, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    height: u32,
+}
+
+/// K from `--ontology`, else the project's.
+fn load_ontology(path: Option<&Path>) -> Result<naivphys::ontology::WorldOntology, Failure> {
+    Ok(naivphys::ontology::WorldOntology::load_or_default(path)?)
+}
+
 /// `--scoring`: which evidence the fit scores.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 enum ScoringArg {

@@ -339,7 +339,7 @@ fn a_hypothesis_renders_as_the_scene_with_its_pose_applied() {
     let library = host_library.upload(gpu).unwrap();
     let b = bounds(&scene);
     let mut stage =
-        HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), 0.01).unwrap();
+        HypothesisStage::new(gpu, &kernels, (&library, &b), &particle, &[m], (w, h), 0.01).unwrap();
     // Larger motions than a fit would use, so that the mug moves across other objects.
     let (poses, _) = perturbed_poses(&[base], centre, 6, 0.08, 0.8, 7);
     let fitted = stage.fitted_roi(&poses, 4, 2);
@@ -437,8 +437,7 @@ fn observed_kitchen_stage(
     let mut stage = HypothesisStage::new(
         gpu,
         &kernels,
-        &library,
-        &b,
+        (&library, &b),
         &particle,
         &moved,
         (w, h),
@@ -684,8 +683,16 @@ fn hypotheses_beyond_one_binding_are_chunked_and_poses_update_in_place() {
     let per = naivphys::render::geometry::images_per_dispatch(gpu, Roi::full(w, h)).unwrap();
     let k = per as usize + 3;
     let mut stage =
-        HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), 0.01).unwrap();
-    let refused = HypothesisStage::new(gpu, &kernels, &library, &b, &particle, &[m], (w, h), -0.01);
+        HypothesisStage::new(gpu, &kernels, (&library, &b), &particle, &[m], (w, h), 0.01).unwrap();
+    let refused = HypothesisStage::new(
+        gpu,
+        &kernels,
+        (&library, &b),
+        &particle,
+        &[m],
+        (w, h),
+        -0.01,
+    );
     assert!(
         refused
             .err()
@@ -793,8 +800,7 @@ fn colour_of_glass_hypotheses_in_their_roi_is_the_tracers_scene_with_the_pose_ap
     let mut stage = HypothesisStage::new(
         gpu,
         &kernels,
-        &renderer.library,
-        &b,
+        (&renderer.library, &b),
         &particle,
         &[beaker],
         (w, h),

@@ -342,9 +342,16 @@ fn a_shuffled_observation_explains_nothing() {
         let wrong = Observation::load(&other.rgb, other.depth.as_deref(), &im.camera).unwrap();
         let id = (im.scene_id, im.im_id);
         let fit = |obs: &Observation| {
-            perceive_image(common::gpu(), &kernels, obs, &targets, &models, &params, id)
-                .unwrap()
-                .1
+            perceive_image(
+                (common::gpu(), &kernels),
+                obs,
+                &targets,
+                &models,
+                &params,
+                id,
+            )
+            .unwrap()
+            .1
         };
         truth_ests.extend(fit(&seen));
         shuffled_ests.extend(fit(&wrong));
@@ -647,8 +654,7 @@ fn the_data_decides_what_a_vaguer_word_names() {
     let kernels = GeometryKernels::new(common::gpu());
     let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
     let (ex, _) = perceive_image(
-        common::gpu(),
-        &kernels,
+        (common::gpu(), &kernels),
         &obs,
         &targets,
         &models,
@@ -987,8 +993,7 @@ fn the_data_decides_which_vessel_holds_a_fluid() {
     let kernels = GeometryKernels::new(common::gpu());
     let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
     let (ex, _) = explain_emulations(
-        common::gpu(),
-        &kernels,
+        (common::gpu(), &kernels),
         &obs,
         &emulations,
         &models,

@@ -171,8 +171,7 @@ impl Emulator {
         let graphs = self.context.leaves();
         let emulations = emulations_of_graphs(&kb, graphs, z.models)?;
         let (ex, _) = explain_emulations(
-            z.gpu,
-            z.kernels,
+            (z.gpu, z.kernels),
             z.observation,
             &emulations,
             z.models,

@@ -177,7 +177,7 @@ fn perceive_into(
         .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
     let kernels = GeometryKernels::new(gpu);
     let (ex, estimates) =
-        explain_emulations(gpu, &kernels, &obs, &emulations, &models, params, (0, 0))?;
+        explain_emulations((gpu, &kernels), &obs, &emulations, &models, params, (0, 0))?;
     let md = explanation_markdown(&ex, &models);
     let json = serde_json::to_string_pretty(&explanation_json(&ex, &models, &obs))?;
     write(
@@ -353,8 +353,7 @@ fn eval_image(
     }
     let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera)?;
     let (ex, est) = explain_emulations(
-        gpu,
-        kernels,
+        (gpu, kernels),
         &obs,
         &emulations[&im.scene_id],
         fit,

@@ -258,10 +258,8 @@ pub fn weigh_emulations(
 /// found is named as the most probable emulation that has it names it. Emulations that
 /// differ in more than imagined entities are not fitted together: the most probable is
 /// fitted, and the others keep their priors (said in the summaries).
-#[allow(clippy::too_many_arguments)]
 pub fn explain_emulations(
-    gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    (gpu, kernels): (&GpuContext, &GeometryKernels),
     obs: &Observation,
     emulations: &[Emulation],
     models: &[ObjectModel],
@@ -273,7 +271,7 @@ pub fn explain_emulations(
     ))?;
     let joint = joint_targets(emulations);
     let targets = joint.clone().unwrap_or_else(|| first.targets.clone());
-    let (mut ex, estimates) = perceive_image(gpu, kernels, obs, &targets, models, params, ids)?;
+    let (mut ex, estimates) = perceive_image((gpu, kernels), obs, &targets, models, params, ids)?;
     if joint.is_none() {
         ex.emulations = emulations
             .iter()

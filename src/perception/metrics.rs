@@ -316,6 +316,24 @@ pub(crate) fn test_box(half: DVec3) -> (Vec<DVec3>, Vec<[u32; 3]>) {
 mod tests {
     use super::*;
 
+    /// A pinhole camera of focal length `f` pixels and principal point `c`.
+    fn pinhole(f: f64, c: (f64, f64)) -> PinholeK {
+        PinholeK {
+            fx: f,
+            fy: f,
+            cx: c.0,
+            cy: c.1,
+        }
+    }
+
+    /// The pose `z` mm straight ahead of the camera, unturned.
+    fn ahead(z: f64) -> RigidPose {
+        RigidPose {
+            r: DMat3::IDENTITY,
+            t: DVec3::new(0.0, 0.0, z),
+        }
+    }
+
     fn cube(half: f64) -> (Vec<DVec3>, Vec<[u32; 3]>) {
         test_box(DVec3::splat(half))
     }
@@ -323,10 +341,7 @@ mod tests {
     #[test]
     fn mssd_of_a_known_rotation_is_the_chord_of_the_farthest_point() {
         let (pts, _) = cube(50.0);
-        let gt = RigidPose {
-            r: DMat3::IDENTITY,
-            t: DVec3::new(0.0, 0.0, 1000.0),
-        };
+        let gt = ahead(1000.0);
         let angle = 10f64.to_radians();
         let est = RigidPose {
             r: DMat3::from_rotation_z(angle),
@@ -374,10 +389,7 @@ mod tests {
             0.01,
         );
         assert_eq!(syms.len(), (std::f64::consts::PI / 0.01).ceil() as usize);
-        let gt = RigidPose {
-            r: DMat3::IDENTITY,
-            t: DVec3::new(0.0, 0.0, 800.0),
-        };
+        let gt = ahead(800.0);
         let about_axis = RigidPose {
             r: DMat3::from_rotation_z(0.7),
             ..gt
@@ -395,16 +407,8 @@ mod tests {
     #[test]
     fn mspd_of_a_known_shift_is_its_projection() {
         let (pts, _) = cube(20.0);
-        let k = PinholeK {
-            fx: 500.0,
-            fy: 500.0,
-            cx: 319.5,
-            cy: 239.5,
-        };
-        let gt = RigidPose {
-            r: DMat3::IDENTITY,
-            t: DVec3::new(0.0, 0.0, 1000.0),
-        };
+        let k = pinhole(500.0, (319.5, 239.5));
+        let gt = ahead(1000.0);
         let est = RigidPose {
             t: DVec3::new(10.0, 0.0, 1000.0),
             ..gt
@@ -417,16 +421,8 @@ mod tests {
     #[test]
     fn the_z_buffer_renders_a_cube_face_at_its_depth() {
         let (pts, tris) = cube(50.0);
-        let k = PinholeK {
-            fx: 100.0,
-            fy: 100.0,
-            cx: 15.5,
-            cy: 15.5,
-        };
-        let pose = RigidPose {
-            r: DMat3::IDENTITY,
-            t: DVec3::new(0.0, 0.0, 500.0),
-        };
+        let k = pinhole(100.0, (15.5, 15.5));
+        let pose = ahead(500.0);
         let d = render_depth(&pts, &tris, &pose, &k, (32, 32));
         // The front face at z = 450 covers |u - cx| <= 100 * 50 / 450 = 11.1 pixels.
         assert!((d[15 * 32 + 15] - 450.0).abs() < 1e-9);
@@ -441,16 +437,8 @@ mod tests {
     #[test]
     fn vsd_is_zero_for_the_true_pose_and_counts_misaligned_pixels() {
         let (pts, tris) = cube(50.0);
-        let k = PinholeK {
-            fx: 100.0,
-            fy: 100.0,
-            cx: 15.5,
-            cy: 15.5,
-        };
-        let gt = RigidPose {
-            r: DMat3::IDENTITY,
-            t: DVec3::new(0.0, 0.0, 500.0),
-        };
+        let k = pinhole(100.0, (15.5, 15.5));
+        let gt = ahead(500.0);
         let size = (32, 32);
         let dist = |p: &RigidPose| distance_image(&render_depth(&pts, &tris, p, &k, size), 32, &k);
         let test = dist(&gt);

@@ -225,10 +225,8 @@ fn attended_entities(kb: &Knowledge, g: &SceneGraph) -> Option<Vec<String>> {
 
 /// One image perceived: its explanation and BOP estimates (score: the fit's
 /// log-likelihood ratio per visible pixel, squashed into (0, 1)).
-#[allow(clippy::too_many_arguments)]
 pub fn perceive_image(
-    gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    (gpu, kernels): (&GpuContext, &GeometryKernels),
     obs: &Observation,
     targets: &[Target],
     models: &[ObjectModel],

@@ -226,8 +226,7 @@ fn observed_stage(
     let mut stage = HypothesisStage::new(
         gpu,
         kernels,
-        &gpu_library,
-        &bounds,
+        (&gpu_library, &bounds),
         &particle,
         moved,
         (w, h),

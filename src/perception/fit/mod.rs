@@ -35,6 +35,7 @@ pub mod second_round;
 pub mod slivers;
 #[cfg(test)]
 mod tests;
+pub mod world;
 
 pub use super::explanation::{EmulationWeight, Explanation, Fitted, NotFound};
 pub use super::model::{ObjectModel, Placement, Target};

@@ -8,11 +8,10 @@ use super::params::MIN_PIXELS;
 use super::proposals::start_hypotheses;
 use super::scorer::PoseScorer;
 use super::search_pose::{FitOption, SearchPose};
+use super::world::ExplainedWorld;
 use crate::perception::PerceptionError;
-use crate::perception::evidence::Evidence;
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Placement;
-use crate::perception::observation::Observation;
 use crate::random::unit_f32_of_u32;
 use glam::Affine3A;
 use glam::Vec3;
@@ -56,19 +55,21 @@ pub(super) fn distinct_places<T>(
 /// and a few headings (or the given `starts`), then from the best distinct ones
 /// `refine_steps` steps of random moves with a radius that halves each step. Returns
 /// the refined options, best first.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn fit_model(
     stage: &mut PoseScorer,
-    obs: &Observation,
-    ev: &Evidence,
-    m: &ObjectModel,
-    placement: Placement,
-    support: f32,
-    placed: &[(&ObjectModel, Affine3A)],
+    world: &ExplainedWorld,
+    (m, placement): (&ObjectModel, Placement),
     starts: Option<&[SearchPose]>,
     params: &FitParams,
     seed: u64,
 ) -> Result<ModelFit, PerceptionError> {
+    let ExplainedWorld {
+        obs,
+        ev,
+        support,
+        placed,
+        ..
+    } = *world;
     let collides = |p: &SearchPose| overlaps_placed(m, p, placement, placed);
     let mut rendered = 0;
     let mut evaluate = |stage: &mut PoseScorer,

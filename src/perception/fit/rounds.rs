@@ -13,9 +13,9 @@ use super::plan::support_range;
 use super::refinement::distinct_places;
 use super::refinement::fit_model;
 use super::scorer::PoseScorer;
-use super::second_round::ExplainedWorld;
 use super::second_round::second_rounds;
 use super::slivers::drop_slivers;
+use super::world::ExplainedWorld;
 use crate::perception::PerceptionError;
 use crate::perception::attention::Attended;
 use crate::perception::attention::Particle;
@@ -218,6 +218,13 @@ pub(super) fn first_round(
         options: Vec::new(),
         hypotheses: 0,
     };
+    let alone = ExplainedWorld {
+        obs,
+        ev,
+        support,
+        placed: &[],
+        attention: &[],
+    };
     for (n, t) in order.iter().enumerate() {
         let mut opts = Vec::new();
         for (k, &c) in t.candidates.iter().enumerate() {
@@ -225,12 +232,8 @@ pub(super) fn first_round(
             let seed = params.seed ^ ((n as u64) << 32) ^ c as u64;
             let f = fit_model(
                 &mut stages[n][k],
-                obs,
-                ev,
-                m,
-                t.placement,
-                support,
-                &[],
+                &alone,
+                (m, t.placement),
                 None,
                 params,
                 seed,

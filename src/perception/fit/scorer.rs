@@ -125,8 +125,7 @@ impl<'a> PoseScorer<'a> {
         let stage = HypothesisStage::new(
             gpu,
             kernels,
-            &library,
-            &bounds,
+            (&library, &bounds),
             &see_through,
             &[moved],
             size,

@@ -9,13 +9,12 @@ use super::proposals::all_headings;
 use super::refinement::fit_model;
 use super::scorer::PoseScorer;
 use super::search_pose::FitOption;
+use super::world::ExplainedWorld;
 use crate::perception::PerceptionError;
-use crate::perception::evidence::Evidence;
 use crate::perception::explanation::Fitted;
 use crate::perception::explanation::NotFound;
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Target;
-use crate::perception::observation::Observation;
 use crate::render::GpuContext;
 use crate::render::geometry::GeometryKernels;
 use glam::Affine3A;
@@ -57,8 +56,15 @@ pub(super) fn second_rounds(
             placed: &placed_models,
             ..*world
         };
-        let (fitted, hypotheses) =
-            second_round(gpu, kernels, &world, t, options[n][pick], models, params, n)?;
+        let (fitted, hypotheses) = second_round(
+            (gpu, kernels),
+            &world,
+            t,
+            options[n][pick],
+            models,
+            params,
+            n,
+        )?;
         total += hypotheses;
         let Some(fitted) = fitted else {
             not_found.push(NotFound {
@@ -77,29 +83,14 @@ pub(super) fn second_rounds(
     Ok((found, total))
 }
 
-/// What a target of the second round is fitted into.
-#[derive(Clone, Copy)]
-pub(super) struct ExplainedWorld<'a> {
-    pub(super) obs: &'a Observation,
-    pub(super) ev: &'a Evidence,
-    /// The support's height.
-    pub(super) support: f32,
-    /// The entities explained before this one.
-    pub(super) placed: &'a [(&'a ObjectModel, Affine3A)],
-    /// Per image pixel, the attention the evidence is weighed by (empty: 1).
-    pub(super) attention: &'a [f32],
-}
-
 /// The second round of target number `n`: the place the assignment chose for it,
 /// refined in the world of what was explained before it, all headings again (what hides
 /// part of it is known now), for the chosen model and, at the same place, every other
 /// model its class admits (a large or a medium bottle); the best explanation wins, and
 /// none when no model finds a place there that explains the data (what seemed a figure
 /// in the empty world was what the objects explained since show).
-#[allow(clippy::too_many_arguments)]
 pub(super) fn second_round(
-    gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    (gpu, kernels): (&GpuContext, &GeometryKernels),
     world: &ExplainedWorld,
     t: &Target,
     (chosen, first): (usize, FitOption),
@@ -132,12 +123,8 @@ pub(super) fn second_round(
         let starts = all_headings(m, first.pose);
         let f = fit_model(
             &mut stage,
-            world.obs,
-            world.ev,
-            m,
-            t.placement,
-            world.support,
-            world.placed,
+            world,
+            (m, t.placement),
             Some(&starts),
             &again,
             seed,

@@ -152,12 +152,10 @@ impl HypothesisStage {
     /// Uploads `particle` without its instances `moved` as the static layer (rendered
     /// here, once) and prepares hypotheses of those instances, seen through the
     /// particle's camera at `width` x `height`. Depths within `tolerance` metres agree.
-    #[allow(clippy::too_many_arguments)]
     pub fn new(
         gpu: &GpuContext,
         kernels: &GeometryKernels,
-        library: &GpuMeshLibrary,
-        mesh_bounds: &[(Vec3, Vec3)],
+        (library, mesh_bounds): (&GpuMeshLibrary, &[(Vec3, Vec3)]),
         particle: &ParticleScene,
         moved: &[usize],
         (width, height): (u32, u32),
@@ -508,13 +506,16 @@ fn check_stage_input(moved: &[usize], tolerance: f32) -> Result<(), RenderError>
     Ok(())
 }
 
-/// `particle` without its instances `moved` (the static layer's scene), and per moved
-/// instance its record, material index and whether that material is a dielectric.
-#[allow(clippy::type_complexity)]
+/// A moved instance's record, its material index and whether that material is a
+/// dielectric.
+type MovedRecord = (crate::scene::Instance, u32, bool);
+
+/// `particle` without its instances `moved` (the static layer's scene), and each moved
+/// instance's [`MovedRecord`].
 fn split_moved(
     particle: &ParticleScene,
     moved: &[usize],
-) -> Result<(ParticleScene, Vec<(crate::scene::Instance, u32, bool)>), RenderError> {
+) -> Result<(ParticleScene, Vec<MovedRecord>), RenderError> {
     let mut fixed = particle.clone();
     let mut records = Vec::new();
     for &i in moved {

@@ -113,6 +113,17 @@ impl HypothesisStage {
         let targets = GeometryTargets::new(gpu, frame, "hypothesis");
         let u = gpu.uniform("hypothesis frame", &frame);
         let fixed = self.static_layer();
+        // The frame, the hypotheses' targets and the static layer: what the walk and the
+        // raster's compose both bind.
+        let layers = [
+            (0, &u),
+            (7, &targets.depth),
+            (8, &targets.instance),
+            (9, &targets.normal),
+            (10, &fixed.depth),
+            (11, &fixed.instance),
+            (12, &fixed.normal),
+        ];
         let render = bind_texels(
             gpu,
             &kernels.hypotheses.1,
@@ -126,15 +137,7 @@ impl HypothesisStage {
                 (6, &self.static_layer.views),
                 (13, shared.moved),
             ],
-            &[
-                (0, &u),
-                (7, &targets.depth),
-                (8, &targets.instance),
-                (9, &targets.normal),
-                (10, &fixed.depth),
-                (11, &fixed.instance),
-                (12, &fixed.normal),
-            ],
+            &layers,
         );
         let score = self.score_group(gpu, kernels, "score_hypotheses", &u, &targets.depth, shared);
         let raster = shared.raster.zip(kernels.raster.as_ref()).map(|(r, k)| {
@@ -149,15 +152,7 @@ impl HypothesisStage {
                 gpu,
                 &k.compose.get_bind_group_layout(0),
                 "compose_raster",
-                &[
-                    (0, &u),
-                    (7, &targets.depth),
-                    (8, &targets.instance),
-                    (9, &targets.normal),
-                    (10, &fixed.depth),
-                    (11, &fixed.instance),
-                    (12, &fixed.normal),
-                ],
+                &layers,
                 &[
                     (13, &shared.moved.view),
                     (17, &r.poses.view),
