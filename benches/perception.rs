@@ -10,21 +10,22 @@
 
 use glam::{Affine3A, Vec3};
 use naivphys::context::Knowledge;
+use naivphys::perception::PerceptionKernels;
 use naivphys::perception::bop_frames::world_from_model;
 use naivphys::perception::dataset::{load_dataset, load_models};
 use naivphys::perception::evidence::figure_ground;
 use naivphys::perception::fit::{PoseScorer, Scoring};
 use naivphys::perception::observation::Observation;
-use naivphys::perception::perceive::load_object_models;
+use naivphys::perception::targets::load_object_models;
+use naivphys::render::GpuContext;
 use naivphys::render::hypothesis_bench::perturbed_poses;
-use naivphys::render::{GeometryKernels, GpuContext};
 use std::path::PathBuf;
 use std::time::Instant;
 
 fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let gpu = GpuContext::new().unwrap_or_else(|e| panic!("{e}"));
-    let kernels = GeometryKernels::new(&gpu);
+    let kernels = PerceptionKernels::new(&gpu);
     let data = load_dataset(&root.join("reference/bop_naivphys")).unwrap();
     let k =
         naivphys::ontology::WorldOntology::load(&root.join("ontology/naivphys.ofn"), &[]).unwrap();

@@ -23,7 +23,7 @@ fn dataset_models(
 ) -> Vec<naivphys::perception::fit::ObjectModel> {
     let kb = naivphys::context::Knowledge::new(k);
     let eval = naivphys::perception::dataset::load_models(&d.root.join("models")).unwrap();
-    naivphys::perception::perceive::load_object_models(&d.root.join("models"), &eval, &kb).unwrap()
+    naivphys::perception::targets::load_object_models(&d.root.join("models"), &eval, &kb).unwrap()
 }
 
 fn is_glass(d: &BopDataset, obj: u32) -> bool {
@@ -165,14 +165,15 @@ fn ground_truth_scores_ar_one_and_misplaced_poses_near_zero() {
 
 #[test]
 fn the_renderer_sees_the_ground_truth_where_mitsuba_did() {
+    use naivphys::perception::PerceptionKernels;
     use naivphys::perception::bop_frames::{camera_of, mesh_from_model, world_from_model};
     use naivphys::render::batch::ParticleScene;
-    use naivphys::render::geometry::{GeometryBatch, GeometryKernels, Roi};
+    use naivphys::render::geometry::{GeometryBatch, Roi};
     use naivphys::render::mesh_library::MeshLibrary;
     use naivphys::scene::{Material, Scene};
     let d = dataset();
     let gpu = common::gpu();
-    let kernels = GeometryKernels::new(gpu);
+    let kernels = PerceptionKernels::new(gpu);
     let sensor = DepthSensor::default();
     let mut compared = 0;
     for im in d
@@ -272,13 +273,13 @@ fn ontology() -> naivphys::ontology::WorldOntology {
 fn scoring_setup() -> (
     BopDataset,
     Vec<naivphys::perception::fit::ObjectModel>,
-    naivphys::render::geometry::GeometryKernels,
+    naivphys::perception::PerceptionKernels,
     serde_json::Value,
 ) {
     let d = dataset();
     let k = ontology();
     let models = dataset_models(&d, &k);
-    let kernels = naivphys::render::geometry::GeometryKernels::new(common::gpu());
+    let kernels = naivphys::perception::PerceptionKernels::new(common::gpu());
     let conditions =
         serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
             .unwrap();
@@ -319,14 +320,14 @@ fn eval_recognises_and_poses_the_test_sets_objects() {
 /// observation finds poses that score near zero against this image's ground truth.
 #[test]
 fn a_shuffled_observation_explains_nothing() {
+    use naivphys::perception::PerceptionKernels;
     use naivphys::perception::fit::FitParams;
     use naivphys::perception::observation::Observation;
-    use naivphys::perception::perceive::{perceive_image, targets_from_narrative};
-    use naivphys::render::geometry::GeometryKernels;
+    use naivphys::perception::{perceive::perceive_image, targets::targets_from_narrative};
     let d = dataset();
     let k = ontology();
     let models = dataset_models(&d, &k);
-    let kernels = GeometryKernels::new(common::gpu());
+    let kernels = PerceptionKernels::new(common::gpu());
     let firsts: Vec<_> = d
         .images
         .iter()
@@ -614,12 +615,12 @@ fn explained_glass_hides_nothing_from_the_hypotheses() {
 /// explanation says why the large one lost.
 #[test]
 fn the_data_decides_what_a_vaguer_word_names() {
+    use naivphys::perception::PerceptionKernels;
     use naivphys::perception::fit::FitParams;
     use naivphys::perception::observation::Observation;
-    use naivphys::perception::perceive::{
-        explanation_json, perceive_image, targets_from_narrative,
-    };
-    use naivphys::render::geometry::GeometryKernels;
+    use naivphys::perception::perceive::perceive_image;
+    use naivphys::perception::reports::explanation_json;
+    use naivphys::perception::targets::targets_from_narrative;
     let d = dataset();
     let k = ontology();
     let mut models = dataset_models(&d, &k);
@@ -651,7 +652,7 @@ fn the_data_decides_what_a_vaguer_word_names() {
         .map(|&c| models[c].obj_id)
         .collect();
     assert!(ids.contains(&large) && ids.contains(&medium), "{ids:?}");
-    let kernels = GeometryKernels::new(common::gpu());
+    let kernels = PerceptionKernels::new(common::gpu());
     let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
     let (ex, _) = perceive_image(
         (common::gpu(), &kernels),
@@ -717,11 +718,11 @@ fn the_fits_plan_bounds_the_hypotheses_it_scores() {
     use naivphys::perception::evidence::figure_ground_on_gpu;
     use naivphys::perception::fit::{FitParams, explain_observation, planned_fit};
     use naivphys::perception::observation::Observation;
-    use naivphys::perception::perceive::targets_from_narrative;
+    use naivphys::perception::targets::targets_from_narrative;
     let d = dataset();
     let k = ontology();
     let models = dataset_models(&d, &k);
-    let kernels = naivphys::render::geometry::GeometryKernels::new(common::gpu());
+    let kernels = naivphys::perception::PerceptionKernels::new(common::gpu());
     let conditions: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.root.join("conditions.json")).unwrap())
             .unwrap();
@@ -793,14 +794,14 @@ fn first_image_of_each_condition() -> Vec<(String, naivphys::perception::observa
 
 #[test]
 fn the_gpu_edges_are_the_cpu_reference() {
+    use naivphys::perception::PerceptionKernels;
     use naivphys::perception::edges::{
         EDGE_SURE, EdgeInputs, colour_gradient, edges_on_cpu, edges_on_gpu,
     };
     use naivphys::perception::evidence::{
         EDGE_DISTANCE_CAP, box_blur, edge_threshold, figure_ground, figure_ground_on_gpu,
     };
-    use naivphys::render::geometry::GeometryKernels;
-    let kernels = GeometryKernels::new(common::gpu());
+    let kernels = PerceptionKernels::new(common::gpu());
     for (condition, obs) in first_image_of_each_condition() {
         let condition = condition.as_str();
         let ev = figure_ground(&obs);
@@ -856,7 +857,7 @@ fn the_gpu_edges_are_the_cpu_reference() {
 /// looking.
 #[test]
 fn the_narrative_attends_to_what_the_robot_looks_at() {
-    use naivphys::perception::perceive::targets_from_narrative;
+    use naivphys::perception::targets::targets_from_narrative;
     let d = dataset();
     let k = ontology();
     let models = dataset_models(&d, &k);
@@ -895,13 +896,13 @@ fn the_narrative_attends_to_what_the_robot_looks_at() {
 /// condition, with the figure thinned to a sieve so that closure has holes to fill.
 #[test]
 fn the_gpu_regions_are_the_cpu_reference() {
+    use naivphys::perception::PerceptionKernels;
     use naivphys::perception::edges::{EdgeInputs, colour_gradient};
     use naivphys::perception::evidence::{
         EDGE_DISTANCE_CAP, box_blur, edge_threshold, figure_ground,
     };
     use naivphys::perception::regions::{regions_on_cpu, regions_on_gpu};
-    use naivphys::render::geometry::GeometryKernels;
-    let kernels = GeometryKernels::new(common::gpu());
+    let kernels = PerceptionKernels::new(common::gpu());
     for (condition, obs) in first_image_of_each_condition() {
         let condition = condition.as_str();
         let ev = figure_ground(&obs);
@@ -968,11 +969,11 @@ fn the_gpu_regions_are_the_cpu_reference() {
 /// fitted together, the data shows the flask standing where no named object is.
 #[test]
 fn the_data_decides_which_vessel_holds_a_fluid() {
+    use naivphys::perception::PerceptionKernels;
     use naivphys::perception::emulations::{emulations_from_narrative, explain_emulations};
     use naivphys::perception::fit::FitParams;
     use naivphys::perception::observation::Observation;
-    use naivphys::perception::perceive::explanation_json;
-    use naivphys::render::geometry::GeometryKernels;
+    use naivphys::perception::reports::explanation_json;
     let d = dataset();
     let k = ontology();
     let models = dataset_models(&d, &k);
@@ -990,7 +991,7 @@ fn the_data_decides_which_vessel_holds_a_fluid() {
     assert!(!text.contains("flask"), "{text}");
     let emulations = emulations_from_narrative(&text, &k, &models, 0).unwrap();
     assert!(emulations.len() > 2, "{emulations:#?}");
-    let kernels = GeometryKernels::new(common::gpu());
+    let kernels = PerceptionKernels::new(common::gpu());
     let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
     let (ex, _) = explain_emulations(
         (common::gpu(), &kernels),
@@ -1049,7 +1050,7 @@ fn the_emulator_explains_an_observation_of_its_context() {
             narrative: Some(&d.narratives[&0]),
             observation: Some(ObservationInput {
                 gpu: common::gpu(),
-                kernels: &naivphys::render::geometry::GeometryKernels::new(common::gpu()),
+                kernels: &naivphys::perception::PerceptionKernels::new(common::gpu()),
                 observation: &obs,
                 models: &models,
                 fit: FitParams::default(),

@@ -2,6 +2,7 @@
 //! `#[repr(C)]` twin in `render::layout` has the size and field offsets of its WGSL struct.
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
+use naivphys::perception::layout::*;
 use naivphys::render::layout::*;
 use std::mem::{offset_of, size_of};
 

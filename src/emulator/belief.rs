@@ -12,11 +12,11 @@ use crate::imagination::actions;
 use crate::ontology::WorldOntology;
 use crate::perception::emulations::{emulations_of_graphs, explain_emulations};
 use crate::perception::fit::{Explanation, FitParams, ObjectModel};
+use crate::perception::kernels::PerceptionKernels;
 use crate::perception::observation::Observation;
 use crate::physics::events::Anticipation;
 use crate::physics::particles::{self, Particle};
 use crate::render::GpuContext;
-use crate::render::geometry::GeometryKernels;
 use std::time::Instant;
 
 /// How an [`Emulator`] runs.
@@ -48,7 +48,7 @@ pub struct ObservationInput<'a> {
     /// The device the hypotheses are rendered on.
     pub gpu: &'a GpuContext,
     /// Its geometry kernels, built once for every observation.
-    pub kernels: &'a GeometryKernels,
+    pub kernels: &'a PerceptionKernels,
     /// The image and its camera.
     pub observation: &'a Observation,
     /// The models of the classes the narrative may name.

@@ -25,13 +25,13 @@ use crate::imagination::compiler::Motion;
 use crate::ontology::WorldOntology;
 use crate::perception::emulations::EmulationWeight;
 use crate::perception::fit::{Explanation, FitParams, NotFound, ObjectModel};
+use crate::perception::kernels::PerceptionKernels;
 use crate::perception::models::{project_models, searchable_models};
 use crate::perception::observation::Observation;
 use crate::perception::sensor::DepthSensor;
 use crate::perception::synthetic::{is_transparent, observe_scene};
 use crate::physics::events::Anticipation;
 use crate::physics::particles::{self, Particle};
-use crate::render::geometry::GeometryKernels;
 use crate::render::image_files::{linear_to_srgb, png_bytes};
 use crate::render::particles::{belief_view, merge_scenes};
 use crate::render::{GpuContext, RenderSettings, SceneRenderer, Shading};
@@ -248,7 +248,7 @@ pub struct DemoRun {
 /// Everything a scenario needs that does not change.
 struct Stage<'a> {
     gpu: &'a GpuContext,
-    kernels: GeometryKernels,
+    kernels: PerceptionKernels,
     config: &'a DemoConfig,
     out: &'a Path,
     progress: &'a dyn Fn(&str),
@@ -267,7 +267,7 @@ pub fn run_demo(
     std::fs::create_dir_all(&dir).map_err(crate::io::FileError::io("create", &dir))?;
     let stage = Stage {
         gpu,
-        kernels: GeometryKernels::new(gpu),
+        kernels: PerceptionKernels::new(gpu),
         config,
         out,
         progress,
@@ -686,7 +686,7 @@ fn observe_world(
     let rgb: Vec<[f32; 3]> = obs.rgb.iter().map(|c| c.to_array()).collect();
     write_srgb(&s.out.join(&images[0]), w, h, &rgb)?;
     write_srgb(&s.out.join(&images[1]), w, h, &depth_picture(obs))?;
-    let overlay = crate::perception::perceive::overlay(obs, &ex, &models);
+    let overlay = crate::perception::reports::overlay(obs, &ex, &models);
     crate::io::write(&s.out.join(&images[2]), &png_bytes(overlay)?)?;
     let record = ObservationRecord {
         t: e.context().steps.len().saturating_sub(1),

@@ -10,14 +10,13 @@ use super::evidence::figure_ground_on_gpu;
 use super::fit::{FitParams, ObjectModel, evidence_map};
 use super::models::ExportedModel;
 use super::observation::Observation;
-use super::perceive::{
-    evidence_image, explanation_json, explanation_markdown, load_object_models, overlay,
-    read_camera, recalls_by_condition,
-};
+use super::perceive::{read_camera, recalls_by_condition};
+use super::reports::{evidence_image, explanation_json, explanation_markdown, overlay};
+use super::targets::load_object_models;
 use crate::context::Knowledge;
 use crate::ontology::WorldOntology;
+use crate::perception::kernels::PerceptionKernels;
 use crate::render::GpuContext;
-use crate::render::geometry::GeometryKernels;
 use std::path::Path;
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), PerceptionError> {
@@ -175,7 +174,7 @@ fn perceive_into(
     let (models, _) = command_models((input.models, input.max_model_triangles), out, k)?;
     let emulations = emulations_from_narrative(input.narrative.1, k, &models, params.seed)
         .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
-    let kernels = GeometryKernels::new(gpu);
+    let kernels = PerceptionKernels::new(gpu);
     let (ex, estimates) =
         explain_emulations((gpu, &kernels), &obs, &emulations, &models, params, (0, 0))?;
     let md = explanation_markdown(&ex, &models);
@@ -280,7 +279,7 @@ fn eval_into(
             100.0 * super::evaluate::MIN_VISIBLE_FRACTION
         )));
     }
-    let kernels = GeometryKernels::new(gpu);
+    let kernels = PerceptionKernels::new(gpu);
     let bar = indicatif::ProgressBar::new(images.len() as u64).with_style(
         indicatif::ProgressStyle::with_template(
             "{bar:30} {pos}/{len} images, {elapsed} ({eta} left) {msg}",
@@ -326,7 +325,7 @@ fn eval_into(
 /// made once, at its first image.
 fn eval_image(
     gpu: &GpuContext,
-    (k, kernels, fit): (&WorldOntology, &GeometryKernels, &[ObjectModel]),
+    (k, kernels, fit): (&WorldOntology, &PerceptionKernels, &[ObjectModel]),
     d: &BopDataset,
     im: &super::dataset::DatasetImage,
     emulations: &mut std::collections::BTreeMap<u32, Vec<super::emulations::Emulation>>,

@@ -8,10 +8,11 @@
 //! [`exact_edge_distance`] the exact transform jump flooding approximates.
 
 use super::PerceptionError;
+use super::kernels::{EDGE_ENTRY_POINTS, PerceptionKernels};
+use super::layout::GpuEdgeParams;
 use crate::render::GpuContext;
 use crate::render::bind::read_buffer;
-use crate::render::geometry::{EDGE_ENTRY_POINTS, GeometryKernels, bind};
-use crate::render::layout::GpuEdgeParams;
+use crate::render::geometry::bind;
 use glam::{Vec2, Vec3};
 use wgpu::util::DeviceExt;
 
@@ -343,7 +344,7 @@ pub(super) fn edge_params(
 /// One compute pass of `steps` (kernel name, bind group), each over the whole image.
 pub(super) fn record_passes(
     encoder: &mut wgpu::CommandEncoder,
-    kernels: &GeometryKernels,
+    kernels: &PerceptionKernels,
     steps: &[(&str, &wgpu::BindGroup)],
     (width, height): (usize, usize),
 ) {
@@ -374,7 +375,7 @@ fn sure_only(states: impl IntoIterator<Item = u32>) -> Vec<u32> {
 /// sure edges and their distance map.
 pub fn edges_on_gpu(
     gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    kernels: &PerceptionKernels,
     inp: &EdgeInputs,
 ) -> Result<EdgeMaps, PerceptionError> {
     let size = (inp.width, inp.height);

@@ -9,11 +9,12 @@ use super::bop::Estimate;
 pub use super::explanation::EmulationWeight;
 use super::fit::{Explanation, FitParams, ObjectModel, POSTERIOR_TEMPERATURE, Target};
 use super::observation::Observation;
-use super::perceive::{perceive_image, targets_of_graph, understand_for_perception};
+use super::perceive::perceive_image;
+use super::targets::{targets_of_graph, understand_for_perception};
 use crate::context::{Knowledge, SceneGraph};
 use crate::ontology::WorldOntology;
+use crate::perception::kernels::PerceptionKernels;
 use crate::render::GpuContext;
-use crate::render::geometry::GeometryKernels;
 use rand_core::SeedableRng;
 
 /// Log-likelihood ratio an emulation pays per refinement step that still moved one of
@@ -259,7 +260,7 @@ pub fn weigh_emulations(
 /// differ in more than imagined entities are not fitted together: the most probable is
 /// fitted, and the others keep their priors (said in the summaries).
 pub fn explain_emulations(
-    (gpu, kernels): (&GpuContext, &GeometryKernels),
+    (gpu, kernels): (&GpuContext, &PerceptionKernels),
     obs: &Observation,
     emulations: &[Emulation],
     models: &[ObjectModel],

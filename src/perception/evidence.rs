@@ -11,8 +11,8 @@ use super::edges::{EdgeInputs, EdgeMaps, colour_gradient, edges_on_cpu, edges_on
 use super::observation::Observation;
 use super::regions::{Regions, regions_on_cpu, regions_on_gpu};
 use super::sensor::DepthSensor;
+use crate::perception::kernels::PerceptionKernels;
 use crate::render::GpuContext;
-use crate::render::geometry::GeometryKernels;
 use glam::{Vec2, Vec3};
 
 /// The support surface's height (renderer world y): the most populated 5 mm layer of
@@ -311,7 +311,7 @@ pub fn figure_ground(obs: &Observation) -> Evidence {
 /// [`figure_ground`] with the edge stage on the GPU (`shaders/edges.wgsl`).
 pub fn figure_ground_on_gpu(
     gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    kernels: &PerceptionKernels,
     obs: &Observation,
 ) -> Result<Evidence, PerceptionError> {
     figure_ground_with(

@@ -22,6 +22,8 @@ pub mod evaluate;
 pub mod evidence;
 pub mod explanation;
 pub mod fit;
+pub mod kernels;
+pub mod layout;
 pub mod likelihood;
 pub mod model;
 
@@ -32,7 +34,10 @@ pub mod observation;
 pub mod perceive;
 pub mod preflight;
 pub mod regions;
+pub mod reports;
 pub mod sensor;
 pub mod synthetic;
+pub mod targets;
 
 pub use error::PerceptionError;
+pub use kernels::PerceptionKernels;

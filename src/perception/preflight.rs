@@ -10,8 +10,8 @@ use super::PerceptionError;
 use super::evidence::figure_ground_on_gpu;
 use super::observation::Observation;
 use crate::budget::{Bounds, Estimate};
+use crate::perception::kernels::PerceptionKernels;
 use crate::render::GpuContext;
-use crate::render::geometry::GeometryKernels;
 
 /// Images of at most this many pixels are not measured: at 640x480 / 2 the evidence
 /// takes a few seconds on lavapipe, less than a bound is worth.
@@ -37,7 +37,7 @@ pub fn power_law_seconds((n1, t1): (usize, f64), (n2, t2): (usize, f64), pixels:
 /// no time bound, is not measured.
 pub fn check_evidence_time(
     gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    kernels: &PerceptionKernels,
     obs: &Observation,
     bounds: &Bounds,
 ) -> Result<(), PerceptionError> {

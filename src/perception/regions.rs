@@ -11,9 +11,9 @@
 
 use super::PerceptionError;
 use super::edges::{EdgeBuffers, EdgeInputs, check_edge_image, edge_params, record_passes};
+use crate::perception::kernels::PerceptionKernels;
 use crate::render::GpuContext;
 use crate::render::bind::read_buffer;
-use crate::render::geometry::GeometryKernels;
 
 /// Not in any region (not figure).
 pub const NO_REGION: u32 = u32::MAX;
@@ -171,7 +171,7 @@ pub fn regions_on_cpu(inp: &EdgeInputs) -> Regions {
 /// submissions of 4 until the labels hold still.
 pub fn regions_on_gpu(
     gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    kernels: &PerceptionKernels,
     inp: &EdgeInputs,
 ) -> Result<Regions, PerceptionError> {
     let size = (inp.width, inp.height);

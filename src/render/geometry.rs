@@ -147,16 +147,6 @@ pub struct GeometryKernels {
     /// The raster path's draw and compose pipelines (none where the adapter cannot draw
     /// into its targets).
     pub(crate) raster: Option<super::raster::RasterKernels>,
-    /// Perception's fit score: score_fit, finish_fit and their shared layout.
-    pub(crate) fit: (
-        wgpu::ComputePipeline,
-        wgpu::ComputePipeline,
-        wgpu::BindGroupLayout,
-    ),
-    /// Perception's observation grouping and edges (seed_ground, seed_regions,
-    /// join_regions; colour_gradient, classify_edges, grow_edges,
-    /// seed_edges, jump_flood, distance_to_edge) and their shared layout.
-    pub(crate) edges: (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout),
 }
 
 fn uniform_entry(size: usize) -> wgpu::BindGroupLayoutEntry {
@@ -172,7 +162,7 @@ fn uniform_entry(size: usize) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
-fn kernel(
+pub(crate) fn kernel(
     gpu: &GpuContext,
     file: &str,
     entries: &[(u32, bool)],
@@ -182,7 +172,7 @@ fn kernel(
 }
 
 /// [`kernel`] whose uniform at binding 0 is a `U`.
-fn kernel_with_uniform<U>(
+pub(crate) fn kernel_with_uniform<U>(
     gpu: &GpuContext,
     file: &str,
     entries: &[(u32, bool)],
@@ -239,19 +229,6 @@ fn kernel_with_layout(
         .collect()
 }
 
-/// The edge kernels' entry points, in the order they run (`GeometryKernels::edges`).
-pub(crate) const EDGE_ENTRY_POINTS: [&str; 9] = [
-    "seed_ground",
-    "seed_regions",
-    "join_regions",
-    "colour_gradient",
-    "classify_edges",
-    "grow_edges",
-    "seed_edges",
-    "jump_flood",
-    "distance_to_edge",
-];
-
 /// A hypothesis stage's moved instances (6 texels each, rewritten every step): a texel
 /// texture at this binding of the hypothesis kernels.
 pub(crate) const MOVED_TEXELS: u32 = 13;
@@ -307,8 +284,6 @@ impl GeometryKernels {
             &["clear_splat", "splat_depth", "splat_id", "compose_splat"],
         );
         let (score, finish) = depth_score_kernels(gpu);
-        let fit = fit_score_kernels(gpu);
-        let edges = edge_kernels(gpu);
         GeometryKernels {
             geometry: (geometry.0.into_iter().next().expect("one"), geometry.1),
             hypotheses: (hypotheses.0.into_iter().next().expect("one"), hypotheses.1),
@@ -317,8 +292,6 @@ impl GeometryKernels {
             finish,
             hypothesis_scores,
             raster: super::raster::RasterKernels::new(gpu),
-            fit,
-            edges,
         }
     }
 }
@@ -368,49 +341,6 @@ fn depth_score_kernels(
     let finish = pipelines.pop().expect("two entry points");
     let score = pipelines.pop().expect("two entry points");
     ((score, layout), finish)
-}
-
-/// Perception's fit score: its per-row pass, the finish and their layout.
-fn fit_score_kernels(
-    gpu: &GpuContext,
-) -> (
-    wgpu::ComputePipeline,
-    wgpu::ComputePipeline,
-    wgpu::BindGroupLayout,
-) {
-    let (mut pipelines, layout) = kernel(
-        gpu,
-        "fit_score",
-        &[
-            (7, true),
-            (8, true),
-            (21, true),
-            (22, true),
-            (23, false),
-            (24, false),
-        ],
-        &["score_fit", "finish_fit"],
-    );
-    let finish = pipelines.pop().expect("two entry points");
-    let score = pipelines.pop().expect("two entry points");
-    (score, finish, layout)
-}
-
-/// Perception's edge and region kernels, in the order they run ([`EDGE_ENTRY_POINTS`]).
-fn edge_kernels(gpu: &GpuContext) -> (Vec<wgpu::ComputePipeline>, wgpu::BindGroupLayout) {
-    kernel_with_uniform::<super::layout::GpuEdgeParams>(
-        gpu,
-        "edges",
-        &[
-            (25, true),
-            (26, true),
-            (27, false),
-            (28, true),
-            (29, false),
-            (30, false),
-        ],
-        &EDGE_ENTRY_POINTS,
-    )
 }
 
 /// A bind group of `layout` over `(binding, buffer)` pairs.

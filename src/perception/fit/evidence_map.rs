@@ -6,10 +6,10 @@ use super::scorer::PoseScorer;
 use crate::perception::PerceptionError;
 use crate::perception::evidence::Evidence;
 use crate::perception::explanation::Explanation;
+use crate::perception::kernels::PerceptionKernels;
 use crate::perception::model::ObjectModel;
 use crate::perception::observation::Observation;
 use crate::render::GpuContext;
-use crate::render::geometry::GeometryKernels;
 use glam::Affine3A;
 
 /// Per image pixel, the log-likelihood ratio the explanation's objects earn there, each
@@ -17,7 +17,7 @@ use glam::Affine3A;
 /// data is better explained with the object than without it. 0 where none is seen.
 pub fn evidence_map(
     gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    kernels: &PerceptionKernels,
     obs: &Observation,
     ev: &Evidence,
     ex: &Explanation,

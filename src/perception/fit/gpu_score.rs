@@ -5,11 +5,13 @@
 //! ([`GpuFitPixel`], built by the fit's `PoseScorer`).
 
 use crate::perception::PerceptionError;
+use crate::perception::kernels::PerceptionKernels;
+use crate::perception::layout::{GpuFitConstants, GpuFitPixel};
 use crate::render::GpuContext;
 use crate::render::bind::read_buffer;
-use crate::render::geometry::{GeometryKernels, bind};
+use crate::render::geometry::bind;
 use crate::render::hypotheses::HypothesisStage;
-use crate::render::layout::{GpuFitConstants, GpuFitPixel, GpuTargetFrame};
+use crate::render::layout::GpuTargetFrame;
 use wgpu::util::DeviceExt;
 
 /// The per-pixel evidence and constants of one scorer, uploaded once.
@@ -41,7 +43,7 @@ impl FitScoreInputs {
 /// per hypothesis, in order.
 pub fn render_and_score(
     gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    kernels: &PerceptionKernels,
     stage: &HypothesisStage,
     inputs: &FitScoreInputs,
 ) -> Result<Vec<[f32; 2]>, PerceptionError> {
@@ -69,7 +71,7 @@ impl FitScorePass {
     /// `inputs`; refuses a batch whose row sums the device cannot bind.
     pub fn new(
         gpu: &GpuContext,
-        kernels: &GeometryKernels,
+        kernels: &PerceptionKernels,
         stage: &HypothesisStage,
         inputs: &FitScoreInputs,
     ) -> Result<FitScorePass, PerceptionError> {
@@ -135,7 +137,7 @@ impl FitScorePass {
     }
 
     /// Records the score's passes and the copy of the scores for reading back.
-    pub fn record(&self, kernels: &GeometryKernels, encoder: &mut wgpu::CommandEncoder) {
+    pub fn record(&self, kernels: &PerceptionKernels, encoder: &mut wgpu::CommandEncoder) {
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("score_fit"),

@@ -23,12 +23,12 @@ use crate::perception::attention::attention_map;
 use crate::perception::evidence::Evidence;
 use crate::perception::explanation::Explanation;
 use crate::perception::explanation::NotFound;
+use crate::perception::kernels::PerceptionKernels;
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Placement;
 use crate::perception::model::Target;
 use crate::perception::observation::Observation;
 use crate::render::GpuContext;
-use crate::render::geometry::GeometryKernels;
 use glam::Affine3A;
 
 /// Explains the observation `obs` (with its figure-ground `ev`) by the entities
@@ -39,7 +39,7 @@ use glam::Affine3A;
 /// first, so that what hides part of it is known.
 pub fn explain_observation(
     gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    kernels: &PerceptionKernels,
     obs: &Observation,
     ev: &Evidence,
     targets: &[Target],
@@ -115,7 +115,7 @@ pub fn explain_observation(
 /// checked before the others are built.
 pub(super) fn first_round_scorers<'a>(
     gpu: &'a GpuContext,
-    kernels: &'a GeometryKernels,
+    kernels: &'a PerceptionKernels,
     obs: &Observation,
     ev: &Evidence,
     order: &[&Target],

@@ -9,6 +9,9 @@ use super::params::Scoring;
 use crate::imagination::shapes::cuboid;
 use crate::perception::PerceptionError;
 use crate::perception::evidence::Evidence;
+use crate::perception::kernels::PerceptionKernels;
+use crate::perception::layout::GpuFitConstants;
+use crate::perception::layout::GpuFitPixel;
 use crate::perception::likelihood::{
     PixelModel, PixelPrediction, colour_term, depth_agreement, outline_llr,
 };
@@ -17,11 +20,8 @@ use crate::perception::observation::Observation;
 use crate::render::GpuContext;
 use crate::render::batch::ParticleScene;
 use crate::render::geometry::GeometryImage;
-use crate::render::geometry::GeometryKernels;
 use crate::render::geometry::Roi;
 use crate::render::hypotheses::HypothesisStage;
-use crate::render::layout::GpuFitConstants;
-use crate::render::layout::GpuFitPixel;
 use crate::render::mesh_library::MeshLibrary;
 use crate::scene::Material;
 use crate::scene::Mesh;
@@ -41,7 +41,7 @@ pub(super) fn support_mesh() -> Mesh {
 /// scores them (also the benchmark's view of the fit's inner loop).
 pub struct PoseScorer<'a> {
     gpu: &'a GpuContext,
-    kernels: &'a GeometryKernels,
+    kernels: &'a PerceptionKernels,
     stage: HypothesisStage,
     moved_node: u32,
     moved_glass: bool,
@@ -75,7 +75,7 @@ impl<'a> PoseScorer<'a> {
     /// Uploads the explained world and prepares hypotheses of `moving`.
     pub fn new(
         gpu: &'a GpuContext,
-        kernels: &'a GeometryKernels,
+        kernels: &'a PerceptionKernels,
         obs: &Observation,
         support: Option<f32>,
         placed: &[(&ObjectModel, Affine3A)],
@@ -559,7 +559,7 @@ impl<'a> PoseScorer<'a> {
 /// One geometry image (depth, instance, normal) of `particle`, full frame.
 pub(super) fn geometry_image(
     gpu: &GpuContext,
-    kernels: &GeometryKernels,
+    kernels: &PerceptionKernels,
     library: &crate::render::mesh_library::GpuMeshLibrary,
     bounds: &[(Vec3, Vec3)],
     particle: &ParticleScene,

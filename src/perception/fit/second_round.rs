@@ -13,10 +13,10 @@ use super::world::ExplainedWorld;
 use crate::perception::PerceptionError;
 use crate::perception::explanation::Fitted;
 use crate::perception::explanation::NotFound;
+use crate::perception::kernels::PerceptionKernels;
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Target;
 use crate::render::GpuContext;
-use crate::render::geometry::GeometryKernels;
 use glam::Affine3A;
 
 /// The second rounds of the targets in `order`, each at the place the assignment
@@ -24,7 +24,7 @@ use glam::Affine3A;
 /// it placed: what was found and the hypotheses it cost; what was not goes to `not_found`
 /// with the reason.
 pub(super) fn second_rounds(
-    (gpu, kernels): (&GpuContext, &GeometryKernels),
+    (gpu, kernels): (&GpuContext, &PerceptionKernels),
     world: &ExplainedWorld,
     order: &[&Target],
     (options, chosen): (&[TargetOptions], &[Option<usize>]),
@@ -90,7 +90,7 @@ pub(super) fn second_rounds(
 /// none when no model finds a place there that explains the data (what seemed a figure
 /// in the empty world was what the objects explained since show).
 pub(super) fn second_round(
-    (gpu, kernels): (&GpuContext, &GeometryKernels),
+    (gpu, kernels): (&GpuContext, &PerceptionKernels),
     world: &ExplainedWorld,
     t: &Target,
     (chosen, first): (usize, FitOption),

@@ -6,12 +6,12 @@ use crate::perception::PerceptionError;
 use crate::perception::evidence::Evidence;
 use crate::perception::explanation::Fitted;
 use crate::perception::explanation::NotFound;
+use crate::perception::kernels::PerceptionKernels;
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Placement;
 use crate::perception::model::Target;
 use crate::perception::observation::Observation;
 use crate::render::GpuContext;
-use crate::render::geometry::GeometryKernels;
 use glam::Affine3A;
 
 /// The least share of a figure region (a connected part of the figure) that the found
@@ -59,7 +59,7 @@ pub fn figure_parts(figure: &[bool], width: usize) -> (Vec<u32>, Vec<usize>) {
 /// move to `not_found` with the numbers. Held and glass entities are not judged: a
 /// held one shares its figure with the hand, glass is seen as holes and what is behind.
 pub(super) fn drop_slivers(
-    (gpu, kernels): (&GpuContext, &GeometryKernels),
+    (gpu, kernels): (&GpuContext, &PerceptionKernels),
     (obs, ev, support): (&Observation, &Evidence, f32),
     found: Vec<Fitted>,
     order: &[&Target],
