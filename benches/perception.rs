@@ -78,7 +78,7 @@ fn main() {
             for _ in 0..repeats {
                 let s = Instant::now();
                 let scores = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
-                assert!(scores[0].1 > 0, "the true pose is seen");
+                assert!(scores[0].visible > 0, "the true pose is seen");
                 gpu_runs.push(s.elapsed().as_secs_f64());
                 let s = Instant::now();
                 let reference = scorer
@@ -86,7 +86,7 @@ fn main() {
                     .unwrap();
                 cpu_runs.push(s.elapsed().as_secs_f64());
                 assert_eq!(
-                    reference[0].1, scores[0].1,
+                    reference[0].visible, scores[0].visible,
                     "GPU and CPU see the same pixels"
                 );
             }

@@ -464,22 +464,23 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
                 let cpu = scorer.score_on_cpu(&obs, &ev, scoring, &poses).unwrap();
                 for (n, (a, b)) in gpu.iter().zip(&cpu).enumerate() {
                     assert_eq!(
-                        a.1, b.1,
+                        a.visible, b.visible,
                         "{condition} obj {} pose {n}: visible pixels",
                         g.obj_id
                     );
                     assert!(
-                        (a.0 - b.0).abs() <= 1e-3 * (1.0 + b.0.abs()) + 1e-4 * b.1 as f64,
+                        (a.llr - b.llr).abs()
+                            <= 1e-3 * (1.0 + b.llr.abs()) + 1e-4 * b.visible as f64,
                         "{condition} obj {} pose {n} {scoring:?}: GPU {} CPU {}",
                         g.obj_id,
-                        a.0,
-                        b.0
+                        a.llr,
+                        b.llr
                     );
                 }
-                assert!(cpu[0].1 > 50, "the true pose is seen");
+                assert!(cpu[0].visible > 50, "the true pose is seen");
                 assert_eq!(
                     cpu[poses.len() - 1],
-                    (0.0, 0),
+                    naivphys::perception::explanation::Score::default(),
                     "a pose out of view scores nothing"
                 );
                 checked.0 += poses.len();
@@ -491,9 +492,9 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
             scorer.set_attention(&vec![0.5; n]);
             let half = scorer.score(&obs, &ev, Scoring::Full, &poses).unwrap();
             for (a, b) in full.iter().zip(&half) {
-                assert_eq!(a.1, b.1);
+                assert_eq!(a.visible, b.visible);
                 assert!(
-                    (b.0 - 0.5 * a.0).abs() <= 1e-3 * (1.0 + a.0.abs()),
+                    (b.llr - 0.5 * a.llr).abs() <= 1e-3 * (1.0 + a.llr.abs()),
                     "{a:?} {b:?}"
                 );
             }
@@ -513,11 +514,11 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
                 .unwrap();
             for (a, b) in gpu.iter().zip(&cpu) {
                 assert!(
-                    (a.0 - b.0).abs() <= 1e-3 * (1.0 + b.0.abs()) + 1e-4 * b.1 as f64,
+                    (a.llr - b.llr).abs() <= 1e-3 * (1.0 + b.llr.abs()) + 1e-4 * b.visible as f64,
                     "{condition} obj {} with attention: GPU {} CPU {}",
                     g.obj_id,
-                    a.0,
-                    b.0
+                    a.llr,
+                    b.llr
                 );
             }
             scorer.set_attention(&[]);
@@ -583,21 +584,21 @@ fn explained_glass_hides_nothing_from_the_hypotheses() {
                     .unwrap();
                 for n in 0..poses.len() {
                     assert_eq!(
-                        a[n].1, b[n].1,
+                        a[n].visible, b[n].visible,
                         "image {}/{} obj {} pose {n}: visible pixels alone and with glass obj {} explained",
                         im.scene_id, im.im_id, g.obj_id, glass.obj_id
                     );
                     assert!(
-                        (b[n].0 - cpu[n].0).abs()
-                            <= 1e-3 * (1.0 + cpu[n].0.abs()) + 1e-4 * cpu[n].1 as f64,
+                        (b[n].llr - cpu[n].llr).abs()
+                            <= 1e-3 * (1.0 + cpu[n].llr.abs()) + 1e-4 * cpu[n].visible as f64,
                         "obj {} pose {n}: GPU {} CPU {}",
                         g.obj_id,
-                        b[n].0,
-                        cpu[n].0
+                        b[n].llr,
+                        cpu[n].llr
                     );
                 }
                 // Where the glass stands in front, the explanation changes the score.
-                hidden_before += ((a[0].0 - b[0].0).abs() > 1.0 && a[0].1 > 0) as usize;
+                hidden_before += ((a[0].llr - b[0].llr).abs() > 1.0 && a[0].visible > 0) as usize;
                 pairs += 1;
             }
         }

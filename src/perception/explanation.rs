@@ -4,6 +4,16 @@
 
 use glam::Affine3A;
 
+/// A pose hypothesis's score: the log-likelihood ratio of the data with the object there
+/// against without it, and the pixels of it seen.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Score {
+    /// log P(data | object here) - log P(data | explained world only).
+    pub llr: f64,
+    /// Pixels of the object seen.
+    pub visible: usize,
+}
+
 /// One entity explained by the data.
 #[derive(Clone, Debug)]
 pub struct Fitted {

@@ -4,7 +4,8 @@
 
 use super::layout::GpuEdgeParams;
 use crate::render::GpuContext;
-use crate::render::geometry::{GeometryKernels, kernel, kernel_with_uniform};
+use crate::render::geometry::GeometryKernels;
+use crate::render::pipelines::{kernel, kernel_with_uniform};
 
 /// The geometry kernels and perception's own.
 pub struct PerceptionKernels {

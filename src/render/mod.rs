@@ -15,6 +15,7 @@ pub mod layout;
 pub mod mesh_library;
 pub mod optics_test;
 pub mod particles;
+pub mod pipelines;
 pub mod raster;
 pub mod roi;
 pub mod shaders;

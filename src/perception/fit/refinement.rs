@@ -10,6 +10,7 @@ use super::scorer::PoseScorer;
 use super::search_pose::{FitOption, SearchPose};
 use super::world::ExplainedWorld;
 use crate::perception::PerceptionError;
+use crate::perception::explanation::Score;
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Placement;
 use crate::random::unit_f32_of_u32;
@@ -72,39 +73,38 @@ pub(super) fn fit_model(
     } = *world;
     let collides = |p: &SearchPose| overlaps_placed(m, p, placement, placed);
     let mut rendered = 0;
-    let mut evaluate = |stage: &mut PoseScorer,
-                        hyps: &[SearchPose]|
-     -> Result<Vec<(f64, usize)>, PerceptionError> {
-        let poses: Vec<Affine3A> = hyps.iter().map(|h| h.pose(m, placement, support)).collect();
-        rendered += poses.len();
-        let mut s = stage.score(obs, ev, params.scoring, &poses)?;
-        for (x, h) in s.iter_mut().zip(hyps) {
-            if collides(h) || x.1 < MIN_PIXELS {
-                x.0 = f64::NEG_INFINITY;
+    let mut evaluate =
+        |stage: &mut PoseScorer, hyps: &[SearchPose]| -> Result<Vec<Score>, PerceptionError> {
+            let poses: Vec<Affine3A> = hyps.iter().map(|h| h.pose(m, placement, support)).collect();
+            rendered += poses.len();
+            let mut s = stage.score(obs, ev, params.scoring, &poses)?;
+            for (x, h) in s.iter_mut().zip(hyps) {
+                if collides(h) || x.visible < MIN_PIXELS {
+                    x.llr = f64::NEG_INFINITY;
+                }
             }
-        }
-        Ok(s)
-    };
-    let seeds: Vec<(SearchPose, (f64, usize))> = match starts {
+            Ok(s)
+        };
+    let seeds: Vec<(SearchPose, Score)> = match starts {
         Some(st) => {
             // Given starts are alternatives of one explanation: refine the best.
             let s = evaluate(stage, st)?;
-            let best = (0..st.len()).max_by(|&a, &b| s[a].0.total_cmp(&s[b].0));
+            let best = (0..st.len()).max_by(|&a, &b| s[a].llr.total_cmp(&s[b].llr));
             best.map(|b| vec![(st[b], s[b])]).unwrap_or_default()
         }
         None => {
             let hyps = start_hypotheses(obs, ev, m, placement, support);
             let s = evaluate(stage, &hyps)?;
-            let mut all: Vec<(SearchPose, (f64, usize))> = hyps.into_iter().zip(s).collect();
-            all.sort_by(|a, b| b.1.0.total_cmp(&a.1.0));
-            let finite = all.into_iter().filter(|h| h.1.0.is_finite());
+            let mut all: Vec<(SearchPose, Score)> = hyps.into_iter().zip(s).collect();
+            all.sort_by(|a, b| b.1.llr.total_cmp(&a.1.llr));
+            let finite = all.into_iter().filter(|h| h.1.llr.is_finite());
             distinct_places(finite, |h| (h.0.position, m.radius))
         }
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut options = Vec::new();
     for (start, start_score) in seeds {
-        if !start_score.0.is_finite() {
+        if !start_score.llr.is_finite() {
             continue;
         }
         let (mut cur, mut cur_score, mut effort) = (start, start_score, 0);
@@ -113,21 +113,21 @@ pub(super) fn fit_model(
             let moves = refine_moves(&mut rng, cur, m, placement, step, params.refine_hypotheses);
             let s = evaluate(stage, &moves)?;
             let top = (0..moves.len())
-                .max_by(|&a, &b| s[a].0.total_cmp(&s[b].0))
+                .max_by(|&a, &b| s[a].llr.total_cmp(&s[b].llr))
                 .unwrap_or(0);
             spread = near_best_spread(&moves, &s, top);
-            if s[top].0 > cur_score.0 + 1.0 {
+            if s[top].llr > cur_score.llr + 1.0 {
                 effort += 1;
             }
-            if s[top].0 >= cur_score.0 {
+            if s[top].llr >= cur_score.llr {
                 cur = moves[top];
                 cur_score = s[top];
             }
         }
         options.push(FitOption {
             pose: cur,
-            llr: cur_score.0,
-            visible: cur_score.1,
+            llr: cur_score.llr,
+            visible: cur_score.visible,
             effort,
             spread,
         });
@@ -180,9 +180,9 @@ pub(super) fn refine_moves(
 
 /// Standard deviation of position (m) and yaw (degrees) of the moves within 3 log units
 /// of the best one (`top`): how well the data pins the pose down.
-pub(super) fn near_best_spread(moves: &[SearchPose], s: &[(f64, usize)], top: usize) -> (f32, f32) {
+pub(super) fn near_best_spread(moves: &[SearchPose], s: &[Score], top: usize) -> (f32, f32) {
     let good: Vec<&SearchPose> = (0..moves.len())
-        .filter(|&i| s[i].0 > s[top].0 - 3.0)
+        .filter(|&i| s[i].llr > s[top].llr - 3.0)
         .map(|i| &moves[i])
         .collect();
     let n = good.len().max(1) as f32;

@@ -9,6 +9,7 @@ use super::params::Scoring;
 use crate::imagination::shapes::cuboid;
 use crate::perception::PerceptionError;
 use crate::perception::evidence::Evidence;
+use crate::perception::explanation::Score;
 use crate::perception::kernels::PerceptionKernels;
 use crate::perception::layout::GpuFitConstants;
 use crate::perception::layout::GpuFitPixel;
@@ -174,7 +175,7 @@ impl<'a> PoseScorer<'a> {
         self.attention.as_ref().map_or(1.0, |a| a[s])
     }
 
-    /// (log-likelihood ratio, visible pixels) of each pose, in order, scored on the GPU.
+    /// The [`Score`] of each pose, in order, scored on the GPU.
     /// Poses are batched by where they project (cells of 64 pixels), so each
     /// submission's region of interest stays near its objects. `obs` and `ev` are the
     /// scorer's observation and its evidence.
@@ -184,7 +185,7 @@ impl<'a> PoseScorer<'a> {
         ev: &Evidence,
         scoring: Scoring,
         poses: &[Affine3A],
-    ) -> Result<Vec<(f64, usize)>, PerceptionError> {
+    ) -> Result<Vec<Score>, PerceptionError> {
         if self.inputs.as_ref().is_none_or(|(s, _)| *s != scoring) {
             let (pixels, constants) = self.fit_pixels(obs, ev, scoring);
             let inputs = FitScoreInputs::new(self.gpu, &pixels, &constants);
@@ -197,7 +198,10 @@ impl<'a> PoseScorer<'a> {
             let area = (roi.step * roi.step) as f64;
             Ok(render_and_score(me.gpu, me.kernels, &me.stage, inputs)?
                 .into_iter()
-                .map(|[llr, visible]| (llr as f64 * area, visible as usize * area as usize))
+                .map(|[llr, visible]| Score {
+                    llr: llr as f64 * area,
+                    visible: visible as usize * area as usize,
+                })
                 .collect())
         })
     }
@@ -210,7 +214,7 @@ impl<'a> PoseScorer<'a> {
         ev: &Evidence,
         scoring: Scoring,
         poses: &[Affine3A],
-    ) -> Result<Vec<(f64, usize)>, PerceptionError> {
+    ) -> Result<Vec<Score>, PerceptionError> {
         self.score_grouped(obs, poses, |me, batch, roi| {
             let images = me.render_in(batch, roi)?;
             let me = &*me;
@@ -227,8 +231,8 @@ impl<'a> PoseScorer<'a> {
         &mut self,
         obs: &Observation,
         poses: &[Affine3A],
-        mut batch: impl FnMut(&mut Self, &[Affine3A], Roi) -> Result<Vec<(f64, usize)>, PerceptionError>,
-    ) -> Result<Vec<(f64, usize)>, PerceptionError> {
+        mut batch: impl FnMut(&mut Self, &[Affine3A], Roi) -> Result<Vec<Score>, PerceptionError>,
+    ) -> Result<Vec<Score>, PerceptionError> {
         let mut groups: std::collections::BTreeMap<(i32, i32), Vec<usize>> = Default::default();
         for (i, p) in poses.iter().enumerate() {
             let c = obs
@@ -237,7 +241,7 @@ impl<'a> PoseScorer<'a> {
                 .unwrap_or((i32::MIN, 0));
             groups.entry(c).or_default().push(i);
         }
-        let mut out = vec![(0.0, 0); poses.len()];
+        let mut out = vec![Score::default(); poses.len()];
         for members in groups.values() {
             for chunk in members.chunks(256) {
                 let poses: Vec<Affine3A> = chunk.iter().map(|&i| poses[i]).collect();
@@ -257,14 +261,17 @@ impl<'a> PoseScorer<'a> {
         scoring: Scoring,
         img: &GeometryImage,
         roi: Roi,
-    ) -> (f64, usize) {
+    ) -> Score {
         let (mut llr, mut visible) = (0.0f64, 0usize);
         self.for_each_pixel_term(obs, ev, scoring, img, roi, |_, term, outline| {
             visible += 1;
             llr += term as f64 + outline as f64;
         });
         let area = (roi.step * roi.step) as usize;
-        (llr * area as f64, visible * area)
+        Score {
+            llr: llr * area as f64,
+            visible: visible * area,
+        }
     }
 
     /// Calls `f(image pixel, pixel term, outline term)` for every target pixel of `img`
