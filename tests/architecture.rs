@@ -374,7 +374,17 @@ fn file_imports(src: &Path) -> BTreeMap<Vec<String>, BTreeSet<Vec<String>>> {
     texts
         .iter()
         .map(|(m, text)| {
-            let targets = named_paths(text, m)
+            let mut paths = named_paths(text, m);
+            // A name the module re-exports and also uses in its own code is an import of
+            // the file the name comes from.
+            let own = own_code(text);
+            paths.extend(
+                reexports
+                    .iter()
+                    .filter(|((at, name), _)| at == m && names_word(&own, name))
+                    .map(|(_, target)| target.clone()),
+            );
+            let targets = paths
                 .iter()
                 .filter_map(|p| resolve(p))
                 .filter(|t| t != m && !t.is_empty())
@@ -382,6 +392,34 @@ fn file_imports(src: &Path) -> BTreeMap<Vec<String>, BTreeSet<Vec<String>>> {
             (m.clone(), targets)
         })
         .collect()
+}
+
+/// `text` without its `use` and `pub use` statements.
+fn own_code(text: &str) -> String {
+    let mut out = String::new();
+    let mut in_use = false;
+    for line in text.lines() {
+        let item = line.trim_start();
+        let starts = ["use ", "pub use ", "pub(crate) use ", "pub(super) use "]
+            .iter()
+            .any(|p| item.starts_with(p));
+        if starts || in_use {
+            in_use = !line.contains(';');
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+/// Whether `text` holds `name` as a whole identifier.
+fn names_word(text: &str, name: &str) -> bool {
+    let ident = |c: char| c.is_ascii_alphanumeric() || c == '_';
+    text.match_indices(name).any(|(i, _)| {
+        !text[..i].chars().next_back().is_some_and(ident)
+            && !text[i + name.len()..].chars().next().is_some_and(ident)
+    })
 }
 
 /// The import circles of `graph`: its strongly connected parts of two or more files
@@ -497,5 +535,50 @@ fn the_circle_check_sees_a_circle_added_to_a_tree() {
         circles(&file_imports(&dir)),
         vec![vec!["m".to_string(), "m::c".into()]]
     );
+    // So is one that uses, in its own code, a name it re-exports from such a child.
+    write(
+        "m/mod.rs",
+        "pub mod a;\npub mod b;\npub mod c;\npub use c::Shared;\npub struct Top(Shared);\n",
+    );
+    assert_eq!(
+        circles(&file_imports(&dir)),
+        vec![vec!["m".to_string(), "m::c".into()]]
+    );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Perception's layers (ARCHITECTURE.md, "Perception in layers"): a file's first name
+/// under `perception::` gives its layer.
+fn perception_layer(module: &str) -> Option<u32> {
+    let file = module.strip_prefix("perception::")?;
+    Some(match file.split("::").next()? {
+        "error" | "bop" | "bop_frames" | "metrics" | "evaluate" | "dataset" => 1,
+        "observation" | "sensor" | "likelihood" | "kernels" | "layout" => 2,
+        "regions" | "edges" | "evidence" | "attention" | "preflight" => 3,
+        "model" | "explanation" => 4,
+        "fit" => 5,
+        "targets" | "models" | "synthetic" => 6,
+        _ => 7,
+    })
+}
+
+#[test]
+fn perception_files_import_only_their_layer_and_those_above() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut upward = Vec::new();
+    for (from, targets) in file_imports(&src) {
+        let from = from.join("::");
+        let Some(here) = perception_layer(&from) else {
+            continue;
+        };
+        for to in targets {
+            let to = to.join("::");
+            if let Some(there) = perception_layer(&to).filter(|&l| l > here) {
+                upward.push(format!(
+                    "{from} (layer {here}) imports {to} (layer {there})"
+                ));
+            }
+        }
+    }
+    assert!(upward.is_empty(), "{upward:#?}");
 }

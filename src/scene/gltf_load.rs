@@ -6,30 +6,11 @@
 //! textures, and KHR_materials_transmission / _volume / _ior. Anything else that would
 //! change the picture (points, lines, orthographic cameras) is an error naming the node.
 
+use super::error::GltfError;
 use super::{Camera, Instance, Intrinsics, Material, Mesh, Projection, Scene, Texture};
 use glam::{Affine3A, Mat3, Mat4, Vec2, Vec3};
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
-
-/// A glTF file that could not be turned into a scene.
-#[derive(Debug, thiserror::Error)]
-#[error("{}: {what}", file.display())]
-pub struct GltfError {
-    /// The file being loaded.
-    pub file: PathBuf,
-    /// What went wrong, naming the node, mesh or material.
-    pub what: String,
-}
-
-impl GltfError {
-    /// A problem with the file's content, before the loader names the file and the node.
-    fn content(what: String) -> GltfError {
-        GltfError {
-            file: PathBuf::new(),
-            what,
-        }
-    }
-}
+use std::path::Path;
 
 fn node_label(node: &gltf::Node) -> String {
     match node.name() {

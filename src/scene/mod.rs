@@ -7,32 +7,13 @@
 //! Triangle meshes are closed and wound counter-clockwise seen from outside, so that
 //! geometric normals point out of the solid; dielectrics rely on this.
 
+pub mod error;
 pub mod gltf_load;
 pub mod gltf_write;
 pub mod ply;
 
-pub use gltf_load::{GltfError, nodes_under};
-
-/// Why a scene could not be read, found in or written.
-#[derive(Debug, thiserror::Error)]
-pub enum SceneError {
-    /// A glTF file that could not be turned into a scene.
-    #[error(transparent)]
-    Gltf(#[from] GltfError),
-    /// A PLY file that could not be read; the message names the file and the line.
-    #[error("{0}")]
-    Ply(String),
-    /// The scene has no camera of the name asked for; the message lists those it has.
-    #[error("{0}")]
-    NoCamera(String),
-    /// A scene that cannot be written as glTF (a texture whose size does not match
-    /// its data).
-    #[error("{0}")]
-    Encode(String),
-    /// A file could not be written.
-    #[error(transparent)]
-    File(#[from] crate::io::FileError),
-}
+pub use error::{GltfError, SceneError};
+pub use gltf_load::nodes_under;
 
 use glam::{Affine3A, Mat3, Vec2, Vec3};
 
