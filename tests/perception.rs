@@ -1081,3 +1081,72 @@ fn the_emulator_explains_an_observation_of_its_context() {
         ex.found
     );
 }
+
+#[test]
+fn a_models_class_may_be_any_label_of_k_and_an_unknown_word_names_the_nearest() {
+    let d = dataset();
+    let k = ontology();
+    let kb = naivphys::context::Knowledge::new(&k);
+    // The dataset's classes as labels only, in other cases, with no IRI.
+    let dir = std::env::temp_dir().join(format!("naivphys-labels-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for e in std::fs::read_dir(d.root.join("models")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), dir.join(e.file_name())).unwrap();
+    }
+    let mut classes = d.classes.clone().unwrap();
+    let expected: Vec<(String, String)> = classes
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(id, c)| (id.clone(), c["iri"].as_str().unwrap().to_string()))
+        .collect();
+    for (_, c) in classes.as_object_mut().unwrap().iter_mut() {
+        let label = c["class"].as_str().unwrap().to_uppercase();
+        c["class"] = label.into();
+        c.as_object_mut().unwrap().remove("iri");
+    }
+    let write = |v: &serde_json::Value| {
+        std::fs::write(dir.join("models_classes.json"), v.to_string()).unwrap()
+    };
+    write(&classes);
+    let eval = naivphys::perception::dataset::load_models(&dir).unwrap();
+    let models = naivphys::perception::targets::load_object_models(&dir, &eval, &kb).unwrap();
+    assert_eq!(models.len(), expected.len());
+    for m in &models {
+        let want = &expected
+            .iter()
+            .find(|(id, _)| *id == m.obj_id.to_string())
+            .unwrap()
+            .1;
+        assert_eq!(&m.iri, want, "obj {} ({})", m.obj_id, m.class);
+    }
+    // A local name and an IRI still name their class; a misspelt label is refused with
+    // the nearest labels K has.
+    assert!(kb.class_of_word("mug").unwrap().ends_with("#Mug"));
+    assert!(
+        kb.class_of_word(" Large rinse fluid BOTTLE ")
+            .unwrap()
+            .ends_with("#LargeRinseFluidBottle")
+    );
+    assert_eq!(
+        kb.class_of_word("Mug").unwrap(),
+        kb.class_of_word("mug").unwrap()
+    );
+    let mug = kb.class_of_word("mug").unwrap();
+    assert_eq!(kb.class_of_word(&mug).unwrap(), mug);
+    let near = kb.class_of_word("mugg").unwrap_err();
+    assert!(near.iter().any(|l| l == "mug"), "{near:?}");
+    let first = classes.as_object().unwrap().keys().next().unwrap().clone();
+    classes[&first]["class"] = "mugg".into();
+    write(&classes);
+    let e = naivphys::perception::targets::load_object_models(&dir, &eval, &kb)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("models_classes.json") && e.contains("'mugg'") && e.contains("'mug'"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

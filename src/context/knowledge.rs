@@ -209,6 +209,44 @@ impl<'a> Knowledge<'a> {
         self.k.class_named(name.trim()).map(str::to_string)
     }
 
+    /// The class a word names, as a user writes it in a file: a label or alternative
+    /// label of one of K's classes (any case; of several, the most specific), else a
+    /// class IRI, else a class's local name. When none matches: the labels K has that
+    /// lie nearest to it (by edit distance, at most three), for the message.
+    pub fn class_of_word(&self, word: &str) -> Result<String, Vec<String>> {
+        let word = word.trim();
+        let lower = word.to_lowercase();
+        let labelled = self
+            .k
+            .classes()
+            .filter(|c| self.k.labels(c).iter().any(|l| l.to_lowercase() == lower))
+            .max_by(|a, b| {
+                let depth = |c: &str| self.k.superclasses(c).len();
+                depth(a).cmp(&depth(b)).then_with(|| b.cmp(a))
+            });
+        if let Some(c) = labelled {
+            return Ok(c.to_string());
+        }
+        if self.k.classes().any(|c| c == word) {
+            return Ok(word.to_string());
+        }
+        if let Some(c) = self.class_named(word) {
+            return Ok(c);
+        }
+        let mut labels: Vec<(usize, String)> = self
+            .k
+            .classes()
+            .flat_map(|c| self.k.labels(c))
+            .map(|l| {
+                let d = crate::narrative::vocabulary::edit_distance(&lower, &l.to_lowercase());
+                (d, l.to_string())
+            })
+            .collect();
+        labels.sort();
+        labels.dedup_by(|a, b| a.1 == b.1);
+        Err(labels.into_iter().take(3).map(|(_, l)| l).collect())
+    }
+
     /// Annotation `property` (an `np:` local name) of `class` or, failing that, of the
     /// nearest superclass that has one; with the class that carries it.
     pub fn inherited(&self, class: &str, property: &str) -> Option<(String, String)> {

@@ -44,16 +44,22 @@ pub fn load_object_models(
                 return Err(PerceptionError::Input(format!(
                     "{}: obj_id {id}: the \"iri\" <{i}> is no class of K{}",
                     path.display(),
-                    kb.class_named(class)
+                    kb.class_of_word(class)
+                        .ok()
                         .map(|known| format!(" (its \"class\" '{class}' is <{known}>: give that IRI, or leave \"iri\" out)"))
                         .unwrap_or_else(|| ": give an IRI of K's classes, or a \"class\" label K knows".into())
                 )));
             }
             Some(i) => i.to_string(),
-            None => kb.class_named(class).ok_or_else(|| {
+            None => kb.class_of_word(class).map_err(|nearest| {
                 PerceptionError::Input(format!(
-                    "{}: obj_id {id}: the class '{class}' is no class of K (give its \"iri\" or a label K knows)",
-                    path.display()
+                    "{}: obj_id {id}: the class '{class}' is no class of K: no label, IRI or local name of one (nearest labels: {}; or give its \"iri\")",
+                    path.display(),
+                    nearest
+                        .iter()
+                        .map(|l| format!("'{l}'"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ))
             })?,
         };
