@@ -164,6 +164,33 @@ impl<'a> Cursor<'a> {
         }
     }
 
+    /// A mass ("200 g") where a number stands, as an attribute; None where none does.
+    fn mass(&mut self) -> Parse<Option<Attribute>> {
+        let Some(TokenKind::Number(value)) = self.tokens.get(self.pos).map(|t| t.kind.clone())
+        else {
+            return Ok(None);
+        };
+        let at = self.pos;
+        self.pos += 1;
+        let Some((unit, _, n, Some(kg))) = self.lexeme(WordClass::MassUnit) else {
+            return Err(self.error(
+                format!(
+                    "A number must be followed by a mass unit, not {}.",
+                    self.found()
+                ),
+                &["g", "kg"],
+            ));
+        };
+        self.pos += n;
+        Ok(Some(Attribute {
+            class: WordClass::MassUnit,
+            text: format!("{value} {unit}"),
+            iri: None,
+            mass_kg: Some(value * kg),
+            span: self.span_of(at, self.pos),
+        }))
+    }
+
     fn noun_phrase(&mut self) -> Parse<NounPhrase> {
         let start = self.pos;
         let determiner = self.lexeme(WordClass::Determiner).map(|(w, _, n, _)| {
@@ -172,27 +199,8 @@ impl<'a> Cursor<'a> {
         });
         let mut attributes = Vec::new();
         loop {
-            if let Some(TokenKind::Number(value)) = self.tokens.get(self.pos).map(|t| &t.kind) {
-                let at = self.pos;
-                self.pos += 1;
-                let Some((unit, _, n, Some(kg))) = self.lexeme(WordClass::MassUnit) else {
-                    return Err(self.error(
-                        format!(
-                            "A number must be followed by a mass unit, not {}.",
-                            self.found()
-                        ),
-                        &["g", "kg"],
-                    ));
-                };
-                self.pos += n;
-                let span = self.span_of(at, self.pos);
-                attributes.push(Attribute {
-                    class: WordClass::MassUnit,
-                    text: format!("{value} {unit}"),
-                    iri: None,
-                    mass_kg: Some(value * kg),
-                    span,
-                });
+            if let Some(mass) = self.mass()? {
+                attributes.push(mass);
                 continue;
             }
             let noun = self.lexeme(WordClass::Noun);
@@ -224,8 +232,13 @@ impl<'a> Cursor<'a> {
                         span,
                     });
                 }
-                (None, None) if self.new_noun_here(&determiner).is_some() => {
-                    let noun = self.new_noun_here(&determiner).unwrap_or_default();
+                (None, None) => {
+                    let Some(noun) = self.new_noun_here(&determiner) else {
+                        return Err(self.error(
+                            format!("Expected a noun, found {}.", self.found()),
+                            &["a noun (an object, agent or place)", "an adjective"],
+                        ));
+                    };
                     self.pos += 1;
                     let span = self.span_of(start, self.pos);
                     return Ok(NounPhrase {
@@ -235,12 +248,6 @@ impl<'a> Cursor<'a> {
                         class_iri: String::new(),
                         span,
                     });
-                }
-                (None, None) => {
-                    return Err(self.error(
-                        format!("Expected a noun, found {}.", self.found()),
-                        &["a noun (an object, agent or place)", "an adjective"],
-                    ));
                 }
                 _ => unreachable!("a noun alone is taken by the first arm"),
             }

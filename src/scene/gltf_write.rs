@@ -123,14 +123,8 @@ pub fn gltf_json(scene: &Scene) -> Result<String, SceneError> {
             json!({"name": inst.name, "mesh": gltf_mesh, "matrix": matrix(inst.world_from_object)}),
         );
     }
-    let flip = super::gltf_camera_from_opencv_camera();
-    let mut cameras = Vec::new();
-    for (i, cam) in scene.cameras.iter().enumerate() {
-        cameras.push(camera_json(cam));
-        nodes.push(
-            json!({"name": cam.name, "camera": i, "matrix": matrix(cam.world_from_camera * flip)}),
-        );
-    }
+    let (cameras, camera_nodes) = cameras_json(scene);
+    nodes.extend(camera_nodes);
     let images = images_json(scene)?;
     let textures: Vec<Value> = (0..scene.textures.len())
         .map(|i| json!({"source": i, "sampler": 0}))
@@ -158,6 +152,21 @@ pub fn gltf_json(scene: &Scene) -> Result<String, SceneError> {
             json!([{"magFilter": 9728, "minFilter": 9728, "wrapS": 10497, "wrapT": 10497}]);
     }
     serde_json::to_string(&root).map_err(|e| SceneError::Encode(e.to_string()))
+}
+
+/// The scene's cameras as glTF cameras, and a node for each (glTF's camera frame).
+fn cameras_json(scene: &Scene) -> (Vec<Value>, Vec<Value>) {
+    let flip = super::gltf_camera_from_opencv_camera();
+    scene
+        .cameras
+        .iter()
+        .enumerate()
+        .map(|(i, cam)| {
+            let node =
+                json!({"name": cam.name, "camera": i, "matrix": matrix(cam.world_from_camera * flip)});
+            (camera_json(cam), node)
+        })
+        .unzip()
 }
 
 /// The scene's textures as glTF images, each a PNG in a data URI.

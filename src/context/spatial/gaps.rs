@@ -483,38 +483,10 @@ fn give_support(
 ) -> Option<(Step, bool)> {
     let kb = &cx.kb;
     let SupportNeed { id, room, existing } = need;
-    let supports = |class: &str| kb.facts(class).supports;
     let mut more = existing.is_some();
     let (support, how) = match existing {
         Some(s) => (s, "the narrative's"),
-        None => {
-            // The room's typical support (a kitchen's table), else K's first support class.
-            let from_room = room.as_ref().and_then(|r| {
-                kb.restrictions(g.class_of(r), &np("canContain"))
-                    .into_iter()
-                    .filter(|x| x.kind == RestrictionKind::Some)
-                    .flat_map(|x| x.fillers.clone())
-                    .find(|f| supports(f))
-            });
-            let class =
-                from_room.or_else(|| kb.k.classes().find(|c| supports(c)).map(str::to_string))?;
-            let s = g.add_inferred(&class, format!(
-                "a support for {id}: only furniture, agents and rooms stand on the floor (np:standsOnFloor), {} can support it",
-                short(&class)));
-            if let Some(r) = &room {
-                g.relations.push(
-                    relation(
-                        &s,
-                        Predicate::In,
-                        r,
-                        None,
-                        format!("the support stands in {r}, the room of {id}"),
-                    )
-                    .into(),
-                );
-            }
-            (s, "inferred")
-        }
+        None => (inferred_support(g, kb, &id, room.as_deref())?, "inferred"),
     };
     let ax = kb
         .restrictions(g.class_of(&support), &np("canSupport"))
@@ -556,6 +528,41 @@ fn give_support(
         "ResolveSpatialContainment: {id} on {how} {support} (needs a support; {ax})"
     ));
     Some((Step::Again, more))
+}
+
+/// A support imagined for `id` in `room`: the room's typical support (a kitchen's
+/// table), else K's first support class; None when K has no support class.
+fn inferred_support(
+    g: &mut SceneGraph,
+    kb: &Knowledge,
+    id: &str,
+    room: Option<&str>,
+) -> Option<String> {
+    let supports = |class: &str| kb.facts(class).supports;
+    let from_room = room.and_then(|r| {
+        kb.restrictions(g.class_of(r), &np("canContain"))
+            .into_iter()
+            .filter(|x| x.kind == RestrictionKind::Some)
+            .flat_map(|x| x.fillers.clone())
+            .find(|f| supports(f))
+    });
+    let class = from_room.or_else(|| kb.k.classes().find(|c| supports(c)).map(str::to_string))?;
+    let s = g.add_inferred(&class, format!(
+        "a support for {id}: only furniture, agents and rooms stand on the floor (np:standsOnFloor), {} can support it",
+        short(&class)));
+    if let Some(r) = room {
+        g.relations.push(
+            relation(
+                &s,
+                Predicate::In,
+                r,
+                None,
+                format!("the support stands in {r}, the room of {id}"),
+            )
+            .into(),
+        );
+    }
+    Some(s)
 }
 
 /// Whether any was dropped.

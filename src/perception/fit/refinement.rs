@@ -73,28 +73,27 @@ pub(super) fn fit_model(
     } = *world;
     let collides = |p: &SearchPose| overlaps_placed(m, p, placement, placed);
     let mut rendered = 0;
-    let mut evaluate =
-        |stage: &mut PoseScorer, hyps: &[SearchPose]| -> Result<Vec<Score>, PerceptionError> {
-            let poses: Vec<Affine3A> = hyps.iter().map(|h| h.pose(m, placement, support)).collect();
-            rendered += poses.len();
-            let mut s = stage.score(obs, ev, params.scoring, &poses)?;
-            for (x, h) in s.iter_mut().zip(hyps) {
-                if collides(h) || x.visible < MIN_PIXELS {
-                    x.llr = f64::NEG_INFINITY;
-                }
+    let mut evaluate = |hyps: &[SearchPose]| -> Result<Vec<Score>, PerceptionError> {
+        let poses: Vec<Affine3A> = hyps.iter().map(|h| h.pose(m, placement, support)).collect();
+        rendered += poses.len();
+        let mut s = stage.score(obs, ev, params.scoring, &poses)?;
+        for (x, h) in s.iter_mut().zip(hyps) {
+            if collides(h) || x.visible < MIN_PIXELS {
+                x.llr = f64::NEG_INFINITY;
             }
-            Ok(s)
-        };
+        }
+        Ok(s)
+    };
     let seeds: Vec<(SearchPose, Score)> = match starts {
         Some(st) => {
             // Given starts are alternatives of one explanation: refine the best.
-            let s = evaluate(stage, st)?;
+            let s = evaluate(st)?;
             let best = (0..st.len()).max_by(|&a, &b| s[a].llr.total_cmp(&s[b].llr));
             best.map(|b| vec![(st[b], s[b])]).unwrap_or_default()
         }
         None => {
             let hyps = start_hypotheses(obs, ev, m, placement, support);
-            let s = evaluate(stage, &hyps)?;
+            let s = evaluate(&hyps)?;
             let mut all: Vec<(SearchPose, Score)> = hyps.into_iter().zip(s).collect();
             all.sort_by(|a, b| b.1.llr.total_cmp(&a.1.llr));
             let finite = all.into_iter().filter(|h| h.1.llr.is_finite());
@@ -103,39 +102,54 @@ pub(super) fn fit_model(
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut options = Vec::new();
-    for (start, start_score) in seeds {
-        if !start_score.llr.is_finite() {
-            continue;
-        }
-        let (mut cur, mut cur_score, mut effort) = (start, start_score, 0);
-        let mut spread = (0.0, 0.0);
-        for step in 0..params.refine_steps {
-            let moves = refine_moves(&mut rng, cur, m, placement, step, params.refine_hypotheses);
-            let s = evaluate(stage, &moves)?;
-            let top = (0..moves.len())
-                .max_by(|&a, &b| s[a].llr.total_cmp(&s[b].llr))
-                .unwrap_or(0);
-            spread = near_best_spread(&moves, &s, top);
-            if s[top].llr > cur_score.llr + 1.0 {
-                effort += 1;
-            }
-            if s[top].llr >= cur_score.llr {
-                cur = moves[top];
-                cur_score = s[top];
-            }
-        }
-        options.push(FitOption {
-            pose: cur,
-            llr: cur_score.llr,
-            visible: cur_score.visible,
-            effort,
-            spread,
-        });
+    for seed in seeds.into_iter().filter(|(_, s)| s.llr.is_finite()) {
+        options.push(refine_from(
+            seed,
+            (m, placement),
+            &mut rng,
+            params,
+            &mut evaluate,
+        )?);
     }
     options.sort_by(|a, b| b.llr.total_cmp(&a.llr));
     Ok(ModelFit {
         options,
         hypotheses: rendered,
+    })
+}
+
+/// `start` refined by `params.refine_steps` steps of random moves (each scored by
+/// `evaluate`), each step moving to its best move when that scores no worse.
+fn refine_from(
+    (start, start_score): (SearchPose, Score),
+    (m, placement): (&ObjectModel, Placement),
+    rng: &mut ChaCha8Rng,
+    params: &FitParams,
+    evaluate: &mut impl FnMut(&[SearchPose]) -> Result<Vec<Score>, PerceptionError>,
+) -> Result<FitOption, PerceptionError> {
+    let (mut cur, mut cur_score, mut effort) = (start, start_score, 0);
+    let mut spread = (0.0, 0.0);
+    for step in 0..params.refine_steps {
+        let moves = refine_moves(rng, cur, m, placement, step, params.refine_hypotheses);
+        let s = evaluate(&moves)?;
+        let top = (0..moves.len())
+            .max_by(|&a, &b| s[a].llr.total_cmp(&s[b].llr))
+            .unwrap_or(0);
+        spread = near_best_spread(&moves, &s, top);
+        if s[top].llr > cur_score.llr + 1.0 {
+            effort += 1;
+        }
+        if s[top].llr >= cur_score.llr {
+            cur = moves[top];
+            cur_score = s[top];
+        }
+    }
+    Ok(FitOption {
+        pose: cur,
+        llr: cur_score.llr,
+        visible: cur_score.visible,
+        effort,
+        spread,
     })
 }
 

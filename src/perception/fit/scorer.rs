@@ -82,36 +82,13 @@ impl<'a> PoseScorer<'a> {
         placed: &[(&ObjectModel, Affine3A)],
         moving: &ObjectModel,
     ) -> Result<PoseScorer<'a>, PerceptionError> {
-        let mut scene = Scene::default();
-        let mut node_glass = vec![false];
-        let mut support_node = 0;
-        if let Some(y) = support {
-            let eye = Vec3::from(obs.camera.world_from_camera.translation);
-            let at = Affine3A::from_translation(Vec3::new(eye.x, y, eye.z));
-            support_node = scene.add_part(
-                "support",
-                support_mesh(),
-                Material::opaque(Vec3::splat(0.5)),
-                at,
-            ) as u32
-                + 1;
-            node_glass.push(false);
-        }
-        let mut placed_glass = Vec::new();
-        for (n, (m, pose)) in placed.iter().enumerate() {
-            let i = scene.add_part(&format!("placed{n}"), m.mesh.clone(), material(m), *pose);
-            node_glass.push(m.glass);
-            if m.glass {
-                placed_glass.push(i);
-            }
-        }
-        let moved = scene.add_part(
-            "moving",
-            moving.mesh.clone(),
-            material(moving),
-            Affine3A::IDENTITY,
-        );
-        node_glass.push(moving.glass);
+        let ScorerScene {
+            scene,
+            node_glass,
+            support_node,
+            placed_glass,
+            moved,
+        } = scorer_scene(obs, support, placed, moving);
         let library = MeshLibrary::build(&scene.meshes, &scene.textures).upload(gpu)?;
         let bounds: Vec<_> = scene.meshes.iter().map(|m| m.bounds()).collect();
         let particle = ParticleScene::from_scene(&scene, &obs.camera);
@@ -560,6 +537,64 @@ impl<'a> PoseScorer<'a> {
             return 0.0;
         }
         llr + self.colour_llr(ev, s)
+    }
+}
+
+/// The explained world of a scorer as a scene: the support (if given), the placed
+/// models and the moving one at the origin, with per node + 1 whether it is glass.
+struct ScorerScene {
+    scene: Scene,
+    node_glass: Vec<bool>,
+    /// glTF node + 1 of the support (0 when there is none).
+    support_node: u32,
+    /// Instances of the placed glass.
+    placed_glass: Vec<usize>,
+    /// Instance of the moving model.
+    moved: usize,
+}
+
+fn scorer_scene(
+    obs: &Observation,
+    support: Option<f32>,
+    placed: &[(&ObjectModel, Affine3A)],
+    moving: &ObjectModel,
+) -> ScorerScene {
+    let mut scene = Scene::default();
+    let mut node_glass = vec![false];
+    let mut support_node = 0;
+    if let Some(y) = support {
+        let eye = Vec3::from(obs.camera.world_from_camera.translation);
+        let at = Affine3A::from_translation(Vec3::new(eye.x, y, eye.z));
+        support_node = scene.add_part(
+            "support",
+            support_mesh(),
+            Material::opaque(Vec3::splat(0.5)),
+            at,
+        ) as u32
+            + 1;
+        node_glass.push(false);
+    }
+    let mut placed_glass = Vec::new();
+    for (n, (m, pose)) in placed.iter().enumerate() {
+        let i = scene.add_part(&format!("placed{n}"), m.mesh.clone(), material(m), *pose);
+        node_glass.push(m.glass);
+        if m.glass {
+            placed_glass.push(i);
+        }
+    }
+    let moved = scene.add_part(
+        "moving",
+        moving.mesh.clone(),
+        material(moving),
+        Affine3A::IDENTITY,
+    );
+    node_glass.push(moving.glass);
+    ScorerScene {
+        scene,
+        node_glass,
+        support_node,
+        placed_glass,
+        moved,
     }
 }
 
