@@ -31,7 +31,13 @@ fn main() {
         naivphys::ontology::WorldOntology::load(&root.join("ontology/naivphys.ofn"), &[]).unwrap();
     let kb = Knowledge::new(&k);
     let eval = load_models(&data.root.join("models")).unwrap();
-    let models = load_object_models(&data.root.join("models"), &eval, &kb).unwrap();
+    let models = load_object_models(
+        &data.root.join("models"),
+        &eval,
+        &kb,
+        naivphys::perception::fit::Rests::FromMesh,
+    )
+    .unwrap();
     let im = &data.images[0];
     let cup = im
         .gt

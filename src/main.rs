@@ -142,6 +142,11 @@ struct FitArgs {
     /// half elsewhere).
     #[arg(long)]
     no_attention: bool,
+    /// Where the ways each model rests on the support come from: from-mesh (imagined
+    /// drops of its mesh, in whatever frame it comes; cached per model) or model-up (its
+    /// frame's +Y is up, as the project writes its models: the ablation).
+    #[arg(long, value_enum, default_value_t = RestsArg::FromMesh)]
+    rests: RestsArg,
     /// The world ontology K.
     #[arg(long, long_help = ONTOLOGY_HELP)]
     ontology: Option<PathBuf>,
@@ -184,6 +189,7 @@ impl FitArgs {
             scoring: self.scoring.into(),
             attention: !self.no_attention,
             pixel_model: Default::default(),
+            rests: self.rests.into(),
             bounds: naivphys::budget::Bounds {
                 max_seconds: self.max_seconds,
                 max_bytes: self
@@ -399,6 +405,27 @@ enum ModelsCommand {
         /// The world ontology K.
         #[arg(long, long_help = ONTOLOGY_HELP)]
         ontology: Option<PathBuf>,
+    },
+    /// Re-express a BOP dataset with its models in another frame: every model turned by
+    /// --turn (vertices, box, symmetries) and every ground-truth pose with it, so the
+    /// images stay true; images, cameras and narratives are copied.
+    Reframe {
+        /// The BOP dataset's folder (models/, test/).
+        dataset: PathBuf,
+        /// Output folder (the reframed dataset).
+        #[arg(long)]
+        out: PathBuf,
+        /// The turn from the old model frame to the new, an axis and degrees: x90 turns
+        /// +Y up into BOP's usual +Z up.
+        #[arg(long, default_value = "x90")]
+        turn: String,
+        /// Drop every "iri" of models_classes.json: classes by their labels only.
+        #[arg(long)]
+        labels_only: bool,
+        /// Write into the output although it holds files this run did not write: files of the
+        /// same name are replaced, nothing else is touched.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -771,6 +798,37 @@ fn parse_command(a: ParseArgs) -> Result<(), Failure> {
     }
 }
 
+fn models_command(command: ModelsCommand) -> Result<(), Failure> {
+    match command {
+        ModelsCommand::Export {
+            dir,
+            force,
+            ontology,
+        } => models_export_command(&dir, force, ontology.as_deref()),
+        ModelsCommand::Reframe {
+            dataset,
+            out,
+            turn,
+            labels_only,
+            force,
+        } => {
+            use naivphys::perception::reframe::{Reframing, parse_turn, reframe_dataset};
+            let how = Reframing {
+                turn: parse_turn(&turn)?,
+                labels_only,
+            };
+            let policy = naivphys::io::OutputPolicy::out(force)
+                .named("--out")
+                .input("DATASET", &dataset);
+            naivphys::io::write_folder::<_, Failure>(&out, &policy, |staged| {
+                Ok(reframe_dataset(&dataset, staged, &how)?)
+            })?;
+            println!("wrote {} (models turned by {turn})", out.display());
+            Ok(())
+        }
+    }
+}
+
 fn models_export_command(dir: &Path, force: bool, ontology: Option<&Path>) -> Result<(), Failure> {
     let k = naivphys::ontology::WorldOntology::load_or_default(ontology)?;
     let models =
@@ -936,14 +994,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             seed,
             depth_scale,
         )?),
-        Command::Models {
-            command:
-                ModelsCommand::Export {
-                    dir,
-                    force,
-                    ontology,
-                },
-        } => models_export_command(&dir, force, ontology.as_deref()),
+        Command::Models { command } => models_command(command),
         Command::Scenes {
             command: ScenesCommand::Generate { out, force },
         } => {
@@ -1059,6 +1110,22 @@ struct ViewSize {
 /// K from `--ontology`, else the project's.
 fn load_ontology(path: Option<&Path>) -> Result<naivphys::ontology::WorldOntology, Failure> {
     Ok(naivphys::ontology::WorldOntology::load_or_default(path)?)
+}
+
+/// `--rests`: where the models' ways of resting come from.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum RestsArg {
+    FromMesh,
+    ModelUp,
+}
+
+impl From<RestsArg> for naivphys::perception::fit::Rests {
+    fn from(r: RestsArg) -> Self {
+        match r {
+            RestsArg::FromMesh => naivphys::perception::fit::Rests::FromMesh,
+            RestsArg::ModelUp => naivphys::perception::fit::Rests::ModelUp,
+        }
+    }
 }
 
 /// `--scoring`: which evidence the fit scores.

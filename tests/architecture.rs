@@ -552,12 +552,12 @@ fn the_circle_check_sees_a_circle_added_to_a_tree() {
 fn perception_layer(module: &str) -> Option<u32> {
     let file = module.strip_prefix("perception::")?;
     Some(match file.split("::").next()? {
-        "error" | "bop" | "bop_frames" | "metrics" | "evaluate" | "dataset" => 1,
+        "error" | "bop" | "bop_frames" | "metrics" | "evaluate" | "dataset" | "reframe" => 1,
         "observation" | "sensor" | "likelihood" | "kernels" | "layout" => 2,
         "regions" | "edges" | "evidence" | "attention" | "preflight" => 3,
         "model" | "explanation" => 4,
         "fit" => 5,
-        "targets" | "models" | "synthetic" => 6,
+        "targets" | "models" | "synthetic" | "stances" => 6,
         _ => 7,
     })
 }

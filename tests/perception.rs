@@ -23,7 +23,13 @@ fn dataset_models(
 ) -> Vec<naivphys::perception::fit::ObjectModel> {
     let kb = naivphys::context::Knowledge::new(k);
     let eval = naivphys::perception::dataset::load_models(&d.root.join("models")).unwrap();
-    naivphys::perception::targets::load_object_models(&d.root.join("models"), &eval, &kb).unwrap()
+    naivphys::perception::targets::load_object_models(
+        &d.root.join("models"),
+        &eval,
+        &kb,
+        naivphys::perception::fit::Rests::FromMesh,
+    )
+    .unwrap()
 }
 
 fn is_glass(d: &BopDataset, obj: u32) -> bool {
@@ -287,33 +293,64 @@ fn scoring_setup() -> (
 }
 
 /// The headline check at reduced size (the first image of each of the 15 scenes;
-/// `make bench` runs all 60): `naivphys eval`'s recalls on the Mitsuba test set.
+/// `make bench` runs all 60): `naivphys eval`'s recalls on the Mitsuba test set, with
+/// the models as the project writes them (+Y up) and in BOP's usual frame (z up).
 #[test]
-fn eval_recognises_and_poses_the_test_sets_objects() {
+fn eval_recognises_and_poses_the_test_sets_objects_in_either_model_frame() {
     use naivphys::perception::commands::{EvalInput, eval_command};
     use naivphys::perception::fit::FitParams;
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_naivphys");
     let out = std::env::temp_dir().join(format!("naivphys-eval-{}", std::process::id()));
-    let s = eval_command(
-        common::gpu(),
-        &ontology(),
-        &EvalInput {
-            dataset: &root,
-            models: None,
-            out: &out,
-            images_per_scene: Some(1),
-            force: false,
-            max_model_triangles: naivphys::perception::dataset::MAX_MODEL_TRIANGLES,
-        },
-        &FitParams::default(),
-    )
-    .unwrap();
+    let input = EvalInput {
+        dataset: &root,
+        models: None,
+        out: &out,
+        images_per_scene: Some(1),
+        force: false,
+        max_model_triangles: naivphys::perception::dataset::MAX_MODEL_TRIANGLES,
+    };
+    let s = eval_command(common::gpu(), &ontology(), &input, &FitParams::default()).unwrap();
     let metrics = std::fs::read_to_string(out.join("metrics.json")).unwrap();
     eprintln!("{metrics}");
     assert_eq!(s.images, 15);
     assert!(s.overall.ar >= 0.6, "{metrics}");
     assert!(s.by_condition["transparent"].ar >= 0.5, "{metrics}");
     assert!(s.overall.recognition >= 0.9, "{metrics}");
+    // The same data with the models in BOP's usual z-up frame and the classes by their
+    // labels only (issue 34): the fit finds how each model rests from its mesh, so it
+    // finds what it found with the models given +Y up.
+    use naivphys::perception::reframe::{Reframing, parse_turn, reframe_dataset};
+    let z_up = std::env::temp_dir().join(format!("naivphys-zup-{}", std::process::id()));
+    let how = Reframing {
+        turn: parse_turn("x90").unwrap(),
+        labels_only: true,
+    };
+    reframe_dataset(&root, &z_up, &how).unwrap();
+    let classes = std::fs::read_to_string(z_up.join("models/models_classes.json")).unwrap();
+    assert!(!classes.contains("iri"), "{classes}");
+    let z_out = z_up.join("eval");
+    let z = eval_command(
+        common::gpu(),
+        &ontology(),
+        &EvalInput {
+            dataset: &z_up,
+            out: &z_out,
+            ..input
+        },
+        &FitParams::default(),
+    )
+    .unwrap();
+    let z_metrics = std::fs::read_to_string(z_out.join("metrics.json")).unwrap();
+    eprintln!("z up: {z_metrics}");
+    assert!(
+        (z.overall.ar - s.overall.ar).abs() <= 0.02,
+        "{metrics}\n{z_metrics}"
+    );
+    assert!(
+        (z.overall.recognition - s.overall.recognition).abs() <= 0.02,
+        "{z_metrics}"
+    );
+    let _ = std::fs::remove_dir_all(&z_up);
 }
 
 /// Perception must look at the data: each image's narrative fitted into another image's
@@ -1112,8 +1149,16 @@ fn a_models_class_may_be_any_label_of_k_and_an_unknown_word_names_the_nearest() 
     };
     write(&classes);
     let eval = naivphys::perception::dataset::load_models(&dir).unwrap();
-    let models = naivphys::perception::targets::load_object_models(&dir, &eval, &kb).unwrap();
-    assert_eq!(models.len(), expected.len());
+    let models = naivphys::perception::targets::load_object_models(
+        &dir,
+        &eval,
+        &kb,
+        naivphys::perception::fit::Rests::FromMesh,
+    )
+    .unwrap();
+    // One model per way it rests: every obj_id is there, by its class.
+    let ids: std::collections::BTreeSet<u32> = models.iter().map(|m| m.obj_id).collect();
+    assert_eq!(ids.len(), expected.len());
     for m in &models {
         let want = &expected
             .iter()
@@ -1141,9 +1186,14 @@ fn a_models_class_may_be_any_label_of_k_and_an_unknown_word_names_the_nearest() 
     let first = classes.as_object().unwrap().keys().next().unwrap().clone();
     classes[&first]["class"] = "mugg".into();
     write(&classes);
-    let e = naivphys::perception::targets::load_object_models(&dir, &eval, &kb)
-        .unwrap_err()
-        .to_string();
+    let e = naivphys::perception::targets::load_object_models(
+        &dir,
+        &eval,
+        &kb,
+        naivphys::perception::fit::Rests::FromMesh,
+    )
+    .unwrap_err()
+    .to_string();
     assert!(
         e.contains("models_classes.json") && e.contains("'mugg'") && e.contains("'mug'"),
         "{e}"

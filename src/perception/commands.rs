@@ -7,7 +7,7 @@ use super::dataset::{BopDataset, load_dataset_within, load_models_within};
 use super::emulations::{emulations_from_narrative, explain_emulations};
 use super::evaluate::Recalls;
 use super::evidence::figure_ground_on_gpu;
-use super::fit::{FitParams, ObjectModel, evidence_map};
+use super::fit::{FitParams, ObjectModel, Rests, evidence_map};
 use super::models::ExportedModel;
 use super::observation::Observation;
 use super::perceive::{read_camera, recalls_by_condition};
@@ -34,6 +34,7 @@ fn command_models(
     (models, max_triangles): (Option<&Path>, usize),
     scratch: &Path,
     k: &WorldOntology,
+    rests: Rests,
 ) -> Result<(Vec<ObjectModel>, Option<Vec<ExportedModel>>), PerceptionError> {
     let kb = Knowledge::new(k);
     let (dir, project) = match models {
@@ -46,7 +47,7 @@ fn command_models(
         }
     };
     let eval = load_models_within(&dir, max_triangles)?;
-    Ok((load_object_models(&dir, &eval, &kb)?, project))
+    Ok((load_object_models(&dir, &eval, &kb, rests)?, project))
 }
 
 /// The models an evaluation fits: `--models`, else the dataset's own when they say which
@@ -56,6 +57,7 @@ fn eval_models(
     d: &BopDataset,
     input: &EvalInput,
     out: &Path,
+    rests: Rests,
 ) -> Result<Vec<ObjectModel>, PerceptionError> {
     let own = input.dataset.join("models");
     let dir = match input.models {
@@ -63,7 +65,8 @@ fn eval_models(
         None if own.join("models_classes.json").exists() => Some(own.clone()),
         None => None,
     };
-    let (fit, project) = command_models((dir.as_deref(), input.max_model_triangles), out, k)?;
+    let (fit, project) =
+        command_models((dir.as_deref(), input.max_model_triangles), out, k, rests)?;
     if let Some(project) = project {
         check_same_models(&project, d, &own)?;
     }
@@ -171,7 +174,12 @@ fn perceive_into(
     // The images and camera first: a wrong one is refused before any work.
     let cam = read_camera(input.camera, input.image_id)?;
     let obs = Observation::load(input.rgb, input.depth, &cam)?;
-    let (models, _) = command_models((input.models, input.max_model_triangles), out, k)?;
+    let (models, _) = command_models(
+        (input.models, input.max_model_triangles),
+        out,
+        k,
+        params.rests,
+    )?;
     let emulations = emulations_from_narrative(input.narrative.1, k, &models, params.seed)
         .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
     let kernels = PerceptionKernels::new(gpu);
@@ -261,7 +269,7 @@ fn eval_into(
     let dataset = input.dataset;
     std::fs::create_dir_all(out.join("overlays"))
         .map_err(crate::io::FileError::io("create", &out.join("overlays")))?;
-    let fit = eval_models(k, d, input, out)?;
+    let fit = eval_models(k, d, input, out, params.rests)?;
     let images: Vec<_> = d
         .images
         .iter()

@@ -33,9 +33,11 @@ pub mod models;
 pub mod observation;
 pub mod perceive;
 pub mod preflight;
+pub mod reframe;
 pub mod regions;
 pub mod reports;
 pub mod sensor;
+pub mod stances;
 pub mod synthetic;
 pub mod targets;
 

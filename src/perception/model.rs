@@ -20,20 +20,46 @@ pub struct ObjectModel {
     pub iri: String,
     /// Transparent (glass): the sensor often returns nothing or what is behind it.
     pub glass: bool,
-    /// The mesh in metres, model frame (+Y up, resting on its lowest point).
+    /// The mesh in metres, in the model's own frame (whatever its author chose).
     pub mesh: Mesh,
-    /// Lowest y of the mesh.
+    /// How this model is searched resting on the support: one of the ways it rests.
+    pub stance: Stance,
+    /// Lowest y of the mesh turned upright by its stance.
     pub min_y: f32,
-    /// Height, metres.
+    /// Height, metres, upright.
     pub height: f32,
-    /// Largest horizontal distance of a vertex from the model's Y axis, metres.
+    /// Largest horizontal distance of a vertex from the vertical through the model's
+    /// origin, upright, metres.
     pub radius: f32,
-    /// Whether turning about its up axis leaves it unchanged (a glass, not a mug).
+    /// Whether turning about the vertical leaves it unchanged in this stance (a glass
+    /// standing, not a mug, nor a glass lying).
     pub symmetric_about_up: bool,
 }
 
+/// One way a model rests on a plane ([`crate::physics::resting`]): the turn that
+/// brings the model's up direction to +Y, and the share of imagined drops ending so.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stance {
+    /// Turns the model's frame so that the direction up when it rests so is +Y.
+    pub upright_from_model: Quat,
+    /// Share of the drops that came to rest so (1 for a model given upright).
+    pub share: f64,
+    /// Its rank among the model's searched stances (0: the most common).
+    pub index: usize,
+}
+
+impl Default for Stance {
+    fn default() -> Stance {
+        Stance {
+            upright_from_model: Quat::IDENTITY,
+            share: 1.0,
+            index: 0,
+        }
+    }
+}
+
 impl ObjectModel {
-    /// A model from BOP vertices (mm) and triangles.
+    /// A model (mesh in metres) whose own frame has +Y up: the stance it is given in.
     pub fn new(
         obj_id: u32,
         class: &str,
@@ -42,33 +68,66 @@ impl ObjectModel {
         mesh: Mesh,
         symmetric_about_up: bool,
     ) -> ObjectModel {
-        let (lo, hi) = mesh.bounds();
-        let radius = mesh
-            .positions
-            .iter()
-            .map(|p| Vec2::new(p.x, p.z).length())
-            .fold(0.0, f32::max);
         ObjectModel {
             obj_id,
             class: class.to_string(),
             iri: iri.to_string(),
             glass,
             mesh,
-            min_y: lo.y,
-            height: hi.y - lo.y,
-            radius,
+            stance: Stance::default(),
+            min_y: 0.0,
+            height: 0.0,
+            radius: 0.0,
             symmetric_about_up,
         }
+        .in_stance(Stance::default(), symmetric_about_up)
     }
 
-    /// The pose of the model resting upright on the plane y = `support` with its axis
-    /// at (x, z), turned by `yaw` about the vertical.
+    /// The same model searched in `stance` (its extent measured upright in it).
+    pub fn in_stance(mut self, stance: Stance, symmetric_about_up: bool) -> ObjectModel {
+        let upright: Vec<Vec3> = self
+            .mesh
+            .positions
+            .iter()
+            .map(|p| stance.upright_from_model * *p)
+            .collect();
+        let (lo, hi) = upright.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        self.radius = upright
+            .iter()
+            .map(|p| Vec2::new(p.x, p.z).length())
+            .fold(0.0, f32::max);
+        self.min_y = lo.y;
+        self.height = hi.y - lo.y;
+        self.stance = stance;
+        self.symmetric_about_up = symmetric_about_up;
+        self
+    }
+
+    /// The pose of the model resting in its stance on the plane y = `support` with its
+    /// origin above (x, z), turned by `yaw` about the vertical.
     pub fn resting(&self, support: f32, x: f32, z: f32, yaw: f32) -> Affine3A {
+        self.upright_at(Vec3::new(x, support - self.min_y, z), yaw)
+    }
+
+    /// The pose of the model upright in its stance with its origin at `position`,
+    /// turned by `yaw` about the vertical.
+    pub fn upright_at(&self, position: Vec3, yaw: f32) -> Affine3A {
         Affine3A::from_rotation_translation(
-            Quat::from_rotation_y(yaw),
-            Vec3::new(x, support - self.min_y, z),
+            Quat::from_rotation_y(yaw) * self.stance.upright_from_model,
+            position,
         )
     }
+}
+
+/// A key for seeding the fit of `models[c]` that names the model by what it is, not by
+/// where its stances put it in the list: the number of models (first stances) before
+/// it, and its stance's rank.
+pub fn seed_key(models: &[ObjectModel], c: usize) -> u64 {
+    let rank = models[..c].iter().filter(|m| m.stance.index == 0).count() as u64;
+    rank ^ ((models[c].stance.index as u64) << 40)
 }
 
 /// How an entity is placed in the imagined world.

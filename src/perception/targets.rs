@@ -7,19 +7,23 @@ use super::attention::Attended;
 use super::bop::read_json;
 use super::bop_frames::mesh_from_model;
 use super::evaluate::EvalModel;
-use super::fit::{ObjectModel, Placement, Target};
+use super::fit::{ObjectModel, Placement, Rests, Target};
+use super::stances::{ClassSize, cache_dir, model_rests, searched_stances};
 use crate::context::{Knowledge, SceneGraph, UnderstandingParams, understand_context};
 use crate::ontology::WorldOntology;
+use crate::physics::resting::DropParams;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// The fit's models from a BOP models folder (`models_info.json`, PLY in mm) and its
-/// `models_classes.json` (obj_id to class, IRI, material); a class given by label only
-/// is grounded in K.
+/// The fit's models from a BOP models folder (`models_info.json`, PLY in mm, in any
+/// frame) and its `models_classes.json` (obj_id to class, IRI, material); a class given
+/// by label only is grounded in K. One model per way it rests on a support
+/// ([`super::stances`]), its mesh in its own frame.
 pub fn load_object_models(
     dir: &Path,
     models: &BTreeMap<u32, EvalModel>,
     kb: &Knowledge,
+    rests: Rests,
 ) -> Result<Vec<ObjectModel>, PerceptionError> {
     let path = dir.join("models_classes.json");
     let classes = read_json(&path).map_err(|e| {
@@ -64,16 +68,30 @@ pub fn load_object_models(
             })?,
         };
         let glass = entry.get("material").and_then(|c| c.as_str()) == Some("glass");
-        // More than a handful of symmetries about the up axis: a body of revolution.
-        let symmetric = m.symmetries.len() > 8;
-        out.push(ObjectModel::new(
-            id,
-            class,
-            &iri,
-            glass,
-            mesh_from_model(&m.points, &m.triangles),
-            symmetric,
-        ));
+        let mesh = mesh_from_model(&m.points, &m.triangles);
+        let model = ObjectModel::new(id, class, &iri, glass, mesh, false);
+        if rests == Rests::ModelUp {
+            // More than a handful of symmetries about the up axis: a body of revolution.
+            let symmetric = m.symmetries.len() > 8;
+            out.push(model.in_stance(Default::default(), symmetric));
+            continue;
+        }
+        let found = model_rests(m, &DropParams::default(), cache_dir().as_deref()).ok_or_else(|| {
+            PerceptionError::Input(format!(
+                "{}: obj_id {id}: its model's vertices span no volume (or one is not finite): it has no way to rest on a support; check the PLY file",
+                dir.display()
+            ))
+        })?;
+        let size = match (
+            kb.triple(&iri, "sizeMinMetres"),
+            kb.triple(&iri, "sizeMaxMetres"),
+        ) {
+            (Some((min, _)), Some((max, _))) => Some(ClassSize { min, max }),
+            _ => None,
+        };
+        for (stance, symmetric) in searched_stances(m, &found, size.as_ref()) {
+            out.push(model.clone().in_stance(stance, symmetric));
+        }
     }
     Ok(out)
 }

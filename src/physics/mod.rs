@@ -7,6 +7,7 @@
 
 pub mod events;
 pub mod particles;
+pub mod resting;
 
 use crate::imagination::actions::{Program, Schema};
 use crate::imagination::bodies::ColliderPart;

@@ -41,7 +41,7 @@ pub use super::explanation::{EmulationWeight, Explanation, Fitted, NotFound};
 pub use super::model::{ObjectModel, Placement, Target};
 pub use evidence_map::evidence_map;
 pub use order::explanation_order;
-pub use params::{FitParams, Scoring};
+pub use params::{FitParams, Rests, Scoring};
 pub use plan::{PlannedFit, check_fit_memory, planned_fit};
 pub use posterior::{POSTERIOR_TEMPERATURE, class_posterior};
 pub use rounds::explain_observation;

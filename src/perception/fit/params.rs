@@ -14,6 +14,17 @@ pub enum Scoring {
     DepthOnly,
 }
 
+/// Where the ways a model rests on the support come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rests {
+    /// From its mesh, in whatever frame it comes: imagined drops
+    /// ([`crate::perception::stances`]).
+    FromMesh,
+    /// Its frame's +Y is up, as the project's own models are: upright only (the
+    /// ablation, and how the fit worked before it read rests from meshes).
+    ModelUp,
+}
+
 /// Search settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitParams {
@@ -33,6 +44,8 @@ pub struct FitParams {
     pub bounds: Bounds,
     /// The per-pixel likelihood hypotheses are scored by (the sensor model among it).
     pub pixel_model: PixelModel,
+    /// Where the models' ways of resting come from.
+    pub rests: Rests,
 }
 
 impl Default for FitParams {
@@ -45,6 +58,7 @@ impl Default for FitParams {
             attention: true,
             bounds: Bounds::NONE,
             pixel_model: PixelModel::default(),
+            rests: Rests::FromMesh,
         }
     }
 }

@@ -27,6 +27,7 @@ use crate::perception::kernels::PerceptionKernels;
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Placement;
 use crate::perception::model::Target;
+use crate::perception::model::seed_key;
 use crate::perception::observation::Observation;
 use crate::render::GpuContext;
 use glam::Affine3A;
@@ -229,7 +230,7 @@ pub(super) fn first_round(
         let mut opts = Vec::new();
         for (k, &c) in t.candidates.iter().enumerate() {
             let m = &models[c];
-            let seed = params.seed ^ ((n as u64) << 32) ^ c as u64;
+            let seed = params.seed ^ ((n as u64) << 32) ^ seed_key(models, c);
             let f = fit_model(
                 &mut stages[n][k],
                 &alone,

@@ -4,7 +4,6 @@
 use crate::perception::model::ObjectModel;
 use crate::perception::model::Placement;
 use glam::Affine3A;
-use glam::Quat;
 use glam::Vec3;
 
 /// A pose hypothesis in the search's own coordinates.
@@ -19,9 +18,7 @@ impl SearchPose {
     pub(super) fn pose(&self, m: &ObjectModel, placement: Placement, support: f32) -> Affine3A {
         match placement {
             Placement::Resting => m.resting(support, self.position.x, self.position.z, self.yaw),
-            Placement::Held => {
-                Affine3A::from_rotation_translation(Quat::from_rotation_y(self.yaw), self.position)
-            }
+            Placement::Held => m.upright_at(self.position, self.yaw),
         }
     }
 }

@@ -102,11 +102,12 @@ pub(super) fn second_round(
         refine_steps: params.refine_steps.min(2),
         ..*params
     };
-    let alternatives =
-        std::iter::once(chosen).chain(t.candidates.iter().copied().filter(|&c| c != chosen));
+    let alternatives: Vec<usize> = std::iter::once(chosen)
+        .chain(t.candidates.iter().copied().filter(|&c| c != chosen))
+        .collect();
     let mut fits: Vec<(usize, FitOption)> = Vec::new();
     let mut hypotheses = 0;
-    for (k, c) in alternatives.enumerate() {
+    for (k, &c) in alternatives.iter().enumerate() {
         let m = &models[c];
         // The support is rendered only where depth measured it.
         let mut stage = PoseScorer::new(
@@ -119,7 +120,19 @@ pub(super) fn second_round(
         )?;
         stage.set_attention(world.attention);
         stage.set_pixel_model(params.pixel_model);
-        let seed = params.seed ^ 0x5eed ^ ((n as u64) << 32) ^ ((k as u64) << 16);
+        // Seeded by the model's rank among the alternatives (not its stances') and its
+        // stance, as the first round is.
+        let mut before: Vec<u32> = alternatives[..k]
+            .iter()
+            .map(|&d| models[d].obj_id)
+            .collect();
+        before.sort_unstable();
+        before.dedup();
+        let rank = before.iter().filter(|&&id| id != m.obj_id).count() as u64;
+        let seed = params.seed
+            ^ 0x5eed
+            ^ ((n as u64) << 32)
+            ^ ((rank ^ ((m.stance.index as u64) << 24)) << 16);
         let starts = all_headings(m, first.pose);
         let f = fit_model(
             &mut stage,
@@ -174,6 +187,24 @@ pub(super) fn fitted_from(
     hypotheses: usize,
 ) -> Fitted {
     let llrs: Vec<(usize, f64)> = fits.iter().map(|(c, f)| (*c, f.llr)).collect();
+    // One model's stances are one answer to what it is: the runner-up is another
+    // model, a model's probability that of all its stances, each named by its best.
+    let by_object = |pairs: Vec<(usize, f64)>, merge: fn(f64, f64) -> f64| {
+        let mut out: Vec<(usize, f64)> = Vec::new();
+        for (c, v) in pairs {
+            match out
+                .iter_mut()
+                .find(|(d, _)| models[*d].obj_id == models[c].obj_id)
+            {
+                Some((_, w)) => *w = merge(*w, v),
+                None => out.push((c, v)),
+            }
+        }
+        out
+    };
+    let model_llrs = by_object(llrs.clone(), f64::max);
+    let mut posterior = by_object(class_posterior(&llrs), |a, b| a + b);
+    posterior.sort_by(|a, b| b.1.total_cmp(&a.1));
     Fitted {
         entity: t.entity.clone(),
         model,
@@ -182,9 +213,9 @@ pub(super) fn fitted_from(
         visible_pixels: o.visible,
         effort: first_effort + o.effort,
         spread: o.spread,
-        runner_up: llrs.get(1).copied(),
-        class_posterior: class_posterior(&llrs),
-        model_llrs: llrs,
+        runner_up: model_llrs.get(1).copied(),
+        class_posterior: posterior,
+        model_llrs,
         hypotheses,
     }
 }
