@@ -557,7 +557,7 @@ fn perception_layer(module: &str) -> Option<u32> {
         "regions" | "edges" | "evidence" | "attention" | "preflight" => 3,
         "model" | "explanation" => 4,
         "fit" => 5,
-        "targets" | "models" | "synthetic" | "stances" => 6,
+        "targets" | "models" | "synthetic" | "stances" | "declared" => 6,
         _ => 7,
     })
 }

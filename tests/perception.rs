@@ -1200,3 +1200,99 @@ fn a_models_class_may_be_any_label_of_k_and_an_unknown_word_names_the_nearest() 
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 34: a class K lacks is declared in `models_classes.json` by its label and a
+/// parent, and K gains it at run time, sized from the mesh; the narrative may then name
+/// it. Without a parent, or with a parent K lacks, it is refused with the nearest labels.
+#[test]
+fn a_class_k_lacks_is_declared_by_label_and_parent_and_sized_from_its_mesh() {
+    use naivphys::perception::declared::with_declared_classes;
+    let d = dataset();
+    let k = ontology();
+    let dir = std::env::temp_dir().join(format!("naivphys-declared-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for e in std::fs::read_dir(d.root.join("models")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), dir.join(e.file_name())).unwrap();
+    }
+    let mut classes = d.classes.clone().unwrap();
+    let write = |v: &serde_json::Value| {
+        std::fs::write(dir.join("models_classes.json"), v.to_string()).unwrap()
+    };
+    // The mug (obj 18) as a "tea mug", a kind of cup K has never heard of.
+    classes["18"] = serde_json::json!({"label": "tea mug", "parent": "cup", "material": "ceramic"});
+    write(&classes);
+    let eval = naivphys::perception::dataset::load_models(&dir).unwrap();
+    let k2 = with_declared_classes(&k, &dir, &eval).unwrap();
+    let kb = naivphys::context::Knowledge::new(&k2);
+    let iri = kb.class_of_word("Tea mug").unwrap();
+    assert!(iri.ends_with("#TeaMug"), "{iri}");
+    assert!(kb.is_a(&iri, &kb.class_of_word("cup").unwrap()));
+    // Sized from the mesh (+Y up, standing as it rests): its box, 15 % either way.
+    let m = &eval[&18];
+    let (lo, hi) = m.points.iter().fold(
+        (
+            glam::DVec3::splat(f64::INFINITY),
+            glam::DVec3::splat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let extent = (hi - lo) * 1e-3;
+    let (min, _) = kb.triple(&iri, "sizeMinMetres").unwrap();
+    let (max, _) = kb.triple(&iri, "sizeMaxMetres").unwrap();
+    for a in 0..3 {
+        // The heading is free: x and z may swap.
+        let e = if a == 1 { extent.y } else { extent[a] };
+        let e2 = if a == 1 { extent.y } else { extent[2 - a] };
+        let near = |want: f64, got: f64| (want - got).abs() < 2e-3;
+        assert!(
+            near(0.85 * e, min[a]) || near(0.85 * e2, min[a]),
+            "axis {a}: min {} for extent {e}",
+            min[a]
+        );
+        assert!(
+            near(1.15 * e, max[a]) || near(1.15 * e2, max[a]),
+            "axis {a}: max {}",
+            max[a]
+        );
+    }
+    let models = naivphys::perception::targets::load_object_models(
+        &dir,
+        &eval,
+        &kb,
+        naivphys::perception::fit::Rests::FromMesh,
+    )
+    .unwrap();
+    assert!(models.iter().any(|m| m.obj_id == 18 && m.iri == iri));
+    // The narrative may name it now.
+    let targets = naivphys::perception::targets::targets_from_narrative(
+        "The tea mug is on the table.",
+        &k2,
+        &models,
+        0,
+    )
+    .unwrap();
+    let t = targets
+        .iter()
+        .find(|t| t.class == "tea mug")
+        .expect("a target");
+    assert!(t.candidates.iter().all(|&c| models[c].obj_id == 18) && !t.candidates.is_empty());
+    // No parent: refused, saying what to add; a parent K lacks: refused with its nearest.
+    classes["18"] = serde_json::json!({"label": "tea mug"});
+    write(&classes);
+    let e = with_declared_classes(&k, &dir, &eval)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("'tea mug'") && e.contains("\"parent\"") && e.contains("obj_id 18"),
+        "{e}"
+    );
+    classes["18"] = serde_json::json!({"label": "tea mug", "parent": "cupp"});
+    write(&classes);
+    let e = with_declared_classes(&k, &dir, &eval)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("'cupp'") && e.contains("'cup'"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -329,6 +329,29 @@ impl WorldOntology {
         out
     }
 
+    /// The annotation assertion `property(subject, "value")` (a plain literal), as K's
+    /// own annotations are written (`np:sizeMinMetres`, `np:defaultMaterial`).
+    pub fn literal_annotation(
+        subject: &str,
+        property: &str,
+        value: &str,
+    ) -> AnnotatedComponent<ArcStr> {
+        let b = Build::<ArcStr>::new();
+        let ann = Annotation {
+            ap: AnnotationProperty(b.iri(property)),
+            av: Literal::Simple {
+                literal: value.to_string(),
+            }
+            .into(),
+            ann: Default::default(),
+        };
+        Component::AnnotationAssertion(AnnotationAssertion {
+            subject: AnnotationSubject::IRI(b.iri(subject)),
+            ann,
+        })
+        .into()
+    }
+
     /// All components as one OWL functional-syntax document named `ontology_iri`
     /// (the documents' own ids and imports are left out: their content is inside).
     pub fn to_functional_syntax(&self, ontology_iri: &str) -> Result<String, SaveError> {

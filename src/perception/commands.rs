@@ -4,6 +4,7 @@
 use super::PerceptionError;
 use super::bop::{Estimate, results_csv};
 use super::dataset::{BopDataset, load_dataset_within, load_models_within};
+use super::declared::with_declared_classes;
 use super::emulations::{emulations_from_narrative, explain_emulations};
 use super::evaluate::Recalls;
 use super::evidence::figure_ground_on_gpu;
@@ -27,15 +28,23 @@ fn png(img: image::RgbImage) -> Result<Vec<u8>, PerceptionError> {
     Ok(crate::render::image_files::png_bytes(img)?)
 }
 
+/// What a command fits: its models, the project's exported models when it uses them,
+/// and K with the classes the models folder declares ([`super::declared`]).
+struct CommandModels {
+    fit: Vec<ObjectModel>,
+    project: Option<Vec<ExportedModel>>,
+    k: WorldOntology,
+}
+
 /// The models to fit: `models` when given, else the project's own models of K's classes
 /// exported into the staging folder's scratch (never moved into the output), which are
-/// returned too.
+/// returned too; with K and the classes the folder declares.
 fn command_models(
     (models, max_triangles): (Option<&Path>, usize),
     scratch: &Path,
     k: &WorldOntology,
     rests: Rests,
-) -> Result<(Vec<ObjectModel>, Option<Vec<ExportedModel>>), PerceptionError> {
+) -> Result<CommandModels, PerceptionError> {
     let kb = Knowledge::new(k);
     let (dir, project) = match models {
         Some(d) => (d.to_path_buf(), None),
@@ -47,7 +56,9 @@ fn command_models(
         }
     };
     let eval = load_models_within(&dir, max_triangles)?;
-    Ok((load_object_models(&dir, &eval, &kb, rests)?, project))
+    let k = with_declared_classes(k, &dir, &eval)?;
+    let fit = load_object_models(&dir, &eval, &Knowledge::new(&k), rests)?;
+    Ok(CommandModels { fit, project, k })
 }
 
 /// The models an evaluation fits: `--models`, else the dataset's own when they say which
@@ -58,19 +69,18 @@ fn eval_models(
     input: &EvalInput,
     out: &Path,
     rests: Rests,
-) -> Result<Vec<ObjectModel>, PerceptionError> {
+) -> Result<CommandModels, PerceptionError> {
     let own = input.dataset.join("models");
     let dir = match input.models {
         Some(m) => Some(m.to_path_buf()),
         None if own.join("models_classes.json").exists() => Some(own.clone()),
         None => None,
     };
-    let (fit, project) =
-        command_models((dir.as_deref(), input.max_model_triangles), out, k, rests)?;
-    if let Some(project) = project {
-        check_same_models(&project, d, &own)?;
+    let models = command_models((dir.as_deref(), input.max_model_triangles), out, k, rests)?;
+    if let Some(project) = &models.project {
+        check_same_models(project, d, &own)?;
     }
-    Ok(fit)
+    Ok(models)
 }
 
 /// The project's models used for a dataset whose `models/` does not say which class each
@@ -174,13 +184,13 @@ fn perceive_into(
     // The images and camera first: a wrong one is refused before any work.
     let cam = read_camera(input.camera, input.image_id)?;
     let obs = Observation::load(input.rgb, input.depth, &cam)?;
-    let (models, _) = command_models(
+    let CommandModels { fit: models, k, .. } = command_models(
         (input.models, input.max_model_triangles),
         out,
         k,
         params.rests,
     )?;
-    let emulations = emulations_from_narrative(input.narrative.1, k, &models, params.seed)
+    let emulations = emulations_from_narrative(input.narrative.1, &k, &models, params.seed)
         .map_err(|e| PerceptionError::Input(format!("{}: {e}", input.narrative.0)))?;
     let kernels = PerceptionKernels::new(gpu);
     let (ex, estimates) =
@@ -269,7 +279,8 @@ fn eval_into(
     let dataset = input.dataset;
     std::fs::create_dir_all(out.join("overlays"))
         .map_err(crate::io::FileError::io("create", &out.join("overlays")))?;
-    let fit = eval_models(k, d, input, out, params.rests)?;
+    let CommandModels { fit, k, .. } = eval_models(k, d, input, out, params.rests)?;
+    let k = &k;
     let images: Vec<_> = d
         .images
         .iter()

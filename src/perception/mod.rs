@@ -15,6 +15,7 @@ pub mod attention;
 pub mod bop;
 pub mod commands;
 pub mod dataset;
+pub mod declared;
 pub mod edges;
 pub mod emulations;
 pub mod error;

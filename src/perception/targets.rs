@@ -37,9 +37,9 @@ pub fn load_object_models(
                 path.display()
             ))
         })?;
-        let class = entry.get("class").and_then(|c| c.as_str()).ok_or_else(|| {
+        let class = super::declared::entry_word(entry).ok_or_else(|| {
             PerceptionError::Input(format!(
-                "{}: obj_id {id}: expected a \"class\" string",
+                "{}: obj_id {id}: expected a \"class\" (or \"label\") string",
                 path.display()
             ))
         })?;
