@@ -16,6 +16,16 @@ fn dataset() -> BopDataset {
     load_dataset(&root).unwrap()
 }
 
+/// A fresh copy of the dataset's models folder at `dir`.
+fn copy_models(d: &BopDataset, dir: &std::path::Path) {
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::create_dir_all(dir).unwrap();
+    for e in std::fs::read_dir(d.root.join("models")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), dir.join(e.file_name())).unwrap();
+    }
+}
+
 /// The dataset's object models as the fit reads them.
 fn dataset_models(
     d: &BopDataset,
@@ -1126,12 +1136,7 @@ fn a_models_class_may_be_any_label_of_k_and_an_unknown_word_names_the_nearest() 
     let kb = naivphys::context::Knowledge::new(&k);
     // The dataset's classes as labels only, in other cases, with no IRI.
     let dir = std::env::temp_dir().join(format!("naivphys-labels-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    for e in std::fs::read_dir(d.root.join("models")).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), dir.join(e.file_name())).unwrap();
-    }
+    copy_models(&d, &dir);
     let mut classes = d.classes.clone().unwrap();
     let expected: Vec<(String, String)> = classes
         .as_object()
@@ -1210,12 +1215,7 @@ fn a_class_k_lacks_is_declared_by_label_and_parent_and_sized_from_its_mesh() {
     let d = dataset();
     let k = ontology();
     let dir = std::env::temp_dir().join(format!("naivphys-declared-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    for e in std::fs::read_dir(d.root.join("models")).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), dir.join(e.file_name())).unwrap();
-    }
+    copy_models(&d, &dir);
     let mut classes = d.classes.clone().unwrap();
     let write = |v: &serde_json::Value| {
         std::fs::write(dir.join("models_classes.json"), v.to_string()).unwrap()

@@ -310,21 +310,7 @@ impl WorldOntology {
             out.push(Component::SubClassOf(sc).into());
         }
         if let Some(l) = label {
-            let ann = Annotation {
-                ap: AnnotationProperty(b.iri(RDFS_LABEL)),
-                av: Literal::Simple {
-                    literal: l.to_string(),
-                }
-                .into(),
-                ann: Default::default(),
-            };
-            out.push(
-                Component::AnnotationAssertion(AnnotationAssertion {
-                    subject: AnnotationSubject::IRI(b.iri(class)),
-                    ann,
-                })
-                .into(),
-            );
+            out.push(WorldOntology::literal_annotation(class, RDFS_LABEL, l));
         }
         out
     }

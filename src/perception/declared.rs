@@ -28,21 +28,6 @@ pub fn entry_word(entry: &Value) -> Option<&str> {
         .and_then(|c| c.as_str())
 }
 
-/// The class IRI a declared word gets: `np:` and the word in camel case.
-pub fn declared_iri(word: &str) -> String {
-    let camel: String = word
-        .split(|c: char| !c.is_alphanumeric())
-        .filter(|w| !w.is_empty())
-        .map(|w| {
-            let mut c = w.chars();
-            c.next()
-                .map(|f| f.to_uppercase().chain(c).collect::<String>())
-                .unwrap_or_default()
-        })
-        .collect();
-    format!("{NP}{camel}")
-}
-
 /// The x, height, z extent of model `m` resting as it most commonly does (metres).
 fn upright_extent(m: &EvalModel) -> Option<Vec3> {
     let rests = model_rests(m, &DropParams::default(), cache_dir().as_deref())?;
@@ -111,7 +96,7 @@ pub fn with_declared_classes(
                 nearest(n)
             ))
         })?;
-        let iri = declared_iri(word);
+        let iri = crate::narrative::new_class_iri(word);
         let mut components =
             WorldOntology::class_definition(&iri, Some(word.trim()), Some(&parent));
         if let Some(e) = upright_extent(m) {
