@@ -1032,18 +1032,41 @@ fn perceive_and_eval_write_bop_results_explanations_and_reports() {
     let html = std::fs::read_to_string(eval_out.join("report.html")).unwrap();
     assert!(html.contains("overlays/000002_000000.png") && html.contains("AR_MSSD"));
 
-    // A camera without its pose cannot say where up is: a clear error, nothing written.
+    // A camera without its pose: up comes from the support plane in depth, and the
+    // explanation says so; without depth too, a clear error and nothing written.
     let no_pose = temp("perceive-camera-no-pose").join("entry.json");
     let mut c = cams["0"].clone();
     c.as_object_mut().unwrap().remove("cam_R_w2c");
     c.as_object_mut().unwrap().remove("cam_t_w2c");
     std::fs::write(&no_pose, serde_json::to_string(&c).unwrap()).unwrap();
+    let plane_out = temp("perceive-plane").join("out");
+    let mut from_depth = args(&plane_out);
+    from_depth[8] = no_pose.to_str().unwrap().into();
+    succeed(naivphys().args(&from_depth));
+    let ex = read_json(&plane_out.join("explanation.json")).unwrap();
+    assert!(
+        ex["up"]["from"].as_str().unwrap().contains("plane"),
+        "{}",
+        ex["up"]
+    );
+    assert!(
+        ex["up"]["camera_height_m"].as_f64().unwrap() > 0.3,
+        "{}",
+        ex["up"]
+    );
     let bad_out = temp("perceive-bad").join("out");
     let mut bad = args(&bad_out);
     bad[8] = no_pose.to_str().unwrap().into();
+    // No --depth.
+    let at = bad.iter().position(|a| a == "--depth").unwrap();
+    bad.drain(at..at + 2);
     let r = naivphys().args(&bad).output().unwrap();
     assert!(!r.status.success());
-    assert!(String::from_utf8_lossy(&r.stderr).contains("cam_R_w2c"));
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        stderr.contains("cam_R_w2c") && stderr.contains("no depth image"),
+        "{stderr}"
+    );
     assert!(!bad_out.join("estimates.csv").exists());
     // Models without models_classes.json: the error says what the file must hold.
     let bare = temp("perceive-bare-models");

@@ -16,6 +16,36 @@ fn dataset() -> BopDataset {
     load_dataset(&root).unwrap()
 }
 
+/// `eval` of the first image of each scene of `dataset` into `out`.
+fn first_images<'a>(
+    dataset: &'a std::path::Path,
+    out: &'a std::path::Path,
+) -> naivphys::perception::commands::EvalInput<'a> {
+    naivphys::perception::commands::EvalInput {
+        dataset,
+        models: None,
+        out,
+        images_per_scene: Some(1),
+        force: false,
+        max_model_triangles: naivphys::perception::dataset::MAX_MODEL_TRIANGLES,
+    }
+}
+
+/// `input` evaluated with the default fit, and its metrics.json.
+fn eval_with_metrics(
+    input: &naivphys::perception::commands::EvalInput,
+) -> (naivphys::perception::commands::EvalSummary, String) {
+    let s = naivphys::perception::commands::eval_command(
+        common::gpu(),
+        &ontology(),
+        input,
+        &naivphys::perception::fit::FitParams::default(),
+    )
+    .unwrap();
+    let metrics = std::fs::read_to_string(input.out.join("metrics.json")).unwrap();
+    (s, metrics)
+}
+
 /// A fresh copy of the dataset's models folder at `dir`.
 fn copy_models(d: &BopDataset, dir: &std::path::Path) {
     let _ = std::fs::remove_dir_all(dir);
@@ -311,16 +341,8 @@ fn eval_recognises_and_poses_the_test_sets_objects_in_either_model_frame() {
     use naivphys::perception::fit::FitParams;
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_naivphys");
     let out = std::env::temp_dir().join(format!("naivphys-eval-{}", std::process::id()));
-    let input = EvalInput {
-        dataset: &root,
-        models: None,
-        out: &out,
-        images_per_scene: Some(1),
-        force: false,
-        max_model_triangles: naivphys::perception::dataset::MAX_MODEL_TRIANGLES,
-    };
-    let s = eval_command(common::gpu(), &ontology(), &input, &FitParams::default()).unwrap();
-    let metrics = std::fs::read_to_string(out.join("metrics.json")).unwrap();
+    let input = first_images(&root, &out);
+    let (s, metrics) = eval_with_metrics(&input);
     eprintln!("{metrics}");
     assert_eq!(s.images, 15);
     assert!(s.overall.ar >= 0.6, "{metrics}");
@@ -1294,5 +1316,137 @@ fn a_class_k_lacks_is_declared_by_label_and_parent_and_sized_from_its_mesh() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("'cupp'") && e.contains("'cup'"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 34: a BOP dataset with no narrative and no camera pose, as BOP ships its test
+/// sets: `test_targets_bop19.json` says what to find, the support plane in depth says
+/// where up is (within 2 degrees of the true pose's), and `eval` runs end to end; an
+/// RGB-only image with no pose is refused saying what is missing.
+#[test]
+fn eval_runs_with_bop_targets_and_up_from_depth_when_no_narrative_and_no_pose_are_given() {
+    use naivphys::perception::commands::{EvalInput, eval_command};
+    use naivphys::perception::fit::FitParams;
+    use naivphys::perception::gravity::UpSource;
+    use naivphys::perception::observation::Observation;
+    use naivphys::perception::reframe::{Reframing, reframe_dataset};
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_naivphys");
+    let dir = std::env::temp_dir().join(format!("naivphys-bop-task-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let copy = Reframing {
+        turn: glam::DMat3::IDENTITY,
+        labels_only: false,
+    };
+    reframe_dataset(&root, &dir, &copy).unwrap();
+    // Opaque clutter, transparent, occlusion (depth, no pose) and RGB only (pose kept).
+    let kept = [0u32, 3, 6, 9];
+    let mut targets = Vec::new();
+    for e in std::fs::read_dir(dir.join("test")).unwrap() {
+        let scene = e.unwrap().path();
+        let id: u32 = scene
+            .file_name()
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .parse()
+            .unwrap();
+        if !kept.contains(&id) {
+            std::fs::remove_dir_all(&scene).unwrap();
+            continue;
+        }
+        std::fs::remove_file(scene.join("narrative.acdl")).unwrap();
+        let read = |f: &str| -> serde_json::Value {
+            serde_json::from_str(&std::fs::read_to_string(scene.join(f)).unwrap()).unwrap()
+        };
+        if scene.join("depth").exists() {
+            let mut cams = read("scene_camera.json");
+            for (_, c) in cams.as_object_mut().unwrap().iter_mut() {
+                let c = c.as_object_mut().unwrap();
+                c.remove("cam_R_w2c");
+                c.remove("cam_t_w2c");
+            }
+            std::fs::write(scene.join("scene_camera.json"), cams.to_string()).unwrap();
+        }
+        let (gt, info) = (read("scene_gt.json"), read("scene_gt_info.json"));
+        for (im, instances) in gt.as_object().unwrap() {
+            let mut counts = std::collections::BTreeMap::new();
+            for (g, i) in instances
+                .as_array()
+                .unwrap()
+                .iter()
+                .zip(info[im].as_array().unwrap())
+            {
+                if i["visib_fract"].as_f64().unwrap() >= 0.1 {
+                    *counts.entry(g["obj_id"].as_u64().unwrap()).or_insert(0) += 1;
+                }
+            }
+            for (obj, n) in counts {
+                targets.push(serde_json::json!({"scene_id": id, "im_id": im.parse::<u32>().unwrap(), "obj_id": obj, "inst_count": n}));
+            }
+        }
+    }
+    std::fs::write(
+        dir.join("test_targets_bop19.json"),
+        serde_json::Value::from(targets).to_string(),
+    )
+    .unwrap();
+    // Up from depth agrees with the pose the dataset had.
+    let given = load_dataset(&root).unwrap();
+    let stripped = load_dataset(&dir).unwrap();
+    for scene in [0u32, 3, 6] {
+        let find = |d: &BopDataset| {
+            d.images
+                .iter()
+                .find(|im| im.scene_id == scene && im.im_id == 0)
+                .unwrap()
+                .clone()
+        };
+        let (a, b) = (find(&given), find(&stripped));
+        assert!(b.camera.camera_from_world.is_none());
+        let truth = Observation::load(&a.rgb, a.depth.as_deref(), &a.camera).unwrap();
+        let seen = Observation::load(&b.rgb, b.depth.as_deref(), &b.camera).unwrap();
+        assert!(matches!(seen.up, UpSource::FromDepth(_)), "{:?}", seen.up);
+        let up = |o: &Observation| {
+            o.camera
+                .world_from_camera
+                .inverse()
+                .transform_vector3(glam::Vec3::Y)
+        };
+        let off = up(&truth).angle_between(up(&seen)).to_degrees();
+        assert!(off < 2.0, "scene {scene}: up {off:.2} degrees off");
+    }
+    let out = dir.join("eval");
+    let input = first_images(&dir, &out);
+    let (s, metrics) = eval_with_metrics(&input);
+    eprintln!("no narrative, no pose: {metrics}");
+    assert_eq!(s.images, 4);
+    assert!(s.overall.ar >= 0.45, "{metrics}");
+    // RGB only and no pose: refused, naming what is missing.
+    let cams = dir.join("test/000009/scene_camera.json");
+    let mut c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cams).unwrap()).unwrap();
+    for (_, v) in c.as_object_mut().unwrap().iter_mut() {
+        v.as_object_mut().unwrap().remove("cam_R_w2c");
+        v.as_object_mut().unwrap().remove("cam_t_w2c");
+    }
+    std::fs::write(&cams, c.to_string()).unwrap();
+    let e = match load_dataset(&dir) {
+        Err(e) => e.to_string(),
+        Ok(_) => {
+            let out2 = dir.join("eval2");
+            let e = eval_command(
+                common::gpu(),
+                &ontology(),
+                &EvalInput {
+                    out: &out2,
+                    ..input
+                },
+                &FitParams::default(),
+            )
+            .unwrap_err();
+            e.to_string()
+        }
+    };
+    assert!(e.contains("no pose") && e.contains("no depth image"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -350,6 +350,39 @@ pub fn parse_visible_fractions(
     Ok(out)
 }
 
+/// The objects to find in each image, BOP's 6D localisation task: per (scene_id, im_id),
+/// (obj_id, instance count) in file order.
+pub type TestTargets = BTreeMap<(u32, u32), Vec<(u32, usize)>>;
+
+/// `test_targets_bop19.json`: a list of `{"scene_id", "im_id", "obj_id", "inst_count"}`.
+pub fn read_test_targets(path: &Path) -> Result<TestTargets, BopError> {
+    let v = read_json(path)?;
+    let list = v.as_array().ok_or_else(|| {
+        field(
+            path,
+            "(top level)",
+            "a list of {\"scene_id\", \"im_id\", \"obj_id\", \"inst_count\"}",
+        )
+    })?;
+    let mut out = TestTargets::new();
+    for (n, e) in list.iter().enumerate() {
+        let get = |key: &str| {
+            e.get(key)
+                .and_then(|x| x.as_u64())
+                .and_then(|x| u32::try_from(x).ok())
+                .ok_or_else(|| field(path, &format!("[{n}]/{key}"), "a whole number"))
+        };
+        let count = get("inst_count")?;
+        if count == 0 {
+            return Err(field(path, &format!("[{n}]/inst_count"), "at least 1"));
+        }
+        out.entry((get("scene_id")?, get("im_id")?))
+            .or_default()
+            .push((get("obj_id")?, count as usize));
+    }
+    Ok(out)
+}
+
 /// `models_info.json`: per object id, diameter, box and symmetries.
 pub fn parse_models_info(v: &Value, path: &Path) -> Result<BTreeMap<u32, ModelInfo>, BopError> {
     let mut out = BTreeMap::new();

@@ -352,28 +352,45 @@ fn eval_image(
     out: &Path,
 ) -> Result<(Vec<Estimate>, String), PerceptionError> {
     let dataset = &d.root;
-    let text = d.narratives.get(&im.scene_id).ok_or_else(|| {
-        PerceptionError::Input(format!(
-            "{}: scene {} has no narrative.acdl",
-            dataset.display(),
-            im.scene_id
-        ))
-    })?;
-    if let std::collections::btree_map::Entry::Vacant(slot) = emulations.entry(im.scene_id) {
-        let t = emulations_from_narrative(text, k, fit, params.seed).map_err(|e| {
-            PerceptionError::Input(format!(
-                "{}/test/{:06}/narrative.acdl: {e}",
+    let bop_targets = d
+        .targets
+        .as_ref()
+        .and_then(|t| t.get(&(im.scene_id, im.im_id)));
+    let emulations_here = match (d.narratives.get(&im.scene_id), bop_targets) {
+        (Some(text), _) => {
+            if let std::collections::btree_map::Entry::Vacant(slot) = emulations.entry(im.scene_id)
+            {
+                let t = emulations_from_narrative(text, k, fit, params.seed).map_err(|e| {
+                    PerceptionError::Input(format!(
+                        "{}/test/{:06}/narrative.acdl: {e}",
+                        dataset.display(),
+                        im.scene_id
+                    ))
+                })?;
+                slot.insert(t);
+            }
+            emulations[&im.scene_id].clone()
+        }
+        // BOP's task: what to find is given, nothing of the context.
+        (None, Some(objects)) => vec![super::emulations::Emulation {
+            prior: 1.0,
+            targets: super::targets::targets_of_bop(objects, fit),
+            summary: "BOP's targets (test_targets_bop19.json)".into(),
+        }],
+        (None, None) => {
+            return Err(PerceptionError::Input(format!(
+                "{}: scene {} has no narrative.acdl, and test_targets_bop19.json names nothing to find in image {} (give either)",
                 dataset.display(),
-                im.scene_id
-            ))
-        })?;
-        slot.insert(t);
-    }
+                im.scene_id,
+                im.im_id
+            )));
+        }
+    };
     let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera)?;
     let (ex, est) = explain_emulations(
         (gpu, kernels),
         &obs,
-        &emulations[&im.scene_id],
+        &emulations_here,
         fit,
         params,
         (im.scene_id, im.im_id),

@@ -52,6 +52,9 @@ pub struct BopDataset {
     pub narratives: BTreeMap<u32, String>,
     /// Per scene id, its condition (conditions.json), if given.
     pub conditions: BTreeMap<u32, String>,
+    /// `test_targets_bop19.json`, if given: what to look for where a scene has no
+    /// narrative.
+    pub targets: Option<super::bop::TestTargets>,
 }
 
 fn io(path: &Path, source: std::io::Error) -> BopError {
@@ -162,6 +165,11 @@ pub fn load_dataset_within(
     check_models_of_ground_truth(root, &images, &models)?;
     let classes = read_json(&root.join("models").join("models_classes.json")).ok();
     let conditions = read_conditions(&root.join("conditions.json"))?;
+    let targets_file = root.join("test_targets_bop19.json");
+    let targets = match targets_file.exists() {
+        true => Some(super::bop::read_test_targets(&targets_file)?),
+        false => None,
+    };
     Ok(BopDataset {
         root: root.to_path_buf(),
         images,
@@ -169,6 +177,7 @@ pub fn load_dataset_within(
         classes,
         narratives,
         conditions,
+        targets,
     })
 }
 

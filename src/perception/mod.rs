@@ -23,6 +23,7 @@ pub mod evaluate;
 pub mod evidence;
 pub mod explanation;
 pub mod fit;
+pub mod gravity;
 pub mod kernels;
 pub mod layout;
 pub mod likelihood;

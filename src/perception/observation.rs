@@ -5,6 +5,7 @@
 use super::PerceptionError;
 use super::bop::BopCamera;
 use super::bop_frames::camera_of;
+use super::gravity::{INLIER_M, UpSource, camera_on_plane, support_plane};
 use super::metrics::PinholeK;
 use crate::scene::Camera;
 use glam::{Affine3A, Vec2, Vec3};
@@ -25,6 +26,8 @@ pub struct Observation {
     pub rgb: Vec<Vec3>,
     /// Camera z in metres (0: no return), or None without a depth image.
     pub depth: Option<Vec<f32>>,
+    /// Where its up (the camera's pose) comes from.
+    pub up: UpSource,
 }
 
 impl Observation {
@@ -71,13 +74,33 @@ impl Observation {
                 Some(super::bop_frames::depth_in_metres(&mm))
             }
         };
+        let (cam, up) = match (&cam.camera_from_world, &depth) {
+            (Some(_), _) => (cam.clone(), UpSource::Given),
+            (None, Some(d)) => {
+                let plane = support_plane(d, w, &cam.k, 0).ok_or_else(|| {
+                    PerceptionError::Input(format!(
+                        "{}: the camera has no pose (cam_R_w2c, cam_t_w2c in scene_camera.json) and its depth shows no support plane facing up the image (at least a tenth of the points within {:.0} mm of one): give the camera's pose",
+                        rgb.display(),
+                        INLIER_M * 1000.0
+                    ))
+                })?;
+                (camera_on_plane(cam, &plane), UpSource::FromDepth(plane))
+            }
+            (None, None) => {
+                return Err(PerceptionError::Input(format!(
+                    "{}: the camera has no pose (cam_R_w2c, cam_t_w2c in scene_camera.json) and there is no depth image to find the support plane in: perception needs one of them to know where up is",
+                    rgb.display()
+                )));
+            }
+        };
         Ok(Observation {
             width: w,
             height: h,
             k: cam.k,
-            camera: camera_of(cam, w as u32, h as u32)?,
+            camera: camera_of(&cam, w as u32, h as u32)?,
             rgb: rgb_px,
             depth,
+            up,
         })
     }
 
@@ -128,6 +151,7 @@ impl Observation {
             camera,
             rgb,
             depth,
+            up: self.up,
         }
     }
 

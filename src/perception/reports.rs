@@ -3,6 +3,7 @@
 
 use super::bop_frames::bop_pose;
 use super::fit::{Explanation, ObjectModel};
+use super::gravity::UpSource;
 use super::observation::Observation;
 
 /// The explanation as JSON: the support, each entity found with its class, pose,
@@ -24,6 +25,10 @@ pub fn explanation_json(
                 "obj_id": m.obj_id,
                 "cam_R_m2c": pose.r.transpose().to_cols_array(),
                 "cam_t_m2c": pose.t.to_array(),
+                "rest": {
+                    "up_in_model": (m.stance.upright_from_model.inverse() * glam::Vec3::Y).to_array(),
+                    "share_of_drops": m.stance.share,
+                },
                 "log_likelihood_ratio": f.llr,
                 "visible_pixels": f.visible_pixels,
                 "refinement_steps_that_improved": f.effort,
@@ -37,7 +42,19 @@ pub fn explanation_json(
             })
         })
         .collect();
+    let up = match obs.up {
+        UpSource::Given => serde_json::json!({"from": "the camera's pose (scene_camera.json)"}),
+        UpSource::FromDepth(p) => serde_json::json!({
+            "from": "the support plane fitted to depth (RANSAC, then least squares)",
+            "normal_in_camera": p.up_in_camera.to_array(),
+            "camera_height_m": p.height_m,
+            "inliers": p.inliers,
+            "points": p.points,
+            "rms_m": p.rms_m,
+        }),
+    };
     serde_json::json!({
+        "up": up,
         "support": {"height_m": ex.support.0, "from": ex.support.1},
         "found": found,
         "not_found": ex.not_found.iter().map(|n| serde_json::json!({"entity": n.entity, "reason": n.reason})).collect::<Vec<_>>(),

@@ -81,6 +81,7 @@ pub fn observe_scene(
             .map(|c| Vec3::from_array(c.map(|x| (linear_to_srgb(x) * 255.0).round() / 255.0)))
             .collect(),
         depth: None,
+        up: crate::perception::gravity::UpSource::Given,
     };
     let node_transparent = |instance: u32| {
         instance > 0

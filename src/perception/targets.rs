@@ -122,6 +122,35 @@ pub fn targets_from_narrative(
     Ok(targets_of_graph(&kb, g, models))
 }
 
+/// The targets of BOP's 6D localisation task: per (obj_id, instance count), that many
+/// entities (`obj_000005_1`, ...) of the model's class, each with every stance of that
+/// model, resting on the support; an obj_id with no model gets no candidates (reported
+/// as not found).
+pub fn targets_of_bop(objects: &[(u32, usize)], models: &[ObjectModel]) -> Vec<Target> {
+    let mut out = Vec::new();
+    for &(obj_id, count) in objects {
+        let candidates: Vec<usize> = (0..models.len())
+            .filter(|&i| models[i].obj_id == obj_id)
+            .collect();
+        let class = candidates
+            .first()
+            .map(|&c| models[c].class.clone())
+            .unwrap_or_else(|| format!("obj_id {obj_id}"));
+        for n in 1..=count {
+            out.push(Target {
+                entity: format!("obj_{obj_id:06}_{n}"),
+                class: class.clone(),
+                candidates: candidates.clone(),
+                placement: Placement::Resting,
+                support_heights: None,
+                stands_for: None,
+                attended: Attended::Unstated,
+            });
+        }
+    }
+    out
+}
+
 /// The narrative understood as perception reads it (M = 4, `seed`).
 pub fn understand_for_perception(
     text: &str,

@@ -103,6 +103,7 @@ fn glass_on_a_table(at: Vec2) -> Observation {
         },
         rgb: Vec::new(),
         depth: None,
+        up: crate::perception::gravity::UpSource::Given,
     };
     let (support, radius, height) = (0.8, 0.05, 0.3);
     let mut rgb = vec![Vec3::splat(0.7); w * h];
