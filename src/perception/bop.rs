@@ -138,19 +138,34 @@ fn rotation(v: Option<&Value>, path: &Path, at: &str) -> Result<DMat3, BopError>
     rotation_from_rows(&numbers(v, 9, path, at)?, path, at)
 }
 
-/// Nine numbers, row-major, as a rotation matrix, or an error naming `at`.
+/// How far from orthonormal a file's rotation may be: LM-O's published ground truth is
+/// off by up to 0.0096 (image 982 of scene 2, determinant 1.0137).
+pub const ROTATION_TOLERANCE: f64 = 0.02;
+
+/// The rotation nearest `m` (its polar factor, by Newton's iteration R <- (R + R^-T) / 2).
+pub fn nearest_rotation(m: DMat3) -> DMat3 {
+    let mut r = m;
+    for _ in 0..20 {
+        r = (r + r.inverse().transpose()) * 0.5;
+    }
+    r
+}
+
+/// Nine numbers, row-major, as a rotation matrix (the nearest rotation to a matrix within
+/// [`ROTATION_TOLERANCE`] of one), or an error naming `at`.
 fn rotation_from_rows(r: &[f64], path: &Path, at: &str) -> Result<DMat3, BopError> {
     let m = DMat3::from_cols_array(&[r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]);
-    // A rotation: orthonormal with determinant +1, to the precision files are written in.
     let err = (m.transpose() * m - DMat3::IDENTITY).to_cols_array();
-    if err.iter().any(|e| e.abs() > 1e-3) || (m.determinant() - 1.0).abs() > 1e-3 {
+    if err.iter().any(|e| e.abs() > ROTATION_TOLERANCE)
+        || (m.determinant() - 1.0).abs() > ROTATION_TOLERANCE
+    {
         return Err(field(
             path,
             at,
-            "a rotation matrix (orthonormal, determinant 1)",
+            "a rotation matrix (orthonormal within 0.02, determinant 1)",
         ));
     }
-    Ok(m)
+    Ok(nearest_rotation(m))
 }
 
 fn pose(v: &Value, r: &str, t: &str, path: &Path, at: &str) -> Result<RigidPose, BopError> {
@@ -476,7 +491,8 @@ fn parse_symmetries(e: &Value, path: &Path, at: &str) -> Result<ModelSymmetries,
     Ok(symmetries)
 }
 
-fn row_major(r: &DMat3) -> [f64; 9] {
+/// A matrix's nine numbers row-major, as BOP's files write them.
+pub fn row_major(r: &DMat3) -> [f64; 9] {
     r.transpose().to_cols_array()
 }
 
@@ -690,6 +706,29 @@ mod tests {
                 .to_string()
                 .contains("rotation matrix")
         );
+        // Real ground truth is a rotation written to a few decimals, a little off (LM-O's
+        // up to 0.0096): read as the nearest rotation. 0.5 % scaled: within; 5 %: refused.
+        let turn = DMat3::from_rotation_y(0.7) * DMat3::from_rotation_x(-0.4);
+        let rows = |m: DMat3| row_major(&m);
+        let near = parse_json(
+            &format!(
+                r#"{{"3": [{{"obj_id": 2, "cam_R_m2c": {:?}, "cam_t_m2c": [1, 2, 3]}}]}}"#,
+                rows(turn * 1.005)
+            ),
+            g,
+        )
+        .unwrap();
+        let r = parse_scene_gt(&near, g).unwrap()[&3][0].pose.r;
+        assert!((r - turn).abs_diff_eq(DMat3::ZERO, 1e-9), "{r} vs {turn}");
+        let far = parse_json(
+            &format!(
+                r#"{{"3": [{{"obj_id": 2, "cam_R_m2c": {:?}, "cam_t_m2c": [1, 2, 3]}}]}}"#,
+                rows(turn * 1.05)
+            ),
+            g,
+        )
+        .unwrap();
+        assert!(parse_scene_gt(&far, g).is_err());
     }
 
     #[test]

@@ -281,13 +281,16 @@ fn eval_into(
         .map_err(crate::io::FileError::io("create", &out.join("overlays")))?;
     let CommandModels { fit, k, .. } = eval_models(k, d, input, out, params.rests)?;
     let k = &k;
+    // The first N of each scene in id order (BOP's ids need not start at 0: LM-O's
+    // scene 2 starts at 3).
+    let mut seen: std::collections::BTreeMap<u32, usize> = Default::default();
     let images: Vec<_> = d
         .images
         .iter()
         .filter(|im| {
-            input
-                .images_per_scene
-                .is_none_or(|l| (im.im_id as usize) < l)
+            let n = seen.entry(im.scene_id).or_insert(0);
+            *n += 1;
+            input.images_per_scene.is_none_or(|l| *n <= l)
         })
         .collect();
     if images.iter().map(|im| targets_of_image(im)).sum::<usize>() == 0 {

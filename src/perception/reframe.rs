@@ -5,7 +5,7 @@
 //! only, as a user writes them. Images, cameras and everything else are copied.
 
 use super::PerceptionError;
-use super::bop::read_json;
+use super::bop::{read_json, row_major};
 use crate::io::FileError;
 use crate::scene::ply::{parse_ply, ply_bytes};
 use glam::{DMat3, DVec3};
@@ -42,15 +42,7 @@ pub fn parse_turn(text: &str) -> Result<DMat3, PerceptionError> {
     Ok(DMat3::from_axis_angle(axis, degrees.to_radians()))
 }
 
-fn rows(m: DMat3) -> Vec<f64> {
-    let t = m.transpose();
-    [t.x_axis, t.y_axis, t.z_axis]
-        .iter()
-        .flat_map(|c| c.to_array())
-        .collect()
-}
-
-fn mat_of_rows(v: &[f64]) -> DMat3 {
+fn mat_of_row_major(v: &[f64]) -> DMat3 {
     DMat3::from_cols_array(&[v[0], v[3], v[6], v[1], v[4], v[7], v[2], v[5], v[8]])
 }
 
@@ -73,9 +65,9 @@ fn turned_symmetries(e: &mut Value, turn: DMat3, path: &Path) -> Result<(), Perc
             let v = numbers(s)
                 .filter(|v| v.len() == 16)
                 .ok_or_else(|| input(path, "a discrete symmetry is not 16 numbers"))?;
-            let r = mat_of_rows(&[v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]]);
+            let r = mat_of_row_major(&[v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]]);
             let t = turn * DVec3::new(v[3], v[7], v[11]);
-            let r2 = rows(turn * r * turn.transpose());
+            let r2 = row_major(&(turn * r * turn.transpose()));
             *s = json!([
                 r2[0], r2[1], r2[2], t.x, r2[3], r2[4], r2[5], t.y, r2[6], r2[7], r2[8], t.z, 0.0,
                 0.0, 0.0, 1.0
@@ -146,7 +138,7 @@ fn turn_poses(gt_path: &Path, out: &Path, turn: DMat3) -> Result<(), PerceptionE
                 .filter(|v| v.len() == 9)
                 .ok_or_else(|| input(gt_path, "expected cam_R_m2c, 9 numbers"))?;
             // x_cam = R x_old = (R T⁻¹) x_new.
-            g["cam_R_m2c"] = json!(rows(mat_of_rows(&r) * turn.transpose()));
+            g["cam_R_m2c"] = json!(row_major(&(mat_of_row_major(&r) * turn.transpose())));
         }
     }
     crate::io::write(out, &serde_json::to_vec_pretty(&gt).expect("json"))?;
@@ -213,6 +205,6 @@ mod tests {
             parse_turn("w90").is_err() && parse_turn("x").is_err() && parse_turn("xinf").is_err()
         );
         let m = parse_turn("z30").unwrap() * t;
-        assert!((mat_of_rows(&rows(m)) - m).abs_diff_eq(DMat3::ZERO, 1e-12));
+        assert!((mat_of_row_major(&row_major(&m)) - m).abs_diff_eq(DMat3::ZERO, 1e-12));
     }
 }
