@@ -1244,6 +1244,8 @@ fn a_class_k_lacks_is_declared_by_label_and_parent_and_sized_from_its_mesh() {
     };
     // The mug (obj 18) as a "tea mug", a kind of cup K has never heard of.
     classes["18"] = serde_json::json!({"label": "tea mug", "parent": "cup", "material": "ceramic"});
+    // And the pump, which rests two ways, as a "garden pump".
+    classes["19"] = serde_json::json!({"label": "garden pump", "parent": "pump"});
     write(&classes);
     let eval = naivphys::perception::dataset::load_models(&dir).unwrap();
     let k2 = with_declared_classes(&k, &dir, &eval).unwrap();
@@ -1287,6 +1289,24 @@ fn a_class_k_lacks_is_declared_by_label_and_parent_and_sized_from_its_mesh() {
     )
     .unwrap();
     assert!(models.iter().any(|m| m.obj_id == 18 && m.iri == iri));
+    // Their sizes were measured on these meshes, so they do not choose among their
+    // rests: every rest the other rules keep is searched.
+    assert!(kb.class_of_word("garden pump").is_ok());
+    for id in [18u32, 19] {
+        let rests = naivphys::perception::stances::model_rests(
+            &eval[&id],
+            &Default::default(),
+            naivphys::perception::stances::cache_dir().as_deref(),
+        )
+        .unwrap();
+        let all = naivphys::perception::stances::searched_stances(&eval[&id], &rests, None).len();
+        assert_eq!(
+            models.iter().filter(|m| m.obj_id == id).count(),
+            all,
+            "obj {id}"
+        );
+    }
+    assert!(models.iter().filter(|m| m.obj_id == 19).count() >= 2);
     // The narrative may name it now.
     let targets = naivphys::perception::targets::targets_from_narrative(
         "The tea mug is on the table.",

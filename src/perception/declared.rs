@@ -17,6 +17,9 @@ use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// The annotation that marks a class's size as measured on its own mesh.
+pub const SIZE_FROM_MESH: &str = "sizeFromMesh";
+
 /// A declared class's size range around its mesh's upright extent, as a share of it.
 pub const DECLARED_SIZE_SPREAD: f64 = 0.15;
 
@@ -109,6 +112,13 @@ pub fn with_declared_classes(
                 &iri,
                 &format!("{NP}sizeMaxMetres"),
                 &metres(e, 1.0 + DECLARED_SIZE_SPREAD),
+            ));
+            // Measured on the mesh as it most commonly rests, so it says nothing of how
+            // the class stands: the fit must not choose rests by it.
+            components.push(WorldOntology::literal_annotation(
+                &iri,
+                &format!("{NP}{SIZE_FROM_MESH}"),
+                "true",
             ));
         }
         if let Some(material) = entry.get("material").and_then(|v| v.as_str()) {

@@ -82,11 +82,16 @@ pub fn load_object_models(
                 dir.display()
             ))
         })?;
+        // A size K measured on this very mesh cannot say how the class stands.
+        let measured = |from: &str| {
+            kb.inherited(&iri, super::declared::SIZE_FROM_MESH)
+                .is_some_and(|(_, on)| on == from)
+        };
         let size = match (
             kb.triple(&iri, "sizeMinMetres"),
             kb.triple(&iri, "sizeMaxMetres"),
         ) {
-            (Some((min, _)), Some((max, _))) => Some(ClassSize { min, max }),
+            (Some((min, from)), Some((max, _))) if !measured(&from) => Some(ClassSize { min, max }),
             _ => None,
         };
         for (stance, symmetric) in searched_stances(m, &found, size.as_ref()) {
