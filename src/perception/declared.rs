@@ -54,6 +54,50 @@ fn metres(v: Vec3, scale: f64) -> String {
     )
 }
 
+/// The components that declare class `iri` named `word` under `parent`: its label, its
+/// size measured on model `m` (marked as such), its material when `entry` gives one.
+fn declared_components(
+    iri: &str,
+    word: &str,
+    parent: &str,
+    m: &EvalModel,
+    entry: &Value,
+) -> Vec<horned_owl::model::AnnotatedComponent<horned_owl::model::ArcStr>> {
+    let mut components = WorldOntology::class_definition(iri, Some(word.trim()), Some(parent));
+    if let Some(e) = upright_extent(m) {
+        components.push(WorldOntology::literal_annotation(
+            iri,
+            &format!("{NP}sizeMinMetres"),
+            &metres(e, 1.0 - DECLARED_SIZE_SPREAD),
+        ));
+        components.push(WorldOntology::literal_annotation(
+            iri,
+            &format!("{NP}sizeMaxMetres"),
+            &metres(e, 1.0 + DECLARED_SIZE_SPREAD),
+        ));
+        // Measured on the mesh as it most commonly rests, so it says nothing of how
+        // the class stands: the fit must not choose rests by it.
+        components.push(WorldOntology::literal_annotation(
+            iri,
+            &format!("{NP}{SIZE_FROM_MESH}"),
+            "true",
+        ));
+    }
+    if let Some(material) = entry.get("material").and_then(|v| v.as_str()) {
+        let mut c = material.chars();
+        let named: String = c
+            .next()
+            .map(|f| f.to_uppercase().chain(c).collect())
+            .unwrap_or_default();
+        components.push(WorldOntology::literal_annotation(
+            iri,
+            &format!("{NP}defaultMaterial"),
+            &named,
+        ));
+    }
+    components
+}
+
 /// K with the classes `dir/models_classes.json` declares (see the module's
 /// documentation); K itself when it declares none. An entry whose word K lacks and
 /// that names no parent, or a parent K lacks, is refused with the nearest labels.
@@ -100,39 +144,7 @@ pub fn with_declared_classes(
             ))
         })?;
         let iri = crate::narrative::new_class_iri(word);
-        let mut components =
-            WorldOntology::class_definition(&iri, Some(word.trim()), Some(&parent));
-        if let Some(e) = upright_extent(m) {
-            components.push(WorldOntology::literal_annotation(
-                &iri,
-                &format!("{NP}sizeMinMetres"),
-                &metres(e, 1.0 - DECLARED_SIZE_SPREAD),
-            ));
-            components.push(WorldOntology::literal_annotation(
-                &iri,
-                &format!("{NP}sizeMaxMetres"),
-                &metres(e, 1.0 + DECLARED_SIZE_SPREAD),
-            ));
-            // Measured on the mesh as it most commonly rests, so it says nothing of how
-            // the class stands: the fit must not choose rests by it.
-            components.push(WorldOntology::literal_annotation(
-                &iri,
-                &format!("{NP}{SIZE_FROM_MESH}"),
-                "true",
-            ));
-        }
-        if let Some(material) = entry.get("material").and_then(|v| v.as_str()) {
-            let mut c = material.chars();
-            let named: String = c
-                .next()
-                .map(|f| f.to_uppercase().chain(c).collect())
-                .unwrap_or_default();
-            components.push(WorldOntology::literal_annotation(
-                &iri,
-                &format!("{NP}defaultMaterial"),
-                &named,
-            ));
-        }
+        let components = declared_components(&iri, word, &parent, m, entry);
         for c in components {
             out.add(c);
         }

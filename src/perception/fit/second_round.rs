@@ -120,19 +120,7 @@ pub(super) fn second_round(
         )?;
         stage.set_attention(world.attention);
         stage.set_pixel_model(params.pixel_model);
-        // Seeded by the model's rank among the alternatives (not its stances') and its
-        // stance, as the first round is.
-        let mut before: Vec<u32> = alternatives[..k]
-            .iter()
-            .map(|&d| models[d].obj_id)
-            .collect();
-        before.sort_unstable();
-        before.dedup();
-        let rank = before.iter().filter(|&&id| id != m.obj_id).count() as u64;
-        let seed = params.seed
-            ^ 0x5eed
-            ^ ((n as u64) << 32)
-            ^ ((rank ^ ((m.stance.index as u64) << 24)) << 16);
+        let seed = second_round_seed(params.seed, n, &alternatives, k, models);
         let starts = all_headings(m, first.pose);
         let f = fit_model(
             &mut stage,
@@ -173,6 +161,26 @@ pub(super) fn second_round(
         )),
         hypotheses,
     ))
+}
+
+/// The seed of the second round's fit of `alternatives[k]`: the model's rank among the
+/// alternatives (not its stances') and its stance, as the first round is seeded.
+fn second_round_seed(
+    seed: u64,
+    n: usize,
+    alternatives: &[usize],
+    k: usize,
+    models: &[ObjectModel],
+) -> u64 {
+    let m = &models[alternatives[k]];
+    let mut before: Vec<u32> = alternatives[..k]
+        .iter()
+        .map(|&d| models[d].obj_id)
+        .collect();
+    before.sort_unstable();
+    before.dedup();
+    let rank = before.iter().filter(|&&id| id != m.obj_id).count() as u64;
+    seed ^ 0x5eed ^ ((n as u64) << 32) ^ ((rank ^ ((m.stance.index as u64) << 24)) << 16)
 }
 
 /// Target `t` explained by `(model, o)`, the best of the second round's `fits`, with
