@@ -21,6 +21,7 @@ holds narrative.acdl, what the robot is told about it, in everyday words.
 
 Usage: make_bop_dataset.py MODELS_DIR OUT_DIR --naivphys BINARY [--scenes-per-condition 3]
        [--images-per-scene 4] [--width 320 --height 240] [--spp 64] [--seed 0]
+       [--table plain|checkerboard]
 """
 import argparse
 import json
@@ -186,7 +187,21 @@ def mesh_file(work, obj, models):
     return path
 
 
-def scene_dict(mi, models, work, objects, boxes, world_from_camera, k, size, spp, seed, h, with_glass=True, aov=False):
+def table_bsdf(mi, pattern):
+    """The table top's BSDF: the project's uniform wood, or a checkerboard of wood and
+    cream squares 5 cm wide (the cube's faces each map [0,1]^2, and Mitsuba's checkerboard
+    has two squares per unit of uv)."""
+    wood = {"type": "rgb", "value": [0.55, 0.42, 0.3]}
+    if pattern == "plain":
+        return {"type": "diffuse", "reflectance": wood}
+    squares = [2 * TABLE_HALF[0] / 0.05, 2 * TABLE_HALF[1] / 0.05]
+    return {"type": "diffuse", "reflectance": {
+        "type": "checkerboard", "color0": wood, "color1": {"type": "rgb", "value": [0.85, 0.82, 0.74]},
+        "to_uv": mi.ScalarTransform4f().scale([squares[0] / 2, squares[1] / 2, 1.0])}}
+
+
+def scene_dict(mi, models, work, objects, boxes, world_from_camera, k, size, spp, seed, h, with_glass=True, aov=False,
+               table="plain"):
     w, hgt = size
     to_world = world_from_camera @ np.diag([-1.0, -1.0, 1.0, 1.0])
     fov = math.degrees(2 * math.atan(w / (2 * k[0])))
@@ -210,7 +225,7 @@ def scene_dict(mi, models, work, objects, boxes, world_from_camera, k, size, spp
                   "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.3, 0.28, 0.25]}}},
         "table": {"type": "cube",
                   "to_world": mi.ScalarTransform4f().translate([0, 0, h - 0.02]) @ mi.ScalarTransform4f().scale([TABLE_HALF[0], TABLE_HALF[1], 0.02]),
-                  "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.55, 0.42, 0.3]}}},
+                  "bsdf": table_bsdf(mi, table)},
         "wall": {"type": "rectangle",
                  "to_world": mi.ScalarTransform4f().translate([1.6, 0, 1.5]) @ mi.ScalarTransform4f().rotate([0, 1, 0], -90) @ mi.ScalarTransform4f().scale([3, 2, 1]),
                  "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.7, 0.7, 0.68]}}},
@@ -338,7 +353,7 @@ def make_scene(mi, models, out, work, scene_id, condition, rng, a):
             if models.is_glass(p["obj"]):
                 glass_hit |= names_hit == f"object{i}"
         # RGB: the path tracer.
-        desc = scene_dict(mi, models, work, placed_objs, boxes, wfc, k, (w, hgt), a.spp, a.seed * 1000 + scene_id * 10 + im, h)
+        desc = scene_dict(mi, models, work, placed_objs, boxes, wfc, k, (w, hgt), a.spp, a.seed * 1000 + scene_id * 10 + im, h, table=a.table)
         desc["integrator"] = {"type": "path", "max_depth": 16}
         rgb = mi.render(mi.load_dict(desc, optimize=False))
         png = mi.Bitmap(rgb, mi.Bitmap.PixelFormat.RGB).convert(
@@ -386,6 +401,9 @@ def main():
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--table", choices=["plain", "checkerboard"], default="plain",
+                    help="the table top: uniform wood, or a checkerboard of 5 cm wood and cream squares "
+                         "(the layouts, cameras and ground truth stay those of the same seed)")
     a = ap.parse_args()
     import mitsuba as mi
     mi.set_variant("scalar_rgb")

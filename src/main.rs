@@ -250,6 +250,11 @@ struct EvalArgs {
     /// it has one, else the project's own models).
     #[arg(long)]
     models: Option<PathBuf>,
+    /// What to find where a scene has no narrative.acdl, in BOP's test_targets_bop19.json
+    /// form (scene_id, im_id, obj_id, inst_count per entry), instead of the dataset's own
+    /// test_targets_bop19.json.
+    #[arg(long, value_name = "FILE")]
+    targets: Option<PathBuf>,
     /// Only the first N images of each scene (1 to 100000).
     #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100000))]
     images_per_scene: Option<usize>,
@@ -904,6 +909,7 @@ fn eval_command(a: EvalArgs) -> Result<(), Failure> {
             &naivphys::perception::commands::EvalInput {
                 dataset: &a.dataset,
                 models: a.models.as_deref(),
+                targets: a.targets.as_deref(),
                 out: &a.out,
                 images_per_scene: a.images_per_scene,
                 force: a.force,

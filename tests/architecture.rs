@@ -554,7 +554,7 @@ fn perception_layer(module: &str) -> Option<u32> {
     Some(match file.split("::").next()? {
         "error" | "bop" | "bop_frames" | "metrics" | "evaluate" | "dataset" | "reframe" => 1,
         "observation" | "sensor" | "likelihood" | "kernels" | "layout" | "gravity" => 2,
-        "regions" | "edges" | "evidence" | "attention" | "preflight" => 3,
+        "regions" | "edges" | "evidence" | "support_colours" | "attention" | "preflight" => 3,
         "model" | "explanation" => 4,
         "fit" => 5,
         "targets" | "models" | "synthetic" | "stances" | "declared" => 6,

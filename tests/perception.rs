@@ -24,6 +24,7 @@ fn first_images<'a>(
     naivphys::perception::commands::EvalInput {
         dataset,
         models: None,
+        targets: None,
         out,
         images_per_scene: Some(1),
         force: false,
@@ -383,6 +384,17 @@ fn eval_recognises_and_poses_the_test_sets_objects_in_either_model_frame() {
         "{z_metrics}"
     );
     let _ = std::fs::remove_dir_all(&z_up);
+    // Its twin with a checkerboard table (`reference/bop_checker`: the same layouts,
+    // cameras and ground truth): the support is its two colours and their blends, and
+    // a plate of one square's colour breaks its texture. Measured on these 15 images:
+    // AR 0.657 against 0.737 (the whole set: 0.640 against 0.721).
+    let checker = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("reference/bop_checker");
+    let c_out = std::env::temp_dir().join(format!("naivphys-checker-{}", std::process::id()));
+    let (c, c_metrics) = eval_with_metrics(&first_images(&checker, &c_out));
+    eprintln!("checkerboard: {c_metrics}");
+    assert!(c.overall.ar >= s.overall.ar - 0.1, "{metrics}\n{c_metrics}");
+    assert!(c.overall.recognition >= 0.85, "{c_metrics}");
+    let _ = std::fs::remove_dir_all(&c_out);
 }
 
 /// Perception must look at the data: each image's narrative fitted into another image's
@@ -464,6 +476,7 @@ fn depth_agreement_alone_does_worse_on_glass() {
             &EvalInput {
                 dataset: &data,
                 models: None,
+                targets: None,
                 out: &out,
                 images_per_scene: Some(1),
                 force: false,
@@ -1441,6 +1454,44 @@ fn eval_runs_with_bop_targets_and_up_from_depth_when_no_narrative_and_no_pose_ar
     eprintln!("no narrative, no pose: {metrics}");
     assert_eq!(s.images, 4);
     assert!(s.overall.ar >= 0.45, "{metrics}");
+    // The same targets from a file outside the dataset (`eval --targets FILE`): the same
+    // estimates; with neither the file nor narratives, refused.
+    let file = std::env::temp_dir().join(format!("naivphys-targets-{}.json", std::process::id()));
+    std::fs::rename(dir.join("test_targets_bop19.json"), &file).unwrap();
+    let out3 = dir.join("eval3");
+    let estimates = |o: &std::path::Path| {
+        let csv = std::fs::read_to_string(o.join("results.csv")).unwrap();
+        // Without the time column.
+        csv.lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect::<Vec<_>>()
+    };
+    let from_file = EvalInput {
+        targets: Some(&file),
+        out: &out3,
+        ..input
+    };
+    eval_command(
+        common::gpu(),
+        &ontology(),
+        &from_file,
+        &FitParams::default(),
+    )
+    .unwrap();
+    assert_eq!(estimates(&out3), estimates(&out));
+    let e = eval_command(
+        common::gpu(),
+        &ontology(),
+        &EvalInput {
+            out: &dir.join("eval4"),
+            ..input
+        },
+        &FitParams::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("no narrative.acdl"), "{e}");
+    std::fs::rename(&file, dir.join("test_targets_bop19.json")).unwrap();
     // RGB only and no pose: refused, naming what is missing.
     let cams = dir.join("test/000009/scene_camera.json");
     let mut c: serde_json::Value =

@@ -237,6 +237,8 @@ pub struct EvalInput<'a> {
     /// A BOP models folder with `models_classes.json` (default: the dataset's own when it
     /// has one, else the project's models, which must then be the dataset's).
     pub models: Option<&'a Path>,
+    /// BOP targets (`test_targets_bop19.json` form) that replace the dataset's own.
+    pub targets: Option<&'a Path>,
     /// Output folder.
     pub out: &'a Path,
     /// Only the first this many images of each scene.
@@ -260,8 +262,14 @@ pub fn eval_command(
     if let Some(m) = input.models {
         policy = policy.input("--models", m);
     }
+    if let Some(t) = input.targets {
+        policy = policy.input("--targets", t);
+    }
     policy.check_inputs(input.out)?;
-    let d: BopDataset = load_dataset_within(input.dataset, input.max_model_triangles)?;
+    let mut d: BopDataset = load_dataset_within(input.dataset, input.max_model_triangles)?;
+    if let Some(t) = input.targets {
+        d.targets = Some(super::bop::read_test_targets(t)?);
+    }
     // Staged: an interrupted or failed evaluation leaves the output folder as it was.
     crate::io::write_folder(input.out, &policy, |out| {
         eval_into(gpu, k, &d, input, out, params)
@@ -382,7 +390,7 @@ fn eval_image(
         }],
         (None, None) => {
             return Err(PerceptionError::Input(format!(
-                "{}: scene {} has no narrative.acdl, and test_targets_bop19.json names nothing to find in image {} (give either)",
+                "{}: scene {} has no narrative.acdl, and test_targets_bop19.json names nothing to find in image {} (give either, or `eval --targets FILE`)",
                 dataset.display(),
                 im.scene_id,
                 im.im_id

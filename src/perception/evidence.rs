@@ -9,8 +9,10 @@
 use super::PerceptionError;
 use super::edges::{EdgeInputs, EdgeMaps, colour_gradient, edges_on_cpu, edges_on_gpu};
 use super::observation::Observation;
+use super::regions::largest_component;
 use super::regions::{Regions, regions_on_cpu, regions_on_gpu};
 use super::sensor::DepthSensor;
+use super::support_colours::{ColourModel, SupportColours, peel_modes};
 use crate::perception::kernels::PerceptionKernels;
 use crate::render::GpuContext;
 use glam::{Vec2, Vec3};
@@ -53,61 +55,6 @@ pub fn support_height_from_depth(obs: &Observation) -> Option<f32> {
     Some(near.iter().sum::<f32>() / near.len().max(1) as f32)
 }
 
-/// A Gaussian colour model per channel (of the blurred image).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ColourModel {
-    /// Mean sRGB.
-    pub mean: Vec3,
-    /// Robust standard deviation per channel (1.4826 MAD), at least 0.01.
-    pub sigma: Vec3,
-}
-
-impl ColourModel {
-    /// The model of `colours` (median and MAD), or None when there are none.
-    pub fn fit(colours: &[Vec3]) -> Option<ColourModel> {
-        if colours.is_empty() {
-            return None;
-        }
-        let median = |f: &dyn Fn(&Vec3) -> f32| {
-            let mut v: Vec<f32> = colours.iter().map(f).collect();
-            v.sort_by(f32::total_cmp);
-            v[v.len() / 2]
-        };
-        let mean = Vec3::new(median(&|c| c.x), median(&|c| c.y), median(&|c| c.z));
-        let sigma = Vec3::new(
-            median(&|c| (c.x - mean.x).abs()),
-            median(&|c| (c.y - mean.y).abs()),
-            median(&|c| (c.z - mean.z).abs()),
-        ) * 1.4826;
-        Some(ColourModel {
-            mean,
-            sigma: sigma.max(Vec3::splat(0.01)),
-        })
-    }
-
-    /// Squared Mahalanobis distance of `c`.
-    pub fn distance2(&self, c: Vec3) -> f32 {
-        ((c - self.mean) / self.sigma).length_squared()
-    }
-
-    /// log p(c) under the model of a surface that may lie in shadow (or a little more
-    /// light): the model's colour scaled by the brightness in [0.4, 1.1] closest to `c`.
-    pub fn log_density_shaded(&self, c: Vec3) -> f32 {
-        let s = (c.dot(self.mean) / self.mean.length_squared().max(1e-6)).clamp(0.4, 1.1);
-        ColourModel {
-            mean: self.mean * s,
-            sigma: (self.sigma * s).max(Vec3::splat(0.01)),
-        }
-        .log_density(c)
-    }
-
-    /// log p(c) under the model.
-    pub fn log_density(&self, c: Vec3) -> f32 {
-        let norm = self.sigma.x.ln() + self.sigma.y.ln() + self.sigma.z.ln();
-        -0.5 * self.distance2(c) - norm - 1.5 * (std::f32::consts::TAU).ln()
-    }
-}
-
 /// A box blur of radius `r` (separable), which the colour tests see through the
 /// sensor's and the path tracer's per-pixel noise.
 pub fn box_blur(rgb: &[Vec3], width: usize, height: usize, r: usize) -> Vec<Vec3> {
@@ -132,58 +79,6 @@ pub fn box_blur(rgb: &[Vec3], width: usize, height: usize, r: usize) -> Vec<Vec3
         out
     };
     pass(&pass(rgb, true), false)
-}
-
-/// The pixels of the largest 4-connected component of `mask`.
-pub fn largest_component(mask: &[bool], width: usize) -> Vec<bool> {
-    components(mask, width, false)
-        .into_iter()
-        .max_by_key(|c| c.len())
-        .map(|c| {
-            let mut out = vec![false; mask.len()];
-            for i in c {
-                out[i] = true;
-            }
-            out
-        })
-        .unwrap_or_else(|| vec![false; mask.len()])
-}
-
-/// Connected components of `mask` (4- or 8-connected), each its pixel indices.
-pub fn components(mask: &[bool], width: usize, eight: bool) -> Vec<Vec<usize>> {
-    let height = mask.len() / width.max(1);
-    let mut label = vec![false; mask.len()];
-    let mut out = Vec::new();
-    for start in 0..mask.len() {
-        if !mask[start] || label[start] {
-            continue;
-        }
-        let mut stack = vec![start];
-        label[start] = true;
-        let mut comp = Vec::new();
-        while let Some(i) = stack.pop() {
-            comp.push(i);
-            let (x, y) = ((i % width) as i64, (i / width) as i64);
-            for dy in -1i64..=1 {
-                for dx in -1i64..=1 {
-                    if (dx == 0 && dy == 0) || (!eight && dx != 0 && dy != 0) {
-                        continue;
-                    }
-                    let (nx, ny) = (x + dx, y + dy);
-                    if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
-                        continue;
-                    }
-                    let j = ny as usize * width + nx as usize;
-                    if mask[j] && !label[j] {
-                        label[j] = true;
-                        stack.push(j);
-                    }
-                }
-            }
-        }
-        out.push(comp);
-    }
-    out
 }
 
 /// The convex hull (counter-clockwise in image coordinates with y down, Andrew's
@@ -251,8 +146,8 @@ pub struct Evidence {
     /// Pixels inside the support's image region (the convex hull of its pixels): where
     /// the colour test applies.
     pub support: Vec<bool>,
-    /// The support's colour model.
-    pub ground_colour: Option<ColourModel>,
+    /// The support's colours.
+    pub ground_colour: Option<SupportColours>,
     /// The colour models of the other large uniform regions (a wall, the floor).
     pub background_colours: Vec<ColourModel>,
     /// log p(colour | some object) - log p(colour | what is behind it): the support
@@ -342,14 +237,22 @@ fn ground_pixels(obs: &Observation, blurred: &[Vec3], support_height: Option<f32
         }
         _ => {
             // No depth: the surface the camera looks at fills the middle of the view;
-            // its colour is the middle third's median.
-            let centre: Vec<Vec3> = (h / 3..2 * h / 3)
-                .flat_map(|y| (w / 3..2 * w / 3).map(move |x| y * w + x))
-                .map(|i| blurred[i])
+            // its colours are the middle third's.
+            let centre: Vec<bool> = (0..n)
+                .map(|i| {
+                    (h / 3..2 * h / 3).contains(&(i / w)) && (w / 3..2 * w / 3).contains(&(i % w))
+                })
                 .collect();
-            if let Some(model) = ColourModel::fit(&centre) {
+            if let Some(model) = SupportColours::fit(blurred, &centre, w) {
                 for i in 0..n {
-                    ground[i] = model.distance2(blurred[i]) < 9.0;
+                    ground[i] = model.explains(blurred[i]);
+                }
+                // A patch of one of a textured support's colours wider than its
+                // squares is no part of it.
+                if let Some(breaks) = model.texture_breaks(blurred, &ground, w) {
+                    for i in 0..n {
+                        ground[i] &= !breaks[i];
+                    }
                 }
             }
         }
@@ -384,44 +287,27 @@ fn figure_ground_with<E>(
     let blurred = box_blur(&obs.rgb, w, h, 2);
     let support_height = support_height_from_depth(obs);
     let ground = ground_pixels(obs, &blurred, support_height);
-    let ground_colour = ColourModel::fit(
-        &(0..n)
-            .filter(|&i| ground[i])
-            .map(|i| blurred[i])
-            .collect::<Vec<_>>(),
-    );
+    let ground_colour = SupportColours::fit(&blurred, &ground, w);
     let support = support_region(&ground, w, h);
     let not_ground: Vec<usize> = (0..n).filter(|&i| !ground[i]).collect();
-    let background_colours = uniform_regions(&blurred, &not_ground, n, ground_colour);
-    // Inside the support's region only the support can be behind an object; outside it
-    // any large region (a wall, the floor) may be, and an object there that looks like
-    // one of them is weak evidence against it.
-    let colour_llr: Vec<f32> = (0..n)
-        .map(|i| {
-            let c = blurred[i];
-            // The support also lies in the objects' shadows.
-            let on_ground = ground_colour.map(|m| m.log_density_shaded(c));
-            let best = if support[i] {
-                on_ground
-            } else {
-                on_ground
-                    .into_iter()
-                    .chain(background_colours.iter().map(|m| m.log_density(c)))
-                    .reduce(f32::max)
-            };
-            match best {
-                Some(b) if support[i] => (-b).clamp(-COLOUR_LLR_CLAMP, COLOUR_LLR_CLAMP),
-                Some(b) => (-b).clamp(-1.0, COLOUR_LLR_CLAMP),
-                None => 0.0,
-            }
-        })
-        .collect();
+    let background_colours = uniform_regions(&blurred, &not_ground, n, ground_colour.as_ref());
+    let breaks = ground_colour
+        .as_ref()
+        .and_then(|g| g.texture_breaks(&blurred, &support, w));
+    let colour_llr = colour_evidence(
+        &blurred,
+        &support,
+        ground_colour.as_ref(),
+        &background_colours,
+        breaks.as_deref(),
+    );
     let seen_figure = figure_mask(obs, support_height, &ground, &support, &colour_llr);
-    let high = edge_threshold(&colour_gradient(&blurred, w, h), &ground);
+    let edge_colours = untextured(&blurred, &ground, ground_colour.as_ref(), breaks.as_deref());
+    let high = edge_threshold(&colour_gradient(&edge_colours, w, h), &ground);
     let inputs = |figure| EdgeInputs {
         width: w,
         height: h,
-        blurred: &blurred,
+        blurred: &edge_colours,
         figure,
         depth: obs.depth.as_deref(),
         high,
@@ -451,6 +337,71 @@ fn figure_ground_with<E>(
         figure,
         blobs,
     })
+}
+
+/// The colours the edges are found in: on a textured support, its pixels in its
+/// commonest colour, since the edges between its squares are the support's texture, not
+/// an object's outline (the figure's outline stays an edge); otherwise `blurred`.
+fn untextured(
+    blurred: &[Vec3],
+    ground: &[bool],
+    support: Option<&SupportColours>,
+    breaks: Option<&[bool]>,
+) -> Vec<Vec3> {
+    match (support.filter(|s| s.is_textured()), breaks) {
+        (Some(s), Some(breaks)) => {
+            let flat = s.dominant().mean;
+            (0..blurred.len())
+                .map(|i| {
+                    if ground[i] && !breaks[i] {
+                        flat
+                    } else {
+                        blurred[i]
+                    }
+                })
+                .collect()
+        }
+        _ => blurred.to_vec(),
+    }
+}
+
+/// log p(colour | some object) - log p(colour | what is behind it) per pixel. Inside
+/// the support's region only the support can be behind an object; outside it any large
+/// region (a wall, the floor) may be, and an object there that looks like one of them
+/// is weak evidence against it. Where a textured support's texture breaks off, the
+/// support cannot show what is seen: as strong as a colour unlike it.
+fn colour_evidence(
+    blurred: &[Vec3],
+    support: &[bool],
+    ground_colour: Option<&SupportColours>,
+    background_colours: &[ColourModel],
+    breaks: Option<&[bool]>,
+) -> Vec<f32> {
+    (0..blurred.len())
+        .map(|i| {
+            let c = blurred[i];
+            // The support also lies in the objects' shadows.
+            let on_ground = ground_colour.map(|m| m.log_density_shaded(c));
+            let best = if support[i] {
+                on_ground
+            } else {
+                on_ground
+                    .into_iter()
+                    .chain(background_colours.iter().map(|m| m.log_density(c)))
+                    .reduce(f32::max)
+            };
+            let llr = match best {
+                Some(b) if support[i] => (-b).clamp(-COLOUR_LLR_CLAMP, COLOUR_LLR_CLAMP),
+                Some(b) => (-b).clamp(-1.0, COLOUR_LLR_CLAMP),
+                None => 0.0,
+            };
+            if breaks.is_some_and(|b| b[i]) {
+                COLOUR_LLR_CLAMP
+            } else {
+                llr
+            }
+        })
+        .collect()
 }
 
 /// Figure pixels: a return above the support whose foot on the support lies in its
@@ -497,58 +448,21 @@ fn figure_mask(
 }
 
 /// Colour models of the large uniform regions among `pixels` (more than 6 % of the
-/// `total` image each, at most three): the most populated colour cell's pixels give a
-/// model, the pixels it explains are removed, and so on. Regions like `skip` (the
-/// support's) are left out.
+/// `total` image each, at most three), as [`peel_modes`]. Regions of the support's
+/// colours (`skip`) are left out.
 fn uniform_regions(
     blurred: &[Vec3],
     pixels: &[usize],
     total: usize,
-    skip: Option<ColourModel>,
+    skip: Option<&SupportColours>,
 ) -> Vec<ColourModel> {
-    const LEVELS: f32 = 8.0;
-    let cell = |c: Vec3| {
-        let q = (c * LEVELS)
-            .floor()
-            .clamp(Vec3::ZERO, Vec3::splat(LEVELS - 1.0));
-        (q.x as i32, q.y as i32, q.z as i32)
-    };
-    let mut left: Vec<usize> = pixels.to_vec();
-    let mut out = Vec::new();
-    while out.len() < 3 {
-        let mut hist = std::collections::HashMap::<(i32, i32, i32), usize>::new();
-        for &i in &left {
-            *hist.entry(cell(blurred[i])).or_default() += 1;
-        }
-        let Some((&top, _)) = hist.iter().max_by_key(|(k, v)| (**v, **k)) else {
-            break;
-        };
-        let near = |c: Vec3| {
-            let k = cell(c);
-            (k.0 - top.0).abs() <= 1 && (k.1 - top.1).abs() <= 1 && (k.2 - top.2).abs() <= 1
-        };
-        let members: Vec<Vec3> = left
-            .iter()
-            .map(|&i| blurred[i])
-            .filter(|&c| near(c))
-            .collect();
-        let Some(model) = ColourModel::fit(&members) else {
-            break;
-        };
-        let explained: Vec<usize> = left
-            .iter()
-            .copied()
-            .filter(|&i| model.distance2(blurred[i]) < 9.0)
-            .collect();
-        if explained.len() * 100 < 6 * total {
-            break;
-        }
-        left.retain(|&i| model.distance2(blurred[i]) >= 9.0);
-        if skip.is_none_or(|g| g.distance2(model.mean) > 9.0) {
-            out.push(model);
-        }
-    }
-    out
+    let colours: Vec<Vec3> = pixels.iter().map(|&i| blurred[i]).collect();
+    peel_modes(&colours, (6 * total).div_ceil(100), 8)
+        .into_iter()
+        .map(|(_, m)| m)
+        .filter(|m| skip.is_none_or(|g| !g.explains(m.mean)))
+        .take(3)
+        .collect()
 }
 
 fn blob_of(obs: &Observation, pixels: &[usize]) -> Blob {
@@ -607,35 +521,5 @@ mod tests {
         assert!(inside_hull(&hull, Vec2::new(0.0, 0.0)));
         assert!(!inside_hull(&hull, Vec2::new(11.0, 5.0)));
         assert!(!inside_hull(&hull, Vec2::new(5.0, -2.0)));
-    }
-
-    #[test]
-    fn a_shadow_on_the_support_is_still_the_support() {
-        let m = ColourModel {
-            mean: Vec3::new(0.6, 0.45, 0.3),
-            sigma: Vec3::splat(0.02),
-        };
-        let shadow = m.mean * 0.6;
-        assert!(
-            m.log_density_shaded(shadow) > m.log_density_shaded(Vec3::new(0.6, 0.1, 0.1)) + 20.0
-        );
-        assert!(m.log_density(shadow) < m.log_density_shaded(shadow) - 20.0);
-    }
-
-    #[test]
-    fn components_split_by_connectivity() {
-        // Two diagonal pixels: one 8-connected component, two 4-connected ones.
-        let mask = vec![true, false, false, true];
-        assert_eq!(components(&mask, 2, true).len(), 1);
-        assert_eq!(components(&mask, 2, false).len(), 2);
-    }
-
-    #[test]
-    fn colour_model_is_robust_to_a_few_outliers() {
-        let mut c = vec![Vec3::new(0.5, 0.4, 0.3); 90];
-        c.extend(vec![Vec3::ONE; 10]);
-        let m = ColourModel::fit(&c).unwrap();
-        assert!((m.mean - Vec3::new(0.5, 0.4, 0.3)).length() < 1e-6);
-        assert!(m.distance2(Vec3::ONE) > 100.0);
     }
 }

@@ -40,6 +40,7 @@ pub mod regions;
 pub mod reports;
 pub mod sensor;
 pub mod stances;
+pub mod support_colours;
 pub mod synthetic;
 pub mod targets;
 

@@ -230,10 +230,70 @@ pub fn regions_on_gpu(
     })
 }
 
+/// The pixels of the largest 4-connected component of `mask`.
+pub fn largest_component(mask: &[bool], width: usize) -> Vec<bool> {
+    components(mask, width, false)
+        .into_iter()
+        .max_by_key(|c| c.len())
+        .map(|c| {
+            let mut out = vec![false; mask.len()];
+            for i in c {
+                out[i] = true;
+            }
+            out
+        })
+        .unwrap_or_else(|| vec![false; mask.len()])
+}
+
+/// Connected components of `mask` (4- or 8-connected), each its pixel indices.
+pub fn components(mask: &[bool], width: usize, eight: bool) -> Vec<Vec<usize>> {
+    let height = mask.len() / width.max(1);
+    let mut label = vec![false; mask.len()];
+    let mut out = Vec::new();
+    for start in 0..mask.len() {
+        if !mask[start] || label[start] {
+            continue;
+        }
+        let mut stack = vec![start];
+        label[start] = true;
+        let mut comp = Vec::new();
+        while let Some(i) = stack.pop() {
+            comp.push(i);
+            let (x, y) = ((i % width) as i64, (i / width) as i64);
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    if (dx == 0 && dy == 0) || (!eight && dx != 0 && dy != 0) {
+                        continue;
+                    }
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
+                        continue;
+                    }
+                    let j = ny as usize * width + nx as usize;
+                    if mask[j] && !label[j] {
+                        label[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        out.push(comp);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use glam::Vec3;
+
+    #[test]
+    fn components_split_by_connectivity() {
+        // Two diagonal pixels: one 8-connected component, two 4-connected ones.
+        let mask = vec![true, false, false, true];
+        assert_eq!(components(&mask, 2, true).len(), 1);
+        assert_eq!(components(&mask, 2, false).len(), 2);
+    }
 
     fn inputs<'a>(w: usize, h: usize, blurred: &'a [Vec3], figure: &'a [bool]) -> EdgeInputs<'a> {
         EdgeInputs {
