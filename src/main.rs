@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 use glam::Vec3;
 use naivphys::imagination::demo_scenes;
+use naivphys::perception::likelihood::PixelModel;
 use naivphys::render::{GpuContext, RenderSettings, Shading};
 use naivphys::scene::gltf_load::load_gltf;
 use std::path::{Path, PathBuf};
@@ -142,6 +143,11 @@ struct FitArgs {
     /// half elsewhere).
     #[arg(long)]
     no_attention: bool,
+    /// Leave the objects' own colours out of the score (the ablation of appearance: a
+    /// model with vertex colours is otherwise weighed by how its colours match the
+    /// image's where it is seen).
+    #[arg(long)]
+    no_appearance: bool,
     /// Where the ways each model rests on the support come from: from-mesh (imagined
     /// drops of its mesh, in whatever frame it comes; cached per model) or model-up (its
     /// frame's +Y is up, as the project writes its models: the ablation).
@@ -188,7 +194,14 @@ impl FitArgs {
             refine_steps: self.refine_steps,
             scoring: self.scoring.into(),
             attention: !self.no_attention,
-            pixel_model: Default::default(),
+            pixel_model: PixelModel {
+                appearance_clamp: if self.no_appearance {
+                    0.0
+                } else {
+                    PixelModel::default().appearance_clamp
+                },
+                ..Default::default()
+            },
             rests: self.rests.into(),
             bounds: naivphys::budget::Bounds {
                 max_seconds: self.max_seconds,

@@ -553,7 +553,8 @@ fn perception_layer(module: &str) -> Option<u32> {
     let file = module.strip_prefix("perception::")?;
     Some(match file.split("::").next()? {
         "error" | "bop" | "bop_frames" | "metrics" | "evaluate" | "dataset" | "reframe" => 1,
-        "observation" | "sensor" | "likelihood" | "kernels" | "layout" | "gravity" => 2,
+        "observation" | "sensor" | "likelihood" | "appearance" | "kernels" | "layout"
+        | "gravity" => 2,
         "regions" | "edges" | "evidence" | "support_colours" | "attention" | "preflight" => 3,
         "model" | "explanation" => 4,
         "fit" => 5,

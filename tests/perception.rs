@@ -612,6 +612,96 @@ fn the_gpu_fit_score_is_the_cpu_reference() {
     assert!(checked.1 > 0, "a glass object was scored");
 }
 
+/// An object's own colours speak for it where it is seen: at its true pose, a model
+/// coloured as the object looks scores above the same model without colours, and one
+/// coloured otherwise below it; the GPU score is still the CPU reference's.
+#[test]
+fn an_objects_own_colours_speak_for_it_where_it_is_seen() {
+    use naivphys::perception::appearance::ChromaDensity;
+    use naivphys::perception::bop_frames::world_from_model;
+    use naivphys::perception::evidence::figure_ground;
+    use naivphys::perception::fit::{PoseScorer, Scoring};
+    use naivphys::perception::likelihood::PixelModel;
+    use naivphys::perception::observation::Observation;
+    let (d, models, kernels, conditions) = scoring_setup();
+    let im = d
+        .images
+        .iter()
+        .find(|im| conditions[im.scene_id.to_string()] == "opaque_clutter")
+        .unwrap();
+    let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+    let ev = figure_ground(&obs);
+    let mut checked = 0;
+    for g in &im.gt {
+        let m = models.iter().find(|m| m.obj_id == g.obj_id).unwrap();
+        assert!(
+            m.appearance.is_none(),
+            "the project's models carry no colours"
+        );
+        let truth = world_from_model(&obs.camera, &g.pose);
+        let score = |model: &naivphys::perception::fit::ObjectModel, clamp: f32| {
+            let mut s =
+                PoseScorer::new(common::gpu(), &kernels, &obs, ev.support_height, &[], model)
+                    .unwrap();
+            s.set_pixel_model(PixelModel {
+                appearance_clamp: clamp,
+                ..Default::default()
+            });
+            let gpu = s.score(&obs, &ev, Scoring::Full, &[truth]).unwrap()[0];
+            let cpu = s.score_on_cpu(&obs, &ev, Scoring::Full, &[truth]).unwrap()[0];
+            assert!(
+                (gpu.llr - cpu.llr).abs()
+                    <= 1e-3 * (1.0 + cpu.llr.abs()) + 1e-4 * cpu.visible as f64,
+                "GPU {} CPU {}",
+                gpu.llr,
+                cpu.llr
+            );
+            (cpu, s.silhouettes(&obs, &[truth]).unwrap().remove(0))
+        };
+        let (plain, seen) = score(m, 2.0);
+        let pixels: Vec<usize> = (0..seen.len()).filter(|&i| seen[i]).collect();
+        if pixels.len() < 200 {
+            continue;
+        }
+        let looks = pixels.iter().map(|&i| ev.blurred[i]).sum::<glam::Vec3>() / pixels.len() as f32;
+        // A grey object's colour is the walls' and the table's: it says little.
+        let chroma = naivphys::perception::appearance::chromaticity(looks).unwrap();
+        if (chroma - glam::Vec2::splat(1.0 / 3.0)).length() < 0.08 {
+            continue;
+        }
+        let coloured = |c: glam::Vec3| {
+            let mut model = m.clone();
+            model.appearance = ChromaDensity::of(vec![c; 10]);
+            model
+        };
+        let (alike, _) = score(&coloured(looks), 2.0);
+        // The same brightness, the channels turned: another hue.
+        let (unlike, _) = score(&coloured(glam::Vec3::new(looks.z, looks.x, looks.y)), 2.0);
+        let (off, _) = score(&coloured(looks), 0.0);
+        let n = plain.visible as f64;
+        assert!(
+            alike.llr > plain.llr + 0.3 * n,
+            "obj {}: {alike:?} {plain:?}",
+            g.obj_id
+        );
+        assert!(
+            unlike.llr < plain.llr - 0.3 * n,
+            "obj {}: {unlike:?} {plain:?}",
+            g.obj_id
+        );
+        eprintln!(
+            "obj {}: {} pixels, per pixel alike {:+.2} unlike {:+.2}",
+            g.obj_id,
+            n,
+            (alike.llr - plain.llr) / n,
+            (unlike.llr - plain.llr) / n
+        );
+        assert_eq!(off.llr, plain.llr, "clamp 0 leaves appearance out");
+        checked += 1;
+    }
+    assert!(checked >= 2, "{checked} objects checked");
+}
+
 /// Explained glass hides nothing behind it from the hypotheses, as it hides nothing from
 /// the sensor: with a glass object of the transparent set explained, every other
 /// object's true pose (and the object moved behind the glass) shows as many pixels as

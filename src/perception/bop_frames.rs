@@ -68,6 +68,7 @@ pub fn mesh_from_model(points_mm: &[DVec3], triangles: &[[u32; 3]]) -> Mesh {
     Mesh {
         positions: points_mm.iter().map(|p| (*p * 1e-3).as_vec3()).collect(),
         uvs: Vec::new(),
+        colors: Vec::new(),
         triangles: triangles.to_vec(),
     }
 }

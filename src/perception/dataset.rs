@@ -116,6 +116,7 @@ pub fn load_models_within(
                     .map(|p| p.as_dvec3())
                     .collect::<Vec<DVec3>>(),
                 triangles: mesh.triangles,
+                colors: mesh.colors,
                 diameter: i.diameter,
                 symmetries: symmetry_transformations(&i.symmetries, MAX_SYM_DISC_STEP),
             },

@@ -24,6 +24,8 @@ pub struct EvalModel {
     pub points: Vec<DVec3>,
     /// Triangles.
     pub triangles: Vec<[u32; 3]>,
+    /// Vertex colours as the model file stores them (sRGB, 0 to 1), or empty.
+    pub colors: Vec<glam::Vec3>,
     /// Diameter, mm.
     pub diameter: f64,
     /// Symmetry transformations, identity included.
@@ -236,6 +238,7 @@ mod tests {
         EvalModel {
             points,
             triangles,
+            colors: Vec::new(),
             diameter: 2.0 * half.length(),
             symmetries: symmetry_transformations(&Default::default(), 0.01),
         }

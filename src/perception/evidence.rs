@@ -7,6 +7,7 @@
 //! centre at BOP's integer coordinates.
 
 use super::PerceptionError;
+use super::appearance::ChromaDensity;
 use super::edges::{EdgeInputs, EdgeMaps, colour_gradient, edges_on_cpu, edges_on_gpu};
 use super::observation::Observation;
 use super::regions::largest_component;
@@ -159,6 +160,11 @@ pub struct Evidence {
     pub figure: Vec<bool>,
     /// Connected figure regions, largest first.
     pub blobs: Vec<Blob>,
+    /// The observed colour, blurred as the colour tests see it.
+    pub blurred: Vec<Vec3>,
+    /// The density of the image's chromaticities: what a pixel looks like at large, the
+    /// reference an object's appearance is weighed against.
+    pub image_chroma: Option<ChromaDensity>,
     /// Distance (pixels, at most [`EDGE_DISTANCE_CAP`]) to the nearest edge: a colour
     /// gradient's ridge, a depth step or the figure's outline (`edges`).
     pub edge_distance: Vec<f32>,
@@ -336,6 +342,8 @@ fn figure_ground_with<E>(
         colour_llr,
         figure,
         blobs,
+        image_chroma: ChromaDensity::of(blurred.iter().copied()),
+        blurred,
     })
 }
 

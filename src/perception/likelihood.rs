@@ -27,6 +27,11 @@ pub struct PixelModel {
     /// A pixel's log-likelihood ratio is clamped to plus or minus this: one pixel never
     /// decides a fit.
     pub llr_clamp: f32,
+    /// A pixel's appearance term ([`crate::perception::appearance`]) is clamped to plus
+    /// or minus this; 0 leaves appearance out (the ablation). As the colour
+    /// figure-ground's clamp ([`crate::perception::evidence::COLOUR_LLR_CLAMP`]): one
+    /// pixel's colour is weak evidence, and the light's colour and the scan's differ.
+    pub appearance_clamp: f32,
 }
 
 impl Default for PixelModel {
@@ -38,6 +43,7 @@ impl Default for PixelModel {
             opaque_dropout: 0.05,
             outline_weight: 3.0,
             llr_clamp: 8.0,
+            appearance_clamp: 2.0,
         }
     }
 }

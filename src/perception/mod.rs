@@ -11,6 +11,7 @@
 //! [`emulations::explain_emulations`]), one image to estimates and explanations
 //! (`perceive`) and the `perceive` and `eval` commands (`commands`).
 
+pub mod appearance;
 pub mod attention;
 pub mod bop;
 pub mod commands;

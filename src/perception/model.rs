@@ -2,6 +2,7 @@
 //! entity is placed (resting on the support or held), and a target (an entity of the
 //! narrative with the models its class admits).
 
+use crate::perception::appearance::ChromaDensity;
 use crate::perception::attention::Attended;
 use crate::scene::Mesh;
 use glam::Affine3A;
@@ -34,6 +35,9 @@ pub struct ObjectModel {
     /// Whether turning about the vertical leaves it unchanged in this stance (a glass
     /// standing, not a mug, nor a glass lying).
     pub symmetric_about_up: bool,
+    /// Its colours' chromaticities, when its model carries colours and it is not glass
+    /// (glass shows what lies behind it): its appearance as evidence.
+    pub appearance: Option<ChromaDensity>,
 }
 
 /// One way a model rests on a plane ([`crate::physics::resting`]): the turn that
@@ -79,6 +83,7 @@ impl ObjectModel {
             height: 0.0,
             radius: 0.0,
             symmetric_about_up,
+            appearance: None,
         }
         .in_stance(Stance::default(), symmetric_about_up)
     }

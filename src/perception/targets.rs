@@ -3,6 +3,7 @@
 //! models folder as the fit's models.
 
 use super::PerceptionError;
+use super::appearance::ChromaDensity;
 use super::attention::Attended;
 use super::bop::read_json;
 use super::bop_frames::mesh_from_model;
@@ -68,8 +69,12 @@ pub fn load_object_models(
             })?,
         };
         let glass = entry.get("material").and_then(|c| c.as_str()) == Some("glass");
-        let mesh = mesh_from_model(&m.points, &m.triangles);
-        let model = ObjectModel::new(id, class, &iri, glass, mesh, false);
+        let mut mesh = mesh_from_model(&m.points, &m.triangles);
+        mesh.colors.clone_from(&m.colors);
+        let mut model = ObjectModel::new(id, class, &iri, glass, mesh, false);
+        if !glass {
+            model.appearance = ChromaDensity::of(model.mesh.colors.iter().copied());
+        }
         if rests == Rests::ModelUp {
             // More than a handful of symmetries about the up axis: a body of revolution.
             let symmetric = m.symmetries.len() > 8;

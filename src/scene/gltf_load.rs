@@ -699,6 +699,7 @@ fn read_primitive(
     Ok(Mesh {
         positions,
         uvs,
+        colors: Vec::new(),
         triangles,
     })
 }

@@ -24,6 +24,9 @@ pub struct Mesh {
     pub positions: Vec<Vec3>,
     /// Texture coordinates, one per vertex, or empty.
     pub uvs: Vec<Vec2>,
+    /// Vertex colours as a model file stores them (sRGB, 0 to 1), one per vertex, or
+    /// empty.
+    pub colors: Vec<Vec3>,
     /// Triangles as vertex indices, counter-clockwise seen from outside.
     pub triangles: Vec<[u32; 3]>,
 }
@@ -32,17 +35,29 @@ impl Mesh {
     /// Appends `other` to this mesh (a union of components, not a boolean union).
     pub fn append(&mut self, other: &Mesh) {
         let base = self.positions.len() as u32;
+        let n = self.positions.len();
         let need_uvs = !self.uvs.is_empty() || !other.uvs.is_empty();
-        if need_uvs {
-            self.uvs.resize(self.positions.len(), Vec2::ZERO);
-        }
+        let need_colors = !self.colors.is_empty() || !other.colors.is_empty();
         self.positions.extend_from_slice(&other.positions);
         if need_uvs {
-            if other.uvs.is_empty() {
-                self.uvs.resize(self.positions.len(), Vec2::ZERO);
-            } else {
-                self.uvs.extend_from_slice(&other.uvs);
-            }
+            extend_per_vertex(
+                &mut self.uvs,
+                n,
+                &other.uvs,
+                other.positions.len(),
+                Vec2::ZERO,
+            );
+        }
+        if need_colors {
+            // A part without colours is grey, as an uncoloured model renders.
+            let grey = Vec3::splat(0.5);
+            extend_per_vertex(
+                &mut self.colors,
+                n,
+                &other.colors,
+                other.positions.len(),
+                grey,
+            );
         }
         self.triangles.extend(
             other
@@ -99,6 +114,17 @@ impl Mesh {
             }
         }
         edges.values().filter(|v| **v != 0).count()
+    }
+}
+
+/// Per-vertex values of a mesh of `n` vertices (padded with `fill` when it had none)
+/// followed by those of a part of `m` vertices (`fill` when it has none).
+fn extend_per_vertex<T: Copy>(values: &mut Vec<T>, n: usize, part: &[T], m: usize, fill: T) {
+    values.resize(n, fill);
+    if part.is_empty() {
+        values.resize(n + m, fill);
+    } else {
+        values.extend_from_slice(part);
     }
 }
 

@@ -1,6 +1,9 @@
 //! PLY triangle meshes as BOP stores its models: vertices `x y z` (float or double) and
-//! faces `vertex_indices` (a list), ASCII or binary little-endian. Other vertex
-//! properties (normals, colours, texture coordinates) are skipped on reading.
+//! faces `vertex_indices` (a list), ASCII or binary little-endian. Vertex colours
+//! (`red green blue`, or `diffuse_red ...`; integers scaled by their type's largest
+//! value, floats as given) and texture coordinates (`s t`, `u v` or `texture_u
+//! texture_v`) are read when a vertex has all of theirs; normals and other properties
+//! are skipped.
 
 use super::Mesh;
 use super::SceneError;
@@ -8,17 +11,38 @@ use glam::Vec3;
 use std::path::Path;
 
 /// The binary little-endian PLY of `mesh` with its positions multiplied by `scale`
-/// (1000 writes metres as millimetres).
+/// (1000 writes metres as millimetres), and its vertex colours (8 bits) and texture
+/// coordinates when it has one per vertex.
 pub fn ply_bytes(mesh: &Mesh, scale: f32) -> Vec<u8> {
+    let n = mesh.positions.len();
+    let colors = mesh.colors.len() == n && n > 0;
+    let uvs = mesh.uvs.len() == n && n > 0;
     let mut out = format!(
-        "ply\nformat binary_little_endian 1.0\ncomment naivphys\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
-        mesh.positions.len(),
+        "ply\nformat binary_little_endian 1.0\ncomment naivphys\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\n{}{}element face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        if colors {
+            "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        } else {
+            ""
+        },
+        if uvs { "property float s\nproperty float t\n" } else { "" },
         mesh.triangles.len()
     )
     .into_bytes();
-    for p in &mesh.positions {
+    for (i, p) in mesh.positions.iter().enumerate() {
         for c in (*p * scale).to_array() {
             out.extend(c.to_le_bytes());
+        }
+        if colors {
+            out.extend(
+                mesh.colors[i]
+                    .to_array()
+                    .map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8),
+            );
+        }
+        if uvs {
+            for c in mesh.uvs[i].to_array() {
+                out.extend(c.to_le_bytes());
+            }
         }
     }
     for t in &mesh.triangles {
@@ -235,6 +259,49 @@ fn read_elements(elements: &[Element], mut values: Values, scale: f32) -> Result
     Ok(mesh)
 }
 
+/// Where a vertex property goes: position, colour or texture coordinate, by index.
+#[derive(Clone, Copy, PartialEq)]
+enum VertexSlot {
+    Position(usize),
+    Color(usize),
+    Uv(usize),
+}
+
+fn vertex_slot(name: &str) -> Option<VertexSlot> {
+    Some(match name {
+        "x" => VertexSlot::Position(0),
+        "y" => VertexSlot::Position(1),
+        "z" => VertexSlot::Position(2),
+        "red" | "diffuse_red" => VertexSlot::Color(0),
+        "green" | "diffuse_green" => VertexSlot::Color(1),
+        "blue" | "diffuse_blue" => VertexSlot::Color(2),
+        "s" | "u" | "texture_u" => VertexSlot::Uv(0),
+        "t" | "v" | "texture_v" => VertexSlot::Uv(1),
+        _ => return None,
+    })
+}
+
+/// Whether element `e` gives every slot of a kind (all three colours, both texture
+/// coordinates).
+fn has_all(e: &Element, slots: &[VertexSlot]) -> bool {
+    slots.iter().all(|s| {
+        e.properties
+            .iter()
+            .any(|p| matches!(p, Property::Scalar(n, _) if vertex_slot(n) == Some(*s)))
+    })
+}
+
+/// A colour channel in 0 to 1: an integer over its type's largest value.
+fn channel(v: f64, t: Scalar) -> f32 {
+    let top = match t {
+        Scalar::U8 | Scalar::I8 => 255.0,
+        Scalar::U16 | Scalar::I16 => 65535.0,
+        Scalar::U32 | Scalar::I32 => u32::MAX as f64,
+        Scalar::F32 | Scalar::F64 => 1.0,
+    };
+    (v / top).clamp(0.0, 1.0) as f32
+}
+
 /// Reads entry `entry` of element `e` into `mesh`.
 fn read_entry(
     e: &Element,
@@ -245,39 +312,21 @@ fn read_entry(
     mesh: &mut Mesh,
 ) -> Result<(), SceneError> {
     let mut xyz = [0.0f64; 3];
+    let mut rgb = [0.0f32; 3];
+    let mut uv = [0.0f32; 2];
     for p in &e.properties {
         match p {
             Property::Scalar(name, t) => {
                 let v = values.next(*t)?;
-                if let Some(k) = ["x", "y", "z"].iter().position(|c| c == name) {
-                    xyz[k] = v;
+                match vertex_slot(name) {
+                    Some(VertexSlot::Position(k)) => xyz[k] = v,
+                    Some(VertexSlot::Color(k)) => rgb[k] = channel(v, *t),
+                    Some(VertexSlot::Uv(k)) => uv[k] = v as f32,
+                    None => {}
                 }
             }
             Property::List(name, c, t) => {
-                let n = values.next(*c)?;
-                if !(n >= 0.0 && n.fract() == 0.0) {
-                    return Err(SceneError::Ply(format!(
-                        "{} {entry}: list {name} has a length of {n}",
-                        e.name
-                    )));
-                }
-                let n = n as usize;
-                if n.saturating_mul(t.size().min(2)) > values.remaining() {
-                    return Err(SceneError::Ply(format!(
-                        "{} {entry}: list {name} of {n} values runs past the end of the file",
-                        e.name
-                    )));
-                }
-                let mut idx = Vec::with_capacity(n);
-                for _ in 0..n {
-                    idx.push(values.next(*t)?);
-                }
-                if e.name == "face" && (name == "vertex_indices" || name == "vertex_index") {
-                    let idx = vertex_indices(&idx, entry, vertices)?;
-                    for k in 1..n.saturating_sub(1) {
-                        mesh.triangles.push([idx[0], idx[k], idx[k + 1]]);
-                    }
-                }
+                read_list(e, entry, name, (*c, *t), values, vertices, mesh)?
             }
         }
     }
@@ -293,6 +342,57 @@ fn read_entry(
         }
         mesh.positions
             .push(Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32) * scale);
+        use VertexSlot::{Color, Uv};
+        if has_all(e, &[Color(0), Color(1), Color(2)]) {
+            mesh.colors.push(Vec3::from_array(rgb));
+        }
+        if has_all(e, &[Uv(0), Uv(1)]) {
+            if !uv.iter().all(|c| c.is_finite()) {
+                return Err(SceneError::Ply(format!(
+                    "vertex {entry}: texture coordinates ({}, {}) are not finite",
+                    uv[0], uv[1]
+                )));
+            }
+            mesh.uvs.push(glam::Vec2::from_array(uv));
+        }
+    }
+    Ok(())
+}
+
+/// Reads one list property of entry `entry` of `e`: a face's vertex indices become
+/// triangles (fanned); other lists are read past.
+fn read_list(
+    e: &Element,
+    entry: usize,
+    name: &str,
+    (c, t): (Scalar, Scalar),
+    values: &mut Values,
+    vertices: usize,
+    mesh: &mut Mesh,
+) -> Result<(), SceneError> {
+    let n = values.next(c)?;
+    if !(n >= 0.0 && n.fract() == 0.0) {
+        return Err(SceneError::Ply(format!(
+            "{} {entry}: list {name} has a length of {n}",
+            e.name
+        )));
+    }
+    let n = n as usize;
+    if n.saturating_mul(t.size().min(2)) > values.remaining() {
+        return Err(SceneError::Ply(format!(
+            "{} {entry}: list {name} of {n} values runs past the end of the file",
+            e.name
+        )));
+    }
+    let mut idx = Vec::with_capacity(n);
+    for _ in 0..n {
+        idx.push(values.next(t)?);
+    }
+    if e.name == "face" && (name == "vertex_indices" || name == "vertex_index") {
+        let idx = vertex_indices(&idx, entry, vertices)?;
+        for k in 1..n.saturating_sub(1) {
+            mesh.triangles.push([idx[0], idx[k], idx[k + 1]]);
+        }
     }
     Ok(())
 }
@@ -372,6 +472,7 @@ mod tests {
         let mesh = Mesh {
             positions: vec![Vec3::ZERO, Vec3::X * 0.1, Vec3::Y * 0.2],
             uvs: vec![],
+            colors: vec![],
             triangles: vec![[0, 1, 2]],
         };
         let bytes = ply_bytes(&mesh, 1000.0);
@@ -392,6 +493,35 @@ mod tests {
             parse_ply(short, 1.0).unwrap_err().to_string(),
             "the file ends before its elements do"
         );
+    }
+
+    #[test]
+    fn colours_and_texture_coordinates_are_read_in_either_format_and_written_back() {
+        // As BOP ships LM-O's models: normals, 8-bit colours with alpha.
+        let ascii = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\nproperty float texture_u\nproperty float texture_v\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0 1 255 0 0 255 0 0\n1 0 0 0 0 1 0 255 0 255 1 0\n0 1 0 0 0 1 148 57 51 255 0 1\n3 0 1 2\n";
+        let m = parse_ply(ascii, 1.0).unwrap();
+        assert_eq!(m.colors.len(), 3);
+        assert_eq!(m.colors[0], Vec3::X);
+        assert!((m.colors[2] - Vec3::new(148.0, 57.0, 51.0) / 255.0).length() < 1e-6);
+        assert_eq!(m.uvs[2], glam::Vec2::Y);
+        assert_eq!(m.positions[1], Vec3::X);
+        let back = parse_ply(&ply_bytes(&m, 1.0), 1.0).unwrap();
+        assert!((back.colors[2] - m.colors[2]).length() < 1e-6);
+        assert_eq!(back.uvs, m.uvs);
+        assert_eq!(back.positions, m.positions);
+        // Floats as given; a vertex without all three channels has no colour.
+        let float = String::from_utf8_lossy(ascii)
+            .replace("uchar red", "float red")
+            .replace("0 0 0 0 0 1 255", "0 0 0 0 0 1 0.25");
+        assert_eq!(parse_ply(float.as_bytes(), 1.0).unwrap().colors[0].x, 0.25);
+        let two = String::from_utf8_lossy(ascii)
+            .replace("property uchar blue\n", "")
+            .replace(" 255 0 0 255 ", " 255 0 255 ")
+            .replace(" 0 255 0 255 ", " 0 255 255 ")
+            .replace(" 148 57 51 255 ", " 148 57 255 ");
+        let no = parse_ply(two.as_bytes(), 1.0).unwrap();
+        assert!(no.colors.is_empty());
+        assert_eq!(no.uvs.len(), 3);
     }
 
     fn header(vertex: &str, face: &str, extra: &str) -> String {

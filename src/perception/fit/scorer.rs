@@ -8,6 +8,7 @@ use super::gpu_score::render_and_score;
 use super::params::Scoring;
 use crate::imagination::shapes::cuboid;
 use crate::perception::PerceptionError;
+use crate::perception::appearance::{ChromaDensity, appearance_llr};
 use crate::perception::evidence::Evidence;
 use crate::perception::explanation::Score;
 use crate::perception::kernels::PerceptionKernels;
@@ -60,6 +61,8 @@ pub struct PoseScorer<'a> {
     attention: Option<Vec<f32>>,
     /// The per-pixel likelihood the poses are scored by.
     model: PixelModel,
+    /// The moving model's appearance, if it has one.
+    appearance: Option<ChromaDensity>,
 }
 
 impl<'a> PoseScorer<'a> {
@@ -130,6 +133,7 @@ impl<'a> PoseScorer<'a> {
             inputs: None,
             attention: None,
             model: PixelModel::default(),
+            appearance: moving.appearance.clone(),
         })
     }
 
@@ -491,11 +495,23 @@ impl<'a> PoseScorer<'a> {
     /// Colour evidence at pixel s: only where the explained world shows the support (a
     /// pixel already explained by another object says nothing of this one's colour).
     fn colour_llr(&self, ev: &Evidence, s: usize) -> f32 {
+        let seen = self.appearance_llr(ev, s);
         let bg_id = self.background.instance[s];
         if bg_id != self.support_node && bg_id != 0 {
-            return 0.0;
+            return seen;
         }
-        colour_term(ev.colour_llr[s], self.moved_glass)
+        colour_term(ev.colour_llr[s], self.moved_glass) + seen
+    }
+
+    /// The moving model's appearance at pixel s: its colours against the image's,
+    /// wherever it is seen (in front of another object too).
+    fn appearance_llr(&self, ev: &Evidence, s: usize) -> f32 {
+        match (&self.appearance, &ev.image_chroma) {
+            (Some(m), Some(image)) if self.model.appearance_clamp > 0.0 => {
+                appearance_llr(m, image, ev.blurred[s], self.model.appearance_clamp)
+            }
+            _ => 0.0,
+        }
     }
 
     /// log P(observed pixel s | the moving entity's surface at depth d) - log P(observed

@@ -13,6 +13,7 @@ fn a_hull_keeps_the_corners_a_flat_mesh_its_outline_and_two_points_both() {
     let cube = Mesh {
         positions: corners.clone(),
         uvs: Vec::new(),
+        colors: Vec::new(),
         triangles: Vec::new(),
     };
     let hull = hull_vertices(&cube);
