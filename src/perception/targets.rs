@@ -44,30 +44,7 @@ pub fn load_object_models(
                 path.display()
             ))
         })?;
-        let iri = match entry.get("iri").and_then(|c| c.as_str()) {
-            Some(i) if !kb.k.classes().any(|c| c == i) => {
-                return Err(PerceptionError::Input(format!(
-                    "{}: obj_id {id}: the \"iri\" <{i}> is no class of K{}",
-                    path.display(),
-                    kb.class_of_word(class)
-                        .ok()
-                        .map(|known| format!(" (its \"class\" '{class}' is <{known}>: give that IRI, or leave \"iri\" out)"))
-                        .unwrap_or_else(|| ": give an IRI of K's classes, or a \"class\" label K knows".into())
-                )));
-            }
-            Some(i) => i.to_string(),
-            None => kb.class_of_word(class).map_err(|nearest| {
-                PerceptionError::Input(format!(
-                    "{}: obj_id {id}: the class '{class}' is no class of K: no label, IRI or local name of one (nearest labels: {}; or give its \"iri\")",
-                    path.display(),
-                    nearest
-                        .iter()
-                        .map(|l| format!("'{l}'"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ))
-            })?,
-        };
+        let iri = class_iri(entry, class, id, &path, kb)?;
         let glass = entry.get("material").and_then(|c| c.as_str()) == Some("glass");
         let mut mesh = mesh_from_model(&m.points, &m.triangles);
         mesh.colors.clone_from(&m.colors);
@@ -87,23 +64,61 @@ pub fn load_object_models(
                 dir.display()
             ))
         })?;
-        // A size K measured on this very mesh cannot say how the class stands.
-        let measured = |from: &str| {
-            kb.inherited(&iri, super::declared::SIZE_FROM_MESH)
-                .is_some_and(|(_, on)| on == from)
-        };
-        let size = match (
-            kb.triple(&iri, "sizeMinMetres"),
-            kb.triple(&iri, "sizeMaxMetres"),
-        ) {
-            (Some((min, from)), Some((max, _))) if !measured(&from) => Some(ClassSize { min, max }),
-            _ => None,
-        };
+        let size = class_size(kb, &iri);
         for (stance, symmetric) in searched_stances(m, &found, size.as_ref()) {
             out.push(model.clone().in_stance(stance, symmetric));
         }
     }
     Ok(out)
+}
+
+/// The K class a `models_classes.json` entry names: its "iri" when K has that class,
+/// else its word (`class`) grounded in K's labels.
+fn class_iri(
+    entry: &serde_json::Value,
+    class: &str,
+    id: u32,
+    path: &Path,
+    kb: &Knowledge,
+) -> Result<String, PerceptionError> {
+    match entry.get("iri").and_then(|c| c.as_str()) {
+        Some(i) if !kb.k.classes().any(|c| c == i) => Err(PerceptionError::Input(format!(
+                "{}: obj_id {id}: the \"iri\" <{i}> is no class of K{}",
+                path.display(),
+                kb.class_of_word(class)
+                    .ok()
+                    .map(|known| format!(" (its \"class\" '{class}' is <{known}>: give that IRI, or leave \"iri\" out)"))
+                    .unwrap_or_else(|| ": give an IRI of K's classes, or a \"class\" label K knows".into())
+            ))),
+        Some(i) => Ok(i.to_string()),
+        None => kb.class_of_word(class).map_err(|nearest| {
+            PerceptionError::Input(format!(
+                "{}: obj_id {id}: the class '{class}' is no class of K: no label, IRI or local name of one (nearest labels: {}; or give its \"iri\")",
+                path.display(),
+                nearest
+                    .iter()
+                    .map(|l| format!("'{l}'"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        }),
+    }
+}
+
+/// K's size of the class at `iri`, unless K measured it on the very mesh being loaded
+/// (a size from a mesh cannot say how the class stands).
+fn class_size(kb: &Knowledge, iri: &str) -> Option<ClassSize> {
+    let measured = |from: &str| {
+        kb.inherited(iri, super::declared::SIZE_FROM_MESH)
+            .is_some_and(|(_, on)| on == from)
+    };
+    match (
+        kb.triple(iri, "sizeMinMetres"),
+        kb.triple(iri, "sizeMaxMetres"),
+    ) {
+        (Some((min, from)), Some((max, _))) if !measured(&from) => Some(ClassSize { min, max }),
+        _ => None,
+    }
 }
 
 /// The movable entities of the narrative's most probable scene graph with the models
