@@ -987,6 +987,23 @@ fn perceive_and_eval_write_bop_results_explanations_and_reports() {
         assert_eq!(f["obj_id"].as_u64().unwrap() as u32, e.obj_id);
         assert!(e.pose.t.z > 300.0 && e.pose.t.z < 3000.0, "{:?}", e.pose);
         assert!(f["why"].as_str().unwrap().contains("log-likelihood ratio"));
+        // Each cue's part adds up to the score the fit found (the explanation's cues
+        // are summed on the CPU at full resolution, the fit's score on the GPU).
+        let cues = &f["cues"];
+        let total: f64 = ["depth", "colour", "appearance", "outline"]
+            .iter()
+            .map(|k| cues[k].as_f64().unwrap())
+            .sum();
+        let llr = f["log_likelihood_ratio"].as_f64().unwrap();
+        assert!((total - llr).abs() <= 0.01 * llr.abs() + 1.0, "{f}");
+        let carried = cues["carried_by"].as_str().unwrap();
+        assert!(
+            f["why"]
+                .as_str()
+                .unwrap()
+                .contains(&format!("carried by its {carried}")),
+            "{f}"
+        );
     }
     assert!(ex["support"]["height_m"].as_f64().unwrap() > 0.6);
     assert!(image::open(out.join("overlay.png")).is_ok());

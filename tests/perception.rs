@@ -702,6 +702,76 @@ fn an_objects_own_colours_speak_for_it_where_it_is_seen() {
     assert!(checked >= 2, "{checked} objects checked");
 }
 
+/// What the explanation says carried each entity: the cues of a pose (depth, colour,
+/// appearance, outline) add up to its score on the CPU, pixel for pixel; where there is
+/// no depth, depth says nothing; the project's uncoloured models have no appearance,
+/// and one coloured as the object looks gains by it; on RGB-D, depth carries an opaque
+/// object well seen at its true pose.
+#[test]
+fn each_cue_says_its_part_of_a_poses_score() {
+    use naivphys::perception::appearance::ChromaDensity;
+    use naivphys::perception::bop_frames::world_from_model;
+    use naivphys::perception::evidence::figure_ground;
+    use naivphys::perception::fit::{PoseScorer, Scoring};
+    use naivphys::perception::observation::Observation;
+    let (d, models, kernels, conditions) = scoring_setup();
+    let mut carried_by_depth = 0;
+    for condition in ["opaque_clutter", "rgb_only"] {
+        let im = d
+            .images
+            .iter()
+            .find(|im| conditions[im.scene_id.to_string()] == condition)
+            .unwrap();
+        let obs = Observation::load(&im.rgb, im.depth.as_deref(), &im.camera).unwrap();
+        let ev = figure_ground(&obs);
+        for g in &im.gt {
+            let m = models.iter().find(|m| m.obj_id == g.obj_id).unwrap();
+            let truth = world_from_model(&obs.camera, &g.pose);
+            let cues_and_score = |model: &naivphys::perception::fit::ObjectModel| {
+                let mut s =
+                    PoseScorer::new(common::gpu(), &kernels, &obs, ev.support_height, &[], model)
+                        .unwrap();
+                let cpu = s.score_on_cpu(&obs, &ev, Scoring::Full, &[truth]).unwrap()[0];
+                let cues = s.cues(&obs, &ev, truth).unwrap();
+                assert_eq!(cues.pixels, cpu.visible);
+                assert!(
+                    (cues.total() - cpu.llr).abs() <= 1e-4 * (1.0 + cpu.llr.abs()),
+                    "obj {}: {cues:?} against {cpu:?}",
+                    g.obj_id
+                );
+                cues
+            };
+            let cues = cues_and_score(m);
+            assert_eq!(cues.appearance, 0.0, "obj {}: {cues:?}", g.obj_id);
+            if obs.depth.is_none() {
+                assert_eq!(cues.depth, 0.0, "obj {}: {cues:?}", g.obj_id);
+            } else if cues.pixels >= 200 && !m.glass {
+                assert_eq!(
+                    cues.carried_by(),
+                    Some("depth"),
+                    "obj {}: {cues:?}",
+                    g.obj_id
+                );
+                carried_by_depth += 1;
+            }
+            if cues.pixels < 200 {
+                continue;
+            }
+            let mut coloured = m.clone();
+            coloured.appearance = ChromaDensity::of(vec![glam::Vec3::new(0.6, 0.2, 0.1); 10]);
+            let seen = cues_and_score(&coloured);
+            assert_ne!(seen.appearance, 0.0, "obj {}", g.obj_id);
+            assert_eq!(
+                (seen.depth, seen.colour, seen.outline),
+                (cues.depth, cues.colour, cues.outline),
+                "obj {}: appearance is a cue of its own",
+                g.obj_id
+            );
+        }
+    }
+    assert!(carried_by_depth >= 2, "{carried_by_depth}");
+}
+
 /// Explained glass hides nothing behind it from the hypotheses, as it hides nothing from
 /// the sensor: with a glass object of the transparent set explained, every other
 /// object's true pose (and the object moved behind the glass) shows as many pixels as
@@ -879,6 +949,27 @@ fn the_data_decides_what_a_vaguer_word_names() {
             .as_str()
             .unwrap()
             .contains("rather than the large rinse fluid bottle"),
+        "{found:#}"
+    );
+    // Why the large bottle lost: the cue it fell furthest behind on, by the difference
+    // of the two fits' cues.
+    let cue = |f: &serde_json::Value, k: &str| f[k].as_f64().unwrap();
+    let (mine, theirs) = (&found["cues"], &found["runner_up"]["cues"]);
+    let lost = &found["runner_up"]["lost_on"];
+    let on = lost["cue"].as_str().unwrap();
+    let by = lost["by"].as_f64().unwrap();
+    assert!(
+        (by - (cue(mine, on) - cue(theirs, on))).abs() < 1e-6,
+        "{found:#}"
+    );
+    for k in ["depth", "colour", "appearance", "outline"] {
+        assert!(cue(mine, k) - cue(theirs, k) <= by, "{found:#}");
+    }
+    assert!(
+        found["why"]
+            .as_str()
+            .unwrap()
+            .contains(&format!("losing most on {on}")),
         "{found:#}"
     );
 }

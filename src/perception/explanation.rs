@@ -14,6 +14,61 @@ pub struct Score {
     pub visible: usize,
 }
 
+/// Which cue of the score says what of one pose: each term summed over the pixels the
+/// object covers, weighed by the attention as the score is. Their sum is the pose's
+/// log-likelihood ratio at full resolution.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Cues {
+    /// The sensor's depth mixture against the explained world's (holes where glass
+    /// stands included).
+    pub depth: f64,
+    /// The colour against the support's and the background's (figure against ground).
+    pub colour: f64,
+    /// The model's own colours against the image's.
+    pub appearance: f64,
+    /// The outline on the image's edges.
+    pub outline: f64,
+    /// Pixels summed over.
+    pub pixels: usize,
+}
+
+impl Cues {
+    /// The cues by name, in a fixed order.
+    pub fn named(&self) -> [(&'static str, f64); 4] {
+        [
+            ("depth", self.depth),
+            ("colour", self.colour),
+            ("appearance", self.appearance),
+            ("outline", self.outline),
+        ]
+    }
+
+    /// Their sum: the log-likelihood ratio.
+    pub fn total(&self) -> f64 {
+        self.depth + self.colour + self.appearance + self.outline
+    }
+
+    /// The cue that speaks most for the pose (None where none speaks for it).
+    pub fn carried_by(&self) -> Option<&'static str> {
+        self.named()
+            .into_iter()
+            .filter(|(_, v)| *v > 0.0)
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(n, _)| n)
+    }
+
+    /// The cue on which `other` falls furthest behind these, with by how much (None
+    /// where it is behind on none).
+    pub fn wins_over(&self, other: &Cues) -> Option<(&'static str, f64)> {
+        self.named()
+            .into_iter()
+            .zip(other.named())
+            .map(|((n, a), (_, b))| (n, a - b))
+            .filter(|(_, d)| *d > 0.0)
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    }
+}
+
 /// One entity explained by the data.
 #[derive(Clone, Debug)]
 pub struct Fitted {
@@ -31,8 +86,12 @@ pub struct Fitted {
     pub effort: usize,
     /// Spread of the best hypotheses of the last step: position (m) and yaw (degrees).
     pub spread: (f32, f32),
+    /// What each cue says of the chosen pose.
+    pub cues: Cues,
     /// The best other model at the same place, with its log-likelihood ratio.
     pub runner_up: Option<(usize, f64)>,
+    /// What each cue says of the runner-up's pose.
+    pub runner_up_cues: Option<Cues>,
     /// P(model | data) of every model the class admits, fitted at this place, best
     /// first (see [`class_posterior`](super::fit::class_posterior)).
     pub class_posterior: Vec<(usize, f64)>,

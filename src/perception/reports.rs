@@ -35,8 +35,12 @@ pub fn explanation_json(
                 "spread": {"position_m": f.spread.0, "yaw_deg": f.spread.1},
                 "hypotheses": f.hypotheses,
                 "why": why(f, models),
+                "cues": cues_json(&f.cues),
                 "runner_up": f.runner_up.map(|(c, llr)| serde_json::json!({
-                    "class": models[c].class, "obj_id": models[c].obj_id, "log_likelihood_ratio": llr})),
+                    "class": models[c].class, "obj_id": models[c].obj_id, "log_likelihood_ratio": llr,
+                    "cues": f.runner_up_cues.as_ref().map(cues_json),
+                    "lost_on": f.runner_up_cues.as_ref().and_then(|r| f.cues.wins_over(r)).map(|(n, d)| serde_json::json!({"cue": n, "by": d})),
+                })),
                 "class_posterior": f.class_posterior.iter().map(|&(c, p)| serde_json::json!({
                     "class": models[c].class, "obj_id": models[c].obj_id, "p": p})).collect::<Vec<_>>(),
             })
@@ -66,18 +70,52 @@ pub fn explanation_json(
     })
 }
 
-/// One sentence of evidence for a found entity.
+/// Each cue's sum, the pixels, and the cue that carried the pose.
+fn cues_json(c: &super::fit::Cues) -> serde_json::Value {
+    serde_json::json!({
+        "depth": c.depth,
+        "colour": c.colour,
+        "appearance": c.appearance,
+        "outline": c.outline,
+        "pixels": c.pixels,
+        "carried_by": c.carried_by(),
+    })
+}
+
+/// The cues that speak for and against a pose, in words: "depth +4975, outline +310;
+/// against it colour -930".
+fn cues_words(c: &super::fit::Cues) -> String {
+    let said = |keep: fn(f64) -> bool| {
+        c.named()
+            .into_iter()
+            .filter(|(_, v)| keep(*v))
+            .map(|(n, v)| format!("{n} {v:+.0}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let (pro, contra) = (said(|v| v >= 0.5), said(|v| v <= -0.5));
+    match (pro.is_empty(), contra.is_empty()) {
+        (false, false) => format!("{pro}; against it {contra}"),
+        (false, true) => pro,
+        (true, false) => format!("nothing for it; against it {contra}"),
+        (true, true) => "no cue says anything".into(),
+    }
+}
+
+/// One sentence of evidence for a found entity: which cues carried it, and on which
+/// the runner-up lost.
 fn why(f: &super::fit::Fitted, models: &[ObjectModel]) -> String {
     let m = &models[f.model];
-    let what = if m.glass {
-        "depth holes and refraction where glass would stand"
-    } else {
-        "depth and colour of its surface"
+    let carried = match f.cues.carried_by() {
+        Some("depth") if m.glass => "carried by its depth, where glass leaves holes".into(),
+        Some(cue) => format!("carried by its {cue}"),
+        None => "carried by no cue".into(),
     };
     let mut s = format!(
-        "{} pixels of the {} explain the data ({what}): log-likelihood ratio {:.0} ({:.2} per pixel) against the world without it",
+        "{} pixels of the {} explain the data, {carried} ({}): log-likelihood ratio {:.0} ({:.2} per pixel) against the world without it",
         f.visible_pixels,
         m.class,
+        cues_words(&f.cues),
         f.llr,
         f.llr / f.visible_pixels.max(1) as f64
     );
@@ -87,6 +125,9 @@ fn why(f: &super::fit::Fitted, models: &[ObjectModel]) -> String {
             "; the {} rather than the {} fitted at the same place: {:.0} against {:.0} (p = {p:.2})",
             m.class, models[c].class, f.llr, llr
         );
+        if let Some((cue, by)) = f.runner_up_cues.as_ref().and_then(|r| f.cues.wins_over(r)) {
+            s += &format!(", the {} losing most on {cue} ({by:.0})", models[c].class);
+        }
     }
     s
 }

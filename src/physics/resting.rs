@@ -120,6 +120,12 @@ pub fn hull_of(points: &[Vec3]) -> Option<Hull> {
 }
 
 impl Hull {
+    /// The centre of mass of the hull, uniformly dense.
+    pub fn centre_of_mass(&self) -> Vec3 {
+        let c = self.shape.mass_properties(1.0).local_com;
+        Vec3::new(c.x, c.y, c.z)
+    }
+
     /// The up direction `up` snapped to the hull face it rests on (the face whose outward
     /// normal is nearest -up, within 5 degrees): the drop ends a hair off the exact rest.
     pub fn snapped(&self, up: Vec3) -> Vec3 {
@@ -289,8 +295,7 @@ pub fn tipping_margin(hull: &Hull, up: Vec3) -> f32 {
         return 0.0;
     };
     let (normal, corners) = (face.0, &face.2);
-    let c = hull.shape.mass_properties(1.0).local_com;
-    let com = Vec3::new(c.x, c.y, c.z);
+    let com = hull.centre_of_mass();
     let Some(&first) = corners.first() else {
         return 0.0;
     };

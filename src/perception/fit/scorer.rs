@@ -10,6 +10,7 @@ use crate::imagination::shapes::cuboid;
 use crate::perception::PerceptionError;
 use crate::perception::appearance::{ChromaDensity, appearance_llr};
 use crate::perception::evidence::Evidence;
+use crate::perception::explanation::Cues;
 use crate::perception::explanation::Score;
 use crate::perception::kernels::PerceptionKernels;
 use crate::perception::layout::GpuFitConstants;
@@ -266,6 +267,49 @@ impl<'a> PoseScorer<'a> {
         roi: Roi,
         mut f: impl FnMut(usize, f32, f32),
     ) {
+        self.for_each_cue(
+            obs,
+            ev,
+            scoring,
+            img,
+            roi,
+            |s, [depth, colour, seen], edge, a| f(s, (depth + (colour + seen)) * a, edge * a),
+        );
+    }
+
+    /// What each cue says of `pose`, at full resolution on the CPU.
+    pub fn cues(
+        &mut self,
+        obs: &Observation,
+        ev: &Evidence,
+        pose: Affine3A,
+    ) -> Result<Cues, PerceptionError> {
+        let (images, roi) = self.render_poses(&[pose])?;
+        let mut out = Cues::default();
+        for img in &images {
+            self.for_each_cue(obs, ev, Scoring::Full, img, roi, |_, [d, c, s], e, a| {
+                out.depth += (d * a) as f64;
+                out.colour += (c * a) as f64;
+                out.appearance += (s * a) as f64;
+                out.outline += (e * a) as f64;
+                out.pixels += 1;
+            });
+        }
+        Ok(out)
+    }
+
+    /// Calls `f(image pixel, [depth, colour, appearance] terms, outline term,
+    /// attention)` for every target pixel of `img` that the moving object covers, row
+    /// by row.
+    fn for_each_cue(
+        &self,
+        obs: &Observation,
+        ev: &Evidence,
+        scoring: Scoring,
+        img: &GeometryImage,
+        roi: Roi,
+        mut f: impl FnMut(usize, [f32; 3], f32, f32),
+    ) {
         let (w, h) = (obs.width as u32, obs.height as u32);
         let mine = |i: i64, j: i64| {
             i >= 0
@@ -282,7 +326,7 @@ impl<'a> PoseScorer<'a> {
                 }
                 let (x, y) = roi.image_pixel(i, j, w, h);
                 let s = (y * w + x) as usize;
-                let term = self.pixel_llr(obs, ev, scoring, s, img.depth[t]);
+                let terms = self.pixel_terms(obs, ev, scoring, s, img.depth[t]);
                 let (a, b) = (i as i64, j as i64);
                 let outline =
                     !(mine(a - 1, b) && mine(a + 1, b) && mine(a, b - 1) && mine(a, b + 1));
@@ -304,7 +348,7 @@ impl<'a> PoseScorer<'a> {
                 } else {
                     1.0
                 };
-                f(s, term * a, edge * a);
+                f(s, terms, edge, a);
             }
         }
     }
@@ -496,11 +540,16 @@ impl<'a> PoseScorer<'a> {
     /// pixel already explained by another object says nothing of this one's colour).
     fn colour_llr(&self, ev: &Evidence, s: usize) -> f32 {
         let seen = self.appearance_llr(ev, s);
+        self.figure_colour(ev, s) + seen
+    }
+
+    /// The figure-against-ground part of [`Self::colour_llr`].
+    fn figure_colour(&self, ev: &Evidence, s: usize) -> f32 {
         let bg_id = self.background.instance[s];
         if bg_id != self.support_node && bg_id != 0 {
-            return seen;
+            return 0.0;
         }
-        colour_term(ev.colour_llr[s], self.moved_glass) + seen
+        colour_term(ev.colour_llr[s], self.moved_glass)
     }
 
     /// The moving model's appearance at pixel s: its colours against the image's,
@@ -515,20 +564,21 @@ impl<'a> PoseScorer<'a> {
     }
 
     /// log P(observed pixel s | the moving entity's surface at depth d) - log P(observed
-    /// pixel s | the explained world there).
-    fn pixel_llr(
+    /// pixel s | the explained world there), by cue: [depth, colour, appearance] (the
+    /// depth-only ablation's agreement is its depth).
+    fn pixel_terms(
         &self,
         obs: &Observation,
         ev: &Evidence,
         scoring: Scoring,
         s: usize,
         d: f32,
-    ) -> f32 {
+    ) -> [f32; 3] {
         let mut llr = 0.0f32;
         if let Some(depth) = &obs.depth {
             let o = depth[s] as f64;
             if scoring == Scoring::DepthOnly {
-                return depth_agreement(&self.model.sensor, o, d as f64);
+                return [depth_agreement(&self.model.sensor, o, d as f64), 0.0, 0.0];
             }
             let model = &self.model;
             let (ll_bg, behind) = self.background_likelihood(model, ev, s, o);
@@ -550,9 +600,9 @@ impl<'a> PoseScorer<'a> {
             let ll = model.log_likelihood(o, &prediction);
             llr += ((ll - ll_bg) as f32).clamp(-model.llr_clamp, model.llr_clamp);
         } else if scoring == Scoring::DepthOnly {
-            return 0.0;
+            return [0.0; 3];
         }
-        llr + self.colour_llr(ev, s)
+        [llr, self.figure_colour(ev, s), self.appearance_llr(ev, s)]
     }
 }
 

@@ -11,6 +11,7 @@ use super::scorer::PoseScorer;
 use super::search_pose::FitOption;
 use super::world::ExplainedWorld;
 use crate::perception::PerceptionError;
+use crate::perception::explanation::Cues;
 use crate::perception::explanation::Fitted;
 use crate::perception::explanation::NotFound;
 use crate::perception::kernels::PerceptionKernels;
@@ -106,6 +107,7 @@ pub(super) fn second_round(
         .chain(t.candidates.iter().copied().filter(|&c| c != chosen))
         .collect();
     let mut fits: Vec<(usize, FitOption)> = Vec::new();
+    let mut cues: Vec<Cues> = Vec::new();
     let mut hypotheses = 0;
     for (k, &c) in alternatives.iter().enumerate() {
         let m = &models[c];
@@ -131,22 +133,32 @@ pub(super) fn second_round(
             seed,
         )?;
         hypotheses += f.hypotheses;
-        match f.options.first() {
-            Some(o) => fits.push((c, *o)),
+        let fit = match f.options.first() {
+            Some(o) => Some(*o),
             // The chosen model found no place in the world explained so far. Where its
             // first-round place overlaps none of the objects explained since, an
             // imprecise earlier explanation (RGB only: depth unknown) may be what hides
             // it, and the first round's evidence stands; where it overlaps one, that
             // object explains what seemed this one.
             None if c == chosen && !overlaps_placed(m, &first.pose, t.placement, world.placed) => {
-                fits.push((c, first))
+                Some(first)
             }
-            None => {}
+            None => None,
+        };
+        if let Some(o) = fit {
+            let pose = o.pose.pose(m, t.placement, world.support);
+            cues.push(stage.cues(world.obs, world.ev, pose)?);
+            fits.push((c, o));
         }
     }
     // Stable: the first round's choice wins a tie.
-    fits.sort_by(|a, b| b.1.llr.total_cmp(&a.1.llr));
-    let Some(&(model, o)) = fits.first() else {
+    let mut ranked: Vec<usize> = (0..fits.len()).collect();
+    ranked.sort_by(|&a, &b| fits[b].1.llr.total_cmp(&fits[a].1.llr));
+    let fits: Vec<(usize, FitOption, Cues)> = ranked
+        .iter()
+        .map(|&i| (fits[i].0, fits[i].1, cues[i]))
+        .collect();
+    let Some(&best) = fits.first() else {
         return Ok((None, hypotheses));
     };
     Ok((
@@ -154,7 +166,7 @@ pub(super) fn second_round(
             t,
             models,
             &fits,
-            (model, o),
+            best,
             first.effort,
             world.support,
             hypotheses,
@@ -183,18 +195,18 @@ fn second_round_seed(
     seed ^ 0x5eed ^ ((n as u64) << 32) ^ ((rank ^ ((m.stance.index as u64) << 24)) << 16)
 }
 
-/// Target `t` explained by `(model, o)`, the best of the second round's `fits`, with
-/// the others as runner-up and class posterior.
+/// Target `t` explained by `(model, o)` (with its cues), the best of the second round's
+/// `fits` (best first), with the others as runner-up and class posterior.
 pub(super) fn fitted_from(
     t: &Target,
     models: &[ObjectModel],
-    fits: &[(usize, FitOption)],
-    (model, o): (usize, FitOption),
+    fits: &[(usize, FitOption, Cues)],
+    (model, o, cues): (usize, FitOption, Cues),
     first_effort: usize,
     support: f32,
     hypotheses: usize,
 ) -> Fitted {
-    let llrs: Vec<(usize, f64)> = fits.iter().map(|(c, f)| (*c, f.llr)).collect();
+    let llrs: Vec<(usize, f64)> = fits.iter().map(|(c, f, _)| (*c, f.llr)).collect();
     // One model's stances are one answer to what it is: the runner-up is another
     // model, a model's probability that of all its stances, each named by its best.
     let by_object = |pairs: Vec<(usize, f64)>, merge: fn(f64, f64) -> f64| {
@@ -211,6 +223,13 @@ pub(super) fn fitted_from(
         out
     };
     let model_llrs = by_object(llrs.clone(), f64::max);
+    let runner_up = model_llrs.get(1).copied();
+    // The runner-up's model at its best, as `by_object` named it.
+    let runner_up_cues = runner_up.and_then(|(c, llr)| {
+        fits.iter()
+            .find(|(d, f, _)| *d == c && f.llr == llr)
+            .map(|f| f.2)
+    });
     let mut posterior = by_object(class_posterior(&llrs), |a, b| a + b);
     posterior.sort_by(|a, b| b.1.total_cmp(&a.1));
     Fitted {
@@ -221,7 +240,9 @@ pub(super) fn fitted_from(
         visible_pixels: o.visible,
         effort: first_effort + o.effort,
         spread: o.spread,
-        runner_up: model_llrs.get(1).copied(),
+        cues,
+        runner_up,
+        runner_up_cues,
         class_posterior: posterior,
         model_llrs,
         hypotheses,
