@@ -416,6 +416,7 @@ fn a_shuffled_observation_explains_nothing() {
         .take(4)
         .collect();
     let (mut images, mut truth_ests, mut shuffled_ests) = (Vec::new(), Vec::new(), Vec::new());
+    let mut misses_looked = 0;
     for (n, im) in firsts.iter().enumerate() {
         let other = firsts[(n + 1) % firsts.len()];
         let targets = targets_from_narrative(&d.narratives[&im.scene_id], &k, &models, 0).unwrap();
@@ -433,10 +434,30 @@ fn a_shuffled_observation_explains_nothing() {
                 id,
             )
             .unwrap()
-            .1
         };
-        truth_ests.extend(fit(&seen));
-        shuffled_ests.extend(fit(&wrong));
+        truth_ests.extend(fit(&seen).1);
+        let (ex, ests) = fit(&wrong);
+        shuffled_ests.extend(ests);
+        // What was not found says where it was looked for and what each cue said there:
+        // alone, the cues add up to the best fit the reason names.
+        for n in &ex.not_found {
+            let Some(looked) = &n.looked else { continue };
+            let Some((_, named)) = n
+                .reason
+                .split_once("its best fit alone: log-likelihood ratio ")
+            else {
+                continue;
+            };
+            let named: f64 = named.trim_end_matches(')').parse().unwrap();
+            let total = looked.cues.total();
+            assert!(
+                (total - named).abs() <= 0.01 * named.abs() + 1.0,
+                "{}: cues {:?} against {named}",
+                n.entity,
+                looked.cues
+            );
+            misses_looked += 1;
+        }
         images.push(im.to_eval().unwrap());
     }
     let right = average_recall(&images, &truth_ests, &d.models);
@@ -447,6 +468,10 @@ fn a_shuffled_observation_explains_nothing() {
     );
     assert!(right.ar > 0.5, "{right:?}");
     assert!(shuffled.ar < 0.1, "{shuffled:?}");
+    assert!(
+        misses_looked >= 2,
+        "{misses_looked} misses with their best place"
+    );
 }
 
 /// Glass returns holes or what is behind it: a score of depth agreement alone (no

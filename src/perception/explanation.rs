@@ -57,6 +57,15 @@ impl Cues {
             .map(|(n, _)| n)
     }
 
+    /// The cue that speaks most against the pose (None where none does).
+    pub fn against_most(&self) -> Option<&'static str> {
+        self.named()
+            .into_iter()
+            .filter(|(_, v)| *v < 0.0)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(n, _)| n)
+    }
+
     /// The cue on which `other` falls furthest behind these, with by how much (None
     /// where it is behind on none).
     pub fn wins_over(&self, other: &Cues) -> Option<(&'static str, f64)> {
@@ -108,6 +117,21 @@ pub struct NotFound {
     pub entity: String,
     /// Why.
     pub reason: String,
+    /// Its best place, where the fit looked for it (None where it looked nowhere).
+    pub looked: Option<Looked>,
+}
+
+/// The best place of an entity not found, and what each cue said there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Looked {
+    /// The model (index into the fit's models).
+    pub model: usize,
+    /// Its pose in the renderer's world.
+    pub world_from_object: Affine3A,
+    /// What each cue said there, in the world the fit last weighed it in (alone where
+    /// no place was left for it; among what was explained before it where that world
+    /// explained it away); their sum is its log-likelihood ratio there.
+    pub cues: Cues,
 }
 
 /// The observation explained.

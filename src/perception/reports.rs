@@ -61,7 +61,18 @@ pub fn explanation_json(
         "up": up,
         "support": {"height_m": ex.support.0, "from": ex.support.1},
         "found": found,
-        "not_found": ex.not_found.iter().map(|n| serde_json::json!({"entity": n.entity, "reason": n.reason})).collect::<Vec<_>>(),
+        "not_found": ex.not_found.iter().map(|n| {
+            let looked = n.looked.map(|l| {
+                let pose = bop_pose(&obs.camera, l.world_from_object);
+                serde_json::json!({
+                    "class": models[l.model].class, "obj_id": models[l.model].obj_id,
+                    "cam_R_m2c": pose.r.transpose().to_cols_array(),
+                    "cam_t_m2c": pose.t.to_array(),
+                    "log_likelihood_ratio": l.cues.total(), "cues": cues_json(&l.cues),
+                    "against_most": l.cues.against_most()})
+            });
+            serde_json::json!({"entity": n.entity, "reason": n.reason, "best_place": looked})
+        }).collect::<Vec<_>>(),
         "hypotheses": ex.hypotheses,
         "emulations": ex.emulations.iter().map(|e| serde_json::json!({
             "summary": e.summary, "prior": e.prior, "log_likelihood_ratio": e.llr,
@@ -147,7 +158,15 @@ pub fn explanation_markdown(ex: &Explanation, models: &[ObjectModel]) -> String 
         );
     }
     for n in &ex.not_found {
-        s += &format!("- **{}** not found: {}.\n", n.entity, n.reason);
+        s += &format!("- **{}** not found: {}", n.entity, n.reason);
+        if let Some(l) = &n.looked {
+            s += &format!(
+                "; at its best place as the {}: {}",
+                models[l.model].class,
+                cues_words(&l.cues)
+            );
+        }
+        s += ".\n";
     }
     if ex.emulations.len() > 1 {
         let mut by: Vec<_> = ex.emulations.iter().collect();

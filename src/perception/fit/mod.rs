@@ -37,7 +37,7 @@ pub mod slivers;
 mod tests;
 pub mod world;
 
-pub use super::explanation::{Cues, EmulationWeight, Explanation, Fitted, NotFound};
+pub use super::explanation::{Cues, EmulationWeight, Explanation, Fitted, Looked, NotFound};
 pub use super::model::{ObjectModel, Placement, Target};
 pub use evidence_map::evidence_map;
 pub use order::explanation_order;

@@ -74,6 +74,7 @@ pub fn explain_observation(
         .map(|t| NotFound {
             entity: t.entity.clone(),
             reason: format!("no model of the class '{}' to look for", t.class),
+            looked: None,
         })
         .collect();
     let nothing_placed = ExplainedWorld {

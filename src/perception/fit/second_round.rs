@@ -13,6 +13,7 @@ use super::world::ExplainedWorld;
 use crate::perception::PerceptionError;
 use crate::perception::explanation::Cues;
 use crate::perception::explanation::Fitted;
+use crate::perception::explanation::Looked;
 use crate::perception::explanation::NotFound;
 use crate::perception::kernels::PerceptionKernels;
 use crate::perception::model::ObjectModel;
@@ -37,22 +38,33 @@ pub(super) fn second_rounds(
     let mut found = Vec::new();
     let mut total = 0;
     for (n, t) in order.iter().enumerate() {
+        let placed_models: Vec<(&ObjectModel, Affine3A)> =
+            placed.iter().map(|&(i, p)| (&models[i], p)).collect();
         let Some(pick) = chosen[n] else {
             let best = options[n]
                 .first()
                 .map(|o| o.1.llr)
                 .unwrap_or(f64::NEG_INFINITY);
+            // Its best place alone, as the first round weighed it.
+            let alone = ExplainedWorld {
+                placed: &[],
+                attention: &[],
+                ..*world
+            };
+            let looked = match options[n].first() {
+                Some(&best) => Some(looked_at((gpu, kernels), &alone, t, best, models, params)?),
+                None => None,
+            };
             not_found.push(NotFound {
                 entity: t.entity.clone(),
                 reason: format!(
                     "no figure where the graph expects the {}: no place left for it explains the data better than the world without it (its best fit alone: log-likelihood ratio {best:.1})",
                     t.class
                 ),
+                looked,
             });
             continue;
         };
-        let placed_models: Vec<(&ObjectModel, Affine3A)> =
-            placed.iter().map(|&(i, p)| (&models[i], p)).collect();
         let world = ExplainedWorld {
             placed: &placed_models,
             ..*world
@@ -75,6 +87,15 @@ pub(super) fn second_rounds(
                     t.class,
                     options[n][pick].1.llr
                 ),
+                // Its first-round place, seen among what was explained before it.
+                looked: Some(looked_at(
+                    (gpu, kernels),
+                    &world,
+                    t,
+                    options[n][pick],
+                    models,
+                    params,
+                )?),
             });
             continue;
         };
@@ -82,6 +103,46 @@ pub(super) fn second_rounds(
         found.push(fitted);
     }
     Ok((found, total))
+}
+
+/// A scorer of `m` in `world`, weighing as `params` and the world's attention say.
+fn world_scorer<'a>(
+    (gpu, kernels): (&'a GpuContext, &'a PerceptionKernels),
+    world: &ExplainedWorld,
+    m: &ObjectModel,
+    params: &FitParams,
+) -> Result<PoseScorer<'a>, PerceptionError> {
+    // The support is rendered only where depth measured it.
+    let mut stage = PoseScorer::new(
+        gpu,
+        kernels,
+        world.obs,
+        world.ev.support_height,
+        world.placed,
+        m,
+    )?;
+    stage.set_attention(world.attention);
+    stage.set_pixel_model(params.pixel_model);
+    Ok(stage)
+}
+
+/// Target `t`'s place `(model, o)` and what each cue says of it in `world`.
+fn looked_at(
+    (gpu, kernels): (&GpuContext, &PerceptionKernels),
+    world: &ExplainedWorld,
+    t: &Target,
+    (model, o): (usize, FitOption),
+    models: &[ObjectModel],
+    params: &FitParams,
+) -> Result<Looked, PerceptionError> {
+    let m = &models[model];
+    let mut stage = world_scorer((gpu, kernels), world, m, params)?;
+    let pose = o.pose.pose(m, t.placement, world.support);
+    Ok(Looked {
+        model,
+        world_from_object: pose,
+        cues: stage.cues(world.obs, world.ev, pose)?,
+    })
 }
 
 /// The second round of target number `n`: the place the assignment chose for it,
@@ -111,17 +172,7 @@ pub(super) fn second_round(
     let mut hypotheses = 0;
     for (k, &c) in alternatives.iter().enumerate() {
         let m = &models[c];
-        // The support is rendered only where depth measured it.
-        let mut stage = PoseScorer::new(
-            gpu,
-            kernels,
-            world.obs,
-            world.ev.support_height,
-            world.placed,
-            m,
-        )?;
-        stage.set_attention(world.attention);
-        stage.set_pixel_model(params.pixel_model);
+        let mut stage = world_scorer((gpu, kernels), world, m, params)?;
         let seed = second_round_seed(params.seed, n, &alternatives, k, models);
         let starts = all_headings(m, first.pose);
         let f = fit_model(

@@ -5,6 +5,7 @@ use super::scorer::PoseScorer;
 use crate::perception::PerceptionError;
 use crate::perception::evidence::Evidence;
 use crate::perception::explanation::Fitted;
+use crate::perception::explanation::Looked;
 use crate::perception::explanation::NotFound;
 use crate::perception::kernels::PerceptionKernels;
 use crate::perception::model::ObjectModel;
@@ -111,6 +112,11 @@ pub(super) fn drop_slivers(
                         100.0 * share,
                         models[f.model].class
                     ),
+                    looked: Some(Looked {
+                        model: f.model,
+                        world_from_object: f.world_from_object,
+                        cues: f.cues,
+                    }),
                 });
             }
             _ => kept.push(f),
