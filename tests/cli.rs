@@ -1048,6 +1048,10 @@ fn perceive_and_eval_write_bop_results_explanations_and_reports() {
     );
     let html = std::fs::read_to_string(eval_out.join("report.html")).unwrap();
     assert!(html.contains("overlays/000002_000000.png") && html.contains("AR_MSSD"));
+    // Each image's explanation, as perceive writes it: one entry per estimate.
+    let ex = read_json(&eval_out.join("explanations/000002_000000.json")).unwrap();
+    let rows = parse_results_csv(&std::fs::read_to_string(&results).unwrap(), &results).unwrap();
+    assert_eq!(ex["found"].as_array().unwrap().len(), rows.len(), "{ex}");
 
     // A camera without its pose: up comes from the support plane in depth, and the
     // explanation says so; without depth too, a clear error and nothing written.

@@ -250,8 +250,9 @@ pub struct EvalInput<'a> {
 }
 
 /// Runs perception on every image of the dataset (the first `images_per_scene` of each
-/// scene when given) and writes `results.csv`, `metrics.json`, `report.html` and one
-/// overlay per image into the output folder.
+/// scene when given) and writes `results.csv`, `metrics.json`, `report.html`, and one
+/// overlay and one explanation (`explanations/<scene>_<image>.json`, as `perceive`
+/// writes it) per image into the output folder.
 pub fn eval_command(
     gpu: &GpuContext,
     k: &WorldOntology,
@@ -285,8 +286,10 @@ fn eval_into(
     params: &FitParams,
 ) -> Result<EvalSummary, PerceptionError> {
     let dataset = input.dataset;
-    std::fs::create_dir_all(out.join("overlays"))
-        .map_err(crate::io::FileError::io("create", &out.join("overlays")))?;
+    for folder in ["overlays", "explanations"] {
+        std::fs::create_dir_all(out.join(folder))
+            .map_err(crate::io::FileError::io("create", &out.join(folder)))?;
+    }
     let CommandModels { fit, k, .. } = eval_models(k, d, input, out, params.rests)?;
     let k = &k;
     // The first N of each scene in id order (BOP's ids need not start at 0: LM-O's
@@ -410,6 +413,12 @@ fn eval_image(
     write(
         &out.join("overlays").join(&name),
         &png(overlay(&obs, &ex, fit))?,
+    )?;
+    let json = serde_json::to_string_pretty(&explanation_json(&ex, fit, &obs))?;
+    write(
+        &out.join("explanations")
+            .join(format!("{:06}_{:06}.json", im.scene_id, im.im_id)),
+        json.as_bytes(),
     )?;
     let row = format!(
         "<tr><td>{}</td><td>{}</td><td>{}</td><td><img src=\"overlays/{name}\"></td><td><pre>{}</pre></td></tr>\n",
