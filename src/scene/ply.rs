@@ -225,13 +225,9 @@ fn read_elements(elements: &[Element], mut values: Values, scale: f32) -> Result
     let mut mesh = Mesh::default();
     let mut vertices_declared = 0usize;
     for e in elements {
+        use VertexSlot::{Color, Position, Uv};
         if e.name == "vertex" {
-            let has = |c: &str| {
-                e.properties
-                    .iter()
-                    .any(|p| matches!(p, Property::Scalar(n, _) if n == c))
-            };
-            if e.count > 0 && !(has("x") && has("y") && has("z")) {
+            if e.count > 0 && !has_all(e, &[Position(0), Position(1), Position(2)]) {
                 return Err(SceneError::Ply(
                     "element vertex has no 'property float x', 'y' and 'z'".into(),
                 ));
@@ -252,8 +248,19 @@ fn read_elements(elements: &[Element], mut values: Values, scale: f32) -> Result
                 values.remaining()
             )));
         }
+        let layout = VertexLayout {
+            colors: has_all(e, &[Color(0), Color(1), Color(2)]),
+            uvs: has_all(e, &[Uv(0), Uv(1)]),
+        };
         for entry in 0..e.count {
-            read_entry(e, entry, &mut values, scale, vertices_declared, &mut mesh)?;
+            read_entry(
+                (e, layout),
+                entry,
+                &mut values,
+                scale,
+                vertices_declared,
+                &mut mesh,
+            )?;
         }
     }
     Ok(mesh)
@@ -302,9 +309,16 @@ fn channel(v: f64, t: Scalar) -> f32 {
     (v / top).clamp(0.0, 1.0) as f32
 }
 
-/// Reads entry `entry` of element `e` into `mesh`.
+/// Which of a vertex's colours and texture coordinates an element gives in full.
+#[derive(Clone, Copy)]
+struct VertexLayout {
+    colors: bool,
+    uvs: bool,
+}
+
+/// Reads entry `entry` of element `e` (with its layout) into `mesh`.
 fn read_entry(
-    e: &Element,
+    (e, layout): (&Element, VertexLayout),
     entry: usize,
     values: &mut Values,
     scale: f32,
@@ -342,11 +356,10 @@ fn read_entry(
         }
         mesh.positions
             .push(Vec3::new(xyz[0] as f32, xyz[1] as f32, xyz[2] as f32) * scale);
-        use VertexSlot::{Color, Uv};
-        if has_all(e, &[Color(0), Color(1), Color(2)]) {
+        if layout.colors {
             mesh.colors.push(Vec3::from_array(rgb));
         }
-        if has_all(e, &[Uv(0), Uv(1)]) {
+        if layout.uvs {
             if !uv.iter().all(|c| c.is_finite()) {
                 return Err(SceneError::Ply(format!(
                     "vertex {entry}: texture coordinates ({}, {}) are not finite",

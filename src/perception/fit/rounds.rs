@@ -86,7 +86,7 @@ pub fn explain_observation(
     };
     let (found, hypotheses) = second_rounds(
         (gpu, kernels),
-        &nothing_placed,
+        (&nothing_placed, &mut stages),
         &order,
         (&options, &chosen),
         models,

@@ -536,14 +536,16 @@ impl<'a> PoseScorer<'a> {
         }
     }
 
-    /// Colour evidence at pixel s: only where the explained world shows the support (a
-    /// pixel already explained by another object says nothing of this one's colour).
+    /// Colour evidence at pixel s, the GPU score's one colour input: the figure against
+    /// ground ([`Self::figure_colour`]) plus the model's appearance.
     fn colour_llr(&self, ev: &Evidence, s: usize) -> f32 {
         let seen = self.appearance_llr(ev, s);
         self.figure_colour(ev, s) + seen
     }
 
-    /// The figure-against-ground part of [`Self::colour_llr`].
+    /// The figure-against-ground part of [`Self::colour_llr`]: only where the explained
+    /// world shows the support (a pixel already explained by another object says nothing
+    /// of this one's colour).
     fn figure_colour(&self, ev: &Evidence, s: usize) -> f32 {
         let bg_id = self.background.instance[s];
         if bg_id != self.support_node && bg_id != 0 {

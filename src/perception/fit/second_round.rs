@@ -24,10 +24,11 @@ use glam::Affine3A;
 /// The second rounds of the targets in `order`, each at the place the assignment
 /// `chosen` gave it among its first-round `options`, in `world` with those found before
 /// it placed: what was found and the hypotheses it cost; what was not goes to `not_found`
-/// with the reason.
+/// with the reason. `first` holds the first round's scorers (per target, per
+/// candidate), which weigh a target that got no place as the first round did.
 pub(super) fn second_rounds(
     (gpu, kernels): (&GpuContext, &PerceptionKernels),
-    world: &ExplainedWorld,
+    (world, first): (&ExplainedWorld, &mut [Vec<PoseScorer>]),
     order: &[&Target],
     (options, chosen): (&[TargetOptions], &[Option<usize>]),
     models: &[ObjectModel],
@@ -45,14 +46,12 @@ pub(super) fn second_rounds(
                 .first()
                 .map(|o| o.1.llr)
                 .unwrap_or(f64::NEG_INFINITY);
-            // Its best place alone, as the first round weighed it.
-            let alone = ExplainedWorld {
-                placed: &[],
-                attention: &[],
-                ..*world
-            };
+            // Its best place alone, weighed by the first round's scorer of its model.
             let looked = match options[n].first() {
-                Some(&best) => Some(looked_at((gpu, kernels), &alone, t, best, models, params)?),
+                Some(&(c, o)) => match t.candidates.iter().position(|&d| d == c) {
+                    Some(k) => Some(looked_by(&mut first[n][k], world, t, (c, o), models)?),
+                    None => None,
+                },
                 None => None,
             };
             not_found.push(NotFound {
@@ -135,9 +134,20 @@ fn looked_at(
     models: &[ObjectModel],
     params: &FitParams,
 ) -> Result<Looked, PerceptionError> {
-    let m = &models[model];
-    let mut stage = world_scorer((gpu, kernels), world, m, params)?;
-    let pose = o.pose.pose(m, t.placement, world.support);
+    let mut stage = world_scorer((gpu, kernels), world, &models[model], params)?;
+    looked_by(&mut stage, world, t, (model, o), models)
+}
+
+/// Target `t`'s place `(model, o)` and what each cue says of it, weighed by `stage`
+/// (a scorer of that model) in `world`'s observation.
+fn looked_by(
+    stage: &mut PoseScorer,
+    world: &ExplainedWorld,
+    t: &Target,
+    (model, o): (usize, FitOption),
+    models: &[ObjectModel],
+) -> Result<Looked, PerceptionError> {
+    let pose = o.pose.pose(&models[model], t.placement, world.support);
     Ok(Looked {
         model,
         world_from_object: pose,
